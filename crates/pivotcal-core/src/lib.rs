@@ -1,0 +1,53 @@
+//! # pivotcal-core
+//!
+//! The mathematics of pivot (tool-tip) calibration, with no I/O.
+//!
+//! A tracked tool reports poses `(R_i, t_i)` that map tool coordinates to tracker
+//! coordinates. With the tip held in a divot while the tool rotates,
+//! `R_i * tip + t_i = pivot` for every pose; this crate solves it by least squares
+//! (Kok-Lim Low, *Calibrating the HiBall Wand*, UNC 2002) and says how far to trust the
+//! answer: covariance, confidence ellipsoid, the four named error figures, and whether
+//! the motion determines the tip at all.
+//!
+//! ```
+//! use pivotcal_core::{Accumulator, Calibration, Simulation, Solution, Tracker};
+//!
+//! // A recording with a known answer: 500 poses, 30 deg cone, 0.2 mm noise.
+//! let rec = Simulation::default().generate::<Tracker>();
+//!
+//! // Streaming: one pass, O(1) memory.
+//! let mut acc = Accumulator::new();
+//! for pose in &rec.poses {
+//!     acc.add(pose);
+//! }
+//! let solution = Solution::from_accumulator(&acc).expect("good motion");
+//! // Second pass for the error figures (mean and max distance need the final tip).
+//! let cal = Calibration::with_residuals(solution, &rec.poses);
+//!
+//! let err = (cal.tip.coords - rec.tip.coords).norm();
+//! let ellipsoid = cal.tip_ellipsoid(0.95);
+//! assert!(err < 0.5, "tip within half a millimetre of the truth");
+//! println!("tip {:?} ± {:.3} (95% semi-axis), rms_distance {:.3}",
+//!          cal.tip.to_array(), ellipsoid.semi_axes[0], cal.figures.rms_distance);
+//! ```
+#![deny(missing_docs)]
+
+pub mod accumulator;
+pub mod error;
+pub mod figures;
+pub mod frame;
+pub mod motion;
+pub mod point;
+pub mod pose;
+pub mod simulate;
+pub mod solution;
+
+pub use accumulator::Accumulator;
+pub use error::CalibrationError;
+pub use figures::{ErrorFigures, ResidualStats};
+pub use frame::{Frame, Reference, Tool, Tracker};
+pub use motion::Motion;
+pub use point::Point;
+pub use pose::{Pose, PoseError};
+pub use simulate::{SimulatedRecording, Simulation};
+pub use solution::{one_step_stacked, Calibration, Ellipsoid, Solution};
