@@ -1,0 +1,2 @@
+//! Monte Carlo validation helpers (filled in by the estimators work).
+#![deny(missing_docs)]
