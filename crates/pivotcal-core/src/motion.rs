@@ -37,7 +37,11 @@ pub struct Motion {
 impl Motion {
     /// From `S_RR` and the number of poses.
     pub fn from_s_rr(s_rr: &Matrix3<f64>, n: u64) -> Motion {
-        let c = if n > 0 { s_rr / n as f64 } else { Matrix3::zeros() };
+        let c = if n > 0 {
+            s_rr / n as f64
+        } else {
+            Matrix3::zeros()
+        };
         let c = (c + c.transpose()) * 0.5;
         let eig = SymmetricEigen::new(c);
         let mut order = [0usize, 1, 2];

@@ -114,7 +114,10 @@ impl<From: Frame, To: Frame> Pose<From, To> {
 
     /// A pose from an exact rotation and a translation (no validation needed beyond
     /// finiteness of the translation).
-    pub fn from_rotation(rotation: &Rotation3<f64>, translation: Vector3<f64>) -> Result<Self, PoseError> {
+    pub fn from_rotation(
+        rotation: &Rotation3<f64>,
+        translation: Vector3<f64>,
+    ) -> Result<Self, PoseError> {
         check_finite(translation.iter().copied())?;
         check_finite(rotation.matrix().iter().copied())?;
         Ok(Self::new_unchecked(*rotation.matrix(), translation))
@@ -160,8 +163,14 @@ impl<From: Frame, To: Frame> Pose<From, To> {
         }
         check_finite(m.iter().copied())?;
         let bottom = [m[12], m[13], m[14], m[15]];
-        if bottom[0].abs() > 1e-6 || bottom[1].abs() > 1e-6 || bottom[2].abs() > 1e-6 || (bottom[3] - 1.0).abs() > 1e-6 {
-            return Err(PoseError::BadBottomRow(bottom[0], bottom[1], bottom[2], bottom[3]));
+        if bottom[0].abs() > 1e-6
+            || bottom[1].abs() > 1e-6
+            || bottom[2].abs() > 1e-6
+            || (bottom[3] - 1.0).abs() > 1e-6
+        {
+            return Err(PoseError::BadBottomRow(
+                bottom[0], bottom[1], bottom[2], bottom[3],
+            ));
         }
         Self::from_row_major_3x4(&m[..12])
     }
@@ -202,10 +211,22 @@ impl<From: Frame, To: Frame> Pose<From, To> {
         let r = &self.rotation;
         let t = &self.translation;
         [
-            r[(0, 0)], r[(0, 1)], r[(0, 2)], t.x, //
-            r[(1, 0)], r[(1, 1)], r[(1, 2)], t.y, //
-            r[(2, 0)], r[(2, 1)], r[(2, 2)], t.z, //
-            0.0, 0.0, 0.0, 1.0,
+            r[(0, 0)],
+            r[(0, 1)],
+            r[(0, 2)],
+            t.x, //
+            r[(1, 0)],
+            r[(1, 1)],
+            r[(1, 2)],
+            t.y, //
+            r[(2, 0)],
+            r[(2, 1)],
+            r[(2, 2)],
+            t.z, //
+            0.0,
+            0.0,
+            0.0,
+            1.0,
         ]
     }
 

@@ -96,8 +96,9 @@ impl Simulation {
         let len = tip.norm();
         let shaft = if len > 0.0 { tip / len } else { Vector3::z() };
         // Base orientation: the tool above the pivot, tip pointing down (-Z tracker).
-        let base = Rotation3::rotation_between(&shaft, &-Vector3::z())
-            .unwrap_or_else(|| Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+        let base = Rotation3::rotation_between(&shaft, &-Vector3::z()).unwrap_or_else(|| {
+            Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
         let cos_max = self.cone_deg.to_radians().cos();
         let rot_noise = Normal::new(0.0, self.rot_noise_deg.to_radians()).expect("finite noise");
         let t_noise = Normal::new(0.0, self.noise).expect("finite noise");
@@ -129,7 +130,8 @@ impl Simulation {
                 );
             let slip = rng.random::<f64>() < self.outlier_fraction;
             if slip {
-                let size = self.slip_range.0 + rng.random::<f64>() * (self.slip_range.1 - self.slip_range.0);
+                let size = self.slip_range.0
+                    + rng.random::<f64>() * (self.slip_range.1 - self.slip_range.0);
                 t_meas += random_unit(&mut rng) * size;
             }
             poses.push(Pose::from_rotation(&r_meas, t_meas).expect("finite simulated pose"));

@@ -63,18 +63,21 @@ impl<W: Frame> Solution<W> {
         let s_rr = acc.s_rr();
         let motion = Motion::from_s_rr(&s_rr, acc.len());
         check_motion(&motion, n)?;
-        let eig = SymmetricEigen::new(s_rr);
-        let max_ev = eig.eigenvalues.max();
-        if eig.eigenvalues.min() <= max_ev * 1e-14 {
+        // Cholesky, not the eigen-decomposition: with two nearly equal eigenvalues (a
+        // symmetric cone) the eigenvectors are ill-determined and V D^-1 V^T loses
+        // digits, while the Cholesky solve stays at machine precision.
+        let eig_min = s_rr.symmetric_eigenvalues().min();
+        if eig_min <= s_rr.amax() * 1e-14 {
             return Err(CalibrationError::Singular(
                 "the rotation sums have no inverse".into(),
             ));
         }
-        let inv = eig.eigenvectors
-            * Matrix3::from_diagonal(&eig.eigenvalues.map(|l| 1.0 / l))
-            * eig.eigenvectors.transpose();
+        let chol = s_rr.cholesky().ok_or_else(|| {
+            CalibrationError::Singular("the rotation sums are not positive definite".into())
+        })?;
+        let inv = chol.inverse();
         let inv = (inv + inv.transpose()) * 0.5;
-        let tip = -(inv * acc.s_rt());
+        let tip = -chol.solve(acc.s_rt());
         let rbar = acc.mean_rotation();
         let pivot = rbar * tip + acc.mean_translation();
         let sum_squares = (acc.s_tt() + tip.dot(acc.s_rt())).max(0.0);
@@ -83,7 +86,8 @@ impl<W: Frame> Solution<W> {
         let mut cov = Matrix6::zeros();
         cov.fixed_view_mut::<3, 3>(0, 0).copy_from(&pivot_block);
         cov.fixed_view_mut::<3, 3>(0, 3).copy_from(&cross);
-        cov.fixed_view_mut::<3, 3>(3, 0).copy_from(&cross.transpose());
+        cov.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&cross.transpose());
         cov.fixed_view_mut::<3, 3>(3, 3).copy_from(&inv);
         Ok(Solution {
             tip: Point::from_vector(tip),
@@ -106,7 +110,9 @@ impl<W: Frame> Solution<W> {
 /// t_i` for all poses and solve in the least-squares sense, here by Householder QR of
 /// the augmented matrix `[A | b]` (never the normal equations). Memory is O(n); this is
 /// the reference the streaming estimator is tested against.
-pub fn one_step_stacked<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<Solution<W>, CalibrationError> {
+pub fn one_step_stacked<W: Frame>(
+    poses: &[Pose<Tool, W>],
+) -> Result<Solution<W>, CalibrationError> {
     let mut acc = Accumulator::<W>::new();
     for p in poses {
         acc.add(p);

@@ -1,0 +1,233 @@
+//! The streaming estimator against the stacked one-step reference, and the reported
+//! uncertainty against ground truth from simulation.
+
+use nalgebra::{Rotation3, Vector3};
+use pivotcal_core::{
+    one_step_stacked, Accumulator, Calibration, CalibrationError, Pose, Simulation, Solution, Tool,
+    Tracker,
+};
+
+fn rel(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    (a - b).norm() / b.norm().max(1e-300)
+}
+
+fn datasets() -> Vec<(String, Vec<Pose<Tool, Tracker>>)> {
+    let mut out = Vec::new();
+    for (seed, cone, noise, rot, n, slips) in [
+        (1, 30.0, 0.2, 0.02, 500, 0.0),
+        (2, 10.0, 0.2, 0.0, 100, 0.0),
+        (3, 45.0, 1.0, 0.1, 3000, 0.0),
+        (4, 20.0, 0.05, 0.03, 30, 0.0),
+        (5, 30.0, 0.2, 0.02, 1000, 0.3),
+    ] {
+        let sim = Simulation {
+            poses: n,
+            cone_deg: cone,
+            noise,
+            rot_noise_deg: rot,
+            outlier_fraction: slips,
+            seed,
+            ..Simulation::default()
+        };
+        out.push((format!("{sim:?}"), sim.generate().poses));
+    }
+    // Metres instead of millimetres, far from the tracker origin.
+    let sim = Simulation {
+        noise: 0.0002,
+        tip: [0.01, 0.02, -0.15],
+        pivot: [2.5, -3.0, 1.2],
+        seed: 9,
+        ..Simulation::default()
+    };
+    out.push(("metres".into(), sim.generate().poses));
+    out
+}
+
+#[test]
+fn streaming_agrees_with_stacked_qr_to_1e9() {
+    for (name, poses) in datasets() {
+        let stacked = one_step_stacked(&poses).unwrap();
+        let mut acc = Accumulator::new();
+        for p in &poses {
+            acc.add(p);
+        }
+        let streamed = Solution::from_accumulator(&acc).unwrap();
+        let et = rel(&streamed.tip.coords, &stacked.tip.coords);
+        let ep = rel(&streamed.pivot.coords, &stacked.pivot.coords);
+        assert!(
+            et < 1e-9 && ep < 1e-9,
+            "{name}: tip rel {et:e}, pivot rel {ep:e}"
+        );
+        let cov_err = (streamed.unscaled_covariance - stacked.unscaled_covariance).amax()
+            / stacked.unscaled_covariance.amax();
+        assert!(cov_err < 1e-8, "{name}: covariance rel {cov_err:e}");
+        let ss = (streamed.sum_squares - stacked.sum_squares).abs() / stacked.sum_squares;
+        assert!(ss < 1e-6, "{name}: sum of squares rel {ss:e}");
+    }
+}
+
+#[test]
+fn merged_halves_equal_whole() {
+    for (name, poses) in datasets() {
+        let mut whole = Accumulator::new();
+        poses.iter().for_each(|p| whole.add(p));
+        for split in [1, poses.len() / 3, poses.len() / 2, poses.len() - 1] {
+            let (a, b) = poses.split_at(split);
+            let mut left = Accumulator::new();
+            let mut right = Accumulator::new();
+            a.iter().for_each(|p| left.add(p));
+            b.iter().for_each(|p| right.add(p));
+            left.merge(&right);
+            let s1 = Solution::from_accumulator(&whole).unwrap();
+            let s2 = Solution::from_accumulator(&left).unwrap();
+            let e = rel(&s1.tip.coords, &s2.tip.coords);
+            assert!(e < 1e-10, "{name} split {split}: {e:e}");
+            assert!(
+                rel(&s1.pivot.coords, &s2.pivot.coords) < 1e-10,
+                "{name} split {split}"
+            );
+        }
+    }
+}
+
+#[test]
+fn noise_free_recovers_truth_exactly() {
+    let sim = Simulation {
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        poses: 50,
+        ..Simulation::default()
+    };
+    let rec = sim.generate::<Tracker>();
+    let cal = Calibration::from_poses(&rec.poses).unwrap();
+    assert!(
+        (cal.tip.coords - rec.tip.coords).norm() < 1e-9,
+        "{:?} vs {:?}",
+        cal.tip,
+        rec.tip
+    );
+    assert!((cal.pivot.coords - rec.pivot.coords).norm() < 1e-9);
+    assert!(cal.figures.max_distance < 1e-9);
+}
+
+/// The reported 95% ellipsoid must contain the true tip in about 95% of recordings: a
+/// real coverage test of the covariance (position noise only, where the plain formula is
+/// exact), over 300 independent simulated recordings.
+#[test]
+fn tip_ellipsoid_covers_truth_95_percent() {
+    let trials = 300;
+    let mut inside = 0;
+    for seed in 0..trials {
+        let sim = Simulation {
+            poses: 60,
+            cone_deg: 25.0,
+            noise: 0.3,
+            rot_noise_deg: 0.0,
+            seed: 1000 + seed,
+            ..Simulation::default()
+        };
+        let rec = sim.generate::<Tracker>();
+        let cal = Calibration::from_poses(&rec.poses).unwrap();
+        let e = cal.tip_ellipsoid(0.95);
+        let d = cal.tip.coords - rec.tip.coords;
+        let m2 = d.dot(&(cal.tip_covariance.try_inverse().unwrap() * d));
+        if m2 <= e.radius_squared {
+            inside += 1;
+        }
+    }
+    let frac = inside as f64 / trials as f64;
+    assert!((0.90..=0.99).contains(&frac), "coverage {frac}");
+}
+
+/// Residual figures follow their definitions, checked on a hand-made case.
+#[test]
+fn figures_match_definitions() {
+    // Two-pose-style check with known residuals: use exact poses then shift one.
+    let sim = Simulation {
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        poses: 40,
+        ..Simulation::default()
+    };
+    let rec = sim.generate::<Tracker>();
+    let cal = Calibration::from_poses(&rec.poses).unwrap();
+    let mut sum_sq = 0.0;
+    let mut sum = 0.0;
+    let mut max: f64 = 0.0;
+    for p in &rec.poses {
+        let r = cal.residual(p);
+        sum_sq += r.norm_squared();
+        sum += r.norm();
+        max = max.max(r.norm());
+    }
+    let n = rec.poses.len() as f64;
+    assert!((cal.figures.rms_component - (sum_sq / (3.0 * n)).sqrt()).abs() < 1e-12);
+    assert!((cal.figures.rms_distance - (sum_sq / n).sqrt()).abs() < 1e-12);
+    assert!((cal.figures.mean_distance - sum / n).abs() < 1e-12);
+    assert!((cal.figures.max_distance - max).abs() < 1e-12);
+}
+
+fn poses_about_axis(axis: Vector3<f64>, n: usize) -> Vec<Pose<Tool, Tracker>> {
+    let tip = Vector3::new(1.0, 2.0, 150.0);
+    let pivot = Vector3::new(10.0, 20.0, 30.0);
+    (0..n)
+        .map(|i| {
+            let r =
+                Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), i as f64 * 0.05);
+            Pose::from_rotation(&r, pivot - r * tip).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn refuses_single_axis_and_names_it() {
+    let axis = Vector3::new(0.0, 0.6, 0.8);
+    let err = Calibration::from_poses(&poses_about_axis(axis, 40)).unwrap_err();
+    match err {
+        CalibrationError::SingleAxis { axis: a, .. } => {
+            let a = Vector3::from(a);
+            assert!(a.dot(&axis).abs() > 0.9999, "axis {a:?}");
+        }
+        other => panic!("expected single-axis refusal, got {other:?}"),
+    }
+}
+
+#[test]
+fn refuses_same_orientation_in_any_units() {
+    for scale in [1.0, 1000.0, 0.001] {
+        let r = Rotation3::from_euler_angles(0.1, 0.2, 0.3);
+        let poses: Vec<_> = (0..20)
+            .map(|i| {
+                let jitter = Rotation3::from_euler_angles(1e-4 * (i % 3) as f64, 0.0, 0.0);
+                Pose::<Tool, Tracker>::from_rotation(
+                    &(jitter * r),
+                    Vector3::new(1.0, 2.0, i as f64 * 0.01) * scale,
+                )
+                .unwrap()
+            })
+            .collect();
+        let err = Calibration::from_poses(&poses).unwrap_err();
+        assert!(
+            matches!(err, CalibrationError::SameOrientation { .. }),
+            "{err:?}"
+        );
+    }
+}
+
+#[test]
+fn refuses_too_few_poses() {
+    let poses = poses_about_axis(Vector3::x(), 1);
+    assert!(matches!(
+        Calibration::from_poses(&poses).unwrap_err(),
+        CalibrationError::TooFewPoses { found: 1, .. }
+    ));
+    // Two poses always share a rotation axis: the tip along it is unobservable.
+    let two = vec![
+        Pose::<Tool, Tracker>::from_rotation(&Rotation3::identity(), Vector3::zeros()).unwrap(),
+        Pose::from_rotation(&Rotation3::from_euler_angles(0.3, 0.2, 0.1), Vector3::x()).unwrap(),
+    ];
+    assert!(matches!(
+        Calibration::from_poses(&two).unwrap_err(),
+        CalibrationError::SingleAxis { .. }
+    ));
+}
