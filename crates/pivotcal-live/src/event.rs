@@ -1,0 +1,88 @@
+//! What a live source reports: poses, and plain-words news about the connection.
+
+use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+/// One pose of the selected tool as it arrived.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LivePose {
+    /// Time of the pose in seconds: the sender's timestamp when it sent one (OpenIGTLink
+    /// header, VRPN message time), otherwise the local time of arrival (Unix seconds).
+    pub time: f64,
+    /// Local time of arrival, Unix seconds.
+    pub received: f64,
+    /// Which device (OpenIGTLink device or TDATA element, VRPN sender/sensor) it is.
+    pub device: String,
+    /// The tool's pose in the tracker frame.
+    pub pose: Pose<Tool, Tracker>,
+    /// The reference's pose paired with it, when a reference was asked for.
+    pub reference: Option<PairedReference>,
+}
+
+/// The latest reference pose paired with a tool pose (same stream, no older than the
+/// stated limit).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairedReference {
+    /// The reference's pose in the tracker frame.
+    pub pose: Pose<Reference, Tracker>,
+    /// `|tool time - reference time|`, seconds.
+    pub gap: f64,
+}
+
+impl LivePose {
+    /// The tool's pose in the reference frame,
+    /// `inverse(ReferenceToTracker) * ToolToTracker`, when a reference is paired.
+    pub fn in_reference(&self) -> Option<Pose<Tool, Reference>> {
+        self.reference
+            .as_ref()
+            .map(|r| r.pose.inverse() * self.pose)
+    }
+}
+
+/// An event of a live source.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LiveEvent {
+    /// Connected (or reconnected) to the server.
+    Connected {
+        /// `host:port` and protocol.
+        peer: String,
+    },
+    /// A pose of the selected tool.
+    Pose(LivePose),
+    /// A message for the selected tool that holds no usable pose (status not OK,
+    /// invalid matrix, no reference to pair with); counted, not an error.
+    Skipped {
+        /// Device.
+        device: String,
+        /// Why.
+        reason: String,
+    },
+    /// Something the user should know (other devices seen, a message dropped for a CRC
+    /// mismatch, an unusable layout).
+    Notice(String),
+    /// The connection was lost; the source will try again unless told to stop.
+    Disconnected {
+        /// Why, in plain words.
+        reason: String,
+    },
+    /// Waiting before the next connection attempt.
+    Reconnecting {
+        /// 1-based attempt number.
+        attempt: u32,
+        /// Seconds until the attempt.
+        delay_seconds: f64,
+    },
+    /// The source gave up (reconnection attempts exhausted); no more events follow.
+    GaveUp {
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Now, in Unix seconds.
+pub fn unix_now() -> f64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
