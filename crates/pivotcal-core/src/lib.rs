@@ -33,21 +33,28 @@
 #![deny(missing_docs)]
 
 pub mod accumulator;
+pub mod crb;
 pub mod error;
 pub mod figures;
 pub mod frame;
 pub mod motion;
+pub mod noise;
 pub mod point;
 pub mod pose;
+pub mod robust;
 pub mod simulate;
 pub mod solution;
+pub mod weighted;
 
 pub use accumulator::Accumulator;
 pub use error::CalibrationError;
 pub use figures::{ErrorFigures, ResidualStats};
 pub use frame::{Frame, Reference, Tool, Tracker};
 pub use motion::Motion;
+pub use noise::{NoiseEstimator, NoiseFit, NoiseModel};
 pub use point::Point;
 pub use pose::{Pose, PoseError};
+pub use robust::{AutoPass, MEstimator, RobustConfig, RobustFit};
 pub use simulate::{SimulatedRecording, Simulation};
 pub use solution::{one_step_stacked, Calibration, Ellipsoid, Solution};
+pub use weighted::{weighted, WeightedFit};

@@ -1,0 +1,284 @@
+//! The pose noise model and its streaming estimate from the residuals.
+//!
+//! A tracker's pose error has two parts: translation noise (standard deviation `s_t`
+//! per coordinate) and rotation noise (`s_r` radians per axis, applied in the tracker
+//! frame). A long tool turns the second into millimetres at the tip, so the residual of
+//! pose `i` has covariance
+//!
+//! ```text
+//! Sigma_i = s_t^2 I + s_r^2 B_i B_i^T,   B_i = [R_i tip]x = R_i [tip]x R_i^T
+//! ```
+//!
+//! (issue 3; the same model underlies the Cramér–Rao bound in [`crate::crb`]). The
+//! rotation part is largest across the line from the pivot to the tool and vanishes
+//! along it, so the plain one-step covariance `sigma^2 (A^T A)^{-1}`, which assumes
+//! `Sigma_i = sigma^2 I`, is wrong in shape once `s_r |tip|` is comparable to `s_t`: its
+//! 95% ellipsoid then covers the truth far less often than 95% of the time.
+//!
+//! [`NoiseEstimator`] fixes that in the CLI's second pass (the residual pass, O(1)
+//! memory): it estimates `s_t^2` and `s_r^2` by the method of moments, with the exact
+//! expectations of the least-squares residuals (leverage included, so no bias at small
+//! `n`), and returns the covariance of the least-squares estimate under that model,
+//! `P (s_t^2 A^T A + s_r^2 G) P` with `P = (A^T A)^{-1}`, a model-based sandwich. With
+//! no rotation noise it reduces to the plain formula.
+
+use crate::frame::{Frame, Tool};
+use crate::pose::Pose;
+use crate::solution::Solution;
+use nalgebra::{Matrix3, Matrix6, Vector3};
+use std::marker::PhantomData;
+
+/// The two noise levels of a tracker's poses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoiseModel {
+    /// Translation noise, standard deviation per coordinate (input units).
+    pub trans_sd: f64,
+    /// Rotation noise, standard deviation per axis (radians).
+    pub rot_sd: f64,
+}
+
+impl NoiseModel {
+    /// A model from a translation standard deviation (input units) and a rotation
+    /// standard deviation in degrees (how trackers' data sheets state it).
+    pub fn from_degrees(trans_sd: f64, rot_sd_deg: f64) -> Self {
+        NoiseModel {
+            trans_sd,
+            rot_sd: rot_sd_deg.to_radians(),
+        }
+    }
+
+    /// The covariance of the residual `R tip + t - pivot` of one pose with rotation `r`:
+    /// `s_t^2 I + s_r^2 [R tip]x [R tip]x^T` (tracker frame).
+    pub fn residual_covariance(&self, r: &Matrix3<f64>, tip: &Vector3<f64>) -> Matrix3<f64> {
+        let v = r * tip;
+        Matrix3::identity() * self.trans_sd.powi(2) + cross_outer(&v) * self.rot_sd.powi(2)
+    }
+
+    /// The rotation noise in degrees.
+    pub fn rot_sd_deg(&self) -> f64 {
+        self.rot_sd.to_degrees()
+    }
+}
+
+/// `[v]x [v]x^T = |v|^2 I - v v^T`.
+#[inline]
+pub(crate) fn cross_outer(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::identity() * v.norm_squared() - v * v.transpose()
+}
+
+/// `J^T M J` for the Jacobian `J = [-I | R]` of a residual with respect to
+/// `[pivot; tip]`.
+#[inline]
+pub(crate) fn jt_m_j(r: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix6<f64> {
+    let mr = m * r;
+    let mut out = Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0).copy_from(m);
+    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-mr));
+    out.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(-mr.transpose()));
+    out.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(r.transpose() * mr));
+    out
+}
+
+/// The noise levels and the honest covariance of a least-squares solution.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NoiseFit {
+    /// Estimated noise levels.
+    pub model: NoiseModel,
+    /// Covariance of `[pivot; tip]` under the fitted model (squared input units).
+    pub covariance: Matrix6<f64>,
+    /// Poses in the fit.
+    pub poses: u64,
+    /// Sum of squared residual lengths.
+    pub sum_squares: f64,
+}
+
+/// Streaming estimate of `s_t` and `s_r` from the residuals of a least-squares
+/// solution, and the covariance of that solution under the estimated model.
+///
+/// Feed it exactly the poses of the solve (the CLI's second pass). Memory is O(1).
+///
+/// The moment equations are exact for the linearised model: with the residual vector
+/// `e = (I - H) eps`, `E[sum |e_i|^2] = s_t^2 (3n - 6) + s_r^2 (sum tr(B_i B_i^T) -
+/// tr(P G))` and, for the component along `u_i = R_i tip / |tip|` (where the rotation
+/// noise does not act), `E[sum (u_i . e_i)^2] = s_t^2 (n - tr(P K)) + s_r^2 tr(P K P G)`,
+/// with `G = sum J_i^T B_i B_i^T J_i`, `K = sum J_i^T u_i u_i^T J_i`.
+#[derive(Clone, Debug)]
+pub struct NoiseEstimator<W: Frame> {
+    tip: Vector3<f64>,
+    pivot: Vector3<f64>,
+    p: Matrix6<f64>,
+    n: u64,
+    s_tot: f64,
+    s_par: f64,
+    trace_b: f64,
+    g: Matrix6<f64>,
+    k: Matrix6<f64>,
+    frame: PhantomData<W>,
+}
+
+impl<W: Frame> NoiseEstimator<W> {
+    /// Starts the residual pass for `solution`.
+    pub fn new(solution: &Solution<W>) -> Self {
+        Self::from_parts(
+            solution.tip.coords,
+            solution.pivot.coords,
+            solution.unscaled_covariance,
+        )
+    }
+
+    /// Starts from a tip, pivot and `P = (A^T A)^{-1}` (unknowns `[pivot; tip]`).
+    pub fn from_parts(tip: Vector3<f64>, pivot: Vector3<f64>, p: Matrix6<f64>) -> Self {
+        NoiseEstimator {
+            tip,
+            pivot,
+            p,
+            n: 0,
+            s_tot: 0.0,
+            s_par: 0.0,
+            trace_b: 0.0,
+            g: Matrix6::zeros(),
+            k: Matrix6::zeros(),
+            frame: PhantomData,
+        }
+    }
+
+    /// Adds one pose of the solve; returns its residual vector.
+    #[inline]
+    pub fn add(&mut self, pose: &Pose<Tool, W>) -> Vector3<f64> {
+        let r = pose.rotation();
+        let v = r * self.tip;
+        let res = v + pose.translation() - self.pivot;
+        self.n += 1;
+        self.s_tot += res.norm_squared();
+        let len2 = v.norm_squared();
+        if len2 > 0.0 {
+            let u = v / len2.sqrt();
+            self.s_par += u.dot(&res).powi(2);
+            let bb = cross_outer(&v);
+            self.trace_b += bb.trace();
+            self.g += jt_m_j(r, &bb);
+            self.k += jt_m_j(r, &(u * u.transpose()));
+        }
+        res
+    }
+
+    /// Combines the passes over two parts of the same solve.
+    pub fn merge(&mut self, other: &Self) {
+        self.n += other.n;
+        self.s_tot += other.s_tot;
+        self.s_par += other.s_par;
+        self.trace_b += other.trace_b;
+        self.g += other.g;
+        self.k += other.k;
+    }
+
+    /// Poses seen.
+    pub fn len(&self) -> u64 {
+        self.n
+    }
+
+    /// True when no pose was added.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Solves the moment equations (clamped to non-negative variances) and returns the
+    /// model with the covariance of the solution under it.
+    pub fn finish(&self) -> NoiseFit {
+        let n = self.n as f64;
+        let p = &self.p;
+        let dof = (3.0 * n - 6.0).max(1.0);
+        let pg = p * self.g;
+        let pk = p * self.k;
+        let a11 = dof;
+        let a12 = self.trace_b - pg.trace();
+        let a21 = n - pk.trace();
+        let a22 = (pk * pg).trace();
+        let det = a11 * a22 - a12 * a21;
+        let mut st2 = self.s_tot / dof;
+        let mut sr2 = 0.0;
+        if self.trace_b > 0.0 && det.abs() > 1e-12 * (a11 * a22).abs().max(1e-300) {
+            let x = (self.s_tot * a22 - a12 * self.s_par) / det;
+            let y = (a11 * self.s_par - a21 * self.s_tot) / det;
+            if x >= 0.0 && y >= 0.0 {
+                st2 = x;
+                sr2 = y;
+            } else if y < 0.0 {
+                st2 = self.s_tot / dof;
+                sr2 = 0.0;
+            } else if a12 > 0.0 {
+                st2 = 0.0;
+                sr2 = self.s_tot / a12;
+            }
+        }
+        let cov = p * st2 + p * self.g * p * sr2;
+        NoiseFit {
+            model: NoiseModel {
+                trans_sd: st2.sqrt(),
+                rot_sd: sr2.sqrt(),
+            },
+            covariance: (cov + cov.transpose()) * 0.5,
+            poses: self.n,
+            sum_squares: self.s_tot,
+        }
+    }
+}
+
+/// Fits the noise model to the residuals of `solution` over `poses` (in memory).
+pub fn fit_noise<W: Frame>(solution: &Solution<W>, poses: &[Pose<Tool, W>]) -> NoiseFit {
+    let mut est = NoiseEstimator::new(solution);
+    for p in poses {
+        est.add(p);
+    }
+    est.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Accumulator, Simulation, Tracker};
+
+    fn fit(sim: &Simulation) -> NoiseFit {
+        let rec = sim.generate::<Tracker>();
+        let mut acc = Accumulator::new();
+        for p in &rec.poses {
+            acc.add(p);
+        }
+        let sol = Solution::from_accumulator(&acc).unwrap();
+        fit_noise(&sol, &rec.poses)
+    }
+
+    #[test]
+    fn recovers_the_simulated_noise_levels() {
+        // Truth: 0.2 mm and 0.1 deg (0.35 mm at the 200 mm tip).
+        let mut st = 0.0;
+        let mut sr = 0.0;
+        let trials = 20;
+        for seed in 0..trials {
+            let f = fit(&Simulation {
+                poses: 400,
+                rot_noise_deg: 0.1,
+                seed,
+                ..Simulation::default()
+            });
+            st += f.model.trans_sd / trials as f64;
+            sr += f.model.rot_sd_deg() / trials as f64;
+        }
+        assert!((st - 0.2).abs() < 0.01, "s_t {st}");
+        assert!((sr - 0.1).abs() < 0.006, "s_r {sr}");
+    }
+
+    #[test]
+    fn without_rotation_noise_it_is_the_plain_estimate() {
+        let f = fit(&Simulation {
+            poses: 1000,
+            rot_noise_deg: 0.0,
+            seed: 3,
+            ..Simulation::default()
+        });
+        assert!((f.model.trans_sd - 0.2).abs() < 0.01, "{:?}", f.model);
+        assert!(f.model.rot_sd_deg() < 0.02, "{:?}", f.model);
+    }
+}

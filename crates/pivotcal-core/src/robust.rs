@@ -1,0 +1,971 @@
+//! Calibration that survives slips: the tip leaving the divot for a moment.
+//!
+//! A slipped pose satisfies `R_i tip + t_i = pivot + s_i` with an unknown slip `s_i`,
+//! so it tells nothing about the tip and pulls a least-squares answer by `|s_i|/n`
+//! times the leverage. Four ways to deal with it:
+//!
+//! - [`AutoPass`] (`--robust auto`, the CLI default): least squares, then a residual pass
+//!   in O(1) memory that estimates the noise model ([`crate::noise`]) and a robust
+//!   scale (the median residual distance, from a log-spaced histogram), and looks for
+//!   any pose beyond [`DETECT_FACTOR`] times that median, a distance that clean Gaussian
+//!   data exceed with probability below `1e-9` per pose (so essentially never, even at a
+//!   million poses). Clean data: every pose kept, the plain one-step answer, with the
+//!   covariance of the fitted noise model. Otherwise [`AutoPass::refine`] runs
+//!   [`ransac`] on the poses in memory.
+//! - [`ransac`]: hypotheses from random minimal sets of three poses (two poses leave the
+//!   tip along their relative rotation axis free), scored by the least quantile of
+//!   squares (Rousseeuw 1984) unless the user gives a distance threshold (then by MSAC,
+//!   Torr & Zisserman 2000), with enough iterations for a stated confidence at the
+//!   observed inlier ratio (Fischler & Bolles 1981); deterministic for a seed. The
+//!   winner is refitted by least squares on its inliers, and the inliers re-judged with
+//!   the fitted noise model at its 99.9% limit until the set is stable.
+//! - [`irls`]: an M-estimator (Tukey's biweight or Huber) by iteratively reweighted least
+//!   squares (Holland & Welsch 1977), started from the least-quantile-of-squares fit
+//!   because Tukey's estimator needs a good start.
+//! - [`sigma3`]: PLUS / IGSIO's rule for users who need its numbers
+//!   (`igsioMath::LSQRMinimize` and `RemoveOutliersFromLSQR`, called by
+//!   `vtkIGSIOPivotCalibrationAlgo`): repeatedly solve, and drop every *equation row*
+//!   (one coordinate of one pose) whose residual is at least 3 population standard
+//!   deviations from the mean row residual, until none is dropped or no more than 8
+//!   rows remain.
+
+use crate::accumulator::Accumulator;
+use crate::error::CalibrationError;
+use crate::figures::ResidualStats;
+use crate::frame::{Frame, Tool};
+use crate::motion::Motion;
+use crate::noise::{NoiseEstimator, NoiseFit, NoiseModel};
+use crate::point::Point;
+use crate::pose::Pose;
+use crate::solution::{check_motion, Calibration, Solution};
+use crate::weighted::{set_covariance, weighted_solve};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+/// A pose whose distance exceeds this multiple of the median distance makes
+/// [`AutoPass`] suspect slips. For isotropic Gaussian residuals the median distance is
+/// `1.538 s` and `P(d > 6 * 1.538 s) = P(chi2_3 > 85) < 1e-17`; when rotation noise
+/// makes the residuals nearly two-dimensional the median is `1.177 s'` and the tail
+/// `exp(-(6 * 1.177)^2 / 2) < 1e-10`. Either way a clean million-pose recording
+/// triggers it with probability below `1e-4`.
+pub const DETECT_FACTOR: f64 = 6.0;
+
+/// The inlier limit of the refined robust fits: a pose is an inlier when its squared
+/// Mahalanobis distance under the fitted noise model is below the chi-square(3)
+/// quantile at this level.
+pub const INLIER_LEVEL: f64 = 0.999;
+
+/// Fraction of poses whose distance the least-quantile-of-squares score takes (0.4: the
+/// fit tolerates up to 60% slips).
+pub const LQS_QUANTILE: f64 = 0.4;
+
+/// Settings shared by the robust estimators.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RobustConfig {
+    /// Seed of the random minimal sets: the same seed gives the same answer.
+    pub seed: u64,
+    /// A tip-to-pivot distance (input units) beyond which a pose is an outlier; `None`
+    /// derives the limit from the data.
+    pub threshold: Option<f64>,
+    /// Probability of drawing at least one all-inlier minimal set (RANSAC's stopping
+    /// rule).
+    pub confidence: f64,
+    /// Upper bound on RANSAC hypotheses.
+    pub max_iterations: usize,
+    /// The consensus must hold at least this fraction of the poses, or the data are
+    /// refused (no consensus).
+    pub min_inlier_fraction: f64,
+}
+
+impl Default for RobustConfig {
+    fn default() -> Self {
+        RobustConfig {
+            seed: 0,
+            threshold: None,
+            confidence: 0.999,
+            max_iterations: 2000,
+            min_inlier_fraction: 0.25,
+        }
+    }
+}
+
+/// The M-estimator of [`irls`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MEstimator {
+    /// Tukey's biweight, `w = (1 - (u/c)^2)^2` for `u < c`, else 0, with `c = 5` noise
+    /// standard deviations of distance: redescending, so slips get no weight at all.
+    Tukey,
+    /// Huber, `w = min(1, k/u)` with `k = 2.5`: monotone, so no start is needed, but
+    /// slips keep a little weight.
+    Huber,
+}
+
+/// A robust calibration: the calibration of the poses kept, and which were not.
+#[derive(Clone, Debug)]
+pub struct RobustFit<W: Frame> {
+    /// The calibration of the poses used (covariance under the fitted noise model).
+    pub calibration: Calibration<W>,
+    /// 0-based indices of the poses not used, ascending.
+    pub outliers: Vec<usize>,
+    /// Why those poses were rejected, in plain words (empty when none were).
+    pub reason: String,
+    /// The distance limit used, when one applies to all poses (input units).
+    pub threshold: Option<f64>,
+    /// The noise model fitted to the poses used.
+    pub noise: NoiseModel,
+    /// Robust iterations (RANSAC hypotheses, IRLS or rejection rounds).
+    pub iterations: usize,
+    /// The robust method's CLI name (`none`, `auto`, `ransac`, `irls`, `sigma3`).
+    pub robust: &'static str,
+}
+
+/// Builds a calibration of `solution` over the poses it used, with the covariance of
+/// the fitted noise model, in one pass.
+fn calibrate_subset<W: Frame>(
+    solution: Solution<W>,
+    poses: &[Pose<Tool, W>],
+    used: impl Fn(usize) -> bool,
+) -> (Calibration<W>, NoiseFit) {
+    let mut est = NoiseEstimator::new(&solution);
+    let mut stats = ResidualStats::new();
+    for (i, p) in poses.iter().enumerate() {
+        if used(i) {
+            let r = est.add(p);
+            stats.add(&r);
+        }
+    }
+    let fit = est.finish();
+    let mut cal = Calibration::new(solution, &stats);
+    set_covariance(&mut cal, &fit.covariance);
+    (cal, fit)
+}
+
+/// Least squares over the poses where `mask` is true (streaming solver).
+fn solve_mask<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    mask: &[bool],
+) -> Result<Solution<W>, CalibrationError> {
+    let mut acc = Accumulator::new();
+    for (p, &m) in poses.iter().zip(mask) {
+        if m {
+            acc.add(p);
+        }
+    }
+    Solution::from_accumulator(&acc)
+}
+
+#[inline]
+fn distance<W: Frame>(tip: &Vector3<f64>, pivot: &Vector3<f64>, p: &Pose<Tool, W>) -> f64 {
+    (p.rotation() * tip + p.translation() - pivot).norm()
+}
+
+/// A log-spaced histogram of distances, for a streaming median (relative precision
+/// 0.5%, any unit from 1e-17 to 1e17, 64 KiB).
+#[derive(Clone, Debug)]
+struct LogHistogram {
+    counts: Vec<u64>,
+    zeros: u64,
+    n: u64,
+}
+
+const HIST_LN_MIN: f64 = -40.0;
+const HIST_WIDTH: f64 = 0.01;
+const HIST_BINS: usize = 8000;
+
+impl LogHistogram {
+    fn new() -> Self {
+        LogHistogram {
+            counts: vec![0; HIST_BINS],
+            zeros: 0,
+            n: 0,
+        }
+    }
+
+    fn add(&mut self, d: f64) {
+        self.n += 1;
+        if d.is_nan() || d <= 0.0 {
+            self.zeros += 1;
+            return;
+        }
+        let b = ((d.ln() - HIST_LN_MIN) / HIST_WIDTH).floor();
+        let b = b.clamp(0.0, (HIST_BINS - 1) as f64) as usize;
+        self.counts[b] += 1;
+    }
+
+    fn merge(&mut self, other: &Self) {
+        self.n += other.n;
+        self.zeros += other.zeros;
+        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
+            *a += b;
+        }
+    }
+
+    /// The `q` quantile (bin centre).
+    fn quantile(&self, q: f64) -> f64 {
+        let target = (q * self.n as f64).ceil() as u64;
+        let mut cum = self.zeros;
+        if cum >= target.max(1) {
+            return 0.0;
+        }
+        for (b, &c) in self.counts.iter().enumerate() {
+            cum += c;
+            if cum >= target {
+                return (HIST_LN_MIN + (b as f64 + 0.5) * HIST_WIDTH).exp();
+            }
+        }
+        f64::INFINITY
+    }
+}
+
+/// The default robust method as a sequence of streaming steps, so that clean data need
+/// only two passes and O(1) memory (`--robust auto`).
+///
+/// ```
+/// use pivotcal_core::{Accumulator, Simulation, Solution, Tracker};
+/// use pivotcal_core::robust::{AutoPass, RobustConfig};
+/// let rec = Simulation::default().generate::<Tracker>();
+/// let mut acc = Accumulator::new();
+/// for p in &rec.poses { acc.add(p); }                  // pass 1
+/// let mut pass = AutoPass::new(Solution::from_accumulator(&acc).unwrap());
+/// for p in &rec.poses { pass.add(p); }                 // pass 2
+/// let fit = if pass.needs_poses() {
+///     pass.refine(&rec.poses, &RobustConfig::default()).unwrap() // only with slips
+/// } else {
+///     pass.finish()
+/// };
+/// assert!(fit.outliers.is_empty());
+/// ```
+#[derive(Clone, Debug)]
+pub struct AutoPass<W: Frame> {
+    solution: Solution<W>,
+    noise: NoiseEstimator<W>,
+    stats: ResidualStats,
+    hist: LogHistogram,
+}
+
+impl<W: Frame> AutoPass<W> {
+    /// Starts the residual pass for the least-squares solution of all poses.
+    pub fn new(solution: Solution<W>) -> Self {
+        AutoPass {
+            noise: NoiseEstimator::new(&solution),
+            solution,
+            stats: ResidualStats::new(),
+            hist: LogHistogram::new(),
+        }
+    }
+
+    /// Adds one pose (in the order of pass 1); returns its residual vector.
+    pub fn add(&mut self, pose: &Pose<Tool, W>) -> Vector3<f64> {
+        let r = self.noise.add(pose);
+        let d = self.stats.add(&r);
+        self.hist.add(d);
+        r
+    }
+
+    /// Combines the passes over two parts of the recording.
+    pub fn merge(&mut self, other: &Self) {
+        self.noise.merge(&other.noise);
+        self.stats.merge(&other.stats);
+        self.hist.merge(&other.hist);
+    }
+
+    /// The robust scale: the median tip-to-pivot distance of the least-squares fit.
+    pub fn median_distance(&self) -> f64 {
+        self.hist.quantile(0.5)
+    }
+
+    /// The distance beyond which a pose is suspect: [`DETECT_FACTOR`] times the median.
+    pub fn detection_limit(&self) -> f64 {
+        DETECT_FACTOR * self.median_distance()
+    }
+
+    /// True when some pose lies beyond [`AutoPass::detection_limit`]: then call
+    /// [`AutoPass::refine`] with the poses; otherwise [`AutoPass::finish`] is the answer.
+    pub fn needs_poses(&self) -> bool {
+        self.stats.figures().max_distance > self.detection_limit()
+    }
+
+    /// The answer for clean data: every pose, the one-step solution, the covariance of
+    /// the fitted noise model.
+    pub fn finish(self) -> RobustFit<W> {
+        let fit = self.noise.finish();
+        let mut cal = Calibration::new(self.solution, &self.stats);
+        set_covariance(&mut cal, &fit.covariance);
+        RobustFit {
+            calibration: cal,
+            outliers: Vec::new(),
+            reason: String::new(),
+            threshold: None,
+            noise: fit.model,
+            iterations: 0,
+            robust: "auto",
+        }
+    }
+
+    /// Slips were suspected: run [`ransac`] on the poses (the same ones, in the same
+    /// order, as the passes saw).
+    pub fn refine(
+        self,
+        poses: &[Pose<Tool, W>],
+        config: &RobustConfig,
+    ) -> Result<RobustFit<W>, CalibrationError> {
+        let mut fit = ransac(poses, config)?;
+        fit.robust = "auto";
+        Ok(fit)
+    }
+}
+
+/// `--robust auto` on poses in memory: the same decisions as the streaming
+/// [`AutoPass`].
+pub fn auto<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    config: &RobustConfig,
+) -> Result<RobustFit<W>, CalibrationError> {
+    let mut acc = Accumulator::new();
+    for p in poses {
+        acc.add(p);
+    }
+    let sol = Solution::from_accumulator(&acc);
+    let sol = match sol {
+        Ok(s) => s,
+        // Degenerate over all poses: only a consensus subset could still calibrate.
+        Err(_) if poses.len() >= 6 => {
+            let mut fit = ransac(poses, config)?;
+            fit.robust = "auto";
+            return Ok(fit);
+        }
+        Err(e) => return Err(e),
+    };
+    let mut pass = AutoPass::new(sol);
+    for p in poses {
+        pass.add(p);
+    }
+    if pass.needs_poses() {
+        pass.refine(poses, config)
+    } else {
+        Ok(pass.finish())
+    }
+}
+
+/// The seed's method with the honest covariance of the fitted noise model: every pose.
+pub fn plain<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, CalibrationError> {
+    let mut acc = Accumulator::new();
+    for p in poses {
+        acc.add(p);
+    }
+    let sol = Solution::from_accumulator(&acc)?;
+    let (cal, fit) = calibrate_subset(sol, poses, |_| true);
+    Ok(RobustFit {
+        calibration: cal,
+        outliers: Vec::new(),
+        reason: String::new(),
+        threshold: None,
+        noise: fit.model,
+        iterations: 0,
+        robust: "none",
+    })
+}
+
+/// A hypothesis from three poses, or `None` when they do not determine a tip.
+fn minimal_fit<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    idx: [usize; 3],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let mut acc = Accumulator::new();
+    for &i in &idx {
+        acc.add(&poses[i]);
+    }
+    let s = Solution::from_accumulator(&acc).ok()?;
+    Some((s.tip.coords, s.pivot.coords))
+}
+
+/// Least-quantile-of-squares (or MSAC with a threshold) search over minimal sets.
+/// Returns the best tip, pivot, its score distance and the hypotheses drawn.
+fn search<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    candidates: &[usize],
+    config: &RobustConfig,
+    rng: &mut ChaCha8Rng,
+) -> Option<(Vector3<f64>, Vector3<f64>, f64, usize)> {
+    let m = candidates.len();
+    if m < 3 {
+        return None;
+    }
+    let k = ((LQS_QUANTILE * m as f64).ceil() as usize).clamp(1, m) - 1;
+    let mut scratch = vec![0.0; m];
+    let mut best: Option<(Vector3<f64>, Vector3<f64>, f64)> = None;
+    let mut needed = config.max_iterations;
+    let min_iterations = 50.min(config.max_iterations);
+    let mut drawn = 0;
+    while drawn < needed.max(min_iterations) && drawn < config.max_iterations {
+        drawn += 1;
+        let a = rng.random_range(0..m);
+        let mut b = rng.random_range(0..m - 1);
+        if b >= a {
+            b += 1;
+        }
+        let mut c = rng.random_range(0..m - 2);
+        for lo in [a.min(b), a.max(b)] {
+            if c >= lo {
+                c += 1;
+            }
+        }
+        let Some((tip, pivot)) = minimal_fit(poses, [candidates[a], candidates[b], candidates[c]])
+        else {
+            continue;
+        };
+        for (s, &i) in scratch.iter_mut().zip(candidates) {
+            *s = distance(&tip, &pivot, &poses[i]);
+        }
+        let score = match config.threshold {
+            Some(t) => scratch.iter().map(|d| d.min(t).powi(2)).sum::<f64>(),
+            None => {
+                let (_, kth, _) = scratch.select_nth_unstable_by(k, f64::total_cmp);
+                *kth
+            }
+        };
+        if best.as_ref().is_none_or(|b| score < b.2) {
+            // Inlier ratio estimate for the stopping rule.
+            let limit = config.threshold.unwrap_or(3.0 * score);
+            let inl = candidates
+                .iter()
+                .filter(|&&i| distance(&tip, &pivot, &poses[i]) <= limit)
+                .count();
+            let w = (inl as f64 / m as f64).clamp(1e-3, 1.0);
+            let denom = (1.0 - w.powi(3)).ln();
+            needed = if denom < 0.0 {
+                ((1.0 - config.confidence).ln() / denom)
+                    .ceil()
+                    .min(config.max_iterations as f64) as usize
+            } else {
+                1
+            };
+            best = Some((tip, pivot, score));
+        }
+    }
+    let (tip, pivot, score) = best?;
+    let limit = match config.threshold {
+        Some(t) => t,
+        None => 3.0 * score,
+    };
+    Some((tip, pivot, limit, drawn))
+}
+
+/// Iterates least squares on the inliers and re-judges every pose with the fitted noise
+/// model (or the user's distance) until the inlier set is stable.
+fn consensus_refit<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    mut inliers: Vec<bool>,
+    threshold: Option<f64>,
+) -> Result<(Solution<W>, Vec<bool>, NoiseModel), CalibrationError> {
+    let chi = ChiSquared::new(3.0)
+        .expect("valid dof")
+        .inverse_cdf(INLIER_LEVEL);
+    let mut last = None;
+    for _ in 0..30 {
+        let sol = solve_mask(poses, &inliers)?;
+        let mut est = NoiseEstimator::new(&sol);
+        for (p, &m) in poses.iter().zip(&inliers) {
+            if m {
+                est.add(p);
+            }
+        }
+        let model = est.finish().model;
+        let tip = sol.tip.coords;
+        let floor = (1e-12 * tip.norm().max(1.0)).powi(2);
+        let m = NoiseModel {
+            trans_sd: model.trans_sd.max(floor.sqrt()),
+            rot_sd: model.rot_sd,
+        };
+        let next: Vec<bool> = poses
+            .iter()
+            .map(|p| {
+                let r = sol.residual(p);
+                match threshold {
+                    Some(t) => r.norm() <= t,
+                    None => match m.residual_covariance(p.rotation(), &tip).try_inverse() {
+                        Some(w) => r.dot(&(w * r)) <= chi,
+                        None => false,
+                    },
+                }
+            })
+            .collect();
+        let stable = next == inliers;
+        inliers = next;
+        last = Some((sol, model));
+        if stable {
+            break;
+        }
+    }
+    let (sol, model) = last.expect("at least one round");
+    // The last judgement may have changed the set: solve once more on it.
+    let sol = if inliers.iter().filter(|&&m| m).count() == sol.poses {
+        sol
+    } else {
+        solve_mask(poses, &inliers)?
+    };
+    Ok((sol, inliers, model))
+}
+
+fn outlier_list(inliers: &[bool]) -> Vec<usize> {
+    inliers
+        .iter()
+        .enumerate()
+        .filter(|(_, &m)| !m)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// RANSAC over minimal sets of three poses with a least-squares refit on the consensus
+/// (`--robust ransac`). Refuses with [`CalibrationError::NoConsensus`] when fewer than
+/// `config.min_inlier_fraction` of the poses (or fewer than 6) agree, or when the
+/// rejected poses hold a second consensus nearly as large (two pivots in one
+/// recording).
+pub fn ransac<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    config: &RobustConfig,
+) -> Result<RobustFit<W>, CalibrationError> {
+    let n = poses.len();
+    if n < 6 {
+        return Err(CalibrationError::TooFewPoses {
+            found: n,
+            needed: 6,
+        });
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let all: Vec<usize> = (0..n).collect();
+    let (tip, pivot, limit, drawn) = search(poses, &all, config, &mut rng).ok_or_else(|| {
+        CalibrationError::NoConsensus(
+            "no three poses determine a tip: the motion is too small or degenerate".into(),
+        )
+    })?;
+    let start: Vec<bool> = poses
+        .iter()
+        .map(|p| distance(&tip, &pivot, p) <= limit)
+        .collect();
+    if start.iter().filter(|&&m| m).count() < 6 {
+        return Err(no_consensus(start.iter().filter(|&&m| m).count(), n, limit));
+    }
+    let (sol, inliers, _) = consensus_refit(poses, start, config.threshold)?;
+    let used = inliers.iter().filter(|&&m| m).count();
+    let needed = ((config.min_inlier_fraction * n as f64).ceil() as usize).max(6);
+    let max_inlier = poses
+        .iter()
+        .zip(&inliers)
+        .filter(|(_, &m)| m)
+        .map(|(p, _)| sol.residual(p).norm())
+        .fold(0.0, f64::max);
+    if used < needed {
+        return Err(no_consensus(used, n, max_inlier));
+    }
+    // A second group of poses agreeing on another pivot: refuse rather than pick one.
+    let rest: Vec<usize> = outlier_list(&inliers);
+    if rest.len() >= needed && rest.len() * 2 >= used {
+        let second = RobustConfig {
+            threshold: Some(max_inlier.max(f64::MIN_POSITIVE)),
+            max_iterations: 300,
+            ..*config
+        };
+        if let Some((t2, p2, lim2, _)) = search(poses, &rest, &second, &mut rng) {
+            let agree = rest
+                .iter()
+                .filter(|&&i| distance(&t2, &p2, &poses[i]) <= lim2)
+                .count();
+            if agree * 2 >= used && agree >= needed {
+                return Err(CalibrationError::NoConsensus(format!(
+                    "two groups of poses agree on different pivots ({used} and {agree} of {n} poses, pivots {:.3} apart): was the tip moved to another divot? Use --multi-pivot for such recordings",
+                    (p2 - sol.pivot.coords).norm()
+                )));
+            }
+        }
+    }
+    let outliers = outlier_list(&inliers);
+    let (mut cal, fit) = calibrate_subset(sol, poses, |i| inliers[i]);
+    let reason = if outliers.is_empty() {
+        String::new()
+    } else {
+        match config.threshold {
+            Some(t) => format!("tip-to-pivot distance above the threshold {t}"),
+            None => format!(
+                "tip-to-pivot distance beyond the {:.1}% limit of the fitted noise model (translation {:.3}, rotation {:.4} deg; inliers reach {:.3})",
+                INLIER_LEVEL * 100.0,
+                fit.model.trans_sd,
+                fit.model.rot_sd_deg(),
+                max_inlier
+            ),
+        }
+    };
+    if !outliers.is_empty() {
+        cal.warnings.push(format!(
+            "{} of {} poses rejected as outliers: {}",
+            outliers.len(),
+            n,
+            reason
+        ));
+    }
+    Ok(RobustFit {
+        calibration: cal,
+        outliers,
+        reason,
+        threshold: config.threshold,
+        noise: fit.model,
+        iterations: drawn,
+        robust: "ransac",
+    })
+}
+
+fn no_consensus(agree: usize, n: usize, limit: f64) -> CalibrationError {
+    CalibrationError::NoConsensus(format!(
+        "only {agree} of {n} poses agree on one pivot within {limit:.3}; the recording has too many slips (or several divots). Record again holding the tip firmly in one divot, or use --multi-pivot"
+    ))
+}
+
+/// An M-estimator by iteratively reweighted least squares (`--robust irls`), started
+/// from the least-quantile-of-squares fit, with the scale fixed from that start
+/// (median inlier distance / 1.538, the median of a chi(3) variable). Poses left with
+/// zero weight (Tukey) are the outliers.
+pub fn irls<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    estimator: MEstimator,
+    config: &RobustConfig,
+) -> Result<RobustFit<W>, CalibrationError> {
+    let n = poses.len();
+    if n < 6 {
+        return Err(CalibrationError::TooFewPoses {
+            found: n,
+            needed: 6,
+        });
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let all: Vec<usize> = (0..n).collect();
+    let (mut tip, mut pivot, limit, _) = search(poses, &all, config, &mut rng)
+        .ok_or_else(|| CalibrationError::NoConsensus("no three poses determine a tip".into()))?;
+    let mut inl: Vec<f64> = poses
+        .iter()
+        .map(|p| distance(&tip, &pivot, p))
+        .filter(|&d| d <= limit)
+        .collect();
+    if inl.len() < 6 {
+        return Err(no_consensus(inl.len(), n, limit));
+    }
+    let mid = inl.len() / 2;
+    let (_, med, _) = inl.select_nth_unstable_by(mid, f64::total_cmp);
+    let sigma = (*med / 1.538).max(1e-12 * tip.norm().max(1.0));
+    let weight = |u: f64| match estimator {
+        MEstimator::Tukey => {
+            let c = 5.0;
+            if u < c {
+                (1.0 - (u / c).powi(2)).powi(2)
+            } else {
+                0.0
+            }
+        }
+        MEstimator::Huber => {
+            let k = 2.5;
+            if u <= k {
+                1.0
+            } else {
+                k / u
+            }
+        }
+    };
+    let mut iterations = 0;
+    let mut weights = vec![1.0; n];
+    let mut sol = None;
+    for it in 0..100 {
+        iterations = it + 1;
+        for (w, p) in weights.iter_mut().zip(poses) {
+            *w = weight(distance(&tip, &pivot, p) / sigma);
+        }
+        let (s, _) = weighted_solve(poses, |i, _| {
+            (weights[i] > 0.0).then(|| Matrix3::identity() * weights[i])
+        })?;
+        let moved = (s.tip.coords - tip).norm() + (s.pivot.coords - pivot).norm();
+        tip = s.tip.coords;
+        pivot = s.pivot.coords;
+        sol = Some(s);
+        if moved <= 1e-10 * tip.norm().max(1.0) {
+            break;
+        }
+    }
+    let sol = sol.expect("one iteration");
+    for (w, p) in weights.iter_mut().zip(poses) {
+        *w = weight(distance(&tip, &pivot, p) / sigma);
+    }
+    let used: Vec<bool> = weights.iter().map(|&w| w > 0.0).collect();
+    // Sandwich covariance of an M-estimator: P_w (sum w^2 J^T r r^T J) P_w.
+    let p_w = sol.unscaled_covariance;
+    let mut meat = Matrix6::zeros();
+    let mut stats = ResidualStats::new();
+    for (p, &w) in poses.iter().zip(&weights) {
+        if w > 0.0 {
+            let r = sol.residual(p);
+            stats.add(&r);
+            meat += crate::noise::jt_m_j(p.rotation(), &(r * r.transpose() * (w * w)));
+        }
+    }
+    let m = used.iter().filter(|&&u| u).count() as f64;
+    let cov = p_w * meat * p_w * (m / (m - 2.0).max(1.0));
+    let outliers = outlier_list(&used);
+    let mut acc = Accumulator::new();
+    for (p, &u) in poses.iter().zip(&used) {
+        if u {
+            acc.add(p);
+        }
+    }
+    let motion = Motion::from_s_rr(&acc.s_rr(), acc.len());
+    check_motion(&motion, acc.len() as usize)?;
+    let noise_sol = Solution {
+        motion,
+        poses: acc.len() as usize,
+        ..sol
+    };
+    let (_, fit) = calibrate_subset(noise_sol.clone(), poses, |i| used[i]);
+    let mut cal = Calibration::new(noise_sol, &stats);
+    set_covariance(&mut cal, &cov);
+    let reason = if outliers.is_empty() {
+        String::new()
+    } else {
+        format!("zero weight under Tukey's biweight (distance beyond {:.3} = 5 robust standard deviations)", 5.0 * sigma)
+    };
+    if !outliers.is_empty() {
+        cal.warnings.push(format!(
+            "{} of {} poses rejected as outliers: {}",
+            outliers.len(),
+            n,
+            reason
+        ));
+    }
+    Ok(RobustFit {
+        calibration: cal,
+        outliers,
+        reason,
+        threshold: Some(5.0 * sigma).filter(|_| estimator == MEstimator::Tukey),
+        noise: fit.model,
+        iterations,
+        robust: "irls",
+    })
+}
+
+/// PLUS / IGSIO's iterative 3-sigma rejection of equation rows (`--robust sigma3`),
+/// reproduced for users who compare with PLUS. Each pose gives three rows of
+/// `[R_i | -I] [tip; pivot] = -t_i`; after each solve, rows with `|d - mean(d)| >= 3 *
+/// stdev(d)` (population standard deviation over the remaining rows) are removed, until
+/// none is or at most 8 rows remain (then PLUS fails, and so do we). PLUS solves by
+/// LSQR; we solve the same least-squares problem by QR. A pose with any row removed is
+/// reported as an outlier; the tip and pivot are PLUS's (from the remaining rows).
+pub fn sigma3<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, CalibrationError> {
+    const MIN_ROWS: usize = 8;
+    const MULTIPLIER: f64 = 3.0;
+    let n = poses.len();
+    let mut rows: Vec<usize> = (0..3 * n).collect();
+    let row = |k: usize| -> ([f64; 6], f64) {
+        let p = &poses[k / 3];
+        let c = k % 3;
+        let r = p.rotation();
+        let mut a = [0.0; 6];
+        a[0] = r[(c, 0)];
+        a[1] = r[(c, 1)];
+        a[2] = r[(c, 2)];
+        a[3 + c] = -1.0;
+        (a, -p.translation()[c])
+    };
+    let mut iterations = 0;
+    let (x, p_inv) = loop {
+        iterations += 1;
+        if rows.len() <= MIN_ROWS {
+            return Err(CalibrationError::NoConsensus(format!(
+                "PLUS's 3-sigma rejection left only {} equations (it needs more than {MIN_ROWS})",
+                rows.len()
+            )));
+        }
+        let mut a = DMatrix::zeros(rows.len(), 6);
+        let mut b = DVector::zeros(rows.len());
+        for (i, &k) in rows.iter().enumerate() {
+            let (ar, br) = row(k);
+            for c in 0..6 {
+                a[(i, c)] = ar[c];
+            }
+            b[i] = br;
+        }
+        let qr = a.clone().qr();
+        let r6 = qr.r();
+        if r6
+            .diagonal()
+            .iter()
+            .any(|d| d.abs() < 1e-12 * r6.diagonal().amax())
+        {
+            return Err(CalibrationError::Singular(
+                "PLUS's rows left a rank-deficient system".into(),
+            ));
+        }
+        let qtb = qr.q().transpose() * &b;
+        let x = r6
+            .solve_upper_triangular(&qtb)
+            .ok_or_else(|| CalibrationError::Singular("triangular solve failed".into()))?;
+        let d = &a * &x - &b;
+        let m = d.len() as f64;
+        let mean = d.sum() / m;
+        let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / m).sqrt();
+        let keep: Vec<usize> = rows
+            .iter()
+            .zip(d.iter())
+            .filter(|(_, &v)| (v - mean).abs() < MULTIPLIER * sd)
+            .map(|(&k, _)| k)
+            .collect();
+        if keep.len() == rows.len() {
+            let rinv = r6
+                .solve_upper_triangular(&DMatrix::identity(6, 6))
+                .ok_or_else(|| CalibrationError::Singular("triangular inverse failed".into()))?;
+            break (x, &rinv * rinv.transpose());
+        }
+        rows = keep;
+    };
+    let mut used = vec![0u8; n];
+    for &k in &rows {
+        used[k / 3] += 1;
+    }
+    let inliers: Vec<bool> = used.iter().map(|&c| c == 3).collect();
+    let tip = Vector3::new(x[0], x[1], x[2]);
+    let pivot = Vector3::new(x[3], x[4], x[5]);
+    // Reorder PLUS's [tip; pivot] covariance to ours, [pivot; tip].
+    let mut p6 = Matrix6::zeros();
+    for i in 0..6 {
+        for j in 0..6 {
+            p6[((i + 3) % 6, (j + 3) % 6)] = p_inv[(i, j)];
+        }
+    }
+    let mut acc = Accumulator::new();
+    let mut stats = ResidualStats::new();
+    let mut rss_rows = 0.0;
+    for &k in &rows {
+        let (a, b) = row(k);
+        let v: f64 = (0..6).map(|c| a[c] * x[c]).sum::<f64>() - b;
+        rss_rows += v * v;
+    }
+    for (p, &u) in poses.iter().zip(&inliers) {
+        if u {
+            acc.add(p);
+            stats.add(&(p.rotation() * tip + p.translation() - pivot));
+        }
+    }
+    let motion = Motion::from_s_rr(&acc.s_rr(), acc.len());
+    check_motion(&motion, acc.len() as usize)?;
+    let variance = rss_rows / (rows.len() as f64 - 6.0);
+    let sol = Solution {
+        tip: Point::from_vector(tip),
+        pivot: Point::from_vector(pivot),
+        unscaled_covariance: p6,
+        poses: acc.len() as usize,
+        sum_squares: stats.sum_squares(),
+        motion,
+    };
+    let mut cal = Calibration::new(sol, &stats);
+    set_covariance(&mut cal, &(p6 * variance));
+    let outliers = outlier_list(&inliers);
+    let reason = if outliers.is_empty() {
+        String::new()
+    } else {
+        "a coordinate residual 3 or more standard deviations from the mean (PLUS's rule)"
+            .to_string()
+    };
+    if !outliers.is_empty() {
+        cal.warnings.push(format!(
+            "{} of {} poses rejected as outliers: {}",
+            outliers.len(),
+            n,
+            reason
+        ));
+    }
+    Ok(RobustFit {
+        calibration: cal,
+        outliers,
+        reason,
+        threshold: None,
+        noise: NoiseModel {
+            trans_sd: variance.sqrt(),
+            rot_sd: 0.0,
+        },
+        iterations,
+        robust: "sigma3",
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Simulation, Tracker};
+
+    #[test]
+    fn histogram_median_is_within_half_a_percent() {
+        let mut h = LogHistogram::new();
+        for i in 1..=1001 {
+            h.add(i as f64 * 1e-3);
+        }
+        let m = h.quantile(0.5);
+        assert!((m / 0.501 - 1.0).abs() < 0.006, "{m}");
+    }
+
+    #[test]
+    fn auto_on_clean_data_is_the_one_step_answer() {
+        for seed in 0..10 {
+            let rec = Simulation {
+                poses: 300,
+                rot_noise_deg: 0.1,
+                seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let fit = auto(&rec.poses, &RobustConfig::default()).unwrap();
+            assert!(fit.outliers.is_empty(), "seed {seed}: {:?}", fit.outliers);
+            let qr = crate::one_step_stacked(&rec.poses).unwrap();
+            assert!((fit.calibration.tip.coords - qr.tip.coords).norm() < 1e-9 * 200.0);
+        }
+    }
+
+    #[test]
+    fn ransac_finds_the_slips() {
+        let rec = Simulation {
+            poses: 200,
+            outlier_fraction: 0.4,
+            seed: 7,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let fit = ransac(&rec.poses, &RobustConfig::default()).unwrap();
+        let err = (fit.calibration.tip.coords - rec.tip.coords).norm();
+        assert!(err < 0.3, "tip error {err}");
+        // The slips are rejected; few clean poses are.
+        let clean_rejected = fit.outliers.iter().filter(|&&i| !rec.slipped[i]).count();
+        assert!(clean_rejected <= 3, "{clean_rejected} clean poses rejected");
+        let slips_kept = rec
+            .slipped
+            .iter()
+            .enumerate()
+            .filter(|(i, &s)| s && !fit.outliers.contains(i))
+            .count();
+        assert!(slips_kept <= 2, "{slips_kept} slips kept");
+    }
+
+    #[test]
+    fn sigma3_rejects_rows_like_plus() {
+        let mut rec = Simulation {
+            poses: 100,
+            seed: 2,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        // One gross outlier in x only: PLUS drops that row (and so that pose).
+        let p = rec.poses[10];
+        rec.poses[10] = Pose::new(
+            *p.rotation(),
+            p.translation() + Vector3::new(25.0, 0.0, 0.0),
+        )
+        .unwrap();
+        let fit = sigma3(&rec.poses).unwrap();
+        assert!(fit.outliers.contains(&10));
+        assert!((fit.calibration.tip.coords - rec.tip.coords).norm() < 0.5);
+    }
+}

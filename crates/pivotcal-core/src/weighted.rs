@@ -1,0 +1,238 @@
+//! Generalised least squares with the real noise of each pose (`--method weighted`).
+//!
+//! Each pose's residual has covariance `Sigma_i = s_t^2 I + s_r^2 [R_i tip]x [R_i
+//! tip]x^T` ([`crate::noise`]). Weighting pose `i` by `Sigma_i^{-1}` gives the
+//! minimum-variance linear estimate, whose covariance `(sum J_i^T Sigma_i^{-1}
+//! J_i)^{-1}` is the Cramér–Rao bound ([`crate::crb`]) at the solution. Because
+//! `Sigma_i` depends on the tip, the solve is iterated (iteratively reweighted
+//! generalised least squares): start from one-step least squares, estimate `s_t`, `s_r`
+//! from its residuals (or take them from the user), re-weight, re-solve.
+
+use crate::accumulator::Accumulator;
+use crate::error::CalibrationError;
+use crate::figures::ResidualStats;
+use crate::frame::{Frame, Tool};
+use crate::motion::Motion;
+use crate::noise::{fit_noise, jt_m_j, NoiseModel};
+use crate::point::Point;
+use crate::pose::Pose;
+use crate::solution::{check_motion, Calibration, Solution};
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use std::ops::AddAssign;
+
+/// Solves `min sum r_i^T W_i r_i` over `[pivot; tip]` for the poses with a weight;
+/// `weight(i, pose)` returns `None` to leave a pose out. Returns the solution (with
+/// `unscaled_covariance = (sum J^T W J)^{-1}`) and the weighted sum of squares.
+///
+/// Translations are centred on their mean first so that a pivot far from the tracker's
+/// origin costs no digits in the 6x6 normal equations.
+pub(crate) fn weighted_solve<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    mut weight: impl FnMut(usize, &Pose<Tool, W>) -> Option<Matrix3<f64>>,
+) -> Result<(Solution<W>, f64), CalibrationError> {
+    let mut centre = Vector3::zeros();
+    let mut acc = Accumulator::<W>::new();
+    let mut weights = Vec::with_capacity(poses.len());
+    for (i, p) in poses.iter().enumerate() {
+        let w = weight(i, p);
+        if w.is_some() {
+            acc.add(p);
+            centre += p.translation();
+        }
+        weights.push(w);
+    }
+    let used = acc.len() as usize;
+    let motion = Motion::from_s_rr(&acc.s_rr(), acc.len());
+    check_motion(&motion, used)?;
+    centre /= used as f64;
+    let mut normal = Matrix6::zeros();
+    let mut rhs = Vector6::zeros();
+    for (p, w) in poses.iter().zip(&weights) {
+        let Some(w) = w else { continue };
+        let r = p.rotation();
+        let t = p.translation() - centre;
+        normal += jt_m_j(r, w);
+        // -J^T W t with J = [-I | R].
+        let wt = w * t;
+        rhs.fixed_rows_mut::<3>(0).add_assign(&wt);
+        rhs.fixed_rows_mut::<3>(3)
+            .add_assign(&(-(r.transpose() * wt)));
+    }
+    let normal = (normal + normal.transpose()) * 0.5;
+    let chol = normal.cholesky().ok_or_else(|| {
+        CalibrationError::Singular("the weighted normal equations are not positive definite".into())
+    })?;
+    let x = chol.solve(&rhs);
+    let inv = chol.inverse();
+    let pivot = Vector3::new(x[0], x[1], x[2]) + centre;
+    let tip = Vector3::new(x[3], x[4], x[5]);
+    let mut wss = 0.0;
+    let mut ss = 0.0;
+    for (p, w) in poses.iter().zip(&weights) {
+        let Some(w) = w else { continue };
+        let res = p.rotation() * tip + p.translation() - pivot;
+        wss += res.dot(&(w * res));
+        ss += res.norm_squared();
+    }
+    Ok((
+        Solution {
+            tip: Point::from_vector(tip),
+            pivot: Point::from_vector(pivot),
+            unscaled_covariance: (inv + inv.transpose()) * 0.5,
+            poses: used,
+            sum_squares: ss,
+            motion,
+        },
+        wss,
+    ))
+}
+
+/// The result of the weighted method: the calibration and the noise it weighted by.
+#[derive(Clone, Debug)]
+pub struct WeightedFit<W: Frame> {
+    /// Tip, pivot, figures; covariance `c (sum J^T Sigma^{-1} J)^{-1}` where `c` is the
+    /// weighted residual variance factor (1 when the model is exact).
+    pub calibration: Calibration<W>,
+    /// The noise model used for the weights.
+    pub noise: NoiseModel,
+    /// Reweighting iterations done.
+    pub iterations: usize,
+}
+
+/// Weighted (generalised) least squares with per-pose covariance
+/// `s_t^2 I + s_r^2 R_i [tip]x [tip]x^T R_i^T` (issue 3, item 2).
+///
+/// `noise`: the tracker's noise if known (`--trans-noise`, `--rot-noise`); otherwise it is
+/// estimated from the one-step residuals by [`crate::noise::NoiseEstimator`] and
+/// re-estimated once after the first weighted solve. Iterates until the tip moves by less
+/// than `1e-9` of the tool length (at most 20 times).
+pub fn weighted<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    noise: Option<NoiseModel>,
+) -> Result<WeightedFit<W>, CalibrationError> {
+    let mut acc = Accumulator::new();
+    for p in poses {
+        acc.add(p);
+    }
+    let start = Solution::from_accumulator(&acc)?;
+    let mut model = match noise {
+        Some(m) => m,
+        None => fit_noise(&start, poses).model,
+    };
+    let mut tip = start.tip.coords;
+    let scale = tip.norm().max(1e-300);
+    let mut iterations = 0;
+    let mut result = None;
+    for it in 0..20 {
+        iterations = it + 1;
+        let floor = (model.trans_sd.powi(2)).max(1e-24 * scale * scale);
+        let m = NoiseModel {
+            trans_sd: floor.sqrt(),
+            rot_sd: model.rot_sd,
+        };
+        let (sol, wss) = weighted_solve(poses, |_, p| {
+            m.residual_covariance(p.rotation(), &tip).try_inverse()
+        })?;
+        let moved = (sol.tip.coords - tip).norm();
+        tip = sol.tip.coords;
+        if it == 0 && noise.is_none() {
+            model = fit_noise(&sol_as_ls(&sol, poses)?, poses).model;
+        }
+        let converged = moved <= 1e-9 * scale && it > 0;
+        result = Some((sol, wss));
+        if converged {
+            break;
+        }
+    }
+    let (sol, wss) = result.expect("at least one iteration");
+    let n = sol.poses;
+    let dof = (3 * n).saturating_sub(6).max(1) as f64;
+    // With a user-given model, trust it (c = 1 when the data agree); with an estimated
+    // model the overall scale is re-estimated from the weighted residuals.
+    let factor = if noise.is_some() { 1.0 } else { wss / dof };
+    let cov = sol.unscaled_covariance * factor;
+    let mut stats = ResidualStats::new();
+    for p in poses {
+        stats.add(&sol.residual(p));
+    }
+    let mut cal = Calibration::new(sol, &stats);
+    set_covariance(&mut cal, &cov);
+    Ok(WeightedFit {
+        calibration: cal,
+        noise: model,
+        iterations,
+    })
+}
+
+/// A one-step least-squares solution carrying `(A^T A)^{-1}` at the given tip's poses;
+/// the noise estimator's moment equations need the unweighted `P`.
+fn sol_as_ls<W: Frame>(
+    sol: &Solution<W>,
+    poses: &[Pose<Tool, W>],
+) -> Result<Solution<W>, CalibrationError> {
+    let (ls, _) = weighted_solve(poses, |_, _| Some(Matrix3::identity()))?;
+    Ok(Solution {
+        tip: sol.tip,
+        pivot: sol.pivot,
+        ..ls
+    })
+}
+
+/// Replaces the covariance blocks of a calibration with a 6x6 covariance of
+/// `[pivot; tip]`.
+pub(crate) fn set_covariance<W: Frame>(cal: &mut Calibration<W>, cov: &Matrix6<f64>) {
+    cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
+    cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
+    cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(0, 3).into_owned();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Simulation, Tracker};
+
+    #[test]
+    fn identity_weights_give_the_one_step_answer() {
+        let rec = Simulation {
+            poses: 200,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let qr = crate::one_step_stacked(&rec.poses).unwrap();
+        let (sol, _) = weighted_solve(&rec.poses, |_, _| Some(Matrix3::identity())).unwrap();
+        assert!((sol.tip.coords - qr.tip.coords).norm() < 1e-9 * qr.tip.coords.norm());
+        assert!(
+            (sol.unscaled_covariance - qr.unscaled_covariance).amax()
+                < 1e-9 * qr.unscaled_covariance.amax()
+        );
+    }
+
+    #[test]
+    fn weighted_reaches_the_bound_under_rotation_noise() {
+        // 0.2 mm and 0.1 deg: the rotation noise dominates at the 200 mm tip.
+        let trials = 60;
+        let mut sq = 0.0;
+        let mut bound = 0.0;
+        for seed in 0..trials {
+            let rec = Simulation {
+                poses: 200,
+                rot_noise_deg: 0.1,
+                seed: 100 + seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let fit = weighted(&rec.poses, None).unwrap();
+            sq += (fit.calibration.tip.coords - rec.tip.coords).norm_squared();
+            bound += crate::crb::tip_bound(
+                &rec.poses,
+                &rec.tip.coords,
+                &NoiseModel::from_degrees(0.2, 0.1),
+            )
+            .unwrap()
+            .trace();
+        }
+        let ratio = (sq / bound).sqrt();
+        // 60 trials: the RMS of a 3D error is known to about +-10%.
+        assert!(ratio < 1.15, "RMS / sqrt(trace CRB) = {ratio}");
+    }
+}
