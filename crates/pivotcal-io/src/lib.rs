@@ -6,7 +6,9 @@
 //! line (or frame) and what is wrong.
 #![deny(missing_docs)]
 
-use pivotcal_core::{Pose, Tool, Tracker};
+pub mod calfile;
+
+use pivotcal_core::{Pose, Reference, Tool, Tracker};
 use std::fmt;
 
 /// One pose as read from a recording.
@@ -20,7 +22,14 @@ pub struct PoseRecord {
     /// Timestamp in seconds, when the format has one.
     pub time: Option<f64>,
     /// The pose, or why this row is not usable (status not OK, tool missing, occluded).
+    /// When a reference is read ([`ReadOptions::reference`]), this is also `Err` when the
+    /// reference is unusable in this frame, so `pose.is_ok()` alone decides whether a
+    /// frame is used.
     pub pose: Result<Pose<Tool, Tracker>, Skipped>,
+    /// The reference tool's pose in the same frame (row), when [`ReadOptions::reference`]
+    /// names one; `None` otherwise. Always `Some(Ok(_))` when `pose` is `Ok` and a
+    /// reference was asked for.
+    pub reference: Option<Result<Pose<Reference, Tracker>, Skipped>>,
 }
 
 /// Why a row that was read holds no usable pose. Such rows are skipped and counted, not
@@ -52,3 +61,463 @@ impl fmt::Display for ReadError {
 }
 
 impl std::error::Error for ReadError {}
+
+mod columns;
+mod detect;
+pub mod export;
+mod jsonl;
+mod lines;
+mod matrix_dir;
+mod motive;
+mod ndi;
+mod plus;
+mod ros;
+mod table;
+
+use lines::{LineRecords, Span};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::sync::Mutex;
+
+/// A recording's file format. `--format` names: `table`, `matrix-dir`, `plus`, `ndi`,
+/// `motive`, `ros`, `jsonl`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Format {
+    /// Delimited text table with a header (or headerless 12/16-number matrix rows).
+    Table,
+    /// A directory of text files, one 4x4 matrix each (scikit-surgery, NifTK).
+    MatrixDir,
+    /// PLUS / IGSIO sequence metafile (`.mha`, `.igs.mha`, `.seq.mha`, `.mhd`, `.igs.nrrd`).
+    PlusMetafile,
+    /// NDI Combined API / NDI Track CSV export.
+    NdiCsv,
+    /// OptiTrack Motive CSV export.
+    MotiveCsv,
+    /// ROS `rostopic echo -p` CSV of `PoseStamped` or `TransformStamped`.
+    RosCsv,
+    /// JSON Lines, one pose object per line.
+    JsonLines,
+}
+
+impl Format {
+    /// Every format, in the order `--help` lists them.
+    pub const ALL: [Format; 7] = [
+        Format::Table,
+        Format::MatrixDir,
+        Format::PlusMetafile,
+        Format::NdiCsv,
+        Format::MotiveCsv,
+        Format::RosCsv,
+        Format::JsonLines,
+    ];
+
+    /// The `--format` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Table => "table",
+            Format::MatrixDir => "matrix-dir",
+            Format::PlusMetafile => "plus",
+            Format::NdiCsv => "ndi",
+            Format::MotiveCsv => "motive",
+            Format::RosCsv => "ros",
+            Format::JsonLines => "jsonl",
+        }
+    }
+}
+
+impl fmt::Display for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Format {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim().to_ascii_lowercase();
+        Format::ALL
+            .iter()
+            .copied()
+            .find(|f| f.name() == s)
+            .or(match s.as_str() {
+                "csv" | "txt" | "tsv" => Some(Format::Table),
+                "mha" | "igs" | "nrrd" | "metafile" => Some(Format::PlusMetafile),
+                "json" | "ndjson" => Some(Format::JsonLines),
+                "optitrack" => Some(Format::MotiveCsv),
+                "rostopic" => Some(Format::RosCsv),
+                _ => None,
+            })
+            .ok_or_else(|| {
+                format!(
+                    "unknown format \"{s}\"; expected one of: {}",
+                    Format::ALL
+                        .iter()
+                        .map(|f| f.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })
+    }
+}
+
+/// How to read a recording. All fields optional: by default the format is detected,
+/// columns are taken from the header and a single tool is expected.
+#[derive(Clone, Debug, Default)]
+pub struct ReadOptions {
+    /// Force a format instead of detecting it (`--format`).
+    pub format: Option<Format>,
+    /// Column names for a table, acting as its header (`--columns x,y,z,qx,qy,qz,qw`).
+    pub columns: Option<Vec<String>>,
+    /// Which tool to read where a file holds several (`--tool`): PLUS transform name
+    /// (`Stylus`), NDI port handle or tool info, Motive rigid body name, table prefix.
+    pub tool: Option<String>,
+    /// A second tool read from the same frames as a moving reference (`--reference`,
+    /// issue 6); its pose goes to [`PoseRecord::reference`].
+    pub reference: Option<String>,
+}
+
+/// What was found when opening a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SourceInfo {
+    /// The format read (detected or forced).
+    pub format: Format,
+    /// Length unit where the format states or implies one (`"mm"` for PLUS and NDI,
+    /// the file's for Motive, `"m"` for ROS); `None` for generic tables.
+    pub units: Option<String>,
+    /// One line for people: format, layout, tool picked.
+    pub description: String,
+    /// Whether records carry a time.
+    pub has_time: bool,
+}
+
+/// An iterator of records: each item a record or the error that ends reading.
+pub type RecordIter = Box<dyn Iterator<Item = Result<PoseRecord, ReadError>> + Send>;
+
+/// How to produce records, decided once when the header is read.
+#[derive(Clone)]
+#[allow(clippy::large_enum_variant)] // one per recording
+enum Plan {
+    /// One record per line from a byte offset on; splittable.
+    Lines { span: Span, parser: LineParser },
+    /// PLUS sequence metafile: several lines per frame; one part.
+    Plus(plus::PlusPlan),
+    /// Directory of matrix files; splittable by file.
+    Dir(matrix_dir::DirPlan),
+}
+
+#[derive(Clone)]
+#[allow(clippy::large_enum_variant)] // one per recording
+enum LineParser {
+    Table(table::RowLayout),
+    Ndi(ndi::NdiLayout),
+    Jsonl(jsonl::JsonlLayout),
+}
+
+/// An opened recording: header read, format and layout known, ready to stream its
+/// records (as often as needed) or parts of them in parallel.
+pub struct Recording {
+    display: String,
+    path: PathBuf,
+    info: SourceInfo,
+    plan: Plan,
+    /// Keeps spooled stdin alive as long as the recording.
+    _spool: Option<tempfile::NamedTempFile>,
+    /// Split points already computed, by part count (two passes ask twice).
+    spans: Mutex<HashMap<usize, Vec<Span>>>,
+}
+
+impl fmt::Debug for Recording {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Recording")
+            .field("file", &self.display)
+            .field("info", &self.info)
+            .finish()
+    }
+}
+
+fn error(file: &str, line: Option<usize>, message: impl Into<String>) -> ReadError {
+    ReadError {
+        file: file.to_string(),
+        line,
+        message: message.into(),
+    }
+}
+
+impl Recording {
+    /// Opens a recording and reads its header. `path == "-"` reads stdin: it is spooled
+    /// to a temporary file on open so it can be read twice.
+    pub fn open(path: &str, opts: &ReadOptions) -> Result<Recording, ReadError> {
+        let display = path.to_string();
+        let (real, spool) = if path == "-" {
+            let mut tmp = tempfile::NamedTempFile::new().map_err(|e| {
+                error(
+                    "-",
+                    None,
+                    format!("cannot spool stdin to a temporary file: {e}"),
+                )
+            })?;
+            std::io::copy(&mut std::io::stdin().lock(), tmp.as_file_mut())
+                .map_err(|e| error("-", None, format!("cannot read stdin: {e}")))?;
+            (tmp.path().to_path_buf(), Some(tmp))
+        } else {
+            (PathBuf::from(path), None)
+        };
+        let meta = std::fs::metadata(&real).map_err(|e| {
+            let why = match e.kind() {
+                std::io::ErrorKind::NotFound => "no such file or directory".to_string(),
+                std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
+                _ => e.to_string(),
+            };
+            error(&display, None, format!("cannot open: {why}"))
+        })?;
+        let format = match opts.format {
+            Some(f) => f,
+            None if meta.is_dir() => Format::MatrixDir,
+            None => detect::detect(&real, path)
+                .map_err(|e| error(&display, None, format!("cannot read: {e}")))?,
+        };
+        if meta.is_dir() != (format == Format::MatrixDir) {
+            return Err(error(
+                &display,
+                None,
+                if meta.is_dir() {
+                    format!("is a directory, but the format {format} reads a file (a directory is read as matrix-dir)")
+                } else {
+                    "is a file, but the format matrix-dir reads a directory of matrix files"
+                        .to_string()
+                },
+            ));
+        }
+        if opts.reference.is_some()
+            && matches!(
+                format,
+                Format::MatrixDir | Format::RosCsv | Format::JsonLines
+            )
+        {
+            return Err(error(&display, None, format!("--reference needs a format that holds several tools (plus, ndi, motive or table); this is {format}")));
+        }
+        let (plan, info) = Self::plan(&real, &display, format, opts)?;
+        Ok(Recording {
+            display,
+            path: real,
+            info,
+            plan,
+            _spool: spool,
+            spans: Mutex::new(HashMap::new()),
+        })
+    }
+
+    fn plan(
+        real: &Path,
+        display: &str,
+        format: Format,
+        opts: &ReadOptions,
+    ) -> Result<(Plan, SourceInfo), ReadError> {
+        if opts.columns.is_some() && format != Format::Table {
+            return Err(error(
+                display,
+                None,
+                format!("--columns applies to text tables; this file is read as {format}"),
+            ));
+        }
+        Ok(match format {
+            Format::Table => {
+                let t = table::open(real, display, opts)?;
+                (
+                    Plan::Lines {
+                        span: t.span,
+                        parser: LineParser::Table(t.layout),
+                    },
+                    SourceInfo {
+                        format,
+                        units: None,
+                        description: t.description,
+                        has_time: t.has_time,
+                    },
+                )
+            }
+            Format::RosCsv => {
+                let t = ros::open(real, display, opts)?;
+                (
+                    Plan::Lines {
+                        span: t.span,
+                        parser: LineParser::Table(t.layout),
+                    },
+                    SourceInfo {
+                        format,
+                        units: Some("m".into()),
+                        description: t.description,
+                        has_time: t.has_time,
+                    },
+                )
+            }
+            Format::MotiveCsv => {
+                let (t, units) = motive::open(real, display, opts)?;
+                (
+                    Plan::Lines {
+                        span: t.span,
+                        parser: LineParser::Table(t.layout),
+                    },
+                    SourceInfo {
+                        format,
+                        units,
+                        description: t.description,
+                        has_time: t.has_time,
+                    },
+                )
+            }
+            Format::NdiCsv => {
+                let (layout, span, description) = ndi::open(real, display, opts)?;
+                (
+                    Plan::Lines {
+                        span,
+                        parser: LineParser::Ndi(layout),
+                    },
+                    SourceInfo {
+                        format,
+                        units: Some("mm".into()),
+                        description,
+                        has_time: false,
+                    },
+                )
+            }
+            Format::JsonLines => {
+                let (layout, span, has_time) = jsonl::open(real, display)?;
+                (
+                    Plan::Lines {
+                        span,
+                        parser: LineParser::Jsonl(layout),
+                    },
+                    SourceInfo {
+                        format,
+                        units: None,
+                        description: "JSON Lines".into(),
+                        has_time,
+                    },
+                )
+            }
+            Format::PlusMetafile => {
+                let p = plus::open(real, display, opts)?;
+                let description = p.description();
+                (
+                    Plan::Plus(p),
+                    SourceInfo {
+                        format,
+                        units: Some("mm".into()),
+                        description,
+                        has_time: true,
+                    },
+                )
+            }
+            Format::MatrixDir => {
+                let d = matrix_dir::open(real, display)?;
+                let description = format!("directory of {} matrix files", d.len());
+                (
+                    Plan::Dir(d),
+                    SourceInfo {
+                        format,
+                        units: None,
+                        description,
+                        has_time: false,
+                    },
+                )
+            }
+        })
+    }
+
+    /// What the header said: format, units, description, whether there is time.
+    pub fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+
+    /// The file as the user named it (`-` for stdin).
+    pub fn file(&self) -> &str {
+        &self.display
+    }
+
+    fn lines_iter(&self, span: Span, parser: &LineParser) -> Result<RecordIter, ReadError> {
+        Ok(match parser {
+            LineParser::Table(p) => Box::new(LineRecords::new(
+                &self.path,
+                &self.display,
+                span,
+                p.clone(),
+            )?),
+            LineParser::Ndi(p) => Box::new(LineRecords::new(
+                &self.path,
+                &self.display,
+                span,
+                p.clone(),
+            )?),
+            LineParser::Jsonl(p) => Box::new(LineRecords::new(
+                &self.path,
+                &self.display,
+                span,
+                p.clone(),
+            )?),
+        })
+    }
+
+    /// Every record in input order. Can be called again for a second pass.
+    pub fn records(&self) -> Result<RecordIter, ReadError> {
+        match &self.plan {
+            Plan::Lines { span, parser } => self.lines_iter(*span, parser),
+            Plan::Plus(p) => Ok(Box::new(p.records(&self.path, &self.display)?)),
+            Plan::Dir(d) => Ok(Box::new(d.records(0..d.len()))),
+        }
+    }
+
+    /// Up to `n` disjoint consecutive parts whose concatenation equals
+    /// [`Self::records`], for parallel parsing, except that [`PoseRecord::index`] is
+    /// relative to the part (the first record of each part has index 0; the caller
+    /// offsets). Line numbers stay absolute. Text is split at line boundaries; formats
+    /// that cannot split (PLUS) return a single part, and so do small files.
+    pub fn chunks(&self, n: usize) -> Result<Vec<RecordIter>, ReadError> {
+        match &self.plan {
+            Plan::Lines { span, parser } => {
+                let spans = {
+                    let mut cache = self.spans.lock().unwrap_or_else(|p| p.into_inner());
+                    match cache.get(&n) {
+                        Some(s) => s.clone(),
+                        None => {
+                            let s = lines::split_spans(&self.path, span.start, span.first_line, n)
+                                .map_err(|e| {
+                                    error(&self.display, None, format!("cannot read: {e}"))
+                                })?;
+                            cache.insert(n, s.clone());
+                            s
+                        }
+                    }
+                };
+                spans
+                    .into_iter()
+                    .map(|s| self.lines_iter(s, parser))
+                    .collect()
+            }
+            Plan::Plus(_) => Ok(vec![self.records()?]),
+            Plan::Dir(d) => {
+                let len = d.len();
+                let n = n.clamp(1, len.max(1));
+                Ok((0..n)
+                    .map(|k| Box::new(d.records(len * k / n..len * (k + 1) / n)) as RecordIter)
+                    .collect())
+            }
+        }
+    }
+}
+
+impl PoseRecord {
+    /// The tool's pose in the reference's frame, `inverse(ReferenceToTracker) *
+    /// ToolToTracker`, when a reference was read and both poses are usable.
+    pub fn relative(&self) -> Option<Result<Pose<Tool, Reference>, Skipped>> {
+        let reference = self.reference.as_ref()?;
+        Some(match (&self.pose, reference) {
+            (Ok(tool), Ok(reference)) => Ok(reference.inverse() * *tool),
+            (Err(s), _) | (_, Err(s)) => Err(s.clone()),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,440 @@
+//! Column names: the aliases that real files use for positions, quaternions, matrix
+//! elements, time and status, and the grouping of prefixed names (`stylus_x`,
+//! `ref_qw`) into tools.
+//!
+//! Quaternion order is always taken from names (CONVENTIONS.md), never from position.
+
+use std::collections::BTreeMap;
+
+/// What a column holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Role {
+    X,
+    Y,
+    Z,
+    Qw,
+    Qx,
+    Qy,
+    Qz,
+    /// Row-major matrix element `m{r}{c}`.
+    M(u8, u8),
+    Time,
+    Status,
+}
+
+impl Role {
+    pub(crate) fn name(self) -> String {
+        match self {
+            Role::X => "x".into(),
+            Role::Y => "y".into(),
+            Role::Z => "z".into(),
+            Role::Qw => "qw".into(),
+            Role::Qx => "qx".into(),
+            Role::Qy => "qy".into(),
+            Role::Qz => "qz".into(),
+            Role::M(r, c) => format!("m{r}{c}"),
+            Role::Time => "time".into(),
+            Role::Status => "status".into(),
+        }
+    }
+}
+
+/// Lower-case ASCII letters and digits only: `Pos_X` -> `posx`, `position.x` -> `positionx`.
+fn squash(s: &str) -> String {
+    s.chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .map(|c| c.to_ascii_lowercase())
+        .collect()
+}
+
+/// The role of a squashed name without prefix.
+fn alias(n: &str) -> Option<Role> {
+    let role =
+        match n {
+            "x" | "tx" | "px" | "posx" | "positionx" | "translationx" | "transx" | "locx"
+            | "locationx" => Role::X,
+            "y" | "ty" | "py" | "posy" | "positiony" | "translationy" | "transy" | "locy"
+            | "locationy" => Role::Y,
+            "z" | "tz" | "pz" | "posz" | "positionz" | "translationz" | "transz" | "locz"
+            | "locationz" => Role::Z,
+            "qw" | "q0" | "qs" | "quatw" | "quaternionw" | "orientationw" | "rotationw"
+            | "rotw" | "qr" => Role::Qw,
+            "qx" | "q1" | "quatx" | "quaternionx" | "orientationx" | "rotationx" | "rotx"
+            | "qi" => Role::Qx,
+            "qy" | "q2" | "quaty" | "quaterniony" | "orientationy" | "rotationy" | "roty"
+            | "qj" => Role::Qy,
+            "qz" | "q3" | "quatz" | "quaternionz" | "orientationz" | "rotationz" | "rotz"
+            | "qk" => Role::Qz,
+            "time" | "t" | "timestamp" | "times" | "timesec" | "timesecs" | "timeseconds"
+            | "stamp" | "timestamps" => Role::Time,
+            "status" | "valid" | "isvalid" | "validity" | "state" | "transformstatus"
+            | "tracked" => Role::Status,
+            _ => {
+                let b = n.as_bytes();
+                if b.len() == 3
+                    && b[0] == b'm'
+                    && (b'0'..=b'3').contains(&b[1])
+                    && (b'0'..=b'3').contains(&b[2])
+                {
+                    Role::M(b[1] - b'0', b[2] - b'0')
+                } else {
+                    return None;
+                }
+            }
+        };
+    Some(role)
+}
+
+/// Drops a unit suffix: `x (mm)`, `Time (Seconds)`, `x[mm]`.
+fn strip_unit(s: &str) -> &str {
+    let s = s.trim();
+    for open in ['(', '['] {
+        if let Some(i) = s.find(open) {
+            if i > 0 {
+                return s[..i].trim();
+            }
+        }
+    }
+    s
+}
+
+/// `(prefix, role)` for a header cell: `"x"` -> `("", X)`, `"stylus_qw"` -> `("stylus", Qw)`,
+/// `"Ref.Pos.X"` -> `("ref", X)`. Unknown names give `None` and are ignored.
+pub(crate) fn classify(raw: &str) -> Option<(String, Role)> {
+    let s = strip_unit(raw.trim().trim_matches('"').trim_start_matches('%'));
+    if let Some(role) = alias(&squash(s)) {
+        return Some((String::new(), role));
+    }
+    for (i, c) in s.char_indices() {
+        if matches!(c, '_' | '.' | ' ' | ':' | '-' | '/') {
+            let (prefix, rest) = (&s[..i], &s[i + 1..]);
+            if prefix.is_empty() {
+                continue;
+            }
+            if let Some(role) = alias(&squash(rest)) {
+                return Some((prefix.to_ascii_lowercase(), role));
+            }
+        }
+    }
+    None
+}
+
+/// Where one tool's pose is in a row.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) enum PoseCols {
+    /// Translation columns `[x, y, z]` and quaternion columns `[w, x, y, z]`.
+    Quat { t: [usize; 3], q: [usize; 4] },
+    /// Row-major matrix columns: 12 (3x4) or 16 (4x4).
+    Matrix(Vec<usize>),
+}
+
+impl PoseCols {
+    pub(crate) fn columns(&self) -> Vec<usize> {
+        match self {
+            PoseCols::Quat { t, q } => t.iter().chain(q.iter()).copied().collect(),
+            PoseCols::Matrix(m) => m.clone(),
+        }
+    }
+}
+
+/// Columns of one tool: pose and (optionally) its own status.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub(crate) struct GroupCols {
+    pub pose: PoseCols,
+    pub status: Option<usize>,
+}
+
+/// The columns found for one prefix.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Group {
+    pub roles: BTreeMap<Role, usize>,
+}
+
+impl Group {
+    /// The pose columns when complete, else a sentence saying what is missing.
+    pub(crate) fn pose(&self) -> Result<PoseCols, String> {
+        let get = |r: Role| self.roles.get(&r).copied();
+        let m3: Vec<Option<usize>> = (0..3u8)
+            .flat_map(|r| (0..4u8).map(move |c| (r, c)))
+            .map(|(r, c)| get(Role::M(r, c)))
+            .collect();
+        if m3.iter().all(Option::is_some) {
+            let mut cols: Vec<usize> = m3.into_iter().flatten().collect();
+            let bottom: Vec<Option<usize>> = (0..4u8).map(|c| get(Role::M(3, c))).collect();
+            if bottom.iter().all(Option::is_some) {
+                cols.extend(bottom.into_iter().flatten());
+            }
+            return Ok(PoseCols::Matrix(cols));
+        }
+        let t = [get(Role::X), get(Role::Y), get(Role::Z)];
+        let q = [get(Role::Qw), get(Role::Qx), get(Role::Qy), get(Role::Qz)];
+        if let ([Some(x), Some(y), Some(z)], [Some(w), Some(qx), Some(qy), Some(qz)]) = (t, q) {
+            return Ok(PoseCols::Quat {
+                t: [x, y, z],
+                q: [w, qx, qy, qz],
+            });
+        }
+        let names = |roles: &[Role]| -> Vec<String> {
+            roles
+                .iter()
+                .filter(|r| get(**r).is_none())
+                .map(|r| r.name())
+                .collect()
+        };
+        let any_m = self.roles.keys().any(|r| matches!(r, Role::M(..)));
+        if any_m && t.iter().chain(q.iter()).all(Option::is_none) {
+            let missing: Vec<String> = (0..3u8)
+                .flat_map(|r| (0..4u8).map(move |c| Role::M(r, c)))
+                .filter(|r| get(*r).is_none())
+                .map(Role::name)
+                .collect();
+            return Err(format!(
+                "matrix columns are incomplete: missing {}",
+                missing.join(", ")
+            ));
+        }
+        let missing_t = names(&[Role::X, Role::Y, Role::Z]);
+        let missing_q = names(&[Role::Qw, Role::Qx, Role::Qy, Role::Qz]);
+        let mut parts = vec![];
+        if !missing_t.is_empty() {
+            parts.push(format!("position column(s) {}", missing_t.join(", ")));
+        }
+        if !missing_q.is_empty() {
+            let mut s = format!("quaternion column(s) {}", missing_q.join(", "));
+            if missing_q == ["qw"] {
+                s.push_str(" (three rotation columns without a scalar part look like Euler angles, which are not supported)");
+            }
+            parts.push(s);
+        }
+        Err(format!("missing {}", parts.join(" and ")))
+    }
+}
+
+/// Header cells grouped by prefix (`""` for unprefixed names).
+#[derive(Debug, Default)]
+pub(crate) struct Header {
+    pub groups: BTreeMap<String, Group>,
+    pub names: Vec<String>,
+}
+
+impl Header {
+    /// Classifies every cell; a role named twice for one prefix is an error.
+    pub(crate) fn parse<S: AsRef<str>>(cells: &[S]) -> Result<Header, String> {
+        let mut header = Header::default();
+        for (i, cell) in cells.iter().enumerate() {
+            let cell = cell.as_ref();
+            header.names.push(cell.trim().trim_matches('"').to_string());
+            if let Some((prefix, role)) = classify(cell) {
+                let group = header.groups.entry(prefix.clone()).or_default();
+                if let Some(prev) = group.roles.insert(role, i) {
+                    return Err(format!(
+                        "columns {} (\"{}\") and {} (\"{}\") both name {}{}",
+                        prev + 1,
+                        header.names[prev],
+                        i + 1,
+                        cell.trim(),
+                        if prefix.is_empty() {
+                            String::new()
+                        } else {
+                            format!("{prefix} ")
+                        },
+                        role.name()
+                    ));
+                }
+            }
+        }
+        Ok(header)
+    }
+
+    /// Prefixes whose columns make a complete pose.
+    pub(crate) fn tools(&self) -> Vec<String> {
+        self.groups
+            .iter()
+            .filter(|(_, g)| g.pose().is_ok())
+            .map(|(p, _)| p.clone())
+            .collect()
+    }
+
+    fn group_cols(&self, prefix: &str) -> Result<GroupCols, String> {
+        let group = &self.groups[prefix];
+        let pose = group.pose()?;
+        let status = group
+            .roles
+            .get(&Role::Status)
+            .or_else(|| self.groups.get("").and_then(|g| g.roles.get(&Role::Status)))
+            .copied();
+        Ok(GroupCols { pose, status })
+    }
+
+    /// The time column: unprefixed, else the tool's own.
+    pub(crate) fn time(&self, tool_prefix: &str) -> Option<usize> {
+        self.groups
+            .get("")
+            .and_then(|g| g.roles.get(&Role::Time))
+            .or_else(|| {
+                self.groups
+                    .get(tool_prefix)
+                    .and_then(|g| g.roles.get(&Role::Time))
+            })
+            .copied()
+    }
+
+    /// Picks the tool (and reference) groups. With no `--tool`, an unprefixed complete
+    /// pose is the tool; otherwise exactly one complete group (besides the reference)
+    /// must exist.
+    pub(crate) fn pick(
+        &self,
+        tool: Option<&str>,
+        reference: Option<&str>,
+    ) -> Result<(String, GroupCols, Option<GroupCols>), String> {
+        let tools = self.tools();
+        let list = || {
+            tools
+                .iter()
+                .map(|t| {
+                    if t.is_empty() {
+                        "(unprefixed x,y,z,...)".to_string()
+                    } else {
+                        t.clone()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let find = |name: &str, what: &str| -> Result<String, String> {
+            let want = name.to_ascii_lowercase();
+            let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
+            if let Some(t) = tools.iter().find(|t| t.as_str() == want) {
+                return Ok(t.clone());
+            }
+            if let Some(g) = self.groups.get(want) {
+                return Err(format!(
+                    "the {what} \"{name}\" has incomplete columns: {}",
+                    g.pose().err().unwrap_or_default()
+                ));
+            }
+            Err(format!(
+                "no {what} \"{name}\" in this file; tools present (column-name prefixes): {}",
+                if tools.is_empty() {
+                    "none".to_string()
+                } else {
+                    list()
+                }
+            ))
+        };
+        if tools.is_empty() {
+            let why = match self.groups.get("") {
+                Some(g) => g.pose().err().unwrap_or_default(),
+                None => "no pose columns".to_string(),
+            };
+            return Err(format!(
+                "the header does not name a pose: {why}. Expected x,y,z with qw,qx,qy,qz (any order; aliases tx, pos_x, q0...), or matrix columns m00..m23 / m00..m33. Header: {}",
+                self.names.join(", ")
+            ));
+        }
+        let reference = reference.map(|r| find(r, "reference tool")).transpose()?;
+        let tool = match tool {
+            Some(t) => find(t, "tool")?,
+            None => {
+                let rest: Vec<&String> = tools
+                    .iter()
+                    .filter(|t| Some(*t) != reference.as_ref())
+                    .collect();
+                if rest.iter().any(|t| t.is_empty()) {
+                    String::new()
+                } else if rest.len() == 1 {
+                    rest[0].clone()
+                } else if rest.is_empty() {
+                    return Err("the file has no tool besides the reference".to_string());
+                } else {
+                    return Err(format!(
+                        "the file has several tools: {}; pick one with --tool NAME",
+                        list()
+                    ));
+                }
+            }
+        };
+        if reference.as_ref() == Some(&tool) {
+            return Err(format!(
+                "the tool and the reference are the same columns (\"{tool}\")"
+            ));
+        }
+        let tool_cols = self.group_cols(&tool)?;
+        let ref_cols = reference
+            .as_deref()
+            .map(|r| self.group_cols(r))
+            .transpose()?;
+        Ok((tool, tool_cols, ref_cols))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aliases_and_prefixes() {
+        assert_eq!(classify("Pos_X"), Some(("".into(), Role::X)));
+        assert_eq!(classify(" \"q0\" "), Some(("".into(), Role::Qw)));
+        assert_eq!(classify("x (mm)"), Some(("".into(), Role::X)));
+        assert_eq!(classify("Time (Seconds)"), Some(("".into(), Role::Time)));
+        assert_eq!(classify("M23"), Some(("".into(), Role::M(2, 3))));
+        assert_eq!(classify("stylus_qw"), Some(("stylus".into(), Role::Qw)));
+        assert_eq!(classify("my_tool_pos_z"), Some(("my_tool".into(), Role::Z)));
+        assert_eq!(classify("ref.position.y"), Some(("ref".into(), Role::Y)));
+        assert_eq!(classify("m44"), None);
+        assert_eq!(classify("frame"), None);
+    }
+
+    #[test]
+    fn missing_qw_mentions_euler() {
+        let h = Header::parse(&["x", "y", "z", "rot_x", "rot_y", "rot_z"]).unwrap();
+        let e = h.pick(None, None).unwrap_err();
+        assert!(e.contains("qw") && e.contains("Euler"), "{e}");
+    }
+
+    #[test]
+    fn several_prefixed_tools_need_a_choice() {
+        let h = Header::parse(&[
+            "time",
+            "stylus_x",
+            "stylus_y",
+            "stylus_z",
+            "stylus_qw",
+            "stylus_qx",
+            "stylus_qy",
+            "stylus_qz",
+            "ref_x",
+            "ref_y",
+            "ref_z",
+            "ref_qw",
+            "ref_qx",
+            "ref_qy",
+            "ref_qz",
+        ])
+        .unwrap();
+        let e = h.pick(None, None).unwrap_err();
+        assert!(e.contains("ref, stylus") && e.contains("--tool"), "{e}");
+        let (t, cols, r) = h.pick(Some("Stylus"), None).unwrap();
+        assert_eq!(t, "stylus");
+        assert_eq!(
+            cols.pose,
+            PoseCols::Quat {
+                t: [1, 2, 3],
+                q: [4, 5, 6, 7]
+            }
+        );
+        assert!(r.is_none());
+        let (t, _, r) = h.pick(None, Some("ref")).unwrap();
+        assert_eq!(t, "stylus");
+        assert_eq!(
+            r.unwrap().pose,
+            PoseCols::Quat {
+                t: [8, 9, 10],
+                q: [11, 12, 13, 14]
+            }
+        );
+        let e = h.pick(Some("probe"), None).unwrap_err();
+        assert!(e.contains("\"probe\"") && e.contains("ref, stylus"), "{e}");
+    }
+}

@@ -1,0 +1,1 @@
+//! Calibration output formats (being written).

@@ -1,0 +1,128 @@
+//! JSON Lines: one object per line, `{"t": [x,y,z], "q": [w,x,y,z]}` or
+//! `{"matrix": [16 numbers, row-major]}`, with optional `"time"` (seconds) and
+//! `"status"`/`"valid"` (a string or boolean; not OK/valid/1/true is skipped).
+
+use crate::lines::{trim, LineReader, Row, RowParser, Span};
+use crate::{ReadError, Skipped};
+use pivotcal_core::Pose;
+use serde::Deserialize;
+use std::path::Path;
+
+#[derive(Clone)]
+pub(crate) struct JsonlLayout;
+
+#[derive(Deserialize)]
+struct Line {
+    t: Option<[f64; 3]>,
+    q: Option<[f64; 4]>,
+    matrix: Option<Vec<f64>>,
+    time: Option<f64>,
+    status: Option<serde_json::Value>,
+    valid: Option<serde_json::Value>,
+}
+
+fn ok_value(v: &serde_json::Value) -> bool {
+    match v {
+        serde_json::Value::Bool(b) => *b,
+        serde_json::Value::Number(n) => n.as_f64() == Some(1.0),
+        serde_json::Value::String(s) => crate::table::status_ok(s.as_bytes()),
+        _ => false,
+    }
+}
+
+impl RowParser for JsonlLayout {
+    fn parse(&mut self, line: &[u8]) -> Row {
+        let t = trim(line);
+        if t.is_empty() || t[0] == b'#' {
+            return Row::Ignore;
+        }
+        let rec: Line = match serde_json::from_slice(t) {
+            Ok(r) => r,
+            Err(e) => {
+                return Row::Error(format!(
+                    "not a pose object ({e}); expected {{\"t\": [x,y,z], \"q\": [w,x,y,z]}} or {{\"matrix\": [16 numbers]}}, optional \"time\""
+                ))
+            }
+        };
+        if let Some(s) = rec.status.as_ref().or(rec.valid.as_ref()) {
+            if !ok_value(s) {
+                return Row::Pose {
+                    time: rec.time,
+                    pose: Err(Skipped {
+                        reason: format!("status {s}"),
+                    }),
+                    reference: None,
+                };
+            }
+        }
+        let pose = match (rec.t, rec.q, &rec.matrix) {
+            (Some(t), Some(q), None) => Pose::from_quaternion(t, q),
+            (None, None, Some(m)) if m.len() == 16 => Pose::from_row_major_4x4(m),
+            (None, None, Some(m)) if m.len() == 12 => Pose::from_row_major_3x4(m),
+            (None, None, Some(m)) => {
+                return Row::Error(format!(
+                    "\"matrix\" has {} numbers; expected 16 (4x4, row-major) or 12 (3x4)",
+                    m.len()
+                ))
+            }
+            (Some(_), None, None) => {
+                return Row::Error("\"t\" without \"q\" (the quaternion, [w,x,y,z])".to_string())
+            }
+            (None, Some(_), None) => {
+                return Row::Error("\"q\" without \"t\" (the translation, [x,y,z])".to_string())
+            }
+            (None, None, None) => {
+                return Row::Error("no pose: expected \"t\" and \"q\", or \"matrix\"".to_string())
+            }
+            _ => return Row::Error("both \"matrix\" and \"t\"/\"q\" given; give one".to_string()),
+        };
+        match pose {
+            Ok(p) => Row::Pose {
+                time: rec.time,
+                pose: Ok(p),
+                reference: None,
+            },
+            Err(e) => Row::Error(e.to_string()),
+        }
+    }
+}
+
+/// Checks the first object for a time field (for `SourceInfo::has_time`).
+pub(crate) fn open(path: &Path, display: &str) -> Result<(JsonlLayout, Span, bool), ReadError> {
+    let io_err = |e: std::io::Error| ReadError {
+        file: display.to_string(),
+        line: None,
+        message: format!("cannot read: {e}"),
+    };
+    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
+    let mut start = 0;
+    let mut has_time = false;
+    loop {
+        let first = reader.line_no() == 0;
+        let Some(line) = reader.next_line().map_err(io_err)? else {
+            break;
+        };
+        let mut line = line;
+        if first && line.starts_with(b"\xEF\xBB\xBF") {
+            line = &line[3..];
+            start = 3;
+        }
+        let t = trim(line);
+        if t.is_empty() || t[0] == b'#' {
+            continue;
+        }
+        if let Ok(serde_json::Value::Object(m)) = serde_json::from_slice::<serde_json::Value>(t) {
+            has_time = m.get("time").is_some_and(|v| v.is_number());
+        }
+        break;
+    }
+    Ok((
+        JsonlLayout,
+        Span {
+            start,
+            end: None,
+            first_line: 1,
+        },
+        has_time,
+    ))
+}

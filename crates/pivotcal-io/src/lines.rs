@@ -1,0 +1,452 @@
+//! Block-buffered line reading over a byte range of a file, and the generic
+//! "one record per line" iterator that the line-based formats share.
+//!
+//! Why by hand: the table reader's hot path must parse ~1M lines in a few tens of
+//! milliseconds, so lines are found with `memchr` in a reused 256 KiB buffer and handed
+//! out as borrowed slices (no per-line allocation). A byte range (`start..end`) lets
+//! [`crate::Recording::chunks`] give each thread its own part of the file.
+
+use crate::{PoseRecord, ReadError, Skipped};
+use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use std::fs::File;
+use std::io::{self, Read, Seek, SeekFrom};
+use std::path::Path;
+
+/// Size of the read buffer: large enough that the syscall cost disappears, small
+/// enough to stay in L2 cache.
+pub(crate) const BLOCK: usize = 256 * 1024;
+
+/// Longest line accepted. A longer one is almost certainly binary data, and refusing
+/// it keeps memory bounded whatever the input.
+pub(crate) const MAX_LINE: usize = 64 * 1024 * 1024;
+
+/// Reads lines from `start..end` of a file. Line terminators (`\n`, `\r\n`) are
+/// stripped.
+pub(crate) struct LineReader {
+    file: File,
+    buf: Vec<u8>,
+    /// Start of unread data in `buf`.
+    head: usize,
+    /// End of valid data in `buf`.
+    tail: usize,
+    /// File offset of `buf[0]`.
+    base: u64,
+    /// Bytes of the range not yet read into `buf`.
+    remaining: u64,
+    /// 1-based number of the line most recently returned (0 before the first).
+    line_no: usize,
+}
+
+impl LineReader {
+    /// A reader of `path[start..end]` whose first line has number `first_line`.
+    pub(crate) fn open(
+        path: &Path,
+        start: u64,
+        end: Option<u64>,
+        first_line: usize,
+    ) -> io::Result<Self> {
+        let mut file = File::open(path)?;
+        let len = file.metadata()?.len();
+        let end = end.unwrap_or(len).min(len);
+        file.seek(SeekFrom::Start(start))?;
+        Ok(LineReader {
+            file,
+            buf: vec![0; BLOCK],
+            head: 0,
+            tail: 0,
+            base: start,
+            remaining: end.saturating_sub(start),
+            line_no: first_line.saturating_sub(1),
+        })
+    }
+
+    /// The 1-based number of the line last returned by [`Self::next_line`].
+    pub(crate) fn line_no(&self) -> usize {
+        self.line_no
+    }
+
+    /// File offset of the first byte not yet returned (the start of the next line).
+    pub(crate) fn offset(&self) -> u64 {
+        self.base + self.head as u64
+    }
+
+    /// The next line without its terminator, or `None` at the end of the range.
+    pub(crate) fn next_line(&mut self) -> io::Result<Option<&[u8]>> {
+        let mut searched = self.head;
+        loop {
+            if let Some(i) = memchr::memchr(b'\n', &self.buf[searched..self.tail]) {
+                let start = self.head;
+                let nl = searched + i;
+                self.head = nl + 1;
+                self.line_no += 1;
+                let mut line = &self.buf[start..nl];
+                if let [rest @ .., b'\r'] = line {
+                    line = rest;
+                }
+                return Ok(Some(line));
+            }
+            searched = self.tail;
+            if self.remaining == 0 {
+                if self.head == self.tail {
+                    return Ok(None);
+                }
+                let start = self.head;
+                self.head = self.tail;
+                self.line_no += 1;
+                let mut line = &self.buf[start..self.tail];
+                if let [rest @ .., b'\r'] = line {
+                    line = rest;
+                }
+                return Ok(Some(line));
+            }
+            // Make room: move the partial line to the front, grow if it fills the buffer.
+            if self.head > 0 {
+                self.buf.copy_within(self.head..self.tail, 0);
+                self.base += self.head as u64;
+                self.tail -= self.head;
+                searched -= self.head;
+                self.head = 0;
+            }
+            if self.tail == self.buf.len() {
+                if self.buf.len() >= MAX_LINE {
+                    return Err(io::Error::new(
+                        io::ErrorKind::InvalidData,
+                        format!(
+                            "line {} is longer than {} MiB; is this a binary file?",
+                            self.line_no + 1,
+                            MAX_LINE >> 20
+                        ),
+                    ));
+                }
+                let new_len = (self.buf.len() * 2).min(MAX_LINE);
+                self.buf.resize(new_len, 0);
+            }
+            let want = ((self.buf.len() - self.tail) as u64).min(self.remaining) as usize;
+            let n = read_some(&mut self.file, &mut self.buf[self.tail..self.tail + want])?;
+            if n == 0 {
+                // The file shrank under us: treat what we have as the end.
+                self.remaining = 0;
+            } else {
+                self.tail += n;
+                self.remaining -= n as u64;
+            }
+        }
+    }
+}
+
+fn read_some(file: &mut File, buf: &mut [u8]) -> io::Result<usize> {
+    loop {
+        match file.read(buf) {
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            other => return other,
+        }
+    }
+}
+
+/// What one line of a line-based format holds.
+pub(crate) enum Row {
+    /// Not a record: blank line, comment, repeated header.
+    Ignore,
+    /// A record (usable or skipped).
+    Pose {
+        time: Option<f64>,
+        pose: Result<Pose<Tool, Tracker>, Skipped>,
+        reference: Option<Result<Pose<Reference, Tracker>, Skipped>>,
+    },
+    /// Bad input; the message says what is wrong (file and line are added).
+    Error(String),
+}
+
+/// Turns one line into a [`Row`]. Implemented by each line-based format's layout.
+pub(crate) trait RowParser: Send + 'static {
+    fn parse(&mut self, line: &[u8]) -> Row;
+}
+
+/// One part of a line-based file: byte range and the number of its first line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Span {
+    pub start: u64,
+    pub end: Option<u64>,
+    pub first_line: usize,
+}
+
+/// Iterator of records over one [`Span`], one line per record. Stops after the first
+/// error (the rest of a file after a parse error is not trusted).
+pub(crate) struct LineRecords<P: RowParser> {
+    reader: Option<LineReader>,
+    parser: P,
+    file: String,
+    index: usize,
+}
+
+impl<P: RowParser> LineRecords<P> {
+    pub(crate) fn new(
+        path: &Path,
+        display: &str,
+        span: Span,
+        parser: P,
+    ) -> Result<Self, ReadError> {
+        let reader =
+            LineReader::open(path, span.start, span.end, span.first_line).map_err(|e| {
+                ReadError {
+                    file: display.to_string(),
+                    line: None,
+                    message: format!("cannot read: {e}"),
+                }
+            })?;
+        Ok(LineRecords {
+            reader: Some(reader),
+            parser,
+            file: display.to_string(),
+            index: 0,
+        })
+    }
+}
+
+impl<P: RowParser> Iterator for LineRecords<P> {
+    type Item = Result<PoseRecord, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let reader = self.reader.as_mut()?;
+        loop {
+            let line = match reader.next_line() {
+                Ok(Some(line)) => line,
+                Ok(None) => {
+                    self.reader = None;
+                    return None;
+                }
+                Err(e) => {
+                    let line = reader.line_no() + 1;
+                    self.reader = None;
+                    return Some(Err(ReadError {
+                        file: self.file.clone(),
+                        line: Some(line),
+                        message: format!("cannot read: {e}"),
+                    }));
+                }
+            };
+            match self.parser.parse(line) {
+                Row::Ignore => continue,
+                Row::Pose {
+                    time,
+                    pose,
+                    reference,
+                } => {
+                    let index = self.index;
+                    self.index += 1;
+                    return Some(Ok(PoseRecord {
+                        index,
+                        line: reader.line_no(),
+                        time,
+                        pose,
+                        reference,
+                    }));
+                }
+                Row::Error(message) => {
+                    let line = reader.line_no();
+                    self.reader = None;
+                    return Some(Err(ReadError {
+                        file: self.file.clone(),
+                        line: Some(line),
+                        message,
+                    }));
+                }
+            }
+        }
+    }
+}
+
+/// Splits `start..` of a file into up to `n` spans at line boundaries, with the
+/// absolute number of each span's first line (newlines before each split are counted
+/// with `memchr`).
+pub(crate) fn split_spans(
+    path: &Path,
+    start: u64,
+    first_line: usize,
+    n: usize,
+) -> io::Result<Vec<Span>> {
+    let len = std::fs::metadata(path)?.len();
+    let whole = vec![Span {
+        start,
+        end: None,
+        first_line,
+    }];
+    // Below this size splitting costs more than it gains.
+    const MIN_PART: u64 = 64 * 1024;
+    if n <= 1 || len <= start || (len - start) < 2 * MIN_PART {
+        return Ok(whole);
+    }
+    let n = n.min(((len - start) / MIN_PART) as usize).max(1);
+    let mut file = File::open(path)?;
+    let mut cuts = Vec::with_capacity(n + 1);
+    cuts.push(start);
+    let mut block = vec![0u8; 64 * 1024];
+    for k in 1..n {
+        let target = start + (len - start) * k as u64 / n as u64;
+        let prev = *cuts.last().unwrap_or(&start);
+        if target <= prev {
+            continue;
+        }
+        // The cut is just after the first newline at or after `target - 1`, so a line
+        // that ends exactly at `target` stays whole in the earlier part.
+        let mut pos = target - 1;
+        file.seek(SeekFrom::Start(pos))?;
+        let cut = loop {
+            let got = read_some(&mut file, &mut block)?;
+            if got == 0 {
+                break None;
+            }
+            if let Some(i) = memchr::memchr(b'\n', &block[..got]) {
+                break Some(pos + i as u64 + 1);
+            }
+            pos += got as u64;
+        };
+        match cut {
+            Some(c) if c < len && c > prev => cuts.push(c),
+            _ => break,
+        }
+    }
+    // Count lines between cuts.
+    let mut spans = Vec::with_capacity(cuts.len());
+    let mut line = first_line;
+    file.seek(SeekFrom::Start(start))?;
+    let mut pos = start;
+    for (i, &cut) in cuts.iter().enumerate() {
+        // Advance from `pos` to `cut`, counting newlines.
+        let mut left = cut - pos;
+        while left > 0 {
+            let want = (block.len() as u64).min(left) as usize;
+            let got = read_some(&mut file, &mut block[..want])?;
+            if got == 0 {
+                break;
+            }
+            line += memchr::memchr_iter(b'\n', &block[..got]).count();
+            left -= got as u64;
+        }
+        pos = cut;
+        let end = cuts.get(i + 1).copied();
+        spans.push(Span {
+            start: cut,
+            end,
+            first_line: line,
+        });
+    }
+    Ok(spans)
+}
+
+/// Removes ASCII spaces and tabs at both ends.
+#[inline]
+pub(crate) fn trim(mut s: &[u8]) -> &[u8] {
+    while let [b' ' | b'\t', rest @ ..] = s {
+        s = rest;
+    }
+    while let [rest @ .., b' ' | b'\t'] = s {
+        s = rest;
+    }
+    s
+}
+
+/// Parses a decimal number (`1.149e-001`, `-3`, `+2.5`, `nan`) from ASCII bytes,
+/// allowing surrounding spaces and double quotes.
+#[inline]
+pub(crate) fn parse_f64(s: &[u8]) -> Option<f64> {
+    let mut s = trim(s);
+    if let [b'"', inner @ .., b'"'] = s {
+        s = trim(inner);
+    }
+    if s.is_empty() {
+        return None;
+    }
+    // ASCII check makes the str conversion free of surprises; numbers are ASCII.
+    let text = std::str::from_utf8(s).ok()?;
+    text.parse::<f64>().ok()
+}
+
+/// The bytes as text for a message, shortened.
+pub(crate) fn show(s: &[u8]) -> String {
+    let text = String::from_utf8_lossy(s);
+    let text = text.trim();
+    if text.chars().count() > 40 {
+        let short: String = text.chars().take(37).collect();
+        format!("{short}...")
+    } else {
+        text.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write;
+
+    fn lines_of(content: &[u8], start: u64, end: Option<u64>) -> Vec<(usize, Vec<u8>)> {
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(content).unwrap();
+        let mut r = LineReader::open(f.path(), start, end, 1).unwrap();
+        let mut out = vec![];
+        while let Some(l) = r.next_line().unwrap() {
+            let l = l.to_vec();
+            out.push((r.line_no(), l));
+        }
+        out
+    }
+
+    #[test]
+    fn crlf_and_missing_final_newline() {
+        let got = lines_of(b"a,b\r\n\r\nc\n d", 0, None);
+        assert_eq!(
+            got,
+            vec![
+                (1, b"a,b".to_vec()),
+                (2, b"".to_vec()),
+                (3, b"c".to_vec()),
+                (4, b" d".to_vec())
+            ]
+        );
+    }
+
+    #[test]
+    fn lines_longer_than_the_block_are_whole() {
+        let long = vec![b'x'; BLOCK * 3 + 17];
+        let mut content = long.clone();
+        content.extend_from_slice(b"\nshort\n");
+        let got = lines_of(&content, 0, None);
+        assert_eq!(got.len(), 2);
+        assert_eq!(got[0].1, long);
+        assert_eq!(got[1].1, b"short");
+    }
+
+    #[test]
+    fn spans_cover_the_file_exactly_with_absolute_line_numbers() {
+        let mut content = Vec::new();
+        for i in 0..50_000 {
+            content.extend_from_slice(format!("{i},{}\n", i * 7).as_bytes());
+        }
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(&content).unwrap();
+        let spans = split_spans(f.path(), 0, 1, 3).unwrap();
+        assert_eq!(spans.len(), 3);
+        let mut all = vec![];
+        for s in &spans {
+            let mut r = LineReader::open(f.path(), s.start, s.end, s.first_line).unwrap();
+            while let Some(l) = r.next_line().unwrap() {
+                let text = String::from_utf8(l.to_vec()).unwrap();
+                let i: usize = text.split(',').next().unwrap().parse().unwrap();
+                // Line k holds number k-1: the absolute line numbers must agree.
+                assert_eq!(r.line_no(), i + 1);
+                all.push(i);
+            }
+        }
+        assert_eq!(all, (0..50_000).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn numbers_as_real_files_write_them() {
+        assert_eq!(parse_f64(b"1.149e-001"), Some(0.1149));
+        assert_eq!(parse_f64(b" \"-2.5\" "), Some(-2.5));
+        assert_eq!(parse_f64(b"+3"), Some(3.0));
+        assert_eq!(parse_f64(b""), None);
+        assert_eq!(parse_f64(b"1,5"), None);
+        assert_eq!(parse_f64(b"abc"), None);
+    }
+}

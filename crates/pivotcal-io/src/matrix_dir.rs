@@ -1,0 +1,159 @@
+//! A directory of text files, one 4x4 matrix each: how scikit-surgerycalibration and
+//! NifTK store a tracking recording. Files are taken in file-name order; the "line" of a
+//! record is its 1-based position in that order, and errors name the file.
+
+use crate::{PoseRecord, ReadError};
+use pivotcal_core::Pose;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Largest matrix file read: a 4x4 matrix in text is a few hundred bytes.
+const MAX_FILE: u64 = 1 << 20;
+
+/// The sorted file list (names only; matrices are read while iterating).
+#[derive(Clone)]
+pub(crate) struct DirPlan {
+    display: String,
+    files: Arc<Vec<(String, PathBuf)>>,
+}
+
+impl DirPlan {
+    pub(crate) fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    /// Records of files `range` (indices relative to the range start).
+    pub(crate) fn records(&self, range: Range<usize>) -> DirRecords {
+        DirRecords {
+            plan: self.clone(),
+            next: range.start,
+            end: range.end,
+            first: range.start,
+            done: false,
+        }
+    }
+}
+
+fn join(display: &str, name: &str) -> String {
+    if display.ends_with('/') {
+        format!("{display}{name}")
+    } else {
+        format!("{display}/{name}")
+    }
+}
+
+pub(crate) fn open(path: &Path, display: &str) -> Result<DirPlan, ReadError> {
+    let e = |m: String| ReadError {
+        file: display.to_string(),
+        line: None,
+        message: m,
+    };
+    let mut files = Vec::new();
+    for entry in
+        std::fs::read_dir(path).map_err(|x| e(format!("cannot list the directory: {x}")))?
+    {
+        let entry = entry.map_err(|x| e(format!("cannot list the directory: {x}")))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') {
+            continue;
+        }
+        let p = entry.path();
+        if p.is_file() {
+            files.push((name, p));
+        }
+    }
+    files.sort_by(|a, b| a.0.cmp(&b.0));
+    if files.is_empty() {
+        return Err(e("the directory holds no matrix files".to_string()));
+    }
+    Ok(DirPlan {
+        display: display.to_string(),
+        files: Arc::new(files),
+    })
+}
+
+/// Iterator over a range of the directory's files. Stops after the first error.
+pub(crate) struct DirRecords {
+    plan: DirPlan,
+    next: usize,
+    end: usize,
+    first: usize,
+    done: bool,
+}
+
+/// The 16 (or 12) numbers of a matrix file: separated by blanks, commas or semicolons,
+/// with `#` comments and brackets (`[[1, 0, ...]]`, as numpy prints) ignored.
+fn parse_matrix(text: &str) -> Result<Vec<f64>, String> {
+    let mut values = Vec::with_capacity(16);
+    for line in text.lines() {
+        let line = line.split('#').next().unwrap_or("");
+        for tok in line.split(|c: char| c.is_whitespace() || matches!(c, ',' | ';' | '[' | ']')) {
+            if tok.is_empty() {
+                continue;
+            }
+            let v: f64 = tok.parse().map_err(|_| {
+                format!("\"{}\" is not a number", crate::lines::show(tok.as_bytes()))
+            })?;
+            values.push(v);
+            if values.len() > 16 {
+                return Err("more than 16 numbers: expected one 4x4 matrix per file".to_string());
+            }
+        }
+    }
+    Ok(values)
+}
+
+impl Iterator for DirRecords {
+    type Item = Result<PoseRecord, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done || self.next >= self.end {
+            return None;
+        }
+        let i = self.next;
+        self.next += 1;
+        let (name, path) = &self.plan.files[i];
+        let fail = |m: String| {
+            Some(Err(ReadError {
+                file: join(&self.plan.display, name),
+                line: Some(i + 1),
+                message: m,
+            }))
+        };
+        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        if size > MAX_FILE {
+            self.done = true;
+            return fail(format!(
+                "file of {size} bytes is too large to be one matrix"
+            ));
+        }
+        let text = match std::fs::read(path) {
+            Ok(b) => String::from_utf8_lossy(&b).into_owned(),
+            Err(e) => {
+                self.done = true;
+                return fail(format!("cannot read: {e}"));
+            }
+        };
+        let pose = parse_matrix(&text).and_then(|v| match v.len() {
+            16 => Pose::from_row_major_4x4(&v).map_err(|e| e.to_string()),
+            12 => Pose::from_row_major_3x4(&v).map_err(|e| e.to_string()),
+            n => Err(format!(
+                "{n} numbers: expected a 4x4 matrix (16 numbers, row-major)"
+            )),
+        });
+        match pose {
+            Ok(p) => Some(Ok(PoseRecord {
+                index: i - self.first,
+                line: i + 1,
+                time: None,
+                pose: Ok(p),
+                reference: None,
+            })),
+            Err(m) => {
+                self.done = true;
+                fail(m)
+            }
+        }
+    }
+}

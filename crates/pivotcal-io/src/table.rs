@@ -1,0 +1,629 @@
+//! Delimited text tables: the generic `table` format, and the row engine that the
+//! Motive and ROS readers reuse once they have found their columns.
+//!
+//! The hot path ([`RowLayout::parse`]) splits a borrowed line into field ranges in a
+//! reused vector and parses only the columns it needs, with no allocation per line.
+
+use crate::columns::{GroupCols, Header, PoseCols};
+use crate::lines::{parse_f64, show, trim, LineReader, Row, RowParser, Span};
+use crate::{ReadError, ReadOptions, Skipped};
+use pivotcal_core::{Frame, Pose, PoseError, Tracker};
+use std::path::Path;
+
+/// How fields are separated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Delim {
+    /// One byte (`,` or `;`); fields are trimmed of spaces.
+    Byte(u8),
+    /// Runs of spaces and tabs; leading and trailing blanks ignored.
+    Whitespace,
+}
+
+impl Delim {
+    /// Comma if the line has one, then semicolon, else runs of blanks (tab or space).
+    pub(crate) fn detect(line: &[u8]) -> Delim {
+        if memchr::memchr(b',', line).is_some() {
+            Delim::Byte(b',')
+        } else if memchr::memchr(b';', line).is_some() {
+            Delim::Byte(b';')
+        } else {
+            Delim::Whitespace
+        }
+    }
+
+    fn describe(self) -> &'static str {
+        match self {
+            Delim::Byte(b',') => "comma-separated",
+            Delim::Byte(b';') => "semicolon-separated",
+            Delim::Byte(_) => "delimited",
+            Delim::Whitespace => "blank-separated",
+        }
+    }
+}
+
+/// Splits `line` into field ranges, at most `max` of them (the rest of the line is not
+/// looked at). Double quotes protect delimiters inside a field.
+#[inline]
+pub(crate) fn split(line: &[u8], delim: Delim, max: usize, out: &mut Vec<(usize, usize)>) {
+    out.clear();
+    match delim {
+        Delim::Byte(d) => {
+            if memchr::memchr(b'"', line).is_some() {
+                split_quoted(line, d, max, out);
+                return;
+            }
+            let mut start = 0;
+            for i in memchr::memchr_iter(d, line) {
+                out.push((start, i));
+                if out.len() >= max {
+                    return;
+                }
+                start = i + 1;
+            }
+            out.push((start, line.len()));
+        }
+        Delim::Whitespace => {
+            let mut i = 0;
+            let n = line.len();
+            while i < n && out.len() < max {
+                while i < n && (line[i] == b' ' || line[i] == b'\t') {
+                    i += 1;
+                }
+                if i == n {
+                    break;
+                }
+                let start = i;
+                while i < n && line[i] != b' ' && line[i] != b'\t' {
+                    i += 1;
+                }
+                out.push((start, i));
+            }
+        }
+    }
+}
+
+fn split_quoted(line: &[u8], d: u8, max: usize, out: &mut Vec<(usize, usize)>) {
+    let mut start = 0;
+    let mut quoted = false;
+    for (i, &b) in line.iter().enumerate() {
+        if b == b'"' {
+            quoted = !quoted;
+        } else if b == d && !quoted {
+            out.push((start, i));
+            if out.len() >= max {
+                return;
+            }
+            start = i + 1;
+        }
+    }
+    out.push((start, line.len()));
+}
+
+/// Splits a line into owned, trimmed, unquoted cells (header lines only).
+pub(crate) fn cells(line: &[u8], delim: Delim) -> Vec<String> {
+    let mut ranges = Vec::new();
+    split(line, delim, usize::MAX, &mut ranges);
+    let mut v: Vec<String> = ranges
+        .iter()
+        .map(|&(a, b)| {
+            let s = String::from_utf8_lossy(trim(&line[a..b])).into_owned();
+            s.trim_matches('"').trim().to_string()
+        })
+        .collect();
+    while v.last().is_some_and(|s| s.is_empty()) && v.len() > 1 {
+        v.pop();
+    }
+    v
+}
+
+/// True for a status cell that marks a usable pose.
+#[inline]
+pub(crate) fn status_ok(cell: &[u8]) -> bool {
+    let mut s = trim(cell);
+    if let [b'"', inner @ .., b'"'] = s {
+        s = trim(inner);
+    }
+    s.eq_ignore_ascii_case(b"ok")
+        || s.eq_ignore_ascii_case(b"valid")
+        || s == b"1"
+        || s.eq_ignore_ascii_case(b"true")
+}
+
+/// The time column and how to turn it into seconds.
+#[derive(Clone, Debug)]
+pub(crate) struct TimeCol {
+    pub index: usize,
+    /// Used when the main column is empty or zero (ROS: header stamp, then `%time`).
+    pub fallback: Option<usize>,
+    /// Multiplier to seconds (1e-9 for nanoseconds).
+    pub scale: f64,
+}
+
+/// Where everything is in a row, for one file.
+#[derive(Clone, Debug)]
+pub(crate) struct RowLayout {
+    pub delim: Delim,
+    pub tool: GroupCols,
+    pub reference: Option<GroupCols>,
+    pub time: Option<TimeCol>,
+    /// Column names for messages (may be shorter than a row).
+    pub names: Vec<String>,
+    /// Reason given when all pose cells of a tool are empty.
+    pub empty_reason: &'static str,
+    /// Labels for the two tools in skip reasons.
+    pub tool_label: String,
+    pub reference_label: String,
+    /// Accept `1,5` as 1.5 (semicolon files written with a decimal comma).
+    pub decimal_comma: bool,
+    /// Number of fields a row needs (largest used column + 1).
+    need: usize,
+    fields: Vec<(usize, usize)>,
+}
+
+enum Cell {
+    Value(f64),
+    Empty,
+}
+
+impl RowLayout {
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        delim: Delim,
+        tool: GroupCols,
+        reference: Option<GroupCols>,
+        time: Option<TimeCol>,
+        names: Vec<String>,
+        empty_reason: &'static str,
+        tool_label: String,
+        reference_label: String,
+    ) -> RowLayout {
+        let mut cols: Vec<usize> = tool.pose.columns();
+        cols.extend(tool.status);
+        if let Some(r) = &reference {
+            cols.extend(r.pose.columns());
+            cols.extend(r.status);
+        }
+        if let Some(t) = &time {
+            cols.push(t.index);
+            cols.extend(t.fallback);
+        }
+        let need = cols.iter().max().map_or(0, |m| m + 1);
+        RowLayout {
+            decimal_comma: delim == Delim::Byte(b';'),
+            delim,
+            tool,
+            reference,
+            time,
+            names,
+            empty_reason,
+            tool_label,
+            reference_label,
+            need,
+            fields: Vec::with_capacity(need + 1),
+        }
+    }
+
+    fn col_name(&self, i: usize) -> String {
+        match self.names.get(i) {
+            Some(n) if !n.is_empty() => format!("column {} (\"{}\")", i + 1, n),
+            _ => format!("column {}", i + 1),
+        }
+    }
+
+    #[inline]
+    fn cell(&self, line: &[u8], i: usize) -> Result<Cell, String> {
+        let (a, b) = self.fields[i];
+        let raw = &line[a..b];
+        if let Some(v) = parse_f64(raw) {
+            return Ok(Cell::Value(v));
+        }
+        let t = trim(raw);
+        if t.is_empty() || t == b"\"\"" {
+            return Ok(Cell::Empty);
+        }
+        if self.decimal_comma && t.len() < 64 {
+            let mut buf = [0u8; 64];
+            for (o, &c) in buf.iter_mut().zip(t) {
+                *o = if c == b',' { b'.' } else { c };
+            }
+            if let Some(v) = parse_f64(&buf[..t.len()]) {
+                return Ok(Cell::Value(v));
+            }
+        }
+        Err(format!(
+            "\"{}\" in {} is not a number",
+            show(raw),
+            self.col_name(i)
+        ))
+    }
+
+    /// Reads one tool's pose from the current fields.
+    #[inline]
+    fn pose<F: Frame>(
+        &self,
+        line: &[u8],
+        cols: &GroupCols,
+        label: &str,
+    ) -> Result<Result<Pose<F, Tracker>, Skipped>, String> {
+        if let Some(s) = cols.status {
+            let (a, b) = self.fields[s];
+            if !status_ok(&line[a..b]) {
+                let v = show(&line[a..b]);
+                let reason = if v.is_empty() {
+                    "empty status".to_string()
+                } else {
+                    format!("status \"{v}\"")
+                };
+                return Ok(Err(Skipped {
+                    reason: with_label(label, reason),
+                }));
+            }
+        }
+        let mut vals = [0.0f64; 16];
+        let idx: &[usize] = match &cols.pose {
+            PoseCols::Quat { t, q } => {
+                let mut tmp = [0usize; 7];
+                tmp[..3].copy_from_slice(t);
+                tmp[3..].copy_from_slice(q);
+                return self.finish(line, &tmp, &mut vals, label, |v| {
+                    Pose::from_quaternion([v[0], v[1], v[2]], [v[3], v[4], v[5], v[6]])
+                });
+            }
+            PoseCols::Matrix(m) => m,
+        };
+        if idx.len() == 16 {
+            self.finish(line, idx, &mut vals, label, Pose::from_row_major_4x4)
+        } else {
+            self.finish(line, idx, &mut vals, label, Pose::from_row_major_3x4)
+        }
+    }
+
+    #[inline]
+    fn finish<F: Frame>(
+        &self,
+        line: &[u8],
+        idx: &[usize],
+        vals: &mut [f64; 16],
+        label: &str,
+        build: impl Fn(&[f64]) -> Result<Pose<F, Tracker>, PoseError>,
+    ) -> Result<Result<Pose<F, Tracker>, Skipped>, String> {
+        let mut empty = 0;
+        for (k, &i) in idx.iter().enumerate() {
+            match self.cell(line, i)? {
+                Cell::Value(v) => vals[k] = v,
+                Cell::Empty => empty += 1,
+            }
+        }
+        if empty == idx.len() {
+            return Ok(Err(Skipped {
+                reason: with_label(label, self.empty_reason.to_string()),
+            }));
+        }
+        if empty > 0 {
+            let missing: Vec<String> = idx
+                .iter()
+                .filter(|&&i| matches!(self.cell(line, i), Ok(Cell::Empty)))
+                .map(|&i| self.col_name(i))
+                .collect();
+            return Err(format!("empty cell(s) in {}", missing.join(", ")));
+        }
+        match build(&vals[..idx.len()]) {
+            Ok(p) => Ok(Ok(p)),
+            Err(e) => Err(if label.is_empty() {
+                e.to_string()
+            } else {
+                format!("{label}: {e}")
+            }),
+        }
+    }
+}
+
+fn with_label(label: &str, reason: String) -> String {
+    if label.is_empty() {
+        reason
+    } else {
+        format!("{label}: {reason}")
+    }
+}
+
+impl RowParser for RowLayout {
+    #[inline]
+    fn parse(&mut self, line: &[u8]) -> Row {
+        let t = trim(line);
+        if t.is_empty() || t[0] == b'#' {
+            return Row::Ignore;
+        }
+        let mut fields = std::mem::take(&mut self.fields);
+        split(line, self.delim, self.need, &mut fields);
+        self.fields = fields;
+        if self.fields.len() < self.need {
+            let missing = self.col_name(self.need - 1);
+            return Row::Error(format!(
+                "the row has {} field(s) but {} is needed: is the line truncated, or is it not {}?",
+                self.fields.len(),
+                missing,
+                self.delim.describe()
+            ));
+        }
+        let tool = match self.pose(line, &self.tool, &self.tool_label) {
+            Ok(p) => p,
+            Err(e) => return Row::Error(e),
+        };
+        let reference = match &self.reference {
+            None => None,
+            Some(cols) => match self.pose(line, cols, &self.reference_label) {
+                Ok(p) => Some(p),
+                Err(e) => return Row::Error(e),
+            },
+        };
+        let time = match &self.time {
+            None => None,
+            Some(tc) => {
+                let mut v = match self.cell(line, tc.index) {
+                    Ok(Cell::Value(v)) => Some(v),
+                    Ok(Cell::Empty) => None,
+                    Err(e) => return Row::Error(e),
+                };
+                if let Some(fb) = tc.fallback {
+                    if v.is_none_or(|x| x == 0.0) {
+                        if let Ok(Cell::Value(x)) = self.cell(line, fb) {
+                            v = Some(x);
+                        }
+                    }
+                }
+                v.map(|x| x * tc.scale)
+            }
+        };
+        // A frame where the reference is unusable is unusable (issue 6).
+        let pose = match (&tool, &reference) {
+            (Ok(_), Some(Err(skip))) => Err(skip.clone()),
+            _ => tool,
+        };
+        Row::Pose {
+            time,
+            pose,
+            reference,
+        }
+    }
+}
+
+/// What the header phase found.
+pub(crate) struct Opened {
+    pub layout: RowLayout,
+    pub span: Span,
+    pub has_time: bool,
+    pub description: String,
+}
+
+fn err(display: &str, line: Option<usize>, message: impl Into<String>) -> ReadError {
+    ReadError {
+        file: display.to_string(),
+        line,
+        message: message.into(),
+    }
+}
+
+fn numeric_count(line: &[u8], delim: Delim) -> Option<usize> {
+    let mut ranges = Vec::new();
+    split(line, delim, usize::MAX, &mut ranges);
+    while ranges.len() > 1
+        && ranges
+            .last()
+            .is_some_and(|&(a, b)| trim(&line[a..b]).is_empty())
+    {
+        ranges.pop();
+    }
+    if ranges.is_empty() {
+        return None;
+    }
+    let decimal_comma = delim == Delim::Byte(b';');
+    for &(a, b) in &ranges {
+        let cell = &line[a..b];
+        if parse_f64(cell).is_none() {
+            let fixed: Vec<u8> = cell
+                .iter()
+                .map(|&c| if decimal_comma && c == b',' { b'.' } else { c })
+                .collect();
+            if !decimal_comma || parse_f64(&fixed).is_none() {
+                return None;
+            }
+        }
+    }
+    Some(ranges.len())
+}
+
+const BOM: &[u8] = b"\xEF\xBB\xBF";
+
+/// Reads the header of a table: skips a BOM, blank lines and `#` comments, then takes
+/// the first line as the header unless it is all numbers.
+pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
+    let io_err = |e: std::io::Error| err(display, None, format!("cannot read: {e}"));
+    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
+    let mut last_comment: Option<String> = None;
+    let (first, first_offset) = loop {
+        let mut offset = reader.offset();
+        let first_line = reader.line_no() == 0;
+        let Some(line) = reader.next_line().map_err(io_err)? else {
+            return Err(err(
+                display,
+                None,
+                "the file is empty: no header and no rows",
+            ));
+        };
+        let mut line = line;
+        if first_line && line.starts_with(BOM) {
+            line = &line[3..];
+            offset += 3;
+        }
+        let t = trim(line);
+        if t.is_empty() {
+            continue;
+        }
+        if t[0] == b'#' {
+            last_comment = Some(
+                String::from_utf8_lossy(&t[1..])
+                    .trim_start_matches('#')
+                    .trim()
+                    .to_string(),
+            );
+            continue;
+        }
+        break (line.to_vec(), offset);
+    };
+    let first_no = reader.line_no();
+    let delim = Delim::detect(&first);
+    let numeric = numeric_count(&first, delim);
+    let after_first = reader.offset();
+
+    let (header_cells, data_span, header_line): (Vec<String>, Span, Option<usize>) = match (
+        &opts.columns,
+        numeric,
+    ) {
+        (Some(cols), _) => {
+            // `--columns` is the header; a header line in the file is replaced by it.
+            let span = if numeric.is_some() {
+                Span {
+                    start: first_offset,
+                    end: None,
+                    first_line: first_no,
+                }
+            } else {
+                Span {
+                    start: after_first,
+                    end: None,
+                    first_line: first_no + 1,
+                }
+            };
+            (
+                cols.iter().map(|c| c.trim().to_string()).collect(),
+                span,
+                None,
+            )
+        }
+        (None, None) => (
+            cells(&first, delim),
+            Span {
+                start: after_first,
+                end: None,
+                first_line: first_no + 1,
+            },
+            Some(first_no),
+        ),
+        (None, Some(n)) => {
+            let span = Span {
+                start: first_offset,
+                end: None,
+                first_line: first_no,
+            };
+            // A header written as a comment (`# timestamp tx ty tz qx qy qz qw`).
+            let from_comment = last_comment.as_ref().and_then(|c| {
+                let cells = cells(c.as_bytes(), Delim::detect(c.as_bytes()));
+                let header = Header::parse(&cells).ok()?;
+                (cells.len() == n
+                    && header
+                        .pick(opts.tool.as_deref(), opts.reference.as_deref())
+                        .is_ok())
+                .then_some(cells)
+            });
+            match (from_comment, n) {
+                (Some(cells), _) => (cells, span, None),
+                (None, 16) => (
+                    (0..4).flat_map(|r| (0..4).map(move |c| format!("m{r}{c}"))).collect(),
+                    span,
+                    None,
+                ),
+                (None, 12) => (
+                    (0..3).flat_map(|r| (0..4).map(move |c| format!("m{r}{c}"))).collect(),
+                    span,
+                    None,
+                ),
+                (None, 7) => {
+                    return Err(err(
+                        display,
+                        Some(first_no),
+                        "7 numbers per row and no header: the quaternion order cannot be guessed. Name the columns, e.g. \
+                         `--columns x,y,z,qw,qx,qy,qz` (scalar first, NDI style) or `--columns x,y,z,qx,qy,qz,qw` \
+                         (scalar last, ROS/OptiTrack style)",
+                    ))
+                }
+                (None, 8) => {
+                    return Err(err(
+                        display,
+                        Some(first_no),
+                        "8 numbers per row and no header: name the columns, e.g. `--columns time,x,y,z,qw,qx,qy,qz` \
+                         or `--columns time,x,y,z,qx,qy,qz,qw` (the quaternion order is taken from names, never guessed)",
+                    ))
+                }
+                (None, n) => {
+                    return Err(err(
+                        display,
+                        Some(first_no),
+                        format!(
+                            "{n} numbers per row and no header: only 16 (4x4 matrix, row-major) and 12 (3x4) are recognised \
+                             without names; name the columns with --columns, e.g. `--columns time,x,y,z,qw,qx,qy,qz`"
+                        ),
+                    ))
+                }
+            }
+        }
+    };
+    let header = Header::parse(&header_cells).map_err(|m| err(display, header_line, m))?;
+    let (tool, tool_cols, ref_cols) = header
+        .pick(opts.tool.as_deref(), opts.reference.as_deref())
+        .map_err(|m| {
+            err(
+                display,
+                header_line,
+                if opts.columns.is_some() {
+                    format!("--columns: {m}")
+                } else {
+                    m
+                },
+            )
+        })?;
+    let time = header.time(&tool).map(|index| TimeCol {
+        index,
+        fallback: None,
+        scale: 1.0,
+    });
+    let has_time = time.is_some();
+    let kind = match &tool_cols.pose {
+        PoseCols::Quat { .. } => "position + quaternion",
+        PoseCols::Matrix(m) if m.len() == 16 => "4x4 matrix",
+        PoseCols::Matrix(_) => "3x4 matrix",
+    };
+    let mut description = format!("{} table, {kind}", delim.describe());
+    if !tool.is_empty() {
+        description.push_str(&format!(", tool \"{tool}\""));
+    }
+    if let Some(r) = &opts.reference {
+        description.push_str(&format!(", reference \"{r}\""));
+    }
+    if header_line.is_none() && opts.columns.is_none() {
+        description.push_str(", no header");
+    }
+    let layout = RowLayout::new(
+        delim,
+        tool_cols,
+        ref_cols,
+        time,
+        header.names,
+        "empty pose cells",
+        if ref_cols_present(opts) {
+            "tool".into()
+        } else {
+            String::new()
+        },
+        "reference".into(),
+    );
+    Ok(Opened {
+        layout,
+        span: data_span,
+        has_time,
+        description,
+    })
+}
+
+fn ref_cols_present(opts: &ReadOptions) -> bool {
+    opts.reference.is_some()
+}

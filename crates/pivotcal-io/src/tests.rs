@@ -1,0 +1,413 @@
+//! Reader tests over small fixtures written here to match real files (quirks included).
+//!
+//! Ground truth is written out by hand: a 90 degree rotation about z is the quaternion
+//! `(w, x, y, z) = (cos 45, 0, 0, sin 45)` and the matrix `[[0,-1,0],[1,0,0],[0,0,1]]`;
+//! 180 degrees about x is `(0, 1, 0, 0)` and `diag(1,-1,-1)`.
+
+use super::*;
+use std::io::Write;
+
+pub(crate) const S: f64 = std::f64::consts::FRAC_1_SQRT_2;
+/// Rz(90): row-major rotation.
+pub(crate) const RZ90: [f64; 9] = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+/// Rx(180).
+pub(crate) const RX180: [f64; 9] = [1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0];
+
+pub(crate) struct Fixture {
+    /// Keeps the directory (and file) alive for the test.
+    pub _dir: tempfile::TempDir,
+    pub path: String,
+}
+
+pub(crate) fn fixture(name: &str, content: &[u8]) -> Fixture {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(name);
+    std::fs::File::create(&path)
+        .unwrap()
+        .write_all(content)
+        .unwrap();
+    Fixture {
+        path: path.to_string_lossy().into_owned(),
+        _dir: dir,
+    }
+}
+
+pub(crate) fn open(f: &Fixture, opts: &ReadOptions) -> Result<Recording, ReadError> {
+    Recording::open(&f.path, opts)
+}
+
+pub(crate) fn all(rec: &Recording) -> Result<Vec<PoseRecord>, ReadError> {
+    rec.records().unwrap().collect()
+}
+
+pub(crate) fn assert_pose(r: &PoseRecord, rot: [f64; 9], t: [f64; 3]) {
+    let p = r
+        .pose
+        .as_ref()
+        .unwrap_or_else(|s| panic!("line {} skipped: {}", r.line, s.reason));
+    let m = p.to_row_major_4x4();
+    let got_r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
+    for k in 0..9 {
+        assert!(
+            (got_r[k] - rot[k]).abs() < 1e-9,
+            "line {}: rotation {:?} != {:?}",
+            r.line,
+            got_r,
+            rot
+        );
+    }
+    let got_t = [m[3], m[7], m[11]];
+    for k in 0..3 {
+        assert!(
+            (got_t[k] - t[k]).abs() < 1e-12,
+            "line {}: translation {:?} != {:?}",
+            r.line,
+            got_t,
+            t
+        );
+    }
+}
+
+fn opts() -> ReadOptions {
+    ReadOptions::default()
+}
+
+fn cols(c: &str) -> ReadOptions {
+    ReadOptions {
+        columns: Some(c.split(',').map(str::to_string).collect()),
+        ..ReadOptions::default()
+    }
+}
+
+// ---------------------------------------------------------------- table
+
+#[test]
+fn simulate_output_reads_with_time() {
+    let text =
+        format!("time,x,y,z,qw,qx,qy,qz\n0.00,1.5,2.5,3.5,{S},0,0,{S}\n0.01,-1,-2,-3,0,1,0,0\n");
+    let f = fixture("sim.csv", text.as_bytes());
+    let rec = open(&f, &opts()).unwrap();
+    assert_eq!(rec.info().format, Format::Table);
+    assert_eq!(rec.info().units, None);
+    assert!(rec.info().has_time);
+    let r = all(&rec).unwrap();
+    assert_eq!(r.len(), 2);
+    assert_eq!((r[0].index, r[0].line, r[0].time), (0, 2, Some(0.0)));
+    assert_eq!((r[1].index, r[1].line, r[1].time), (1, 3, Some(0.01)));
+    assert_pose(&r[0], RZ90, [1.5, 2.5, 3.5]);
+    assert_pose(&r[1], RX180, [-1.0, -2.0, -3.0]);
+    assert!(r[0].reference.is_none());
+}
+
+#[test]
+fn quaternion_order_comes_from_names() {
+    // Scalar-last with aliases, columns shuffled, tab separated.
+    let text = format!("Pos_X\tqx\tqy\tqz\tq_w\tPos_Y\tPos_Z\n10\t0\t0\t{S}\t{S}\t20\t30\n");
+    let f = fixture("t.tsv", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_pose(&r[0], RZ90, [10.0, 20.0, 30.0]);
+}
+
+#[test]
+fn real_file_quirks_all_read() {
+    // BOM, CRLF, comments, blank lines, multi-space separation, scientific notation
+    // with three-digit exponents, trailing separators.
+    let text = "\u{feff}# exported by some tracker\r\n\r\n  tx   ty   tz   q0   q1   q2   q3  \r\n\
+                # a comment between rows\r\n\
+                1.000e+001  2.0e+000\t 3.000e-001  0.000e+000 1.000e+000 0.0 0.0   \r\n\
+                \r\n\
+                1.149e-001 0 0 1 0 0 0\r\n";
+    let f = fixture("quirks.txt", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_eq!(r.len(), 2);
+    assert_eq!(r[0].line, 5);
+    assert_eq!(r[1].line, 7);
+    assert_pose(&r[0], RX180, [10.0, 2.0, 0.3]);
+    assert_pose(
+        &r[1],
+        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        [0.1149, 0.0, 0.0],
+    );
+
+    let text = "x;y;z;qw;qx;qy;qz;\n1,5;2;3;1;0;0;0;\n";
+    let f = fixture("semi.csv", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_pose(
+        &r[0],
+        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        [1.5, 2.0, 3.0],
+    );
+
+    let text = "x, y, z, qw, qx, qy, qz,\n 1, 2, 3, 1, 0, 0, 0,\n";
+    let f = fixture("trailing.csv", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_pose(
+        &r[0],
+        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        [1.0, 2.0, 3.0],
+    );
+}
+
+#[test]
+fn matrix_columns_and_headerless_matrices() {
+    let rows = |n: usize| {
+        let mut m = vec![];
+        for r in 0..3 {
+            m.extend_from_slice(&RZ90[3 * r..3 * r + 3]);
+            m.push([5.0, 6.0, 7.0][r]);
+        }
+        if n == 16 {
+            m.extend_from_slice(&[0.0, 0.0, 0.0, 1.0]);
+        }
+        m.iter().map(|v| v.to_string()).collect::<Vec<_>>()
+    };
+    // Header m00..m23 in a scrambled order.
+    let names: Vec<String> = (0..3)
+        .flat_map(|r| (0..4).map(move |c| format!("M{r}{c}")))
+        .collect();
+    let vals = rows(12);
+    let order: Vec<usize> = (0..12).rev().collect();
+    let text = format!(
+        "index,{}\n0,{}\n",
+        order
+            .iter()
+            .map(|&i| names[i].clone())
+            .collect::<Vec<_>>()
+            .join(","),
+        order
+            .iter()
+            .map(|&i| vals[i].clone())
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    let f = fixture("m.csv", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_pose(&r[0], RZ90, [5.0, 6.0, 7.0]);
+
+    for n in [12, 16] {
+        let line = rows(n).join(" ");
+        let text = format!("{line}\n{line}\n");
+        let f = fixture("m.txt", text.as_bytes());
+        let rec = open(&f, &opts()).unwrap();
+        let r = all(&rec).unwrap();
+        assert_eq!(r.len(), 2);
+        assert_eq!(r[0].line, 1);
+        assert_pose(&r[1], RZ90, [5.0, 6.0, 7.0]);
+    }
+}
+
+#[test]
+fn headerless_seven_columns_explain_both_orders() {
+    let f = fixture("seven.txt", b"1 2 3 1 0 0 0\n");
+    let e = open(&f, &opts()).unwrap_err();
+    assert_eq!(e.file, f.path);
+    assert_eq!(e.line, Some(1));
+    assert!(e.message.contains("--columns x,y,z,qw,qx,qy,qz"), "{e}");
+    assert!(e.message.contains("--columns x,y,z,qx,qy,qz,qw"), "{e}");
+
+    // With --columns both orders read, and differ as they should.
+    let text = format!("1 2 3 {S} 0 0 {S}\n");
+    let f = fixture("seven.txt", text.as_bytes());
+    let r = all(&open(&f, &cols("x,y,z,qw,qx,qy,qz")).unwrap()).unwrap();
+    assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
+    let text = "1 2 3 1 0 0 0\n";
+    let f = fixture("seven.txt", text.as_bytes());
+    let r = all(&open(&f, &cols("x,y,z,qx,qy,qz,qw")).unwrap()).unwrap();
+    assert_pose(&r[0], RX180, [1.0, 2.0, 3.0]);
+}
+
+#[test]
+fn columns_replace_a_header_line() {
+    let f = fixture("h.csv", b"a,b,c,d,e,f,g\n1,2,3,0,0,0,1\n");
+    let r = all(&open(&f, &cols("x,y,z,qx,qy,qz,qw")).unwrap()).unwrap();
+    assert_eq!(r.len(), 1);
+    assert_eq!(r[0].line, 2);
+    assert_pose(
+        &r[0],
+        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        [1.0, 2.0, 3.0],
+    );
+}
+
+#[test]
+fn comment_header_as_tum_writes_it() {
+    let f = fixture(
+        "traj.txt",
+        b"# timestamp tx ty tz qx qy qz qw\n0.5 1 2 3 1 0 0 0\n",
+    );
+    let rec = open(&f, &opts()).unwrap();
+    assert!(rec.info().has_time);
+    let r = all(&rec).unwrap();
+    assert_eq!(r[0].time, Some(0.5));
+    assert_pose(&r[0], RX180, [1.0, 2.0, 3.0]);
+}
+
+#[test]
+fn status_rows_are_skipped_with_the_value() {
+    let text = "x,y,z,qw,qx,qy,qz,Status\n1,2,3,1,0,0,0,OK\n1,2,3,1,0,0,0,MISSING\n1,2,3,1,0,0,0,valid\n4,5,6,1,0,0,0,0\n1,2,3,1,0,0,0,TRUE\n,,,,,,,1\n";
+    let f = fixture("s.csv", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_eq!(r.len(), 6);
+    let ok: Vec<bool> = r.iter().map(|r| r.pose.is_ok()).collect();
+    assert_eq!(ok, [true, false, true, false, true, false]);
+    assert_eq!(r[1].pose.as_ref().unwrap_err().reason, "status \"MISSING\"");
+    assert_eq!(r[3].pose.as_ref().unwrap_err().reason, "status \"0\"");
+    assert_eq!(r[5].pose.as_ref().unwrap_err().reason, "empty pose cells");
+    assert_eq!(
+        r.iter().map(|r| r.index).collect::<Vec<_>>(),
+        [0, 1, 2, 3, 4, 5]
+    );
+}
+
+#[test]
+fn broken_tables_name_file_line_and_problem() {
+    let cases: &[(&str, Option<usize>, &[&str])] = &[
+        (
+            "x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n1,2,3,1,0\n",
+            Some(3),
+            &["field", "truncated"],
+        ),
+        (
+            "x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n1,2,abc,1,0,0,0\n",
+            Some(3),
+            &["\"abc\"", "column 3 (\"z\")", "not a number"],
+        ),
+        (
+            "x,y,z,qw,qx,qy,qz\n1,2,3,0.9,0,0,0\n",
+            Some(2),
+            &["quaternion norm is 0.900000"],
+        ),
+        (
+            "x,y,z,qw,qx,qy,qz\n1,2,3,nan,0,0,0\n",
+            Some(2),
+            &["not a finite number"],
+        ),
+        ("x,y,z,qx,qy,qz\n1,2,3,0,0,0\n", Some(1), &["qw", "Euler"]),
+        (
+            "x,y,qw,qx,qy,qz\n1,2,1,0,0,0\n",
+            Some(1),
+            &["position column(s) z"],
+        ),
+        (
+            "m00,m01,m02,m03,m10,m11,m12,m13,m20,m21,m22,m23\n2,0,0,0,0,2,0,0,0,0,2,0\n",
+            Some(2),
+            &["not orthonormal"],
+        ),
+        (
+            "m00,m01,m02,m03,m10,m11,m12,m13,m20,m21,m22,m23\n1,0,0,0,0,1,0,0,0,0,-1,0\n",
+            Some(2),
+            &["reflection"],
+        ),
+        (
+            "x,y,z,qw,qx,qy,qz\n1,2,3,1,,0,0\n",
+            Some(2),
+            &["empty cell", "qx"],
+        ),
+        ("", None, &["empty"]),
+        ("# only a comment\n", None, &["empty"]),
+        ("1 2 3 4 5\n", Some(1), &["5 numbers", "--columns"]),
+        ("time 1 2 3 4 5 6 7\n", Some(1), &["does not name a pose"]),
+        ("x,x,y,z,qw,qx,qy,qz\n", Some(1), &["both name x"]),
+    ];
+    for (text, line, words) in cases {
+        let f = fixture("bad.csv", text.as_bytes());
+        let e = match open(&f, &opts()) {
+            Err(e) => e,
+            Ok(rec) => all(&rec).expect_err(text),
+        };
+        assert_eq!(e.file, f.path, "{text}");
+        assert_eq!(e.line, *line, "{text}: {e}");
+        for w in *words {
+            assert!(
+                e.message.contains(w),
+                "{text:?}: message {:?} lacks {w:?}",
+                e.message
+            );
+        }
+        // Display puts file and line first, as compilers do.
+        let shown = e.to_string();
+        assert!(shown.starts_with(&f.path), "{shown}");
+    }
+}
+
+#[test]
+fn reading_stops_at_the_first_error() {
+    let f = fixture(
+        "e.csv",
+        b"x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\nbad\n1,2,3,1,0,0,0\n",
+    );
+    let items: Vec<_> = open(&f, &opts()).unwrap().records().unwrap().collect();
+    assert_eq!(items.len(), 2);
+    assert!(items[0].is_ok() && items[1].is_err());
+}
+
+#[test]
+fn missing_file_and_directory_mismatch() {
+    let e = Recording::open("/nonexistent/rec.csv", &opts()).unwrap_err();
+    assert_eq!(e.file, "/nonexistent/rec.csv");
+    assert!(e.message.contains("no such file"), "{e}");
+    let d = tempfile::tempdir().unwrap();
+    let e = Recording::open(
+        d.path().to_str().unwrap(),
+        &ReadOptions {
+            format: Some(Format::Table),
+            ..opts()
+        },
+    )
+    .unwrap_err();
+    assert!(e.message.contains("directory"), "{e}");
+}
+
+#[test]
+fn format_names_round_trip() {
+    for f in Format::ALL {
+        assert_eq!(f.to_string().parse::<Format>().unwrap(), f);
+    }
+    assert_eq!("PLUS".parse::<Format>().unwrap(), Format::PlusMetafile);
+    let e = "xls".parse::<Format>().unwrap_err();
+    assert!(e.contains("matrix-dir") && e.contains("jsonl"), "{e}");
+}
+
+/// A big table split in parts gives the same records as one pass, with part-relative
+/// indices and absolute lines.
+#[test]
+fn chunks_concatenate_to_records() {
+    let mut text = String::from("# header comment\ntime,x,y,z,qw,qx,qy,qz,status\n");
+    let n = 20_000;
+    for i in 0..n {
+        let a = i as f64 * 0.001;
+        let (s, c) = (a.sin(), a.cos());
+        let status = if i % 97 == 0 { "INVALID" } else { "OK" };
+        text.push_str(&format!(
+            "{a},{i},{},{},{c},0,{s},0,{status}\n",
+            2 * i,
+            -(i as i64)
+        ));
+        if i % 1000 == 0 {
+            text.push_str("# comment\n\n");
+        }
+    }
+    let f = fixture("big.csv", text.as_bytes());
+    let rec = open(&f, &opts()).unwrap();
+    let whole = all(&rec).unwrap();
+    assert_eq!(whole.len(), n);
+    for parts in [1, 2, 3, 7] {
+        let chunks = rec.chunks(parts).unwrap();
+        if parts > 1 {
+            assert_eq!(chunks.len(), parts, "the file is large enough to split");
+        }
+        let mut joined = Vec::new();
+        for c in chunks {
+            let offset = joined.len();
+            for (k, r) in c.enumerate() {
+                let mut r = r.unwrap();
+                assert_eq!(r.index, k);
+                r.index += offset;
+                joined.push(r);
+            }
+        }
+        assert_eq!(joined, whole, "{parts} parts");
+    }
+    // Asking again (second pass) gives the same split.
+    assert_eq!(rec.chunks(2).unwrap().len(), 2);
+}
