@@ -1,1 +1,46 @@
-fn main() {}
+//! `pivotcal`: pivot (tool-tip) calibration from the command line. A thin layer over
+//! `pivotcal-core` (the math) and `pivotcal-io` (the formats): parse arguments, run the
+//! passes, print.
+
+mod cmd;
+mod error;
+mod input;
+mod output;
+mod pipeline;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Tool-tip (pivot) calibration for tracked tools: calibrate, measure, simulate.
+#[derive(Parser)]
+#[command(name = "pivotcal", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Calibrate the tip from a pivoting recording.
+    Calibrate(cmd::calibrate::Args),
+    /// Turn poses into measured tip positions with a calibration.
+    Digitize(cmd::digitize::Args),
+    /// Write a simulated recording with known ground truth.
+    Simulate(cmd::simulate::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Calibrate(args) => cmd::calibrate::run(args),
+        Command::Digitize(args) => cmd::digitize::run(args),
+        Command::Simulate(args) => cmd::simulate::run(args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("pivotcal: error: {e}");
+            ExitCode::from(e.code)
+        }
+    }
+}

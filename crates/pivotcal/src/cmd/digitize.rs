@@ -1,0 +1,132 @@
+//! `pivotcal digitize`: the calibrated tool as a measuring device.
+
+use crate::error::{write_error, CliError, CliResult};
+use crate::input::InputArgs;
+use nalgebra::Vector3;
+use pivotcal_core::{Point, Tool};
+use pivotcal_io::calfile::CalibrationFile;
+use std::io::Write;
+use std::process::ExitCode;
+
+/// Arguments of `pivotcal digitize`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Examples:\n  pivotcal digitize --calibration cal.json points.csv > tips.csv\n  pivotcal digitize --calibration cal.json --mean hold.csv"
+)]
+pub struct Args {
+    /// The calibration written by `pivotcal calibrate --out`.
+    #[arg(long, value_name = "FILE")]
+    pub calibration: String,
+    /// The recording of poses (`-` for stdin).
+    pub input: String,
+    #[command(flatten)]
+    pub read: InputArgs,
+    /// Print the mean tip position with its spread instead of one row per pose (hold
+    /// the tip on one point to measure it).
+    #[arg(long)]
+    pub mean: bool,
+    /// Write the CSV here instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<String>,
+}
+
+/// Reads a calibration file, naming it in every error.
+pub fn load_calibration(path: &str) -> CliResult<CalibrationFile> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| CliError::input(format!("{path}: cannot read calibration: {e}")))?;
+    let cal =
+        CalibrationFile::from_json(&text).map_err(|e| CliError::input(format!("{path}: {e}")))?;
+    if cal.tip.iter().any(|v| !v.is_finite()) {
+        return Err(CliError::input(format!("{path}: the tip is not finite")));
+    }
+    Ok(cal)
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> CliResult<ExitCode> {
+    let cal = load_calibration(&args.calibration)?;
+    let tip = Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
+    let recording = args.read.open(&args.input)?;
+    let has_time = recording.info().has_time;
+    let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
+    let sink: Box<dyn Write> = match &args.out {
+        Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut w = std::io::BufWriter::new(sink);
+    let werr = |e| write_error(&out_name, e);
+    if !args.mean {
+        if has_time {
+            writeln!(w, "time,x,y,z").map_err(werr)?;
+        } else {
+            writeln!(w, "x,y,z").map_err(werr)?;
+        }
+    }
+    // Welford mean and scatter of the measured points.
+    let mut n = 0u64;
+    let mut mean = Vector3::zeros();
+    let mut m2 = Vector3::zeros();
+    let mut skipped = 0usize;
+    for rec in recording.records()? {
+        let rec = rec?;
+        let Ok(pose) = rec.pose else {
+            skipped += 1;
+            continue;
+        };
+        let p = pose.transform_point(&tip).coords;
+        if args.mean {
+            n += 1;
+            let d = p - mean;
+            mean += d / n as f64;
+            m2 += d.component_mul(&(p - mean));
+        } else if let (true, Some(t)) = (has_time, rec.time) {
+            writeln!(w, "{t},{},{},{}", p.x, p.y, p.z).map_err(werr)?;
+        } else if has_time {
+            writeln!(w, ",{},{},{}", p.x, p.y, p.z).map_err(werr)?;
+        } else {
+            writeln!(w, "{},{},{}", p.x, p.y, p.z).map_err(werr)?;
+        }
+    }
+    if skipped > 0 {
+        eprintln!("pivotcal: {skipped} pose(s) not valid in the input were skipped");
+    }
+    if args.mean {
+        if n == 0 {
+            return Err(CliError::input(format!(
+                "{}: no valid pose to average",
+                args.input
+            )));
+        }
+        let sd = if n > 1 {
+            (m2 / (n - 1) as f64).map(f64::sqrt)
+        } else {
+            Vector3::repeat(f64::NAN)
+        };
+        let u = cal
+            .units
+            .as_deref()
+            .map(|u| format!(" {u}"))
+            .unwrap_or_default();
+        writeln!(
+            w,
+            "mean point ({}) {:.4} {:.4} {:.4}{u}",
+            cal.frame, mean.x, mean.y, mean.z
+        )
+        .map_err(werr)?;
+        writeln!(
+            w,
+            "sd per axis       {:.4} {:.4} {:.4}{u}",
+            sd.x, sd.y, sd.z
+        )
+        .map_err(werr)?;
+        writeln!(
+            w,
+            "rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {n} poses",
+            (m2.sum() / n as f64).sqrt(),
+            (m2.sum() / ((n.max(2) - 1) as f64 * n as f64)).sqrt()
+        )
+        .map_err(werr)?;
+    }
+    w.flush().map_err(werr)?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,151 @@
+//! `pivotcal simulate`: a recording with a known answer.
+
+use crate::error::{write_error, CliError, CliResult};
+use pivotcal_core::{Simulation, Tracker};
+use std::io::Write;
+use std::process::ExitCode;
+
+fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("expected three finite numbers x,y,z, got {s:?}"));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+/// Arguments of `pivotcal simulate`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Examples:\n  pivotcal simulate --poses 500 --out rec.csv --truth truth.json\n  pivotcal simulate --cone 10 --rot-noise 0.1 --outliers 0.3 --seed 7 | pivotcal calibrate -\n\nOutput: CSV time,x,y,z,qw,qx,qy,qz (tool-to-tracker poses, mm)."
+)]
+pub struct Args {
+    /// Number of poses.
+    #[arg(long, default_value_t = 500)]
+    pub poses: usize,
+    /// Half-angle of the cone swept by the shaft (degrees).
+    #[arg(long, default_value_t = 30.0)]
+    pub cone: f64,
+    /// Spin about the shaft: uniform in [-SPIN, SPIN] degrees.
+    #[arg(long, default_value_t = 180.0)]
+    pub spin: f64,
+    /// Translation noise, standard deviation per coordinate (mm).
+    #[arg(long, default_value_t = 0.2)]
+    pub noise: f64,
+    /// Rotation noise, standard deviation per axis (degrees).
+    #[arg(long, default_value_t = 0.02)]
+    pub rot_noise: f64,
+    /// Fraction of poses where the tip slipped out of the divot (2-20 mm).
+    #[arg(long, default_value_t = 0.0)]
+    pub outliers: f64,
+    /// Random seed (same seed, same recording).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// True tip in the tool frame, x,y,z.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub tip: Option<[f64; 3]>,
+    /// True pivot in the tracker frame, x,y,z.
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub pivot: Option<[f64; 3]>,
+    /// Sample rate for the time column (Hz).
+    #[arg(long, default_value_t = 100.0)]
+    pub rate: f64,
+    /// Write the recording here instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<String>,
+    /// Write the true tip and pivot (and slipped pose indices) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<String>,
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> CliResult<ExitCode> {
+    let bad = |what: &str| CliError::input(format!("simulate: {what}"));
+    if !(args.cone.is_finite() && args.cone >= 0.0 && args.cone <= 90.0) {
+        return Err(bad("--cone must be between 0 and 90 degrees"));
+    }
+    if !(args.noise.is_finite()
+        && args.noise >= 0.0
+        && args.rot_noise.is_finite()
+        && args.rot_noise >= 0.0)
+    {
+        return Err(bad(
+            "--noise and --rot-noise must be finite and non-negative",
+        ));
+    }
+    if !(0.0..=1.0).contains(&args.outliers) {
+        return Err(bad("--outliers is a fraction between 0 and 1"));
+    }
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(bad("--rate must be positive"));
+    }
+    let defaults = Simulation::default();
+    let sim = Simulation {
+        poses: args.poses,
+        cone_deg: args.cone,
+        spin_deg: args.spin,
+        noise: args.noise,
+        rot_noise_deg: args.rot_noise,
+        outlier_fraction: args.outliers,
+        seed: args.seed,
+        tip: args.tip.unwrap_or(defaults.tip),
+        pivot: args.pivot.unwrap_or(defaults.pivot),
+        ..defaults
+    };
+    let rec = sim.generate::<Tracker>();
+    let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
+    let werr = |e| write_error(&out_name, e);
+    let sink: Box<dyn Write> = match &args.out {
+        Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
+    writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
+    for (i, pose) in rec.poses.iter().enumerate() {
+        let q = pose.quaternion();
+        // Scalar part non-negative: q and -q are the same rotation.
+        let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+        let t = pose.translation();
+        writeln!(
+            w,
+            "{:.4},{:.6},{:.6},{:.6},{:.10},{:.10},{:.10},{:.10}",
+            i as f64 / args.rate,
+            t.x,
+            t.y,
+            t.z,
+            s * q.w,
+            s * q.i,
+            s * q.j,
+            s * q.k
+        )
+        .map_err(werr)?;
+    }
+    w.flush().map_err(werr)?;
+    if let Some(path) = &args.truth {
+        let slipped: Vec<usize> = rec
+            .slipped
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &s)| s.then_some(i))
+            .collect();
+        let truth = serde_json::json!({
+            "tip": rec.tip.to_array(),
+            "pivot": rec.pivot.to_array(),
+            "slipped": slipped,
+            "units": "mm",
+            "simulation": {
+                "poses": sim.poses, "cone_deg": sim.cone_deg, "spin_deg": sim.spin_deg,
+                "noise": sim.noise, "rot_noise_deg": sim.rot_noise_deg,
+                "outlier_fraction": sim.outlier_fraction, "seed": sim.seed
+            }
+        });
+        std::fs::write(
+            path,
+            serde_json::to_string_pretty(&truth).expect("json") + "\n",
+        )
+        .map_err(|e| write_error(path, e))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,159 @@
+//! Printing results: the human table and the CONVENTIONS.md JSON object.
+
+use pivotcal_core::{Calibration, Frame};
+use pivotcal_io::calfile::{matrix_json, CalibrationFile, EllipsoidJson};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// Everything about a run that is not in the core's `Calibration`.
+pub struct RunInfo<'a> {
+    /// The input as named, with its detected format.
+    pub input: String,
+    /// Every pose read.
+    pub poses_total: usize,
+    /// Indices of poses read but not used.
+    pub outliers: Vec<usize>,
+    /// Unused poses by reason.
+    pub skipped: BTreeMap<String, usize>,
+    /// Estimator name.
+    pub method: &'a str,
+    /// Outlier handling name.
+    pub robust: &'a str,
+    /// Input units, where known.
+    pub units: Option<String>,
+    /// Warnings beyond the calibration's own.
+    pub warnings: Vec<String>,
+}
+
+/// The JSON object of CONVENTIONS.md (and the `--out` file).
+pub fn calibration_file<W: Frame>(cal: &Calibration<W>, info: &RunInfo) -> CalibrationFile {
+    let e = cal.tip_ellipsoid(0.95);
+    let (weak, weak_sd) = cal.weakest_direction();
+    let mut axes = [[0.0; 3]; 3];
+    for (k, axis) in axes.iter_mut().enumerate() {
+        let c = e.axes.column(k);
+        *axis = [c[0], c[1], c[2]];
+    }
+    let mut warnings = cal.warnings.clone();
+    warnings.extend(info.warnings.iter().cloned());
+    let finite = |x: f64| x.is_finite().then_some(x);
+    CalibrationFile {
+        tip: cal.tip.to_array(),
+        pivot: cal.pivot.to_array(),
+        tip_covariance: matrix_json(&cal.tip_covariance),
+        pivot_covariance: matrix_json(&cal.pivot_covariance),
+        poses_total: info.poses_total,
+        poses_used: cal.poses_used,
+        outliers: info.outliers.clone(),
+        rms_component: cal.figures.rms_component,
+        rms_distance: cal.figures.rms_distance,
+        mean_distance: cal.figures.mean_distance,
+        max_distance: cal.figures.max_distance,
+        method: info.method.to_string(),
+        robust: info.robust.to_string(),
+        units: info.units.clone(),
+        warnings,
+        frame: W::NAME.to_string(),
+        tip_ellipsoid: e
+            .semi_axes
+            .iter()
+            .all(|s| s.is_finite())
+            .then_some(EllipsoidJson {
+                level: e.level,
+                semi_axes: e.semi_axes,
+                axes,
+            }),
+        residual_variance: finite(cal.residual_variance),
+        orientation_spread_deg: Some(cal.motion.spread_deg),
+        weakest_direction: Some([weak.x, weak.y, weak.z]),
+        weakest_sd: finite(weak_sd),
+        skipped: info.skipped.clone(),
+        input: Some(info.input.clone()),
+        extra: Default::default(),
+    }
+}
+
+fn unit_suffix(units: &Option<String>) -> String {
+    units.as_ref().map(|u| format!(" {u}")).unwrap_or_default()
+}
+
+fn vec3(v: &[f64; 3], digits: usize) -> String {
+    format!(
+        "{:>12.d$} {:>12.d$} {:>12.d$}",
+        v[0],
+        v[1],
+        v[2],
+        d = digits
+    )
+}
+
+/// The short human-readable table.
+pub fn human(file: &CalibrationFile) -> String {
+    let u = unit_suffix(&file.units);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "input            {}",
+        file.input.as_deref().unwrap_or("-")
+    );
+    let _ = writeln!(
+        s,
+        "method           {} (robust: {})",
+        file.method, file.robust
+    );
+    let _ = writeln!(
+        s,
+        "poses            {} used of {} read",
+        file.poses_used, file.poses_total
+    );
+    for (reason, count) in &file.skipped {
+        let _ = writeln!(s, "  not used       {count} ({reason})");
+    }
+    let _ = writeln!(s, "{:<17}{}{u}", "tip (Tool)", vec3(&file.tip, 4));
+    let _ = writeln!(
+        s,
+        "{:<17}{}{u}",
+        format!("pivot ({})", file.frame),
+        vec3(&file.pivot, 4)
+    );
+    if let Some(e) = &file.tip_ellipsoid {
+        let _ = writeln!(
+            s,
+            "tip 95% ellipsoid semi-axes{u}, with tool-frame directions:"
+        );
+        for k in 0..3 {
+            let a = e.axes[k];
+            let _ = writeln!(
+                s,
+                "  {:>10.4}  along [{:>7.4} {:>7.4} {:>7.4}]",
+                e.semi_axes[k], a[0], a[1], a[2]
+            );
+        }
+    } else {
+        let _ = writeln!(
+            s,
+            "tip 95% ellipsoid: not estimable (no residual degrees of freedom)"
+        );
+    }
+    let _ = writeln!(s, "rms_component    {:>12.4}{u}", file.rms_component);
+    let _ = writeln!(s, "rms_distance     {:>12.4}{u}", file.rms_distance);
+    let _ = writeln!(s, "mean_distance    {:>12.4}{u}", file.mean_distance);
+    let _ = writeln!(s, "max_distance     {:>12.4}{u}", file.max_distance);
+    if let Some(spread) = file.orientation_spread_deg {
+        let _ = writeln!(
+            s,
+            "orientation spread {spread:.1} deg (root-mean-square angle from the mean orientation)"
+        );
+    }
+    if let (Some(d), Some(sd)) = (file.weakest_direction, file.weakest_sd) {
+        let _ = writeln!(
+            s,
+            "weakest direction [{:.4} {:.4} {:.4}] (tool frame): tip sd {:.4}{u}",
+            d[0], d[1], d[2], sd
+        );
+    }
+    for w in &file.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    s
+}
