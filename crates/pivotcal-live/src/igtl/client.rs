@@ -106,13 +106,12 @@ impl IgtlClient {
         selector: &mut Selector,
         out: &mut VecDeque<LiveEvent>,
     ) -> Result<(), StreamError> {
-        // Deliver everything already buffered, but return after the first timeout.
-        let mut budget = 4096;
-        while let Some(item) = self.reader.poll()? {
+        // Wait for one item at most, then deliver what is already buffered: a server
+        // that streams without pause must not keep this call from returning.
+        if let Some(item) = self.reader.poll()? {
             self.handle(item, selector, out);
-            budget -= 1;
-            if budget == 0 {
-                break;
+            while let Some(item) = self.reader.poll_buffered()? {
+                self.handle(item, selector, out);
             }
         }
         Ok(())

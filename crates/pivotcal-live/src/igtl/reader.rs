@@ -160,6 +160,11 @@ impl<R: Read> MessageReader<R> {
         }
     }
 
+    /// The next item from what is already buffered, without reading.
+    pub fn poll_buffered(&mut self) -> Result<Option<Item>, StreamError> {
+        self.try_frame()
+    }
+
     /// Frames from what is buffered, without reading.
     fn try_frame(&mut self) -> Result<Option<Item>, StreamError> {
         loop {
