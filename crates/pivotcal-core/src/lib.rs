@@ -44,6 +44,8 @@ pub mod pose;
 pub mod robust;
 pub mod simulate;
 pub mod solution;
+pub mod sphere;
+pub mod spin;
 pub mod weighted;
 
 pub use accumulator::Accumulator;

@@ -52,14 +52,24 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 /// triggers it with probability below `1e-4`.
 pub const DETECT_FACTOR: f64 = 6.0;
 
+/// With slips in the majority the median is a slip's distance and the max test above
+/// fails; the RMS distance over the 10th-percentile distance still tells. Clean
+/// Gaussian residuals give `sqrt(3) / 0.764 = 2.27` (isotropic) or `sqrt(2) / 0.459 =
+/// 3.08` (rotation noise dominating, two-dimensional), within a few percent for n >= 30;
+/// slips of many noise levels give far more.
+pub const RMS_FACTOR: f64 = 5.0;
+
+/// Median of the chi-square distribution with 3 degrees of freedom.
+const CHI2_3_MEDIAN: f64 = 2.365_973_884;
+
 /// The inlier limit of the refined robust fits: a pose is an inlier when its squared
 /// Mahalanobis distance under the fitted noise model is below the chi-square(3)
 /// quantile at this level.
 pub const INLIER_LEVEL: f64 = 0.999;
 
-/// Fraction of poses whose distance the least-quantile-of-squares score takes (0.4: the
-/// fit tolerates up to 60% slips).
-pub const LQS_QUANTILE: f64 = 0.4;
+/// Fraction of poses whose distance the least-quantile-of-squares score takes (0.3: the
+/// fit tolerates up to 70% slips, so a nominal 50% with its binomial spread is safe).
+pub const LQS_QUANTILE: f64 = 0.3;
 
 /// Settings shared by the robust estimators.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -281,10 +291,15 @@ impl<W: Frame> AutoPass<W> {
         DETECT_FACTOR * self.median_distance()
     }
 
-    /// True when some pose lies beyond [`AutoPass::detection_limit`]: then call
-    /// [`AutoPass::refine`] with the poses; otherwise [`AutoPass::finish`] is the answer.
+    /// True when slips are suspected: then call [`AutoPass::refine`] with the poses;
+    /// otherwise [`AutoPass::finish`] is the answer. Suspected when some pose lies beyond
+    /// [`AutoPass::detection_limit`] (a few large slips), or when the RMS distance
+    /// exceeds [`RMS_FACTOR`] times the 10th-percentile distance (so many slips that
+    /// they make up the median).
     pub fn needs_poses(&self) -> bool {
-        self.stats.figures().max_distance > self.detection_limit()
+        let f = self.stats.figures();
+        f.max_distance > self.detection_limit()
+            || f.rms_distance > RMS_FACTOR * self.hist.quantile(0.1)
     }
 
     /// The answer for clean data: every pose, the one-step solution, the covariance of
@@ -475,10 +490,33 @@ fn consensus_refit<W: Frame>(
         let model = est.finish().model;
         let tip = sol.tip.coords;
         let floor = (1e-12 * tip.norm().max(1.0)).powi(2);
-        let m = NoiseModel {
+        let mut m = NoiseModel {
             trans_sd: model.trans_sd.max(floor.sqrt()),
             rot_sd: model.rot_sd,
         };
+        // The moments keep the model's shape; its scale comes from the median squared
+        // Mahalanobis distance of the inliers (chi-square(3) median 2.366), so that slips
+        // just inside the limit cannot inflate the limit and let themselves in.
+        let mut m2: Vec<f64> = poses
+            .iter()
+            .zip(&inliers)
+            .filter(|(_, &u)| u)
+            .filter_map(|(p, _)| {
+                let r = sol.residual(p);
+                m.residual_covariance(p.rotation(), &tip)
+                    .try_inverse()
+                    .map(|w| r.dot(&(w * r)))
+            })
+            .collect();
+        if !m2.is_empty() {
+            let mid = m2.len() / 2;
+            let (_, med, _) = m2.select_nth_unstable_by(mid, f64::total_cmp);
+            let k = (*med / CHI2_3_MEDIAN).sqrt();
+            if k.is_finite() && k > 0.0 {
+                m.trans_sd = (m.trans_sd * k).max(floor.sqrt());
+                m.rot_sd *= k;
+            }
+        }
         let next: Vec<bool> = poses
             .iter()
             .map(|p| {
