@@ -202,11 +202,7 @@ fn pyigtl_calibration(header_version: &str, invalid_every: usize) {
         10_000,
         Duration::from_secs(30),
     );
-    let expected = if invalid_every > 0 {
-        300 - 300 / invalid_every
-    } else {
-        300
-    };
+    let expected = 300 - 300usize.checked_div(invalid_every).unwrap_or(0);
     assert_eq!(got.poses.len(), expected, "{:?}", got.notices());
     let skipped =
         got.count(|e| matches!(e, LiveEvent::Skipped { reason, .. } if reason.contains("INVALID")));

@@ -1,0 +1,327 @@
+//! Faults from an OpenIGTLink server: the exact bytes come from a scripted server, so
+//! each fault is made on purpose and the poses before it are known.
+
+mod common;
+
+use common::*;
+use pivotcal_live::igtl::body::{transform_content, twelve_from_pose};
+use pivotcal_live::igtl::encode_message;
+use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts, Step};
+use pivotcal_live::LiveEvent;
+use std::time::Duration;
+
+fn messages(n: usize, offset: usize) -> Vec<Vec<u8>> {
+    pivoting_poses(n + offset, [0.0, 0.0, 150.0], [10.0, 20.0, -900.0])
+        .iter()
+        .enumerate()
+        .skip(offset)
+        .map(|(i, p)| {
+            encode_message(
+                1,
+                "TRANSFORM",
+                "Stylus",
+                1000.0 + i as f64 * 0.01,
+                &transform_content(&twelve_from_pose(p)),
+                &[],
+            )
+        })
+        .collect()
+}
+
+fn times(got: &Collected) -> Vec<usize> {
+    got.poses
+        .iter()
+        .map(|p| ((p.time - 1000.0) / 0.01).round() as usize)
+        .collect()
+}
+
+#[test]
+fn disconnect_mid_stream_then_reconnect() {
+    let first = messages(30, 0);
+    let second = messages(20, 30);
+    let mut cut = first[..25].concat();
+    cut.extend_from_slice(&first[25][..40]); // half a header of message 25
+    let (port, server) = serve_tcp_scripts(vec![
+        vec![Step::Write(cut)],
+        vec![
+            Step::Sleep(Duration::from_millis(50)),
+            Step::Write(second.concat()),
+        ],
+    ]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}/Stylus"),
+        test_policy(1),
+        45,
+        Duration::from_secs(20),
+    );
+    let sent = server.join().unwrap().unwrap();
+    assert_eq!(times(&got), (0..25).chain(30..50).collect::<Vec<_>>());
+    let order: Vec<&str> = got
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            LiveEvent::Connected { .. } => Some("connected"),
+            LiveEvent::Disconnected { .. } => Some("disconnected"),
+            LiveEvent::Reconnecting { .. } => Some("reconnecting"),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        &order[..4],
+        ["connected", "disconnected", "reconnecting", "connected"]
+    );
+    assert!(
+        got.notices()
+            .iter()
+            .any(|n| n.contains("middle of a message (message header: 40 of 58 bytes")),
+        "{:?}",
+        got.notices()
+    );
+    // Each connection began with our STT_TDATA request, decodable and CRC-correct.
+    for bytes in &sent {
+        let mut r = pivotcal_live::igtl::MessageReader::new(&bytes[..]);
+        match r.poll().unwrap().unwrap() {
+            pivotcal_live::igtl::Item::Skipped { header } => {
+                assert_eq!(header.type_name, "STT_TDATA")
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(r.stats().crc_errors, 0);
+    }
+}
+
+#[test]
+fn corrupt_crc_is_dropped_and_counted() {
+    let mut msgs = messages(20, 0);
+    for i in [3, 4, 11] {
+        let last = msgs[i].len() - 1;
+        msgs[i][last] ^= 1;
+    }
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(msgs.concat())]]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}"),
+        test_policy(0),
+        100,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    assert_eq!(
+        times(&got),
+        (0..20)
+            .filter(|i| ![3, 4, 11].contains(i))
+            .collect::<Vec<_>>()
+    );
+    let crc: Vec<_> = got
+        .notices()
+        .into_iter()
+        .filter(|n| n.contains("CRC mismatch"))
+        .collect();
+    assert_eq!(crc.len(), 1, "told once: {crc:?}");
+    assert!(crc[0].contains("1 dropped so far"));
+}
+
+#[test]
+fn garbage_bytes_end_the_connection_with_a_clear_message() {
+    let msgs = messages(10, 0);
+    let mut bytes = msgs[..6].concat();
+    bytes.extend((0..300u32).map(|i| (i * 97 + 13) as u8));
+    bytes.extend(msgs[6..].concat());
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}/Stylus"),
+        test_policy(0),
+        100,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    assert_eq!(times(&got), (0..6).collect::<Vec<_>>());
+    assert!(
+        got.notices()
+            .iter()
+            .any(|n| n.contains("garbage in the stream")),
+        "{:?}",
+        got.notices()
+    );
+    assert!(matches!(got.events.last(), Some(LiveEvent::GaveUp { .. })));
+}
+
+#[test]
+fn huge_body_claim_is_refused() {
+    let msgs = messages(5, 0);
+    let mut huge = msgs[4].clone();
+    huge[42..50].copy_from_slice(&(1u64 << 62).to_be_bytes());
+    let mut bytes = msgs[..4].concat();
+    bytes.extend(huge);
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}/Stylus"),
+        test_policy(0),
+        100,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    assert_eq!(times(&got), vec![0, 1, 2, 3]);
+    assert!(
+        got.notices()
+            .iter()
+            .any(|n| n.contains("claims a body of 4611686018427387904 bytes")),
+        "{:?}",
+        got.notices()
+    );
+}
+
+#[test]
+fn unknown_types_are_skipped_and_other_devices_named() {
+    let msgs = messages(6, 0);
+    let mut bytes = Vec::new();
+    for (i, m) in msgs.iter().enumerate() {
+        bytes.extend(m);
+        bytes.extend(encode_message(
+            1,
+            "IMAGE",
+            "US",
+            0.0,
+            &vec![i as u8; 100_000],
+            &[],
+        ));
+        bytes.extend(encode_message(
+            2,
+            "STRING",
+            "Msg",
+            0.0,
+            b"\x00\x03\x00\x02hi",
+            &[("k", "v")],
+        ));
+        let other = encode_message(
+            1,
+            "TRANSFORM",
+            "Probe",
+            0.0,
+            &transform_content(&[1., 0., 0., 0., 1., 0., 0., 0., 1., 0., 0., 0.]),
+            &[],
+        );
+        bytes.extend(other);
+    }
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}"),
+        test_policy(0),
+        100,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    assert_eq!(times(&got), (0..6).collect::<Vec<_>>());
+    let notices = got.notices();
+    assert!(
+        notices.iter().any(|n| n.contains("using \"Stylus\"")),
+        "{notices:?}"
+    );
+    assert!(
+        notices.iter().any(|n| n.contains("\"Probe\", ignored")),
+        "{notices:?}"
+    );
+    assert!(
+        notices.iter().any(|n| n.contains("skipping IMAGE")),
+        "{notices:?}"
+    );
+}
+
+#[test]
+fn invalid_matrix_is_skipped_not_fatal() {
+    let msgs = messages(4, 0);
+    let scaled = encode_message(
+        1,
+        "TRANSFORM",
+        "Stylus",
+        2000.0,
+        &transform_content(&[2., 0., 0., 0., 2., 0., 0., 0., 2., 0., 0., 0.]),
+        &[],
+    );
+    let nan = encode_message(
+        1,
+        "TRANSFORM",
+        "Stylus",
+        2000.0,
+        &transform_content(&[f32::NAN; 12]),
+        &[],
+    );
+    let bytes = [
+        msgs[0].clone(),
+        scaled,
+        msgs[1].clone(),
+        nan,
+        msgs[2].clone(),
+    ]
+    .concat();
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}/Stylus"),
+        test_policy(0),
+        100,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    assert_eq!(times(&got), vec![0, 1, 2]);
+    let reasons: Vec<_> = got
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            LiveEvent::Skipped { reason, .. } => Some(reason.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(reasons.len(), 2);
+    assert!(reasons[0].contains("not orthonormal"), "{reasons:?}");
+    assert!(reasons[1].contains("not a finite number"), "{reasons:?}");
+}
+
+#[test]
+fn nothing_listening_gives_up_with_the_reason() {
+    let port = free_port();
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}"),
+        test_policy(2),
+        1,
+        Duration::from_secs(20),
+    );
+    assert!(got.poses.is_empty());
+    assert_eq!(
+        got.count(|e| matches!(e, LiveEvent::Reconnecting { .. })),
+        2
+    );
+    match got.events.last() {
+        Some(LiveEvent::GaveUp { reason }) => assert!(
+            reason.contains("Connection refused") && reason.contains("gave up after 2"),
+            "{reason}"
+        ),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn stop_flag_ends_a_silent_connection_promptly() {
+    use std::sync::atomic::Ordering;
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Sleep(Duration::from_secs(2))]]);
+    let spec = format!("igtl://127.0.0.1:{port}").parse().unwrap();
+    let mut src = pivotcal_live::LiveSource::new(spec, test_policy(0));
+    let stop = src.stop_flag();
+    assert!(matches!(
+        src.next_event(),
+        Some(LiveEvent::Connected { .. })
+    ));
+    let t = std::time::Instant::now();
+    std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(200));
+        stop.store(true, Ordering::SeqCst);
+    });
+    assert_eq!(src.next_event(), None);
+    assert!(
+        t.elapsed() < Duration::from_millis(1000),
+        "stopped after {:?}",
+        t.elapsed()
+    );
+    drop(src);
+    // On stopping the client said STP_TDATA.
+    let sent = server.join().unwrap().unwrap();
+    assert!(sent[0].windows(9).any(|w| w == b"STP_TDATA"));
+}
