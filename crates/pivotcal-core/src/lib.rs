@@ -42,6 +42,7 @@ pub mod noise;
 pub mod point;
 pub mod pose;
 pub mod robust;
+pub mod segment;
 pub mod simulate;
 pub mod solution;
 pub mod sphere;
