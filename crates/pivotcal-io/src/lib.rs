@@ -521,3 +521,5 @@ impl PoseRecord {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_formats;

@@ -357,9 +357,63 @@ pub(crate) fn parse_f64(s: &[u8]) -> Option<f64> {
     if s.is_empty() {
         return None;
     }
-    // ASCII check makes the str conversion free of surprises; numbers are ASCII.
-    let text = std::str::from_utf8(s).ok()?;
-    text.parse::<f64>().ok()
+    if let Some(v) = parse_plain_decimal(s) {
+        return Some(v);
+    }
+    // fast-float2 parses bytes directly (no UTF-8 check) and is the hot spot of
+    // reading a table; it accepts the same syntax as `f64::from_str`.
+    fast_float2::parse::<f64, _>(s).ok()
+}
+
+/// Exact powers of ten up to 1e22 (all representable in an f64).
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Clinger's fast path for the common `[-+]ddd.ddd` with at most 15 digits: the digits
+/// form an exact integer below 2^53 and `10^k` is exact for `k <= 22`, so one IEEE
+/// division gives the correctly rounded value, the same bits as `str::parse`. Anything
+/// else (exponents, long mantissas) returns `None` and takes the general parser.
+#[inline]
+fn parse_plain_decimal(s: &[u8]) -> Option<f64> {
+    let (neg, d) = match s.first()? {
+        b'-' => (true, &s[1..]),
+        b'+' => (false, &s[1..]),
+        _ => (false, s),
+    };
+    let n = d.len();
+    let mut mantissa: u64 = 0;
+    let mut i = 0;
+    while i < n {
+        let c = d[i].wrapping_sub(b'0');
+        if c > 9 {
+            break;
+        }
+        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(c));
+        i += 1;
+    }
+    let int_digits = i;
+    let mut frac = 0;
+    if i < n && d[i] == b'.' {
+        i += 1;
+        let start = i;
+        while i < n {
+            let c = d[i].wrapping_sub(b'0');
+            if c > 9 {
+                break;
+            }
+            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(c));
+            i += 1;
+        }
+        frac = i - start;
+    }
+    // More than 15 digits may have wrapped and may not be exact: general parser.
+    if i != n || int_digits + frac == 0 || int_digits + frac > 15 {
+        return None;
+    }
+    let v = mantissa as f64 / POW10[frac];
+    Some(if neg { -v } else { v })
 }
 
 /// The bytes as text for a message, shortened.
@@ -448,5 +502,61 @@ mod tests {
         assert_eq!(parse_f64(b""), None);
         assert_eq!(parse_f64(b"1,5"), None);
         assert_eq!(parse_f64(b"abc"), None);
+    }
+}
+
+#[cfg(test)]
+mod fast_path_tests {
+    use super::parse_f64;
+
+    /// The fast path must give exactly the bits of the standard parser.
+    #[test]
+    fn plain_decimals_match_std_bit_for_bit() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let digits = (x % 15) as usize + 1;
+            let dot = (x >> 8) as usize % (digits + 1);
+            let mut s = String::new();
+            if x & 1 == 1 {
+                s.push('-');
+            }
+            let mut y = x >> 16;
+            for i in 0..digits {
+                if i == dot {
+                    s.push('.');
+                }
+                s.push(char::from(b'0' + (y % 10) as u8));
+                y /= 10;
+                if y == 0 {
+                    y = x.rotate_left(i as u32 + 7);
+                }
+            }
+            let want: f64 = s.parse().unwrap();
+            let got = parse_f64(s.as_bytes()).unwrap();
+            assert_eq!(got.to_bits(), want.to_bits(), "{s}");
+        }
+        for s in [
+            "0",
+            "-0",
+            "1.",
+            ".5",
+            "+2.5",
+            "1.149e-001",
+            "123456789012345678",
+            "0.1000000000000000055511151231257827",
+        ] {
+            let want: f64 = s.parse().unwrap();
+            assert_eq!(
+                parse_f64(s.as_bytes()).unwrap().to_bits(),
+                want.to_bits(),
+                "{s}"
+            );
+        }
+        assert_eq!(parse_f64(b"."), None);
+        assert_eq!(parse_f64(b"1.2.3"), None);
+        assert_eq!(parse_f64(b"-"), None);
     }
 }

@@ -1,28 +1,474 @@
-//! PLUS metafile (being written).
-use crate::{PoseRecord, ReadError, ReadOptions};
+//! PLUS / IGSIO sequence metafile (`.mha`, `.igs.mha`, `.seq.mha`, `.mhd`) and its NRRD
+//! variant (`.igs.nrrd`, fields written `key:=value`).
+//!
+//! The text header holds per-frame fields:
+//!
+//! ```text
+//! Seq_Frame0000_StylusToTrackerTransform = 1 0 0 10.5 0 1 0 -3 0 0 1 -1500 0 0 0 1
+//! Seq_Frame0000_StylusToTrackerTransformStatus = OK
+//! Seq_Frame0000_Timestamp = 12.345
+//! ```
+//!
+//! Transforms are row-major 4x4 in mm. Reading stops at `ElementDataFile` (MetaIO: the
+//! image data follows) or at the blank line ending an NRRD header. Frames are emitted as
+//! soon as the next frame's first field is seen, so memory is O(1) in the frame count.
+
+use crate::lines::{show, trim, LineReader};
+use crate::{PoseRecord, ReadError, ReadOptions, Skipped};
+use pivotcal_core::{Frame, Pose, Tracker};
 use std::path::Path;
+
+/// A header line split into key and value.
+fn key_value(line: &[u8]) -> Option<(&[u8], &[u8])> {
+    let eq = memchr::memchr(b'=', line)?;
+    let mut key = trim(&line[..eq]);
+    if let [k @ .., b':'] = key {
+        key = trim(k);
+    }
+    Some((key, trim(&line[eq + 1..])))
+}
+
+/// `Seq_Frame0012_StylusToTrackerTransform` -> `(12, "StylusToTrackerTransform")`.
+fn frame_field(key: &[u8]) -> Option<(usize, &[u8])> {
+    let rest = key.strip_prefix(b"Seq_Frame")?;
+    let us = memchr::memchr(b'_', rest)?;
+    let digits = &rest[..us];
+    if digits.is_empty() || digits.len() > 12 || !digits.iter().all(u8::is_ascii_digit) {
+        return None;
+    }
+    let n = std::str::from_utf8(digits).ok()?.parse().ok()?;
+    Some((n, &rest[us + 1..]))
+}
+
+fn is_end(key: &[u8]) -> bool {
+    key.eq_ignore_ascii_case(b"ElementDataFile")
+}
+
+/// Which transforms to read, chosen when the file is opened.
 #[derive(Clone)]
-pub(crate) struct PlusPlan;
+pub(crate) struct PlusPlan {
+    tool: String,
+    reference: Option<String>,
+    nrrd: bool,
+    tools: Vec<String>,
+}
+
 impl PlusPlan {
     pub(crate) fn description(&self) -> String {
-        String::new()
+        let mut d = format!(
+            "PLUS sequence {}, {}",
+            if self.nrrd { "NRRD" } else { "metafile" },
+            self.tool
+        );
+        if let Some(r) = &self.reference {
+            d.push_str(&format!(", reference {r}"));
+        }
+        if self.tools.len() > 1 {
+            d.push_str(&format!(" (transforms in file: {})", self.tools.join(", ")));
+        }
+        d
     }
-    pub(crate) fn records(
-        &self,
-        _p: &Path,
-        display: &str,
-    ) -> Result<std::iter::Empty<Result<PoseRecord, ReadError>>, ReadError> {
-        Err(ReadError {
-            file: display.into(),
+
+    pub(crate) fn records(&self, path: &Path, display: &str) -> Result<PlusRecords, ReadError> {
+        let reader = LineReader::open(path, 0, None, 1).map_err(|e| ReadError {
+            file: display.to_string(),
             line: None,
-            message: "PLUS is not read yet".into(),
+            message: format!("cannot read: {e}"),
+        })?;
+        Ok(PlusRecords {
+            reader: Some(reader),
+            file: display.to_string(),
+            tool_key: format!("{}Transform", self.tool).into_bytes(),
+            tool_status_key: format!("{}TransformStatus", self.tool).into_bytes(),
+            ref_key: self
+                .reference
+                .as_ref()
+                .map(|r| format!("{r}Transform").into_bytes()),
+            ref_status_key: self
+                .reference
+                .as_ref()
+                .map(|r| format!("{r}TransformStatus").into_bytes()),
+            tool: self.tool.clone(),
+            reference: self.reference.clone(),
+            nrrd: self.nrrd,
+            current: None,
+            last_frame: None,
+            index: 0,
+            seen_header_line: false,
+            line: Vec::new(),
         })
     }
 }
-pub(crate) fn open(_p: &Path, display: &str, _o: &ReadOptions) -> Result<PlusPlan, ReadError> {
-    Err(ReadError {
-        file: display.into(),
-        line: None,
-        message: "PLUS is not read yet".into(),
+
+/// Fields of one frame gathered so far.
+#[derive(Default)]
+struct FrameAcc {
+    number: usize,
+    first_line: usize,
+    tool: Option<(usize, [f64; 16], usize)>,
+    tool_status: Option<String>,
+    reference: Option<(usize, [f64; 16], usize)>,
+    reference_status: Option<String>,
+    time: Option<f64>,
+}
+
+/// Streams the frames of a sequence file.
+pub(crate) struct PlusRecords {
+    reader: Option<LineReader>,
+    file: String,
+    tool_key: Vec<u8>,
+    tool_status_key: Vec<u8>,
+    ref_key: Option<Vec<u8>>,
+    ref_status_key: Option<Vec<u8>>,
+    tool: String,
+    reference: Option<String>,
+    nrrd: bool,
+    current: Option<FrameAcc>,
+    last_frame: Option<usize>,
+    index: usize,
+    seen_header_line: bool,
+    /// The current line, copied (frames span lines; PLUS files are small).
+    line: Vec<u8>,
+}
+
+/// The 16 numbers of a transform value, and how many were found.
+fn parse_matrix(v: &[u8]) -> Result<([f64; 16], usize), String> {
+    let mut m = [0.0; 16];
+    let mut n = 0;
+    for tok in v
+        .split(|&b| b == b' ' || b == b'\t')
+        .filter(|t| !t.is_empty())
+    {
+        let x = crate::lines::parse_f64(tok)
+            .ok_or_else(|| format!("\"{}\" is not a number", show(tok)))?;
+        if n < 16 {
+            m[n] = x;
+        }
+        n += 1;
+    }
+    Ok((m, n))
+}
+
+impl PlusRecords {
+    fn error(&mut self, line: usize, message: String) -> Option<Result<PoseRecord, ReadError>> {
+        self.reader = None;
+        self.current = None;
+        Some(Err(ReadError {
+            file: self.file.clone(),
+            line: Some(line),
+            message,
+        }))
+    }
+
+    fn pose_of<F: Frame>(
+        name: &str,
+        frame: usize,
+        m: &Option<(usize, [f64; 16], usize)>,
+        status: &Option<String>,
+    ) -> Result<Result<Pose<F, Tracker>, Skipped>, (usize, String)> {
+        if let Some(s) = status {
+            if !crate::table::status_ok(s.as_bytes()) {
+                return Ok(Err(Skipped {
+                    reason: format!("{name} status \"{s}\""),
+                }));
+            }
+        }
+        let Some((line, m, n)) = m else {
+            return Ok(Err(Skipped {
+                reason: format!("no {name} transform in frame {frame}"),
+            }));
+        };
+        if *n != 16 {
+            return Err((
+                *line,
+                format!(
+                    "frame {frame}: {name}Transform has {n} numbers; expected 16 (row-major 4x4)"
+                ),
+            ));
+        }
+        Pose::from_row_major_4x4(m)
+            .map(Ok)
+            .map_err(|e| (*line, format!("frame {frame}: {name}Transform: {e}")))
+    }
+
+    /// Turns a complete frame into a record.
+    fn emit(&mut self, f: FrameAcc) -> Option<Result<PoseRecord, ReadError>> {
+        let tool = match Self::pose_of(&self.tool, f.number, &f.tool, &f.tool_status) {
+            Ok(p) => p,
+            Err((line, m)) => return self.error(line, m),
+        };
+        let reference = match &self.reference {
+            None => None,
+            Some(r) => match Self::pose_of(r, f.number, &f.reference, &f.reference_status) {
+                Ok(p) => Some(p),
+                Err((line, m)) => return self.error(line, m),
+            },
+        };
+        let pose = match (&tool, &reference) {
+            (Ok(_), Some(Err(s))) => Err(s.clone()),
+            _ => tool,
+        };
+        let index = self.index;
+        self.index += 1;
+        Some(Ok(PoseRecord {
+            index,
+            line: f.tool.as_ref().map_or(f.first_line, |t| t.0),
+            time: f.time,
+            pose,
+            reference,
+        }))
+    }
+}
+
+impl Iterator for PlusRecords {
+    type Item = Result<PoseRecord, ReadError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            let reader = self.reader.as_mut()?;
+            let no = reader.line_no() + 1;
+            let mut buf = std::mem::take(&mut self.line);
+            buf.clear();
+            match reader.next_line() {
+                Ok(Some(l)) => buf.extend_from_slice(l),
+                Ok(None) => {
+                    self.reader = None;
+                    let f = self.current.take()?;
+                    return self.emit(f);
+                }
+                Err(e) => return self.error(no, format!("cannot read: {e}")),
+            };
+            let line = buf;
+            let t = trim(&line);
+            if t.is_empty() {
+                if self.nrrd && self.seen_header_line {
+                    // The blank line ends an NRRD header; binary data may follow.
+                    self.reader = None;
+                    let f = self.current.take()?;
+                    return self.emit(f);
+                }
+                continue;
+            }
+            self.seen_header_line = true;
+            let Some((key, value)) = key_value(t) else {
+                continue;
+            };
+            if is_end(key) {
+                self.reader = None;
+                let f = self.current.take()?;
+                return self.emit(f);
+            }
+            let Some((frame, field)) = frame_field(key) else {
+                continue;
+            };
+            let mut out = None;
+            if self.current.as_ref().is_none_or(|c| c.number != frame) {
+                let latest = self.current.as_ref().map(|c| c.number).or(self.last_frame);
+                if let Some(latest) = latest.filter(|&l| frame < l) {
+                    return self.error(no, format!("frame {frame} appears after frame {latest}: frame fields must be in frame order"));
+                }
+                if let Some(prev) = self.current.take() {
+                    self.last_frame = Some(prev.number);
+                    out = Some(prev);
+                }
+                self.current = Some(FrameAcc {
+                    number: frame,
+                    first_line: no,
+                    ..FrameAcc::default()
+                });
+            }
+            let value_text = || String::from_utf8_lossy(value).trim().to_string();
+            let is_tool = field == self.tool_key.as_slice();
+            let is_ref = self.ref_key.as_deref() == Some(field);
+            if is_tool || is_ref {
+                match parse_matrix(value) {
+                    Ok((m, n)) => {
+                        let c = self.current.as_mut()?;
+                        if is_tool {
+                            c.tool = Some((no, m, n));
+                        } else {
+                            c.reference = Some((no, m, n));
+                        }
+                    }
+                    Err(e) => {
+                        let name = String::from_utf8_lossy(field).into_owned();
+                        return self.error(no, format!("frame {frame}: {name}: {e}"));
+                    }
+                }
+            } else if field == self.tool_status_key.as_slice() {
+                let v = value_text();
+                self.current.as_mut()?.tool_status = Some(v);
+            } else if self.ref_status_key.as_deref() == Some(field) {
+                let v = value_text();
+                self.current.as_mut()?.reference_status = Some(v);
+            } else if field == b"Timestamp" {
+                match crate::lines::parse_f64(value) {
+                    Some(x) => self.current.as_mut()?.time = Some(x),
+                    None => {
+                        return self.error(
+                            no,
+                            format!(
+                                "frame {frame}: Timestamp \"{}\" is not a number",
+                                show(value)
+                            ),
+                        )
+                    }
+                }
+            }
+            self.line = line;
+            if let Some(f) = out {
+                return self.emit(f);
+            }
+        }
+    }
+}
+
+/// Reads the header up to the end of the first frame to learn the transforms present,
+/// then picks the tool (and reference).
+pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<PlusPlan, ReadError> {
+    let err = |line: Option<usize>, m: String| ReadError {
+        file: display.to_string(),
+        line,
+        message: m,
+    };
+    let io_err = |e: std::io::Error| err(None, format!("cannot read: {e}"));
+    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
+    let mut names: Vec<String> = Vec::new();
+    let mut first_frame: Option<usize> = None;
+    let mut nrrd = false;
+    let mut seen = false;
+    loop {
+        let first = reader.line_no() == 0;
+        let Some(line) = reader.next_line().map_err(io_err)? else {
+            break;
+        };
+        let line = if first {
+            line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line)
+        } else {
+            line
+        };
+        let t = trim(line);
+        if first && t.starts_with(b"NRRD") {
+            nrrd = true;
+        }
+        if t.is_empty() {
+            if nrrd && seen {
+                break;
+            }
+            continue;
+        }
+        seen = true;
+        let Some((key, _)) = key_value(t) else {
+            continue;
+        };
+        if is_end(key) {
+            break;
+        }
+        let Some((frame, field)) = frame_field(key) else {
+            continue;
+        };
+        match first_frame {
+            None => first_frame = Some(frame),
+            Some(f) if f != frame => break,
+            _ => {}
+        }
+        if let Some(name) = field.strip_suffix(b"Transform") {
+            let name = String::from_utf8_lossy(name).into_owned();
+            if !names.contains(&name) {
+                names.push(name);
+            }
+        }
+    }
+    if first_frame.is_none() {
+        return Err(err(
+            None,
+            "no frames: the header has no Seq_FrameNNNN_... fields (a truncated file, or not a tracked sequence)".into(),
+        ));
+    }
+    if names.is_empty() {
+        return Err(err(
+            None,
+            "the first frame has no transform (Seq_Frame0000_<Name>ToTrackerTransform)".into(),
+        ));
+    }
+    names.sort();
+    let list = names.join(", ");
+    let find = |want: &str, what: &str| -> Result<String, ReadError> {
+        let w = want.trim();
+        let w = w.strip_suffix("Transform").unwrap_or(w);
+        names
+            .iter()
+            .find(|n| n.eq_ignore_ascii_case(w))
+            .or_else(|| {
+                names
+                    .iter()
+                    .find(|n| n.eq_ignore_ascii_case(&format!("{w}ToTracker")))
+            })
+            .cloned()
+            .ok_or_else(|| {
+                err(
+                    None,
+                    format!("no {what} \"{want}\" in this file; transforms present: {list}"),
+                )
+            })
+    };
+    let reference = opts
+        .reference
+        .as_deref()
+        .map(|r| find(r, "reference transform"))
+        .transpose()?;
+    let tool = match &opts.tool {
+        Some(t) => find(t, "tool transform")?,
+        None => {
+            let to_tracker: Vec<&String> = names
+                .iter()
+                .filter(|n| n.ends_with("ToTracker") && Some(*n) != reference.as_ref())
+                .collect();
+            match to_tracker.as_slice() {
+                [one] => (*one).clone(),
+                [] if names.len() == 1 => names[0].clone(),
+                _ => {
+                    let tools: Vec<&str> = names
+                        .iter()
+                        .filter_map(|n| n.strip_suffix("ToTracker"))
+                        .collect();
+                    return Err(err(
+                        None,
+                        format!(
+                            "the file has several tools ({}); pick one with --tool NAME, e.g. --tool {}",
+                            if tools.is_empty() { list.clone() } else { tools.join(", ") },
+                            tools.first().copied().unwrap_or("Stylus")
+                        ),
+                    ));
+                }
+            }
+        }
+    };
+    if let Some(r) = &reference {
+        let to = |n: &str| {
+            n.rsplit_once("To")
+                .map(|(_, b)| b.to_string())
+                .unwrap_or_default()
+        };
+        if r == &tool {
+            return Err(err(
+                None,
+                format!("the tool and the reference are the same transform ({tool})"),
+            ));
+        }
+        if to(r) != to(&tool) {
+            return Err(err(
+                None,
+                format!(
+                    "{tool} and {r} are not relative to the same frame, so they cannot be composed"
+                ),
+            ));
+        }
+    }
+    Ok(PlusPlan {
+        tool,
+        reference,
+        nrrd,
+        tools: names,
     })
 }

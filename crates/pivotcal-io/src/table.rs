@@ -52,13 +52,17 @@ pub(crate) fn split(line: &[u8], delim: Delim, max: usize, out: &mut Vec<(usize,
                 split_quoted(line, d, max, out);
                 return;
             }
+            // A plain byte loop: fields are short, so memchr's per-call setup costs
+            // more than it saves here (measured with callgrind on 1M-line files).
             let mut start = 0;
-            for i in memchr::memchr_iter(d, line) {
-                out.push((start, i));
-                if out.len() >= max {
-                    return;
+            for (i, &c) in line.iter().enumerate() {
+                if c == d {
+                    out.push((start, i));
+                    if out.len() >= max {
+                        return;
+                    }
+                    start = i + 1;
                 }
-                start = i + 1;
             }
             out.push((start, line.len()));
         }
