@@ -4,7 +4,11 @@ use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::output::{calibration_file, human, RunInfo};
 use crate::pipeline;
-use pivotcal_core::{Calibration, ResidualStats, Solution};
+use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
+use pivotcal_core::sphere::{sphere_fit, SphereMethod};
+use pivotcal_core::{
+    Calibration, CalibrationError, NoiseModel, Pose, ResidualStats, Solution, Tool, Tracker,
+};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -34,12 +38,27 @@ pub struct Args {
     /// their last frame).
     #[arg(long)]
     pub keep_duplicates: bool,
-    /// Estimator.
-    #[arg(long, default_value = "one-step", value_parser = ["one-step"])]
+    /// Estimator: one-step (the report's least squares), weighted (by the translation
+    /// and rotation noise), two-step or sphere (published comparison methods).
+    #[arg(long, default_value = "one-step", value_parser = ["one-step", "weighted", "two-step", "sphere"])]
     pub method: String,
-    /// Outlier handling.
-    #[arg(long, default_value = "none", value_parser = ["none"])]
+    /// Outlier handling: auto (clean data: every pose, the plain answer; slips found:
+    /// RANSAC), none, ransac, irls (Tukey), sigma3 (PLUS's rule). Applies to one-step.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "none", "ransac", "irls", "sigma3"])]
     pub robust: String,
+    /// Seed of the robust methods' random pose sets (same seed, same answer).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Tip-to-pivot distance beyond which a pose is an outlier (input units); derived
+    /// from the data when not given.
+    #[arg(long, value_name = "X")]
+    pub threshold: Option<f64>,
+    /// Rotation noise (degrees) for --method weighted; estimated when not given.
+    #[arg(long, value_name = "DEG", requires = "trans_noise")]
+    pub rot_noise: Option<f64>,
+    /// Translation noise (input units) for --method weighted; estimated when not given.
+    #[arg(long, value_name = "X", requires = "rot_noise")]
+    pub trans_noise: Option<f64>,
 }
 
 /// Runs the subcommand.
@@ -55,24 +74,40 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         ))
     })?;
 
-    let stats = match &args.residuals {
-        Some(path) => write_residuals(path, &recording, &scan, &solution)?,
-        None => {
-            let parts =
-                pipeline::for_each_used(&recording, &scan, ResidualStats::new, |s, _, p| {
-                    s.add(&solution.residual(p));
-                })?;
-            let mut total = ResidualStats::new();
-            parts.iter().for_each(|p| total.merge(p));
-            total
+    let (cal, rejected) = if args.method == "one-step" && args.robust == "none" {
+        let stats = match &args.residuals {
+            Some(path) => write_residuals(path, &recording, &scan, &solution)?,
+            None => {
+                let parts =
+                    pipeline::for_each_used(&recording, &scan, ResidualStats::new, |s, _, p| {
+                        s.add(&solution.residual(p));
+                    })?;
+                let mut total = ResidualStats::new();
+                parts.iter().for_each(|p| total.merge(p));
+                total
+            }
+        };
+        (Calibration::new(solution, &stats), Vec::new())
+    } else {
+        let (cal, rejected) = estimate(&args, &recording, &scan, solution.clone())?;
+        if let Some(path) = &args.residuals {
+            let at = Solution {
+                tip: cal.tip,
+                pivot: cal.pivot,
+                ..solution
+            };
+            write_residuals(path, &recording, &scan, &at)?;
         }
+        (cal, rejected)
     };
-    let cal = Calibration::new(solution, &stats);
+    let mut outliers = scan.unused.clone();
+    outliers.extend(&rejected);
+    outliers.sort_unstable();
 
     let info = RunInfo {
         input: format!("{} ({})", args.input, recording.info().description),
         poses_total: scan.total,
-        outliers: scan.unused.clone(),
+        outliers,
         skipped: scan.skipped.clone(),
         method: &args.method,
         robust: &args.robust,
@@ -129,4 +164,79 @@ fn write_residuals(
     })?;
     w.flush().map_err(|e| write_error(path, e))?;
     Ok(stats)
+}
+
+/// The estimators beyond the seed's: `--robust auto` streams (pass 2 in O(1) memory)
+/// and loads the poses only when slips are suspected; the others load them. Returns the
+/// calibration and the global indices of the poses it rejected.
+fn estimate(
+    args: &Args,
+    recording: &pivotcal_io::Recording,
+    scan: &pipeline::Scan,
+    solution: Solution<Tracker>,
+) -> CliResult<(Calibration<Tracker>, Vec<usize>)> {
+    let refuse = |e: CalibrationError| {
+        CliError::no_calibration(format!("{}: cannot calibrate: {e}", args.input))
+    };
+    let config = RobustConfig {
+        seed: args.seed,
+        threshold: args.threshold,
+        ..RobustConfig::default()
+    };
+    let load = || -> CliResult<(Vec<usize>, Vec<Pose<Tool, Tracker>>)> {
+        let parts = pipeline::for_each_used(recording, scan, Vec::new, |v, i, p| v.push((i, *p)))?;
+        Ok(parts.into_iter().flatten().unzip())
+    };
+    if args.method == "one-step" && args.robust == "auto" {
+        let parts = pipeline::for_each_used(
+            recording,
+            scan,
+            || AutoPass::new(solution.clone()),
+            |s, _, p| {
+                s.add(p);
+            },
+        )?;
+        let mut parts = parts.into_iter();
+        let mut pass = parts
+            .next()
+            .unwrap_or_else(|| AutoPass::new(solution.clone()));
+        parts.for_each(|p| pass.merge(&p));
+        if !pass.needs_poses() {
+            return Ok((pass.finish().calibration, Vec::new()));
+        }
+        let (index, poses) = load()?;
+        let fit = pass.refine(&poses, &config).map_err(refuse)?;
+        let rejected = fit.outliers.iter().map(|&k| index[k]).collect();
+        return Ok((fit.calibration, rejected));
+    }
+    let (index, poses) = load()?;
+    let fit = match (args.method.as_str(), args.robust.as_str()) {
+        ("weighted", _) => {
+            let noise = match (args.trans_noise, args.rot_noise) {
+                (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
+                _ => None,
+            };
+            let w = pivotcal_core::weighted(&poses, noise).map_err(refuse)?;
+            return Ok((w.calibration, Vec::new()));
+        }
+        ("two-step", _) => {
+            return Ok((
+                sphere_fit(&poses, SphereMethod::TwoStep).map_err(refuse)?,
+                Vec::new(),
+            ))
+        }
+        ("sphere", _) => {
+            return Ok((
+                sphere_fit(&poses, SphereMethod::Geometric).map_err(refuse)?,
+                Vec::new(),
+            ))
+        }
+        (_, "ransac") => robust::ransac(&poses, &config),
+        (_, "irls") => robust::irls(&poses, MEstimator::Tukey, &config),
+        (_, "sigma3") => robust::sigma3(&poses),
+        _ => robust::auto(&poses, &config),
+    }
+    .map_err(refuse)?;
+    let rejected = fit.outliers.iter().map(|&k| index[k]).collect();
+    Ok((fit.calibration, rejected))
 }
