@@ -27,14 +27,17 @@ enum Command {
     Digitize(cmd::digitize::Args),
     /// Write a simulated recording with known ground truth.
     Simulate(cmd::simulate::Args),
+    /// Record a live OpenIGTLink or VRPN stream to a CSV, flushed pose by pose.
+    /// (`calibrate --live SOURCE` and `digitize --live SOURCE` calibrate and measure
+    /// live.)
+    Record(cmd::record::Args),
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let result = match cli.command {
-        Command::Calibrate(args) => cmd::calibrate::run(args),
-        Command::Digitize(args) => cmd::digitize::run(args),
-        Command::Simulate(args) => cmd::simulate::run(args),
+    // `calibrate --live` and `digitize --live` take no input file: parsed apart.
+    let result = match cmd::live::live_invocation() {
+        Some(result) => result,
+        None => run(Cli::parse()),
     };
     match result {
         Ok(code) => code,
@@ -42,5 +45,14 @@ fn main() -> ExitCode {
             eprintln!("pivotcal: error: {e}");
             ExitCode::from(e.code)
         }
+    }
+}
+
+fn run(cli: Cli) -> error::CliResult<ExitCode> {
+    match cli.command {
+        Command::Calibrate(args) => cmd::calibrate::run(args),
+        Command::Digitize(args) => cmd::digitize::run(args),
+        Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Record(args) => cmd::record::run(args),
     }
 }

@@ -246,6 +246,21 @@ impl VrpnClient {
         out: &mut VecDeque<LiveEvent>,
     ) -> Result<(), VrpnError> {
         // TCP: descriptions always, reports too in TCP-only mode.
+        let tcp = self.poll_tcp(selector, out);
+        // Reports already queued on UDP are delivered even when TCP just closed.
+        if let Some(udp) = self.udp.take() {
+            let result = self.poll_udp(&udp, selector, out);
+            self.udp = Some(udp);
+            result?;
+        }
+        tcp
+    }
+
+    fn poll_tcp(
+        &mut self,
+        selector: &mut Selector,
+        out: &mut VecDeque<LiveEvent>,
+    ) -> Result<(), VrpnError> {
         loop {
             match self.tcp.read(&mut self.chunk) {
                 Ok(0) => {
@@ -264,20 +279,16 @@ impl VrpnClient {
                     }
                     self.buf = buf[used..].to_vec();
                     if n < self.chunk.len() {
-                        break;
+                        return Ok(());
                     }
                 }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => break,
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    return Ok(())
+                }
                 Err(e) if e.kind() == ErrorKind::Interrupted => continue,
                 Err(e) => return Err(e.into()),
             }
         }
-        if let Some(udp) = self.udp.take() {
-            let result = self.poll_udp(&udp, selector, out);
-            self.udp = Some(udp);
-            result?;
-        }
-        Ok(())
     }
 
     fn poll_udp(

@@ -2,4 +2,6 @@
 
 pub mod calibrate;
 pub mod digitize;
+pub mod live;
+pub mod record;
 pub mod simulate;

@@ -1,0 +1,260 @@
+//! `pivotcal calibrate --live` and `digitize --live` through the binary, against
+//! pyigtl (a peer we did not write) and the fake VRPN server.
+
+mod live_common;
+
+use live_common::*;
+use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
+use pivotcal_live::vrpn::{Mode, PosQuat};
+use std::time::Duration;
+
+fn json(out: &std::process::Output) -> serde_json::Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{e}: stdout {} stderr {}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+fn arr(v: &serde_json::Value) -> [f64; 3] {
+    let a = v.as_array().unwrap();
+    [
+        a[0].as_f64().unwrap(),
+        a[1].as_f64().unwrap(),
+        a[2].as_f64().unwrap(),
+    ]
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+#[test]
+fn calibrate_live_until_ci_then_offline_and_digitize() {
+    if !have_pyigtl() {
+        assert!(peer_missing("pyigtl"));
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let cal_path = dir.path().join("cal.json");
+    let rec_path = dir.path().join("rec.csv");
+    let (_peer, port) = start_pyigtl(&[
+        "--poses",
+        "1500",
+        "--rate",
+        "300",
+        "--header-version",
+        "2",
+        "--invalid-every",
+        "10",
+    ]);
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
+        "--until-ci",
+        "0.1",
+        "--json",
+        "--max-reconnects",
+        "0",
+    ])
+    .arg("--out")
+    .arg(&cal_path)
+    .arg("--record")
+    .arg(&rec_path);
+    let out = run_bounded(cmd, Duration::from_secs(60));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let j = json(&out);
+    let tip = arr(&j["tip"]);
+    assert!(dist(tip, TIP) < 0.2, "tip {tip:?}");
+    assert!(dist(arr(&j["pivot"]), PIVOT) < 0.2);
+    assert_eq!(j["frame"], "Tracker");
+    let used = j["poses_used"].as_u64().unwrap();
+    let total = j["poses_total"].as_u64().unwrap();
+    let outliers = j["outliers"].as_array().unwrap();
+    assert_eq!(total, used + outliers.len() as u64);
+    // Every 10th message was INVALID: those are the outliers, by arrival index.
+    assert!(!outliers.is_empty());
+    assert!(
+        outliers.iter().all(|i| i.as_u64().unwrap() % 10 == 9),
+        "{outliers:?}"
+    );
+    // It stopped by itself, well before the 1500 poses, once the 95% radius was small.
+    assert!(used < 1300, "used {used}");
+    let semi = j["tip_ellipsoid"]["semi_axes"][0].as_f64().unwrap();
+    assert!(semi < 0.1, "95% semi-axis {semi}");
+    assert!(
+        stderr.contains("95% radius") && stderr.contains("coverage"),
+        "{stderr}"
+    );
+    // The recording re-runs offline to the same answer.
+    let rows = read_rows(&rec_path);
+    assert_eq!(rows.len() as u64, used);
+    let mut offline = pivotcal();
+    offline.arg("calibrate").arg(&rec_path).arg("--json");
+    let off = run_bounded(offline, Duration::from_secs(30));
+    assert!(
+        off.status.success(),
+        "{}",
+        String::from_utf8_lossy(&off.stderr)
+    );
+    let jo = json(&off);
+    assert!(
+        dist(arr(&jo["tip"]), tip) < 1e-6,
+        "offline {:?} vs live {tip:?}",
+        arr(&jo["tip"])
+    );
+
+    // The calibrated tool as a measuring device: pivoting about the pivot, the mean
+    // tip position is the pivot.
+    let (_peer2, port2) = start_pyigtl(&["--poses", "300", "--rate", "300"]);
+    let mut dig = pivotcal();
+    dig.args([
+        "digitize",
+        "--live",
+        &format!("igtl://127.0.0.1:{port2}/StylusToTracker"),
+        "--mean",
+        "--poses",
+        "250",
+        "--max-reconnects",
+        "0",
+    ])
+    .arg("--calibration")
+    .arg(&cal_path);
+    let d = run_bounded(dig, Duration::from_secs(30));
+    let text = String::from_utf8_lossy(&d.stdout);
+    assert!(d.status.success(), "{}", String::from_utf8_lossy(&d.stderr));
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("mean point (Tracker)"))
+        .unwrap_or_else(|| panic!("{text}"));
+    let v: Vec<f64> = line
+        .split_whitespace()
+        .skip(3)
+        .take(3)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert!(dist([v[0], v[1], v[2]], PIVOT) < 0.2, "{line}");
+}
+
+#[test]
+fn calibrate_live_in_a_moving_reference_frame() {
+    if !have_pyigtl() {
+        assert!(peer_missing("pyigtl"));
+        return;
+    }
+    let (_peer, port) = start_pyigtl(&[
+        "--poses",
+        "400",
+        "--rate",
+        "300",
+        "--header-version",
+        "2",
+        "--reference",
+        "ReferenceToTracker",
+    ]);
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!(
+            "igtl://127.0.0.1:{port}/StylusToTracker?reference=ReferenceToTracker&max_gap=0.02"
+        ),
+        "--poses",
+        "300",
+        "--json",
+        "--max-reconnects",
+        "0",
+    ]);
+    let out = run_bounded(cmd, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = json(&out);
+    assert_eq!(j["frame"], "Reference");
+    // The pivot is fixed in the reference, which moved 100 mm and 20 deg; the pairing
+    // is by time (half a reference frame away for every other pose).
+    assert!(dist(arr(&j["tip"]), TIP) < 1.0, "tip {:?}", arr(&j["tip"]));
+}
+
+#[test]
+fn calibrate_live_vrpn_udp() {
+    let tip = [0.0, 0.0, 0.18];
+    let pivot = [1.2, -0.4, 2.1];
+    let reports = pivoting_poses(400, tip, pivot)
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = p.quaternion();
+            let t = p.translation();
+            (
+                1.0e9 + i as f64 * 0.001,
+                PosQuat {
+                    sensor: 0,
+                    position: [t.x, t.y, t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect();
+    let script = VrpnScript {
+        tracker: "Tracker0".into(),
+        reports,
+        per_datagram: 4,
+        decoys: true,
+        cut_after: None,
+    };
+    let (port, server) = serve_vrpn(Mode::Udp, script);
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!("vrpn://Tracker0@127.0.0.1:{port}"),
+        "--poses",
+        "400",
+        "--json",
+        "--max-reconnects",
+        "0",
+    ]);
+    let out = run_bounded(cmd, Duration::from_secs(30));
+    server.join().unwrap().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = json(&out);
+    assert!(dist(arr(&j["tip"]), tip) < 1e-9);
+    assert_eq!(j["poses_used"], 400);
+}
+
+#[test]
+fn no_server_is_a_clear_error() {
+    let port = free_port();
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!("igtl://127.0.0.1:{port}/X"),
+        "--max-reconnects",
+        "1",
+    ]);
+    let out = run_bounded(cmd, Duration::from_secs(30));
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no pose received") && stderr.contains("Connection refused"),
+        "{stderr}"
+    );
+    let mut bad = pivotcal();
+    bad.args(["calibrate", "--live", "tcp://nowhere"]);
+    let out = run_bounded(bad, Duration::from_secs(10));
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scheme"));
+}
