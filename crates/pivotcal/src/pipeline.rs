@@ -1,25 +1,60 @@
 //! The passes over a recording, in parallel over file chunks and in O(1) memory.
 //!
 //! Pass 1 reads every record, drops invalid rows and exact consecutive repeats, and
-//! fills a streaming [`Accumulator`]; pass 2 (once the tip is known) visits the same used
-//! poses again, e.g. for residuals. Each pass splits the file into as many chunks as there
-//! are cores; the accumulators merge exactly. A repeat that straddles a chunk boundary is
-//! caught by holding back each chunk's first pose until the previous chunk's last pose is
-//! known.
+//! fills a streaming [`Accumulator`]. Text parsing is the expensive part, so pass 1 also
+//! spools each used pose in binary (12 f64 and its index, 104 bytes) to an unnamed
+//! temporary file; pass 2 (once the tip is known: residuals, robust checks) reads that
+//! spool instead of parsing the text again. The spool lives in the page cache and on
+//! disk, not in the process's memory, so memory stays O(1) whatever the number of poses.
+//!
+//! Each pass splits the input into as many chunks as there are cores; the accumulators
+//! merge exactly. A repeat that straddles a chunk boundary is caught by holding back each
+//! chunk's first pose until the previous chunk's last pose is known.
 
-use crate::error::CliResult;
-use pivotcal_core::{Accumulator, Pose, Tool, Tracker};
-use pivotcal_io::{PoseRecord, RecordIter, Recording};
+use crate::error::{CliError, CliResult};
+use nalgebra::{Matrix3, Vector3};
+use pivotcal_core::{Accumulator, Frame, Pose, Reference, Tool, Tracker};
+use pivotcal_io::{PoseRecord, RecordIter, Recording, Skipped};
 use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 
 /// Skip reason used for exact consecutive repeats.
 pub const DUPLICATE: &str = "duplicate of the previous pose";
 
+const SPOOL_RECORD: usize = 8 + 12 * 8;
+
+/// The frame a pass calibrates in, and how to get a pose in it from a record: the
+/// tracker frame as read, or a moving reference's frame
+/// (`inverse(ReferenceToTracker) * ToolToTracker`, frame by frame).
+pub trait Select: Frame {
+    /// The tool's pose in this frame, or why the record holds none.
+    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Self>, Skipped>;
+}
+
+impl Select for Tracker {
+    #[inline]
+    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Tracker>, Skipped> {
+        rec.pose.clone()
+    }
+}
+
+impl Select for Reference {
+    #[inline]
+    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Reference>, Skipped> {
+        rec.relative().unwrap_or_else(|| {
+            Err(Skipped {
+                reason: "no reference pose in this record".into(),
+            })
+        })
+    }
+}
+
 /// What pass 1 learned about a recording.
 #[derive(Debug)]
-pub struct Scan {
+pub struct Scan<W: Frame = Tracker> {
     /// Centred sums of the used poses.
-    pub acc: Accumulator<Tracker>,
+    pub acc: Accumulator<W>,
     /// Every record read.
     pub total: usize,
     /// Global indices of records read but not used, sorted.
@@ -28,22 +63,31 @@ pub struct Scan {
     pub skipped: BTreeMap<String, usize>,
     /// Whether exact consecutive repeats are dropped.
     pub dedupe: bool,
-    chunks: Vec<ChunkStart>,
+    chunks: Vec<ChunkSpool>,
 }
 
-#[derive(Debug, Clone)]
-struct ChunkStart {
+/// The binary copy of one chunk's used poses.
+#[derive(Debug)]
+struct ChunkSpool {
+    /// Global index of the chunk's first record.
     offset: usize,
-    prev_valid: Option<Pose<Tool, Tracker>>,
+    /// The spool file (None if no temporary file could be made: pass 2 then re-reads).
+    file: Option<File>,
+    /// Poses in the spool.
+    count: usize,
+    /// The first spooled pose turned out to repeat the previous chunk's last pose.
+    skip_first: bool,
 }
 
-struct ChunkScan {
-    acc: Accumulator<Tracker>,
+struct ChunkScan<W: Frame> {
+    acc: Accumulator<W>,
     records: usize,
     unused: Vec<usize>,
     skipped: BTreeMap<String, usize>,
-    first_valid: Option<(usize, Pose<Tool, Tracker>)>,
-    last_valid: Option<Pose<Tool, Tracker>>,
+    first_valid: Option<(usize, Pose<Tool, W>)>,
+    last_valid: Option<Pose<Tool, W>>,
+    spool: Option<File>,
+    spooled: usize,
 }
 
 fn threads() -> usize {
@@ -53,7 +97,33 @@ fn threads() -> usize {
         .min(8)
 }
 
-fn scan_chunk(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan> {
+fn encode<W: Frame>(index: usize, pose: &Pose<Tool, W>, out: &mut [u8; SPOOL_RECORD]) {
+    out[..8].copy_from_slice(&(index as u64).to_le_bytes());
+    let r = pose.rotation();
+    let t = pose.translation();
+    for (k, v) in r.iter().chain(t.iter()).enumerate() {
+        out[8 + 8 * k..16 + 8 * k].copy_from_slice(&v.to_le_bytes());
+    }
+}
+
+fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> (usize, Pose<Tool, W>) {
+    let f = |k: usize| f64::from_le_bytes(buf[8 + 8 * k..16 + 8 * k].try_into().expect("8 bytes"));
+    let index = u64::from_le_bytes(buf[..8].try_into().expect("8 bytes")) as usize;
+    let r = Matrix3::from_column_slice(&[f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8)]);
+    let t = Vector3::new(f(9), f(10), f(11));
+    // The exact bits of a pose validated when it was read in pass 1.
+    let pose = Pose::from_validated_parts(r, t);
+    (index, pose)
+}
+
+fn spool_error(e: std::io::Error) -> CliError {
+    CliError::input(format!("temporary spool file: {e}"))
+}
+
+fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<W>> {
+    let mut writer = tempfile::tempfile()
+        .ok()
+        .map(|f| BufWriter::with_capacity(1 << 20, f));
     let mut s = ChunkScan {
         acc: Accumulator::new(),
         records: 0,
@@ -61,11 +131,14 @@ fn scan_chunk(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan> {
         skipped: BTreeMap::new(),
         first_valid: None,
         last_valid: None,
+        spool: None,
+        spooled: 0,
     };
+    let mut buf = [0u8; SPOOL_RECORD];
     for rec in iter {
         let rec = rec?;
         s.records += 1;
-        match rec.pose {
+        match W::select(&rec) {
             Err(skip) => {
                 s.unused.push(rec.index);
                 *s.skipped.entry(skip.reason).or_default() += 1;
@@ -74,25 +147,42 @@ fn scan_chunk(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan> {
                 if dedupe && s.last_valid.is_some_and(|l| pose.is_exact_repeat_of(&l)) {
                     s.unused.push(rec.index);
                     *s.skipped.entry(DUPLICATE.to_string()).or_default() += 1;
-                } else if s.first_valid.is_none() {
-                    s.first_valid = Some((rec.index, pose));
                 } else {
-                    s.acc.add(&pose);
+                    if s.first_valid.is_none() {
+                        s.first_valid = Some((rec.index, pose));
+                    } else {
+                        s.acc.add(&pose);
+                    }
+                    if let Some(w) = writer.as_mut() {
+                        encode(rec.index, &pose, &mut buf);
+                        w.write_all(&buf).map_err(spool_error)?;
+                        s.spooled += 1;
+                    }
                 }
                 s.last_valid = Some(pose);
             }
         }
     }
+    if let Some(w) = writer {
+        let mut f = w.into_inner().map_err(|e| spool_error(e.into_error()))?;
+        f.seek(SeekFrom::Start(0)).map_err(spool_error)?;
+        s.spool = Some(f);
+    }
     Ok(s)
 }
 
-/// Pass 1: reads the whole recording.
-pub fn scan(recording: &Recording, dedupe: bool) -> CliResult<Scan> {
+/// Pass 1 in the tracker frame: reads the whole recording.
+pub fn scan(recording: &Recording, dedupe: bool) -> CliResult<Scan<Tracker>> {
+    scan_in::<Tracker>(recording, dedupe)
+}
+
+/// Pass 1 in frame `W`: reads the whole recording.
+pub fn scan_in<W: Select>(recording: &Recording, dedupe: bool) -> CliResult<Scan<W>> {
     let parts = recording.chunks(threads())?;
-    let results: Vec<CliResult<ChunkScan>> = std::thread::scope(|scope| {
+    let results: Vec<CliResult<ChunkScan<W>>> = std::thread::scope(|scope| {
         let handles: Vec<_> = parts
             .into_iter()
-            .map(|it| scope.spawn(move || scan_chunk(it, dedupe)))
+            .map(|it| scope.spawn(move || scan_chunk::<W>(it, dedupe)))
             .collect();
         handles
             .into_iter()
@@ -107,18 +197,16 @@ pub fn scan(recording: &Recording, dedupe: bool) -> CliResult<Scan> {
         dedupe,
         chunks: Vec::new(),
     };
-    let mut prev_valid: Option<Pose<Tool, Tracker>> = None;
+    let mut prev_valid: Option<Pose<Tool, W>> = None;
     for r in results {
         let c = r?;
-        out.chunks.push(ChunkStart {
-            offset: out.total,
-            prev_valid,
-        });
         let mut unused = c.unused;
+        let mut skip_first = false;
         if let Some((i, p)) = c.first_valid {
             if dedupe && prev_valid.is_some_and(|l| p.is_exact_repeat_of(&l)) {
                 unused.push(i);
                 *out.skipped.entry(DUPLICATE.to_string()).or_default() += 1;
+                skip_first = true;
             } else {
                 out.acc.add(&p);
             }
@@ -129,6 +217,12 @@ pub fn scan(recording: &Recording, dedupe: bool) -> CliResult<Scan> {
         for (k, v) in c.skipped {
             *out.skipped.entry(k).or_default() += v;
         }
+        out.chunks.push(ChunkSpool {
+            offset: out.total,
+            file: c.spool,
+            count: c.spooled,
+            skip_first,
+        });
         out.total += c.records;
         if c.last_valid.is_some() {
             prev_valid = c.last_valid;
@@ -138,16 +232,15 @@ pub fn scan(recording: &Recording, dedupe: bool) -> CliResult<Scan> {
 }
 
 /// Pass 2 in parallel: calls `visit(state, global_index, pose)` for every used pose, one
-/// state per chunk (returned in input order, for the caller to merge).
-pub fn for_each_used<S: Send>(
+/// state per chunk (returned in input order, for the caller to merge). Reads the spool
+/// of pass 1; re-reads the input only if no spool could be written.
+pub fn for_each_used<S: Send, W: Select>(
     recording: &Recording,
-    scan: &Scan,
+    scan: &Scan<W>,
     make: impl Fn() -> S + Sync,
-    visit: impl Fn(&mut S, usize, &Pose<Tool, Tracker>) + Sync,
+    visit: impl Fn(&mut S, usize, &Pose<Tool, W>) + Sync,
 ) -> CliResult<Vec<S>> {
-    let parts = recording.chunks(threads())?;
-    if parts.len() != scan.chunks.len() {
-        // The split must be the one pass 1 saw; fall back to one sequential pass.
+    if scan.chunks.iter().any(|c| c.file.is_none()) {
         let mut state = make();
         for_each_record(recording, scan, |idx, _, pose| {
             if let Some(p) = pose {
@@ -159,23 +252,24 @@ pub fn for_each_used<S: Send>(
     }
     let make = &make;
     let visit = &visit;
-    let dedupe = scan.dedupe;
     let results: Vec<CliResult<S>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = parts
-            .into_iter()
-            .zip(scan.chunks.iter().cloned())
-            .map(|(it, start)| {
+        let handles: Vec<_> = scan
+            .chunks
+            .iter()
+            .map(|chunk| {
                 scope.spawn(move || {
                     let mut state = make();
-                    let mut last = start.prev_valid;
-                    for rec in it {
-                        let rec = rec?;
-                        if let Ok(pose) = rec.pose {
-                            if !(dedupe && last.is_some_and(|l| pose.is_exact_repeat_of(&l))) {
-                                visit(&mut state, start.offset + rec.index, &pose);
-                            }
-                            last = Some(pose);
+                    let file = chunk.file.as_ref().expect("checked above");
+                    let mut reader = BufReader::with_capacity(1 << 20, file);
+                    reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
+                    let mut buf = [0u8; SPOOL_RECORD];
+                    for k in 0..chunk.count {
+                        reader.read_exact(&mut buf).map_err(spool_error)?;
+                        if k == 0 && chunk.skip_first {
+                            continue;
                         }
+                        let (local, pose) = decode(&buf);
+                        visit(&mut state, chunk.offset + local, &pose);
                     }
                     Ok(state)
                 })
@@ -183,7 +277,7 @@ pub fn for_each_used<S: Send>(
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().expect("reader thread panicked"))
+            .map(|h| h.join().expect("spool reader thread panicked"))
             .collect()
     });
     results.into_iter().collect()
@@ -191,15 +285,16 @@ pub fn for_each_used<S: Send>(
 
 /// Sequential pass over every record in input order: `visit(global_index, record,
 /// used_pose)`, where `used_pose` is `None` for records not used.
-pub fn for_each_record(
+pub fn for_each_record<W: Select>(
     recording: &Recording,
-    scan: &Scan,
-    mut visit: impl FnMut(usize, &PoseRecord, Option<&Pose<Tool, Tracker>>) -> CliResult<()>,
+    scan: &Scan<W>,
+    mut visit: impl FnMut(usize, &PoseRecord, Option<&Pose<Tool, W>>) -> CliResult<()>,
 ) -> CliResult<()> {
-    let mut last: Option<Pose<Tool, Tracker>> = None;
+    let mut last: Option<Pose<Tool, W>> = None;
     for (i, rec) in recording.records()?.enumerate() {
         let rec = rec?;
-        let used = match &rec.pose {
+        let selected = W::select(&rec);
+        let used = match &selected {
             Ok(pose) => {
                 let dup = scan.dedupe && last.is_some_and(|l| pose.is_exact_repeat_of(&l));
                 last = Some(*pose);
