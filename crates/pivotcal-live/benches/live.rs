@@ -2,6 +2,14 @@
 //! figure is the client's own cost, not the network's) and the per-pose live update
 //! (Welford add, and add + full 3x3 solve with covariance), to compare with a
 //! 1-2 kHz tracker.
+//!
+//! `CARGO_TARGET_DIR=target-live cargo bench -p pivotcal-live --bench live` on the
+//! 2-core dev machine (loaded, so figures are lower bounds): TRANSFORM 1.6 M msg/s,
+//! TRANSFORM v3 + metadata 1.1 M msg/s, TDATA (2 tools) 1.06 M msg/s, VRPN Pos_Quat
+//! 20 M msg/s (all including pose validation); Welford add 49 M poses/s; add + solve +
+//! 95% ellipsoid after every pose 265 k poses/s (3.8 us). A 2 kHz tracker thus costs
+//! about 0.1% of one core to decode and under 1% to re-solve after every pose (the live
+//! display re-solves at 10 Hz).
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pivotcal_core::{Accumulator, Calibration, ResidualStats, Solution, Tracker};
 use pivotcal_live::igtl::body::{

@@ -106,7 +106,7 @@ fn record_reconnects_to_trackerserver_saying_so() {
     );
     assert!(stderr.contains("reconnected to"), "{stderr}");
     let rows = read_rows(&rec);
-    assert!(rows.len() >= 150, "{}", rows.len());
+    assert_eq!(rows.len(), 150);
     // TrackerServer's positions: 50 (cos phi, sin phi, cos phi), phi = 0.2 i.
     let mut phi = 0.0f32;
     for r in &rows {

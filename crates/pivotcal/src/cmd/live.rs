@@ -465,6 +465,7 @@ fn calibrate_in<W: Frame>(
         session.progress(poses.len() as u64);
         if args.poses.is_some_and(|n| poses.len() as u64 >= n) {
             session.stop();
+            break;
         }
         // Solving is cheap (microseconds), but the display need not change faster than
         // the eye reads it.
@@ -582,9 +583,7 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         };
         n += 1;
         session.progress(n);
-        if args.poses.is_some_and(|k| n >= k) {
-            session.stop();
-        }
+        let last = args.poses.is_some_and(|k| n >= k);
         if args.mean {
             let d = point - mean;
             mean += d / n as f64;
@@ -592,6 +591,10 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         } else {
             writeln!(out, "{},{},{},{}", p.time, point.x, point.y, point.z).map_err(werr)?;
             out.flush().map_err(werr)?;
+        }
+        if last {
+            session.stop();
+            break;
         }
     }
     let summary = session.finish();

@@ -47,6 +47,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
             session.progress(written);
             if args.poses.is_some_and(|n| written >= n) {
                 session.stop();
+                break;
             }
         }
     }
