@@ -64,6 +64,7 @@ impl std::error::Error for ReadError {}
 
 mod columns;
 mod detect;
+mod fastrow;
 pub mod export;
 mod jsonl;
 mod lines;

@@ -5,6 +5,7 @@
 //! reused vector and parses only the columns it needs, with no allocation per line.
 
 use crate::columns::{GroupCols, Header, PoseCols};
+use crate::fastrow::FastRow;
 use crate::lines::{parse_f64, show, trim, LineReader, Row, RowParser, Span};
 use crate::{ReadError, ReadOptions, Skipped};
 use pivotcal_core::{Frame, Pose, PoseError, Tracker};
@@ -162,6 +163,11 @@ pub(crate) struct RowLayout {
     /// Number of fields a row needs (largest used column + 1).
     need: usize,
     fields: Vec<(usize, usize)>,
+    /// The fused one-pass parser for the ordinary row (byte delimiters only).
+    fast: Option<FastRow>,
+    /// Its outputs, by column.
+    values: Vec<f64>,
+    ranges: Vec<(usize, usize)>,
 }
 
 enum Cell {
@@ -192,7 +198,17 @@ impl RowLayout {
             cols.extend(t.fallback);
         }
         let need = cols.iter().max().map_or(0, |m| m + 1);
+        let mut text: Vec<usize> = tool.status.into_iter().collect();
+        text.extend(reference.as_ref().and_then(|r| r.status));
+        let num: Vec<usize> = cols.iter().copied().filter(|c| !text.contains(c)).collect();
+        let fast = match delim {
+            Delim::Byte(d) if !num.is_empty() => Some(FastRow::new(d, &num, &text)),
+            _ => None,
+        };
         RowLayout {
+            fast,
+            values: vec![0.0; need],
+            ranges: vec![(0, 0); need],
             decimal_comma: delim == Delim::Byte(b';'),
             delim,
             tool,
@@ -330,9 +346,77 @@ fn with_label(label: &str, reason: String) -> String {
     }
 }
 
+/// A pose from values by column (fast path); `None` on any invalid pose, which the
+/// general path then reports.
+#[inline]
+fn pose_from_values<F: Frame>(pose: &PoseCols, v: &[f64]) -> Option<Pose<F, Tracker>> {
+    match pose {
+        PoseCols::Quat { t, q } => Pose::from_quaternion(
+            [v[t[0]], v[t[1]], v[t[2]]],
+            [v[q[0]], v[q[1]], v[q[2]], v[q[3]]],
+        )
+        .ok(),
+        PoseCols::Matrix(m) => {
+            let mut a = [0.0; 16];
+            for (k, &c) in m.iter().enumerate() {
+                a[k] = v[c];
+            }
+            if m.len() == 16 {
+                Pose::from_row_major_4x4(&a).ok()
+            } else {
+                Pose::from_row_major_3x4(&a[..12]).ok()
+            }
+        }
+    }
+}
+
+impl RowLayout {
+    /// The ordinary row in one pass: all needed cells are numbers, statuses OK, poses
+    /// valid. `None` hands the line to the general path.
+    #[inline]
+    fn parse_fast(&mut self, line: &[u8]) -> Option<Row> {
+        let fast = self.fast.as_ref()?;
+        fast.parse(line, &mut self.values, &mut self.ranges)?;
+        for status in [
+            self.tool.status,
+            self.reference.as_ref().and_then(|r| r.status),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let (a, b) = self.ranges[status];
+            if !status_ok(&line[a..b]) {
+                return None;
+            }
+        }
+        let tool = pose_from_values(&self.tool.pose, &self.values)?;
+        let reference = match &self.reference {
+            Some(r) => Some(Ok(pose_from_values(&r.pose, &self.values)?)),
+            None => None,
+        };
+        let time = self.time.as_ref().map(|tc| {
+            let mut v = self.values[tc.index];
+            if let Some(fb) = tc.fallback {
+                if v == 0.0 {
+                    v = self.values[fb];
+                }
+            }
+            v * tc.scale
+        });
+        Some(Row::Pose {
+            time,
+            pose: Ok(tool),
+            reference,
+        })
+    }
+}
+
 impl RowParser for RowLayout {
     #[inline]
     fn parse(&mut self, line: &[u8]) -> Row {
+        if let Some(row) = self.parse_fast(line) {
+            return row;
+        }
         let t = trim(line);
         if t.is_empty() || t[0] == b'#' {
             return Row::Ignore;

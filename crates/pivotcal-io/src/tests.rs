@@ -411,3 +411,44 @@ fn chunks_concatenate_to_records() {
     // Asking again (second pass) gives the same split.
     assert_eq!(rec.chunks(2).unwrap().len(), 2);
 }
+
+/// Number syntax at the edges, and the fast decimal path bit-identical to
+/// `f64::from_str` on random decimals of 1 to 15 digits (the reader must reproduce
+/// published results from the same digits).
+#[test]
+fn number_parsing_matches_std() {
+    use crate::lines::parse_f64;
+    assert_eq!(parse_f64(b"-.5"), Some(-0.5));
+    assert_eq!(parse_f64(b"7."), Some(7.0));
+    assert_eq!(parse_f64(b"."), None);
+    assert_eq!(parse_f64(b"1.2.3"), None);
+    assert_eq!(parse_f64(b"-"), None);
+    assert_eq!(parse_f64(b"nan").map(f64::is_nan), Some(true));
+    assert_eq!(
+        parse_f64(b"12345678.123456789012"),
+        "12345678.123456789012".parse().ok()
+    );
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    for _ in 0..200_000 {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let digits = (x % 18) as usize + 1;
+        let point = (x >> 8) as usize % (digits + 1);
+        let mut text = String::new();
+        if x & 1 == 1 {
+            text.push('-');
+        }
+        let mantissa = format!("{:018}", (x >> 5) % 1_000_000_000_000_000_000);
+        let mant = &mantissa[mantissa.len() - digits..];
+        text.push_str(&mant[..point]);
+        text.push('.');
+        text.push_str(&mant[point..]);
+        let want: f64 = text.parse().unwrap();
+        assert_eq!(
+            parse_f64(text.as_bytes()).map(f64::to_bits),
+            Some(want.to_bits()),
+            "{text}"
+        );
+    }
+}

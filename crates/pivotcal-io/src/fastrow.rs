@@ -1,0 +1,268 @@
+//! The fused fast path of the table reader: one left-to-right pass over a line that
+//! finds the fields and parses the numbers it needs in the same scan.
+//!
+//! Why: on the 1M-line benchmark, splitting a line into field ranges and then parsing
+//! each field cost about twice the parse alone (every byte was visited three times:
+//! split, trim, parse). Here each byte is visited once. The fast path only accepts the
+//! ordinary case (plain or exponent decimals, no quotes, no empty needed cells); anything
+//! else returns `None` and the general path in `table.rs` reads the line, so messages
+//! and skip reasons are produced in one place only.
+
+use crate::lines::parse_f64;
+
+const SKIP: u8 = 0;
+const NUM: u8 = 1;
+const TEXT: u8 = 2;
+
+/// Exact powers of ten (all representable as `f64`).
+const POW10: [f64; 16] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+];
+
+/// What each column of a row is, for one file.
+#[derive(Clone, Debug)]
+pub(crate) struct FastRow {
+    delim: u8,
+    kinds: Vec<u8>,
+}
+
+impl FastRow {
+    /// A plan for rows separated by `delim` whose columns `num` hold numbers and `text`
+    /// hold text (statuses) to be returned as ranges.
+    pub(crate) fn new(delim: u8, num: &[usize], text: &[usize]) -> FastRow {
+        let need = num.iter().chain(text).max().map_or(0, |m| m + 1);
+        let mut kinds = vec![SKIP; need];
+        for &i in num {
+            kinds[i] = NUM;
+        }
+        for &i in text {
+            kinds[i] = TEXT;
+        }
+        FastRow { delim, kinds }
+    }
+
+    /// Parses `line`, writing `values[col]` for number columns and `ranges[col]` for
+    /// text columns (both as long as the largest column + 1). `None` means "not the ordinary case":
+    /// read the line with the general path.
+    #[inline]
+    pub(crate) fn parse(
+        &self,
+        line: &[u8],
+        values: &mut [f64],
+        ranges: &mut [(usize, usize)],
+    ) -> Option<()> {
+        let d = self.delim;
+        let n = line.len();
+        let mut i = 0;
+        for (col, &kind) in self.kinds.iter().enumerate() {
+            if col > 0 {
+                // `i` is at a delimiter (checked below); step over it.
+                if i >= n {
+                    return None;
+                }
+                i += 1;
+            }
+            match kind {
+                NUM => {
+                    let (v, end) = number(line, i, d)?;
+                    values[col] = v;
+                    i = end;
+                }
+                _ => {
+                    let start = i;
+                    while i < n && line[i] != d {
+                        if line[i] == b'"' {
+                            return None;
+                        }
+                        i += 1;
+                    }
+                    if kind == TEXT {
+                        ranges[col] = (start, i);
+                    }
+                }
+            }
+        }
+        Some(())
+    }
+}
+
+/// Parses the number starting at `line[i]` and ending at the next delimiter (or the end
+/// of the line), returning it and the index of that delimiter.
+#[inline]
+fn number(line: &[u8], mut i: usize, d: u8) -> Option<(f64, usize)> {
+    let n = line.len();
+    let field_start = i;
+    while i < n && line[i] == b' ' {
+        i += 1;
+    }
+    let neg = i < n && line[i] == b'-';
+    if i < n && (line[i] == b'-' || line[i] == b'+') {
+        i += 1;
+    }
+    let mut m: u64 = 0;
+    let int_start = i;
+    i = digits(line, i, &mut m);
+    let mut digits_n = i - int_start;
+    let mut frac = 0;
+    if i < n && line[i] == b'.' {
+        i += 1;
+        let frac_start = i;
+        i = digits(line, i, &mut m);
+        frac = i - frac_start;
+        digits_n += frac;
+    }
+    let mut j = i;
+    while j < n && line[j] == b' ' {
+        j += 1;
+    }
+    if (j == n || line[j] == d) && digits_n > 0 && digits_n <= 15 {
+        // Clinger's fast path: mantissa and power of ten are exact, one rounding.
+        let v = m as f64 / POW10[frac];
+        return Some((if neg { -v } else { v }, j));
+    }
+    // Exponent, long mantissa, or junk: find the field end and use the general parser,
+    // which also rejects what is not a number.
+    let end = j + memchr::memchr(d, &line[j..]).unwrap_or(n - j);
+    let field = &line[field_start..end];
+    if memchr::memchr(b'"', field).is_some() {
+        return None;
+    }
+    parse_f64(field).map(|v| (v, end))
+}
+
+/// Accumulates the run of ASCII digits at `line[i..]` into `m` (wrapping past 19 digits,
+/// which the caller rejects) and returns the index after it. Eight digits at a time where
+/// possible (one 64-bit load, a digit test, three multiplies), since tracker output is
+/// mostly long fractions.
+#[inline(always)]
+fn digits(line: &[u8], mut i: usize, m: &mut u64) -> usize {
+    let n = line.len();
+    while i + 8 <= n {
+        let mut chunk = [0u8; 8];
+        chunk.copy_from_slice(&line[i..i + 8]);
+        let x = u64::from_le_bytes(chunk);
+        let low = x.wrapping_sub(0x3030_3030_3030_3030);
+        // A set high nibble marks a byte that is not a digit (borrowed below '0', or
+        // above '9' so that adding 6 carries). Bytes after the first such byte may be
+        // garbled by the borrow, but they are not used.
+        let bad = ((low | low.wrapping_add(0x0606_0606_0606_0606)) & 0xF0F0_F0F0_F0F0_F0F0)
+            | (x & 0x8080_8080_8080_8080);
+        if bad == 0 {
+            *m = m.wrapping_mul(100_000_000).wrapping_add(combine8(low));
+            i += 8;
+            continue;
+        }
+        // The first byte is the lowest (little endian): count the leading digits and
+        // shift them to the top, so the lower (more significant) places read as zeros.
+        let k = (bad.trailing_zeros() / 8) as usize;
+        if k > 0 {
+            *m = m
+                .wrapping_mul(POW10_U64[k])
+                .wrapping_add(combine8(low << (8 * (8 - k))));
+        }
+        return i + k;
+    }
+    while i < n {
+        let v = line[i].wrapping_sub(b'0');
+        if v > 9 {
+            break;
+        }
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(v));
+        i += 1;
+    }
+    i
+}
+
+/// Eight digit values (one per byte, first digit in the lowest byte) to their number.
+#[inline(always)]
+fn combine8(mut v: u64) -> u64 {
+    v = (v.wrapping_mul(10) + (v >> 8)) & 0x00FF_00FF_00FF_00FF;
+    v = (v.wrapping_mul(100) + (v >> 16)) & 0x0000_FFFF_0000_FFFF;
+    (v.wrapping_mul(10000) + (v >> 32)) & 0xFFFF_FFFF
+}
+
+const POW10_U64: [u64; 9] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn columns_numbers_and_text() {
+        let plan = FastRow::new(b',', &[0, 2, 3], &[4]);
+        let mut v = [0.0; 5];
+        let mut r = [(0, 0); 5];
+        let line = b"1.5,skip me, -2 ,1.149e-001,OK,extra,cols";
+        assert!(plan.parse(line, &mut v, &mut r).is_some());
+        assert_eq!((v[0], v[2], v[3]), (1.5, -2.0, 0.1149));
+        assert_eq!(&line[r[4].0..r[4].1], b"OK");
+        // SWAR path (8+ digits) agrees with the scalar one and with std.
+        for text in [
+            "12345678.87654321",
+            "0.1250488525",
+            "-443.078156",
+            "123456789012345",
+            "1234567890123456",
+            "7.5",
+            "98765.4321",
+            "0.000000001",
+            "1234567.1",
+        ] {
+            let line = format!("{text},x,{text},0,OK");
+            assert!(plan.parse(line.as_bytes(), &mut v, &mut r).is_some());
+            let want = text.parse::<f64>().unwrap().to_bits();
+            assert_eq!((v[0].to_bits(), v[2].to_bits()), (want, want), "{text}");
+        }
+        // Not the ordinary case: general path.
+        for bad in [
+            &b"1.5,x,,2,OK"[..],
+            b"1.5,x,2",
+            b"1.5,x,\"2\",3,OK",
+            b"1.5,x,abc,3,OK",
+            b"1.5,x,1.2.3,3,OK",
+        ] {
+            assert!(
+                plan.parse(bad, &mut v, &mut r).is_none(),
+                "{}",
+                String::from_utf8_lossy(bad)
+            );
+        }
+    }
+
+    /// Random decimals through the fused path, bit-identical to `f64::from_str`.
+    #[test]
+    fn random_decimals_match_std() {
+        let plan = FastRow::new(b',', &[0, 1], &[]);
+        let mut v = [0.0; 2];
+        let mut r = [(0, 0); 2];
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        for _ in 0..100_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let digits = (x % 17) as usize + 1;
+            let point = (x >> 8) as usize % (digits + 1);
+            let mantissa = format!("{:017}", (x >> 5) % 100_000_000_000_000_000);
+            let mant = &mantissa[mantissa.len() - digits..];
+            let sign = if x & 1 == 1 { "-" } else { "" };
+            let text = format!("{sign}{}.{}", &mant[..point], &mant[point..]);
+            let line = format!("{text}, {text} ");
+            assert!(
+                plan.parse(line.as_bytes(), &mut v, &mut r).is_some(),
+                "{line}"
+            );
+            let want = text.parse::<f64>().unwrap().to_bits();
+            assert_eq!((v[0].to_bits(), v[1].to_bits()), (want, want), "{line}");
+        }
+    }
+}
