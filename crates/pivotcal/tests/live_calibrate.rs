@@ -178,6 +178,9 @@ fn calibrate_live_in_a_moving_reference_frame() {
     );
     let j = json(&out);
     assert_eq!(j["frame"], "Reference");
+    let gap = j["reference_pairing"]["largest_gap_s"].as_f64().unwrap();
+    assert!(gap > 0.002 && gap <= 0.02, "largest gap {gap}");
+    assert_eq!(j["reference_pairing"]["reference"], "ReferenceToTracker");
     // The pivot is fixed in the reference, which moved 100 mm and 20 deg; the pairing
     // is by time (half a reference frame away for every other pose).
     assert!(dist(arr(&j["tip"]), TIP) < 1.0, "tip {:?}", arr(&j["tip"]));

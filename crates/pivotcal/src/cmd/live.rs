@@ -38,6 +38,10 @@ pub struct LiveArgs {
     /// Seconds allowed for one connection attempt.
     #[arg(long, value_name = "S", default_value_t = 3.0)]
     pub connect_timeout: f64,
+    /// Pair each tool pose with the latest pose of this OpenIGTLink device (a moving
+    /// reference) and work in its frame; the same as `?reference=NAME` in the source.
+    #[arg(long, value_name = "NAME")]
+    pub reference: Option<String>,
 }
 
 /// A live source with its stop flag, Ctrl-C handler, time limit and progress line.
@@ -150,6 +154,11 @@ impl LiveSession {
             started: Instant::now(),
             last_status: Instant::now() - Duration::from_secs(2),
         })
+    }
+
+    /// The source as parsed (with `--reference` applied).
+    pub fn spec(&self) -> &SourceSpec {
+        self.source.spec()
     }
 
     /// Whether poses come paired with a reference (and are used in its frame).
@@ -454,9 +463,13 @@ fn calibrate_in<W: Frame>(
     let mut poses: Vec<Pose<Tool, W>> = Vec::new();
     let mut last_display = Instant::now() - Duration::from_secs(1);
     let mut reached = false;
+    let mut largest_gap = 0.0f64;
     while let Some(event) = session.next() {
         let LiveEvent::Pose(p) = &event else { continue };
         let Some(pose) = extract(p) else { continue };
+        if let Some(r) = &p.reference {
+            largest_gap = largest_gap.max(r.gap);
+        }
         if let Some(r) = &mut record {
             r.write(p.time, &pose)?;
         }
@@ -528,7 +541,22 @@ fn calibrate_in<W: Frame>(
         units: None,
         warnings,
     };
-    let file = calibration_file(&cal, &info);
+    let mut file = calibration_file(&cal, &info);
+    if let SourceSpec::Igtl {
+        reference: Some(name),
+        max_gap,
+        ..
+    } = session.spec()
+    {
+        // The pairing rule and the largest time gap used (issue: moving reference).
+        eprintln!(
+            "pivotcal: each pose paired with the latest {name:?} pose no more than {max_gap} s away; largest gap used {largest_gap:.4} s"
+        );
+        file.extra.insert(
+            "reference_pairing".into(),
+            serde_json::json!({"reference": name, "rule": "latest reference pose in the same stream", "max_gap_s": max_gap, "largest_gap_s": largest_gap}),
+        );
+    }
     if let Some(path) = &args.out {
         std::fs::write(path, file.to_json() + "\n").map_err(|e| write_error(path, e))?;
     }
