@@ -110,7 +110,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         let t = pose.translation();
         writeln!(
             w,
-            "{:.4},{:.6},{:.6},{:.6},{:.10},{:.10},{:.10},{:.10}",
+            "{:.4},{:.4},{:.4},{:.4},{:.9},{:.9},{:.9},{:.9}",
             i as f64 / args.rate,
             t.x,
             t.y,
