@@ -1,5 +1,5 @@
 //! Read speed of the table reader on a 1,000,000-line `time,x,y,z,qw,qx,qy,qz` CSV
-//! (the `pivotcal simulate` layout, ~80 MB): one pass with `records()` and one with
+//! (the `pivotcal simulate` layout and digits, ~90 MB): one pass with `records()` and one with
 //! `chunks(2)` on two threads. Throughput is reported in records per second.
 //!
 //! `CARGO_TARGET_DIR=/work/main/target-io cargo bench -p pivotcal-io --bench read`
@@ -21,7 +21,7 @@ fn make_file(path: &std::path::Path) {
         let (ax, ay) = (a.cos(), a.sin());
         writeln!(
             w,
-            "{:.4},{:.6},{:.6},{:.6},{:.15},{:.15},{:.15},{:.15}",
+            "{:.4},{:.6},{:.6},{:.6},{:.10},{:.10},{:.10},{:.10}",
             i as f64 * 0.01,
             100.0 + 200.0 * s * ax,
             -50.0 + 200.0 * s * ay,
