@@ -4,6 +4,36 @@
 //! writers of calibration results. Readers never load a whole file: they yield one
 //! [`PoseRecord`] at a time, and every problem is a [`ReadError`] naming the file, the
 //! line (or frame) and what is wrong.
+//!
+//! ```
+//! use pivotcal_io::{Format, ReadOptions, Recording};
+//! # let dir = tempfile::tempdir().unwrap();
+//! # let path = dir.path().join("rec.csv");
+//! # std::fs::write(&path, "time,x,y,z,qw,qx,qy,qz\n0,1,2,3,1,0,0,0\n0.01,1,2,3,0,1,0,0\n").unwrap();
+//! # let path = path.to_str().unwrap();
+//! let rec = Recording::open(path, &ReadOptions::default()).unwrap();
+//! assert_eq!(rec.info().format, Format::Table);
+//! for r in rec.records().unwrap() {
+//!     let r = r.unwrap(); // a ReadError names file, line and problem
+//!     if let Ok(pose) = &r.pose {
+//!         assert_eq!(pose.translation().x, 1.0);
+//!     }
+//! }
+//! // Two parts for two threads; indices restart at 0 in each part.
+//! let total: usize = rec.chunks(2).unwrap().into_iter().map(|p| p.count()).sum();
+//! assert_eq!(total, 2);
+//! ```
+//!
+//! Formats ([`Format`]), detected from content (and the extension for PLUS and JSONL):
+//! text tables (`table`), a directory of 4x4 matrix files (`matrix-dir`), PLUS / IGSIO
+//! sequence files (`plus`), NDI CSV (`ndi`), OptiTrack Motive CSV (`motive`), ROS
+//! `rostopic echo -p` CSV (`ros`) and JSON Lines (`jsonl`). Where a file holds several
+//! tools, [`ReadOptions::tool`] picks one (the error lists those present), and
+//! [`ReadOptions::reference`] reads a second one from the same frame, so that the
+//! caller can calibrate in the reference's frame ([`PoseRecord::relative`]).
+//!
+//! The [`export`] module writes the calibrated tip for PLUS, 3D Slicer (ITK `.tfm`)
+//! and NifTK / scikit-surgery (4x4 text).
 #![deny(missing_docs)]
 
 pub mod calfile;
@@ -64,8 +94,8 @@ impl std::error::Error for ReadError {}
 
 mod columns;
 mod detect;
-mod fastrow;
 pub mod export;
+mod fastrow;
 mod jsonl;
 mod lines;
 mod matrix_dir;

@@ -1,6 +1,7 @@
 //! A directory of text files, one 4x4 matrix each: how scikit-surgerycalibration and
 //! NifTK store a tracking recording. Files are taken in file-name order; the "line" of a
-//! record is its 1-based position in that order, and errors name the file.
+//! record is its 1-based position in that order, and errors name the file. Hidden files
+//! are skipped, and when some files end in `.txt` only those are read.
 
 use crate::{PoseRecord, ReadError};
 use pivotcal_core::Pose;
@@ -62,6 +63,14 @@ pub(crate) fn open(path: &Path, display: &str) -> Result<DirPlan, ReadError> {
         if p.is_file() {
             files.push((name, p));
         }
+    }
+    // Where matrix files are `.txt` (scikit-surgery, NifTK), other files (a README,
+    // `.DS_Store`, a results file of another extension) are not frames.
+    if files
+        .iter()
+        .any(|(n, _)| n.to_ascii_lowercase().ends_with(".txt"))
+    {
+        files.retain(|(n, _)| n.to_ascii_lowercase().ends_with(".txt"));
     }
     files.sort_by(|a, b| a.0.cmp(&b.0));
     if files.is_empty() {

@@ -508,6 +508,7 @@ fn matrix_directory_in_name_order() {
     write("002.txt", rows(RX180, [4.0, 5.0, 6.0]));
     write("001.txt", rows(RZ90, [1.0, 2.0, 3.0]));
     write(".hidden", "junk".into());
+    write("README.md", "not a matrix".into());
     let p = dir.path().to_str().unwrap();
     let rec = Recording::open(p, &opts()).unwrap();
     assert_eq!(rec.info().format, Format::MatrixDir);
