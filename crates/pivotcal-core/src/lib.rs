@@ -58,6 +58,6 @@ pub use noise::{NoiseEstimator, NoiseFit, NoiseModel};
 pub use point::Point;
 pub use pose::{Pose, PoseError};
 pub use robust::{AutoPass, MEstimator, RobustConfig, RobustFit};
-pub use simulate::{SimulatedRecording, Simulation};
+pub use simulate::{ReferenceMotion, SimulatedRecording, SimulatedReferenceRecording, Simulation};
 pub use solution::{one_step_stacked, Calibration, Ellipsoid, Solution};
 pub use weighted::{weighted, WeightedFit};

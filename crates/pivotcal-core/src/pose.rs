@@ -264,7 +264,30 @@ impl<From: Frame, To: Frame> Pose<From, To> {
 
 /// Composition: `(B -> C) * (A -> B) = (A -> C)`. Frames that do not chain do not
 /// compile, so `inverse(ReferenceToTracker) * StylusToTracker` is the only way to get
-/// `StylusToReference` from those two.
+/// `StylusToReference` from those two:
+///
+/// ```
+/// use pivotcal_core::{Pose, Reference, Tool, Tracker};
+/// let stylus = Pose::<Tool, Tracker>::identity();
+/// let reference = Pose::<Reference, Tracker>::identity();
+/// let in_reference: Pose<Tool, Reference> = reference.inverse() * stylus;
+/// ```
+///
+/// while the classic mistakes do not compile:
+///
+/// ```compile_fail
+/// use pivotcal_core::{Pose, Reference, Tool, Tracker};
+/// let stylus = Pose::<Tool, Tracker>::identity();
+/// let reference = Pose::<Reference, Tracker>::identity();
+/// let wrong = reference * stylus; // frames do not chain
+/// ```
+///
+/// ```compile_fail
+/// use pivotcal_core::{Pose, Reference, Tool, Tracker};
+/// let stylus = Pose::<Tool, Tracker>::identity();
+/// let reference = Pose::<Reference, Tracker>::identity();
+/// let wrong: Pose<Tool, Reference> = stylus.inverse() * reference.inverse(); // Tracker -> Tool, not Tool -> Reference
+/// ```
 impl<A: Frame, B: Frame, C: Frame> Mul<Pose<A, B>> for Pose<B, C> {
     type Output = Pose<A, C>;
     fn mul(self, rhs: Pose<A, B>) -> Pose<A, C> {

@@ -145,3 +145,89 @@ impl Simulation {
         }
     }
 }
+
+/// How a tracked reference (a phantom or patient carrying the divot) moves during a
+/// simulated recording: a steady drift of `translation` units and `rotation_deg` degrees
+/// from the first pose to the last, plus Gaussian jitter on the reference's pose as the
+/// tracker reports it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceMotion {
+    /// Total drift of the reference origin over the recording (input units).
+    pub translation: f64,
+    /// Total rotation of the reference over the recording (degrees).
+    pub rotation_deg: f64,
+    /// Translation noise of the reported reference pose, per coordinate.
+    pub noise: f64,
+    /// Rotation noise of the reported reference pose, per axis (degrees).
+    pub rot_noise_deg: f64,
+}
+
+impl Default for ReferenceMotion {
+    /// 100 mm and 20 degrees over the recording, 0.1 mm and 0.01 degree jitter.
+    fn default() -> Self {
+        ReferenceMotion {
+            translation: 100.0,
+            rotation_deg: 20.0,
+            noise: 0.1,
+            rot_noise_deg: 0.01,
+        }
+    }
+}
+
+/// A simulated recording with a moving reference: what the tracker reports for the
+/// stylus and for the reference, frame by frame, and the truth in the reference frame.
+#[derive(Clone, Debug)]
+pub struct SimulatedReferenceRecording {
+    /// `StylusToTracker` as reported (noisy).
+    pub tool: Vec<Pose<Tool, crate::Tracker>>,
+    /// `ReferenceToTracker` as reported (noisy).
+    pub reference: Vec<Pose<crate::Reference, crate::Tracker>>,
+    /// The true tip in the tool frame.
+    pub tip: Point<Tool>,
+    /// The true pivot (the divot) in the reference frame.
+    pub pivot: Point<crate::Reference>,
+}
+
+impl Simulation {
+    /// A recording in which the divot sits on a moving reference: the stylus pivots
+    /// about `pivot` in the reference's frame (with this simulation's noise) while the
+    /// reference drifts as `motion` says. Deterministic for a given `seed`.
+    pub fn generate_with_reference(&self, motion: &ReferenceMotion) -> SimulatedReferenceRecording {
+        let rel = self.generate::<crate::Reference>();
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x0005_EED0_F2EF);
+        let t_noise = Normal::new(0.0, motion.noise).expect("finite noise");
+        let r_noise = Normal::new(0.0, motion.rot_noise_deg.to_radians()).expect("finite noise");
+        let axis = Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
+        let direction = Vector3::new(0.6, 0.64, -0.48).normalize();
+        let start = Vector3::new(-120.0, 35.0, -80.0);
+        let n = rel.poses.len().max(2) as f64 - 1.0;
+        let mut tool = Vec::with_capacity(rel.poses.len());
+        let mut reference = Vec::with_capacity(rel.poses.len());
+        for (i, stylus_in_ref) in rel.poses.iter().enumerate() {
+            let s = i as f64 / n;
+            let r_true = Rotation3::from_axis_angle(&axis, motion.rotation_deg.to_radians() * s);
+            let t_true = start + direction * motion.translation * s;
+            let ref_true = Pose::<crate::Reference, crate::Tracker>::from_rotation(&r_true, t_true)
+                .expect("finite");
+            tool.push(ref_true * *stylus_in_ref);
+            let jitter = Rotation3::new(Vector3::new(
+                r_noise.sample(&mut rng),
+                r_noise.sample(&mut rng),
+                r_noise.sample(&mut rng),
+            ));
+            let t_meas = t_true
+                + Vector3::new(
+                    t_noise.sample(&mut rng),
+                    t_noise.sample(&mut rng),
+                    t_noise.sample(&mut rng),
+                );
+            reference.push(Pose::from_rotation(&(jitter * r_true), t_meas).expect("finite"));
+        }
+        SimulatedReferenceRecording {
+            tool,
+            reference,
+            tip: rel.tip,
+            pivot: rel.pivot,
+        }
+    }
+}

@@ -10,6 +10,11 @@ use crate::pose::Pose;
 use nalgebra::{DMatrix, Matrix3, Matrix6, SymmetricEigen, Vector3, Vector6};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
+/// Above this `rms_distance / |tip|`, a warning says the residuals are too large for
+/// tracker noise (unit-free: a 200 mm tool warns above 3 mm). Typical optical and EM
+/// trackers give 0.1-0.7%.
+pub const LARGE_RESIDUAL_RATIO: f64 = 0.015;
+
 /// A least-squares tip and pivot, before the residual pass.
 #[derive(Clone, Debug)]
 pub struct Solution<W: Frame> {
@@ -290,6 +295,16 @@ impl<W: Frame> Calibration<W> {
             w.push(format!(
                 "one direction is poorly determined: the motion turned tool-frame direction [{:.3}, {:.3}, {:.3}] by only {:.1} deg RMS (others {:.1} deg); the tip's standard deviation is {:.3} in its weakest direction. Tilt the tool about axes across that direction",
                 a.x, a.y, a.z, m.direction_spread_deg[2], m.direction_spread_deg[0], sd
+            ));
+        }
+        let tip_length = self.tip.coords.norm();
+        let ratio = self.figures.rms_distance / tip_length;
+        if tip_length > 0.0 && ratio > LARGE_RESIDUAL_RATIO {
+            w.push(format!(
+                "large residuals: rms_distance {:.4} is {:.1}% of the tip offset ({:.4}); a tracker's noise gives a few tenths of a percent. The divot may have moved during the recording (if it sits on a tracked phantom or patient, calibrate in that reference's frame with --reference), the tip slipped, or the poses are not of one tool",
+                self.figures.rms_distance,
+                100.0 * ratio,
+                tip_length
             ));
         }
         if self.dof < 24 {

@@ -16,6 +16,10 @@ pub struct InputArgs {
     /// Pick one tool in a file holding several (name, port handle or tool info).
     #[arg(long, value_name = "NAME")]
     pub tool: Option<String>,
+    /// A second tool in the same file that carries the divot (a phantom's or patient's
+    /// reference): work in its frame, frame by frame `inverse(Reference) * Tool`.
+    #[arg(long, value_name = "NAME")]
+    pub reference: Option<String>,
 }
 
 impl InputArgs {
@@ -32,7 +36,7 @@ impl InputArgs {
             format,
             columns: self.columns.clone(),
             tool: self.tool.clone(),
-            ..ReadOptions::default()
+            reference: self.reference.clone(),
         })
     }
 

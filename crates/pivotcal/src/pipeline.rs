@@ -171,13 +171,8 @@ fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<
     Ok(s)
 }
 
-/// Pass 1 in the tracker frame: reads the whole recording.
-pub fn scan(recording: &Recording, dedupe: bool) -> CliResult<Scan<Tracker>> {
-    scan_in::<Tracker>(recording, dedupe)
-}
-
 /// Pass 1 in frame `W`: reads the whole recording.
-pub fn scan_in<W: Select>(recording: &Recording, dedupe: bool) -> CliResult<Scan<W>> {
+pub fn scan<W: Select>(recording: &Recording, dedupe: bool) -> CliResult<Scan<W>> {
     let parts = recording.chunks(threads())?;
     let results: Vec<CliResult<ChunkScan<W>>> = std::thread::scope(|scope| {
         let handles: Vec<_> = parts

@@ -3,11 +3,12 @@
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::output::{calibration_file, human, RunInfo};
-use crate::pipeline;
+use crate::pipeline::{self, Select};
 use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
 use pivotcal_core::{
-    Calibration, CalibrationError, NoiseModel, Pose, ResidualStats, Solution, Tool, Tracker,
+    Calibration, CalibrationError, NoiseModel, Pose, Reference, ResidualStats, Solution, Tool,
+    Tracker,
 };
 use std::io::Write;
 use std::process::ExitCode;
@@ -61,10 +62,19 @@ pub struct Args {
     pub trans_noise: Option<f64>,
 }
 
-/// Runs the subcommand.
+/// Runs the subcommand: in the tracker frame, or with `--reference` in that tool's frame
+/// (the pivot is then in reference coordinates and the JSON says `"frame": "Reference"`).
 pub fn run(args: Args) -> CliResult<ExitCode> {
+    if args.read.reference.is_some() {
+        run_in::<Reference>(args)
+    } else {
+        run_in::<Tracker>(args)
+    }
+}
+
+fn run_in<W: Select>(args: Args) -> CliResult<ExitCode> {
     let recording = args.read.open(&args.input)?;
-    let scan = pipeline::scan(&recording, !args.keep_duplicates)?;
+    let scan = pipeline::scan::<W>(&recording, !args.keep_duplicates)?;
     let solution = Solution::from_accumulator(&scan.acc).map_err(|e| {
         CliError::no_calibration(format!(
             "{}: cannot calibrate from {} usable pose(s) of {} read: {e}",
@@ -114,7 +124,18 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         units: recording.info().units.clone(),
         warnings: Vec::new(),
     };
-    let file = calibration_file(&cal, &info);
+    let mut file = calibration_file(&cal, &info);
+    if let Some(name) = &args.read.reference {
+        // Files pair the two tools by frame: both poses come from the same row (frame),
+        // so no time gap is ever bridged.
+        eprintln!(
+            "pivotcal: tool poses paired with the {name:?} pose of the same frame (row); largest time gap used 0 s"
+        );
+        file.extra.insert(
+            "reference_pairing".into(),
+            serde_json::json!({"reference": name, "rule": "same frame (row) of the file", "largest_gap_s": 0.0}),
+        );
+    }
     if let Some(path) = &args.out {
         std::fs::write(path, file.to_json() + "\n").map_err(|e| write_error(path, e))?;
     }
@@ -137,18 +158,18 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn write_residuals(
+fn write_residuals<W: Select>(
     path: &str,
     recording: &pivotcal_io::Recording,
-    scan: &pipeline::Scan,
-    solution: &Solution<pivotcal_core::Tracker>,
+    scan: &pipeline::Scan<W>,
+    solution: &Solution<W>,
 ) -> CliResult<ResidualStats> {
     let f = std::fs::File::create(path).map_err(|e| write_error(path, e))?;
     let mut w = std::io::BufWriter::new(f);
     writeln!(w, "index,used,distance,rx,ry,rz").map_err(|e| write_error(path, e))?;
     let mut stats = ResidualStats::new();
     pipeline::for_each_record(recording, scan, |i, rec, used| {
-        let line = match (&rec.pose, used) {
+        let line = match (&W::select(rec), used) {
             (_, Some(p)) => {
                 let r = solution.residual(p);
                 let d = stats.add(&r);
@@ -166,15 +187,18 @@ fn write_residuals(
     Ok(stats)
 }
 
+/// The used poses in memory with their global input indices.
+type Loaded<W> = (Vec<usize>, Vec<Pose<Tool, W>>);
+
 /// The estimators beyond the seed's: `--robust auto` streams (pass 2 in O(1) memory)
 /// and loads the poses only when slips are suspected; the others load them. Returns the
 /// calibration and the global indices of the poses it rejected.
-fn estimate(
+fn estimate<W: Select>(
     args: &Args,
     recording: &pivotcal_io::Recording,
-    scan: &pipeline::Scan,
-    solution: Solution<Tracker>,
-) -> CliResult<(Calibration<Tracker>, Vec<usize>)> {
+    scan: &pipeline::Scan<W>,
+    solution: Solution<W>,
+) -> CliResult<(Calibration<W>, Vec<usize>)> {
     let refuse = |e: CalibrationError| {
         CliError::no_calibration(format!("{}: cannot calibrate: {e}", args.input))
     };
@@ -183,7 +207,7 @@ fn estimate(
         threshold: args.threshold,
         ..RobustConfig::default()
     };
-    let load = || -> CliResult<(Vec<usize>, Vec<Pose<Tool, Tracker>>)> {
+    let load = || -> CliResult<Loaded<W>> {
         let parts = pipeline::for_each_used(recording, scan, Vec::new, |v, i, p| v.push((i, *p)))?;
         Ok(parts.into_iter().flatten().unzip())
     };

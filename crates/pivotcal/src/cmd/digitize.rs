@@ -2,8 +2,9 @@
 
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
+use crate::pipeline::Select;
 use nalgebra::Vector3;
-use pivotcal_core::{Point, Tool};
+use pivotcal_core::{Point, Reference, Tool, Tracker};
 use pivotcal_io::calfile::CalibrationFile;
 use std::io::Write;
 use std::process::ExitCode;
@@ -42,11 +43,21 @@ pub fn load_calibration(path: &str) -> CliResult<CalibrationFile> {
     Ok(cal)
 }
 
-/// Runs the subcommand.
+/// Runs the subcommand: in the tracker frame, or with `--reference` in that tool's frame
+/// (so a point measured twice while the phantom moves comes out the same).
 pub fn run(args: Args) -> CliResult<ExitCode> {
     let cal = load_calibration(&args.calibration)?;
+    if args.read.reference.is_some() {
+        digitize_in::<Reference>(&args, &cal)
+    } else {
+        digitize_in::<Tracker>(&args, &cal)
+    }
+}
+
+fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitCode> {
     let tip = Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
     let recording = args.read.open(&args.input)?;
+    eprintln!("pivotcal: tip positions in the {} frame", W::NAME);
     let has_time = recording.info().has_time;
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let sink: Box<dyn Write> = match &args.out {
@@ -69,7 +80,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     let mut skipped = 0usize;
     for rec in recording.records()? {
         let rec = rec?;
-        let Ok(pose) = rec.pose else {
+        let Ok(pose) = W::select(&rec) else {
             skipped += 1;
             continue;
         };
@@ -110,7 +121,10 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         writeln!(
             w,
             "mean point ({}) {:.4} {:.4} {:.4}{u}",
-            cal.frame, mean.x, mean.y, mean.z
+            W::NAME,
+            mean.x,
+            mean.y,
+            mean.z
         )
         .map_err(werr)?;
         writeln!(

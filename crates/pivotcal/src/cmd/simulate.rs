@@ -1,7 +1,7 @@
 //! `pivotcal simulate`: a recording with a known answer.
 
 use crate::error::{write_error, CliError, CliResult};
-use pivotcal_core::{Simulation, Tracker};
+use pivotcal_core::{ReferenceMotion, Simulation, Tracker};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -58,6 +58,42 @@ pub struct Args {
     /// Write the true tip and pivot (and slipped pose indices) as JSON.
     #[arg(long, value_name = "FILE")]
     pub truth: Option<String>,
+    /// Put the divot on a moving tracked reference that drifts MM and DEG over the
+    /// recording: writes `stylus_*` and `reference_*` column groups (calibrate them with
+    /// `--reference reference`); the truth's pivot is then in the reference frame.
+    #[arg(long, value_name = "MM,DEG", value_parser = parse_motion)]
+    pub reference_motion: Option<(f64, f64)>,
+}
+
+fn parse_motion(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [mm, deg] if mm.is_finite() && deg.is_finite() => Ok((*mm, *deg)),
+        _ => Err(format!("expected MM,DEG (e.g. 100,20), got {s:?}")),
+    }
+}
+
+/// `x,y,z,qw,qx,qy,qz` of a pose, scalar part non-negative (q and -q are the same
+/// rotation).
+fn pose_fields<A: pivotcal_core::Frame, B: pivotcal_core::Frame>(
+    pose: &pivotcal_core::Pose<A, B>,
+) -> String {
+    let q = pose.quaternion();
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    let t = pose.translation();
+    format!(
+        "{:.4},{:.4},{:.4},{:.9},{:.9},{:.9},{:.9}",
+        t.x,
+        t.y,
+        t.z,
+        s * q.w,
+        s * q.i,
+        s * q.j,
+        s * q.k
+    )
 }
 
 /// Runs the subcommand.
@@ -94,7 +130,6 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         pivot: args.pivot.unwrap_or(defaults.pivot),
         ..defaults
     };
-    let rec = sim.generate::<Tracker>();
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let werr = |e| write_error(&out_name, e);
     let sink: Box<dyn Write> = match &args.out {
@@ -102,37 +137,62 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         None => Box::new(std::io::stdout().lock()),
     };
     let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
-    writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
-    for (i, pose) in rec.poses.iter().enumerate() {
-        let q = pose.quaternion();
-        // Scalar part non-negative: q and -q are the same rotation.
-        let s = if q.w < 0.0 { -1.0 } else { 1.0 };
-        let t = pose.translation();
-        writeln!(
-            w,
-            "{:.4},{:.4},{:.4},{:.4},{:.9},{:.9},{:.9},{:.9}",
-            i as f64 / args.rate,
-            t.x,
-            t.y,
-            t.z,
-            s * q.w,
-            s * q.i,
-            s * q.j,
-            s * q.k
-        )
-        .map_err(werr)?;
-    }
+    let (tip, pivot, slipped_flags, frame) = match args.reference_motion {
+        None => {
+            let rec = sim.generate::<Tracker>();
+            writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
+            for (i, pose) in rec.poses.iter().enumerate() {
+                writeln!(w, "{:.4},{}", i as f64 / args.rate, pose_fields(pose)).map_err(werr)?;
+            }
+            (
+                rec.tip.to_array(),
+                rec.pivot.to_array(),
+                rec.slipped,
+                "Tracker",
+            )
+        }
+        Some((mm, deg)) => {
+            let motion = ReferenceMotion {
+                translation: mm,
+                rotation_deg: deg,
+                ..ReferenceMotion::default()
+            };
+            let rec = sim.generate_with_reference(&motion);
+            let slipped = sim.generate::<Tracker>().slipped;
+            writeln!(
+                w,
+                "time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,reference_x,reference_y,reference_z,reference_qw,reference_qx,reference_qy,reference_qz"
+            )
+            .map_err(werr)?;
+            for (i, (tool, reference)) in rec.tool.iter().zip(&rec.reference).enumerate() {
+                writeln!(
+                    w,
+                    "{:.4},{},{}",
+                    i as f64 / args.rate,
+                    pose_fields(tool),
+                    pose_fields(reference)
+                )
+                .map_err(werr)?;
+            }
+            (
+                rec.tip.to_array(),
+                rec.pivot.to_array(),
+                slipped,
+                "Reference",
+            )
+        }
+    };
     w.flush().map_err(werr)?;
     if let Some(path) = &args.truth {
-        let slipped: Vec<usize> = rec
-            .slipped
+        let slipped: Vec<usize> = slipped_flags
             .iter()
             .enumerate()
             .filter_map(|(i, &s)| s.then_some(i))
             .collect();
         let truth = serde_json::json!({
-            "tip": rec.tip.to_array(),
-            "pivot": rec.pivot.to_array(),
+            "tip": tip,
+            "pivot": pivot,
+            "frame": frame,
             "slipped": slipped,
             "units": "mm",
             "simulation": {

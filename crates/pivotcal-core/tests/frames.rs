@@ -1,0 +1,98 @@
+//! The typed pose algebra against hand-computed cases.
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use pivotcal_core::{Point, Pose, Reference, Tool, Tracker};
+use std::f64::consts::FRAC_PI_2;
+
+fn close(a: &Matrix3<f64>, b: &Matrix3<f64>) -> bool {
+    (a - b).amax() < 1e-12
+}
+
+#[test]
+fn stylus_in_reference_by_hand() {
+    // Reference: turned 90 deg about tracker z, origin at (10, 0, 0).
+    let reference = Pose::<Reference, Tracker>::from_rotation(
+        &Rotation3::from_axis_angle(&Vector3::z_axis(), FRAC_PI_2),
+        Vector3::new(10.0, 0.0, 0.0),
+    )
+    .unwrap();
+    // Stylus: not rotated, origin at (10, 5, 0) in the tracker.
+    let stylus =
+        Pose::<Tool, Tracker>::from_rotation(&Rotation3::identity(), Vector3::new(10.0, 5.0, 0.0))
+            .unwrap();
+    let rel: Pose<Tool, Reference> = reference.inverse() * stylus;
+    // By hand: the stylus origin is 5 along tracker y from the reference origin, and the
+    // reference's x axis points along tracker y, so it is at (5, 0, 0) in the reference.
+    assert!((rel.translation() - Vector3::new(5.0, 0.0, 0.0)).norm() < 1e-12);
+    // Its rotation is the reference's undone: -90 deg about z.
+    let expect = Matrix3::new(0.0, 1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    assert!(close(rel.rotation(), &expect), "{}", rel.rotation());
+    // A tool point 1 along tool x is tracker (11, 5, 0) and reference (5, -1, 0).
+    let p = Point::<Tool>::new(1.0, 0.0, 0.0);
+    assert!((stylus.transform_point(&p).coords - Vector3::new(11.0, 5.0, 0.0)).norm() < 1e-12);
+    assert!((rel.transform_point(&p).coords - Vector3::new(5.0, -1.0, 0.0)).norm() < 1e-12);
+    // And going back: reference * rel is the stylus again.
+    let back: Pose<Tool, Tracker> = reference * rel;
+    assert!(close(back.rotation(), stylus.rotation()));
+    assert!((back.translation() - stylus.translation()).norm() < 1e-12);
+}
+
+#[test]
+fn inverse_undoes_and_composition_associates() {
+    let a = Pose::<Tool, Reference>::from_rotation(
+        &Rotation3::from_euler_angles(0.1, -0.4, 0.9),
+        Vector3::new(1.0, -2.0, 3.0),
+    )
+    .unwrap();
+    let b = Pose::<Reference, Tracker>::from_rotation(
+        &Rotation3::from_euler_angles(-0.7, 0.2, 0.3),
+        Vector3::new(-5.0, 4.0, 0.5),
+    )
+    .unwrap();
+    let id: Pose<Tool, Tool> = a.inverse() * a;
+    assert!(close(id.rotation(), &Matrix3::identity()));
+    assert!(id.translation().norm() < 1e-12);
+    let p = Point::<Tool>::new(0.3, 0.2, -0.1);
+    let ab: Pose<Tool, Tracker> = b * a;
+    let direct = b.transform_point(&a.transform_point(&p));
+    assert!((ab.transform_point(&p).coords - direct.coords).norm() < 1e-12);
+    // 4x4 matrices: the composition is the matrix product.
+    let m = b.to_matrix4() * a.to_matrix4();
+    assert!((m - ab.to_matrix4()).amax() < 1e-12);
+}
+
+#[test]
+fn constructors_validate() {
+    // Scaled matrix (mm vs m confusion) and a reflection are refused.
+    let mut m = [0.0; 16];
+    m[0] = 2.0;
+    m[5] = 2.0;
+    m[10] = 2.0;
+    m[15] = 1.0;
+    assert!(Pose::<Tool, Tracker>::from_row_major_4x4(&m).is_err());
+    m[0] = -1.0;
+    m[5] = 1.0;
+    m[10] = 1.0;
+    assert!(matches!(
+        Pose::<Tool, Tracker>::from_row_major_4x4(&m),
+        Err(pivotcal_core::PoseError::Reflection { .. })
+    ));
+    // A quaternion 2e-3 off unit norm is refused; 5e-4 off is normalised.
+    assert!(Pose::<Tool, Tracker>::from_quaternion([0.0; 3], [1.002, 0.0, 0.0, 0.0]).is_err());
+    let p = Pose::<Tool, Tracker>::from_quaternion([0.0; 3], [1.0005, 0.0, 0.0, 0.0]).unwrap();
+    assert!(close(p.rotation(), &Matrix3::identity()));
+    assert!(
+        Pose::<Tool, Tracker>::from_quaternion([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).is_err()
+    );
+    // 90 deg about x as a quaternion (w, x, y, z) = (cos 45, sin 45, 0, 0).
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let q = Pose::<Tool, Tracker>::from_quaternion([0.0; 3], [h, h, 0.0, 0.0]).unwrap();
+    let expect = Matrix3::new(1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0);
+    assert!(close(q.rotation(), &expect));
+    // Row-major 3x4: translation in the last column.
+    let r = Pose::<Tool, Tracker>::from_row_major_3x4(&[
+        1.0, 0.0, 0.0, 7.0, 0.0, 1.0, 0.0, 8.0, 0.0, 0.0, 1.0, 9.0,
+    ])
+    .unwrap();
+    assert_eq!(r.translation(), &Vector3::new(7.0, 8.0, 9.0));
+}
