@@ -12,7 +12,7 @@ use std::process::ExitCode;
 /// Arguments of `pivotcal digitize`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  pivotcal digitize --calibration cal.json points.csv > tips.csv\n  pivotcal digitize --calibration cal.json --mean hold.csv"
+    after_help = "Examples:\n  pivotcal digitize --calibration cal.json points.csv > tips.csv\n  pivotcal digitize --calibration cal.json --mean hold.csv\n  pivotcal digitize --calibration cal.json --reference Reference phantom.mha\n\nLive from a tracker (options: pivotcal digitize --live SOURCE --help):\n  pivotcal digitize --live igtl://localhost:18944/StylusToTracker --calibration cal.json\n  pivotcal digitize --live vrpn://Tracker0@localhost --calibration cal.json --mean --seconds 2"
 )]
 pub struct Args {
     /// The calibration written by `pivotcal calibrate --out`.
