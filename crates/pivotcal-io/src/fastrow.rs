@@ -117,7 +117,9 @@ fn number(line: &[u8], mut i: usize, d: u8) -> Option<(f64, usize)> {
     }
     if (j == n || line[j] == d) && digits_n > 0 && digits_n <= 15 {
         // Clinger's fast path: mantissa and power of ten are exact, one rounding.
-        let v = m as f64 / POW10[frac];
+        // `m < 10^15 < 2^53`: the signed conversion is exact and is one instruction
+        // (the unsigned one is several on x86-64).
+        let v = (m as i64) as f64 / POW10[frac & 15];
         return Some((if neg { -v } else { v }, j));
     }
     // Exponent, long mantissa, or junk: find the field end and use the general parser,
