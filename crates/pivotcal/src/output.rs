@@ -1,7 +1,9 @@
 //! Printing results: the human table and the CONVENTIONS.md JSON object.
 
+use crate::error::{write_error, CliError, CliResult};
 use pivotcal_core::{Calibration, Frame};
 use pivotcal_io::calfile::{matrix_json, CalibrationFile, EllipsoidJson};
+use pivotcal_io::export::{self, OutFormat};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
@@ -156,4 +158,60 @@ pub fn human(file: &CalibrationFile) -> String {
         let _ = writeln!(s, "warning: {w}");
     }
     s
+}
+
+/// Saves a calibration to `path` in the format named by `out_format`, else the one its
+/// extension names (`.json`, `.xml` PLUS device set, `.tfm` ITK / 3D Slicer, `.txt` 4x4
+/// matrix), else JSON (what `pivotcal digitize --calibration` reads back).
+pub fn save(path: &str, out_format: Option<&str>, file: &CalibrationFile) -> CliResult<()> {
+    let format = match out_format {
+        Some(name) => name
+            .parse::<OutFormat>()
+            .map_err(|e| CliError::input(format!("--out-format {name}: {e}")))?,
+        None => OutFormat::from_extension(std::path::Path::new(path)).unwrap_or(OutFormat::Json),
+    };
+    let text = export::render(format, file.tip, file.mean_distance, &plus_date_now())
+        .unwrap_or_else(|| file.to_json() + "\n");
+    std::fs::write(path, text).map_err(|e| write_error(path, e))
+}
+
+/// The current UTC time as PLUS writes calibration dates (`%m%d%y_%H%M%S`).
+fn plus_date_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{:02}{:02}{:02}_{:02}{:02}{:02}",
+        month,
+        day,
+        year % 100,
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn plus_date_has_the_plus_shape() {
+        let d = super::plus_date_now();
+        assert_eq!(d.len(), 13, "{d}");
+        assert_eq!(&d[6..7], "_");
+        let month: u32 = d[0..2].parse().unwrap();
+        let day: u32 = d[2..4].parse().unwrap();
+        assert!((1..=12).contains(&month) && (1..=31).contains(&day), "{d}");
+    }
 }

@@ -454,3 +454,94 @@ fn every_subcommand_has_help_with_an_example() {
         );
     }
 }
+
+#[test]
+fn out_picks_the_format_by_extension_or_out_format() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = simulate(dir.path(), "rec", &["--poses", "100"]);
+    let csv = csv.to_str().unwrap();
+    let j = json(&run(&["calibrate", csv, "--json"]));
+    let tip = vec3(&j["tip"]);
+    let mean = j["mean_distance"].as_f64().unwrap();
+
+    let xml = dir.path().join("cal.xml");
+    assert!(run(&["calibrate", csv, "--out", xml.to_str().unwrap()])
+        .status
+        .success());
+    let x = std::fs::read_to_string(&xml).unwrap();
+    assert!(
+        x.contains("From=\"StylusTip\" To=\"Stylus\"") && x.contains("Date=\""),
+        "{x}"
+    );
+    let err: f64 = x
+        .split("Error=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((err - mean).abs() < 1e-9, "PLUS Error is the mean distance");
+    let matrix: Vec<f64> = x
+        .split("Matrix=\"")
+        .nth(1)
+        .unwrap()
+        .split('"')
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(matrix.len(), 16);
+    assert!(
+        (matrix[3] - tip[0]).abs() < 1e-9
+            && (matrix[7] - tip[1]).abs() < 1e-9
+            && (matrix[11] - tip[2]).abs() < 1e-9
+    );
+
+    let txt = dir.path().join("cal.txt");
+    assert!(run(&["calibrate", csv, "--out", txt.to_str().unwrap()])
+        .status
+        .success());
+    let m: Vec<f64> = std::fs::read_to_string(&txt)
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert_eq!(m.len(), 16);
+    assert!((m[11] - tip[2]).abs() < 1e-9 && m[15] == 1.0);
+
+    let tfm = dir.path().join("cal.tfm");
+    assert!(run(&["calibrate", csv, "--out", tfm.to_str().unwrap()])
+        .status
+        .success());
+    assert!(std::fs::read_to_string(&tfm)
+        .unwrap()
+        .starts_with("#Insight Transform File V1.0"));
+
+    // --out-format overrides the extension; the JSON reads back into digitize.
+    let forced = dir.path().join("cal.txt.out");
+    assert!(run(&[
+        "calibrate",
+        csv,
+        "--out",
+        forced.to_str().unwrap(),
+        "--out-format",
+        "json"
+    ])
+    .status
+    .success());
+    let back: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&forced).unwrap()).unwrap();
+    assert_eq!(vec3(&back["tip"]), tip);
+    let o = run(&[
+        "calibrate",
+        csv,
+        "--out",
+        forced.to_str().unwrap(),
+        "--out-format",
+        "pdf",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -2,7 +2,7 @@
 
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
-use crate::output::{calibration_file, human, RunInfo};
+use crate::output::{calibration_file, human, save, RunInfo};
 use crate::pipeline::{self, Select};
 use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
@@ -26,9 +26,14 @@ pub struct Args {
     /// Print one JSON object (CONVENTIONS.md schema) instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Also save the result as JSON (what `pivotcal digitize --calibration` reads).
+    /// Also save the result: by extension `.json` (what `pivotcal digitize
+    /// --calibration` reads), `.xml` (PLUS device-set StylusTipToStylus), `.tfm` (ITK /
+    /// 3D Slicer linear transform), `.txt` (4x4 tool-to-tip matrix, scikit-surgery/NifTK).
     #[arg(long, value_name = "FILE")]
     pub out: Option<String>,
+    /// Format of --out regardless of its extension: json, plus-xml, tfm, txt.
+    #[arg(long, value_name = "FORMAT", requires = "out")]
+    pub out_format: Option<String>,
     /// Write one CSV row per pose: index, used, distance, residual x/y/z.
     #[arg(long, value_name = "FILE")]
     pub residuals: Option<String>,
@@ -137,7 +142,7 @@ fn run_in<W: Select>(args: Args) -> CliResult<ExitCode> {
         );
     }
     if let Some(path) = &args.out {
-        std::fs::write(path, file.to_json() + "\n").map_err(|e| write_error(path, e))?;
+        save(path, args.out_format.as_deref(), &file)?;
     }
     let text = if args.json {
         file.to_json() + "\n"

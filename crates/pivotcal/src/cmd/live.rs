@@ -558,7 +558,7 @@ fn calibrate_in<W: Frame>(
         );
     }
     if let Some(path) = &args.out {
-        std::fs::write(path, file.to_json() + "\n").map_err(|e| write_error(path, e))?;
+        crate::output::save(path, None, &file)?;
     }
     let text = if args.json {
         file.to_json() + "\n"
