@@ -16,7 +16,7 @@ use std::process::ExitCode;
 /// Arguments of `pivotcal calibrate`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
+    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n\nLive from a tracker (options: pivotcal calibrate --live SOURCE --help):\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
 )]
 pub struct Args {
     /// The recording (`-` for stdin; a directory of 4x4 matrix files also works).
