@@ -10,8 +10,10 @@
 //!   any pose beyond [`DETECT_FACTOR`] times that median, a distance that clean Gaussian
 //!   data exceed with probability below `1e-9` per pose (so essentially never, even at a
 //!   million poses). Clean data: every pose kept, the plain one-step answer, with the
-//!   covariance of the fitted noise model. Otherwise [`AutoPass::refine`] runs
-//!   [`ransac`] on the poses in memory.
+//!   covariance of the fitted noise model. Otherwise, and always for recordings of at
+//!   most [`CHECK_BELOW`] poses (where a few slips pull least squares enough to hide
+//!   themselves), [`AutoPass::refine`] runs [`ransac`] on the poses in memory and keeps
+//!   its answer only if it rejected a pose beyond that same limit.
 //! - [`ransac`]: hypotheses from random minimal sets of three poses (two poses leave the
 //!   tip along their relative rotation axis free), scored by the least quantile of
 //!   squares (Rousseeuw 1984) unless the user gives a distance threshold (then by MSAC,
@@ -58,6 +60,12 @@ pub const DETECT_FACTOR: f64 = 6.0;
 /// 3.08` (rotation noise dominating, two-dimensional), within a few percent for n >= 30;
 /// slips of many noise levels give far more.
 pub const RMS_FACTOR: f64 = 5.0;
+
+/// Recordings of at most this many poses are always checked by a consensus fit in
+/// memory (under 1 MB of poses): with few poses the slips pull the least-squares fit so
+/// far that the streaming tests miss them (about one recording in ten at n = 30 with
+/// 40% slips).
+pub const CHECK_BELOW: usize = 5000;
 
 /// Median of the chi-square distribution with 3 degrees of freedom.
 const CHI2_3_MEDIAN: f64 = 2.365_973_884;
@@ -241,7 +249,8 @@ impl LogHistogram {
 /// let mut pass = AutoPass::new(Solution::from_accumulator(&acc).unwrap());
 /// for p in &rec.poses { pass.add(p); }                 // pass 2
 /// let fit = if pass.needs_poses() {
-///     pass.refine(&rec.poses, &RobustConfig::default()).unwrap() // only with slips
+///     // With slips suspected, or a small recording (this one has 500 poses).
+///     pass.refine(&rec.poses, &RobustConfig::default()).unwrap()
 /// } else {
 ///     pass.finish()
 /// };
@@ -291,12 +300,20 @@ impl<W: Frame> AutoPass<W> {
         DETECT_FACTOR * self.median_distance()
     }
 
-    /// True when slips are suspected: then call [`AutoPass::refine`] with the poses;
-    /// otherwise [`AutoPass::finish`] is the answer. Suspected when some pose lies beyond
-    /// [`AutoPass::detection_limit`] (a few large slips), or when the RMS distance
-    /// exceeds [`RMS_FACTOR`] times the 10th-percentile distance (so many slips that
-    /// they make up the median).
+    /// True when the poses are needed: then call [`AutoPass::refine`] with them;
+    /// otherwise [`AutoPass::finish`] is the answer. Needed when slips are suspected
+    /// ([`AutoPass::suspects_slips`]: some pose lies beyond
+    /// [`AutoPass::detection_limit`], a few large slips; or the RMS distance exceeds
+    /// [`RMS_FACTOR`] times the 10th-percentile distance, so many slips that they make up
+    /// the median), and always for recordings of at most [`CHECK_BELOW`] poses, where
+    /// the slips pull the least-squares fit so far that its residuals hide them.
     pub fn needs_poses(&self) -> bool {
+        self.suspects_slips() || self.stats.len() <= CHECK_BELOW as u64
+    }
+
+    /// The streaming tests alone (without the small-recording check of
+    /// [`AutoPass::needs_poses`]).
+    pub fn suspects_slips(&self) -> bool {
         let f = self.stats.figures();
         f.max_distance > self.detection_limit()
             || f.rms_distance > RMS_FACTOR * self.hist.quantile(0.1)
@@ -319,14 +336,26 @@ impl<W: Frame> AutoPass<W> {
         }
     }
 
-    /// Slips were suspected: run [`ransac`] on the poses (the same ones, in the same
-    /// order, as the passes saw).
+    /// Runs [`ransac`] on the poses (the same ones, in the same order, as the passes
+    /// saw). If the consensus rejects no pose beyond [`DETECT_FACTOR`] times the median
+    /// distance of its inliers (the streaming test's limit, now judged against a fit the
+    /// slips cannot pull), there are no slips and the answer is [`AutoPass::finish`]'s:
+    /// every pose, the plain one-step solution. A refusal (no consensus) stands.
     pub fn refine(
         self,
         poses: &[Pose<Tool, W>],
         config: &RobustConfig,
     ) -> Result<RobustFit<W>, CalibrationError> {
-        let mut fit = ransac(poses, config)?;
+        let mut fit = match ransac(poses, config) {
+            Ok(fit) => fit,
+            Err(e @ CalibrationError::NoConsensus(_)) => return Err(e),
+            // A degenerate subset while the whole recording solves: nothing to reject.
+            Err(e) if self.suspects_slips() => return Err(e),
+            Err(_) => return Ok(self.finish()),
+        };
+        if !has_gross_outliers(&fit, poses) {
+            return Ok(self.finish());
+        }
         fit.robust = "auto";
         Ok(fit)
     }
@@ -381,6 +410,32 @@ pub fn plain<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, Calibrat
         iterations: 0,
         robust: "none",
     })
+}
+
+/// True when the fit rejected some pose beyond [`DETECT_FACTOR`] times the median
+/// tip-to-pivot distance of its inliers: a slip, not a tail of the noise.
+fn has_gross_outliers<W: Frame>(fit: &RobustFit<W>, poses: &[Pose<Tool, W>]) -> bool {
+    if fit.outliers.is_empty() {
+        return false;
+    }
+    let cal = &fit.calibration;
+    let d = |p: &Pose<Tool, W>| cal.residual(p).norm();
+    let mut out = fit.outliers.iter().peekable();
+    let mut inl = Vec::with_capacity(poses.len());
+    for (i, p) in poses.iter().enumerate() {
+        if out.peek() == Some(&&i) {
+            out.next();
+        } else {
+            inl.push(d(p));
+        }
+    }
+    if inl.is_empty() {
+        return true;
+    }
+    let mid = inl.len() / 2;
+    let (_, med, _) = inl.select_nth_unstable_by(mid, f64::total_cmp);
+    let limit = DETECT_FACTOR * *med;
+    fit.outliers.iter().any(|&i| d(&poses[i]) > limit)
 }
 
 /// A hypothesis from three poses, or `None` when they do not determine a tip.
@@ -511,7 +566,7 @@ fn consensus_refit<W: Frame>(
         if !m2.is_empty() {
             let mid = m2.len() / 2;
             let (_, med, _) = m2.select_nth_unstable_by(mid, f64::total_cmp);
-            let k = (*med / CHI2_3_MEDIAN).sqrt();
+            let k = (*med / CHI2_3_MEDIAN).sqrt() * small_sample_factor(m2.len());
             if k.is_finite() && k > 0.0 {
                 m.trans_sd = (m.trans_sd * k).max(floor.sqrt());
                 m.rot_sd *= k;
@@ -545,6 +600,20 @@ fn consensus_refit<W: Frame>(
         solve_mask(poses, &inliers)?
     };
     Ok((sol, inliers, model))
+}
+
+/// Rousseeuw's small-sample correction of a median-based scale, `1 + 5 / (m - 6)` for
+/// `m` poses and 6 unknowns (Rousseeuw & Leroy, *Robust Regression and Outlier
+/// Detection*, 1987, p. 202). The consensus chooses the poses that fit best and the fit
+/// follows them, so at small `m` their median residual understates the noise; without
+/// the factor a 30-pose clean recording locks onto a tight subset about one time in a
+/// hundred (and may even be refused as two groups).
+fn small_sample_factor(m: usize) -> f64 {
+    if m > 7 {
+        1.0 + 5.0 / (m as f64 - 6.0)
+    } else {
+        6.0
+    }
 }
 
 fn outlier_list(inliers: &[bool]) -> Vec<usize> {
@@ -693,7 +762,7 @@ pub fn irls<W: Frame>(
     let sigma = (*med / 1.538).max(1e-12 * tip.norm().max(1.0));
     let weight = |u: f64| match estimator {
         MEstimator::Tukey => {
-            let c = 5.0;
+            let c = TUKEY_C;
             if u < c {
                 (1.0 - (u / c).powi(2)).powi(2)
             } else {
@@ -701,7 +770,7 @@ pub fn irls<W: Frame>(
             }
         }
         MEstimator::Huber => {
-            let k = 2.5;
+            let k = HUBER_K;
             if u <= k {
                 1.0
             } else {
@@ -733,19 +802,34 @@ pub fn irls<W: Frame>(
         *w = weight(distance(&tip, &pivot, p) / sigma);
     }
     let used: Vec<bool> = weights.iter().map(|&w| w > 0.0).collect();
-    // Sandwich covariance of an M-estimator: P_w (sum w^2 J^T r r^T J) P_w.
-    let p_w = sol.unscaled_covariance;
+    // Sandwich covariance of an M-estimator (Huber 1967): H^-1 M H^-1 with the bread H
+    // the Hessian of sum rho(|r_i| / sigma), not the weighted normal matrix (the weights
+    // fall with the distance, so the estimate responds to the data less than the
+    // weights alone say, and `P_w M P_w` is too small: 86% coverage for a 95%
+    // ellipsoid), and the meat M = sum w_i^2 J_i^T r_i r_i^T J_i.
+    let mut bread = Matrix6::zeros();
     let mut meat = Matrix6::zeros();
     let mut stats = ResidualStats::new();
     for (p, &w) in poses.iter().zip(&weights) {
         if w > 0.0 {
             let r = sol.residual(p);
             stats.add(&r);
+            let u = r.norm() / sigma;
+            let curvature = weight_slope_over_u(estimator, u) / (sigma * sigma);
+            let h = Matrix3::identity() * w + r * r.transpose() * curvature;
+            bread += crate::noise::jt_m_j(p.rotation(), &h);
             meat += crate::noise::jt_m_j(p.rotation(), &(r * r.transpose() * (w * w)));
         }
     }
     let m = used.iter().filter(|&&u| u).count() as f64;
-    let cov = p_w * meat * p_w * (m / (m - 2.0).max(1.0));
+    // The residuals of the fit are shorter than the errors by the leverage: 3m numbers,
+    // 6 unknowns.
+    let meat = meat * (3.0 * m / (3.0 * m - 6.0).max(1.0));
+    let bread_inv = bread
+        .try_inverse()
+        .filter(|b| (0..6).all(|i| b[(i, i)] > 0.0))
+        .unwrap_or(sol.unscaled_covariance);
+    let cov = bread_inv * meat * bread_inv.transpose();
     let outliers = outlier_list(&used);
     let mut acc = Accumulator::new();
     for (p, &u) in poses.iter().zip(&used) {
@@ -763,6 +847,10 @@ pub fn irls<W: Frame>(
     let (_, fit) = calibrate_subset(noise_sol.clone(), poses, |i| used[i]);
     let mut cal = Calibration::new(noise_sol, &stats);
     set_covariance(&mut cal, &cov);
+    // The sandwich's meat is a sum over poses, so its own uncertainty is that of m
+    // samples, not 3m: the ellipsoid's radius takes the F quantile with m - 6 degrees of
+    // freedom (as cluster-robust covariances do), which matters below ~100 poses.
+    cal.dof = (m as usize).saturating_sub(6).max(1);
     let reason = if outliers.is_empty() {
         String::new()
     } else {
@@ -786,6 +874,34 @@ pub fn irls<W: Frame>(
         robust: "irls",
     })
 }
+
+/// `w'(u) / u` for the weight function of [`irls`]: with `u = |r| / sigma`, the
+/// Hessian of `rho(|r| / sigma)` along `r` is `w I + (w'(u) / (u sigma^2)) r r^T`.
+fn weight_slope_over_u(estimator: MEstimator, u: f64) -> f64 {
+    match estimator {
+        MEstimator::Tukey => {
+            let c = TUKEY_C;
+            if u < c {
+                -4.0 / (c * c) * (1.0 - (u / c).powi(2))
+            } else {
+                0.0
+            }
+        }
+        MEstimator::Huber => {
+            let k = HUBER_K;
+            if u <= k {
+                0.0
+            } else {
+                -k / (u * u * u)
+            }
+        }
+    }
+}
+
+/// Tukey's biweight constant of [`irls`] (robust standard deviations of distance).
+const TUKEY_C: f64 = 5.0;
+/// Huber's constant of [`irls`].
+const HUBER_K: f64 = 2.5;
 
 /// PLUS / IGSIO's iterative 3-sigma rejection of equation rows (`--robust sigma3`),
 /// reproduced for users who compare with PLUS. Each pose gives three rows of

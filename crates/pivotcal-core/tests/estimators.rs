@@ -105,3 +105,106 @@ fn one_gross_slip_among_many_is_found_by_the_streaming_pass() {
     assert!(fit.outliers.contains(&777));
     assert!(fit.outliers.len() <= 5, "{:?}", fit.outliers);
 }
+
+/// A 30-pose tool with a random tip 150-250 mm long, like the validation table's.
+fn small_recording(seed: u64, slips: f64, rot_noise_deg: f64) -> Simulation {
+    let len = 150.0 + (seed % 101) as f64;
+    let x = ((seed * 7) % 31) as f64 - 15.0;
+    let y = ((seed * 13) % 31) as f64 - 15.0;
+    Simulation {
+        poses: 30,
+        outlier_fraction: slips,
+        rot_noise_deg,
+        tip: [x, y, (len * len - x * x - y * y).sqrt()],
+        seed: 50_000 + seed,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn auto_finds_slips_in_small_recordings() {
+    // n = 30 with 40% slips: the slips pull least squares so far that its residuals
+    // hide them (the streaming test alone kept every pose about one time in ten).
+    for seed in 0..60 {
+        let rec = small_recording(seed, 0.4, 0.03).generate::<Tracker>();
+        let fit = robust::auto(
+            &rec.poses,
+            &RobustConfig {
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("seed {seed}: refused {e}"));
+        let slips_kept = (0..rec.poses.len())
+            .filter(|&i| rec.slipped[i] && !fit.outliers.contains(&i))
+            .count();
+        let e = fit.calibration.tip.coords - rec.tip.coords;
+        let m2 = e.dot(&(fit.calibration.tip_covariance.try_inverse().unwrap() * e));
+        assert!(
+            slips_kept <= 1 && m2 < 16.3,
+            "seed {seed}: {slips_kept} slips kept, error {} (m2 {m2})",
+            e.norm()
+        );
+    }
+}
+
+#[test]
+fn clean_small_recordings_keep_every_pose() {
+    // The consensus must not lock onto a tight subset of a clean 30-pose recording (it
+    // did about one time in a hundred, even refusing "two groups"), and auto must give
+    // the plain answer.
+    for seed in 0..300 {
+        let rec =
+            small_recording(seed, 0.0, [0.0, 0.03, 0.1][seed as usize % 3]).generate::<Tracker>();
+        let config = RobustConfig {
+            seed,
+            ..Default::default()
+        };
+        let r = robust::ransac(&rec.poses, &config)
+            .unwrap_or_else(|e| panic!("seed {seed}: ransac refused clean data: {e}"));
+        assert!(
+            r.outliers.len() <= 2,
+            "seed {seed}: ransac rejected {:?}",
+            r.outliers
+        );
+        let a = robust::auto(&rec.poses, &config).unwrap();
+        assert!(
+            a.outliers.is_empty(),
+            "seed {seed}: auto rejected {:?}",
+            a.outliers
+        );
+    }
+}
+
+#[test]
+fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
+    // Coverage of the reported 95% ellipsoid over 200 clean recordings (binomial sd
+    // 0.015); the weighted normal matrix as the bread gave about 0.86.
+    let trials = 200;
+    let mut covered = 0;
+    for seed in 0..trials {
+        let rec = Simulation {
+            poses: 100,
+            rot_noise_deg: 0.0,
+            seed: 70_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let fit = robust::irls(
+            &rec.poses,
+            robust::MEstimator::Tukey,
+            &RobustConfig {
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let e = fit.calibration.tip.coords - rec.tip.coords;
+        let m2 = e.dot(&(fit.calibration.tip_covariance.try_inverse().unwrap() * e));
+        if m2 <= pivotcal_core::solution::confidence_radius_squared(0.95, fit.calibration.dof) {
+            covered += 1;
+        }
+    }
+    let rate = covered as f64 / trials as f64;
+    assert!((0.915..=0.985).contains(&rate), "coverage {rate}");
+}
