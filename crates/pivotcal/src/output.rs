@@ -154,6 +154,27 @@ pub fn human(file: &CalibrationFile) -> String {
             d[0], d[1], d[2], sd
         );
     }
+    if let Some(d) = file.extra.get("shaft").and_then(|v| v.as_array()) {
+        let v: Vec<f64> = d.iter().filter_map(|x| x.as_f64()).collect();
+        if v.len() == 3 {
+            let sd = file.extra.get("shaft_sd_deg").and_then(|x| x.as_f64());
+            let _ = writeln!(
+                s,
+                "shaft (Tool)     {} (unit vector; sd {:.3} deg)",
+                vec3(&[v[0], v[1], v[2]], 5),
+                sd.unwrap_or(f64::NAN)
+            );
+        }
+    }
+    if let Some(ds) = file.extra.get("pivot_distances").and_then(|v| v.as_array()) {
+        for d in ds {
+            if let (Some(i), Some(j), Some(x)) =
+                (d["from"].as_u64(), d["to"].as_u64(), d["distance"].as_f64())
+            {
+                let _ = writeln!(s, "distance pivot {i} to pivot {j} {x:>10.4}{u}");
+            }
+        }
+    }
     for w in &file.warnings {
         let _ = writeln!(s, "warning: {w}");
     }

@@ -106,3 +106,241 @@ fn comparison_methods_run_and_weighted_finds_the_tip() {
         );
     }
 }
+
+/// The data rows (time,x,y,z,qw,qx,qy,qz) of a `pivotcal simulate` run.
+fn simulated_rows(extra: &[&str]) -> Vec<Vec<f64>> {
+    let mut args = vec!["simulate"];
+    args.extend_from_slice(extra);
+    let o = pivotcal(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+/// The tool carried along a straight line from `from` to `to` (tip out of any divot):
+/// simulated orientations, positions moved 40 mm up and along the line.
+fn transit(from: [f64; 3], to: [f64; 3], n: usize, seed: u64) -> Vec<Vec<f64>> {
+    let seed = seed.to_string();
+    let count = n.to_string();
+    let mut rows = simulated_rows(&["--poses", &count, "--seed", &seed]);
+    for (i, r) in rows.iter_mut().enumerate() {
+        let f = i as f64 / n as f64;
+        for k in 0..3 {
+            r[1 + k] += (to[k] - from[k]) * f + if k == 2 { 40.0 } else { 0.0 };
+        }
+    }
+    rows
+}
+
+/// Writes rows as a CSV with a fresh, increasing time column.
+fn write_rows(path: &std::path::Path, rows: &[Vec<f64>]) -> String {
+    let mut text = String::from("time,x,y,z,qw,qx,qy,qz\n");
+    for (i, r) in rows.iter().enumerate() {
+        let vals: Vec<String> = r[1..].iter().map(|v| format!("{v}")).collect();
+        text.push_str(&format!("{:.4},{}\n", i as f64 * 0.01, vals.join(",")));
+    }
+    std::fs::write(path, text).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn run_json(args: &[&str]) -> serde_json::Value {
+    let o = pivotcal(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn spin_recording_gives_the_shaft_within_its_reported_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let tip = "10,-6,190";
+    let (pivot, truth) = simulate(dir.path(), "pivot", &["--tip", tip, "--seed", "3"]);
+    // Spin only: the shaft (the simulation's tip direction) held still, turned about
+    // itself, with 0.1 deg rotation noise.
+    let (spin, _) = simulate(
+        dir.path(),
+        "spin",
+        &[
+            "--tip",
+            tip,
+            "--cone",
+            "0",
+            "--rot-noise",
+            "0.1",
+            "--poses",
+            "200",
+            "--seed",
+            "4",
+        ],
+    );
+    let j = run_json(&["calibrate", &pivot, "--spin", &spin, "--json"]);
+    let t: Vec<f64> = (0..3).map(|k| truth["tip"][k].as_f64().unwrap()).collect();
+    let len = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+    let shaft: Vec<f64> = (0..3).map(|k| j["shaft"][k].as_f64().unwrap()).collect();
+    let cos: f64 = (0..3).map(|k| shaft[k] * t[k] / len).sum();
+    let angle = cos.clamp(-1.0, 1.0).acos().to_degrees();
+    let sd = j["shaft_sd_deg"].as_f64().unwrap();
+    // sd is the RMS of a two-dimensional angular error: 99.9% of errors lie within
+    // sqrt(chi2_2(0.999) / 2) = 2.63 sd.
+    assert!(sd > 0.0 && sd < 0.1, "sd {sd}");
+    assert!(
+        angle <= 2.63 * sd,
+        "shaft off by {angle} deg, reported sd {sd}"
+    );
+    // The tip frame: origin at the tip, Z along the shaft, a rotation.
+    let m = &j["tip_transform"];
+    for k in 0..3 {
+        assert!((m[k][3].as_f64().unwrap() - j["tip"][k].as_f64().unwrap()).abs() < 1e-9);
+        assert!((m[k][2].as_f64().unwrap() - shaft[k]).abs() < 1e-9);
+    }
+    assert_eq!(m[3], serde_json::json!([0.0, 0.0, 0.0, 1.0]));
+    let human = pivotcal(&["calibrate", &pivot, "--spin", &spin]);
+    assert!(String::from_utf8_lossy(&human.stdout).contains("shaft (Tool)"));
+}
+
+#[test]
+fn trim_cuts_the_motion_before_and_after_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let pivot = [412.0, -150.5, 1020.0];
+    let mut rows = transit([300.0, 0.0, 900.0], pivot, 50, 11);
+    rows.extend(simulated_rows(&["--poses", "400", "--seed", "12"]));
+    rows.extend(transit(pivot, [0.0, 0.0, 800.0], 30, 13));
+    let csv = write_rows(&dir.path().join("messy.csv"), &rows);
+    let res = dir.path().join("res.csv");
+    let j = run_json(&[
+        "calibrate",
+        &csv,
+        "--trim",
+        "--json",
+        "--residuals",
+        res.to_str().unwrap(),
+    ]);
+    let before = j["trimmed"]["before"].as_u64().unwrap();
+    let after = j["trimmed"]["after"].as_u64().unwrap();
+    assert!((45..=55).contains(&before), "{}", j["trimmed"]);
+    assert!((25..=35).contains(&after), "{}", j["trimmed"]);
+    let truth = serde_json::json!({"tip": [12.5, -7.25, 198.0]});
+    assert!(tip_error(&j, &truth) < 0.15, "{}", tip_error(&j, &truth));
+    let outliers: Vec<u64> = j["outliers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert!(outliers.contains(&0) && outliers.contains(&479));
+    assert_eq!(
+        j["poses_used"].as_u64().unwrap() as usize,
+        480 - outliers.len()
+    );
+    // The residuals file marks exactly the poses not used.
+    let text = std::fs::read_to_string(&res).unwrap();
+    let unused: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("0"))
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(unused, outliers);
+    // Without --trim the motion spoils the answer.
+    let plain = run_json(&["calibrate", &csv, "--json", "--robust", "none"]);
+    assert!(tip_error(&plain, &truth) > 1.0);
+    let human = pivotcal(&["calibrate", &csv, "--trim"]);
+    assert!(String::from_utf8_lossy(&human.stdout).contains("trimmed"));
+}
+
+#[test]
+fn multi_pivot_reports_the_distance_between_divots() {
+    let dir = tempfile::tempdir().unwrap();
+    let tip = "8,4,175";
+    // Two divots of a phantom 50 mm apart (30, 40, 0).
+    let (a, b) = ([400.0, -150.0, 1000.0], [430.0, -110.0, 1000.0]);
+    let mut rows = transit([300.0, 0.0, 900.0], a, 40, 21);
+    rows.extend(simulated_rows(&[
+        "--poses",
+        "300",
+        "--tip",
+        tip,
+        "--pivot",
+        "400,-150,1000",
+        "--seed",
+        "22",
+    ]));
+    rows.extend(transit(a, b, 40, 23));
+    rows.extend(simulated_rows(&[
+        "--poses",
+        "300",
+        "--tip",
+        tip,
+        "--pivot",
+        "430,-110,1000",
+        "--seed",
+        "24",
+    ]));
+    let csv = write_rows(&dir.path().join("phantom.csv"), &rows);
+    let j = run_json(&["calibrate", &csv, "--multi-pivot", "--json"]);
+    assert_eq!(j["method"], "multi-pivot");
+    assert_eq!(
+        j["pivots"].as_array().unwrap().len(),
+        2,
+        "{}",
+        j["segments"]
+    );
+    let d = j["pivot_distances"][0]["distance"].as_f64().unwrap();
+    assert!((d - 50.0).abs() < 0.1, "distance {d}");
+    let truth = serde_json::json!({"tip": [8.0, 4.0, 175.0]});
+    let e = tip_error(&j, &truth);
+    // The truth inside the reported 99.9% region (3 sd along the largest axis).
+    let sd = (0..3)
+        .map(|k| j["tip_covariance"][k][k].as_f64().unwrap())
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        e < 0.2 && e < 4.0 * sd,
+        "tip error {e}, sqrt(trace cov) {sd}"
+    );
+    let human = pivotcal(&["calibrate", &csv, "--multi-pivot"]);
+    assert!(String::from_utf8_lossy(&human.stdout).contains("distance pivot 0 to pivot 1"));
+}
+
+#[test]
+fn residuals_mark_the_poses_robust_methods_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = simulate(
+        dir.path(),
+        "slips",
+        &["--poses", "200", "--outliers", "0.2", "--seed", "31"],
+    );
+    let res = dir.path().join("res.csv");
+    let j = run_json(&[
+        "calibrate",
+        &csv,
+        "--json",
+        "--residuals",
+        res.to_str().unwrap(),
+    ]);
+    let text = std::fs::read_to_string(&res).unwrap();
+    let unused: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(1) == Some("0"))
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    let outliers: Vec<u64> = j["outliers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(unused, outliers);
+    // Every slip of the simulation (truth) is among them.
+    for s in truth["slipped"].as_array().unwrap() {
+        assert!(outliers.contains(&s.as_u64().unwrap()), "slip {s} kept");
+    }
+}
