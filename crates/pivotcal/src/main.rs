@@ -27,6 +27,8 @@ enum Command {
     Digitize(cmd::digitize::Args),
     /// Write a simulated recording with known ground truth.
     Simulate(cmd::simulate::Args),
+    /// Before recording: how many poses (or what cone) reach a target tip uncertainty.
+    Plan(cmd::plan::Args),
     /// Record a live OpenIGTLink or VRPN stream to a CSV, flushed pose by pose.
     /// (`calibrate --live SOURCE` and `digitize --live SOURCE` calibrate and measure
     /// live.)
@@ -53,6 +55,7 @@ fn run(cli: Cli) -> error::CliResult<ExitCode> {
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Digitize(args) => cmd::digitize::run(args),
         Command::Simulate(args) => cmd::simulate::run(args),
+        Command::Plan(args) => cmd::plan::run(args),
         Command::Record(args) => cmd::record::run(args),
     }
 }

@@ -344,3 +344,72 @@ fn residuals_mark_the_poses_robust_methods_rejected() {
         assert!(outliers.contains(&s.as_u64().unwrap()), "slip {s} kept");
     }
 }
+
+/// `sqrt(chi2_3(0.95) * lambda_max)` of the empirical covariance of simulated tip errors:
+/// the 95% radius a Monte Carlo of the simulator (known tip) actually shows.
+fn monte_carlo_ci95(poses: usize, cone_deg: f64, trials: u64) -> f64 {
+    use pivotcal_core::{Calibration, Simulation, Tracker};
+    let mut c = nalgebra::Matrix3::<f64>::zeros();
+    for seed in 0..trials {
+        let rec = Simulation {
+            poses,
+            cone_deg,
+            noise: 0.2,
+            rot_noise_deg: 0.02,
+            seed: 90_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let e = Calibration::from_poses(&rec.poses).unwrap().tip.coords - rec.tip.coords;
+        c += e * e.transpose() / trials as f64;
+    }
+    (7.8147 * c.symmetric_eigen().eigenvalues.max()).sqrt()
+}
+
+#[test]
+fn plan_agrees_with_a_monte_carlo_of_the_simulator() {
+    // The simulator's default tool: tip (12.5, -7.25, 198) from the origin.
+    let length = (12.5f64.powi(2) + 7.25f64.powi(2) + 198.0f64.powi(2))
+        .sqrt()
+        .to_string();
+    let common = [
+        "plan",
+        "--noise",
+        "0.2",
+        "--rot-noise",
+        "0.02",
+        "--length",
+        &length,
+    ];
+    // How many poses for 0.25 mm at 30 deg?
+    let mut args = common.to_vec();
+    args.extend(["--cone", "30", "--target-ci", "0.25", "--json"]);
+    let j = run_json(&args);
+    assert_eq!(j["answer"], "poses");
+    let n = j["poses"].as_u64().unwrap() as usize;
+    let mc = monte_carlo_ci95(n, 30.0, 400);
+    // 400 trials: the largest eigenvalue is known to about 7%, its root to 3.5%.
+    assert!(
+        (mc / 0.25 - 1.0).abs() < 0.12,
+        "plan says {n} poses reach 0.25; the simulator gives {mc}"
+    );
+    // And what cone for 0.3 mm with 80 poses?
+    let mut args = common.to_vec();
+    args.extend(["--poses", "80", "--target-ci", "0.3", "--json"]);
+    let j = run_json(&args);
+    assert_eq!(j["answer"], "cone");
+    let cone = j["cone_deg"].as_f64().unwrap();
+    assert!(cone > 5.0 && cone < 40.0, "cone {cone}");
+    let mc = monte_carlo_ci95(80, cone, 400);
+    assert!(
+        (mc / 0.3 - 1.0).abs() < 0.12,
+        "plan says a {cone} deg cone reaches 0.3; the simulator gives {mc}"
+    );
+    // Bad values are usage errors, not panics.
+    let o = pivotcal(&[
+        "plan", "--noise", "-1", "--length", "200", "--cone", "30", "--poses", "50",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let help = pivotcal(&["plan", "--help"]);
+    assert!(String::from_utf8_lossy(&help.stdout).contains("pivotcal plan --noise"));
+}

@@ -3,5 +3,6 @@
 pub mod calibrate;
 pub mod digitize;
 pub mod live;
+pub mod plan;
 pub mod record;
 pub mod simulate;

@@ -1,0 +1,208 @@
+//! `pivotcal plan`: is a recording going to be good enough, before anyone records?
+//!
+//! From the Cramér–Rao bound of the planned motion ([`pivotcal_core::crb::Design`]: the
+//! shaft tilted uniformly over a cone about the vertical and spun about itself, the
+//! tracker's translation and rotation noise), the 95% tip uncertainty any unbiased
+//! estimator can reach: the largest semi-axis of the 95% ellipsoid of the bound,
+//! `sqrt(chi2_3(0.95) * lambda_max(CRB))`, the same "95% radius" that `calibrate` reports
+//! and `calibrate --live --until-ci` stops on. The bound falls as `1/sqrt(n)`, so the
+//! poses needed follow exactly; the cone needed is found by bisection.
+
+use crate::error::{write_error, CliError, CliResult};
+use nalgebra::{Matrix3, SymmetricEigen};
+use pivotcal_core::crb::Design;
+use pivotcal_core::NoiseModel;
+use std::io::Write;
+use std::process::ExitCode;
+
+/// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
+const CHI2_3_95: f64 = 7.814_727_903_251_178;
+
+/// The widest cone `plan` considers (degrees): beyond it the tool hits the phantom.
+const MAX_CONE_DEG: f64 = 80.0;
+
+/// Arguments of `pivotcal plan`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Examples:\n  pivotcal plan --noise 0.25 --rot-noise 0.05 --length 180 --cone 30 --target-ci 0.2\n      how many poses give a 95% tip radius of 0.2 mm with a 30 deg cone\n  pivotcal plan --noise 0.25 --length 180 --cone 20 --poses 300 --json\n      the 95% tip radius 300 poses over a 20 deg cone can reach\n  pivotcal plan --noise 0.25 --length 180 --poses 200 --target-ci 0.3\n      the smallest cone for which 200 poses reach 0.3 mm\n\nThe answer is the Cramér–Rao bound: no estimator does better. pivotcal's default reaches it within a few percent (docs/accuracy.md), except with large rotation noise on very small cones.\n\nExit codes: 0 ok, 2 bad or missing values, 3 the target cannot be reached (or the motion cannot determine the tip)."
+)]
+pub struct Args {
+    /// Translation noise of the tracker: standard deviation per coordinate (mm, or the
+    /// recording's unit).
+    #[arg(long, value_name = "MM")]
+    pub noise: f64,
+    /// Rotation noise of the tracker: standard deviation per axis (degrees).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub rot_noise: f64,
+    /// Distance from the tool's origin (its markers) to the tip.
+    #[arg(long, value_name = "MM")]
+    pub length: f64,
+    /// Half-angle of the cone the shaft will sweep (degrees). Leave out, with both
+    /// --poses and --target-ci, to ask for the smallest cone.
+    #[arg(long, value_name = "DEG")]
+    pub cone: Option<f64>,
+    /// Spin about the shaft during the recording, each side (degrees).
+    #[arg(long, value_name = "DEG", default_value_t = 180.0)]
+    pub spin: f64,
+    /// The 95% tip uncertainty wanted (largest semi-axis of the 95% ellipsoid).
+    #[arg(long, value_name = "MM")]
+    pub target_ci: Option<f64>,
+    /// Poses planned.
+    #[arg(long, value_name = "N")]
+    pub poses: Option<usize>,
+    /// Print one JSON object instead of the text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The 95% radius of the bound for `design` (None: the motion does not determine the
+/// tip).
+fn ci95(design: &Design) -> Option<f64> {
+    let b: Matrix3<f64> = design.tip_bound()?;
+    let l = SymmetricEigen::new((b + b.transpose()) * 0.5)
+        .eigenvalues
+        .max();
+    (l.is_finite() && l > 0.0).then(|| (CHI2_3_95 * l).sqrt())
+}
+
+fn positive(name: &str, v: f64) -> CliResult<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(CliError::input(format!(
+            "{name} {v}: must be a positive number"
+        )))
+    }
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> CliResult<ExitCode> {
+    positive("--noise", args.noise)?;
+    positive("--length", args.length)?;
+    if !(args.rot_noise.is_finite() && args.rot_noise >= 0.0) {
+        return Err(CliError::input(format!(
+            "--rot-noise {}: must be zero or a positive number of degrees",
+            args.rot_noise
+        )));
+    }
+    if !(args.spin.is_finite() && (0.0..=180.0).contains(&args.spin)) {
+        return Err(CliError::input(format!(
+            "--spin {}: must be between 0 and 180 degrees",
+            args.spin
+        )));
+    }
+    if let Some(c) = args.cone {
+        if !(c.is_finite() && c > 0.0 && c <= MAX_CONE_DEG) {
+            return Err(CliError::input(format!(
+                "--cone {c}: must be above 0 and at most {MAX_CONE_DEG} degrees"
+            )));
+        }
+    }
+    if let Some(t) = args.target_ci {
+        positive("--target-ci", t)?;
+    }
+    if args.poses.is_some_and(|n| n < 3) {
+        return Err(CliError::input("--poses: at least 3 poses"));
+    }
+    let design = |poses: usize, cone: f64| Design {
+        poses,
+        cone_deg: cone,
+        spin_deg: args.spin,
+        tool_length: args.length,
+        noise: NoiseModel::from_degrees(args.noise, args.rot_noise),
+    };
+    let undetermined = || {
+        CliError::no_calibration(
+            "this motion cannot determine the tip: tilt the tool (a cone above 0 deg) and spin it about the shaft",
+        )
+    };
+    let (answer, poses, cone) = match (args.target_ci, args.poses, args.cone) {
+        (Some(target), _, Some(cone)) => {
+            // The bound of n poses is that of one over sqrt(n).
+            let one = ci95(&design(1, cone)).ok_or_else(undetermined)?;
+            let n = (one / target).powi(2).ceil();
+            if !(n.is_finite() && n < 1e9) {
+                return Err(CliError::no_calibration(format!(
+                    "a 95% tip radius of {target} needs more than 1e9 poses at a {cone} deg cone"
+                )));
+            }
+            ("poses", (n as usize).max(3), cone)
+        }
+        (None, Some(n), Some(cone)) => ("ci", n, cone),
+        (Some(target), Some(n), None) => {
+            let at = |c: f64| ci95(&design(n, c)).unwrap_or(f64::INFINITY);
+            if at(MAX_CONE_DEG) > target {
+                return Err(CliError::no_calibration(format!(
+                    "{n} poses do not reach a 95% tip radius of {target} even with a {MAX_CONE_DEG} deg cone ({:.4}); record more poses",
+                    at(MAX_CONE_DEG)
+                )));
+            }
+            let (mut lo, mut hi) = (0.1, MAX_CONE_DEG);
+            if at(lo) <= target {
+                hi = lo;
+            }
+            for _ in 0..50 {
+                if hi - lo < 1e-3 {
+                    break;
+                }
+                let mid = 0.5 * (lo + hi);
+                if at(mid) <= target {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            ("cone", n, (hi * 100.0).ceil() / 100.0)
+        }
+        _ => {
+            return Err(CliError::input(
+                "plan needs --cone with --target-ci (how many poses) or with --poses (what uncertainty), or --poses with --target-ci (what cone); see pivotcal plan --help",
+            ))
+        }
+    };
+    let d = design(poses, cone);
+    let r95 = ci95(&d).ok_or_else(undetermined)?;
+    let rms = d.tip_rms_bound().ok_or_else(undetermined)?;
+    let rot_at_tip = args.rot_noise.to_radians() * args.length;
+    let text = if args.json {
+        let j = serde_json::json!({
+            "answer": answer,
+            "poses": poses,
+            "cone_deg": cone,
+            "spin_deg": args.spin,
+            "tool_length": args.length,
+            "trans_noise": args.noise,
+            "rot_noise_deg": args.rot_noise,
+            "rot_noise_at_tip": rot_at_tip,
+            "target_ci": args.target_ci,
+            "tip_ci95": r95,
+            "tip_rms_bound": rms,
+        });
+        serde_json::to_string_pretty(&j).expect("plain values") + "\n"
+    } else {
+        let mut s = String::new();
+        match answer {
+            "poses" => s.push_str(&format!(
+                "record {poses} poses over a {cone} deg cone for a 95% tip radius of {} (bound {r95:.4})\n",
+                args.target_ci.unwrap_or(f64::NAN)
+            )),
+            "cone" => s.push_str(&format!(
+                "tilt the tool over a cone of at least {cone} deg for {poses} poses to reach a 95% tip radius of {} (bound {r95:.4})\n",
+                args.target_ci.unwrap_or(f64::NAN)
+            )),
+            _ => s.push_str(&format!(
+                "{poses} poses over a {cone} deg cone: 95% tip radius {r95:.4} at best\n"
+            )),
+        }
+        s.push_str(&format!(
+            "tip_rms_bound {rms:.4} (sqrt(trace CRB), the smallest RMS 3D tip error)\nnoise: translation {} per coordinate, rotation {} deg ({rot_at_tip:.4} at the tip, {} from the origin)\n",
+            args.noise, args.rot_noise, args.length
+        ));
+        s.push_str("this is the Cramer-Rao bound: a recording that slips or moves the divot does worse; calibrate reports the real uncertainty\n");
+        s
+    };
+    std::io::stdout()
+        .write_all(text.as_bytes())
+        .map_err(|e| write_error("stdout", e))?;
+    Ok(ExitCode::SUCCESS)
+}
