@@ -60,4 +60,4 @@ pub use pose::{Pose, PoseError};
 pub use robust::{AutoPass, MEstimator, RobustConfig, RobustFit};
 pub use simulate::{ReferenceMotion, SimulatedRecording, SimulatedReferenceRecording, Simulation};
 pub use solution::{one_step_stacked, Calibration, Ellipsoid, Solution};
-pub use weighted::{weighted, WeightedFit};
+pub use weighted::{corrected, weighted, WeightedFit};

@@ -180,6 +180,49 @@ fn sol_as_ls<W: Frame>(
 
 /// Replaces the covariance blocks of a calibration with a 6x6 covariance of
 /// `[pivot; tip]`.
+/// Least squares corrected for rotation noise in the regressors (`--method
+/// corrected`): the errors-in-variables bias of the one-step method removed.
+///
+/// The measured rotations are `N_i R_i` with small random rotations `N_i` (`s_r` per
+/// axis), so in the eliminated system `tip = -S_RR^-1 S_Rt` the centred rotation sums
+/// grow on average by `E[(N - I)^T (N - I)] = 2 s_r^2 I` per pose:
+/// `E[S_RR] = S_RR(true) + 2 (n - 1) s_r^2 I`. Against the small `S_RR` of a narrow
+/// cone this shrinks the tip towards the origin (0.08 mm at 10 deg, 0.1 deg noise and
+/// a 200 mm tool, as large as the noise of 1000 poses); the corrected estimate
+/// subtracts the expectation (Fuller, *Measurement Error Models*, 1987, sec. 2.2), with
+/// `s_r` from `noise` or else fitted to the residuals ([`crate::noise`]). The
+/// covariance is that of the fitted noise model. The correction is second order in
+/// `s_r`, so it changes nothing when rotation noise is negligible.
+pub fn corrected<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    noise: Option<NoiseModel>,
+) -> Result<Calibration<W>, CalibrationError> {
+    let mut acc = Accumulator::new();
+    for p in poses {
+        acc.add(p);
+    }
+    let sol = Solution::from_accumulator(&acc)?;
+    let fit = fit_noise(&sol, poses);
+    let s_r = noise.map_or(fit.model.rot_sd, |m| m.rot_sd);
+    let n = acc.len() as f64;
+    let s_rr = acc.s_rr() - Matrix3::identity() * (2.0 * (n - 1.0) * s_r * s_r);
+    let chol = s_rr.cholesky().ok_or_else(|| {
+        CalibrationError::Singular(
+            "the rotation noise is as large as the motion: tilt the tool over a wider cone".into(),
+        )
+    })?;
+    let tip = -chol.solve(acc.s_rt());
+    let pivot = acc.mean_rotation() * tip + acc.mean_translation();
+    let fixed = Solution {
+        tip: Point::from_vector(tip),
+        pivot: Point::from_vector(pivot),
+        ..sol
+    };
+    let mut cal = Calibration::with_residuals(fixed, poses);
+    set_covariance(&mut cal, &fit.covariance);
+    Ok(cal)
+}
+
 pub(crate) fn set_covariance<W: Frame>(cal: &mut Calibration<W>, cov: &Matrix6<f64>) {
     cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
     cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();

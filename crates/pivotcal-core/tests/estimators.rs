@@ -208,3 +208,28 @@ fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
     let rate = covered as f64 / trials as f64;
     assert!((0.915..=0.985).contains(&rate), "coverage {rate}");
 }
+
+#[test]
+fn corrected_removes_the_rotation_noise_bias_of_narrow_cones() {
+    // 10 deg cone, 0.1 deg rotation noise, 1000 poses: least squares shrinks the tip
+    // (errors in variables) by about 0.08 mm, as much as its noise; the mean error over
+    // 40 recordings (sd of the mean about 0.015 mm) shows it.
+    let trials = 40;
+    let (mut plain, mut fixed) = (nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros());
+    for seed in 0..trials {
+        let rec = Simulation {
+            poses: 1000,
+            cone_deg: 10.0,
+            rot_noise_deg: 0.1,
+            seed: 80_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let p = pivotcal_core::Calibration::from_poses(&rec.poses).unwrap();
+        let c = pivotcal_core::corrected(&rec.poses, None).unwrap();
+        plain += (p.tip.coords - rec.tip.coords) / trials as f64;
+        fixed += (c.tip.coords - rec.tip.coords) / trials as f64;
+    }
+    assert!(plain.norm() > 0.05, "plain bias {}", plain.norm());
+    assert!(fixed.norm() < 0.035, "corrected bias {}", fixed.norm());
+}

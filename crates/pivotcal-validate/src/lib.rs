@@ -45,6 +45,9 @@ pub enum Method {
     Auto,
     /// `--method weighted` (GLS with the estimated noise model).
     Weighted,
+    /// `--method corrected` (least squares corrected for rotation noise, errors in
+    /// variables).
+    Corrected,
     /// `--method two-step` (Yaniv's algebraic two-step).
     TwoStep,
     /// `--method sphere` (geometric sphere fit).
@@ -59,10 +62,11 @@ pub enum Method {
 
 impl Method {
     /// All methods, in table order.
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Auto,
         Method::OneStep,
         Method::Weighted,
+        Method::Corrected,
         Method::TwoStep,
         Method::Sphere,
         Method::Ransac,
@@ -76,6 +80,7 @@ impl Method {
             Method::OneStep => "one-step, --robust none",
             Method::Auto => "one-step, --robust auto (default)",
             Method::Weighted => "weighted",
+            Method::Corrected => "corrected (--method corrected, --robust auto)",
             Method::TwoStep => "two-step",
             Method::Sphere => "sphere",
             Method::Ransac => "one-step, --robust ransac",
@@ -98,6 +103,13 @@ impl Method {
             Method::OneStep => Calibration::from_poses(poses),
             Method::Auto => robust::auto(poses, &config).map(|f| f.calibration),
             Method::Weighted => pivotcal_core::weighted(poses, None).map(|f| f.calibration),
+            Method::Corrected => robust::auto(poses, &config).and_then(|f| {
+                let kept: Vec<Pose<Tool, Tracker>> = (0..poses.len())
+                    .filter(|i| f.outliers.binary_search(i).is_err())
+                    .map(|i| poses[i])
+                    .collect();
+                pivotcal_core::corrected(&kept, None)
+            }),
             Method::TwoStep => sphere_fit(poses, SphereMethod::TwoStep),
             Method::Sphere => sphere_fit(poses, SphereMethod::Geometric),
             Method::Ransac => robust::ransac(poses, &config).map(|f| f.calibration),

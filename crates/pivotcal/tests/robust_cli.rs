@@ -90,7 +90,7 @@ fn comparison_methods_run_and_weighted_finds_the_tip() {
         "m",
         &["--poses", "400", "--cone", "40", "--seed", "2"],
     );
-    for m in ["weighted", "two-step", "sphere"] {
+    for m in ["weighted", "corrected", "two-step", "sphere"] {
         let o = pivotcal(&["calibrate", &csv, "--json", "--method", m]);
         assert!(
             o.status.success(),
@@ -98,7 +98,11 @@ fn comparison_methods_run_and_weighted_finds_the_tip() {
             String::from_utf8_lossy(&o.stderr)
         );
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        let limit = if m == "weighted" { 0.2 } else { 1.5 };
+        let limit = if m == "weighted" || m == "corrected" {
+            0.2
+        } else {
+            1.5
+        };
         assert!(
             tip_error(&j, &truth) < limit,
             "{m}: {}",

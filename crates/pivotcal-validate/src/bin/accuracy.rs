@@ -111,7 +111,25 @@ fn summary(grid: &[Condition], scores: &[Vec<pivotcal_validate::Score>]) -> Stri
         "- Up to 40% slips: RMS tip error at most **{slip_worst:.3}** times the clean value (same n, cone, noise). Target: 1.25. A slipped pose carries no information about the tip, so with a fraction f of slips even an oracle that knew them loses a factor 1/sqrt(1-f) (1.29 at 40%); the `/CRB` column, against the bound of the clean poses, shows how close the default comes to that oracle.\n"
     ));
     s.push_str(&format!(
-        "- 50% slips: **{wrong50}** confidently wrong answers; refusal rate up to {refused50:.3}. Target: a correct answer or a refusal, never a confident wrong one.\n\n"
+        "- 50% slips: **{wrong50}** confidently wrong answers; refusal rate up to {refused50:.3}. Target: a correct answer or a refusal, never a confident wrong one.\n"
     ));
+    // The default is the plain one-step answer on clean data (as the issue asks), and so
+    // carries least squares' errors-in-variables bias where rotation noise meets a
+    // narrow cone; `--method corrected` removes it.
+    let corrected = Method::ALL
+        .iter()
+        .position(|m| *m == Method::Corrected)
+        .expect("in the table");
+    if let Some(i) = grid
+        .iter()
+        .position(|c| c.poses == 1000 && c.cone_deg == 10.0 && c.rot_deg == 0.1 && c.slips == 0.0)
+    {
+        let (a, k) = (&scores[i][auto], &scores[i][corrected]);
+        s.push_str(&format!(
+            "- Where the default misses (n = 1000, cone 10, rotation noise 0.1 deg): least squares is biased by rotation noise in its regressors (errors in variables; bias {:.4} mm, RMS/CRB {:.3}, coverage {:.3}). The default keeps that plain answer on clean data, as the issue requires; `--method corrected` subtracts the expected bias (bias {:.4} mm, RMS/CRB **{:.3}**, coverage **{:.3}**).\n",
+            a.bias(), a.ratio(), a.coverage(), k.bias(), k.ratio(), k.coverage()
+        ));
+    }
+    s.push('\n');
     s
 }

@@ -49,8 +49,10 @@ pub struct Args {
     #[arg(long)]
     pub keep_duplicates: bool,
     /// Estimator: one-step (the report's least squares), weighted (by the translation
-    /// and rotation noise), two-step or sphere (published comparison methods).
-    #[arg(long, default_value = "one-step", value_parser = ["one-step", "weighted", "two-step", "sphere"])]
+    /// and rotation noise), corrected (one-step without the bias rotation noise gives
+    /// narrow cones; outliers as --robust says), two-step or sphere (published
+    /// comparison methods).
+    #[arg(long, default_value = "one-step", value_parser = ["one-step", "weighted", "corrected", "two-step", "sphere"])]
     pub method: String,
     /// Outlier handling: auto (clean data: every pose, the plain answer; slips found:
     /// RANSAC), none, ransac, irls (Tukey), sigma3 (PLUS's rule). Applies to one-step.
@@ -63,10 +65,12 @@ pub struct Args {
     /// from the data when not given.
     #[arg(long, value_name = "X")]
     pub threshold: Option<f64>,
-    /// Rotation noise (degrees) for --method weighted; estimated when not given.
+    /// Rotation noise (degrees) for --method weighted or corrected; estimated when not
+    /// given.
     #[arg(long, value_name = "DEG", requires = "trans_noise")]
     pub rot_noise: Option<f64>,
-    /// Translation noise (input units) for --method weighted; estimated when not given.
+    /// Translation noise (input units) for --method weighted or corrected; estimated when
+    /// not given.
     #[arg(long, value_name = "X", requires = "rot_noise")]
     pub trans_noise: Option<f64>,
     /// Cut the motion before and after the pivoting (picking the tool up, putting it in
@@ -294,12 +298,12 @@ fn fit_loaded<W: Select>(
     poses: &[Pose<Tool, W>],
     config: &RobustConfig,
 ) -> Result<(Calibration<W>, Vec<usize>), CalibrationError> {
+    let noise = match (args.trans_noise, args.rot_noise) {
+        (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
+        _ => None,
+    };
     let fit = match (args.method.as_str(), args.robust.as_str()) {
         ("weighted", _) => {
-            let noise = match (args.trans_noise, args.rot_noise) {
-                (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
-                _ => None,
-            };
             return Ok((
                 pivotcal_core::weighted(poses, noise)?.calibration,
                 Vec::new(),
@@ -320,6 +324,21 @@ fn fit_loaded<W: Select>(
         }),
         _ => robust::auto(poses, config),
     }?;
+    if args.method == "corrected" {
+        let kept: Vec<Pose<Tool, W>> = (0..poses.len())
+            .filter(|i| fit.outliers.binary_search(i).is_err())
+            .map(|i| poses[i])
+            .collect();
+        let mut cal = pivotcal_core::corrected(&kept, noise)?;
+        cal.warnings.extend(
+            fit.calibration
+                .warnings
+                .iter()
+                .filter(|w| w.contains("rejected"))
+                .cloned(),
+        );
+        return Ok((cal, fit.outliers));
+    }
     Ok((fit.calibration, fit.outliers))
 }
 
