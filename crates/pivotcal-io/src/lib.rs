@@ -467,33 +467,40 @@ impl Recording {
         &self.display
     }
 
-    fn lines_iter(&self, span: Span, parser: &LineParser) -> Result<RecordIter, ReadError> {
-        Ok(match parser {
-            LineParser::Table(p) => Box::new(LineRecords::new(
-                &self.path,
-                &self.display,
-                span,
-                p.clone(),
-            )?),
-            LineParser::Ndi(p) => Box::new(LineRecords::new(
-                &self.path,
-                &self.display,
-                span,
-                p.clone(),
-            )?),
-            LineParser::Jsonl(p) => Box::new(LineRecords::new(
-                &self.path,
-                &self.display,
-                span,
-                p.clone(),
-            )?),
-        })
+    /// The records of one span; `origin` is the whole data's start and first line, for
+    /// spans whose first line was not counted (`first_line == 0`).
+    fn lines_iter(
+        &self,
+        span: Span,
+        parser: &LineParser,
+        origin: (u64, usize),
+    ) -> Result<RecordIter, ReadError> {
+        fn make<P: lines::RowParser>(
+            rec: &Recording,
+            span: Span,
+            parser: P,
+            origin: (u64, usize),
+        ) -> Result<RecordIter, ReadError> {
+            let it = LineRecords::new(&rec.path, &rec.display, span, parser)?;
+            Ok(if span.first_line == 0 {
+                Box::new(it.uncounted(&rec.path, span.start, origin))
+            } else {
+                Box::new(it)
+            })
+        }
+        match parser {
+            LineParser::Table(p) => make(self, span, p.clone(), origin),
+            LineParser::Ndi(p) => make(self, span, p.clone(), origin),
+            LineParser::Jsonl(p) => make(self, span, p.clone(), origin),
+        }
     }
 
     /// Every record in input order. Can be called again for a second pass.
     pub fn records(&self) -> Result<RecordIter, ReadError> {
         match &self.plan {
-            Plan::Lines { span, parser } => self.lines_iter(*span, parser),
+            Plan::Lines { span, parser } => {
+                self.lines_iter(*span, parser, (span.start, span.first_line))
+            }
             Plan::Plus(p) => Ok(Box::new(p.records(&self.path, &self.display)?)),
             Plan::Dir(d) => Ok(Box::new(d.records(0..d.len()))),
         }
@@ -502,7 +509,9 @@ impl Recording {
     /// Up to `n` disjoint consecutive parts whose concatenation equals
     /// [`Self::records`], for parallel parsing, except that [`PoseRecord::index`] is
     /// relative to the part (the first record of each part has index 0; the caller
-    /// offsets). Line numbers stay absolute. Text is split at line boundaries; formats
+    /// offsets), and so is [`PoseRecord::line`] in parts after the first (counting the
+    /// lines before a cut would be a serial read of the file); a [`ReadError`] always
+    /// names the absolute line. Text is split at line boundaries; formats
     /// that cannot split (PLUS) return a single part, and so do small files.
     pub fn chunks(&self, n: usize) -> Result<Vec<RecordIter>, ReadError> {
         match &self.plan {
@@ -521,9 +530,10 @@ impl Recording {
                         }
                     }
                 };
+                let origin = (span.start, span.first_line);
                 spans
                     .into_iter()
-                    .map(|s| self.lines_iter(s, parser))
+                    .map(|s| self.lines_iter(s, parser, origin))
                     .collect()
             }
             Plan::Plus(_) => Ok(vec![self.records()?]),

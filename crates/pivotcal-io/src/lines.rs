@@ -177,6 +177,9 @@ pub(crate) struct LineRecords<P: RowParser> {
     parser: P,
     file: String,
     index: usize,
+    /// For a span whose first line was not counted: the file, the span's start, and an
+    /// offset whose line number is known (the start of the data and its line).
+    uncounted: Option<(std::path::PathBuf, u64, u64, usize)>,
 }
 
 impl<P: RowParser> LineRecords<P> {
@@ -199,8 +202,48 @@ impl<P: RowParser> LineRecords<P> {
             parser,
             file: display.to_string(),
             index: 0,
+            uncounted: None,
         })
     }
+
+    /// Marks this reader's span as not counted (`first_line == 0`), with an `origin`
+    /// offset whose line number is known, so errors can still name their absolute line.
+    pub(crate) fn uncounted(mut self, path: &Path, span_start: u64, origin: (u64, usize)) -> Self {
+        self.uncounted = Some((path.to_path_buf(), span_start, origin.0, origin.1));
+        self
+    }
+
+    /// The absolute number of a line this reader numbered `local`: for an uncounted
+    /// span, counts the newlines between the known origin and the span's start (only
+    /// ever on the error path).
+    fn absolute_line(&self, local: usize) -> usize {
+        let Some((path, span_start, origin, origin_line)) = &self.uncounted else {
+            return local;
+        };
+        match count_newlines(path, *origin, *span_start) {
+            Ok(n) => origin_line + n + local - 1,
+            Err(_) => local,
+        }
+    }
+}
+
+/// Newlines in `path[from..to]`.
+fn count_newlines(path: &Path, from: u64, to: u64) -> io::Result<usize> {
+    let mut file = File::open(path)?;
+    file.seek(SeekFrom::Start(from))?;
+    let mut block = vec![0u8; 1 << 20];
+    let mut left = to.saturating_sub(from);
+    let mut count = 0;
+    while left > 0 {
+        let want = (block.len() as u64).min(left) as usize;
+        let got = read_some(&mut file, &mut block[..want])?;
+        if got == 0 {
+            break;
+        }
+        count += block[..got].iter().filter(|&&b| b == b'\n').count();
+        left -= got as u64;
+    }
+    Ok(count)
 }
 
 impl<P: RowParser> Iterator for LineRecords<P> {
@@ -216,8 +259,9 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                     return None;
                 }
                 Err(e) => {
-                    let line = reader.line_no() + 1;
+                    let local = reader.line_no() + 1;
                     self.reader = None;
+                    let line = self.absolute_line(local);
                     return Some(Err(ReadError {
                         file: self.file.clone(),
                         line: Some(line),
@@ -243,8 +287,9 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                     }));
                 }
                 Row::Error(message) => {
-                    let line = reader.line_no();
+                    let local = reader.line_no();
                     self.reader = None;
+                    let line = self.absolute_line(local);
                     return Some(Err(ReadError {
                         file: self.file.clone(),
                         line: Some(line),
@@ -256,9 +301,8 @@ impl<P: RowParser> Iterator for LineRecords<P> {
     }
 }
 
-/// Splits `start..` of a file into up to `n` spans at line boundaries, with the
-/// absolute number of each span's first line (newlines before each split are counted
-/// with `memchr`).
+/// Splits `start..` of a file into up to `n` spans at line boundaries. The first span
+/// keeps `first_line`; the others have `first_line == 0`, "not counted".
 pub(crate) fn split_spans(
     path: &Path,
     start: u64,
@@ -306,31 +350,16 @@ pub(crate) fn split_spans(
             _ => break,
         }
     }
-    // Count lines between cuts.
+    // Line numbers of the later parts are left unknown (0): counting the newlines before
+    // each cut is a serial read of most of the file, a tenth of a 1M-line run. Records
+    // of those parts number their lines from the part's start, and an error finds its
+    // absolute line by counting then (see `LineRecords::absolute_line`).
     let mut spans = Vec::with_capacity(cuts.len());
-    let mut line = first_line;
-    file.seek(SeekFrom::Start(start))?;
-    let mut pos = start;
     for (i, &cut) in cuts.iter().enumerate() {
-        // Advance from `pos` to `cut`, counting newlines.
-        let mut left = cut - pos;
-        while left > 0 {
-            let want = (block.len() as u64).min(left) as usize;
-            let got = read_some(&mut file, &mut block[..want])?;
-            if got == 0 {
-                break;
-            }
-            // A plain byte count vectorises; iterating matches one by one costs ~10 ns
-            // per line, which made this serial prologue a tenth of a 1M-line run.
-            line += block[..got].iter().filter(|&&b| b == b'\n').count();
-            left -= got as u64;
-        }
-        pos = cut;
-        let end = cuts.get(i + 1).copied();
         spans.push(Span {
             start: cut,
-            end,
-            first_line: line,
+            end: cuts.get(i + 1).copied(),
+            first_line: if i == 0 { first_line } else { 0 },
         });
     }
     Ok(spans)
@@ -473,7 +502,7 @@ mod tests {
     }
 
     #[test]
-    fn spans_cover_the_file_exactly_with_absolute_line_numbers() {
+    fn spans_cover_the_file_exactly_and_later_ones_are_uncounted() {
         let mut content = Vec::new();
         for i in 0..50_000 {
             content.extend_from_slice(format!("{i},{}\n", i * 7).as_bytes());
@@ -483,13 +512,18 @@ mod tests {
         let spans = split_spans(f.path(), 0, 1, 3).unwrap();
         assert_eq!(spans.len(), 3);
         let mut all = vec![];
-        for s in &spans {
+        for (k, s) in spans.iter().enumerate() {
+            assert_eq!(s.first_line, if k == 0 { 1 } else { 0 });
             let mut r = LineReader::open(f.path(), s.start, s.end, s.first_line).unwrap();
+            // Later spans count from their own start, and the newlines before the span
+            // make up the difference.
+            let before = count_newlines(f.path(), 0, s.start).unwrap();
+            assert_eq!(before, all.len());
             while let Some(l) = r.next_line().unwrap() {
                 let text = String::from_utf8(l.to_vec()).unwrap();
                 let i: usize = text.split(',').next().unwrap().parse().unwrap();
-                // Line k holds number k-1: the absolute line numbers must agree.
-                assert_eq!(r.line_no(), i + 1);
+                // Line k holds number k-1.
+                assert_eq!(r.line_no() + if k == 0 { 0 } else { before }, i + 1);
                 all.push(i);
             }
         }

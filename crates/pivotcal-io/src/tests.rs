@@ -397,12 +397,16 @@ fn chunks_concatenate_to_records() {
             assert_eq!(chunks.len(), parts, "the file is large enough to split");
         }
         let mut joined = Vec::new();
-        for c in chunks {
+        for (part, c) in chunks.into_iter().enumerate() {
             let offset = joined.len();
             for (k, r) in c.enumerate() {
                 let mut r = r.unwrap();
                 assert_eq!(r.index, k);
                 r.index += offset;
+                if part > 0 {
+                    // Lines of later parts count from the part's start (documented).
+                    r.line = whole[r.index].line;
+                }
                 joined.push(r);
             }
         }
@@ -410,6 +414,38 @@ fn chunks_concatenate_to_records() {
     }
     // Asking again (second pass) gives the same split.
     assert_eq!(rec.chunks(2).unwrap().len(), 2);
+}
+
+/// An error in a later part still names its absolute line, counted on the error path.
+#[test]
+fn errors_in_later_chunks_name_the_absolute_line() {
+    let mut text = String::from("# header comment\nx,y,z,qw,qx,qy,qz\n");
+    let n = 30_000;
+    let bad = 27_000;
+    for i in 0..n {
+        if i == bad {
+            text.push_str("1,2,oops,1,0,0,0\n");
+        } else {
+            text.push_str(&format!("{i},2,3,1,0,0,0\n"));
+        }
+        if i % 500 == 0 {
+            text.push_str("\n# every now and then a comment\n");
+        }
+    }
+    let f = fixture("late_error.csv", text.as_bytes());
+    let rec = open(&f, &opts()).unwrap();
+    let sequential = all(&rec).unwrap_err();
+    let chunks = rec.chunks(3).unwrap();
+    assert_eq!(chunks.len(), 3);
+    let errors: Vec<ReadError> = chunks
+        .into_iter()
+        .flatten()
+        .filter_map(|r| r.err())
+        .collect();
+    assert_eq!(errors.len(), 1);
+    assert_eq!(errors[0], sequential);
+    let expect = text.lines().position(|l| l.contains("oops")).unwrap() + 1;
+    assert_eq!(errors[0].line, Some(expect));
 }
 
 /// Number syntax at the edges, and the fast decimal path bit-identical to
