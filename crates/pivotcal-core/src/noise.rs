@@ -81,6 +81,67 @@ pub(crate) fn jt_m_j(r: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix6<f64> {
     out
 }
 
+/// `sum_i J_i^T M_i J_i` for `M_i = a_i I + b_i v_i v_i^T` and `J_i = [-I | R_i]`,
+/// accumulated as three 3x3 block sums (`M`, `M R`, `R^T M R`) instead of a 6x6 per
+/// pose: with `w = R^T v`, `M R = a R + b v w^T` and `R^T M R = a R^T R + b w w^T`. The
+/// second pass of every default calibration runs this once per pose, twice.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct BlockSums {
+    m: Matrix3<f64>,
+    mr: Matrix3<f64>,
+    rtmr: Matrix3<f64>,
+}
+
+impl BlockSums {
+    fn zeros() -> Self {
+        BlockSums {
+            m: Matrix3::zeros(),
+            mr: Matrix3::zeros(),
+            rtmr: Matrix3::zeros(),
+        }
+    }
+
+    /// Adds `b v v^T` to `M` (so `b v w^T` to `M R` and `b w w^T` to `R^T M R`).
+    #[inline]
+    fn add_outer(&mut self, v: &Vector3<f64>, w: &Vector3<f64>, b: f64) {
+        let bv = v * b;
+        let bw = w * b;
+        for c in 0..3 {
+            for r in 0..3 {
+                self.m[(r, c)] += bv[r] * v[c];
+                self.mr[(r, c)] += bv[r] * w[c];
+                self.rtmr[(r, c)] += bw[r] * w[c];
+            }
+        }
+    }
+
+    /// Adds `a I` to `M` (so `a R` to `M R` and `a R^T R` to `R^T M R`).
+    #[inline]
+    fn add_identity(&mut self, r: &Matrix3<f64>, a: f64) {
+        for i in 0..3 {
+            self.m[(i, i)] += a;
+        }
+        self.mr += r * a;
+        self.rtmr += r.tr_mul(r) * a;
+    }
+
+    fn merge(&mut self, other: &Self) {
+        self.m += other.m;
+        self.mr += other.mr;
+        self.rtmr += other.rtmr;
+    }
+
+    fn matrix(&self) -> Matrix6<f64> {
+        let mut out = Matrix6::zeros();
+        out.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.m);
+        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-self.mr));
+        out.fixed_view_mut::<3, 3>(3, 0)
+            .copy_from(&(-self.mr.transpose()));
+        out.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.rtmr);
+        out
+    }
+}
+
 /// The noise levels and the honest covariance of a least-squares solution.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NoiseFit {
@@ -113,8 +174,8 @@ pub struct NoiseEstimator<W: Frame> {
     s_tot: f64,
     s_par: f64,
     trace_b: f64,
-    g: Matrix6<f64>,
-    k: Matrix6<f64>,
+    g: BlockSums,
+    k: BlockSums,
     frame: PhantomData<W>,
 }
 
@@ -138,8 +199,8 @@ impl<W: Frame> NoiseEstimator<W> {
             s_tot: 0.0,
             s_par: 0.0,
             trace_b: 0.0,
-            g: Matrix6::zeros(),
-            k: Matrix6::zeros(),
+            g: BlockSums::zeros(),
+            k: BlockSums::zeros(),
             frame: PhantomData,
         }
     }
@@ -156,10 +217,12 @@ impl<W: Frame> NoiseEstimator<W> {
         if len2 > 0.0 {
             let u = v / len2.sqrt();
             self.s_par += u.dot(&res).powi(2);
-            let bb = cross_outer(&v);
-            self.trace_b += bb.trace();
-            self.g += jt_m_j(r, &bb);
-            self.k += jt_m_j(r, &(u * u.transpose()));
+            // B B^T = |v|^2 I - v v^T (cross_outer) and u u^T = v v^T / |v|^2.
+            self.trace_b += 2.0 * len2;
+            let w = r.tr_mul(&v);
+            self.g.add_identity(r, len2);
+            self.g.add_outer(&v, &w, -1.0);
+            self.k.add_outer(&v, &w, 1.0 / len2);
         }
         res
     }
@@ -170,8 +233,8 @@ impl<W: Frame> NoiseEstimator<W> {
         self.s_tot += other.s_tot;
         self.s_par += other.s_par;
         self.trace_b += other.trace_b;
-        self.g += other.g;
-        self.k += other.k;
+        self.g.merge(&other.g);
+        self.k.merge(&other.k);
     }
 
     /// Poses seen.
@@ -190,8 +253,9 @@ impl<W: Frame> NoiseEstimator<W> {
         let n = self.n as f64;
         let p = &self.p;
         let dof = (3.0 * n - 6.0).max(1.0);
-        let pg = p * self.g;
-        let pk = p * self.k;
+        let g = self.g.matrix();
+        let pg = p * g;
+        let pk = p * self.k.matrix();
         let a11 = dof;
         let a12 = self.trace_b - pg.trace();
         let a21 = n - pk.trace();
@@ -213,7 +277,7 @@ impl<W: Frame> NoiseEstimator<W> {
                 sr2 = self.s_tot / a12;
             }
         }
-        let cov = p * st2 + p * self.g * p * sr2;
+        let cov = p * st2 + p * g * p * sr2;
         NoiseFit {
             model: NoiseModel {
                 trans_sd: st2.sqrt(),
@@ -280,5 +344,38 @@ mod tests {
         });
         assert!((f.model.trans_sd - 0.2).abs() < 0.01, "{:?}", f.model);
         assert!(f.model.rot_sd_deg() < 0.02, "{:?}", f.model);
+    }
+}
+
+#[cfg(test)]
+mod block_sum_tests {
+    use super::*;
+    use nalgebra::Rotation3;
+
+    /// The block sums equal the direct `sum J^T M J` (the algebraic identity they rest
+    /// on), for matrices as read (not exactly orthonormal) too.
+    #[test]
+    fn block_sums_equal_the_direct_products() {
+        let tip = Vector3::new(3.0, -2.0, 150.0);
+        let mut g = BlockSums::zeros();
+        let mut k = BlockSums::zeros();
+        let mut g_direct = Matrix6::zeros();
+        let mut k_direct = Matrix6::zeros();
+        for i in 0..20 {
+            let a = i as f64 * 0.37;
+            let mut r = *Rotation3::from_euler_angles(a, 0.5 - a * 0.1, 0.2 * a).matrix();
+            r[(0, 1)] += 1e-4 * (i % 3) as f64;
+            let v = r * tip;
+            let len2 = v.norm_squared();
+            let u = v / len2.sqrt();
+            g_direct += jt_m_j(&r, &cross_outer(&v));
+            k_direct += jt_m_j(&r, &(u * u.transpose()));
+            let w = r.transpose() * v;
+            g.add_identity(&r, len2);
+            g.add_outer(&v, &w, -1.0);
+            k.add_outer(&v, &w, 1.0 / len2);
+        }
+        assert!((g.matrix() - g_direct).amax() < 1e-9 * g_direct.amax());
+        assert!((k.matrix() - k_direct).amax() < 1e-12 * k_direct.amax().max(1.0));
     }
 }

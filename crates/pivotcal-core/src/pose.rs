@@ -10,7 +10,7 @@
 
 use crate::frame::Frame;
 use crate::point::Point;
-use nalgebra::{Matrix3, Matrix4, Quaternion, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
 use std::marker::PhantomData;
 use std::ops::Mul;
 
@@ -136,16 +136,32 @@ impl<From: Frame, To: Frame> Pose<From, To> {
     /// it is then normalised. The order is fixed here: readers map named columns to it.
     pub fn from_quaternion(translation: [f64; 3], wxyz: [f64; 4]) -> Result<Self, PoseError> {
         check_finite(translation.iter().copied().chain(wxyz.iter().copied()))?;
-        let q = Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
-        let norm = q.norm();
+        let [w, x, y, z] = wxyz;
+        let n2 = w * w + x * x + y * y + z * z;
+        let norm = n2.sqrt();
         if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
             return Err(PoseError::QuaternionNorm { norm });
         }
-        let unit = UnitQuaternion::from_quaternion(q);
-        Ok(Self::new_unchecked(
-            unit.to_rotation_matrix().into_inner(),
-            Vector3::from(translation),
-        ))
+        // The rotation of q / |q|, without normalising first: with s = 2 / |q|^2 the
+        // usual formula is exact for any non-zero q (one division instead of two
+        // square roots and a scaling; this runs once per pose read).
+        let s = 2.0 / n2;
+        let (xs, ys, zs) = (x * s, y * s, z * s);
+        let (wx, wy, wz) = (w * xs, w * ys, w * zs);
+        let (xx, xy, xz) = (x * xs, x * ys, x * zs);
+        let (yy, yz, zz) = (y * ys, y * zs, z * zs);
+        let rotation = Matrix3::new(
+            1.0 - (yy + zz),
+            xy - wz,
+            xz + wy,
+            xy + wz,
+            1.0 - (xx + zz),
+            yz - wx,
+            xz - wy,
+            yz + wx,
+            1.0 - (xx + yy),
+        );
+        Ok(Self::new_unchecked(rotation, Vector3::from(translation)))
     }
 
     /// A pose from 12 numbers: a 3x4 matrix `[R | t]` in row-major order.

@@ -179,6 +179,27 @@ fn distance<W: Frame>(tip: &Vector3<f64>, pivot: &Vector3<f64>, p: &Pose<Tool, W
     (p.rotation() * tip + p.translation() - pivot).norm()
 }
 
+/// `ln(d)` for finite positive normal `d`, to about 1e-5 absolute: from the exponent
+/// bits and a short series for the mantissa. The histogram's bins are 1% wide in `ln`,
+/// so this is exact enough, and it runs once per pose in every default calibration
+/// (libm's `ln` was 3% of a 1M-pose run). Subnormals and non-finite values take `ln`.
+#[inline]
+fn fast_ln(d: f64) -> f64 {
+    let bits = d.to_bits();
+    let exp = ((bits >> 52) & 0x7ff) as i64;
+    if exp == 0 || exp == 0x7ff {
+        return d.ln();
+    }
+    // d = m * 2^e with m in [1, 2); ln d = e ln 2 + ln m, and with t = (m-1)/(m+1),
+    // ln m = 2 (t + t^3/3 + t^5/5 + t^7/7 + ...), |t| <= 1/3: the terms to t^9 leave
+    // under 1e-6.
+    let m = f64::from_bits((bits & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000);
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    let series = t * (2.0 + t2 * (2.0 / 3.0 + t2 * (0.4 + t2 * (2.0 / 7.0 + t2 * (2.0 / 9.0)))));
+    (exp - 1023) as f64 * std::f64::consts::LN_2 + series
+}
+
 /// A log-spaced histogram of distances, for a streaming median (relative precision
 /// 0.5%, any unit from 1e-17 to 1e17, 64 KiB).
 #[derive(Clone, Debug)]
@@ -207,7 +228,7 @@ impl LogHistogram {
             self.zeros += 1;
             return;
         }
-        let b = ((d.ln() - HIST_LN_MIN) / HIST_WIDTH).floor();
+        let b = ((fast_ln(d) - HIST_LN_MIN) / HIST_WIDTH).floor();
         let b = b.clamp(0.0, (HIST_BINS - 1) as f64) as usize;
         self.counts[b] += 1;
     }
@@ -1121,5 +1142,23 @@ mod tests {
         let fit = sigma3(&rec.poses).unwrap();
         assert!(fit.outliers.contains(&10));
         assert!((fit.calibration.tip.coords - rec.tip.coords).norm() < 0.5);
+    }
+}
+
+#[cfg(test)]
+mod fast_ln_tests {
+    /// Against libm's `ln` over the whole range the histogram covers.
+    #[test]
+    fn fast_ln_is_within_1e5_of_ln() {
+        let mut d = 1e-17;
+        while d < 1e17 {
+            for k in 0..50 {
+                let x = d * (1.0 + k as f64 / 50.0);
+                assert!((super::fast_ln(x) - x.ln()).abs() < 1e-5, "{x}");
+            }
+            d *= 2.0;
+        }
+        assert_eq!(super::fast_ln(1.0), 0.0);
+        assert!((super::fast_ln(5e-320) - 5e-320f64.ln()).abs() < 1e-9);
     }
 }

@@ -96,3 +96,28 @@ fn constructors_validate() {
     .unwrap();
     assert_eq!(r.translation(), &Vector3::new(7.0, 8.0, 9.0));
 }
+
+/// The quaternion conversion against nalgebra's own (an independent implementation),
+/// for quaternions slightly off unit norm as files print them.
+#[test]
+fn quaternion_conversion_matches_nalgebra() {
+    let mut x: u64 = 12345;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x % 2_000_001) as f64 / 1_000_000.0 - 1.0
+    };
+    for _ in 0..2000 {
+        let q = nalgebra::Quaternion::new(next(), next(), next(), next());
+        if q.norm() < 0.1 {
+            continue;
+        }
+        let unit = q / q.norm() * (1.0 + 5e-4 * next());
+        let pose =
+            Pose::<Tool, Tracker>::from_quaternion([0.0; 3], [unit.w, unit.i, unit.j, unit.k])
+                .unwrap();
+        let want = nalgebra::UnitQuaternion::from_quaternion(unit).to_rotation_matrix();
+        assert!((pose.rotation() - want.matrix()).amax() < 1e-14, "{unit:?}");
+    }
+}
