@@ -181,6 +181,89 @@ pub fn human(file: &CalibrationFile) -> String {
     s
 }
 
+/// Welford mean and scatter of measured tip positions (`digitize --mean`, from a file
+/// or live): one point measured by holding the tip on it.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MeanPoint {
+    n: u64,
+    mean: nalgebra::Vector3<f64>,
+    m2: nalgebra::Vector3<f64>,
+}
+
+impl MeanPoint {
+    /// Adds one measured point.
+    pub fn add(&mut self, p: &nalgebra::Vector3<f64>) {
+        self.n += 1;
+        let d = p - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d.component_mul(&(p - self.mean));
+    }
+
+    /// Points added.
+    pub fn len(&self) -> u64 {
+        self.n
+    }
+
+    /// The three report lines: mean point in `frame`, sd per axis, RMS distance from the
+    /// mean and the standard error of the mean.
+    pub fn report(&self, frame: &str, units: Option<&str>) -> String {
+        let n = self.n;
+        let u = units.map(|u| format!(" {u}")).unwrap_or_default();
+        let sd = if n > 1 {
+            (self.m2 / (n - 1) as f64).map(f64::sqrt)
+        } else {
+            nalgebra::Vector3::repeat(f64::NAN)
+        };
+        let m = &self.mean;
+        format!(
+            "mean point ({frame}) {:.4} {:.4} {:.4}{u}\n\
+             sd per axis       {:.4} {:.4} {:.4}{u}\n\
+             rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {n} poses\n",
+            m.x,
+            m.y,
+            m.z,
+            sd.x,
+            sd.y,
+            sd.z,
+            (self.m2.sum() / n.max(1) as f64).sqrt(),
+            (self.m2.sum() / ((n.max(2) - 1) as f64 * n.max(1) as f64)).sqrt()
+        )
+    }
+}
+
+/// The end of every calibration, from a file or live: save it (`--out`), print it
+/// (table, or JSON with `--json`), then check the user's limit (`--max-rms-distance`,
+/// exit 4 after printing, so the result is still seen).
+pub fn emit(
+    file: &CalibrationFile,
+    out: Option<&str>,
+    out_format: Option<&str>,
+    json: bool,
+    max_rms_distance: Option<f64>,
+) -> CliResult<std::process::ExitCode> {
+    use std::io::Write;
+    if let Some(path) = out {
+        save(path, out_format, file)?;
+    }
+    let text = if json {
+        file.to_json() + "\n"
+    } else {
+        human(file)
+    };
+    std::io::stdout()
+        .write_all(text.as_bytes())
+        .map_err(|e| write_error("stdout", e))?;
+    if let Some(limit) = max_rms_distance {
+        if file.rms_distance > limit {
+            return Err(CliError::limit(format!(
+                "rms_distance {:.4} exceeds --max-rms-distance {limit}",
+                file.rms_distance
+            )));
+        }
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
 /// Saves a calibration to `path` in the format named by `out_format`, else the one its
 /// extension names (`.json`, `.xml` PLUS device set, `.tfm` ITK / 3D Slicer, `.txt` 4x4
 /// matrix), else JSON (what `pivotcal digitize --calibration` reads back).

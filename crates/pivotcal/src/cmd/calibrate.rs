@@ -2,7 +2,7 @@
 
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
-use crate::output::{calibration_file, human, save, RunInfo};
+use crate::output::{calibration_file, emit, RunInfo};
 use crate::pipeline::{self, Select};
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
@@ -179,26 +179,13 @@ fn run_in<W: Select>(args: Args) -> CliResult<ExitCode> {
             serde_json::json!({"reference": name, "rule": "same frame (row) of the file", "largest_gap_s": 0.0}),
         );
     }
-    if let Some(path) = &args.out {
-        save(path, args.out_format.as_deref(), &file)?;
-    }
-    let text = if args.json {
-        file.to_json() + "\n"
-    } else {
-        human(&file)
-    };
-    std::io::stdout()
-        .write_all(text.as_bytes())
-        .map_err(|e| write_error("stdout", e))?;
-    if let Some(limit) = args.max_rms_distance {
-        if file.rms_distance > limit {
-            return Err(CliError::limit(format!(
-                "rms_distance {:.4} exceeds --max-rms-distance {limit}",
-                file.rms_distance
-            )));
-        }
-    }
-    Ok(ExitCode::SUCCESS)
+    emit(
+        &file,
+        args.out.as_deref(),
+        args.out_format.as_deref(),
+        args.json,
+        args.max_rms_distance,
+    )
 }
 
 /// Writes the `--residuals` CSV: `used` is 0 for poses not read as usable and for the

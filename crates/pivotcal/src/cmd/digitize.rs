@@ -2,8 +2,8 @@
 
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
+use crate::output::MeanPoint;
 use crate::pipeline::Select;
-use nalgebra::Vector3;
 use pivotcal_core::{Point, Reference, Tool, Tracker};
 use pivotcal_io::calfile::CalibrationFile;
 use std::io::Write;
@@ -73,10 +73,7 @@ fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitC
             writeln!(w, "x,y,z").map_err(werr)?;
         }
     }
-    // Welford mean and scatter of the measured points.
-    let mut n = 0u64;
-    let mut mean = Vector3::zeros();
-    let mut m2 = Vector3::zeros();
+    let mut mean = MeanPoint::default();
     let mut skipped = 0usize;
     for rec in recording.records()? {
         let rec = rec?;
@@ -86,10 +83,7 @@ fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitC
         };
         let p = pose.transform_point(&tip).coords;
         if args.mean {
-            n += 1;
-            let d = p - mean;
-            mean += d / n as f64;
-            m2 += d.component_mul(&(p - mean));
+            mean.add(&p);
         } else if let (true, Some(t)) = (has_time, rec.time) {
             writeln!(w, "{t},{},{},{}", p.x, p.y, p.z).map_err(werr)?;
         } else if has_time {
@@ -102,44 +96,14 @@ fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitC
         eprintln!("pivotcal: {skipped} pose(s) not valid in the input were skipped");
     }
     if args.mean {
-        if n == 0 {
+        if mean.len() == 0 {
             return Err(CliError::input(format!(
                 "{}: no valid pose to average",
                 args.input
             )));
         }
-        let sd = if n > 1 {
-            (m2 / (n - 1) as f64).map(f64::sqrt)
-        } else {
-            Vector3::repeat(f64::NAN)
-        };
-        let u = cal
-            .units
-            .as_deref()
-            .map(|u| format!(" {u}"))
-            .unwrap_or_default();
-        writeln!(
-            w,
-            "mean point ({}) {:.4} {:.4} {:.4}{u}",
-            W::NAME,
-            mean.x,
-            mean.y,
-            mean.z
-        )
-        .map_err(werr)?;
-        writeln!(
-            w,
-            "sd per axis       {:.4} {:.4} {:.4}{u}",
-            sd.x, sd.y, sd.z
-        )
-        .map_err(werr)?;
-        writeln!(
-            w,
-            "rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {n} poses",
-            (m2.sum() / n as f64).sqrt(),
-            (m2.sum() / ((n.max(2) - 1) as f64 * n as f64)).sqrt()
-        )
-        .map_err(werr)?;
+        w.write_all(mean.report(W::NAME, cal.units.as_deref()).as_bytes())
+            .map_err(werr)?;
     }
     w.flush().map_err(werr)?;
     Ok(ExitCode::SUCCESS)

@@ -11,10 +11,9 @@
 
 use crate::cmd::digitize::load_calibration;
 use crate::error::{write_error, CliError, CliResult};
-use crate::output::{calibration_file, human, RunInfo};
+use crate::output::{calibration_file, RunInfo};
 use clap::Parser;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use nalgebra::Vector3;
 use pivotcal_core::{
     motion, Accumulator, Calibration, Frame, Point, Pose, Reference, ResidualStats, Solution, Tool,
     Tracker,
@@ -557,26 +556,13 @@ fn calibrate_in<W: Frame>(
             serde_json::json!({"reference": name, "rule": "latest reference pose in the same stream", "max_gap_s": max_gap, "largest_gap_s": largest_gap}),
         );
     }
-    if let Some(path) = &args.out {
-        crate::output::save(path, None, &file)?;
-    }
-    let text = if args.json {
-        file.to_json() + "\n"
-    } else {
-        human(&file)
-    };
-    std::io::stdout()
-        .write_all(text.as_bytes())
-        .map_err(|e| write_error("stdout", e))?;
-    if let Some(limit) = args.max_rms_distance {
-        if file.rms_distance > limit {
-            return Err(CliError::limit(format!(
-                "rms_distance {:.4} exceeds --max-rms-distance {limit}",
-                file.rms_distance
-            )));
-        }
-    }
-    Ok(ExitCode::SUCCESS)
+    crate::output::emit(
+        &file,
+        args.out.as_deref(),
+        None,
+        args.json,
+        args.max_rms_distance,
+    )
 }
 
 /// Runs `digitize --live`.
@@ -601,7 +587,8 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         writeln!(out, "time,x,y,z").map_err(werr)?;
         out.flush().map_err(werr)?;
     }
-    let (mut n, mut mean, mut m2) = (0u64, Vector3::zeros(), Vector3::zeros());
+    let mut n = 0u64;
+    let mut mean = crate::output::MeanPoint::default();
     while let Some(event) = session.next() {
         let LiveEvent::Pose(p) = &event else { continue };
         let point = match p.in_reference() {
@@ -613,9 +600,7 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         session.progress(n);
         let last = args.poses.is_some_and(|k| n >= k);
         if args.mean {
-            let d = point - mean;
-            mean += d / n as f64;
-            m2 += d.component_mul(&(point - mean));
+            mean.add(&point);
         } else {
             writeln!(out, "{},{},{},{}", p.time, point.x, point.y, point.z).map_err(werr)?;
             out.flush().map_err(werr)?;
@@ -638,35 +623,8 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         )));
     }
     if args.mean {
-        let sd = if n > 1 {
-            (m2 / (n - 1) as f64).map(f64::sqrt)
-        } else {
-            Vector3::repeat(f64::NAN)
-        };
-        let u = cal
-            .units
-            .as_deref()
-            .map(|u| format!(" {u}"))
-            .unwrap_or_default();
-        writeln!(
-            out,
-            "mean point ({want}) {:.4} {:.4} {:.4}{u}",
-            mean.x, mean.y, mean.z
-        )
-        .map_err(werr)?;
-        writeln!(
-            out,
-            "sd per axis       {:.4} {:.4} {:.4}{u}",
-            sd.x, sd.y, sd.z
-        )
-        .map_err(werr)?;
-        writeln!(
-            out,
-            "rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {n} poses",
-            (m2.sum() / n as f64).sqrt(),
-            (m2.sum() / ((n.max(2) - 1) as f64 * n as f64)).sqrt()
-        )
-        .map_err(werr)?;
+        out.write_all(mean.report(want, cal.units.as_deref()).as_bytes())
+            .map_err(werr)?;
     }
     Ok(ExitCode::SUCCESS)
 }
