@@ -228,8 +228,14 @@ impl LogHistogram {
             self.zeros += 1;
             return;
         }
-        let b = ((fast_ln(d) - HIST_LN_MIN) / HIST_WIDTH).floor();
-        let b = b.clamp(0.0, (HIST_BINS - 1) as f64) as usize;
+        // Truncation is floor for the non-negative values that index a bin (and it
+        // saturates); `f64::floor` is a libm call on baseline x86-64, once per pose.
+        let b = (fast_ln(d) - HIST_LN_MIN) / HIST_WIDTH;
+        let b = if b > 0.0 {
+            (b as usize).min(HIST_BINS - 1)
+        } else {
+            0
+        };
         self.counts[b] += 1;
     }
 
