@@ -25,7 +25,14 @@ for i in $(seq "$runs"); do
   echo "pivotcal calibrate run $i: ${secs} s wall, peak RSS $((rss / 1024)) MiB"
   if [ -z "$best" ] || awk "BEGIN{exit !($secs < $best)}"; then best=$secs; fi
 done
-echo "pivotcal calibrate best of $runs: ${best} s"
+echo "pivotcal calibrate best of $runs: ${best} s (default: --robust auto)"
+if command -v perf >/dev/null && perf stat -r 1 true >/dev/null 2>&1; then
+  # Finer than /usr/bin/time's 10 ms: mean and spread over repeated runs.
+  for robust in auto none; do
+    perf stat -r "$runs" "$bin" calibrate "$csv" --json --robust "$robust" 2>&1 >/dev/null |
+      awk -v r="$robust" '/time elapsed/ {print "perf stat, --robust " r ": " $1 " s +- " $3 " s over '"$runs"' runs"}'
+  done
+fi
 python3 - "$work/out.json" "$work/truth.json" <<'PY'
 import json, sys
 out = json.load(open(sys.argv[1])); truth = json.load(open(sys.argv[2]))
