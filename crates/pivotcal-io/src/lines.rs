@@ -77,13 +77,10 @@ impl LineReader {
             if let Some(i) = memchr::memchr(b'\n', &self.buf[searched..self.tail]) {
                 let start = self.head;
                 let nl = searched + i;
+                let at_file_start = self.base + start as u64 == 0;
                 self.head = nl + 1;
                 self.line_no += 1;
-                let mut line = &self.buf[start..nl];
-                if let [rest @ .., b'\r'] = line {
-                    line = rest;
-                }
-                return Ok(Some(line));
+                return Ok(Some(clean_line(&self.buf[start..nl], at_file_start)));
             }
             searched = self.tail;
             if self.remaining == 0 {
@@ -91,13 +88,10 @@ impl LineReader {
                     return Ok(None);
                 }
                 let start = self.head;
+                let at_file_start = self.base + start as u64 == 0;
                 self.head = self.tail;
                 self.line_no += 1;
-                let mut line = &self.buf[start..self.tail];
-                if let [rest @ .., b'\r'] = line {
-                    line = rest;
-                }
-                return Ok(Some(line));
+                return Ok(Some(clean_line(&self.buf[start..self.tail], at_file_start)));
             }
             // Make room: move the partial line to the front, grow if it fills the buffer.
             if self.head > 0 {
@@ -155,6 +149,20 @@ pub(crate) enum Row {
     },
     /// Bad input; the message says what is wrong (file and line are added).
     Error(String),
+}
+
+/// A line without its `\r` (CRLF files) and, for the file's very first line, without a
+/// UTF-8 byte-order mark: every line-based format reads through here, so none of them
+/// has to remember either.
+#[inline]
+fn clean_line(mut line: &[u8], at_file_start: bool) -> &[u8] {
+    if at_file_start {
+        line = line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line);
+    }
+    if let [rest @ .., b'\r'] = line {
+        line = rest;
+    }
+    line
 }
 
 /// Turns one line into a [`Row`]. Implemented by each line-based format's layout.

@@ -64,11 +64,6 @@ pub(crate) fn open(
                 "the header is cut off: no \"Frame,Time (Seconds),X,Y,Z,...\" row was found".into(),
             ));
         };
-        let line = if first {
-            line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line)
-        } else {
-            line
-        };
         if trim(line).is_empty() {
             continue;
         }

@@ -205,16 +205,10 @@ pub(crate) fn open(
     let mut tools: Vec<(String, String)> = Vec::new();
     let mut fields = Vec::new();
     loop {
-        let first = reader.line_no() == 0;
         let offset = reader.offset();
         let no = reader.line_no() + 1;
         let Some(line) = reader.next_line().map_err(io_err)? else {
             break;
-        };
-        let line = if first {
-            line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line)
-        } else {
-            line
         };
         let t = trim(line);
         if t.is_empty() {

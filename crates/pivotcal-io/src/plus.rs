@@ -342,11 +342,6 @@ pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Plu
         let Some(line) = reader.next_line().map_err(io_err)? else {
             break;
         };
-        let line = if first {
-            line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line)
-        } else {
-            line
-        };
         let t = trim(line);
         if first && t.starts_with(b"NRRD") {
             nrrd = true;

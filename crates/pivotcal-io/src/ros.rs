@@ -30,7 +30,6 @@ pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Ope
                 "the file is empty: expected a rostopic header line (%time,field...)".into(),
             ));
         };
-        let line = line.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(line);
         if !trim(line).is_empty() {
             break cells(line, Delim::Byte(b','));
         }

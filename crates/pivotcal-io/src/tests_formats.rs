@@ -623,3 +623,29 @@ mod never_panics {
         }
     }
 }
+
+/// A UTF-8 byte-order mark (Windows exports) reads the same in every line-based format:
+/// the line reader strips it once for all of them.
+#[test]
+fn a_byte_order_mark_changes_nothing_in_any_format() {
+    let good = m16(RZ90, [10.5, -3.0, -1500.0]);
+    let plus = plus_mha(&[(&good, "OK", "", ""), (&good, "OK", "", "")], true);
+    let cases: Vec<(&str, Vec<u8>, ReadOptions)> = vec![
+        ("bom.igs.mha", plus, opts()),
+        ("bom_ndi.csv", ndi_csv().into_bytes(), tool("1")),
+        (
+            "bom_take.csv",
+            motive_csv("Millimeters", true).into_bytes(),
+            tool("Stylus"),
+        ),
+    ];
+    for (name, bytes, o) in cases {
+        let plain = fixture(name, &bytes);
+        let want = all(&open(&plain, &o).unwrap()).unwrap();
+        let mut with_bom = b"\xEF\xBB\xBF".to_vec();
+        with_bom.extend_from_slice(&bytes);
+        let bom = fixture(&format!("x{name}"), &with_bom);
+        let rec = open(&bom, &o).unwrap_or_else(|e| panic!("{name} with a BOM: {e}"));
+        assert_eq!(all(&rec).unwrap(), want, "{name}");
+    }
+}
