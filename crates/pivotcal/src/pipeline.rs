@@ -30,12 +30,22 @@ const SPOOL_RECORD: usize = 8 + 12 * 8;
 pub trait Select: Frame {
     /// The tool's pose in this frame, or why the record holds none.
     fn select(rec: &PoseRecord) -> Result<Pose<Tool, Self>, Skipped>;
+
+    /// The same, consuming the record (no copy of the pose on the hot path of pass 1).
+    fn take(rec: PoseRecord) -> Result<Pose<Tool, Self>, Skipped> {
+        Self::select(&rec)
+    }
 }
 
 impl Select for Tracker {
     #[inline]
     fn select(rec: &PoseRecord) -> Result<Pose<Tool, Tracker>, Skipped> {
         rec.pose.clone()
+    }
+
+    #[inline]
+    fn take(rec: PoseRecord) -> Result<Pose<Tool, Tracker>, Skipped> {
+        rec.pose
     }
 }
 
@@ -138,23 +148,24 @@ fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<
     for rec in iter {
         let rec = rec?;
         s.records += 1;
-        match W::select(&rec) {
+        let index = rec.index;
+        match W::take(rec) {
             Err(skip) => {
-                s.unused.push(rec.index);
+                s.unused.push(index);
                 *s.skipped.entry(skip.reason).or_default() += 1;
             }
             Ok(pose) => {
                 if dedupe && s.last_valid.is_some_and(|l| pose.is_exact_repeat_of(&l)) {
-                    s.unused.push(rec.index);
+                    s.unused.push(index);
                     *s.skipped.entry(DUPLICATE.to_string()).or_default() += 1;
                 } else {
                     if s.first_valid.is_none() {
-                        s.first_valid = Some((rec.index, pose));
+                        s.first_valid = Some((index, pose));
                     } else {
                         s.acc.add(&pose);
                     }
                     if let Some(w) = writer.as_mut() {
-                        encode(rec.index, &pose, &mut buf);
+                        encode(index, &pose, &mut buf);
                         w.write_all(&buf).map_err(spool_error)?;
                         s.spooled += 1;
                     }
