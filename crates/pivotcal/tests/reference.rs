@@ -230,3 +230,103 @@ fn reference_not_in_file_names_the_tools_present() {
         "{e}"
     );
 }
+
+/// The scenario of issue 6's check: a stylus pivoted on two landmarks of a phantom whose
+/// reference drifts 100 mm and 20 degrees during the recording. In the reference frame,
+/// `--multi-pivot` finds both divots and their known spacing; the tip is the truth.
+#[test]
+fn multi_pivot_on_a_moving_phantom_in_its_reference_frame() {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    use pivotcal_core::{Pose, Reference, Simulation, Tool, Tracker};
+
+    let tip = [8.0, 4.0, 175.0];
+    let (a, b) = ([40.0, -15.0, 10.0], [70.0, 25.0, 10.0]); // 50 mm apart, phantom frame
+    let seg = |pivot: [f64; 3], seed: u64| {
+        Simulation {
+            poses: 300,
+            tip,
+            pivot,
+            seed,
+            ..Simulation::default()
+        }
+        .generate::<Reference>()
+        .poses
+    };
+    let first_a = seg(a, 31);
+    let first_b = seg(b, 32);
+    // Lift the tip off divot a, carry it to b (tip path 20 mm above the surface).
+    let transit: Vec<Pose<Tool, Reference>> = (0..40)
+        .map(|k| {
+            let s = k as f64 / 39.0;
+            let r = *first_a.last().unwrap().rotation();
+            let p = Vector3::from(a) * (1.0 - s)
+                + Vector3::from(b) * s
+                + Vector3::new(0.0, 0.0, 20.0 * (std::f64::consts::PI * s).sin());
+            Pose::new(r, p - r * Vector3::from(tip)).unwrap()
+        })
+        .collect();
+    let relative: Vec<_> = first_a.into_iter().chain(transit).chain(first_b).collect();
+    let n = relative.len() as f64 - 1.0;
+    let axis = Unit::new_normalize(Vector3::new(0.2, 0.9, -0.4));
+    let fields = |t: &Vector3<f64>, q: nalgebra::UnitQuaternion<f64>| {
+        let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+        format!(
+            "{},{},{},{},{},{},{}",
+            t.x,
+            t.y,
+            t.z,
+            s * q.w,
+            s * q.i,
+            s * q.j,
+            s * q.k
+        )
+    };
+    let mut text = String::from("time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,ref_x,ref_y,ref_z,ref_qw,ref_qx,ref_qy,ref_qz\n");
+    for (i, rel) in relative.iter().enumerate() {
+        let s = i as f64 / n;
+        let reference = Pose::<Reference, Tracker>::from_rotation(
+            &Rotation3::from_axis_angle(&axis, 20f64.to_radians() * s),
+            Vector3::new(300.0, -100.0, 900.0) + Vector3::new(0.6, -0.48, 0.64) * (100.0 * s),
+        )
+        .unwrap();
+        let stylus: Pose<Tool, Tracker> = reference * *rel;
+        text += &format!(
+            "{},{},{}\n",
+            i as f64 * 0.01,
+            fields(stylus.translation(), stylus.quaternion()),
+            fields(reference.translation(), reference.quaternion())
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("phantom.csv");
+    std::fs::write(&csv, text).unwrap();
+    let j = json_of(&run(&[
+        "calibrate",
+        csv.to_str().unwrap(),
+        "--tool",
+        "stylus",
+        "--reference",
+        "ref",
+        "--multi-pivot",
+        "--json",
+    ]));
+    assert_eq!(j["frame"], "Reference");
+    assert_eq!(
+        j["pivots"].as_array().unwrap().len(),
+        2,
+        "{}",
+        j["segments"]
+    );
+    let d = j["pivot_distances"][0]["distance"].as_f64().unwrap();
+    assert!((d - 50.0).abs() < 0.1, "divot spacing {d}");
+    let got = vec3(&j["tip"]);
+    let e =
+        ((got[0] - tip[0]).powi(2) + (got[1] - tip[1]).powi(2) + (got[2] - tip[2]).powi(2)).sqrt();
+    assert!(e < 0.2, "tip error {e}");
+    for (k, want) in [a, b].iter().enumerate() {
+        let p = vec3(&j["pivots"][k]);
+        let dp =
+            ((p[0] - want[0]).powi(2) + (p[1] - want[1]).powi(2) + (p[2] - want[2]).powi(2)).sqrt();
+        assert!(dp < 0.2, "divot {k} at {p:?}, truth {want:?}");
+    }
+}
