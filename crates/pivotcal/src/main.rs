@@ -2,6 +2,10 @@
 //! `pivotcal-core` (the math) and `pivotcal-io` (the formats): parse arguments, run the
 //! passes, print.
 
+// Doc comments on the argument structs are the `--help` text, written for users
+// (`igtl://HOST[:PORT][/DEVICE]`), not rustdoc links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 mod cmd;
 mod error;
 mod input;

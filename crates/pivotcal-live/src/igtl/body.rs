@@ -10,7 +10,7 @@ use super::header::{Header, HEADER_SIZE};
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Pose, Tool, Tracker};
 
-/// Size of one TDATA element: name char[20], type u8, reserved u8, 12 float32.
+/// Size of one TDATA element: name `char[20]`, type u8, reserved u8, 12 float32.
 pub const TDATA_ELEMENT_SIZE: usize = 70;
 /// Size of a TRANSFORM content: 12 float32.
 pub const TRANSFORM_SIZE: usize = 48;
@@ -303,7 +303,7 @@ pub fn tdata_content(elements: &[TrackingElement]) -> Vec<u8> {
 }
 
 /// Encoded STT_TDATA content: resolution (ms between frames, 0 = as fast as
-/// possible) and a coordinate-system name (char[32]).
+/// possible) and a coordinate-system name (`char[32]`).
 pub fn stt_tdata_content(resolution_ms: i32, coordinate_name: &str) -> Vec<u8> {
     let mut out = resolution_ms.to_be_bytes().to_vec();
     let mut name = [0u8; 32];
