@@ -179,6 +179,37 @@ fn distance<W: Frame>(tip: &Vector3<f64>, pivot: &Vector3<f64>, p: &Pose<Tool, W
     (p.rotation() * tip + p.translation() - pivot).norm()
 }
 
+/// The expected errors-in-variables bias of a least-squares `[pivot; tip]` under rotation
+/// noise `rot_sd` (radians), as [`crate::corrected`] removes it (Fuller 1987): the noise
+/// inflates `S_RR` by about `2 (n - 1) s_r^2 I`, so the plain tip is `(S_RR)^-1 S_RR' tip'`
+/// where the primes are the noise-free values. `None` when there is no rotation noise or
+/// the correction is not positive definite.
+fn rotation_noise_bias<W: Frame>(
+    solution: &Solution<W>,
+    n: u64,
+    rot_sd: f64,
+) -> Option<nalgebra::Vector6<f64>> {
+    if rot_sd <= 0.0 || n < 3 {
+        return None;
+    }
+    let p = &solution.unscaled_covariance;
+    let p_tt = p.fixed_view::<3, 3>(3, 3).into_owned();
+    let s_rr = p_tt.try_inverse()?;
+    let s_rr = (s_rr + s_rr.transpose()) * 0.5;
+    let c = 2.0 * (n as f64 - 1.0) * rot_sd * rot_sd;
+    let reduced = (s_rr - Matrix3::identity() * c).cholesky()?;
+    let tip = solution.tip.coords;
+    let corrected = reduced.solve(&(s_rr * tip));
+    let b = tip - corrected;
+    // The pivot follows the tip through the mean rotation: pivot = Rbar tip + tbar, and
+    // Rbar = cov(pivot, tip) S_RR in the unscaled covariance.
+    let rbar = p.fixed_view::<3, 3>(0, 3).into_owned() * s_rr;
+    let mut v = nalgebra::Vector6::zeros();
+    v.fixed_rows_mut::<3>(0).copy_from(&(rbar * b));
+    v.fixed_rows_mut::<3>(3).copy_from(&b);
+    Some(v)
+}
+
 /// `ln(d)` for finite positive normal `d`, to about 1e-5 absolute: from the exponent
 /// bits and a short series for the mantissa. The histogram's bins are 1% wide in `ln`,
 /// so this is exact enough, and it runs once per pose in every default calibration
@@ -350,8 +381,27 @@ impl<W: Frame> AutoPass<W> {
     /// the fitted noise model.
     pub fn finish(self) -> RobustFit<W> {
         let fit = self.noise.finish();
+        let n = self.stats.len();
+        let bias = rotation_noise_bias(&self.solution, n, fit.model.rot_sd);
         let mut cal = Calibration::new(self.solution, &self.stats);
-        set_covariance(&mut cal, &fit.covariance);
+        let mut cov = fit.covariance;
+        if let Some(v) = bias {
+            // Report the mean squared error of the plain answer, not only its scatter:
+            // rotation noise biases least squares (errors in variables), and an
+            // ellipsoid that ignores it covers the truth too rarely on narrow cones.
+            cov += v * v.transpose();
+            let b = v.fixed_rows::<3>(3).into_owned();
+            let sd = fit.covariance.fixed_view::<3, 3>(3, 3).trace().sqrt();
+            if b.norm() > 0.5 * sd {
+                cal.warnings.push(format!(
+                    "rotation noise ({:.3} deg) biases this least-squares tip by about {:.3} (its scatter is {:.3}); the uncertainty includes it, and --method corrected removes it",
+                    fit.model.rot_sd_deg(),
+                    b.norm(),
+                    sd
+                ));
+            }
+        }
+        set_covariance(&mut cal, &cov);
         RobustFit {
             calibration: cal,
             outliers: Vec::new(),

@@ -233,3 +233,39 @@ fn corrected_removes_the_rotation_noise_bias_of_narrow_cones() {
     assert!(plain.norm() > 0.05, "plain bias {}", plain.norm());
     assert!(fixed.norm() < 0.035, "corrected bias {}", fixed.norm());
 }
+
+/// The default's ellipsoid stays honest where rotation noise biases least squares
+/// (10 deg cone, 0.1 deg, 1000 poses): it reports the plain answer, with an uncertainty
+/// that includes the expected bias, so it still covers the truth about 95% of the time
+/// (the noise-model scatter alone covered about 90%). These 120 fixed seeds give 0.933
+/// with the bias in the covariance and 0.908 without it.
+#[test]
+fn auto_ellipsoid_covers_the_truth_under_rotation_noise_bias() {
+    let trials = 120;
+    let mut inside = 0;
+    for seed in 0..trials {
+        let rec = Simulation {
+            poses: 1000,
+            cone_deg: 10.0,
+            rot_noise_deg: 0.1,
+            seed: 90_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let fit = robust::auto(&rec.poses, &RobustConfig::default()).unwrap();
+        assert!(fit.outliers.is_empty());
+        let cal = &fit.calibration;
+        let plain = pivotcal_core::Calibration::from_poses(&rec.poses).unwrap();
+        assert!(
+            (cal.tip.coords - plain.tip.coords).norm() < 1e-9,
+            "the plain answer"
+        );
+        let d = cal.tip.coords - rec.tip.coords;
+        let m2 = d.dot(&(cal.tip_covariance.try_inverse().unwrap() * d));
+        if m2 <= cal.tip_ellipsoid(0.95).radius_squared {
+            inside += 1;
+        }
+    }
+    let coverage = inside as f64 / trials as f64;
+    assert!((0.92..=0.99).contains(&coverage), "coverage {coverage}");
+}
