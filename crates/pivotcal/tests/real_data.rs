@@ -331,3 +331,72 @@ fn lsqr_real_frames_repeated_are_refused_with_exit_3() {
         assert_eq!(o.status.code(), Some(3), "{extra:?}: {}", stderr(&o));
     }
 }
+
+// ---------------------------------------------------------------------------------------
+// LSQRRecipes, NDI Vicra: examples/Data/pivotCalibrationDataWithOutliers.txt
+// ---------------------------------------------------------------------------------------
+
+/// A second recording of the same tool and divot with corrupted poses. It has no
+/// published result; the reference is the published CLEAN tip above (`LSQR_TIP`).
+const LSQR_OUTLIERS: &str = "lsqrrecipes/pivotCalibrationDataWithOutliers.txt";
+/// Published clean tip (`knownLSTranslations`) as numbers.
+const LSQR_CLEAN_TIP: [f64; 3] = [-17.7799, 1.1113, -156.865];
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+fn lsqr_outliers_calibrate(extra: &[&str]) -> serde_json::Value {
+    let p = real(LSQR_OUTLIERS);
+    let mut args = vec![
+        "calibrate",
+        p.to_str().unwrap(),
+        "--columns",
+        LSQR_COLUMNS,
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    json(&run(&args))
+}
+
+#[test]
+fn lsqr_outliers_file_is_the_source_bytes() {
+    let bytes = std::fs::read(real(LSQR_OUTLIERS)).unwrap();
+    // 480 rows of 182 characters plus CR LF: the 88320 characters the source reports.
+    assert_eq!(bytes.len(), 88320);
+    assert_eq!(bytes.split(|&b| b == b'\n').count(), 481);
+    assert!(bytes.starts_with(b"  7.2500000000000000e+000\t"));
+    assert!(bytes.ends_with(b"\t  7.1981300000000004e-001\t\r\n"));
+}
+
+/// Measured when written: default tip [-17.8996, 0.8657, -157.0939], 0.356 mm from the
+/// clean tip, 144 of 480 poses rejected (rows 336-479); `--robust none` gives
+/// [-46.708, 7.422, -160.318], 29.8 mm away.
+#[test]
+fn lsqr_outliers_default_recovers_the_published_clean_tip() {
+    let j = lsqr_outliers_calibrate(&[]);
+    assert_eq!(j["robust"], "auto");
+    assert_eq!(j["poses_total"], 480);
+    let tip = vec3(&j["tip"]);
+    let d = dist(tip, LSQR_CLEAN_TIP);
+    assert!(
+        d <= 0.5,
+        "default tip {tip:?} is {d} mm from the published clean tip {LSQR_CLEAN_TIP:?}"
+    );
+    let outliers = j["outliers"].as_array().expect("outliers array");
+    assert!(!outliers.is_empty(), "no poses rejected on corrupted data");
+    assert_eq!(
+        j["poses_used"].as_u64().unwrap() + outliers.len() as u64,
+        480
+    );
+
+    // The data really are corrupted: using every pose lands further away.
+    let plain = lsqr_outliers_calibrate(&["--robust", "none"]);
+    let plain_tip = vec3(&plain["tip"]);
+    let plain_d = dist(plain_tip, LSQR_CLEAN_TIP);
+    assert!(
+        plain_d > 0.5,
+        "--robust none tip {plain_tip:?} is only {plain_d} mm from the clean tip"
+    );
+    assert_eq!(plain["poses_used"], 480);
+}
