@@ -77,6 +77,21 @@ pub struct Pose<From: Frame, To: Frame> {
     frames: PhantomData<fn(From) -> To>,
 }
 
+impl PoseError {
+    /// What is wrong in a few words, without the numbers (for counting skipped poses by
+    /// reason).
+    pub fn summary(&self) -> &'static str {
+        match self {
+            PoseError::NonFinite(_) => "not a finite number",
+            PoseError::NotOrthonormal { .. } => "rotation not orthonormal",
+            PoseError::Reflection { .. } => "rotation is a reflection",
+            PoseError::QuaternionNorm { .. } => "quaternion norm not 1",
+            PoseError::BadBottomRow(..) => "bottom row not 0 0 0 1",
+            PoseError::WrongLength { .. } => "wrong number of values",
+        }
+    }
+}
+
 fn check_finite(values: impl IntoIterator<Item = f64>) -> Result<(), PoseError> {
     for v in values {
         if !v.is_finite() {

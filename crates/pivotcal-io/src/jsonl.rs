@@ -3,8 +3,9 @@
 //! `"status"`/`"valid"` (a string or boolean; not OK/valid/1/true is skipped).
 
 use crate::lines::{trim, LineReader, Row, RowParser, Span};
-use crate::{ReadError, Skipped};
+use crate::ReadError;
 use pivotcal_core::Pose;
+use pivotcal_core::SkipReason;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -48,8 +49,9 @@ impl RowParser for JsonlLayout {
             if !ok_value(s) {
                 return Row::Pose {
                     time: rec.time,
-                    pose: Err(Skipped {
-                        reason: format!("status {s}"),
+                    pose: Err(SkipReason::Status {
+                        tool: None,
+                        status: s.to_string(),
                     }),
                     reference: None,
                 };

@@ -38,7 +38,7 @@
 
 pub mod calfile;
 
-use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use pivotcal_core::{Pose, Reference, SkipReason, Tool, Tracker};
 use std::fmt;
 
 /// One pose as read from a recording.
@@ -55,19 +55,11 @@ pub struct PoseRecord {
     /// When a reference is read ([`ReadOptions::reference`]), this is also `Err` when the
     /// reference is unusable in this frame, so `pose.is_ok()` alone decides whether a
     /// frame is used.
-    pub pose: Result<Pose<Tool, Tracker>, Skipped>,
+    pub pose: Result<Pose<Tool, Tracker>, SkipReason>,
     /// The reference tool's pose in the same frame (row), when [`ReadOptions::reference`]
     /// names one; `None` otherwise. Always `Some(Ok(_))` when `pose` is `Ok` and a
     /// reference was asked for.
-    pub reference: Option<Result<Pose<Reference, Tracker>, Skipped>>,
-}
-
-/// Why a row that was read holds no usable pose. Such rows are skipped and counted, not
-/// errors.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Skipped {
-    /// Plain words, e.g. `status "INVALID"`, `tool missing`, `occluded`.
-    pub reason: String,
+    pub reference: Option<Result<Pose<Reference, Tracker>, SkipReason>>,
 }
 
 /// A problem with the input: exit code 2 in the CLI.
@@ -551,7 +543,7 @@ impl Recording {
 impl PoseRecord {
     /// The tool's pose in the reference's frame, `inverse(ReferenceToTracker) *
     /// ToolToTracker`, when a reference was read and both poses are usable.
-    pub fn relative(&self) -> Option<Result<Pose<Tool, Reference>, Skipped>> {
+    pub fn relative(&self) -> Option<Result<Pose<Tool, Reference>, SkipReason>> {
         let reference = self.reference.as_ref()?;
         Some(match (&self.pose, reference) {
             (Ok(tool), Ok(reference)) => Ok(reference.inverse() * *tool),

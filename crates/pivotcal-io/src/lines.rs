@@ -6,7 +6,8 @@
 //! out as borrowed slices (no per-line allocation). A byte range (`start..end`) lets
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
-use crate::{PoseRecord, ReadError, Skipped};
+use crate::{PoseRecord, ReadError};
+use pivotcal_core::SkipReason;
 use pivotcal_core::{Pose, Reference, Tool, Tracker};
 use std::fs::File;
 use std::io::{self, Read, Seek, SeekFrom};
@@ -144,8 +145,8 @@ pub(crate) enum Row {
     /// A record (usable or skipped).
     Pose {
         time: Option<f64>,
-        pose: Result<Pose<Tool, Tracker>, Skipped>,
-        reference: Option<Result<Pose<Reference, Tracker>, Skipped>>,
+        pose: Result<Pose<Tool, Tracker>, SkipReason>,
+        reference: Option<Result<Pose<Reference, Tracker>, SkipReason>>,
     },
     /// Bad input; the message says what is wrong (file and line are added).
     Error(String),

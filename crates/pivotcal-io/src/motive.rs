@@ -253,7 +253,6 @@ pub(crate) fn open(
         reference.as_ref().map(|r| complete[r].clone()),
         time,
         names,
-        "occluded (empty cells)",
         if reference.is_some() {
             tool.clone()
         } else {

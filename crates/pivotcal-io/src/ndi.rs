@@ -13,7 +13,8 @@
 
 use crate::lines::{show, trim, LineReader, Row, RowParser, Span};
 use crate::table::{split, status_ok, Delim};
-use crate::{ReadError, ReadOptions, Skipped};
+use crate::{ReadError, ReadOptions};
+use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
 use std::path::Path;
 
@@ -111,21 +112,22 @@ impl NdiLayout {
         want: &str,
         label: &str,
         bl: &[BlockRef],
-    ) -> Result<Result<Pose<F, Tracker>, Skipped>, String> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, String> {
         let f = &self.fields;
         let cell = |i: usize| -> &[u8] { trim(&line[f[i].0..f[i].1]) };
         let Some(b) = bl
             .iter()
             .find(|b| norm_port(&String::from_utf8_lossy(cell(b.start + 2))) == want)
         else {
-            return Ok(Err(Skipped {
-                reason: format!("{label}tool Port:{want} not in this row"),
+            return Ok(Err(SkipReason::Missing {
+                tool: Some(format!("Port:{want}")),
             }));
         };
         let status = cell(b.start + 4);
         if !status_ok(status) {
-            return Ok(Err(Skipped {
-                reason: format!("{label}status \"{}\"", show(status)),
+            return Ok(Err(SkipReason::Status {
+                tool: (!label.is_empty()).then(|| label.trim_end_matches(": ").to_string()),
+                status: show(status),
             }));
         }
         let mut v = [0.0; 7];

@@ -14,7 +14,8 @@
 //! soon as the next frame's first field is seen, so memory is O(1) in the frame count.
 
 use crate::lines::{show, trim, LineReader};
-use crate::{PoseRecord, ReadError, ReadOptions, Skipped};
+use crate::{PoseRecord, ReadError, ReadOptions};
+use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
 use std::path::Path;
 
@@ -165,17 +166,18 @@ impl PlusRecords {
         frame: usize,
         m: &Option<(usize, [f64; 16], usize)>,
         status: &Option<String>,
-    ) -> Result<Result<Pose<F, Tracker>, Skipped>, (usize, String)> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, (usize, String)> {
         if let Some(s) = status {
             if !crate::table::status_ok(s.as_bytes()) {
-                return Ok(Err(Skipped {
-                    reason: format!("{name} status \"{s}\""),
+                return Ok(Err(SkipReason::Status {
+                    tool: Some(name.to_string()),
+                    status: s.clone(),
                 }));
             }
         }
         let Some((line, m, n)) = m else {
-            return Ok(Err(Skipped {
-                reason: format!("no {name} transform in frame {frame}"),
+            return Ok(Err(SkipReason::Missing {
+                tool: Some(name.to_string()),
             }));
         };
         if *n != 16 {

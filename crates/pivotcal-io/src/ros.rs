@@ -121,7 +121,6 @@ pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Ope
         None,
         time,
         header,
-        "empty pose fields",
         String::new(),
         String::new(),
     );

@@ -7,7 +7,8 @@
 use crate::columns::{GroupCols, Header, PoseCols};
 use crate::fastrow::FastRow;
 use crate::lines::{parse_f64, show, trim, LineReader, Row, RowParser, Span};
-use crate::{ReadError, ReadOptions, Skipped};
+use crate::{ReadError, ReadOptions};
+use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, PoseError, Tracker};
 use std::path::Path;
 
@@ -153,8 +154,6 @@ pub(crate) struct RowLayout {
     pub time: Option<TimeCol>,
     /// Column names for messages (may be shorter than a row).
     pub names: Vec<String>,
-    /// Reason given when all pose cells of a tool are empty.
-    pub empty_reason: &'static str,
     /// Labels for the two tools in skip reasons.
     pub tool_label: String,
     pub reference_label: String,
@@ -183,7 +182,6 @@ impl RowLayout {
         reference: Option<GroupCols>,
         time: Option<TimeCol>,
         names: Vec<String>,
-        empty_reason: &'static str,
         tool_label: String,
         reference_label: String,
     ) -> RowLayout {
@@ -215,7 +213,6 @@ impl RowLayout {
             reference,
             time,
             names,
-            empty_reason,
             tool_label,
             reference_label,
             need,
@@ -264,19 +261,15 @@ impl RowLayout {
         line: &[u8],
         cols: &GroupCols,
         label: &str,
-    ) -> Result<Result<Pose<F, Tracker>, Skipped>, String> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, String> {
         if let Some(s) = cols.status {
             let (a, b) = self.fields[s];
             if !status_ok(&line[a..b]) {
-                let v = show(&line[a..b]);
-                let reason = if v.is_empty() {
-                    "empty status".to_string()
-                } else {
-                    format!("status \"{v}\"")
+                let reason = SkipReason::Status {
+                    tool: None,
+                    status: show(&line[a..b]),
                 };
-                return Ok(Err(Skipped {
-                    reason: with_label(label, reason),
-                }));
+                return Ok(Err(with_label(label, reason)));
             }
         }
         let mut vals = [0.0f64; 16];
@@ -306,7 +299,7 @@ impl RowLayout {
         vals: &mut [f64; 16],
         label: &str,
         build: impl Fn(&[f64]) -> Result<Pose<F, Tracker>, PoseError>,
-    ) -> Result<Result<Pose<F, Tracker>, Skipped>, String> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, String> {
         let mut empty = 0;
         for (k, &i) in idx.iter().enumerate() {
             match self.cell(line, i)? {
@@ -315,9 +308,7 @@ impl RowLayout {
             }
         }
         if empty == idx.len() {
-            return Ok(Err(Skipped {
-                reason: with_label(label, self.empty_reason.to_string()),
-            }));
+            return Ok(Err(with_label(label, SkipReason::Empty { tool: None })));
         }
         if empty > 0 {
             let missing: Vec<String> = idx
@@ -338,11 +329,11 @@ impl RowLayout {
     }
 }
 
-fn with_label(label: &str, reason: String) -> String {
+fn with_label(label: &str, reason: SkipReason) -> SkipReason {
     if label.is_empty() {
         reason
     } else {
-        format!("{label}: {reason}")
+        reason.for_tool(label)
     }
 }
 
@@ -696,7 +687,6 @@ pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Ope
         ref_cols,
         time,
         header.names,
-        "empty pose cells",
         if ref_cols_present(opts) {
             "tool".into()
         } else {

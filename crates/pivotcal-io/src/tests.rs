@@ -44,7 +44,7 @@ pub(crate) fn assert_pose(r: &PoseRecord, rot: [f64; 9], t: [f64; 3]) {
     let p = r
         .pose
         .as_ref()
-        .unwrap_or_else(|s| panic!("line {} skipped: {}", r.line, s.reason));
+        .unwrap_or_else(|s| panic!("line {} skipped: {}", r.line, s));
     let m = p.to_row_major_4x4();
     let got_r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
     for k in 0..9 {
@@ -250,9 +250,15 @@ fn status_rows_are_skipped_with_the_value() {
     assert_eq!(r.len(), 6);
     let ok: Vec<bool> = r.iter().map(|r| r.pose.is_ok()).collect();
     assert_eq!(ok, [true, false, true, false, true, false]);
-    assert_eq!(r[1].pose.as_ref().unwrap_err().reason, "status \"MISSING\"");
-    assert_eq!(r[3].pose.as_ref().unwrap_err().reason, "status \"0\"");
-    assert_eq!(r[5].pose.as_ref().unwrap_err().reason, "empty pose cells");
+    assert_eq!(
+        r[1].pose.as_ref().unwrap_err().to_string(),
+        "status \"MISSING\""
+    );
+    assert_eq!(r[3].pose.as_ref().unwrap_err().to_string(), "status \"0\"");
+    assert_eq!(
+        r[5].pose.as_ref().unwrap_err().to_string(),
+        "occluded (empty cells)"
+    );
     assert_eq!(
         r.iter().map(|r| r.index).collect::<Vec<_>>(),
         [0, 1, 2, 3, 4, 5]

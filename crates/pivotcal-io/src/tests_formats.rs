@@ -115,8 +115,8 @@ fn plus_metafile_single_tool_with_statuses() {
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(r[0].time, Some(10.0));
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
-        "StylusToTracker status \"INVALID\""
+        r[1].pose.as_ref().unwrap_err().to_string(),
+        "StylusToTracker: status \"INVALID\""
     );
     assert_eq!(r[2].index, 2);
     assert_eq!(r[2].time, Some(10.1));
@@ -162,12 +162,12 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
     assert_eq!(r.len(), 3);
     assert_relative(&r[0]);
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
-        "ReferenceToTracker status \"MISSING\""
+        r[1].pose.as_ref().unwrap_err().to_string(),
+        "ReferenceToTracker: status \"MISSING\""
     );
     assert_eq!(
-        r[2].pose.as_ref().unwrap_err().reason,
-        "StylusToTracker status \"MISSING\""
+        r[2].pose.as_ref().unwrap_err().to_string(),
+        "StylusToTracker: status \"MISSING\""
     );
     assert!(matches!(r[1].reference, Some(Err(_))));
 }
@@ -189,8 +189,8 @@ fn plus_nrrd_variant() {
     assert_eq!(r.len(), 2);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
-        "StylusToTracker status \"OUT_OF_VIEW\""
+        r[1].pose.as_ref().unwrap_err().to_string(),
+        "StylusToTracker: status \"OUT_OF_VIEW\""
     );
     assert_eq!(r[1].time, Some(0.6));
 }
@@ -280,7 +280,10 @@ fn ndi_two_tools_by_port_or_info() {
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_pose(&r[1], RZ90, [10.5, -3.0, -1500.0]);
-    assert_eq!(r[2].pose.as_ref().unwrap_err().reason, "status \"Missing\"");
+    assert_eq!(
+        r[2].pose.as_ref().unwrap_err().to_string(),
+        "status \"Missing\""
+    );
     assert_eq!((r[0].line, r[2].line), (2, 4));
 
     let r = all(&open(&f, &tool("8700449")).unwrap()).unwrap();
@@ -292,11 +295,11 @@ fn ndi_two_tools_by_port_or_info() {
     let r = all(&open(&f, &with_ref(None, "2")).unwrap()).unwrap();
     assert_relative(&r[0]);
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
+        r[1].pose.as_ref().unwrap_err().to_string(),
         "reference: status \"Missing\""
     );
     assert_eq!(
-        r[2].pose.as_ref().unwrap_err().reason,
+        r[2].pose.as_ref().unwrap_err().to_string(),
         "tool: status \"Missing\""
     );
 }
@@ -382,7 +385,7 @@ fn motive_rigid_bodies_units_and_occlusion() {
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(r[0].line, 9);
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
+        r[1].pose.as_ref().unwrap_err().to_string(),
         "occluded (empty cells)"
     );
     assert_eq!(r[2].time, Some(0.016667));
@@ -390,11 +393,11 @@ fn motive_rigid_bodies_units_and_occlusion() {
     let r = all(&open(&f, &with_ref(Some("Stylus"), "Phantom")).unwrap()).unwrap();
     assert_relative(&r[0]);
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
+        r[1].pose.as_ref().unwrap_err().to_string(),
         "Stylus: occluded (empty cells)"
     );
     assert_eq!(
-        r[2].pose.as_ref().unwrap_err().reason,
+        r[2].pose.as_ref().unwrap_err().to_string(),
         "Phantom: occluded (empty cells)"
     );
 
@@ -553,7 +556,7 @@ fn table_with_prefixed_reference_columns() {
     let r = all(&rec).unwrap();
     assert_relative(&r[0]);
     assert_eq!(
-        r[1].pose.as_ref().unwrap_err().reason,
+        r[1].pose.as_ref().unwrap_err().to_string(),
         "reference: status \"MISSING\""
     );
     let e = open(&f, &with_ref(None, "phantom")).unwrap_err();

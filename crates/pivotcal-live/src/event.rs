@@ -1,6 +1,6 @@
 //! What a live source reports: poses, and plain-words news about the connection.
 
-use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use pivotcal_core::{Pose, Reference, SkipReason, Tool, Tracker};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// One pose of the selected tool as it arrived.
@@ -55,7 +55,7 @@ pub enum LiveEvent {
         /// Device.
         device: String,
         /// Why.
-        reason: String,
+        reason: SkipReason,
     },
     /// Something the user should know (other devices seen, a message dropped for a CRC
     /// mismatch, an unusable layout).

@@ -7,7 +7,7 @@
 //! in a notice, so the user can pick explicitly.
 
 use crate::event::{LiveEvent, LivePose, PairedReference};
-use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use pivotcal_core::{Pose, Reference, SkipReason, Tool, Tracker};
 use std::collections::{BTreeSet, VecDeque};
 
 /// Default largest time gap between a tool pose and the reference pose it is paired
@@ -55,7 +55,7 @@ impl Selector {
         device: &str,
         time: f64,
         received: f64,
-        pose: Result<Pose<Tool, Tracker>, String>,
+        pose: Result<Pose<Tool, Tracker>, SkipReason>,
         out: &mut VecDeque<LiveEvent>,
     ) {
         if self.reference.as_deref() == Some(device) {
@@ -92,7 +92,7 @@ impl Selector {
             Err(reason) => {
                 out.push_back(LiveEvent::Skipped {
                     device: device.to_string(),
-                    reason,
+                    reason: reason.for_tool(device),
                 });
                 return;
             }
@@ -104,21 +104,21 @@ impl Selector {
                     pose: *r,
                     gap: (time - t).abs(),
                 }),
-                Some((t, _)) => {
+                Some(_) => {
                     out.push_back(LiveEvent::Skipped {
                         device: device.to_string(),
-                        reason: format!(
-                            "latest {name:?} pose is {:.3} s away (limit {:.3} s)",
-                            (time - t).abs(),
-                            self.max_gap
-                        ),
+                        reason: SkipReason::StaleReference {
+                            reference: name.clone(),
+                        },
                     });
                     return;
                 }
                 None => {
                     out.push_back(LiveEvent::Skipped {
                         device: device.to_string(),
-                        reason: format!("no valid {name:?} pose received yet"),
+                        reason: SkipReason::NoReference {
+                            reference: Some(name.clone()),
+                        },
                     });
                     return;
                 }
@@ -150,7 +150,16 @@ mod tests {
         s.offer("A", 0.0, 0.0, Ok(at(1.0)), &mut out);
         s.offer("B", 0.0, 0.0, Ok(at(2.0)), &mut out);
         s.offer("B", 0.0, 0.0, Ok(at(2.0)), &mut out);
-        s.offer("A", 0.0, 0.0, Err("status INVALID".into()), &mut out);
+        s.offer(
+            "A",
+            0.0,
+            0.0,
+            Err(SkipReason::Status {
+                tool: None,
+                status: "INVALID".into(),
+            }),
+            &mut out,
+        );
         let kinds: Vec<_> = out
             .iter()
             .map(|e| match e {
@@ -168,7 +177,7 @@ mod tests {
                 "notice true",
                 "pose A",
                 "notice true",
-                "skip status INVALID"
+                "skip A: status \"INVALID\""
             ]
         );
     }
@@ -191,7 +200,7 @@ mod tests {
         assert_eq!(q.to_array(), [1.0, 0.0, 0.0]);
         s.offer("S", 0.2, 0.0, Ok(at(11.0)), &mut out);
         assert!(
-            matches!(out.pop_front(), Some(LiveEvent::Skipped { reason, .. }) if reason.contains("0.200 s away"))
+            matches!(out.pop_front(), Some(LiveEvent::Skipped { reason, .. }) if matches!(reason, SkipReason::StaleReference { .. }))
         );
     }
 }

@@ -271,8 +271,14 @@ fn invalid_matrix_is_skipped_not_fatal() {
         })
         .collect();
     assert_eq!(reasons.len(), 2);
-    assert!(reasons[0].contains("not orthonormal"), "{reasons:?}");
-    assert!(reasons[1].contains("not a finite number"), "{reasons:?}");
+    assert!(
+        reasons[0].to_string().contains("not orthonormal"),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons[1].to_string().contains("not a finite number"),
+        "{reasons:?}"
+    );
 }
 
 #[test]

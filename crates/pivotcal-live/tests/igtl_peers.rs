@@ -205,7 +205,7 @@ fn pyigtl_calibration(header_version: &str, invalid_every: usize) {
     let expected = 300 - 300usize.checked_div(invalid_every).unwrap_or(0);
     assert_eq!(got.poses.len(), expected, "{:?}", got.notices());
     let skipped =
-        got.count(|e| matches!(e, LiveEvent::Skipped { reason, .. } if reason.contains("INVALID")));
+        got.count(|e| matches!(e, LiveEvent::Skipped { reason, .. } if reason.to_string().contains("INVALID")));
     assert_eq!(skipped, 300 - expected);
     let poses: Vec<_> = got.poses.iter().map(|p| p.pose).collect();
     let cal = calibrate(&poses);

@@ -13,8 +13,9 @@
 
 use crate::error::{CliError, CliResult};
 use nalgebra::{Matrix3, Vector3};
+use pivotcal_core::SkipReason;
 use pivotcal_core::{Accumulator, Frame, Pose, Reference, Tool, Tracker};
-use pivotcal_io::{PoseRecord, RecordIter, Recording, Skipped};
+use pivotcal_io::{PoseRecord, RecordIter, Recording};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
@@ -29,34 +30,31 @@ const SPOOL_RECORD: usize = 8 + 12 * 8;
 /// (`inverse(ReferenceToTracker) * ToolToTracker`, frame by frame).
 pub trait Select: Frame {
     /// The tool's pose in this frame, or why the record holds none.
-    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Self>, Skipped>;
+    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Self>, SkipReason>;
 
     /// The same, consuming the record (no copy of the pose on the hot path of pass 1).
-    fn take(rec: PoseRecord) -> Result<Pose<Tool, Self>, Skipped> {
+    fn take(rec: PoseRecord) -> Result<Pose<Tool, Self>, SkipReason> {
         Self::select(&rec)
     }
 }
 
 impl Select for Tracker {
     #[inline]
-    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Tracker>, Skipped> {
+    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Tracker>, SkipReason> {
         rec.pose.clone()
     }
 
     #[inline]
-    fn take(rec: PoseRecord) -> Result<Pose<Tool, Tracker>, Skipped> {
+    fn take(rec: PoseRecord) -> Result<Pose<Tool, Tracker>, SkipReason> {
         rec.pose
     }
 }
 
 impl Select for Reference {
     #[inline]
-    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Reference>, Skipped> {
-        rec.relative().unwrap_or_else(|| {
-            Err(Skipped {
-                reason: "no reference pose in this record".into(),
-            })
-        })
+    fn select(rec: &PoseRecord) -> Result<Pose<Tool, Reference>, SkipReason> {
+        rec.relative()
+            .unwrap_or(Err(SkipReason::NoReference { reference: None }))
     }
 }
 
@@ -152,7 +150,7 @@ fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<
         match W::take(rec) {
             Err(skip) => {
                 s.unused.push(index);
-                *s.skipped.entry(skip.reason).or_default() += 1;
+                *s.skipped.entry(skip.to_string()).or_default() += 1;
             }
             Ok(pose) => {
                 if dedupe && s.last_valid.is_some_and(|l| pose.is_exact_repeat_of(&l)) {

@@ -11,7 +11,7 @@ use super::encode_message;
 use super::reader::{Item, MessageReader, StreamError};
 use crate::event::{unix_now, LiveEvent};
 use crate::select::Selector;
-use pivotcal_core::Pose;
+use pivotcal_core::{Pose, SkipReason};
 use std::collections::{BTreeSet, VecDeque};
 use std::io::{self, Write};
 use std::net::{Shutdown, TcpStream, ToSocketAddrs};
@@ -133,15 +133,22 @@ impl IgtlClient {
                     header.time_seconds()
                 };
                 let status = transform_status(&body.metadata);
+                let invalid = |e: pivotcal_core::PoseError| SkipReason::InvalidPose {
+                    tool: None,
+                    problem: e.summary(),
+                };
                 let bad_status = |s: &Option<Result<(), String>>| match s {
-                    Some(Err(v)) => Some(format!("TransformStatus {v:?}")),
+                    Some(Err(v)) => Some(SkipReason::Status {
+                        tool: None,
+                        status: v.clone(),
+                    }),
                     _ => None,
                 };
                 match body.content {
                     Content::Transform(v) => {
                         let pose = match bad_status(&status) {
                             Some(reason) => Err(reason),
-                            None => pose_from_twelve(&v).map_err(|e| e.to_string()),
+                            None => pose_from_twelve(&v).map_err(invalid),
                         };
                         selector.offer(&header.device_name, time, received, pose, out);
                     }
@@ -151,12 +158,12 @@ impl IgtlClient {
                     } => {
                         let pose = match (bad_status(&status), quaternion) {
                             (Some(reason), _) => Err(reason),
-                            (None, None) => Err("POSITION message without orientation".to_string()),
+                            (None, None) => Err(SkipReason::NoOrientation { tool: None }),
                             (None, Some([x, y, z, w])) => Pose::from_quaternion(
                                 [position[0] as f64, position[1] as f64, position[2] as f64],
                                 [w as f64, x as f64, y as f64, z as f64],
                             )
-                            .map_err(|e| e.to_string()),
+                            .map_err(invalid),
                         };
                         selector.offer(&header.device_name, time, received, pose, out);
                     }
@@ -164,13 +171,8 @@ impl IgtlClient {
                         for e in elements {
                             let pose = match (bad_status(&status), e.kind) {
                                 (Some(reason), _) => Err(reason),
-                                (None, 3) => {
-                                    Err("TDATA 3D element (position only, no orientation)"
-                                        .to_string())
-                                }
-                                (None, _) => {
-                                    pose_from_twelve(&e.values).map_err(|err| err.to_string())
-                                }
+                                (None, 3) => Err(SkipReason::NoOrientation { tool: None }),
+                                (None, _) => pose_from_twelve(&e.values).map_err(invalid),
                             };
                             selector.offer(&e.name, time, received, pose, out);
                         }

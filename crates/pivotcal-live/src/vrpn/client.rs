@@ -14,7 +14,7 @@ use super::wire::{
 };
 use crate::event::{unix_now, LiveEvent};
 use crate::select::Selector;
-use pivotcal_core::Pose;
+use pivotcal_core::{Pose, SkipReason};
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::io::{self, ErrorKind, Read, Write};
 use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
@@ -390,8 +390,12 @@ impl VrpnClient {
                     return;
                 }
                 let [x, y, z, w] = pq.quaternion_xyzw;
-                let pose =
-                    Pose::from_quaternion(pq.position, [w, x, y, z]).map_err(|e| e.to_string());
+                let pose = Pose::from_quaternion(pq.position, [w, x, y, z]).map_err(|e| {
+                    SkipReason::InvalidPose {
+                        tool: None,
+                        problem: e.summary(),
+                    }
+                });
                 let received = unix_now();
                 let time = if h.seconds == 0 && h.microseconds == 0 {
                     received

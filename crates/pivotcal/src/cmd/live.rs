@@ -63,14 +63,6 @@ pub struct LiveSession {
     last_status: Instant,
 }
 
-fn bucket(reason: &str) -> String {
-    if reason.contains(" s away") {
-        "no reference pose within the time limit".into()
-    } else {
-        reason.to_string()
-    }
-}
-
 impl LiveSession {
     /// Opens `source` (not yet connected), installs Ctrl-C, and arms the time limit.
     pub fn open(
@@ -232,7 +224,7 @@ impl LiveSession {
             }
             LiveEvent::Notice(n) => self.say(&format!("note: {n}")),
             LiveEvent::Skipped { reason, .. } => {
-                *self.skipped.entry(bucket(reason)).or_default() += 1;
+                *self.skipped.entry(reason.to_string()).or_default() += 1;
                 self.skipped_indices.push(self.index);
                 self.index += 1;
             }
