@@ -2,6 +2,7 @@
 
 /// The data cannot determine a tip. Each variant says why, in words a user can act on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CalibrationError {
     /// Fewer poses than the method needs.
     #[error("only {found} usable pose(s); at least {needed} with different orientations are needed: record longer while rotating the tool about its tip")]
@@ -34,6 +35,18 @@ pub enum CalibrationError {
     /// The poses do not agree on any single tip (robust methods: no consensus).
     #[error("no consensus among the poses: {0}")]
     NoConsensus(String),
+    /// Two groups of poses agree on two different pivots: the tip moved to another divot.
+    #[error("two groups of poses agree on different pivots ({first} and {second} of {poses} poses, pivots {distance:.3} apart): was the tip moved to another divot?")]
+    TwoPivots {
+        /// Poses agreeing on the first pivot.
+        first: usize,
+        /// Poses agreeing on the second.
+        second: usize,
+        /// Poses in all.
+        poses: usize,
+        /// Distance between the two pivots (input units).
+        distance: f64,
+    },
     /// A numerical failure (for example a singular system that the motion checks did not
     /// catch).
     #[error("the least-squares system is numerically singular: {0}")]

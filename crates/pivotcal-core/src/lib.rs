@@ -48,6 +48,7 @@ pub mod skip;
 pub mod solution;
 pub mod sphere;
 pub mod spin;
+pub mod warning;
 pub mod weighted;
 
 pub use accumulator::Accumulator;
@@ -62,4 +63,5 @@ pub use robust::{AutoPass, MEstimator, RobustConfig, RobustFit};
 pub use simulate::{ReferenceMotion, SimulatedRecording, SimulatedReferenceRecording, Simulation};
 pub use skip::SkipReason;
 pub use solution::{one_step_stacked, Calibration, Ellipsoid, Solution};
+pub use warning::{RejectionRule, Remedy, Warning};
 pub use weighted::{corrected, weighted, WeightedFit};

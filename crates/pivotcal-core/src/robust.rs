@@ -40,6 +40,7 @@ use crate::noise::{NoiseEstimator, NoiseFit, NoiseModel};
 use crate::point::Point;
 use crate::pose::Pose;
 use crate::solution::{check_motion, Calibration, Solution};
+use crate::warning::{RejectionRule, Warning};
 use crate::weighted::{set_covariance, weighted_solve};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 use rand::{Rng, SeedableRng};
@@ -127,16 +128,14 @@ pub struct RobustFit<W: Frame> {
     pub calibration: Calibration<W>,
     /// 0-based indices of the poses not used, ascending.
     pub outliers: Vec<usize>,
-    /// Why those poses were rejected, in plain words (empty when none were).
-    pub reason: String,
+    /// The rule by which those poses were rejected (`None` when none were).
+    pub rule: Option<RejectionRule>,
     /// The distance limit used, when one applies to all poses (input units).
     pub threshold: Option<f64>,
     /// The noise model fitted to the poses used.
     pub noise: NoiseModel,
     /// Robust iterations (RANSAC hypotheses, IRLS or rejection rounds).
     pub iterations: usize,
-    /// The robust method's CLI name (`none`, `auto`, `ransac`, `irls`, `sigma3`).
-    pub robust: &'static str,
 }
 
 /// Builds a calibration of `solution` over the poses it used, with the covariance of
@@ -393,23 +392,21 @@ impl<W: Frame> AutoPass<W> {
             let b = v.fixed_rows::<3>(3).into_owned();
             let sd = fit.covariance.fixed_view::<3, 3>(3, 3).trace().sqrt();
             if b.norm() > 0.5 * sd {
-                cal.warnings.push(format!(
-                    "rotation noise ({:.3} deg) biases this least-squares tip by about {:.3} (its scatter is {:.3}); the uncertainty includes it, and --method corrected removes it",
-                    fit.model.rot_sd_deg(),
-                    b.norm(),
-                    sd
-                ));
+                cal.warnings.push(Warning::RotationBias {
+                    rot_sd_deg: fit.model.rot_sd_deg(),
+                    bias: b.norm(),
+                    scatter: sd,
+                });
             }
         }
         set_covariance(&mut cal, &cov);
         RobustFit {
             calibration: cal,
             outliers: Vec::new(),
-            reason: String::new(),
+            rule: None,
             threshold: None,
             noise: fit.model,
             iterations: 0,
-            robust: "auto",
         }
     }
 
@@ -423,9 +420,11 @@ impl<W: Frame> AutoPass<W> {
         poses: &[Pose<Tool, W>],
         config: &RobustConfig,
     ) -> Result<RobustFit<W>, CalibrationError> {
-        let mut fit = match ransac(poses, config) {
+        let fit = match ransac(poses, config) {
             Ok(fit) => fit,
-            Err(e @ CalibrationError::NoConsensus(_)) => return Err(e),
+            Err(e @ (CalibrationError::NoConsensus(_) | CalibrationError::TwoPivots { .. })) => {
+                return Err(e)
+            }
             // A degenerate subset while the whole recording solves: nothing to reject.
             Err(e) if self.suspects_slips() => return Err(e),
             Err(_) => return Ok(self.finish()),
@@ -433,7 +432,6 @@ impl<W: Frame> AutoPass<W> {
         if !has_gross_outliers(&fit, poses) {
             return Ok(self.finish());
         }
-        fit.robust = "auto";
         Ok(fit)
     }
 }
@@ -452,11 +450,7 @@ pub fn auto<W: Frame>(
     let sol = match sol {
         Ok(s) => s,
         // Degenerate over all poses: only a consensus subset could still calibrate.
-        Err(_) if poses.len() >= 6 => {
-            let mut fit = ransac(poses, config)?;
-            fit.robust = "auto";
-            return Ok(fit);
-        }
+        Err(_) if poses.len() >= 6 => return ransac(poses, config),
         Err(e) => return Err(e),
     };
     let mut pass = AutoPass::new(sol);
@@ -481,11 +475,10 @@ pub fn plain<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, Calibrat
     Ok(RobustFit {
         calibration: cal,
         outliers: Vec::new(),
-        reason: String::new(),
+        rule: None,
         threshold: None,
         noise: fit.model,
         iterations: 0,
-        robust: "none",
     })
 }
 
@@ -758,51 +751,46 @@ pub fn ransac<W: Frame>(
                 .filter(|&&i| distance(&t2, &p2, &poses[i]) <= lim2)
                 .count();
             if agree * 2 >= used && agree >= needed {
-                return Err(CalibrationError::NoConsensus(format!(
-                    "two groups of poses agree on different pivots ({used} and {agree} of {n} poses, pivots {:.3} apart): was the tip moved to another divot? Use --multi-pivot for such recordings",
-                    (p2 - sol.pivot.coords).norm()
-                )));
+                return Err(CalibrationError::TwoPivots {
+                    first: used,
+                    second: agree,
+                    poses: n,
+                    distance: (p2 - sol.pivot.coords).norm(),
+                });
             }
         }
     }
     let outliers = outlier_list(&inliers);
     let (mut cal, fit) = calibrate_subset(sol, poses, |i| inliers[i]);
-    let reason = if outliers.is_empty() {
-        String::new()
-    } else {
-        match config.threshold {
-            Some(t) => format!("tip-to-pivot distance above the threshold {t}"),
-            None => format!(
-                "tip-to-pivot distance beyond the {:.1}% limit of the fitted noise model (translation {:.3}, rotation {:.4} deg; inliers reach {:.3})",
-                INLIER_LEVEL * 100.0,
-                fit.model.trans_sd,
-                fit.model.rot_sd_deg(),
-                max_inlier
-            ),
-        }
-    };
-    if !outliers.is_empty() {
-        cal.warnings.push(format!(
-            "{} of {} poses rejected as outliers: {}",
-            outliers.len(),
-            n,
-            reason
-        ));
+    let rule = (!outliers.is_empty()).then(|| match config.threshold {
+        Some(threshold) => RejectionRule::Threshold { threshold },
+        None => RejectionRule::NoiseModel {
+            level: INLIER_LEVEL,
+            trans_sd: fit.model.trans_sd,
+            rot_sd_deg: fit.model.rot_sd_deg(),
+            max_inlier,
+        },
+    });
+    if let Some(rule) = &rule {
+        cal.warnings.push(Warning::Rejected {
+            rejected: outliers.len(),
+            total: n,
+            rule: rule.clone(),
+        });
     }
     Ok(RobustFit {
         calibration: cal,
         outliers,
-        reason,
+        rule,
         threshold: config.threshold,
         noise: fit.model,
         iterations: drawn,
-        robust: "ransac",
     })
 }
 
 fn no_consensus(agree: usize, n: usize, limit: f64) -> CalibrationError {
     CalibrationError::NoConsensus(format!(
-        "only {agree} of {n} poses agree on one pivot within {limit:.3}; the recording has too many slips (or several divots). Record again holding the tip firmly in one divot, or use --multi-pivot"
+        "only {agree} of {n} poses agree on one pivot within {limit:.3}; the recording has too many slips (or several divots). Record again holding the tip firmly in one divot"
     ))
 }
 
@@ -928,27 +916,21 @@ pub fn irls<W: Frame>(
     // samples, not 3m: the ellipsoid's radius takes the F quantile with m - 6 degrees of
     // freedom (as cluster-robust covariances do), which matters below ~100 poses.
     cal.dof = (m as usize).saturating_sub(6).max(1);
-    let reason = if outliers.is_empty() {
-        String::new()
-    } else {
-        format!("zero weight under Tukey's biweight (distance beyond {:.3} = 5 robust standard deviations)", 5.0 * sigma)
-    };
-    if !outliers.is_empty() {
-        cal.warnings.push(format!(
-            "{} of {} poses rejected as outliers: {}",
-            outliers.len(),
-            n,
-            reason
-        ));
+    let rule = (!outliers.is_empty()).then_some(RejectionRule::Tukey { limit: 5.0 * sigma });
+    if let Some(rule) = &rule {
+        cal.warnings.push(Warning::Rejected {
+            rejected: outliers.len(),
+            total: n,
+            rule: rule.clone(),
+        });
     }
     Ok(RobustFit {
         calibration: cal,
         outliers,
-        reason,
+        rule,
         threshold: Some(5.0 * sigma).filter(|_| estimator == MEstimator::Tukey),
         noise: fit.model,
         iterations,
-        robust: "irls",
     })
 }
 
@@ -1096,31 +1078,24 @@ pub fn sigma3<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, Calibra
     let mut cal = Calibration::new(sol, &stats);
     set_covariance(&mut cal, &(p6 * variance));
     let outliers = outlier_list(&inliers);
-    let reason = if outliers.is_empty() {
-        String::new()
-    } else {
-        "a coordinate residual 3 or more standard deviations from the mean (PLUS's rule)"
-            .to_string()
-    };
-    if !outliers.is_empty() {
-        cal.warnings.push(format!(
-            "{} of {} poses rejected as outliers: {}",
-            outliers.len(),
-            n,
-            reason
-        ));
+    let rule = (!outliers.is_empty()).then_some(RejectionRule::Sigma3);
+    if let Some(rule) = &rule {
+        cal.warnings.push(Warning::Rejected {
+            rejected: outliers.len(),
+            total: n,
+            rule: rule.clone(),
+        });
     }
     Ok(RobustFit {
         calibration: cal,
         outliers,
-        reason,
+        rule,
         threshold: None,
         noise: NoiseModel {
             trans_sd: variance.sqrt(),
             rot_sd: 0.0,
         },
         iterations,
-        robust: "sigma3",
     })
 }
 

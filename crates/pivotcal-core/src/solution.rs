@@ -7,6 +7,7 @@ use crate::frame::{Frame, Tool};
 use crate::motion::{self, canonical_sign, Motion};
 use crate::point::Point;
 use crate::pose::Pose;
+use crate::warning::Warning;
 use nalgebra::{DMatrix, Matrix3, Matrix6, SymmetricEigen, Vector3, Vector6};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
@@ -204,8 +205,8 @@ pub struct Calibration<W: Frame> {
     pub figures: ErrorFigures,
     /// The motion of the poses used.
     pub motion: Motion,
-    /// Warnings in plain words.
-    pub warnings: Vec<String>,
+    /// What the user should know about this answer.
+    pub warnings: Vec<Warning>,
 }
 
 impl<W: Frame> Calibration<W> {
@@ -278,40 +279,38 @@ impl<W: Frame> Calibration<W> {
         pose.rotation() * self.tip.coords + pose.translation() - self.pivot.coords
     }
 
-    fn motion_warnings(&self) -> Vec<String> {
+    fn motion_warnings(&self) -> Vec<Warning> {
         let mut w = Vec::new();
         let m = &self.motion;
         if m.spread_deg < motion::WARN_SPREAD_DEG {
-            w.push(format!(
-                "small orientation spread: the poses differ by only {:.1} deg RMS; rotate the tool 20-40 deg about its tip for a well-determined tip",
-                m.spread_deg
-            ));
+            w.push(Warning::SmallSpread {
+                spread_deg: m.spread_deg,
+            });
         }
         if m.direction_spread_deg[2] < motion::WARN_AXIS_DEG
             || m.direction_spread_deg[2] < m.direction_spread_deg[0] / 10.0
         {
             let a = m.weakest_direction();
             let (_, sd) = self.weakest_direction();
-            w.push(format!(
-                "one direction is poorly determined: the motion turned tool-frame direction [{:.3}, {:.3}, {:.3}] by only {:.1} deg RMS (others {:.1} deg); the tip's standard deviation is {:.3} in its weakest direction. Tilt the tool about axes across that direction",
-                a.x, a.y, a.z, m.direction_spread_deg[2], m.direction_spread_deg[0], sd
-            ));
+            w.push(Warning::WeakDirection {
+                axis: [a.x, a.y, a.z],
+                spread_deg: m.direction_spread_deg[2],
+                best_deg: m.direction_spread_deg[0],
+                sd,
+            });
         }
         let tip_length = self.tip.coords.norm();
         let ratio = self.figures.rms_distance / tip_length;
         if tip_length > 0.0 && ratio > LARGE_RESIDUAL_RATIO {
-            w.push(format!(
-                "large residuals: rms_distance {:.4} is {:.1}% of the tip offset ({:.4}); a tracker's noise gives a few tenths of a percent. The divot may have moved during the recording (if it sits on a tracked phantom or patient, calibrate in that reference's frame with --reference), the tip slipped, or the poses are not of one tool",
-                self.figures.rms_distance,
-                100.0 * ratio,
-                tip_length
-            ));
+            w.push(Warning::LargeResiduals {
+                rms_distance: self.figures.rms_distance,
+                tip_length,
+            });
         }
         if self.dof < 24 {
-            w.push(format!(
-                "only {} poses: the uncertainty estimate itself is rough (fewer than 10 poses)",
-                self.poses_used
-            ));
+            w.push(Warning::FewPoses {
+                poses: self.poses_used,
+            });
         }
         w
     }

@@ -79,7 +79,16 @@ fn two_equal_groups_are_refused_not_guessed() {
     let mut poses = a.poses.clone();
     poses.extend(&b.poses);
     match robust::ransac(&poses, &RobustConfig::default()) {
-        Err(CalibrationError::NoConsensus(msg)) => assert!(msg.contains("multi-pivot"), "{msg}"),
+        Err(CalibrationError::TwoPivots {
+            first,
+            second,
+            poses,
+            distance,
+        }) => {
+            assert_eq!(poses, 160);
+            assert!(first + second <= 160 && first.min(second) >= 60, "{first} {second}");
+            assert!((distance - 30.0).abs() < 1.0, "pivots {distance} apart");
+        }
         other => panic!(
             "expected a refusal, got {:?}",
             other.map(|f| f.calibration.tip)

@@ -11,10 +11,9 @@
 
 use nalgebra::Vector3;
 use pivotcal_core::crb::tip_bound;
-use pivotcal_core::robust::{self, MEstimator, RobustConfig};
 use pivotcal_core::solution::confidence_radius_squared;
-use pivotcal_core::sphere::{sphere_fit, SphereMethod};
-use pivotcal_core::{Calibration, CalibrationError, NoiseModel, Pose, Simulation, Tool, Tracker};
+use pivotcal_core::{NoiseModel, Pose, Simulation, Tool, Tracker};
+use pivotcal_engine::{Method as EngineMethod, Options, Poses, Report, Robust};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -89,33 +88,36 @@ impl Method {
         }
     }
 
-    /// Runs the method on a recording.
+    /// The engine's method and outlier handling for this row of the table.
+    pub fn choice(&self) -> (EngineMethod, Robust) {
+        match self {
+            Method::OneStep => (EngineMethod::OneStep, Robust::None),
+            Method::Auto => (EngineMethod::OneStep, Robust::Auto),
+            Method::Weighted => (EngineMethod::Weighted, Robust::Auto),
+            Method::Corrected => (EngineMethod::Corrected, Robust::Auto),
+            Method::TwoStep => (EngineMethod::TwoStep, Robust::Auto),
+            Method::Sphere => (EngineMethod::Sphere, Robust::Auto),
+            Method::Ransac => (EngineMethod::OneStep, Robust::Ransac),
+            Method::Irls => (EngineMethod::OneStep, Robust::Irls),
+            Method::Sigma3 => (EngineMethod::OneStep, Robust::Sigma3),
+        }
+    }
+
+    /// Calibrates a recording the way `pivotcal calibrate` does with this row's options
+    /// (the engine's [`pivotcal_engine::calibrate`], nothing else).
     pub fn calibrate(
         &self,
         poses: &[Pose<Tool, Tracker>],
         seed: u64,
-    ) -> Result<Calibration<Tracker>, CalibrationError> {
-        let config = RobustConfig {
+    ) -> Result<Report, pivotcal_engine::Error> {
+        let (method, robust) = self.choice();
+        let options = Options {
+            method,
+            robust,
             seed,
-            ..RobustConfig::default()
+            ..Options::default()
         };
-        match self {
-            Method::OneStep => Calibration::from_poses(poses),
-            Method::Auto => robust::auto(poses, &config).map(|f| f.calibration),
-            Method::Weighted => pivotcal_core::weighted(poses, None).map(|f| f.calibration),
-            Method::Corrected => robust::auto(poses, &config).and_then(|f| {
-                let kept: Vec<Pose<Tool, Tracker>> = (0..poses.len())
-                    .filter(|i| f.outliers.binary_search(i).is_err())
-                    .map(|i| poses[i])
-                    .collect();
-                pivotcal_core::corrected(&kept, None)
-            }),
-            Method::TwoStep => sphere_fit(poses, SphereMethod::TwoStep),
-            Method::Sphere => sphere_fit(poses, SphereMethod::Geometric),
-            Method::Ransac => robust::ransac(poses, &config).map(|f| f.calibration),
-            Method::Irls => robust::irls(poses, MEstimator::Tukey, &config).map(|f| f.calibration),
-            Method::Sigma3 => robust::sigma3(poses).map(|f| f.calibration),
-        }
+        pivotcal_engine::calibrate(&Poses::new("trial", poses), &options)
     }
 }
 
@@ -234,7 +236,7 @@ pub fn trial(
             };
             match (m.calibrate(&rec.poses, trial_index as u64), crb) {
                 (Ok(cal), Some(crb)) => {
-                    let e = cal.tip.coords - rec.tip.coords;
+                    let e = cal.tip - rec.tip.coords;
                     s.sum_sq = e.norm_squared();
                     s.sum_err = e;
                     s.crb_trace = crb;

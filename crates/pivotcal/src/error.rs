@@ -63,3 +63,56 @@ pub type CliResult<T> = Result<T, CliError>;
 pub fn write_error(path: &str, e: std::io::Error) -> CliError {
     CliError::input(format!("{path}: cannot write: {e}"))
 }
+
+impl From<pivotcal_engine::Error> for CliError {
+    fn from(e: pivotcal_engine::Error) -> Self {
+        use pivotcal_core::CalibrationError as C;
+        use pivotcal_engine::Error as E;
+        match e {
+            E::Read(e) => e.into(),
+            E::Options(o) => CliError::input(option_advice(&o)),
+            E::NoCalibration { ref source, .. } => {
+                let advice = match source {
+                    C::TwoPivots { .. } => {
+                        "; use --multi-pivot for recordings that visit several divots"
+                    }
+                    C::NoConsensus(_) => {
+                        "; or, if the tip visited several divots, use --multi-pivot"
+                    }
+                    C::SameOrientation { .. } | C::SingleAxis { .. } | C::TooFewPoses { .. } => "",
+                    _ => "",
+                };
+                CliError::no_calibration(format!("{e}{advice}"))
+            }
+            E::NoShaft { .. } => CliError::no_calibration(format!(
+                "{e}. Spin the tool about its shaft, tip in the divot, shaft held still"
+            )),
+            other => CliError::input(other.to_string()),
+        }
+    }
+}
+
+/// An option error in the CLI's own terms.
+fn option_advice(e: &pivotcal_engine::OptionError) -> String {
+    use pivotcal_engine::OptionError as O;
+    match e {
+        O::TrimWithMultiPivot => "--trim and --multi-pivot cannot be combined (--multi-pivot already cuts the motion between divots)".into(),
+        O::Threshold(t) => format!("--threshold {t}: must be a positive number"),
+        O::Noise { trans_sd, rot_sd_deg } => format!("--trans-noise {trans_sd} --rot-noise {rot_sd_deg}: must be positive numbers"),
+        O::Limit(l) => format!("--max-rms-distance {l}: must be a non-negative number"),
+        O::MultiPivotMethod(m) => format!("--multi-pivot solves by one-step least squares; --method {} does not apply", m.name()),
+        other => other.to_string(),
+    }
+}
+
+/// A warning's sentence with the CLI's advice for it, naming the flag that addresses it.
+pub fn warning_text(w: &pivotcal_core::Warning) -> String {
+    use pivotcal_core::Remedy;
+    let advice = match w.remedy() {
+        Some(Remedy::Reference) => " (calibrate in the reference's frame with --reference NAME)",
+        Some(Remedy::CorrectedMethod) => " (--method corrected)",
+        Some(Remedy::MultiPivot) => " (--multi-pivot)",
+        _ => "",
+    };
+    format!("{w}{advice}")
+}

@@ -1,7 +1,7 @@
 //! Input options shared by every subcommand that reads a recording.
 
 use crate::error::{CliError, CliResult};
-use pivotcal_io::{Format, ReadOptions, Recording};
+use pivotcal_io::{Format, ReadOptions};
 
 /// How to read the input recording.
 #[derive(clap::Args, Clone, Debug, Default)]
@@ -38,10 +38,5 @@ impl InputArgs {
             tool: self.tool.clone(),
             reference: self.reference.clone(),
         })
-    }
-
-    /// Opens the recording.
-    pub fn open(&self, path: &str) -> CliResult<Recording> {
-        Ok(Recording::open(path, &self.read_options()?)?)
     }
 }

@@ -10,7 +10,6 @@ mod cmd;
 mod error;
 mod input;
 mod output;
-mod pipeline;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -40,12 +39,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    // `calibrate --live` and `digitize --live` take no input file: parsed apart.
-    let result = match cmd::live::live_invocation() {
-        Some(result) => result,
-        None => run(Cli::parse()),
-    };
-    match result {
+    match run(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {
             eprintln!("pivotcal: error: {e}");

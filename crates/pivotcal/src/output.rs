@@ -1,83 +1,9 @@
-//! Printing results: the human table and the CONVENTIONS.md JSON object.
+//! Printing results: the human table and the JSON object (the engine's report).
 
-use crate::error::{write_error, CliError, CliResult};
-use pivotcal_core::{Calibration, Frame};
-use pivotcal_io::calfile::{matrix_json, CalibrationFile, EllipsoidJson};
+use crate::error::{warning_text, write_error, CliError, CliResult};
+use pivotcal_engine::{LimitFailure, MeanPoint, Report};
 use pivotcal_io::export::{self, OutFormat};
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
-
-/// Everything about a run that is not in the core's `Calibration`.
-pub struct RunInfo<'a> {
-    /// The input as named, with its detected format.
-    pub input: String,
-    /// Every pose read.
-    pub poses_total: usize,
-    /// Indices of poses read but not used.
-    pub outliers: Vec<usize>,
-    /// Unused poses by reason.
-    pub skipped: BTreeMap<String, usize>,
-    /// Estimator name.
-    pub method: &'a str,
-    /// Outlier handling name.
-    pub robust: &'a str,
-    /// Input units, where known.
-    pub units: Option<String>,
-    /// Warnings beyond the calibration's own.
-    pub warnings: Vec<String>,
-}
-
-/// The JSON object of CONVENTIONS.md (and the `--out` file).
-pub fn calibration_file<W: Frame>(cal: &Calibration<W>, info: &RunInfo) -> CalibrationFile {
-    let e = cal.tip_ellipsoid(0.95);
-    let (weak, weak_sd) = cal.weakest_direction();
-    let mut axes = [[0.0; 3]; 3];
-    for (k, axis) in axes.iter_mut().enumerate() {
-        let c = e.axes.column(k);
-        *axis = [c[0], c[1], c[2]];
-    }
-    let mut warnings = cal.warnings.clone();
-    warnings.extend(info.warnings.iter().cloned());
-    let finite = |x: f64| x.is_finite().then_some(x);
-    CalibrationFile {
-        tip: cal.tip.to_array(),
-        pivot: cal.pivot.to_array(),
-        tip_covariance: matrix_json(&cal.tip_covariance),
-        pivot_covariance: matrix_json(&cal.pivot_covariance),
-        poses_total: info.poses_total,
-        poses_used: cal.poses_used,
-        outliers: info.outliers.clone(),
-        rms_component: cal.figures.rms_component,
-        rms_distance: cal.figures.rms_distance,
-        mean_distance: cal.figures.mean_distance,
-        max_distance: cal.figures.max_distance,
-        method: info.method.to_string(),
-        robust: info.robust.to_string(),
-        units: info.units.clone(),
-        warnings,
-        frame: W::NAME.to_string(),
-        tip_ellipsoid: e
-            .semi_axes
-            .iter()
-            .all(|s| s.is_finite())
-            .then_some(EllipsoidJson {
-                level: e.level,
-                semi_axes: e.semi_axes,
-                axes,
-            }),
-        residual_variance: finite(cal.residual_variance),
-        orientation_spread_deg: Some(cal.motion.spread_deg),
-        weakest_direction: Some([weak.x, weak.y, weak.z]),
-        weakest_sd: finite(weak_sd),
-        skipped: info.skipped.clone(),
-        input: Some(info.input.clone()),
-        extra: Default::default(),
-    }
-}
-
-fn unit_suffix(units: &Option<String>) -> String {
-    units.as_ref().map(|u| format!(" {u}")).unwrap_or_default()
-}
 
 fn vec3(v: &[f64; 3], digits: usize) -> String {
     format!(
@@ -89,36 +15,51 @@ fn vec3(v: &[f64; 3], digits: usize) -> String {
     )
 }
 
+fn arr(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
 /// The short human-readable table.
-pub fn human(file: &CalibrationFile) -> String {
-    let u = unit_suffix(&file.units);
+pub fn human(r: &Report) -> String {
+    let u = r
+        .units
+        .as_ref()
+        .map(|u| format!(" {u}"))
+        .unwrap_or_default();
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "input            {}",
-        file.input.as_deref().unwrap_or("-")
-    );
+    let _ = writeln!(s, "input            {}", r.input.as_deref().unwrap_or("-"));
     let _ = writeln!(
         s,
         "method           {} (robust: {})",
-        file.method, file.robust
+        r.method.name(),
+        r.robust.name()
     );
     let _ = writeln!(
         s,
         "poses            {} used of {} read",
-        file.poses_used, file.poses_total
+        r.poses_used, r.poses_total
     );
-    for (reason, count) in &file.skipped {
+    for (reason, count) in &r.skipped {
         let _ = writeln!(s, "  not used       {count} ({reason})");
     }
-    let _ = writeln!(s, "{:<17}{}{u}", "tip (Tool)", vec3(&file.tip, 4));
+    if r.poses_rejected > 0 {
+        let _ = writeln!(
+            s,
+            "  not used       {} (rejected as outliers)",
+            r.poses_rejected
+        );
+    }
+    if r.poses_trimmed > 0 {
+        let _ = writeln!(s, "  not used       {} (motion cut away)", r.poses_trimmed);
+    }
+    let _ = writeln!(s, "{:<17}{}{u}", "tip (Tool)", vec3(&arr(&r.tip), 4));
     let _ = writeln!(
         s,
         "{:<17}{}{u}",
-        format!("pivot ({})", file.frame),
-        vec3(&file.pivot, 4)
+        format!("pivot ({:?})", r.frame),
+        vec3(&arr(&r.pivot), 4)
     );
-    if let Some(e) = &file.tip_ellipsoid {
+    if let Some(e) = &r.tip_ellipsoid {
         let _ = writeln!(
             s,
             "tip 95% ellipsoid semi-axes{u}, with tool-frame directions:"
@@ -137,145 +78,109 @@ pub fn human(file: &CalibrationFile) -> String {
             "tip 95% ellipsoid: not estimable (no residual degrees of freedom)"
         );
     }
-    let _ = writeln!(s, "rms_component    {:>12.4}{u}", file.rms_component);
-    let _ = writeln!(s, "rms_distance     {:>12.4}{u}", file.rms_distance);
-    let _ = writeln!(s, "mean_distance    {:>12.4}{u}", file.mean_distance);
-    let _ = writeln!(s, "max_distance     {:>12.4}{u}", file.max_distance);
-    if let Some(spread) = file.orientation_spread_deg {
+    let _ = writeln!(s, "rms_component    {:>12.4}{u}", r.rms_component);
+    let _ = writeln!(s, "rms_distance     {:>12.4}{u}", r.rms_distance);
+    let _ = writeln!(s, "mean_distance    {:>12.4}{u}", r.mean_distance);
+    let _ = writeln!(s, "max_distance     {:>12.4}{u}", r.max_distance);
+    if let Some(spread) = r.orientation_spread_deg {
         let _ = writeln!(
             s,
             "orientation spread {spread:.1} deg (root-mean-square angle from the mean orientation)"
         );
     }
-    if let (Some(d), Some(sd)) = (file.weakest_direction, file.weakest_sd) {
+    if let (Some(d), Some(sd)) = (r.weakest_direction, r.weakest_sd) {
         let _ = writeln!(
             s,
             "weakest direction [{:.4} {:.4} {:.4}] (tool frame): tip sd {:.4}{u}",
             d[0], d[1], d[2], sd
         );
     }
-    if let Some(d) = file.extra.get("shaft").and_then(|v| v.as_array()) {
-        let v: Vec<f64> = d.iter().filter_map(|x| x.as_f64()).collect();
-        if v.len() == 3 {
-            let sd = file.extra.get("shaft_sd_deg").and_then(|x| x.as_f64());
+    if let Some(sh) = &r.shaft {
+        let _ = writeln!(
+            s,
+            "shaft (Tool)     {} (unit vector; sd {:.3} deg)",
+            vec3(&arr(&sh.direction), 5),
+            sh.sd_deg
+        );
+    }
+    if let Some(mp) = &r.multi_pivot {
+        for d in &mp.pivot_distances {
             let _ = writeln!(
                 s,
-                "shaft (Tool)     {} (unit vector; sd {:.3} deg)",
-                vec3(&[v[0], v[1], v[2]], 5),
-                sd.unwrap_or(f64::NAN)
+                "distance pivot {} to pivot {} {:>10.4}{u}",
+                d.from, d.to, d.distance
             );
         }
     }
-    if let Some(ds) = file.extra.get("pivot_distances").and_then(|v| v.as_array()) {
-        for d in ds {
-            if let (Some(i), Some(j), Some(x)) =
-                (d["from"].as_u64(), d["to"].as_u64(), d["distance"].as_f64())
-            {
-                let _ = writeln!(s, "distance pivot {i} to pivot {j} {x:>10.4}{u}");
-            }
-        }
-    }
-    for w in &file.warnings {
-        let _ = writeln!(s, "warning: {w}");
+    for w in &r.warnings {
+        let _ = writeln!(s, "warning: {}", warning_text(w));
     }
     s
 }
 
-/// Welford mean and scatter of measured tip positions (`digitize --mean`, from a file
-/// or live): one point measured by holding the tip on it.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct MeanPoint {
-    n: u64,
-    mean: nalgebra::Vector3<f64>,
-    m2: nalgebra::Vector3<f64>,
-}
-
-impl MeanPoint {
-    /// Adds one measured point.
-    pub fn add(&mut self, p: &nalgebra::Vector3<f64>) {
-        self.n += 1;
-        let d = p - self.mean;
-        self.mean += d / self.n as f64;
-        self.m2 += d.component_mul(&(p - self.mean));
-    }
-
-    /// Points added.
-    pub fn len(&self) -> u64 {
-        self.n
-    }
-
-    /// The three report lines: mean point in `frame`, sd per axis, RMS distance from the
-    /// mean and the standard error of the mean.
-    pub fn report(&self, frame: &str, units: Option<&str>) -> String {
-        let n = self.n;
-        let u = units.map(|u| format!(" {u}")).unwrap_or_default();
-        let sd = if n > 1 {
-            (self.m2 / (n - 1) as f64).map(f64::sqrt)
-        } else {
-            nalgebra::Vector3::repeat(f64::NAN)
-        };
-        let m = &self.mean;
-        format!(
-            "mean point ({frame}) {:.4} {:.4} {:.4}{u}\n\
-             sd per axis       {:.4} {:.4} {:.4}{u}\n\
-             rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {n} poses\n",
-            m.x,
-            m.y,
-            m.z,
-            sd.x,
-            sd.y,
-            sd.z,
-            (self.m2.sum() / n.max(1) as f64).sqrt(),
-            (self.m2.sum() / ((n.max(2) - 1) as f64 * n.max(1) as f64)).sqrt()
-        )
-    }
+/// The three report lines of `digitize --mean`: mean point in `frame`, sd per axis,
+/// RMS distance from the mean and the standard error of the mean.
+pub fn mean_report(m: &MeanPoint, frame: &str, units: Option<&str>) -> String {
+    let u = units.map(|u| format!(" {u}")).unwrap_or_default();
+    let (c, sd) = (m.mean(), m.sd());
+    format!(
+        "mean point ({frame}) {:.4} {:.4} {:.4}{u}\n\
+         sd per axis       {:.4} {:.4} {:.4}{u}\n\
+         rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {} poses\n",
+        c.x,
+        c.y,
+        c.z,
+        sd.x,
+        sd.y,
+        sd.z,
+        m.rms_from_mean(),
+        m.standard_error(),
+        m.len()
+    )
 }
 
 /// The end of every calibration, from a file or live: save it (`--out`), print it
-/// (table, or JSON with `--json`), then check the user's limit (`--max-rms-distance`,
+/// (table, or JSON with `--json`), then check the user's limits (`--max-rms-distance`,
 /// exit 4 after printing, so the result is still seen).
 pub fn emit(
-    file: &CalibrationFile,
+    report: &Report,
     out: Option<&str>,
-    out_format: Option<&str>,
+    out_format: Option<OutFormat>,
     json: bool,
-    max_rms_distance: Option<f64>,
 ) -> CliResult<std::process::ExitCode> {
     use std::io::Write;
     if let Some(path) = out {
-        save(path, out_format, file)?;
+        save(path, out_format, report)?;
     }
     let text = if json {
-        file.to_json() + "\n"
+        report.to_json() + "\n"
     } else {
-        human(file)
+        human(report)
     };
     std::io::stdout()
         .write_all(text.as_bytes())
         .map_err(|e| write_error("stdout", e))?;
-    if let Some(limit) = max_rms_distance {
-        if file.rms_distance > limit {
-            return Err(CliError::limit(format!(
-                "rms_distance {:.4} exceeds --max-rms-distance {limit}",
-                file.rms_distance
-            )));
-        }
+    if let Some(f) = report.limit_failures.first() {
+        return Err(match f {
+            LimitFailure::RmsDistance { value, limit } => CliError::limit(format!(
+                "rms_distance {value:.4} exceeds --max-rms-distance {limit}"
+            )),
+            _ => CliError::limit("a limit failed".to_string()),
+        });
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
 
-/// Saves a calibration to `path` in the format named by `out_format`, else the one its
-/// extension names (`.json`, `.xml` PLUS device set, `.tfm` ITK / 3D Slicer, `.txt` 4x4
-/// matrix), else JSON (what `pivotcal digitize --calibration` reads back).
-pub fn save(path: &str, out_format: Option<&str>, file: &CalibrationFile) -> CliResult<()> {
-    let format = match out_format {
-        Some(name) => name
-            .parse::<OutFormat>()
-            .map_err(|e| CliError::input(format!("--out-format {name}: {e}")))?,
-        None => OutFormat::from_extension(std::path::Path::new(path)).unwrap_or(OutFormat::Json),
-    };
-    let text = export::render(format, file.tip, file.mean_distance, &plus_date_now())
-        .unwrap_or_else(|| file.to_json() + "\n");
+/// Saves a calibration to `path` in `format`, else the one its extension names
+/// (`.json`, `.xml` PLUS device set, `.tfm` ITK / 3D Slicer, `.txt` 4x4 matrix), else
+/// JSON (what `pivotcal digitize --calibration` reads back).
+pub fn save(path: &str, format: Option<OutFormat>, report: &Report) -> CliResult<()> {
+    let format = format
+        .or_else(|| OutFormat::from_extension(std::path::Path::new(path)))
+        .unwrap_or(OutFormat::Json);
+    let tip = [report.tip.x, report.tip.y, report.tip.z];
+    let text = export::render(format, tip, report.mean_distance, &plus_date_now())
+        .unwrap_or_else(|| report.to_json() + "\n");
     std::fs::write(path, text).map_err(|e| write_error(path, e))
 }
 

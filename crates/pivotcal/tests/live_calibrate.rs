@@ -169,6 +169,11 @@ fn calibrate_live_in_a_moving_reference_frame() {
         "--json",
         "--max-reconnects",
         "0",
+        // Every other tool pose is paired with a reference pose half a frame old while
+        // the reference moves, which splits the poses into two groups 0.8 mm apart:
+        // the default refuses that as two pivots; plain least squares averages them.
+        "--robust",
+        "none",
     ]);
     let out = run_bounded(cmd, Duration::from_secs(60));
     assert!(

@@ -127,15 +127,22 @@ fn without_reference_the_calibration_is_flagged_not_confident() {
         "{}",
         j["rms_distance"]
     );
-    let warned = j["warnings"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .any(|w| w.as_str().unwrap().contains("--reference"));
+    let warned = j["warnings"].as_array().unwrap().iter().any(|w| {
+        w.as_str()
+            .unwrap()
+            .contains("calibrate in that reference's frame")
+    });
     assert!(
         warned,
-        "no warning pointing at --reference: {}",
+        "no warning pointing at the reference: {}",
         j["warnings"]
+    );
+    // The table names the flag that does it.
+    let table = run(&["calibrate", csv.to_str().unwrap(), "--tool", "stylus"]);
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        text.contains("warning: large residuals") && text.contains("--reference NAME"),
+        "{text}"
     );
 }
 

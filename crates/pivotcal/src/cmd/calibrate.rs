@@ -1,33 +1,31 @@
-//! `pivotcal calibrate`: from a recording to a tip with its uncertainty.
+//! `pivotcal calibrate`: from a recording (or a live source) to a tip with its
+//! uncertainty. The calibration itself is the engine's; this module turns arguments into
+//! options and the report into output.
 
+use crate::cmd::live::{self, LiveArgs};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
-use crate::output::{calibration_file, emit, RunInfo};
-use crate::pipeline::{self, Select};
-use nalgebra::{Matrix3, Matrix6, Vector3};
-use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
-use pivotcal_core::segment;
-use pivotcal_core::sphere::{sphere_fit, SphereMethod};
-use pivotcal_core::spin;
-use pivotcal_core::{
-    Calibration, CalibrationError, NoiseModel, Pose, Reference, ResidualStats, Solution, Tool,
-    Tracker,
+use crate::output::emit;
+use pivotcal_core::{motion, NoiseModel};
+use pivotcal_engine::{
+    Duplicates, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Report, Robust,
 };
-use serde_json::json;
+use pivotcal_io::export::OutFormat;
 use std::io::Write;
 use std::process::ExitCode;
 
 /// Arguments of `pivotcal calibrate`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker (options: pivotcal calibrate --live SOURCE --help):\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
+    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker:\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --reference ReferenceToTracker\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nLive, the display shows the poses collected, the orientation coverage, the current tip with its 95% radius and the error figures; the run stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, and the answer is the same calibration as on a file of the poses received (the --record file).\n\nThe JSON keys, frames, figure names and exit codes are described in docs/conventions.md and docs/calibration.schema.json.\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
 )]
 pub struct Args {
     /// The recording (`-` for stdin; a directory of 4x4 matrix files also works).
-    pub input: String,
+    #[arg(required_unless_present = "live", conflicts_with = "live")]
+    pub input: Option<String>,
     #[command(flatten)]
     pub read: InputArgs,
-    /// Print one JSON object (CONVENTIONS.md schema) instead of the table.
+    /// Print one JSON object (docs/conventions.md) instead of the table.
     #[arg(long)]
     pub json: bool,
     /// Also save the result: by extension `.json` (what `pivotcal digitize
@@ -36,8 +34,8 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     pub out: Option<String>,
     /// Format of --out regardless of its extension: json, plus-xml, tfm, txt.
-    #[arg(long, value_name = "FORMAT", requires = "out")]
-    pub out_format: Option<String>,
+    #[arg(long, value_name = "FORMAT", requires = "out", value_parser = parse_out_format)]
+    pub out_format: Option<OutFormat>,
     /// Write one CSV row per pose: index, used, distance, residual x/y/z.
     #[arg(long, value_name = "FILE")]
     pub residuals: Option<String>,
@@ -52,12 +50,13 @@ pub struct Args {
     /// and rotation noise), corrected (one-step without the bias rotation noise gives
     /// narrow cones; outliers as --robust says), two-step or sphere (published
     /// comparison methods).
-    #[arg(long, default_value = "one-step", value_parser = ["one-step", "weighted", "corrected", "two-step", "sphere"])]
-    pub method: String,
+    #[arg(long, value_enum, default_value_t = Method::OneStep)]
+    pub method: Method,
     /// Outlier handling: auto (clean data: every pose, the plain answer; slips found:
-    /// RANSAC), none, ransac, irls (Tukey), sigma3 (PLUS's rule). Applies to one-step.
-    #[arg(long, default_value = "auto", value_parser = ["auto", "none", "ransac", "irls", "sigma3"])]
-    pub robust: String,
+    /// RANSAC), none, ransac, irls (Tukey), sigma3 (PLUS's rule). Applies to one-step
+    /// and corrected.
+    #[arg(long, value_enum, default_value_t = Robust::Auto)]
+    pub robust: Robust,
     /// Seed of the robust methods' random pose sets (same seed, same answer).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -88,442 +87,138 @@ pub struct Args {
     /// `shaft_sd_deg`) and puts Z of `tip_transform` along it (else along the tip).
     #[arg(long, value_name = "FILE")]
     pub spin: Option<String>,
+    #[command(flatten)]
+    pub live: LiveCalibrate,
 }
 
-/// Runs the subcommand: in the tracker frame, or with `--reference` in that tool's frame
-/// (the pivot is then in reference coordinates and the JSON says `"frame": "Reference"`).
-pub fn run(args: Args) -> CliResult<ExitCode> {
-    if args.read.reference.is_some() {
-        run_in::<Reference>(args)
-    } else {
-        run_in::<Tracker>(args)
-    }
+/// The live options of `calibrate`.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "Live (with --live SOURCE)")]
+pub struct LiveCalibrate {
+    /// Calibrate from a live source instead of a file:
+    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT]
+    /// (vrpn+tcp:// for TCP only, ?sensor=N).
+    #[arg(long, value_name = "SOURCE")]
+    pub live: Option<String>,
+    /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
+    /// (input units) and the coverage is sufficient.
+    #[arg(long, value_name = "X", requires = "live")]
+    pub until_ci: Option<f64>,
+    /// Coverage needed to stop: RMS rotation (degrees) seen by the worst-covered
+    /// tool-frame direction.
+    #[arg(long, value_name = "DEG", default_value_t = motion::WARN_AXIS_DEG, requires = "live")]
+    pub min_coverage: f64,
+    /// Stop after this many seconds.
+    #[arg(long, value_name = "S", requires = "live")]
+    pub seconds: Option<f64>,
+    /// Stop after this many poses.
+    #[arg(long, value_name = "N", requires = "live")]
+    pub poses: Option<u64>,
+    /// Save every pose received as a CSV, line by line as it arrives, to re-run the
+    /// calibration offline.
+    #[arg(long, value_name = "FILE", requires = "live")]
+    pub record: Option<String>,
+    #[command(flatten)]
+    pub conn: LiveArgs,
 }
 
-fn run_in<W: Select>(args: Args) -> CliResult<ExitCode> {
-    let recording = args.read.open(&args.input)?;
-    let scan = pipeline::scan::<W>(&recording, !args.keep_duplicates)?;
-    let solution = Solution::from_accumulator(&scan.acc).map_err(|e| {
-        CliError::no_calibration(format!(
-            "{}: cannot calibrate from {} usable pose(s) of {} read: {e}",
-            args.input,
-            scan.acc.len(),
-            scan.total
-        ))
-    })?;
+fn parse_out_format(s: &str) -> Result<OutFormat, String> {
+    s.parse()
+}
 
-    let mut extra = serde_json::Map::new();
-    let mut notes = Vec::new();
-    let (cal, rejected) = if args.multi_pivot || args.trim {
-        messy(&args, &recording, &scan, &mut extra, &mut notes)?
-    } else if args.method == "one-step" && args.robust == "none" {
-        let stats = match &args.residuals {
-            Some(path) => write_residuals(path, &recording, &scan, &solution, &[], |_| None)?,
-            None => {
-                let parts =
-                    pipeline::for_each_used(&recording, &scan, ResidualStats::new, |s, _, p| {
-                        s.add(&solution.residual(p));
-                    })?;
-                let mut total = ResidualStats::new();
-                parts.iter().for_each(|p| total.merge(p));
-                total
-            }
+impl Args {
+    /// The engine's options.
+    pub fn options(&self) -> CliResult<Options> {
+        let noise = match (self.trans_noise, self.rot_noise) {
+            (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
+            _ => None,
         };
-        (Calibration::new(solution, &stats), Vec::new())
-    } else {
-        let (cal, rejected) = estimate(&args, &recording, &scan, solution.clone())?;
-        if let Some(path) = &args.residuals {
-            let at = Solution {
-                tip: cal.tip,
-                pivot: cal.pivot,
-                ..solution
-            };
-            write_residuals(path, &recording, &scan, &at, &rejected, |_| None)?;
-        }
-        (cal, rejected)
-    };
-    tip_frame(&args, &cal, &mut extra)?;
-    let mut outliers = scan.unused.clone();
-    outliers.extend(&rejected);
-    outliers.sort_unstable();
-    outliers.dedup();
-
-    let info = RunInfo {
-        input: format!("{} ({})", args.input, recording.info().description),
-        poses_total: scan.total,
-        outliers,
-        skipped: scan.skipped.clone(),
-        method: if args.multi_pivot {
-            "multi-pivot"
-        } else {
-            &args.method
-        },
-        robust: if args.multi_pivot {
-            "none"
-        } else {
-            &args.robust
-        },
-        units: recording.info().units.clone(),
-        warnings: notes,
-    };
-    let mut file = calibration_file(&cal, &info);
-    file.extra.extend(extra);
-    if let Some(name) = &args.read.reference {
-        // Files pair the two tools by frame: both poses come from the same row (frame),
-        // so no time gap is ever bridged.
-        eprintln!(
-            "pivotcal: tool poses paired with the {name:?} pose of the same frame (row); largest time gap used 0 s"
-        );
-        file.extra.insert(
-            "reference_pairing".into(),
-            serde_json::json!({"reference": name, "rule": "same frame (row) of the file", "largest_gap_s": 0.0}),
-        );
+        let spin = self.spin.as_ref().map(|path| {
+            Ok::<_, CliError>(Input::File {
+                path: path.clone(),
+                read: self.read.read_options()?,
+            })
+        });
+        Ok(Options {
+            method: self.method,
+            robust: self.robust,
+            trim: self.trim,
+            multi_pivot: self.multi_pivot,
+            reference: self.read.reference.clone(),
+            spin: spin.transpose()?,
+            duplicates: if self.keep_duplicates {
+                Duplicates::Keep
+            } else {
+                Duplicates::Drop
+            },
+            threshold: self.threshold,
+            seed: self.seed,
+            noise,
+            limits: Limits {
+                max_rms_distance: self.max_rms_distance,
+            },
+        })
     }
-    emit(
-        &file,
-        args.out.as_deref(),
-        args.out_format.as_deref(),
-        args.json,
-        args.max_rms_distance,
-    )
 }
 
-/// Writes the `--residuals` CSV: `used` is 0 for poses not read as usable and for the
-/// `rejected` global indices (ascending: robust outliers, trimmed poses). `pivot_of`
-/// gives a pose's own pivot (multi-pivot), else the solution's is used.
-fn write_residuals<W: Select>(
+/// Runs the subcommand on a file, or live with `--live`.
+pub fn run(args: Args) -> CliResult<ExitCode> {
+    let mut options = args.options()?;
+    if let Some(source) = args.live.live.clone() {
+        return live::calibrate(&args, &source, &mut options);
+    }
+    let input = args.input.as_deref().unwrap_or("-");
+    let source = FileSource::open(input, &args.read.read_options()?)?;
+    let report = pivotcal_engine::calibrate(&source, &options)?;
+    finish(&args, &source, &report, &options)
+}
+
+/// The end of a calibration, from a file or live: the pairing note, the residuals file,
+/// then the output.
+pub fn finish(
+    args: &Args,
+    source: &dyn PoseSource,
+    report: &Report,
+    options: &Options,
+) -> CliResult<ExitCode> {
+    if let Some(p) = &report.reference_pairing {
+        match p.rule {
+            PairingRule::SameRow => eprintln!(
+                "pivotcal: tool poses paired with the {:?} pose of the same frame (row); largest time gap used 0 s",
+                p.reference
+            ),
+            _ => eprintln!(
+                "pivotcal: each pose paired with the latest {:?} pose no more than {} s away; largest gap used {:.4} s",
+                p.reference,
+                p.max_gap_s.unwrap_or(f64::NAN),
+                p.largest_gap_s
+            ),
+        }
+    }
+    if let Some(path) = &args.residuals {
+        write_residuals(path, source, report, options.duplicates)?;
+    }
+    emit(report, args.out.as_deref(), args.out_format, args.json)
+}
+
+/// Writes the `--residuals` CSV: `used` is 0 for records not used (skipped, rejected,
+/// trimmed); the distance and vector are given for every record holding a pose.
+fn write_residuals(
     path: &str,
-    recording: &pivotcal_io::Recording,
-    scan: &pipeline::Scan<W>,
-    solution: &Solution<W>,
-    rejected: &[usize],
-    pivot_of: impl Fn(&Pose<Tool, W>) -> Option<Vector3<f64>>,
-) -> CliResult<ResidualStats> {
+    source: &dyn PoseSource,
+    report: &Report,
+    duplicates: Duplicates,
+) -> CliResult<()> {
     let f = std::fs::File::create(path).map_err(|e| write_error(path, e))?;
     let mut w = std::io::BufWriter::new(f);
     writeln!(w, "index,used,distance,rx,ry,rz").map_err(|e| write_error(path, e))?;
-    let mut stats = ResidualStats::new();
-    let residual = |p: &Pose<Tool, W>| match pivot_of(p) {
-        Some(c) => p.rotation() * solution.tip.coords + p.translation() - c,
-        None => solution.residual(p),
-    };
-    pipeline::for_each_record(recording, scan, |i, rec, used| {
-        let used = used.filter(|_| rejected.binary_search(&i).is_err());
-        let line = match (&W::select(rec), used) {
-            (_, Some(p)) => {
-                let r = residual(p);
-                let d = stats.add(&r);
-                format!("{i},1,{d},{},{},{}", r.x, r.y, r.z)
-            }
-            (Ok(p), None) => {
-                let r = residual(p);
-                format!("{i},0,{},{},{},{}", r.norm(), r.x, r.y, r.z)
-            }
-            (Err(_), None) => format!("{i},0,,,,"),
+    pivotcal_engine::residuals::<CliError>(source, report, duplicates, |r| {
+        let used = u8::from(r.used);
+        let line = match r.vector {
+            Some(v) => format!("{},{used},{},{},{},{}", r.index, v.norm(), v.x, v.y, v.z),
+            None => format!("{},0,,,,", r.index),
         };
         writeln!(w, "{line}").map_err(|e| write_error(path, e))
     })?;
-    w.flush().map_err(|e| write_error(path, e))?;
-    Ok(stats)
-}
-
-/// The used poses in memory with their global input indices.
-type Loaded<W> = (Vec<usize>, Vec<Pose<Tool, W>>);
-
-/// The estimators beyond the seed's: `--robust auto` streams (pass 2 in O(1) memory)
-/// and loads the poses only when slips are suspected; the others load them. Returns the
-/// calibration and the global indices of the poses it rejected.
-fn estimate<W: Select>(
-    args: &Args,
-    recording: &pivotcal_io::Recording,
-    scan: &pipeline::Scan<W>,
-    solution: Solution<W>,
-) -> CliResult<(Calibration<W>, Vec<usize>)> {
-    let refuse = |e: CalibrationError| {
-        CliError::no_calibration(format!("{}: cannot calibrate: {e}", args.input))
-    };
-    let config = RobustConfig {
-        seed: args.seed,
-        threshold: args.threshold,
-        ..RobustConfig::default()
-    };
-    let load = || -> CliResult<Loaded<W>> {
-        let parts = pipeline::for_each_used(recording, scan, Vec::new, |v, i, p| v.push((i, *p)))?;
-        Ok(parts.into_iter().flatten().unzip())
-    };
-    if args.method == "one-step" && args.robust == "auto" {
-        let parts = pipeline::for_each_used(
-            recording,
-            scan,
-            || AutoPass::new(solution.clone()),
-            |s, _, p| {
-                s.add(p);
-            },
-        )?;
-        let mut parts = parts.into_iter();
-        let mut pass = parts
-            .next()
-            .unwrap_or_else(|| AutoPass::new(solution.clone()));
-        parts.for_each(|p| pass.merge(&p));
-        if !pass.needs_poses() {
-            return Ok((pass.finish().calibration, Vec::new()));
-        }
-        let (index, poses) = load()?;
-        let fit = pass.refine(&poses, &config).map_err(refuse)?;
-        let rejected = fit.outliers.iter().map(|&k| index[k]).collect();
-        return Ok((fit.calibration, rejected));
-    }
-    let (index, poses) = load()?;
-    let (cal, local) = fit_loaded(args, &poses, &config).map_err(refuse)?;
-    Ok((cal, local.iter().map(|&k| index[k]).collect()))
-}
-
-/// The chosen `--method` / `--robust` on poses in memory; returns the calibration and
-/// the indices (into `poses`) of the poses it rejected.
-fn fit_loaded<W: Select>(
-    args: &Args,
-    poses: &[Pose<Tool, W>],
-    config: &RobustConfig,
-) -> Result<(Calibration<W>, Vec<usize>), CalibrationError> {
-    let noise = match (args.trans_noise, args.rot_noise) {
-        (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
-        _ => None,
-    };
-    let fit = match (args.method.as_str(), args.robust.as_str()) {
-        ("weighted", _) => {
-            return Ok((
-                pivotcal_core::weighted(poses, noise)?.calibration,
-                Vec::new(),
-            ));
-        }
-        ("two-step", _) => return Ok((sphere_fit(poses, SphereMethod::TwoStep)?, Vec::new())),
-        ("sphere", _) => return Ok((sphere_fit(poses, SphereMethod::Geometric)?, Vec::new())),
-        (_, "ransac") => robust::ransac(poses, config),
-        (_, "irls") => robust::irls(poses, MEstimator::Tukey, config),
-        (_, "sigma3") => robust::sigma3(poses),
-        (_, "none") => robust::plain(poses).and_then(|mut f| {
-            // The seed's covariance, as in the streaming `--robust none` path.
-            let c = Calibration::from_poses(poses)?;
-            f.calibration.tip_covariance = c.tip_covariance;
-            f.calibration.pivot_covariance = c.pivot_covariance;
-            f.calibration.pivot_tip_covariance = c.pivot_tip_covariance;
-            Ok(f)
-        }),
-        _ => robust::auto(poses, config),
-    }?;
-    if args.method == "corrected" {
-        let kept: Vec<Pose<Tool, W>> = (0..poses.len())
-            .filter(|i| fit.outliers.binary_search(i).is_err())
-            .map(|i| poses[i])
-            .collect();
-        let mut cal = pivotcal_core::corrected(&kept, noise)?;
-        cal.warnings.extend(
-            fit.calibration
-                .warnings
-                .iter()
-                .filter(|w| w.contains("rejected"))
-                .cloned(),
-        );
-        return Ok((cal, fit.outliers));
-    }
-    Ok((fit.calibration, fit.outliers))
-}
-
-/// `--trim` and `--multi-pivot`: the recording in memory, cut into the stretches where
-/// the tip rests in a divot. Returns the calibration and the global indices not used
-/// (motion cut away, robust outliers), and fills the JSON extras and notes.
-fn messy<W: Select>(
-    args: &Args,
-    recording: &pivotcal_io::Recording,
-    scan: &pipeline::Scan<W>,
-    extra: &mut serde_json::Map<String, serde_json::Value>,
-    notes: &mut Vec<String>,
-) -> CliResult<(Calibration<W>, Vec<usize>)> {
-    let refuse = |e: CalibrationError| {
-        CliError::no_calibration(format!("{}: cannot calibrate: {e}", args.input))
-    };
-    let parts = pipeline::for_each_used(recording, scan, Vec::new, |v, i, p| v.push((i, *p)))?;
-    let (index, poses): Loaded<W> = parts.into_iter().flatten().unzip();
-    if args.trim {
-        let t = segment::trim(&poses).map_err(refuse)?;
-        let config = RobustConfig {
-            seed: args.seed,
-            threshold: args.threshold,
-            ..RobustConfig::default()
-        };
-        let (cal, local) = fit_loaded(args, &poses[t.first..=t.last], &config).map_err(refuse)?;
-        let mut rejected: Vec<usize> = index[..t.first].to_vec();
-        rejected.extend(local.iter().map(|&k| index[t.first + k]));
-        rejected.extend(&index[t.last + 1..]);
-        rejected.sort_unstable();
-        extra.insert(
-            "trimmed".into(),
-            json!({"before": t.before, "after": t.after, "first_kept": index[t.first], "last_kept": index[t.last]}),
-        );
-        notes.push(format!(
-            "trimmed {} pose(s) of motion before the pivoting and {} after it (kept poses {}-{})",
-            t.before, t.after, index[t.first], index[t.last]
-        ));
-        if let Some(path) = &args.residuals {
-            let at = solution_at(&cal);
-            write_residuals(path, recording, scan, &at, &rejected, |_| None)?;
-        }
-        return Ok((cal, rejected));
-    }
-    let mp = segment::multi_pivot(&poses).map_err(refuse)?;
-    let k = mp.pivots.len();
-    // One tip, one pivot per divot: the divots' centred sums add up, so the tip's
-    // covariance is sigma^2 (sum_k S_RR^k)^-1 and pivot k's is sigma^2 / n_k I +
-    // Rbar_k cov(tip) Rbar_k^T (the centred and mean parts are uncorrelated).
-    let mut accs: Vec<pivotcal_core::Accumulator<W>> = vec![pivotcal_core::Accumulator::new(); k];
-    let mut stats = ResidualStats::new();
-    let mut pivot_of = vec![usize::MAX; poses.len()];
-    for seg in &mp.segments {
-        for i in seg.first..=seg.last {
-            accs[seg.pivot].add(&poses[i]);
-            pivot_of[i] = seg.pivot;
-            let p = &poses[i];
-            stats.add(&(p.rotation() * mp.tip + p.translation() - mp.pivots[seg.pivot]));
-        }
-    }
-    let s_rr: Matrix3<f64> = accs.iter().map(|a| a.s_rr()).sum();
-    let used: usize = accs.iter().map(|a| a.len() as usize).sum();
-    let p_tip = s_rr.try_inverse().ok_or_else(|| {
-        refuse(CalibrationError::Singular(
-            "the rotation sums have no inverse".into(),
-        ))
-    })?;
-    let dof = (3 * used).saturating_sub(3 + 3 * k);
-    let sigma2 = if dof > 0 {
-        stats.sum_squares() / dof as f64
-    } else {
-        f64::NAN
-    };
-    let r0 = *accs[0].mean_rotation();
-    let mut unscaled = Matrix6::zeros();
-    unscaled
-        .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(Matrix3::identity() / accs[0].len() as f64 + r0 * p_tip * r0.transpose()));
-    unscaled
-        .fixed_view_mut::<3, 3>(0, 3)
-        .copy_from(&(r0 * p_tip));
-    unscaled
-        .fixed_view_mut::<3, 3>(3, 0)
-        .copy_from(&(p_tip * r0.transpose()));
-    unscaled.fixed_view_mut::<3, 3>(3, 3).copy_from(&p_tip);
-    let sol = Solution {
-        tip: pivotcal_core::Point::from_vector(mp.tip),
-        pivot: pivotcal_core::Point::from_vector(mp.pivots[0]),
-        unscaled_covariance: unscaled,
-        poses: used,
-        sum_squares: stats.sum_squares(),
-        motion: mp.motion.clone(),
-    };
-    let mut cal = Calibration::new(sol, &stats);
-    let cov = unscaled * sigma2;
-    cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
-    cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
-    cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(0, 3).into_owned();
-    cal.residual_variance = sigma2;
-    cal.dof = dof;
-    let rejected: Vec<usize> = mp.trimmed.iter().map(|&i| index[i]).collect();
-    let v3 = |v: &Vector3<f64>| json!([v.x, v.y, v.z]);
-    extra.insert(
-        "pivots".into(),
-        mp.pivots.iter().map(v3).collect::<Vec<_>>().into(),
-    );
-    extra.insert("pivot_poses".into(), json!(mp.pivot_poses));
-    extra.insert(
-        "pivot_distances".into(),
-        mp.distances
-            .iter()
-            .map(|&(i, j, d)| json!({"from": i, "to": j, "distance": d}))
-            .collect::<Vec<_>>()
-            .into(),
-    );
-    extra.insert(
-        "segments".into(),
-        mp.segments
-            .iter()
-            .map(|s| json!({"first": index[s.first], "last": index[s.last], "pivot": s.pivot}))
-            .collect::<Vec<_>>()
-            .into(),
-    );
-    notes.push(format!(
-        "{k} divot(s) in {} segment(s); {} pose(s) of motion between or around them not used",
-        mp.segments.len(),
-        rejected.len()
-    ));
-    if let Some(path) = &args.residuals {
-        let at = solution_at(&cal);
-        let centres = mp.pivots.clone();
-        let tip = mp.tip;
-        // A pose's own divot; for the motion between divots, the nearest one.
-        write_residuals(path, recording, scan, &at, &rejected, |p| {
-            let q = p.rotation() * tip + p.translation();
-            centres
-                .iter()
-                .min_by(|a, b| (*a - q).norm().total_cmp(&(*b - q).norm()))
-                .copied()
-        })?;
-    }
-    Ok((cal, rejected))
-}
-
-/// A solution at a calibration's tip and pivot (for the residuals file).
-fn solution_at<W: Select>(cal: &Calibration<W>) -> Solution<W> {
-    Solution {
-        tip: cal.tip,
-        pivot: cal.pivot,
-        unscaled_covariance: Matrix6::zeros(),
-        poses: cal.poses_used,
-        sum_squares: 0.0,
-        motion: cal.motion.clone(),
-    }
-}
-
-/// `tip_transform` (tool-to-tip frame, 4x4 row-major: tip-frame coordinates to tool
-/// coordinates, origin at the tip, Z along the shaft) and, with `--spin`, `shaft`.
-fn tip_frame<W: Select>(
-    args: &Args,
-    cal: &Calibration<W>,
-    extra: &mut serde_json::Map<String, serde_json::Value>,
-) -> CliResult<()> {
-    let tip = cal.tip.coords;
-    let shaft = match &args.spin {
-        Some(path) => {
-            let rec = args.read.open(path)?;
-            let scan = pipeline::scan::<W>(&rec, !args.keep_duplicates)?;
-            let parts = pipeline::for_each_used(&rec, &scan, Vec::new, |v, _, p| v.push(*p))?;
-            let poses: Vec<Pose<Tool, W>> = parts.into_iter().flatten().collect();
-            let s = spin::shaft(&poses, Some(&tip)).map_err(|e| {
-                CliError::no_calibration(format!(
-                    "{path}: cannot find the shaft: {e}. Spin the tool about its shaft, tip in the divot, shaft held still"
-                ))
-            })?;
-            let d = s.direction;
-            extra.insert("shaft".into(), json!([d.x, d.y, d.z]));
-            extra.insert(
-                "shaft_covariance".into(),
-                serde_json::to_value(pivotcal_io::calfile::matrix_json(&s.covariance))
-                    .expect("plain numbers"),
-            );
-            extra.insert("shaft_sd_deg".into(), json!(s.sd_deg));
-            extra.insert("shaft_spin_deg".into(), json!(s.spin_deg));
-            let angle = d.angle(&tip).to_degrees();
-            extra.insert("shaft_to_tip_deg".into(), json!(angle));
-            Some(d)
-        }
-        None => None,
-    };
-    if let Some(t) = spin::tip_transform(&tip, shaft.as_ref()) {
-        let r = t.rotation();
-        let o = t.translation();
-        let rows: Vec<serde_json::Value> = (0..3)
-            .map(|i| json!([r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]]))
-            .chain(std::iter::once(json!([0.0, 0.0, 0.0, 1.0])))
-            .collect();
-        extra.insert("tip_transform".into(), rows.into());
-    }
-    Ok(())
+    w.flush().map_err(|e| write_error(path, e))
 }

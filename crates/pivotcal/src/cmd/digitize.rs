@@ -1,10 +1,11 @@
-//! `pivotcal digitize`: the calibrated tool as a measuring device.
+//! `pivotcal digitize`: the calibrated tool as a measuring device, on a file or live.
 
+use crate::cmd::live::{self, LiveArgs};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
-use crate::output::MeanPoint;
-use crate::pipeline::Select;
-use pivotcal_core::{Point, Reference, Tool, Tracker};
+use crate::output::mean_report;
+use nalgebra::Vector3;
+use pivotcal_engine::{frame_name, FileSource, MeanPoint};
 use pivotcal_io::calfile::CalibrationFile;
 use std::io::Write;
 use std::process::ExitCode;
@@ -12,14 +13,15 @@ use std::process::ExitCode;
 /// Arguments of `pivotcal digitize`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  pivotcal digitize --calibration cal.json points.csv > tips.csv\n  pivotcal digitize --calibration cal.json --mean hold.csv\n  pivotcal digitize --calibration cal.json --reference Reference phantom.mha\n\nLive from a tracker (options: pivotcal digitize --live SOURCE --help):\n  pivotcal digitize --live igtl://localhost:18944/StylusToTracker --calibration cal.json\n  pivotcal digitize --live vrpn://Tracker0@localhost --calibration cal.json --mean --seconds 2"
+    after_help = "Examples:\n  pivotcal digitize --calibration cal.json points.csv > tips.csv\n  pivotcal digitize --calibration cal.json --mean hold.csv\n  pivotcal digitize --calibration cal.json --reference Reference phantom.mha\n\nLive from a tracker:\n  pivotcal digitize --live igtl://localhost:18944/StylusToTracker --calibration cal.json\n  pivotcal digitize --live vrpn://Tracker0@localhost --calibration cal.json --mean --seconds 2"
 )]
 pub struct Args {
     /// The calibration written by `pivotcal calibrate --out`.
     #[arg(long, value_name = "FILE")]
     pub calibration: String,
     /// The recording of poses (`-` for stdin).
-    pub input: String,
+    #[arg(required_unless_present = "live", conflicts_with = "live")]
+    pub input: Option<String>,
     #[command(flatten)]
     pub read: InputArgs,
     /// Print the mean tip position with its spread instead of one row per pose (hold
@@ -27,8 +29,28 @@ pub struct Args {
     #[arg(long)]
     pub mean: bool,
     /// Write the CSV here instead of stdout.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "live")]
     pub out: Option<String>,
+    #[command(flatten)]
+    pub live: LiveDigitize,
+}
+
+/// The live options of `digitize`.
+#[derive(clap::Args, Debug)]
+#[command(next_help_heading = "Live (with --live SOURCE)")]
+pub struct LiveDigitize {
+    /// Measure from a live source instead of a file:
+    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT].
+    #[arg(long, value_name = "SOURCE")]
+    pub live: Option<String>,
+    /// Stop after this many seconds.
+    #[arg(long, value_name = "S", requires = "live")]
+    pub seconds: Option<f64>,
+    /// Stop after this many poses.
+    #[arg(long, value_name = "N", requires = "live")]
+    pub poses: Option<u64>,
+    #[command(flatten)]
+    pub conn: LiveArgs,
 }
 
 /// Reads a calibration file, naming it in every error.
@@ -47,18 +69,15 @@ pub fn load_calibration(path: &str) -> CliResult<CalibrationFile> {
 /// (so a point measured twice while the phantom moves comes out the same).
 pub fn run(args: Args) -> CliResult<ExitCode> {
     let cal = load_calibration(&args.calibration)?;
-    if args.read.reference.is_some() {
-        digitize_in::<Reference>(&args, &cal)
-    } else {
-        digitize_in::<Tracker>(&args, &cal)
+    if let Some(source) = args.live.live.clone() {
+        return live::digitize(&args, &source, &cal);
     }
-}
-
-fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitCode> {
-    let tip = Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
-    let recording = args.read.open(&args.input)?;
-    eprintln!("pivotcal: tip positions in the {} frame", W::NAME);
-    let has_time = recording.info().has_time;
+    let input = args.input.as_deref().unwrap_or("-");
+    let in_reference = args.read.reference.is_some();
+    let source = FileSource::open(input, &args.read.read_options()?)?;
+    let frame = frame_name(in_reference);
+    eprintln!("pivotcal: tip positions in the {frame} frame");
+    let has_time = source.recording().info().has_time;
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let sink: Box<dyn Write> = match &args.out {
         Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
@@ -75,13 +94,12 @@ fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitC
     }
     let mut mean = MeanPoint::default();
     let mut skipped = 0usize;
-    for rec in recording.records()? {
-        let rec = rec?;
-        let Ok(pose) = W::select(&rec) else {
+    let tip = Vector3::from(cal.tip);
+    pivotcal_engine::tip_positions::<CliError>(&source, &tip, in_reference, |rec, p| {
+        let Some(p) = p else {
             skipped += 1;
-            continue;
+            return Ok(());
         };
-        let p = pose.transform_point(&tip).coords;
         if args.mean {
             mean.add(&p);
         } else if let (true, Some(t)) = (has_time, rec.time) {
@@ -91,18 +109,18 @@ fn digitize_in<W: Select>(args: &Args, cal: &CalibrationFile) -> CliResult<ExitC
         } else {
             writeln!(w, "{},{},{}", p.x, p.y, p.z).map_err(werr)?;
         }
-    }
+        Ok(())
+    })?;
     if skipped > 0 {
         eprintln!("pivotcal: {skipped} pose(s) not valid in the input were skipped");
     }
     if args.mean {
-        if mean.len() == 0 {
+        if mean.is_empty() {
             return Err(CliError::input(format!(
-                "{}: no valid pose to average",
-                args.input
+                "{input}: no valid pose to average"
             )));
         }
-        w.write_all(mean.report(W::NAME, cal.units.as_deref()).as_bytes())
+        w.write_all(mean_report(&mean, frame, cal.units.as_deref()).as_bytes())
             .map_err(werr)?;
     }
     w.flush().map_err(werr)?;

@@ -5,20 +5,17 @@
 //! session: Ctrl-C handling, a time limit, a progress line on stderr, and
 //! connection news in plain words.
 //!
-//! `calibrate` and `digitize` on files keep their own arguments; an invocation with
-//! `--live` is parsed here instead (see [`live_invocation`]), so the file commands need
-//! no optional input.
+//! The calibration itself is the engine's, on every pose received: the same answer as
+//! `pivotcal calibrate` gives on the `--record` file of the same run.
 
-use crate::cmd::digitize::load_calibration;
 use crate::error::{write_error, CliError, CliResult};
-use crate::output::{calibration_file, RunInfo};
-use clap::Parser;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pivotcal_core::{
-    motion, Accumulator, Calibration, Frame, Point, Pose, Reference, ResidualStats, Solution, Tool,
-    Tracker,
+    motion, Accumulator, Calibration, Frame, Pose, Reference, ResidualStats, SkipReason, Solution,
+    Tool, Tracker, Warning,
 };
-use pivotcal_live::{LiveEvent, LivePose, LiveSource, ReconnectPolicy, SourceSpec};
+use pivotcal_engine::{Options, PairingRule, Poses, ReferencePairing};
+use pivotcal_live::{LiveEvent, LiveSource, ReconnectPolicy, SourceSpec};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::Write;
@@ -37,10 +34,6 @@ pub struct LiveArgs {
     /// Seconds allowed for one connection attempt.
     #[arg(long, value_name = "S", default_value_t = 3.0)]
     pub connect_timeout: f64,
-    /// Pair each tool pose with the latest pose of this OpenIGTLink device (a moving
-    /// reference) and work in its frame; the same as `?reference=NAME` in the source.
-    #[arg(long, value_name = "NAME")]
-    pub reference: Option<String>,
 }
 
 /// A live source with its stop flag, Ctrl-C handler, time limit and progress line.
@@ -65,15 +58,21 @@ pub struct LiveSession {
 
 impl LiveSession {
     /// Opens `source` (not yet connected), installs Ctrl-C, and arms the time limit.
+    /// `reference` pairs each tool pose with the latest pose of that device, as
+    /// `?reference=NAME` in the source does.
     pub fn open(
         source: &str,
         args: &LiveArgs,
         seconds: Option<f64>,
         poses: Option<u64>,
+        reference: Option<&str>,
     ) -> CliResult<Self> {
-        let spec: SourceSpec = source
+        let mut spec: SourceSpec = source
             .parse()
             .map_err(|e: pivotcal_live::SourceError| CliError::input(e.to_string()))?;
+        if let Some(name) = reference {
+            set_reference(&mut spec, source, name)?;
+        }
         if !(args.connect_timeout.is_finite() && args.connect_timeout > 0.0) {
             return Err(CliError::input(format!(
                 "--connect-timeout {}: must be a positive number of seconds",
@@ -285,122 +284,78 @@ impl PoseCsv {
     }
 }
 
-/// `pivotcal calibrate --live`.
-#[derive(clap::Args, Debug)]
-#[command(
-    after_help = "Examples:\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live vrpn://Tracker0@hiball --until-ci 0.0005\n\nPivot the tool about its tip; the display shows the poses collected, the orientation coverage, the current tip with its 95% radius and the error figures. It stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, then prints the same result as `pivotcal calibrate FILE`.\n\nExit codes: 0 ok, 2 bad source or no poses, 3 the poses cannot give a calibration, 4 a --max-* limit failed."
-)]
-pub struct CalibrateLiveArgs {
-    /// The source: igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT].
-    #[arg(long, value_name = "SOURCE")]
-    pub live: String,
-    /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
-    /// (input units) and the coverage is sufficient.
-    #[arg(long, value_name = "MM")]
-    pub until_ci: Option<f64>,
-    /// Coverage needed to stop: RMS rotation (degrees) seen by the worst-covered
-    /// tool-frame direction.
-    #[arg(long, value_name = "DEG", default_value_t = motion::WARN_AXIS_DEG)]
-    pub min_coverage: f64,
-    /// Stop after this many seconds.
-    #[arg(long, value_name = "S")]
-    pub seconds: Option<f64>,
-    /// Stop after this many poses.
-    #[arg(long, value_name = "N")]
-    pub poses: Option<u64>,
-    /// Save the result as JSON (what `pivotcal digitize --calibration` reads).
-    #[arg(long, value_name = "FILE")]
-    pub out: Option<String>,
-    /// Also save every pose received as a CSV, to re-run the calibration offline.
-    #[arg(long, value_name = "FILE")]
-    pub record: Option<String>,
-    /// Print one JSON object instead of the table.
-    #[arg(long)]
-    pub json: bool,
-    /// Exit with code 4 if rms_distance exceeds this (input units).
-    #[arg(long, value_name = "X")]
-    pub max_rms_distance: Option<f64>,
-    #[command(flatten)]
-    pub conn: LiveArgs,
-}
-
-/// `pivotcal digitize --live`.
-#[derive(clap::Args, Debug)]
-#[command(
-    after_help = "Examples:\n  pivotcal digitize --live igtl://localhost/StylusToTracker --calibration cal.json > tips.csv\n  pivotcal digitize --live igtl://localhost/StylusToTracker --calibration cal.json --mean --seconds 3"
-)]
-pub struct DigitizeLiveArgs {
-    /// The source.
-    #[arg(long, value_name = "SOURCE")]
-    pub live: String,
-    /// The calibration written by `pivotcal calibrate --out`.
-    #[arg(long, value_name = "FILE")]
-    pub calibration: String,
-    /// Average the tip over the run (hold the tip on one point) instead of one line per pose.
-    #[arg(long)]
-    pub mean: bool,
-    /// Stop after this many seconds.
-    #[arg(long, value_name = "S")]
-    pub seconds: Option<f64>,
-    /// Stop after this many poses.
-    #[arg(long, value_name = "N")]
-    pub poses: Option<u64>,
-    #[command(flatten)]
-    pub conn: LiveArgs,
-}
-
-#[derive(Parser)]
-#[command(name = "pivotcal")]
-struct LiveCli {
-    #[command(subcommand)]
-    command: LiveCommand,
-}
-
-#[derive(clap::Subcommand)]
-enum LiveCommand {
-    /// Calibrate the tip while the user pivots the tool.
-    Calibrate(CalibrateLiveArgs),
-    /// Stream measured tip positions from a live source.
-    Digitize(DigitizeLiveArgs),
-}
-
-/// When the command line is `calibrate --live ...` or `digitize --live ...`, runs it.
-pub fn live_invocation() -> Option<CliResult<ExitCode>> {
-    let args: Vec<String> = std::env::args_os()
-        .map(|a| a.to_string_lossy().into_owned())
-        .collect();
-    let sub = args.get(1)?;
-    if sub != "calibrate" && sub != "digitize" {
-        return None;
+/// Pairs a source's tool poses with a reference device, as `?reference=NAME` does.
+fn set_reference(spec: &mut SourceSpec, source: &str, name: &str) -> CliResult<()> {
+    match spec {
+        SourceSpec::Igtl { reference, .. } => match reference {
+            Some(r) if r != name => Err(CliError::input(format!(
+                "{source}: --reference {name} and ?reference={r} in the source name different devices"
+            ))),
+            _ => {
+                *reference = Some(name.to_string());
+                Ok(())
+            }
+        },
+        _ => Err(CliError::input(format!(
+            "{source}: --reference applies to OpenIGTLink sources, which carry the reference's poses in the same stream; a VRPN tracker's sensors are separate streams"
+        ))),
     }
-    if !args[2..]
-        .iter()
-        .any(|a| a == "--live" || a.starts_with("--live="))
-    {
-        return None;
+}
+
+/// Refuses the file-reading options on a live source, saying why.
+fn refuse_file_options(args: &crate::input::InputArgs) -> CliResult<()> {
+    if args.format.is_some() {
+        return Err(CliError::input(
+            "--format applies to files; a live source's protocol is in its URL (igtl://, vrpn://)",
+        ));
     }
-    let cli = LiveCli::parse_from(&args);
-    Some(match cli.command {
-        LiveCommand::Calibrate(a) => calibrate(a),
-        LiveCommand::Digitize(a) => digitize(a),
-    })
+    if args.columns.is_some() {
+        return Err(CliError::input(
+            "--columns applies to text files; live poses carry their own layout",
+        ));
+    }
+    if args.tool.is_some() {
+        return Err(CliError::input(
+            "--tool applies to files; name a live source's device in its URL (igtl://HOST/DEVICE, vrpn://TRACKER@HOST?sensor=N)",
+        ));
+    }
+    Ok(())
 }
 
 /// Runs `calibrate --live`.
-pub fn calibrate(args: CalibrateLiveArgs) -> CliResult<ExitCode> {
-    if let Some(ci) = args.until_ci {
+pub fn calibrate(
+    args: &crate::cmd::calibrate::Args,
+    source: &str,
+    options: &mut Options,
+) -> CliResult<ExitCode> {
+    refuse_file_options(&args.read)?;
+    let live = &args.live;
+    if let Some(ci) = live.until_ci {
         if !(ci.is_finite() && ci > 0.0) {
             return Err(CliError::input(format!(
                 "--until-ci {ci}: must be a positive number"
             )));
         }
     }
-    let session = LiveSession::open(&args.live, &args.conn, args.seconds, args.poses)?;
+    let session = LiveSession::open(
+        source,
+        &live.conn,
+        live.seconds,
+        live.poses,
+        args.read.reference.as_deref(),
+    )?;
+    if let SourceSpec::Igtl {
+        reference: Some(name),
+        ..
+    } = session.spec()
+    {
+        options.reference = Some(name.clone());
+    }
     if session.has_reference() {
         session.say("calibrating in the reference frame (inverse(Reference) * Tool)");
-        calibrate_in::<Reference>(args, session, |p| p.in_reference())
+        calibrate_in::<Reference>(args, source, session, options)
     } else {
-        calibrate_in::<Tracker>(args, session, |p| Some(p.pose))
+        calibrate_in::<Tracker>(args, source, session, options)
     }
 }
 
@@ -444,43 +399,88 @@ fn display<W: Frame>(acc: &Accumulator<W>) -> (String, Option<(f64, f64)>) {
     }
 }
 
+/// A live tool pose exactly as the `--record` file holds it (translation and
+/// quaternion in shortest round-trip form, read back by the same conversion), so that
+/// the calibration of the poses received and that of the file are one.
+fn as_recorded<W: Frame>(pose: &Pose<Tool, W>) -> Pose<Tool, W> {
+    let t = pose.translation();
+    let q = pose.quaternion();
+    Pose::from_quaternion([t.x, t.y, t.z], [q.w, q.i, q.j, q.k]).unwrap_or(*pose)
+}
+
 fn calibrate_in<W: Frame>(
-    args: CalibrateLiveArgs,
+    args: &crate::cmd::calibrate::Args,
+    name: &str,
     mut session: LiveSession,
-    extract: impl Fn(&LivePose) -> Option<Pose<Tool, W>>,
+    options: &Options,
 ) -> CliResult<ExitCode> {
-    let mut record = args.record.as_deref().map(PoseCsv::create).transpose()?;
+    let live = &args.live;
+    let mut record = live.record.as_deref().map(PoseCsv::create).transpose()?;
     let mut acc = Accumulator::<W>::new();
-    let mut poses: Vec<Pose<Tool, W>> = Vec::new();
+    let mut poses = Poses::empty(name, "live");
+    let mut used = 0u64;
     let mut last_display = Instant::now() - Duration::from_secs(1);
     let mut reached = false;
     let mut largest_gap = 0.0f64;
     while let Some(event) = session.next() {
-        let LiveEvent::Pose(p) = &event else { continue };
-        let Some(pose) = extract(p) else { continue };
-        if let Some(r) = &p.reference {
-            largest_gap = largest_gap.max(r.gap);
-        }
-        if let Some(r) = &mut record {
-            r.write(p.time, &pose)?;
-        }
+        let p = match &event {
+            LiveEvent::Pose(p) => p,
+            LiveEvent::Skipped { reason, .. } => {
+                poses.push(None, Err(reason.clone()), None);
+                continue;
+            }
+            _ => continue,
+        };
+        let pose = match (p.in_reference(), session.has_reference()) {
+            (Some(r), _) => {
+                let r: Pose<Tool, Reference> = r;
+                // Calibrated as the engine pairs them: the record holds the relative
+                // pose, the engine gets both.
+                let rel = as_recorded(&r);
+                if let Some(rec) = &mut record {
+                    rec.write(p.time, &rel)?;
+                }
+                let reference = p.reference.as_ref().map(|r| r.pose);
+                largest_gap = largest_gap.max(p.reference.as_ref().map_or(0.0, |r| r.gap));
+                poses.push(Some(p.time), Ok(p.pose), reference.map(Ok));
+                let (q, t) = (rel.rotation(), rel.translation());
+                Pose::<Tool, W>::new(*q, *t).ok()
+            }
+            (None, true) => {
+                poses.push(
+                    Some(p.time),
+                    Err(SkipReason::NoReference { reference: None }),
+                    None,
+                );
+                continue;
+            }
+            (None, false) => {
+                let tool = as_recorded(&p.pose);
+                if let Some(rec) = &mut record {
+                    rec.write(p.time, &tool)?;
+                }
+                poses.push(Some(p.time), Ok(tool), None);
+                Pose::<Tool, W>::new(*tool.rotation(), *tool.translation()).ok()
+            }
+        };
+        let Some(pose) = pose else { continue };
         acc.add(&pose);
-        poses.push(pose);
-        session.progress(poses.len() as u64);
-        if args.poses.is_some_and(|n| poses.len() as u64 >= n) {
+        used += 1;
+        session.progress(used);
+        if live.poses.is_some_and(|n| used >= n) {
             session.stop();
             break;
         }
         // Solving is cheap (microseconds), but the display need not change faster than
         // the eye reads it.
         if last_display.elapsed() >= Duration::from_millis(100)
-            || args.until_ci.is_some() && poses.len().is_multiple_of(50)
+            || live.until_ci.is_some() && used.is_multiple_of(50)
         {
             last_display = Instant::now();
             let (line, state) = display(&acc);
             session.set_message(line);
-            if let (Some(limit), Some((r95, coverage))) = (args.until_ci, state) {
-                if poses.len() >= 30 && r95 < limit && coverage >= args.min_coverage {
+            if let (Some(limit), Some((r95, coverage))) = (live.until_ci, state) {
+                if used >= 30 && r95 < limit && coverage >= live.min_coverage {
                     reached = true;
                     session.stop();
                 }
@@ -488,85 +488,61 @@ fn calibrate_in<W: Frame>(
         }
     }
     let summary = session.finish();
-    if !poses.is_empty() {
-        eprintln!("pivotcal: final: {} poses {}", poses.len(), display(&acc).0);
+    if used > 0 {
+        eprintln!("pivotcal: while pivoting: {used} poses {}", display(&acc).0);
     }
-    eprintln!("pivotcal: {} pose(s) received{summary}", poses.len());
-    if poses.is_empty() {
+    eprintln!("pivotcal: {used} pose(s) received{summary}");
+    if used == 0 {
         return Err(CliError::input(format!(
-            "{}: no pose received{}",
-            args.live,
+            "{name}: no pose received{}",
             session
                 .last_problem()
                 .map(|p| format!(" ({p})"))
                 .unwrap_or_default()
         )));
     }
-    let solution = Solution::from_accumulator(&acc).map_err(|e| {
-        CliError::no_calibration(format!(
-            "{}: cannot calibrate from {} pose(s): {e}; pivot the tool more widely about its tip",
-            args.live,
-            poses.len()
-        ))
-    })?;
-    let cal = Calibration::with_residuals(solution, &poses);
-    let mut warnings = Vec::new();
-    if let (Some(limit), false) = (args.until_ci, reached) {
-        warnings.push(format!(
-            "stopped before the 95% radius went below --until-ci {limit} with sufficient coverage: the tip is {:.4} by its 95% radius",
-            cal.tip_ellipsoid(0.95).semi_axes[0]
-        ));
-    }
-    let mut skipped = session.skipped.clone();
-    let unpaired = session.index - session.skipped_indices.len() - poses.len();
-    if unpaired > 0 {
-        skipped.insert("no reference pose".into(), unpaired);
-    }
-    let info = RunInfo {
-        input: format!("{} (live)", args.live),
-        poses_total: session.index,
-        outliers: session.skipped_indices.clone(),
-        skipped,
-        method: "one-step",
-        robust: "none",
-        units: None,
-        warnings,
-    };
-    let mut file = calibration_file(&cal, &info);
     if let SourceSpec::Igtl {
-        reference: Some(name),
+        reference: Some(r),
         max_gap,
         ..
     } = session.spec()
     {
-        // The pairing rule and the largest time gap used (issue: moving reference).
-        eprintln!(
-            "pivotcal: each pose paired with the latest {name:?} pose no more than {max_gap} s away; largest gap used {largest_gap:.4} s"
-        );
-        file.extra.insert(
-            "reference_pairing".into(),
-            serde_json::json!({"reference": name, "rule": "latest reference pose in the same stream", "max_gap_s": max_gap, "largest_gap_s": largest_gap}),
-        );
+        poses.set_pairing(Some(ReferencePairing {
+            reference: r.clone(),
+            rule: PairingRule::Latest,
+            max_gap_s: Some(*max_gap),
+            largest_gap_s: largest_gap,
+        }));
     }
-    crate::output::emit(
-        &file,
-        args.out.as_deref(),
-        None,
-        args.json,
-        args.max_rms_distance,
-    )
+    let mut report = pivotcal_engine::calibrate(&poses, options)?;
+    if let (Some(target), false) = (live.until_ci, reached) {
+        let radius = report
+            .tip_ellipsoid
+            .as_ref()
+            .map_or(f64::NAN, |e| e.semi_axes[0]);
+        report
+            .warnings
+            .push(Warning::Unconverged { radius, target });
+    }
+    crate::cmd::calibrate::finish(args, &poses, &report, options)
 }
 
-/// Runs `digitize --live`.
-pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
-    let cal = load_calibration(&args.calibration)?;
-    let tip = Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
-    let mut session = LiveSession::open(&args.live, &args.conn, args.seconds, args.poses)?;
-    let want = if session.has_reference() {
-        Reference::NAME
-    } else {
-        Tracker::NAME
-    };
+/// Runs `digitize --live`: one tip position per pose, or their mean.
+pub fn digitize(
+    args: &crate::cmd::digitize::Args,
+    source: &str,
+    cal: &pivotcal_io::calfile::CalibrationFile,
+) -> CliResult<ExitCode> {
+    refuse_file_options(&args.read)?;
+    let tip = pivotcal_core::Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
+    let mut session = LiveSession::open(
+        source,
+        &args.live.conn,
+        args.live.seconds,
+        args.live.poses,
+        args.read.reference.as_deref(),
+    )?;
+    let want = pivotcal_engine::frame_name(session.has_reference());
     if cal.frame != want {
         session.say(&format!(
             "warning: the calibration's pivot is in the {} frame, the points are measured in the {want} frame",
@@ -580,7 +556,7 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         out.flush().map_err(werr)?;
     }
     let mut n = 0u64;
-    let mut mean = crate::output::MeanPoint::default();
+    let mut mean = pivotcal_engine::MeanPoint::default();
     while let Some(event) = session.next() {
         let LiveEvent::Pose(p) = &event else { continue };
         let point = match p.in_reference() {
@@ -590,7 +566,7 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         };
         n += 1;
         session.progress(n);
-        let last = args.poses.is_some_and(|k| n >= k);
+        let last = args.live.poses.is_some_and(|k| n >= k);
         if args.mean {
             mean.add(&point);
         } else {
@@ -606,8 +582,7 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
     eprintln!("pivotcal: {n} pose(s) received{summary}");
     if n == 0 {
         return Err(CliError::input(format!(
-            "{}: no pose received{}",
-            args.live,
+            "{source}: no pose received{}",
             session
                 .last_problem()
                 .map(|p| format!(" ({p})"))
@@ -615,7 +590,7 @@ pub fn digitize(args: DigitizeLiveArgs) -> CliResult<ExitCode> {
         )));
     }
     if args.mean {
-        out.write_all(mean.report(want, cal.units.as_deref()).as_bytes())
+        out.write_all(crate::output::mean_report(&mean, want, cal.units.as_deref()).as_bytes())
             .map_err(werr)?;
     }
     Ok(ExitCode::SUCCESS)

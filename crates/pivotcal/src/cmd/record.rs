@@ -24,13 +24,23 @@ pub struct Args {
     /// Stop after this many seconds.
     #[arg(long, value_name = "S")]
     pub seconds: Option<f64>,
+    /// Pair each tool pose with the latest pose of this OpenIGTLink device (a moving
+    /// reference) and record in its frame; the same as `?reference=NAME` in the source.
+    #[arg(long, value_name = "NAME")]
+    pub reference: Option<String>,
     #[command(flatten)]
     pub live: LiveArgs,
 }
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> CliResult<ExitCode> {
-    let mut session = LiveSession::open(&args.source, &args.live, args.seconds, args.poses)?;
+    let mut session = LiveSession::open(
+        &args.source,
+        &args.live,
+        args.seconds,
+        args.poses,
+        args.reference.as_deref(),
+    )?;
     let mut csv = PoseCsv::create(&args.out)?;
     if session.has_reference() {
         session.say("recording poses in the reference frame (inverse(Reference) * Tool)");

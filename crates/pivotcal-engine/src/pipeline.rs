@@ -11,17 +11,14 @@
 //! merge exactly. A repeat that straddles a chunk boundary is caught by holding back each
 //! chunk's first pose until the previous chunk's last pose is known.
 
-use crate::error::{CliError, CliResult};
+use crate::source::{PoseSource, Records};
+use crate::Error;
 use nalgebra::{Matrix3, Vector3};
-use pivotcal_core::SkipReason;
-use pivotcal_core::{Accumulator, Frame, Pose, Reference, Tool, Tracker};
-use pivotcal_io::{PoseRecord, RecordIter, Recording};
+use pivotcal_core::{Accumulator, Frame, Pose, Reference, SkipReason, Tool, Tracker};
+use pivotcal_io::PoseRecord;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
-
-/// Skip reason used for exact consecutive repeats.
-pub const DUPLICATE: &str = "duplicate of the previous pose";
 
 const SPOOL_RECORD: usize = 8 + 12 * 8;
 
@@ -68,7 +65,7 @@ pub struct Scan<W: Frame = Tracker> {
     /// Global indices of records read but not used, sorted.
     pub unused: Vec<usize>,
     /// Counts of unused records by reason.
-    pub skipped: BTreeMap<String, usize>,
+    pub skipped: BTreeMap<SkipReason, usize>,
     /// Whether exact consecutive repeats are dropped.
     pub dedupe: bool,
     chunks: Vec<ChunkSpool>,
@@ -91,7 +88,7 @@ struct ChunkScan<W: Frame> {
     acc: Accumulator<W>,
     records: usize,
     unused: Vec<usize>,
-    skipped: BTreeMap<String, usize>,
+    skipped: BTreeMap<SkipReason, usize>,
     first_valid: Option<(usize, Pose<Tool, W>)>,
     last_valid: Option<Pose<Tool, W>>,
     spool: Option<File>,
@@ -114,23 +111,28 @@ fn encode<W: Frame>(index: usize, pose: &Pose<Tool, W>, out: &mut [u8; SPOOL_REC
     }
 }
 
-fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> (usize, Pose<Tool, W>) {
+fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> Option<(usize, Pose<Tool, W>)> {
     let f = |k: usize| f64::from_le_bytes(buf[8 + 8 * k..16 + 8 * k].try_into().expect("8 bytes"));
     let index = u64::from_le_bytes(buf[..8].try_into().expect("8 bytes")) as usize;
     let r = Matrix3::from_column_slice(&[f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8)]);
     let t = Vector3::new(f(9), f(10), f(11));
-    // The exact bits of a pose validated when it was read in pass 1.
-    let pose = Pose::from_validated_parts(r, t);
-    (index, pose)
+    // The exact bits of a pose validated when it was read in pass 1, validated again
+    // (a spool is a file, and the type promises a rotation).
+    Pose::new(r, t).ok().map(|pose| (index, pose))
 }
 
-fn spool_error(e: std::io::Error) -> CliError {
-    CliError::input(format!("temporary spool file: {e}"))
+fn spool_error(e: std::io::Error) -> Error {
+    Error::Spool(e)
 }
 
-fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<W>> {
-    let mut writer = tempfile::tempfile()
-        .ok()
+fn scan_chunk<W: Select>(
+    iter: Records<'_>,
+    dedupe: bool,
+    spool: bool,
+) -> Result<ChunkScan<W>, Error> {
+    let mut writer = spool
+        .then(|| tempfile::tempfile().ok())
+        .flatten()
         .map(|f| BufWriter::with_capacity(1 << 20, f));
     let mut s = ChunkScan {
         acc: Accumulator::new(),
@@ -150,12 +152,12 @@ fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<
         match W::take(rec) {
             Err(skip) => {
                 s.unused.push(index);
-                *s.skipped.entry(skip.to_string()).or_default() += 1;
+                *s.skipped.entry(skip).or_default() += 1;
             }
             Ok(pose) => {
                 if dedupe && s.last_valid.is_some_and(|l| pose.is_exact_repeat_of(&l)) {
                     s.unused.push(index);
-                    *s.skipped.entry(DUPLICATE.to_string()).or_default() += 1;
+                    *s.skipped.entry(SkipReason::Duplicate).or_default() += 1;
                 } else {
                     if s.first_valid.is_none() {
                         s.first_valid = Some((index, pose));
@@ -181,12 +183,15 @@ fn scan_chunk<W: Select>(iter: RecordIter, dedupe: bool) -> CliResult<ChunkScan<
 }
 
 /// Pass 1 in frame `W`: reads the whole recording.
-pub fn scan<W: Select>(recording: &Recording, dedupe: bool) -> CliResult<Scan<W>> {
-    let parts = recording.chunks(threads())?;
-    let results: Vec<CliResult<ChunkScan<W>>> = std::thread::scope(|scope| {
+pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>, Error> {
+    // Poses in memory are read in one part: threads cost more than they save there
+    // (the accuracy validation runs a million small calibrations).
+    let spool = !source.cheap_to_reread();
+    let parts = source.parts(if spool { threads() } else { 1 })?;
+    let results: Vec<Result<ChunkScan<W>, Error>> = std::thread::scope(|scope| {
         let handles: Vec<_> = parts
             .into_iter()
-            .map(|it| scope.spawn(move || scan_chunk::<W>(it, dedupe)))
+            .map(|it| scope.spawn(move || scan_chunk::<W>(it, dedupe, spool)))
             .collect();
         handles
             .into_iter()
@@ -209,7 +214,7 @@ pub fn scan<W: Select>(recording: &Recording, dedupe: bool) -> CliResult<Scan<W>
         if let Some((i, p)) = c.first_valid {
             if dedupe && prev_valid.is_some_and(|l| p.is_exact_repeat_of(&l)) {
                 unused.push(i);
-                *out.skipped.entry(DUPLICATE.to_string()).or_default() += 1;
+                *out.skipped.entry(SkipReason::Duplicate).or_default() += 1;
                 skip_first = true;
             } else {
                 out.acc.add(&p);
@@ -239,14 +244,14 @@ pub fn scan<W: Select>(recording: &Recording, dedupe: bool) -> CliResult<Scan<W>
 /// state per chunk (returned in input order, for the caller to merge). Reads the spool
 /// of pass 1; re-reads the input only if no spool could be written.
 pub fn for_each_used<S: Send, W: Select>(
-    recording: &Recording,
+    source: &dyn PoseSource,
     scan: &Scan<W>,
     make: impl Fn() -> S + Sync,
     visit: impl Fn(&mut S, usize, &Pose<Tool, W>) + Sync,
-) -> CliResult<Vec<S>> {
+) -> Result<Vec<S>, Error> {
     if scan.chunks.iter().any(|c| c.file.is_none()) {
         let mut state = make();
-        for_each_record(recording, scan, |idx, _, pose| {
+        for_each_record::<W, Error>(source, scan.dedupe, |idx, _, pose| {
             if let Some(p) = pose {
                 visit(&mut state, idx, p);
             }
@@ -256,7 +261,7 @@ pub fn for_each_used<S: Send, W: Select>(
     }
     let make = &make;
     let visit = &visit;
-    let results: Vec<CliResult<S>> = std::thread::scope(|scope| {
+    let results: Vec<Result<S, Error>> = std::thread::scope(|scope| {
         let handles: Vec<_> = scan
             .chunks
             .iter()
@@ -272,7 +277,12 @@ pub fn for_each_used<S: Send, W: Select>(
                         if k == 0 && chunk.skip_first {
                             continue;
                         }
-                        let (local, pose) = decode(&buf);
+                        let (local, pose) = decode(&buf).ok_or_else(|| {
+                            spool_error(std::io::Error::new(
+                                std::io::ErrorKind::InvalidData,
+                                "a spooled pose no longer validates",
+                            ))
+                        })?;
                         visit(&mut state, chunk.offset + local, &pose);
                     }
                     Ok(state)
@@ -289,24 +299,28 @@ pub fn for_each_used<S: Send, W: Select>(
 
 /// Sequential pass over every record in input order: `visit(global_index, record,
 /// used_pose)`, where `used_pose` is `None` for records not used.
-pub fn for_each_record<W: Select>(
-    recording: &Recording,
-    scan: &Scan<W>,
-    mut visit: impl FnMut(usize, &PoseRecord, Option<&Pose<Tool, W>>) -> CliResult<()>,
-) -> CliResult<()> {
+pub fn for_each_record<W: Select, E: From<Error>>(
+    source: &dyn PoseSource,
+    dedupe: bool,
+    mut visit: impl FnMut(usize, &PoseRecord, Option<&Pose<Tool, W>>) -> Result<(), E>,
+) -> Result<(), E> {
     let mut last: Option<Pose<Tool, W>> = None;
-    for (i, rec) in recording.records()?.enumerate() {
-        let rec = rec?;
-        let selected = W::select(&rec);
-        let used = match &selected {
-            Ok(pose) => {
-                let dup = scan.dedupe && last.is_some_and(|l| pose.is_exact_repeat_of(&l));
-                last = Some(*pose);
-                (!dup).then_some(pose)
-            }
-            Err(_) => None,
-        };
-        visit(i, &rec, used)?;
+    let mut index = 0;
+    for part in source.parts(1).map_err(E::from)? {
+        for rec in part {
+            let rec = rec.map_err(|e| E::from(Error::Read(e)))?;
+            let selected = W::select(&rec);
+            let used = match &selected {
+                Ok(pose) => {
+                    let dup = dedupe && last.is_some_and(|l| pose.is_exact_repeat_of(&l));
+                    last = Some(*pose);
+                    (!dup).then_some(pose)
+                }
+                Err(_) => None,
+            };
+            visit(index, &rec, used)?;
+            index += 1;
+        }
     }
     Ok(())
 }

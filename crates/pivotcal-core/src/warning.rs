@@ -1,0 +1,235 @@
+//! What a calibration's user should know about its answer, as typed values.
+//!
+//! Each warning carries the numbers it is about, so that a program can act on it
+//! (`matches!(w, Warning::Rejected { .. })`) and a person can read it: the
+//! [`Display`](std::fmt::Display) form is the sentence. The sentences name no
+//! command-line flags; a front end adds its own advice (see [`Warning::remedy`]).
+
+use serde::Serialize;
+use std::fmt;
+
+/// The rule by which a robust estimator rejected poses.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[non_exhaustive]
+pub enum RejectionRule {
+    /// Tip-to-pivot distance above a threshold the caller gave.
+    Threshold {
+        /// The threshold (input units).
+        threshold: f64,
+    },
+    /// Tip-to-pivot distance beyond a quantile of the fitted noise model.
+    NoiseModel {
+        /// The quantile (0.999).
+        level: f64,
+        /// Translation noise per coordinate (input units).
+        trans_sd: f64,
+        /// Rotation noise (degrees).
+        rot_sd_deg: f64,
+        /// The largest distance among the poses kept.
+        max_inlier: f64,
+    },
+    /// Zero weight under Tukey's biweight.
+    Tukey {
+        /// The distance beyond which the weight is zero.
+        limit: f64,
+    },
+    /// A coordinate residual 3 or more standard deviations from the mean (PLUS's rule).
+    Sigma3,
+}
+
+impl fmt::Display for RejectionRule {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RejectionRule::Threshold { threshold } => {
+                write!(f, "tip-to-pivot distance above the threshold {threshold}")
+            }
+            RejectionRule::NoiseModel {
+                level,
+                trans_sd,
+                rot_sd_deg,
+                max_inlier,
+            } => write!(
+                f,
+                "tip-to-pivot distance beyond the {:.1}% limit of the fitted noise model (translation {trans_sd:.3}, rotation {rot_sd_deg:.4} deg; inliers reach {max_inlier:.3})",
+                level * 100.0
+            ),
+            RejectionRule::Tukey { limit } => write!(
+                f,
+                "zero weight under Tukey's biweight (distance beyond {limit:.3} = 5 robust standard deviations)"
+            ),
+            RejectionRule::Sigma3 => f.write_str(
+                "a coordinate residual 3 or more standard deviations from the mean (PLUS's rule)",
+            ),
+        }
+    }
+}
+
+/// Something about a calibration its user should know.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[non_exhaustive]
+pub enum Warning {
+    /// The poses differ little in orientation.
+    SmallSpread {
+        /// RMS angle from the mean orientation (degrees).
+        spread_deg: f64,
+    },
+    /// One tool-frame direction was turned much less than the others.
+    WeakDirection {
+        /// The direction (tool frame, unit vector).
+        axis: [f64; 3],
+        /// RMS rotation that direction saw (degrees).
+        spread_deg: f64,
+        /// RMS rotation of the best-covered direction (degrees).
+        best_deg: f64,
+        /// The tip's standard deviation along its weakest direction (input units).
+        sd: f64,
+    },
+    /// The residuals are far larger than a tracker's noise.
+    LargeResiduals {
+        /// `rms_distance` (input units).
+        rms_distance: f64,
+        /// Length of the tip offset (input units).
+        tip_length: f64,
+    },
+    /// So few poses that the uncertainty estimate is itself rough.
+    FewPoses {
+        /// Poses used.
+        poses: usize,
+    },
+    /// Rotation noise biases the least-squares tip by a noticeable part of its scatter.
+    RotationBias {
+        /// Estimated rotation noise (degrees).
+        rot_sd_deg: f64,
+        /// Expected bias of the tip (input units).
+        bias: f64,
+        /// The tip's scatter, `sqrt(trace cov)` (input units).
+        scatter: f64,
+    },
+    /// A robust estimator rejected poses.
+    Rejected {
+        /// Poses rejected.
+        rejected: usize,
+        /// Poses it was given.
+        total: usize,
+        /// The rule.
+        rule: RejectionRule,
+    },
+    /// Motion before and after the pivoting was cut away.
+    Trimmed {
+        /// Poses cut before.
+        before: usize,
+        /// Poses cut after.
+        after: usize,
+        /// Input index of the first pose kept.
+        first_kept: usize,
+        /// Input index of the last pose kept.
+        last_kept: usize,
+    },
+    /// The recording visits several divots.
+    Divots {
+        /// Divots found.
+        divots: usize,
+        /// Stretches resting in a divot.
+        segments: usize,
+        /// Poses of motion between or around them, not used.
+        unused: usize,
+    },
+    /// A live session ended before the tip's uncertainty reached the target asked for.
+    Unconverged {
+        /// The tip's 95% radius reached (largest semi-axis, input units).
+        radius: f64,
+        /// The target radius.
+        target: f64,
+    },
+}
+
+impl Warning {
+    /// What a user can do about it, in terms of the estimators (not of any front end's
+    /// flags): `Some` where another choice addresses the cause.
+    pub fn remedy(&self) -> Option<Remedy> {
+        match self {
+            Warning::LargeResiduals { .. } => Some(Remedy::Reference),
+            Warning::RotationBias { .. } => Some(Remedy::CorrectedMethod),
+            _ => None,
+        }
+    }
+}
+
+/// A choice that addresses a warning's cause; a front end words it in its own terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
+pub enum Remedy {
+    /// Calibrate in the frame of the tracked reference that carries the divot.
+    Reference,
+    /// Use the estimator corrected for rotation noise.
+    CorrectedMethod,
+    /// Solve with one pivot per divot.
+    MultiPivot,
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Warning::SmallSpread { spread_deg } => write!(
+                f,
+                "small orientation spread: the poses differ by only {spread_deg:.1} deg RMS; rotate the tool 20-40 deg about its tip for a well-determined tip"
+            ),
+            Warning::WeakDirection {
+                axis,
+                spread_deg,
+                best_deg,
+                sd,
+            } => write!(
+                f,
+                "one direction is poorly determined: the motion turned tool-frame direction [{:.3}, {:.3}, {:.3}] by only {spread_deg:.1} deg RMS (others {best_deg:.1} deg); the tip's standard deviation is {sd:.3} in its weakest direction. Tilt the tool about axes across that direction",
+                axis[0], axis[1], axis[2]
+            ),
+            Warning::LargeResiduals {
+                rms_distance,
+                tip_length,
+            } => write!(
+                f,
+                "large residuals: rms_distance {rms_distance:.4} is {:.1}% of the tip offset ({tip_length:.4}); a tracker's noise gives a few tenths of a percent. The divot may have moved during the recording (if it sits on a tracked phantom or patient, calibrate in that reference's frame), the tip slipped, or the poses are not of one tool",
+                100.0 * rms_distance / tip_length
+            ),
+            Warning::FewPoses { poses } => write!(
+                f,
+                "only {poses} poses: the uncertainty estimate itself is rough (fewer than 10 poses)"
+            ),
+            Warning::RotationBias {
+                rot_sd_deg,
+                bias,
+                scatter,
+            } => write!(
+                f,
+                "rotation noise ({rot_sd_deg:.3} deg) biases this least-squares tip by about {bias:.3} (its scatter is {scatter:.3}); the uncertainty includes it, and the corrected method removes it"
+            ),
+            Warning::Rejected {
+                rejected,
+                total,
+                rule,
+            } => write!(f, "{rejected} of {total} poses rejected as outliers: {rule}"),
+            Warning::Trimmed {
+                before,
+                after,
+                first_kept,
+                last_kept,
+            } => write!(
+                f,
+                "trimmed {before} pose(s) of motion before the pivoting and {after} after it (kept poses {first_kept}-{last_kept})"
+            ),
+            Warning::Divots {
+                divots,
+                segments,
+                unused,
+            } => write!(
+                f,
+                "{divots} divot(s) in {segments} segment(s); {unused} pose(s) of motion between or around them not used"
+            ),
+            Warning::Unconverged { radius, target } => write!(
+                f,
+                "stopped before the tip's 95% radius went below the target {target} with sufficient coverage: the tip is {radius:.4} by its 95% radius"
+            ),
+        }
+    }
+}

@@ -1,0 +1,49 @@
+//! # pivotcal-engine
+//!
+//! One calibration for every entry point. The command line (on a file and live), the
+//! accuracy validation and the Python package all call [`calibrate`] with one
+//! [`Options`] value and get one [`Report`]: the same method dispatch, the same robust
+//! checks, the same warnings and the same JSON ([`Report::to_json`]).
+//!
+//! The poses come from a [`PoseSource`]: a recording on disk ([`FileSource`], read in
+//! two streaming passes over parallel chunks, in memory independent of its length) or
+//! poses in memory ([`Poses`], as a live session or a script holds them).
+//!
+//! ```
+//! use pivotcal_core::{Simulation, Tracker};
+//! use pivotcal_engine::{calibrate, Method, Options, Poses, Robust};
+//!
+//! let rec = Simulation::default().generate::<Tracker>();
+//! let options = Options {
+//!     method: Method::OneStep,
+//!     robust: Robust::Ransac,
+//!     ..Options::default()
+//! };
+//! let report = calibrate(&Poses::new("simulated", &rec.poses), &options).unwrap();
+//! println!("tip {:?}, rms_distance {:.3}", report.tip, report.rms_distance);
+//! assert!((report.tip - rec.tip.coords).norm() < 0.5);
+//! ```
+//!
+//! Errors are typed ([`Error`]) and name no command-line flag: a front end words its
+//! own advice from the variant.
+#![deny(missing_docs)]
+
+mod error;
+mod options;
+mod pipeline;
+mod report;
+mod residuals;
+mod run;
+mod source;
+
+pub use error::{Error, OptionError};
+pub use options::{Duplicates, Limits, Method, Options, Robust};
+pub use report::{
+    EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
+    SegmentReport, ShaftReport, TrimReport,
+};
+pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};
+pub use run::calibrate;
+pub use source::{
+    FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
+};

@@ -1,0 +1,281 @@
+//! The result of a calibration: everything the JSON object and the table show, typed.
+//! Its `Serialize` form is the JSON of `pivotcal calibrate --json` and of the
+//! calibration file (described key by key in `docs/calibration.schema.json`).
+
+use crate::options::{Method, Robust};
+use crate::source::ReferencePairing;
+use nalgebra::{Matrix3, Vector3};
+use pivotcal_core::{NoiseModel, SkipReason, Warning};
+use serde::{Serialize, Serializer};
+use std::collections::BTreeMap;
+
+/// The frame the pivot is expressed in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum FrameName {
+    /// The tracker's frame.
+    Tracker,
+    /// The frame of a tracked reference that carries the divot.
+    Reference,
+}
+
+/// A confidence ellipsoid of the tip, in the tool frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EllipsoidReport {
+    /// Confidence level (0.95).
+    pub level: f64,
+    /// Semi-axis lengths (input units), largest first.
+    pub semi_axes: [f64; 3],
+    /// Unit tool-frame direction of each semi-axis, in the same order.
+    pub axes: [[f64; 3]; 3],
+}
+
+/// The fitted tracker noise.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct NoiseReport {
+    /// Translation noise, standard deviation per coordinate (input units).
+    pub trans_sd: f64,
+    /// Rotation noise, standard deviation per axis (degrees).
+    pub rot_sd_deg: f64,
+}
+
+impl From<&NoiseModel> for NoiseReport {
+    fn from(m: &NoiseModel) -> Self {
+        NoiseReport {
+            trans_sd: m.trans_sd,
+            rot_sd_deg: m.rot_sd_deg(),
+        }
+    }
+}
+
+/// The distance between two divots' pivots.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PivotDistance {
+    /// First pivot's index.
+    pub from: usize,
+    /// Second pivot's index.
+    pub to: usize,
+    /// Distance (input units).
+    pub distance: f64,
+}
+
+/// One stretch of a recording resting in one divot.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SegmentReport {
+    /// Input index of its first pose.
+    pub first: usize,
+    /// Input index of its last pose.
+    pub last: usize,
+    /// Which pivot.
+    pub pivot: usize,
+}
+
+/// What a multi-pivot calibration found.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MultiPivotReport {
+    /// One pivot per divot; `pivot` is the first.
+    #[serde(serialize_with = "vectors")]
+    pub pivots: Vec<Vector3<f64>>,
+    /// Poses used per pivot.
+    pub pivot_poses: Vec<usize>,
+    /// Distances between the pivots.
+    pub pivot_distances: Vec<PivotDistance>,
+    /// The stretches resting in each divot.
+    pub segments: Vec<SegmentReport>,
+}
+
+/// The shaft direction from a spin recording.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ShaftReport {
+    /// Unit shaft direction in the tool frame.
+    #[serde(rename = "shaft", serialize_with = "vector")]
+    pub direction: Vector3<f64>,
+    /// Its covariance.
+    #[serde(rename = "shaft_covariance", serialize_with = "matrix")]
+    pub covariance: Matrix3<f64>,
+    /// Its angular standard deviation (degrees).
+    #[serde(rename = "shaft_sd_deg")]
+    pub sd_deg: f64,
+    /// How far the tool spun about it (degrees).
+    #[serde(rename = "shaft_spin_deg")]
+    pub spin_deg: f64,
+    /// Angle between the shaft and the tip offset (degrees).
+    #[serde(rename = "shaft_to_tip_deg")]
+    pub to_tip_deg: f64,
+}
+
+/// The motion cut away by trimming.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TrimReport {
+    /// Poses cut before the pivoting.
+    pub before: usize,
+    /// Poses cut after it.
+    pub after: usize,
+    /// Input index of the first pose kept.
+    pub first_kept: usize,
+    /// Input index of the last pose kept.
+    pub last_kept: usize,
+}
+
+/// A limit the result fails.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[non_exhaustive]
+pub enum LimitFailure {
+    /// `rms_distance` above the limit.
+    RmsDistance {
+        /// The value.
+        value: f64,
+        /// The limit.
+        limit: f64,
+    },
+}
+
+/// The result of a calibration.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    /// The tip in the tool frame.
+    #[serde(serialize_with = "vector")]
+    pub tip: Vector3<f64>,
+    /// The pivot in [`Report::frame`] (the first divot's, for multi-pivot).
+    #[serde(serialize_with = "vector")]
+    pub pivot: Vector3<f64>,
+    /// Covariance of the tip (squared input units).
+    #[serde(serialize_with = "matrix")]
+    pub tip_covariance: Matrix3<f64>,
+    /// Covariance of the pivot.
+    #[serde(serialize_with = "matrix")]
+    pub pivot_covariance: Matrix3<f64>,
+    /// Cross-covariance `cov(pivot, tip)`.
+    #[serde(skip)]
+    pub pivot_tip_covariance: Matrix3<f64>,
+    /// Every record read.
+    pub poses_total: usize,
+    /// Poses in the final solve.
+    pub poses_used: usize,
+    /// Input indices of the records read but not used, ascending: skipped, rejected
+    /// and trimmed.
+    pub outliers: Vec<usize>,
+    /// `sqrt(sum |r|^2 / 3n)`.
+    pub rms_component: f64,
+    /// `sqrt(sum |r|^2 / n)`.
+    pub rms_distance: f64,
+    /// `sum |r| / n`.
+    pub mean_distance: f64,
+    /// `max |r|`.
+    pub max_distance: f64,
+    /// The estimator.
+    pub method: Method,
+    /// The outlier handling.
+    pub robust: Robust,
+    /// Length unit, where the source states it.
+    pub units: Option<String>,
+    /// What the user should know.
+    #[serde(serialize_with = "sentences")]
+    pub warnings: Vec<Warning>,
+    /// The pivot's frame.
+    pub frame: FrameName,
+    /// 95% ellipsoid of the tip (`None` without residual degrees of freedom).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_ellipsoid: Option<EllipsoidReport>,
+    /// Residual variance per coordinate.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub residual_variance: Option<f64>,
+    /// Degrees of freedom of the residual variance.
+    #[serde(skip)]
+    pub dof: usize,
+    /// RMS angle of the poses used from their mean orientation (degrees).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orientation_spread_deg: Option<f64>,
+    /// Tool-frame direction in which the tip is least certain.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weakest_direction: Option<[f64; 3]>,
+    /// Standard deviation of the tip along it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub weakest_sd: Option<f64>,
+    /// Records not used, by reason.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty", serialize_with = "reasons")]
+    pub skipped: BTreeMap<SkipReason, usize>,
+    /// The input and how it was read.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub input: Option<String>,
+    /// The pivotcal version that computed this.
+    pub version: String,
+    /// Poses the robust step rejected.
+    pub poses_rejected: usize,
+    /// Poses cut away as motion (trimming, or between divots).
+    pub poses_trimmed: usize,
+    /// The tracker noise fitted to the poses used, where the method fits one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_model: Option<NoiseReport>,
+    /// Several divots.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub multi_pivot: Option<MultiPivotReport>,
+    /// Trimming.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trimmed: Option<TrimReport>,
+    /// The shaft, from a spin recording.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub shaft: Option<ShaftReport>,
+    /// Tip-frame coordinates to tool coordinates (4x4, row-major): origin at the tip,
+    /// Z along the shaft (or the tip offset).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_transform: Option<[[f64; 4]; 4]>,
+    /// How the reference's poses were paired with the tool's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_pairing: Option<ReferencePairing>,
+    /// Limits the result fails (checked by the caller's [`crate::Limits`]).
+    #[serde(skip)]
+    pub limit_failures: Vec<LimitFailure>,
+    /// Input indices of the used poses that the robust step rejected or trimming cut
+    /// (ascending), for the residuals.
+    #[serde(skip)]
+    pub rejected: Vec<usize>,
+}
+
+impl Report {
+    /// The JSON object, pretty-printed.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a report serialises")
+    }
+
+    /// Whether the pivot is in a reference's frame.
+    pub fn in_reference(&self) -> bool {
+        self.frame == FrameName::Reference
+    }
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn vector<S: Serializer>(v: &Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
+    [v.x, v.y, v.z].serialize(s)
+}
+
+fn vectors<S: Serializer>(v: &[Vector3<f64>], s: S) -> Result<S::Ok, S::Error> {
+    v.iter()
+        .map(|v| [v.x, v.y, v.z])
+        .collect::<Vec<_>>()
+        .serialize(s)
+}
+
+fn matrix<S: Serializer>(m: &Matrix3<f64>, s: S) -> Result<S::Ok, S::Error> {
+    let rows: [[Option<f64>; 3]; 3] =
+        std::array::from_fn(|r| std::array::from_fn(|c| finite(m[(r, c)])));
+    rows.serialize(s)
+}
+
+fn sentences<S: Serializer>(w: &[Warning], s: S) -> Result<S::Ok, S::Error> {
+    w.iter()
+        .map(|w| w.to_string())
+        .collect::<Vec<_>>()
+        .serialize(s)
+}
+
+fn reasons<S: Serializer>(m: &BTreeMap<SkipReason, usize>, s: S) -> Result<S::Ok, S::Error> {
+    // Two reasons may read the same (say, a status for two tools of one name): add up.
+    let mut words: BTreeMap<String, usize> = BTreeMap::new();
+    for (k, v) in m {
+        *words.entry(k.to_string()).or_default() += v;
+    }
+    words.serialize(s)
+}

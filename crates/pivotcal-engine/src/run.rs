@@ -1,0 +1,491 @@
+//! The calibration: pass 1 over the source, the chosen estimator, pass 2 for the
+//! figures, and the result. The only place where the options decide what runs.
+
+use crate::options::{Duplicates, Method, Options, Robust};
+use crate::pipeline::{self, Scan, Select};
+use crate::report::{
+    EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
+    SegmentReport, ShaftReport, TrimReport,
+};
+use crate::source::PoseSource;
+use crate::Error;
+use nalgebra::{Matrix3, Matrix6, Vector3};
+use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
+use pivotcal_core::segment;
+use pivotcal_core::sphere::{sphere_fit, SphereMethod};
+use pivotcal_core::spin;
+use pivotcal_core::{
+    Accumulator, Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference,
+    ResidualStats, Solution, Tool, Tracker, Warning,
+};
+
+/// Calibrates the tip from `source` as `options` say.
+///
+/// Reads the source twice (pass 1 solves the one-step system in a streaming
+/// accumulator, pass 2 computes the residual figures and the robust checks), in
+/// parallel chunks where the source splits, in memory independent of its length unless
+/// the estimator needs the poses (robust refits, trimming, multi-pivot, the sphere
+/// fits).
+///
+/// ```
+/// use pivotcal_core::{Simulation, Tracker};
+/// use pivotcal_engine::{calibrate, Options, Poses};
+/// let rec = Simulation::default().generate::<Tracker>();
+/// let report = calibrate(&Poses::new("sim", &rec.poses), &Options::default()).unwrap();
+/// assert!((report.tip - rec.tip.coords).norm() < 0.5);
+/// assert_eq!(report.poses_used, rec.poses.len());
+/// ```
+pub fn calibrate(source: &dyn PoseSource, options: &Options) -> Result<Report, Error> {
+    options.check()?;
+    if options.reference.is_some() {
+        run::<Reference>(source, options)
+    } else {
+        run::<Tracker>(source, options)
+    }
+}
+
+/// What the estimators produced beyond the calibration.
+#[derive(Default)]
+struct Found {
+    /// Input indices of used poses rejected by the robust step.
+    rejected: Vec<usize>,
+    /// Input indices of used poses cut as motion.
+    trimmed: Vec<usize>,
+    noise: Option<NoiseModel>,
+    multi_pivot: Option<MultiPivotReport>,
+    trim: Option<TrimReport>,
+    method: Method,
+    robust: Robust,
+}
+
+fn config(options: &Options) -> RobustConfig {
+    RobustConfig {
+        seed: options.seed,
+        threshold: options.threshold,
+        ..RobustConfig::default()
+    }
+}
+
+fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, Error> {
+    let scan = pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop)?;
+    let refuse = |e: CalibrationError| Error::NoCalibration {
+        input: source.name().to_string(),
+        used: scan.acc.len() as usize,
+        total: scan.total,
+        source: e,
+    };
+    let solution = Solution::from_accumulator(&scan.acc).map_err(refuse)?;
+    let mut found = Found {
+        method: options.method,
+        robust: options.robust,
+        ..Found::default()
+    };
+    let cal = if options.multi_pivot {
+        found.method = Method::MultiPivot;
+        found.robust = Robust::None;
+        multi_pivot(source, &scan, &mut found).map_err(|e| e.into_error(&refuse))?
+    } else if options.trim {
+        trim(source, &scan, options, &mut found).map_err(|e| e.into_error(&refuse))?
+    } else if options.method == Method::OneStep && options.robust == Robust::None {
+        let parts = pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
+            s.add(&solution.residual(p));
+        })?;
+        let mut stats = ResidualStats::new();
+        parts.iter().for_each(|p| stats.merge(p));
+        Calibration::new(solution, &stats)
+    } else {
+        estimate(source, &scan, solution, options, &mut found).map_err(|e| e.into_error(&refuse))?
+    };
+    let shaft = match &options.spin {
+        Some(input) => Some(shaft::<W>(input, options, &cal.tip.coords)?),
+        None => None,
+    };
+    Ok(report(source, &scan, cal, found, shaft, options))
+}
+
+/// An estimator's failure: reading the source again, or the estimate itself.
+enum Failure {
+    Source(Error),
+    Estimate(CalibrationError),
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        Failure::Source(e)
+    }
+}
+
+impl From<CalibrationError> for Failure {
+    fn from(e: CalibrationError) -> Self {
+        Failure::Estimate(e)
+    }
+}
+
+impl Failure {
+    fn into_error(self, refuse: &impl Fn(CalibrationError) -> Error) -> Error {
+        match self {
+            Failure::Source(e) => e,
+            Failure::Estimate(e) => refuse(e),
+        }
+    }
+}
+
+/// The used poses in memory with their input indices.
+type Loaded<W> = (Vec<usize>, Vec<Pose<Tool, W>>);
+
+/// Loads the used poses (for the estimators that need them all at once).
+fn load<W: Select>(source: &dyn PoseSource, scan: &Scan<W>) -> Result<Loaded<W>, Error> {
+    let parts = pipeline::for_each_used(source, scan, Vec::new, |v, i, p| v.push((i, *p)))?;
+    Ok(parts.into_iter().flatten().unzip())
+}
+
+/// The estimators beyond the plain streaming one: the default (one-step, robust auto)
+/// streams its pass 2 and loads the poses only when slips are suspected; the others
+/// load them.
+fn estimate<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    solution: Solution<W>,
+    options: &Options,
+    found: &mut Found,
+) -> Result<Calibration<W>, Failure> {
+    if options.method == Method::OneStep && options.robust == Robust::Auto {
+        let parts = pipeline::for_each_used(
+            source,
+            scan,
+            || AutoPass::new(solution.clone()),
+            |s, _, p| {
+                s.add(p);
+            },
+        )?;
+        let mut parts = parts.into_iter();
+        let mut pass = parts
+            .next()
+            .unwrap_or_else(|| AutoPass::new(solution.clone()));
+        parts.for_each(|p| pass.merge(&p));
+        if !pass.needs_poses() {
+            let fit = pass.finish();
+            found.noise = Some(fit.noise);
+            return Ok(fit.calibration);
+        }
+        let (index, poses) = load(source, scan)?;
+        let fit = pass.refine(&poses, &config(options))?;
+        found.rejected = fit.outliers.iter().map(|&k| index[k]).collect();
+        found.noise = Some(fit.noise);
+        return Ok(fit.calibration);
+    }
+    let (index, poses) = load(source, scan)?;
+    let fit = fit_in_memory(&poses, options)?;
+    found.rejected = fit.rejected.iter().map(|&k| index[k]).collect();
+    found.noise = fit.noise;
+    Ok(fit.calibration)
+}
+
+/// An estimate on poses in memory.
+struct MemoryFit<W: pivotcal_core::Frame> {
+    calibration: Calibration<W>,
+    /// Indices into the poses given.
+    rejected: Vec<usize>,
+    noise: Option<NoiseModel>,
+}
+
+/// The chosen method and outlier handling on poses in memory: the one dispatch of
+/// estimators.
+fn fit_in_memory<W: Select>(
+    poses: &[Pose<Tool, W>],
+    options: &Options,
+) -> Result<MemoryFit<W>, CalibrationError> {
+    let plain = |calibration| MemoryFit {
+        calibration,
+        rejected: Vec::new(),
+        noise: None,
+    };
+    let config = config(options);
+    let fit = match (options.method, options.robust) {
+        (Method::Weighted, _) => {
+            let f = pivotcal_core::weighted(poses, options.noise)?;
+            return Ok(MemoryFit {
+                calibration: f.calibration,
+                rejected: Vec::new(),
+                noise: Some(f.noise),
+            });
+        }
+        (Method::TwoStep, _) => return Ok(plain(sphere_fit(poses, SphereMethod::TwoStep)?)),
+        (Method::Sphere, _) => return Ok(plain(sphere_fit(poses, SphereMethod::Geometric)?)),
+        (_, Robust::Ransac) => robust::ransac(poses, &config),
+        (_, Robust::Irls) => robust::irls(poses, MEstimator::Tukey, &config),
+        (_, Robust::Sigma3) => robust::sigma3(poses),
+        (_, Robust::None) => robust::plain(poses).and_then(|mut f| {
+            // The least-squares covariance of the report, as the streaming path gives.
+            let c = Calibration::from_poses(poses)?;
+            f.calibration.tip_covariance = c.tip_covariance;
+            f.calibration.pivot_covariance = c.pivot_covariance;
+            f.calibration.pivot_tip_covariance = c.pivot_tip_covariance;
+            Ok(f)
+        }),
+        (_, Robust::Auto) => robust::auto(poses, &config),
+    }?;
+    if options.method == Method::Corrected {
+        let kept: Vec<Pose<Tool, W>> = (0..poses.len())
+            .filter(|i| fit.outliers.binary_search(i).is_err())
+            .map(|i| poses[i])
+            .collect();
+        let mut cal = pivotcal_core::corrected(&kept, options.noise)?;
+        cal.warnings.extend(
+            fit.calibration
+                .warnings
+                .iter()
+                .filter(|w| matches!(w, Warning::Rejected { .. }))
+                .cloned(),
+        );
+        return Ok(MemoryFit {
+            calibration: cal,
+            rejected: fit.outliers,
+            noise: None,
+        });
+    }
+    Ok(MemoryFit {
+        calibration: fit.calibration,
+        rejected: fit.outliers,
+        noise: Some(fit.noise),
+    })
+}
+
+/// Trimming: the motion before and after the pivoting is cut, the rest calibrated as
+/// the options say.
+fn trim<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    options: &Options,
+    found: &mut Found,
+) -> Result<Calibration<W>, Failure> {
+    let (index, poses) = load(source, scan)?;
+    let t = segment::trim(&poses)?;
+    let fit = fit_in_memory(&poses[t.first..=t.last], options)?;
+    found.trimmed = index[..t.first].to_vec();
+    found.trimmed.extend(&index[t.last + 1..]);
+    found.rejected = fit.rejected.iter().map(|&k| index[t.first + k]).collect();
+    found.noise = fit.noise;
+    let report = TrimReport {
+        before: t.before,
+        after: t.after,
+        first_kept: index[t.first],
+        last_kept: index[t.last],
+    };
+    let mut cal = fit.calibration;
+    cal.warnings.push(Warning::Trimmed {
+        before: report.before,
+        after: report.after,
+        first_kept: report.first_kept,
+        last_kept: report.last_kept,
+    });
+    found.trim = Some(report);
+    Ok(cal)
+}
+
+/// Several divots: one tip, one pivot per divot.
+fn multi_pivot<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    found: &mut Found,
+) -> Result<Calibration<W>, Failure> {
+    let (index, poses) = load(source, scan)?;
+    let mp = segment::multi_pivot(&poses)?;
+    let k = mp.pivots.len();
+    // The divots' centred sums add up, so the tip's covariance is
+    // sigma^2 (sum_k S_RR^k)^-1 and pivot k's is sigma^2 / n_k I + Rbar_k cov(tip)
+    // Rbar_k^T (the centred and mean parts are uncorrelated).
+    let mut accs: Vec<Accumulator<W>> = vec![Accumulator::new(); k];
+    let mut stats = ResidualStats::new();
+    for seg in &mp.segments {
+        for p in &poses[seg.first..=seg.last] {
+            accs[seg.pivot].add(p);
+            stats.add(&(p.rotation() * mp.tip + p.translation() - mp.pivots[seg.pivot]));
+        }
+    }
+    let s_rr: Matrix3<f64> = accs.iter().map(|a| a.s_rr()).sum();
+    let used: usize = accs.iter().map(|a| a.len() as usize).sum();
+    let p_tip = s_rr
+        .try_inverse()
+        .ok_or_else(|| CalibrationError::Singular("the rotation sums have no inverse".into()))?;
+    let dof = (3 * used).saturating_sub(3 + 3 * k);
+    let sigma2 = if dof > 0 {
+        stats.sum_squares() / dof as f64
+    } else {
+        f64::NAN
+    };
+    let r0 = *accs[0].mean_rotation();
+    let mut unscaled = Matrix6::zeros();
+    unscaled
+        .fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&(Matrix3::identity() / accs[0].len() as f64 + r0 * p_tip * r0.transpose()));
+    unscaled
+        .fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(r0 * p_tip));
+    unscaled
+        .fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(p_tip * r0.transpose()));
+    unscaled.fixed_view_mut::<3, 3>(3, 3).copy_from(&p_tip);
+    let sol = Solution {
+        tip: Point::from_vector(mp.tip),
+        pivot: Point::from_vector(mp.pivots[0]),
+        unscaled_covariance: unscaled,
+        poses: used,
+        sum_squares: stats.sum_squares(),
+        motion: mp.motion.clone(),
+    };
+    let mut cal = Calibration::new(sol, &stats);
+    let cov = unscaled * sigma2;
+    cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
+    cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
+    cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(0, 3).into_owned();
+    cal.residual_variance = sigma2;
+    cal.dof = dof;
+    found.trimmed = mp.trimmed.iter().map(|&i| index[i]).collect();
+    cal.warnings.push(Warning::Divots {
+        divots: k,
+        segments: mp.segments.len(),
+        unused: found.trimmed.len(),
+    });
+    found.multi_pivot = Some(MultiPivotReport {
+        pivots: mp.pivots.clone(),
+        pivot_poses: mp.pivot_poses.clone(),
+        pivot_distances: mp
+            .distances
+            .iter()
+            .map(|&(from, to, distance)| PivotDistance { from, to, distance })
+            .collect(),
+        segments: mp
+            .segments
+            .iter()
+            .map(|s| SegmentReport {
+                first: index[s.first],
+                last: index[s.last],
+                pivot: s.pivot,
+            })
+            .collect(),
+    });
+    Ok(cal)
+}
+
+/// The shaft direction from a spin recording, read in the same frame and with the same
+/// duplicates policy as the calibration.
+fn shaft<W: Select>(
+    input: &crate::Input,
+    options: &Options,
+    tip: &Vector3<f64>,
+) -> Result<ShaftReport, Error> {
+    let opened = input.open()?;
+    let source = opened.source();
+    let scan = pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop)?;
+    let (_, poses) = load(source, &scan)?;
+    let s = spin::shaft(&poses, Some(tip)).map_err(|e| Error::NoShaft {
+        input: source.name().to_string(),
+        source: e,
+    })?;
+    Ok(ShaftReport {
+        direction: s.direction,
+        covariance: s.covariance,
+        sd_deg: s.sd_deg,
+        spin_deg: s.spin_deg,
+        to_tip_deg: s.direction.angle(tip).to_degrees(),
+    })
+}
+
+fn report<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    cal: Calibration<W>,
+    found: Found,
+    shaft: Option<ShaftReport>,
+    options: &Options,
+) -> Report {
+    let e = cal.tip_ellipsoid(0.95);
+    let (weak, weak_sd) = cal.weakest_direction();
+    let axes: [[f64; 3]; 3] = std::array::from_fn(|k| {
+        let c = e.axes.column(k);
+        [c[0], c[1], c[2]]
+    });
+    let mut rejected: Vec<usize> = found.rejected.clone();
+    rejected.extend(&found.trimmed);
+    rejected.sort_unstable();
+    let mut outliers = scan.unused.clone();
+    outliers.extend(&rejected);
+    outliers.sort_unstable();
+    outliers.dedup();
+    let tip = cal.tip.coords;
+    let tip_transform = spin::tip_transform(&tip, shaft.as_ref().map(|s| &s.direction)).map(|t| {
+        let r = t.rotation();
+        let o = t.translation();
+        let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
+        for (i, row) in m.iter_mut().take(3).enumerate() {
+            *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
+        }
+        m
+    });
+    let frame = if W::NAME == Reference::NAME {
+        FrameName::Reference
+    } else {
+        FrameName::Tracker
+    };
+    let finite = |x: f64| x.is_finite().then_some(x);
+    let mut limit_failures = Vec::new();
+    if let Some(limit) = options.limits.max_rms_distance {
+        if cal.figures.rms_distance > limit {
+            limit_failures.push(LimitFailure::RmsDistance {
+                value: cal.figures.rms_distance,
+                limit,
+            });
+        }
+    }
+    Report {
+        tip,
+        pivot: cal.pivot.coords,
+        tip_covariance: cal.tip_covariance,
+        pivot_covariance: cal.pivot_covariance,
+        pivot_tip_covariance: cal.pivot_tip_covariance,
+        poses_total: scan.total,
+        poses_used: cal.poses_used,
+        outliers,
+        rms_component: cal.figures.rms_component,
+        rms_distance: cal.figures.rms_distance,
+        mean_distance: cal.figures.mean_distance,
+        max_distance: cal.figures.max_distance,
+        method: found.method,
+        robust: found.robust,
+        units: source.units().map(str::to_string),
+        warnings: cal.warnings,
+        frame,
+        tip_ellipsoid: e
+            .semi_axes
+            .iter()
+            .all(|s| s.is_finite())
+            .then_some(EllipsoidReport {
+                level: e.level,
+                semi_axes: e.semi_axes,
+                axes,
+            }),
+        residual_variance: finite(cal.residual_variance),
+        dof: cal.dof,
+        orientation_spread_deg: Some(cal.motion.spread_deg),
+        weakest_direction: Some([weak.x, weak.y, weak.z]),
+        weakest_sd: finite(weak_sd),
+        skipped: scan.skipped.clone(),
+        input: Some(format!("{} ({})", source.name(), source.description())),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        poses_rejected: found.rejected.len(),
+        poses_trimmed: found.trimmed.len(),
+        noise_model: found.noise.as_ref().map(NoiseReport::from),
+        multi_pivot: found.multi_pivot,
+        trimmed: found.trim,
+        shaft,
+        tip_transform,
+        reference_pairing: if frame == FrameName::Reference {
+            source.pairing()
+        } else {
+            None
+        },
+        limit_failures,
+        rejected,
+    }
+}
