@@ -86,7 +86,10 @@ fn two_equal_groups_are_refused_not_guessed() {
             distance,
         }) => {
             assert_eq!(poses, 160);
-            assert!(first + second <= 160 && first.min(second) >= 60, "{first} {second}");
+            assert!(
+                first + second <= 160 && first.min(second) >= 60,
+                "{first} {second}"
+            );
             assert!((distance - 30.0).abs() < 1.0, "pivots {distance} apart");
         }
         other => panic!(

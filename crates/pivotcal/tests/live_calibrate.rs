@@ -266,3 +266,255 @@ fn no_server_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scheme"));
 }
+
+/// Every key the live answer and the file answer must share, compared to 1e-9.
+fn assert_same_answer(live: &serde_json::Value, file: &serde_json::Value) {
+    fn close(a: &serde_json::Value, b: &serde_json::Value, path: &str) {
+        match (a, b) {
+            (serde_json::Value::Array(x), serde_json::Value::Array(y)) => {
+                assert_eq!(x.len(), y.len(), "{path}: lengths");
+                for (k, (u, v)) in x.iter().zip(y).enumerate() {
+                    close(u, v, &format!("{path}[{k}]"));
+                }
+            }
+            (serde_json::Value::Number(_), serde_json::Value::Number(_)) => {
+                let (u, v) = (a.as_f64().unwrap(), b.as_f64().unwrap());
+                assert!(
+                    (u - v).abs() <= 1e-9 * (1.0 + u.abs().max(v.abs())),
+                    "{path}: live {u} vs file {v}"
+                );
+            }
+            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                assert_eq!(x.len(), y.len(), "{path}: keys");
+                for (k, u) in x {
+                    close(u, &y[k], &format!("{path}.{k}"));
+                }
+            }
+            _ => assert_eq!(a, b, "{path}"),
+        }
+    }
+    for key in [
+        "tip",
+        "pivot",
+        "tip_covariance",
+        "pivot_covariance",
+        "rms_component",
+        "rms_distance",
+        "mean_distance",
+        "max_distance",
+        "outliers",
+        "poses_total",
+        "poses_used",
+        "poses_rejected",
+        "method",
+        "robust",
+        "tip_ellipsoid",
+        "noise_model",
+    ] {
+        close(&live[key], &file[key], key);
+    }
+}
+
+#[test]
+fn live_default_answer_equals_the_file_answer_on_a_stream_with_slips() {
+    if !have_pyigtl() {
+        assert!(peer_missing("pyigtl"));
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let rec_path = dir.path().join("rec.csv");
+    let (_peer, port) = start_pyigtl(&[
+        "--poses",
+        "500",
+        "--rate",
+        "500",
+        "--header-version",
+        "2",
+        "--slip-fraction",
+        "0.2",
+    ]);
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
+        "--poses",
+        "500",
+        "--json",
+        "--max-reconnects",
+        "0",
+    ])
+    .arg("--record")
+    .arg(&rec_path);
+    let out = run_bounded(cmd, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let live = json(&out);
+    // The default handles the slips live as on a file: robust auto rejects them.
+    assert_eq!(live["robust"], "auto");
+    assert_eq!(live["method"], "one-step");
+    let rejected = live["poses_rejected"].as_u64().unwrap();
+    assert!((60..=140).contains(&rejected), "rejected {rejected}");
+    assert!(
+        live["rms_distance"].as_f64().unwrap() < 0.5,
+        "{}",
+        live["rms_distance"]
+    );
+    assert!(
+        dist(arr(&live["tip"]), TIP) < 0.2,
+        "tip {:?}",
+        arr(&live["tip"])
+    );
+
+    let mut offline = pivotcal();
+    offline.arg("calibrate").arg(&rec_path).arg("--json");
+    let off = run_bounded(offline, Duration::from_secs(30));
+    assert!(
+        off.status.success(),
+        "{}",
+        String::from_utf8_lossy(&off.stderr)
+    );
+    assert_same_answer(&live, &json(&off));
+
+    // And with plain least squares the slips show: the default's rejection is real.
+    let mut plain = pivotcal();
+    plain
+        .arg("calibrate")
+        .arg(&rec_path)
+        .args(["--json", "--robust", "none"]);
+    let p = json(&run_bounded(plain, Duration::from_secs(30)));
+    assert!(
+        p["rms_distance"].as_f64().unwrap() > 2.0,
+        "{}",
+        p["rms_distance"]
+    );
+}
+
+#[test]
+fn reference_option_on_a_live_source_pairs_like_the_url() {
+    if !have_pyigtl() {
+        assert!(peer_missing("pyigtl"));
+        return;
+    }
+    let (_peer, port) = start_pyigtl(&[
+        "--poses",
+        "400",
+        "--rate",
+        "300",
+        "--header-version",
+        "2",
+        "--reference",
+        "ReferenceToTracker",
+    ]);
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
+        "--reference",
+        "ReferenceToTracker",
+        "--poses",
+        "300",
+        "--json",
+        "--robust",
+        "none",
+        "--max-reconnects",
+        "0",
+    ]);
+    let out = run_bounded(cmd, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = json(&out);
+    assert_eq!(j["frame"], "Reference");
+    assert_eq!(j["reference_pairing"]["reference"], "ReferenceToTracker");
+    assert_eq!(
+        j["reference_pairing"]["rule"],
+        "latest reference pose in the same stream"
+    );
+    assert!(dist(arr(&j["tip"]), TIP) < 1.0, "tip {:?}", arr(&j["tip"]));
+}
+
+#[test]
+fn options_that_cannot_apply_to_the_source_are_refused() {
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &[
+                "calibrate",
+                "--live",
+                "vrpn://Tracker0@127.0.0.1:1",
+                "--reference",
+                "R",
+            ],
+            "--reference applies to OpenIGTLink",
+        ),
+        (
+            &[
+                "calibrate",
+                "--live",
+                "igtl://127.0.0.1:1/S",
+                "--format",
+                "table",
+            ],
+            "--format applies to files",
+        ),
+        (
+            &["calibrate", "--live", "igtl://127.0.0.1:1/S", "--tool", "S"],
+            "--tool applies to files",
+        ),
+        (&["calibrate", "data.csv", "--until-ci", "0.5"], "--live"),
+        (
+            &[
+                "digitize",
+                "--calibration",
+                "c.json",
+                "in.csv",
+                "--seconds",
+                "2",
+            ],
+            "--live",
+        ),
+    ];
+    for (args, says) in cases {
+        let mut cmd = pivotcal();
+        cmd.args(args);
+        let out = run_bounded(cmd, Duration::from_secs(20));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn live_options_are_in_the_help() {
+    for sub in ["calibrate", "digitize"] {
+        let out = pivotcal().args([sub, "--help"]).output().unwrap();
+        let help = String::from_utf8_lossy(&out.stdout);
+        for opt in [
+            "--live <SOURCE>",
+            "--seconds",
+            "--poses",
+            "--max-reconnects",
+            "--connect-timeout",
+            "--reference",
+        ] {
+            assert!(help.contains(opt), "{sub} --help lacks {opt}:\n{help}");
+        }
+    }
+    let out = pivotcal().args(["calibrate", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&out.stdout);
+    for opt in [
+        "--until-ci",
+        "--record",
+        "--min-coverage",
+        "--method <METHOD>",
+        "--robust <ROBUST>",
+    ] {
+        assert!(help.contains(opt), "calibrate --help lacks {opt}:\n{help}");
+    }
+}

@@ -8,7 +8,8 @@ stops by itself.
 
 Ground truth: every stylus pose satisfies R * tip + t = pivot (+ noise), with the pivot
 fixed in the tracker frame, or, with --reference, fixed in the frame of a reference that
-moves (100 mm, 20 deg over the recording) and is sent at half the stylus rate.
+moves (100 mm, 20 deg over the recording) and is sent at half the stylus rate. With
+--slip-fraction, that fraction of the poses has the tip slipped out of the divot.
 """
 import argparse
 import math
@@ -58,6 +59,8 @@ def main():
     ap.add_argument("--reference", default=None)
     ap.add_argument("--noise", type=float, default=0.1)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--slip-fraction", type=float, default=0.0,
+                    help="this fraction of stylus poses (status OK) has the tip slipped 2-20 mm out of the divot")
     a = ap.parse_args()
 
     server = pyigtl.OpenIGTLinkServer(port=0, local_server=True)
@@ -93,6 +96,10 @@ def main():
         else:
             stylus = stylus_in_ref
         meta = {"TransformStatus": "OK"}
+        if a.slip_fraction and rng.random() < a.slip_fraction:
+            d = rng.normal(size=3)
+            stylus = stylus.copy()
+            stylus[:3, 3] += d / np.linalg.norm(d) * rng.uniform(2.0, 20.0)
         if a.invalid_every and i % a.invalid_every == a.invalid_every - 1:
             stylus = stylus.copy()
             stylus[:3, 3] += 500.0  # an invalid pose, far off: must be dropped

@@ -6,7 +6,7 @@ use crate::cmd::live::{self, LiveArgs};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::output::emit;
-use pivotcal_core::{motion, NoiseModel};
+use pivotcal_core::NoiseModel;
 use pivotcal_engine::{
     Duplicates, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Report, Robust,
 };
@@ -102,21 +102,21 @@ pub struct LiveCalibrate {
     pub live: Option<String>,
     /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
     /// (input units) and the coverage is sufficient.
-    #[arg(long, value_name = "X", requires = "live")]
+    #[arg(long, value_name = "X")]
     pub until_ci: Option<f64>,
     /// Coverage needed to stop: RMS rotation (degrees) seen by the worst-covered
-    /// tool-frame direction.
-    #[arg(long, value_name = "DEG", default_value_t = motion::WARN_AXIS_DEG, requires = "live")]
-    pub min_coverage: f64,
+    /// tool-frame direction [default: 3].
+    #[arg(long, value_name = "DEG")]
+    pub min_coverage: Option<f64>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "S", requires = "live")]
+    #[arg(long, value_name = "S")]
     pub seconds: Option<f64>,
     /// Stop after this many poses.
-    #[arg(long, value_name = "N", requires = "live")]
+    #[arg(long, value_name = "N")]
     pub poses: Option<u64>,
     /// Save every pose received as a CSV, line by line as it arrives, to re-run the
     /// calibration offline.
-    #[arg(long, value_name = "FILE", requires = "live")]
+    #[arg(long, value_name = "FILE")]
     pub record: Option<String>,
     #[command(flatten)]
     pub conn: LiveArgs,
@@ -161,8 +161,32 @@ impl Args {
     }
 }
 
+impl LiveCalibrate {
+    /// The first live-only option given, if any.
+    fn first_given(&self) -> Option<&'static str> {
+        [
+            (self.until_ci.is_some(), "--until-ci"),
+            (self.min_coverage.is_some(), "--min-coverage"),
+            (self.seconds.is_some(), "--seconds"),
+            (self.poses.is_some(), "--poses"),
+            (self.record.is_some(), "--record"),
+            (self.conn.max_reconnects.is_some(), "--max-reconnects"),
+            (self.conn.connect_timeout.is_some(), "--connect-timeout"),
+        ]
+        .into_iter()
+        .find_map(|(given, name)| given.then_some(name))
+    }
+}
+
 /// Runs the subcommand on a file, or live with `--live`.
 pub fn run(args: Args) -> CliResult<ExitCode> {
+    if args.live.live.is_none() {
+        if let Some(name) = args.live.first_given() {
+            return Err(CliError::input(format!(
+                "{name} applies to a live source (--live SOURCE), not to a file"
+            )));
+        }
+    }
     let mut options = args.options()?;
     if let Some(source) = args.live.live.clone() {
         return live::calibrate(&args, &source, &mut options);

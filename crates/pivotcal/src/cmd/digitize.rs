@@ -44,10 +44,10 @@ pub struct LiveDigitize {
     #[arg(long, value_name = "SOURCE")]
     pub live: Option<String>,
     /// Stop after this many seconds.
-    #[arg(long, value_name = "S", requires = "live")]
+    #[arg(long, value_name = "S")]
     pub seconds: Option<f64>,
     /// Stop after this many poses.
-    #[arg(long, value_name = "N", requires = "live")]
+    #[arg(long, value_name = "N")]
     pub poses: Option<u64>,
     #[command(flatten)]
     pub conn: LiveArgs,
@@ -68,6 +68,13 @@ pub fn load_calibration(path: &str) -> CliResult<CalibrationFile> {
 /// Runs the subcommand: in the tracker frame, or with `--reference` in that tool's frame
 /// (so a point measured twice while the phantom moves comes out the same).
 pub fn run(args: Args) -> CliResult<ExitCode> {
+    if args.live.live.is_none()
+        && (args.live.seconds.is_some() || args.live.poses.is_some() || args.live.conn.any())
+    {
+        return Err(CliError::input(
+            "--seconds, --poses, --max-reconnects and --connect-timeout apply to a live source (--live SOURCE), not to a file",
+        ));
+    }
     let cal = load_calibration(&args.calibration)?;
     if let Some(source) = args.live.live.clone() {
         return live::digitize(&args, &source, &cal);

@@ -28,12 +28,19 @@ use std::time::{Duration, Instant};
 #[derive(clap::Args, Debug, Clone)]
 pub struct LiveArgs {
     /// Give up after this many failed reconnection attempts in a row (0: never
-    /// reconnect). With the default, about 25 s without a server.
-    #[arg(long, value_name = "N", default_value_t = 15)]
-    pub max_reconnects: u32,
-    /// Seconds allowed for one connection attempt.
-    #[arg(long, value_name = "S", default_value_t = 3.0)]
-    pub connect_timeout: f64,
+    /// reconnect) [default: 15, about 25 s without a server].
+    #[arg(long, value_name = "N")]
+    pub max_reconnects: Option<u32>,
+    /// Seconds allowed for one connection attempt [default: 3].
+    #[arg(long, value_name = "S")]
+    pub connect_timeout: Option<f64>,
+}
+
+impl LiveArgs {
+    /// Whether any was given (they apply to live sources only).
+    pub fn any(&self) -> bool {
+        self.max_reconnects.is_some() || self.connect_timeout.is_some()
+    }
 }
 
 /// A live source with its stop flag, Ctrl-C handler, time limit and progress line.
@@ -73,10 +80,10 @@ impl LiveSession {
         if let Some(name) = reference {
             set_reference(&mut spec, source, name)?;
         }
-        if !(args.connect_timeout.is_finite() && args.connect_timeout > 0.0) {
+        let connect_timeout = args.connect_timeout.unwrap_or(3.0);
+        if !(connect_timeout.is_finite() && connect_timeout > 0.0) {
             return Err(CliError::input(format!(
-                "--connect-timeout {}: must be a positive number of seconds",
-                args.connect_timeout
+                "--connect-timeout {connect_timeout}: must be a positive number of seconds"
             )));
         }
         if let Some(s) = seconds {
@@ -94,8 +101,8 @@ impl LiveSession {
             }
         );
         let policy = ReconnectPolicy {
-            max_attempts: Some(args.max_reconnects),
-            connect_timeout: Duration::from_secs_f64(args.connect_timeout),
+            max_attempts: Some(args.max_reconnects.unwrap_or(15)),
+            connect_timeout: Duration::from_secs_f64(connect_timeout),
             ..ReconnectPolicy::default()
         };
         let source = LiveSource::new(spec, policy);
@@ -480,7 +487,10 @@ fn calibrate_in<W: Frame>(
             let (line, state) = display(&acc);
             session.set_message(line);
             if let (Some(limit), Some((r95, coverage))) = (live.until_ci, state) {
-                if used >= 30 && r95 < limit && coverage >= live.min_coverage {
+                if used >= 30
+                    && r95 < limit
+                    && coverage >= live.min_coverage.unwrap_or(motion::WARN_AXIS_DEG)
+                {
                     reached = true;
                     session.stop();
                 }
