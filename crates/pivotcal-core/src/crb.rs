@@ -1,6 +1,6 @@
 //! The Cramér–Rao bound on the tip: no unbiased estimator can do better.
 //!
-//! Under the noise model of [`crate::noise`] (translation noise `s_t`, rotation noise
+//! Under the noise model of [`crate::NoiseModel`] (translation noise `s_t`, rotation noise
 //! `s_r` in the tracker frame), each pose's residual `R_i tip + t_i - pivot` is Gaussian
 //! with covariance `Sigma_i = s_t^2 I + s_r^2 [R_i tip]x [R_i tip]x^T`. Treating each
 //! pose's true rotation as a nuisance parameter observed with noise `s_r` and

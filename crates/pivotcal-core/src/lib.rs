@@ -32,36 +32,39 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod accumulator;
+// Modules whose items are all at the crate root are private; the others are the
+// namespaces of their items (one path per item).
+mod accumulator;
 pub mod crb;
-pub mod error;
-pub mod figures;
-pub mod frame;
+mod error;
+mod figures;
+mod frame;
 pub mod motion;
-pub mod noise;
-pub mod point;
-pub mod pose;
+mod noise;
+mod point;
+mod pose;
 pub mod robust;
 pub mod segment;
-pub mod simulate;
-pub mod skip;
-pub mod solution;
+mod simulate;
+mod skip;
+mod solution;
 pub mod sphere;
 pub mod spin;
-pub mod warning;
-pub mod weighted;
+mod warning;
+mod weighted;
 
 pub use accumulator::Accumulator;
 pub use error::CalibrationError;
 pub use figures::{ErrorFigures, ResidualStats};
 pub use frame::{Frame, Reference, Tool, Tracker};
-pub use motion::Motion;
-pub use noise::{NoiseEstimator, NoiseFit, NoiseModel};
+pub use noise::{fit_noise, NoiseEstimator, NoiseFit, NoiseModel};
 pub use point::Point;
-pub use pose::{Pose, PoseError};
-pub use robust::{AutoPass, MEstimator, RobustConfig, RobustFit};
+pub use pose::{Pose, PoseError, ORTHONORMALITY_TOLERANCE, QUATERNION_NORM_TOLERANCE};
 pub use simulate::{ReferenceMotion, SimulatedRecording, SimulatedReferenceRecording, Simulation};
 pub use skip::SkipReason;
-pub use solution::{one_step_stacked, Calibration, Ellipsoid, Solution};
+pub use solution::{
+    check_motion, confidence_radius_squared, ellipsoid, one_step_stacked, Calibration, Ellipsoid,
+    Solution, LARGE_RESIDUAL_RATIO,
+};
 pub use warning::{RejectionRule, Remedy, Warning};
 pub use weighted::{corrected, weighted, WeightedFit};

@@ -118,14 +118,6 @@ impl<From: Frame, To: Frame> Pose<From, To> {
         Ok(Self::new_unchecked(rotation, translation))
     }
 
-    /// Rebuilds a pose from the exact `rotation()` and `translation()` of a pose that
-    /// was validated before (e.g. after a round trip through a binary spool file),
-    /// without paying for validation again. Passing anything else breaks the type's
-    /// promise that its rotation is a rotation; use [`Pose::new`] for new data.
-    pub fn from_validated_parts(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
-        Self::new_unchecked(rotation, translation)
-    }
-
     /// A pose from parts known to be valid (a rotation built by this crate).
     pub(crate) fn new_unchecked(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
         Pose {

@@ -5,7 +5,7 @@
 //! times the leverage. Four ways to deal with it:
 //!
 //! - [`AutoPass`] (`--robust auto`, the CLI default): least squares, then a residual pass
-//!   in O(1) memory that estimates the noise model ([`crate::noise`]) and a robust
+//!   in O(1) memory that estimates the noise model ([`crate::NoiseModel`]) and a robust
 //!   scale (the median residual distance, from a log-spaced histogram), and looks for
 //!   any pose beyond [`DETECT_FACTOR`] times that median, a distance that clean Gaussian
 //!   data exceed with probability below `1e-9` per pose (so essentially never, even at a

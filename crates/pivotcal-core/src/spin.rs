@@ -3,7 +3,7 @@
 //! Spinning the tool about its own shaft (tip in the divot, shaft held still) leaves the
 //! shaft's tracker-frame direction `R_i a` constant, so `(R_i - Rbar) a = 0`: the shaft
 //! `a` is the eigenvector of `S_RR = sum (R_i - Rbar)^T (R_i - Rbar)` with the smallest
-//! eigenvalue (the direction [`crate::Motion`] calls unobservable when refusing a
+//! eigenvalue (the direction [`crate::motion::Motion`] calls unobservable when refusing a
 //! pivot recording). With rotation noise, that eigenvalue is the noise energy; by
 //! first-order perturbation of the eigenvector the covariance of `a` is
 //! `sigma^2 sum_k v_k v_k^T / lambda_k` over the two other eigenpairs, with

@@ -1,7 +1,7 @@
 //! Generalised least squares with the real noise of each pose (`--method weighted`).
 //!
 //! Each pose's residual has covariance `Sigma_i = s_t^2 I + s_r^2 [R_i tip]x [R_i
-//! tip]x^T` ([`crate::noise`]). Weighting pose `i` by `Sigma_i^{-1}` gives the
+//! tip]x^T` ([`crate::NoiseModel`]). Weighting pose `i` by `Sigma_i^{-1}` gives the
 //! minimum-variance linear estimate, whose covariance `(sum J_i^T Sigma_i^{-1}
 //! J_i)^{-1}` is the Cramér–Rao bound ([`crate::crb`]) at the solution. Because
 //! `Sigma_i` depends on the tip, the solve is iterated (iteratively reweighted
@@ -190,7 +190,7 @@ fn sol_as_ls<W: Frame>(
 /// cone this shrinks the tip towards the origin (0.08 mm at 10 deg, 0.1 deg noise and
 /// a 200 mm tool, as large as the noise of 1000 poses); the corrected estimate
 /// subtracts the expectation (Fuller, *Measurement Error Models*, 1987, sec. 2.2), with
-/// `s_r` from `noise` or else fitted to the residuals ([`crate::noise`]). The
+/// `s_r` from `noise` or else fitted to the residuals ([`crate::NoiseModel`]). The
 /// covariance is that of the fitted noise model. The correction is second order in
 /// `s_r`, so it changes nothing when rotation noise is negligible.
 pub fn corrected<W: Frame>(

@@ -213,7 +213,7 @@ fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
         .unwrap();
         let e = fit.calibration.tip.coords - rec.tip.coords;
         let m2 = e.dot(&(fit.calibration.tip_covariance.try_inverse().unwrap() * e));
-        if m2 <= pivotcal_core::solution::confidence_radius_squared(0.95, fit.calibration.dof) {
+        if m2 <= pivotcal_core::confidence_radius_squared(0.95, fit.calibration.dof) {
             covered += 1;
         }
     }

@@ -10,8 +10,8 @@
 #![deny(missing_docs)]
 
 use nalgebra::Vector3;
+use pivotcal_core::confidence_radius_squared;
 use pivotcal_core::crb::tip_bound;
-use pivotcal_core::solution::confidence_radius_squared;
 use pivotcal_core::{NoiseModel, Pose, Simulation, Tool, Tracker};
 use pivotcal_engine::{Method as EngineMethod, Options, Poses, Report, Robust};
 use rand::{Rng, SeedableRng};
