@@ -26,6 +26,7 @@ pub mod igtl;
 pub mod live;
 pub mod select;
 pub mod source;
+#[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod vrpn;
 
