@@ -13,11 +13,12 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pivotcal_core::{Accumulator, Calibration, ResidualStats, Solution, Tracker};
 use pivotcal_live::igtl::body::{
-    tdata_content, transform_content, twelve_from_pose, TrackingElement,
+    encode_message, pose_from_twelve, tdata_content, transform_content, twelve_from_pose, Content,
+    TrackingElement,
 };
-use pivotcal_live::igtl::{encode_message, Content, Item, MessageReader};
+use pivotcal_live::igtl::reader::{Item, MessageReader};
 use pivotcal_live::testing::pivoting_poses;
-use pivotcal_live::vrpn::wire::{encode_message as vrpn_message, split_messages, PosQuat};
+use pivotcal_live::vrpn::wire::{encode_message as vrpn_message, messages, PosQuat};
 use std::hint::black_box;
 
 const N: usize = 10_000;
@@ -29,12 +30,11 @@ fn decode_igtl(bytes: &[u8]) -> usize {
         if let Item::Message { body, .. } = item {
             match body.content {
                 Content::Transform(v) => {
-                    poses += pivotcal_live::igtl::body::pose_from_twelve(&v).is_ok() as usize;
+                    poses += pose_from_twelve(&v).is_ok() as usize;
                 }
                 Content::TrackingData(els) => {
                     for e in els {
-                        poses +=
-                            pivotcal_live::igtl::body::pose_from_twelve(&e.values).is_ok() as usize;
+                        poses += pose_from_twelve(&e.values).is_ok() as usize;
                     }
                 }
                 _ => {}
@@ -120,9 +120,9 @@ fn decoding(c: &mut Criterion) {
     g.throughput(Throughput::Elements(N as u64));
     g.bench_function("vrpn_pos_quat", |b| {
         b.iter(|| {
-            let (msgs, _) = split_messages(black_box(&vrpn)).unwrap();
             let mut ok = 0;
-            for (_, p) in msgs {
+            for m in messages(black_box(&vrpn)) {
+                let (_, p) = m.unwrap();
                 let pq = PosQuat::decode(p).unwrap();
                 let [x, y, z, w] = pq.quaternion_xyzw;
                 ok += pivotcal_core::Pose::<pivotcal_core::Tool, Tracker>::from_quaternion(

@@ -80,7 +80,7 @@ pub enum LiveEvent {
 }
 
 /// Now, in Unix seconds.
-pub fn unix_now() -> f64 {
+pub(crate) fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map(|d| d.as_secs_f64())

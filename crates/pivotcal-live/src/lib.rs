@@ -8,28 +8,62 @@
 //! ```no_run
 //! use pivotcal_live::{LiveEvent, LiveSource, ReconnectPolicy, SourceSpec};
 //!
-//! let spec: SourceSpec = "igtl://localhost:18944/StylusToTracker".parse().unwrap();
+//! let mut spec: SourceSpec = "igtl://localhost:18944/StylusToTracker".parse().unwrap();
+//! spec.set_reference("ReferenceToTracker").unwrap(); // as ?reference=ReferenceToTracker
 //! let mut source = LiveSource::new(spec, ReconnectPolicy::default());
 //! let stop = source.stop_flag(); // set it from a Ctrl-C handler
 //! for event in source.by_ref().take(1000) {
 //!     match event {
-//!         LiveEvent::Pose(p) => println!("{} {:?}", p.time, p.pose.translation()),
+//!         LiveEvent::Pose(p) => println!("{} {:?}", p.time, p.in_reference()),
 //!         other => eprintln!("{other:?}"),
 //!     }
 //! }
 //! # drop(stop);
 //! ```
+//!
+//! ## How a protocol fits in
+//!
+//! A protocol is one module (`igtl`, `vrpn`) with a client type that implements
+//! [`Protocol`]: it parses the protocol's source strings (its schemes, host, port,
+//! options) into its own source type, connects to a server, polls the connection
+//! (waiting at most the time it is given) into an [`EventSink`], says goodbye on
+//! closing, and describes its peer. [`SourceSpec`] finds the protocol of a source
+//! string by its scheme in a registry; [`LiveSource`] drives any registered protocol
+//! the same way: connect, poll, reconnect after a delay, close on the stop flag.
+//!
+//! ## How to add a protocol
+//!
+//! 1. Write the wire format in a new module, `src/NAME/`, from the protocol's
+//!    description, with unit tests on bytes the real implementation sends.
+//! 2. Give it a source type (private fields, `Display` that parses back to the same
+//!    source) and a client type that implements [`Protocol`]: `parse` reads the
+//!    [`SourceUrl`] (refuse what does not fit with a [`SourceError`] naming the
+//!    source), `connect` uses the shared resolver and TCP connect (they report a
+//!    [`ConnectError`]), `poll` honours its `wait` and hands every pose to
+//!    [`EventSink::pose`] (the sink picks the tool and pairs the reference), `close`
+//!    says goodbye as the protocol does. Errors are the protocol's own
+//!    `#[non_exhaustive]` enum, whose messages carry the host, port or device.
+//! 3. List the client in `PROTOCOLS` in `src/protocol.rs`; from then on source strings
+//!    with its schemes parse, and [`LiveSource`] connects to them.
+//! 4. Add a fake server that writes the exact wire format to `src/testing.rs` and
+//!    implement `testing::FakeServer` for the client (feature `testing`); the
+//!    protocol-generic tests in `tests/protocols.rs` then run against it too.
 #![deny(missing_docs)]
 
-pub mod event;
+mod event;
 pub mod igtl;
-pub mod live;
-pub mod select;
-pub mod source;
+mod live;
+mod net;
+mod protocol;
+mod select;
+mod source;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod vrpn;
 
 pub use event::{LiveEvent, LivePose, PairedReference};
 pub use live::{LiveSource, ReconnectPolicy};
-pub use source::{SourceError, SourceSpec};
+pub use net::ConnectError;
+pub use protocol::{EventSink, Protocol};
+pub use select::DEFAULT_MAX_REFERENCE_GAP;
+pub use source::{SourceError, SourceSpec, SourceUrl};

@@ -1,20 +1,21 @@
-//! [`LiveSource`]: poses of one tool from any source, reconnecting when the server
-//! goes away, until a stop flag is raised.
+//! [`LiveSource`]: poses of one tool from a source of any protocol, reconnecting when
+//! the server goes away, until a stop flag is raised.
 //!
 //! The source is a blocking iterator of [`LiveEvent`]s. No call blocks for long
-//! (reads wait about 50 ms), so a Ctrl-C handler that sets the flag from
-//! [`LiveSource::stop_flag`] ends the iteration promptly and cleanly (the OpenIGTLink
-//! client says STP_TDATA before closing).
+//! (each poll of the connection waits at most about 50 ms), so a Ctrl-C handler
+//! that sets the flag from [`LiveSource::stop_flag`] ends the iteration promptly and
+//! cleanly (the connection is closed as its protocol says goodbye).
 
 use crate::event::LiveEvent;
-use crate::igtl::{IgtlClient, IgtlOptions};
-use crate::select::Selector;
+use crate::protocol::{Connection, EventSink};
 use crate::source::SourceSpec;
-use crate::vrpn::VrpnClient;
-use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// The longest one poll of a connection waits for data, so that the stop flag is
+/// seen this often.
+const POLL_WAIT: Duration = Duration::from_millis(50);
 
 /// When and how often to reconnect.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,19 +43,13 @@ impl Default for ReconnectPolicy {
     }
 }
 
-enum Connection {
-    Igtl(IgtlClient),
-    Vrpn(VrpnClient),
-}
-
 /// A live source of poses.
 pub struct LiveSource {
     spec: SourceSpec,
     policy: ReconnectPolicy,
     stop: Arc<AtomicBool>,
-    selector: Selector,
-    conn: Option<Connection>,
-    pending: VecDeque<LiveEvent>,
+    sink: EventSink,
+    conn: Option<Box<dyn Connection>>,
     failures: u32,
     next_attempt: Instant,
     done: bool,
@@ -63,24 +58,12 @@ pub struct LiveSource {
 impl LiveSource {
     /// A source for `spec`; it connects on the first call to [`LiveSource::next_event`].
     pub fn new(spec: SourceSpec, policy: ReconnectPolicy) -> Self {
-        let selector = match &spec {
-            SourceSpec::Igtl {
-                device,
-                reference,
-                max_gap,
-                ..
-            } => Selector::new(device.clone(), reference.clone(), *max_gap),
-            SourceSpec::Vrpn {
-                tracker, sensor, ..
-            } => Selector::new(Some(VrpnClient::label(tracker, *sensor)), None, 0.0),
-        };
         LiveSource {
+            sink: EventSink::new(&spec),
             spec,
             policy,
             stop: Arc::new(AtomicBool::new(false)),
-            selector,
             conn: None,
-            pending: VecDeque::new(),
             failures: 0,
             next_attempt: Instant::now(),
             done: false,
@@ -105,47 +88,18 @@ impl LiveSource {
 
     /// The device whose poses are used, once known.
     pub fn tool(&self) -> Option<&str> {
-        self.selector.tool()
+        self.sink.tool()
     }
 
     fn stopped(&self) -> bool {
         self.stop.load(Ordering::SeqCst)
     }
 
-    fn connect(&mut self) -> Result<Connection, String> {
-        let timeout = self.policy.connect_timeout;
-        match &self.spec {
-            SourceSpec::Igtl {
-                host,
-                port,
-                resolution_ms,
-                ..
-            } => {
-                let options = IgtlOptions {
-                    tdata_resolution_ms: *resolution_ms,
-                    start_tdata: true,
-                };
-                IgtlClient::connect(host, *port, &options, timeout)
-                    .map(Connection::Igtl)
-                    .map_err(|e| format!("cannot connect to OpenIGTLink server {host}:{port}: {e}"))
-            }
-            SourceSpec::Vrpn {
-                host,
-                port,
-                tracker,
-                sensor,
-                mode,
-            } => VrpnClient::connect(host, *port, tracker, *sensor, *mode, timeout)
-                .map(Connection::Vrpn)
-                .map_err(|e| format!("cannot connect to VRPN server {host}:{port}: {e}")),
-        }
-    }
-
     fn schedule_retry(&mut self, reason: String) {
         self.failures += 1;
         if let Some(max) = self.policy.max_attempts {
             if self.failures > max {
-                self.pending.push_back(LiveEvent::GaveUp {
+                self.sink.push(LiveEvent::GaveUp {
                     reason: format!("{reason}; gave up after {max} reconnection attempts"),
                 });
                 self.done = true;
@@ -153,26 +107,27 @@ impl LiveSource {
             }
         }
         let factor = 1u32 << (self.failures - 1).min(16);
-        let delay = (self.policy.initial_delay * factor).min(self.policy.max_delay);
+        let delay = (self.policy.initial_delay)
+            .checked_mul(factor)
+            .unwrap_or(Duration::MAX)
+            .min(self.policy.max_delay);
         self.next_attempt = Instant::now() + delay;
-        self.pending.push_back(LiveEvent::Reconnecting {
+        self.sink.push(LiveEvent::Reconnecting {
             attempt: self.failures,
             delay_seconds: delay.as_secs_f64(),
         });
     }
 
     fn close(&mut self) {
-        match self.conn.take() {
-            Some(Connection::Igtl(mut c)) => c.close(),
-            Some(Connection::Vrpn(mut c)) => c.close(),
-            None => {}
+        if let Some(mut c) = self.conn.take() {
+            c.close();
         }
     }
 
     /// The next event, waiting for it; `None` once stopped or given up.
     pub fn next_event(&mut self) -> Option<LiveEvent> {
         loop {
-            if let Some(e) = self.pending.pop_front() {
+            if let Some(e) = self.sink.pop() {
                 return Some(e);
             }
             if self.done {
@@ -183,53 +138,44 @@ impl LiveSource {
                 self.done = true;
                 return None;
             }
-            match &mut self.conn {
-                None => {
-                    let now = Instant::now();
-                    if now < self.next_attempt {
-                        std::thread::sleep(
-                            (self.next_attempt - now).min(Duration::from_millis(50)),
-                        );
-                        continue;
-                    }
-                    match self.connect() {
-                        Ok(c) => {
-                            let peer = match &c {
-                                Connection::Igtl(c) => c.peer().to_string(),
-                                Connection::Vrpn(c) => c.peer().to_string(),
-                            };
-                            self.failures = 0;
-                            self.selector.reset();
-                            self.conn = Some(c);
-                            self.pending.push_back(LiveEvent::Connected { peer });
-                        }
-                        Err(reason) => {
-                            if self.failures == 0 {
-                                self.pending.push_back(LiveEvent::Disconnected {
-                                    reason: reason.clone(),
-                                });
-                            }
-                            self.schedule_retry(reason);
-                        }
-                    }
+            let Some(conn) = &mut self.conn else {
+                self.connect();
+                continue;
+            };
+            if let Err(reason) = conn.poll(POLL_WAIT, &mut self.sink) {
+                self.close();
+                self.sink.push(LiveEvent::Disconnected {
+                    reason: reason.clone(),
+                });
+                self.schedule_retry(reason);
+            }
+        }
+    }
+
+    /// Connects when the next attempt is due (otherwise waits a little for it).
+    fn connect(&mut self) {
+        let now = Instant::now();
+        if now < self.next_attempt {
+            std::thread::sleep((self.next_attempt - now).min(POLL_WAIT));
+            return;
+        }
+        let timeout = self.policy.connect_timeout.max(Duration::from_millis(1));
+        match self.spec.connect(timeout) {
+            Ok(conn) => {
+                self.failures = 0;
+                self.sink.connected();
+                self.sink.push(LiveEvent::Connected {
+                    peer: conn.peer().to_string(),
+                });
+                self.conn = Some(conn);
+            }
+            Err(reason) => {
+                if self.failures == 0 {
+                    self.sink.push(LiveEvent::Disconnected {
+                        reason: reason.clone(),
+                    });
                 }
-                Some(conn) => {
-                    let result = match conn {
-                        Connection::Igtl(c) => c
-                            .poll(&mut self.selector, &mut self.pending)
-                            .map_err(|e| e.to_string()),
-                        Connection::Vrpn(c) => c
-                            .poll(&mut self.selector, &mut self.pending)
-                            .map_err(|e| e.to_string()),
-                    };
-                    if let Err(reason) = result {
-                        self.close();
-                        self.pending.push_back(LiveEvent::Disconnected {
-                            reason: reason.clone(),
-                        });
-                        self.schedule_retry(reason);
-                    }
-                }
+                self.schedule_retry(reason);
             }
         }
     }

@@ -16,7 +16,7 @@ pub const DEFAULT_MAX_REFERENCE_GAP: f64 = 0.1;
 
 /// Chooses the tool's poses among the devices of a stream.
 #[derive(Clone, Debug)]
-pub struct Selector {
+pub(crate) struct Selector {
     tool: Option<String>,
     reference: Option<String>,
     max_gap: f64,
@@ -28,7 +28,7 @@ pub struct Selector {
 impl Selector {
     /// A selector for `tool` (any single device when `None`), paired with `reference`
     /// when given, no more than `max_gap` seconds apart.
-    pub fn new(tool: Option<String>, reference: Option<String>, max_gap: f64) -> Self {
+    pub(crate) fn new(tool: Option<String>, reference: Option<String>, max_gap: f64) -> Self {
         Selector {
             tool,
             reference,
@@ -40,17 +40,17 @@ impl Selector {
     }
 
     /// Forgets the reference pose (a new connection must not pair with a stale one).
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.latest_reference = None;
     }
 
     /// The device whose poses are used, once known.
-    pub fn tool(&self) -> Option<&str> {
+    pub(crate) fn tool(&self) -> Option<&str> {
         self.tool.as_deref().or(self.locked.as_deref())
     }
 
     /// Offers one device's pose (or why it has none) at `time`; pushes what follows.
-    pub fn offer(
+    pub(crate) fn offer(
         &mut self,
         device: &str,
         time: f64,

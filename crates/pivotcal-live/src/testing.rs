@@ -3,13 +3,20 @@
 //! flipped, a message cut in half — cannot be asked of a real server).
 //!
 //! Every server binds an ephemeral loopback port, serves a bounded script and stops by
-//! itself; its thread returns what it saw, or the first problem.
+//! itself; its thread returns what it saw, or the first problem. [`FakeServer`] gives
+//! each protocol's fake server to tests written once for every protocol.
+//!
+//! Compiled for this crate's tests and with the `testing` feature only.
 
+use crate::igtl::body::{encode_message, transform_content, twelve_from_pose};
+use crate::igtl::IgtlClient;
 use crate::vrpn::wire::{
     self, check_cookie, cookie, description_payload, PosQuat, COOKIE_SIZE, SENDER_DESCRIPTION,
     TYPE_DESCRIPTION, UDP_DESCRIPTION,
 };
-use crate::vrpn::Mode;
+use crate::vrpn::{Mode, VrpnClient};
+use crate::Protocol;
+use pivotcal_core::{Pose, Tool, Tracker};
 use std::io::{ErrorKind, Read, Write};
 use std::net::{Shutdown, TcpListener, TcpStream, UdpSocket};
 use std::thread::JoinHandle;
@@ -122,36 +129,18 @@ const POS_QUAT_ID: i32 = 7;
 const VELOCITY_ID: i32 = 2;
 
 fn descriptions(tracker: &str) -> Vec<u8> {
-    let mut d = Vec::new();
-    d.extend(wire::encode_message(
-        0.0,
-        BUTTON_SENDER_ID,
-        SENDER_DESCRIPTION,
-        0,
-        &description_payload("Button0"),
-    ));
-    d.extend(wire::encode_message(
-        0.0,
-        SENDER_ID,
-        SENDER_DESCRIPTION,
-        1,
-        &description_payload(tracker),
-    ));
-    d.extend(wire::encode_message(
-        0.0,
-        VELOCITY_ID,
-        TYPE_DESCRIPTION,
-        2,
-        &description_payload("vrpn_Tracker Velocity"),
-    ));
-    d.extend(wire::encode_message(
-        0.0,
-        POS_QUAT_ID,
-        TYPE_DESCRIPTION,
-        3,
-        &description_payload(wire::POS_QUAT_TYPE),
-    ));
-    d
+    [
+        (BUTTON_SENDER_ID, SENDER_DESCRIPTION, "Button0"),
+        (SENDER_ID, SENDER_DESCRIPTION, tracker),
+        (VELOCITY_ID, TYPE_DESCRIPTION, "vrpn_Tracker Velocity"),
+        (POS_QUAT_ID, TYPE_DESCRIPTION, wire::POS_QUAT_TYPE),
+    ]
+    .iter()
+    .zip(0..)
+    .flat_map(|(&(id, kind, name), seq)| {
+        wire::encode_message(0.0, id, kind, seq, &description_payload(name))
+    })
+    .collect()
 }
 
 fn batches(script: &VrpnScript) -> Vec<Vec<u8>> {
@@ -212,8 +201,11 @@ fn read_udp_description(s: &mut TcpStream) -> Result<(String, u16), String> {
     let deadline = Instant::now() + Duration::from_secs(5);
     let mut chunk = [0u8; 4096];
     loop {
-        let (msgs, _) = wire::split_messages(&buf).map_err(|e| e.to_string())?;
-        if let Some((h, p)) = msgs.iter().find(|(h, _)| h.type_id == UDP_DESCRIPTION) {
+        for m in wire::messages(&buf) {
+            let (h, p) = m.map_err(|e| e.to_string())?;
+            if h.type_id != UDP_DESCRIPTION {
+                continue;
+            }
             let end = p.iter().position(|&b| b == 0).unwrap_or(p.len());
             return Ok((
                 String::from_utf8_lossy(&p[..end]).into_owned(),
@@ -332,11 +324,7 @@ fn send_batches(
 
 /// Poses pivoting about `pivot` with the tool tip at `tip`: a deterministic sweep of
 /// tilts (up to about 35 deg) and spins, as a user pivoting the tool would make.
-pub fn pivoting_poses(
-    n: usize,
-    tip: [f64; 3],
-    pivot: [f64; 3],
-) -> Vec<pivotcal_core::Pose<pivotcal_core::Tool, pivotcal_core::Tracker>> {
+pub fn pivoting_poses(n: usize, tip: [f64; 3], pivot: [f64; 3]) -> Vec<Pose<Tool, Tracker>> {
     use nalgebra::{UnitQuaternion, Vector3};
     (0..n)
         .map(|i| {
@@ -350,7 +338,87 @@ pub fn pivoting_poses(
                 * UnitQuaternion::from_scaled_axis(Vector3::z() * spin);
             let r = q.to_rotation_matrix();
             let t = Vector3::from(pivot) - r * Vector3::from(tip);
-            pivotcal_core::Pose::from_rotation(&r, t).expect("finite")
+            Pose::from_rotation(&r, t).expect("finite")
         })
         .collect()
+}
+
+/// A protocol's fake server, for tests written once for every protocol.
+pub trait FakeServer: Protocol {
+    /// What the server is told to send.
+    type Script;
+    /// What the server's thread returns once it has served the script.
+    type Report;
+
+    /// A script that sends `poses` of one tool (time in seconds, pose), in order,
+    /// then closes the connection.
+    fn poses_script(poses: &[(f64, Pose<Tool, Tracker>)]) -> Self::Script;
+
+    /// Serves `script` to one client on an ephemeral loopback port; returns a source
+    /// string for the server (naming the tool of [`FakeServer::poses_script`]) and the
+    /// server's thread.
+    fn serve(script: Self::Script) -> (String, JoinHandle<Result<Self::Report, String>>);
+}
+
+/// TRANSFORM messages of device `Stylus`; the report is the bytes the client sent.
+impl FakeServer for IgtlClient {
+    type Script = Vec<Vec<Step>>;
+    type Report = Vec<Vec<u8>>;
+
+    fn poses_script(poses: &[(f64, Pose<Tool, Tracker>)]) -> Self::Script {
+        let bytes = poses
+            .iter()
+            .flat_map(|(t, p)| {
+                let content = transform_content(&twelve_from_pose(p));
+                encode_message(1, "TRANSFORM", "Stylus", *t, &content, &[])
+            })
+            .collect();
+        vec![vec![Step::Write(bytes)]]
+    }
+
+    fn serve(script: Self::Script) -> (String, JoinHandle<Result<Self::Report, String>>) {
+        let (port, thread) = serve_tcp_scripts(script);
+        (format!("igtl://127.0.0.1:{port}/Stylus"), thread)
+    }
+}
+
+/// Pos_Quat reports of `Tracker0` sensor 0 with decoys, over UDP or TCP only; the
+/// report is the number of reports sent.
+impl FakeServer for VrpnClient {
+    type Script = (Mode, VrpnScript);
+    type Report = usize;
+
+    fn poses_script(poses: &[(f64, Pose<Tool, Tracker>)]) -> Self::Script {
+        let reports = poses
+            .iter()
+            .map(|(t, p)| {
+                let q = p.quaternion();
+                let x = p.translation();
+                let pq = PosQuat {
+                    sensor: 0,
+                    position: [x.x, x.y, x.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                };
+                (*t, pq)
+            })
+            .collect();
+        let script = VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 4,
+            decoys: true,
+            cut_after: None,
+        };
+        (Mode::Udp, script)
+    }
+
+    fn serve((mode, script): Self::Script) -> (String, JoinHandle<Result<usize, String>>) {
+        let scheme = match mode {
+            Mode::Udp => "vrpn",
+            Mode::TcpOnly => "vrpn+tcp",
+        };
+        let tracker = script.tracker.clone();
+        let (port, thread) = serve_vrpn(mode, script);
+        (format!("{scheme}://{tracker}@127.0.0.1:{port}"), thread)
+    }
 }

@@ -4,8 +4,8 @@
 mod common;
 
 use common::*;
-use pivotcal_live::igtl::body::{transform_content, twelve_from_pose};
-use pivotcal_live::igtl::encode_message;
+use pivotcal_live::igtl::body::{encode_message, transform_content, twelve_from_pose};
+use pivotcal_live::igtl::reader::{Item, MessageReader};
 use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts, Step};
 use pivotcal_live::LiveEvent;
 use std::time::Duration;
@@ -79,9 +79,9 @@ fn disconnect_mid_stream_then_reconnect() {
     );
     // Each connection began with our STT_TDATA request, decodable and CRC-correct.
     for bytes in &sent {
-        let mut r = pivotcal_live::igtl::MessageReader::new(&bytes[..]);
+        let mut r = MessageReader::new(&bytes[..]);
         match r.poll().unwrap().unwrap() {
-            pivotcal_live::igtl::Item::Skipped { header } => {
+            Item::Skipped { header } => {
                 assert_eq!(header.type_name, "STT_TDATA")
             }
             other => panic!("{other:?}"),

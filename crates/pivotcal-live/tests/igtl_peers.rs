@@ -101,7 +101,10 @@ fn trackerserver_transforms_and_its_disconnects() {
         got.notices()
     );
     // Poses are timestamped by the server (igtl::TimeStamp), in Unix seconds.
-    let now = pivotcal_live::event::unix_now();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64();
     assert!(got.poses.iter().all(|p| (p.time - now).abs() < 60.0));
 }
 

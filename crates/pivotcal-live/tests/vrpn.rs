@@ -8,7 +8,8 @@ use common::*;
 use nalgebra::Vector3;
 use pivotcal_core::{Accumulator, Solution};
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::{Mode, PosQuat};
+use pivotcal_live::vrpn::wire::PosQuat;
+use pivotcal_live::vrpn::Mode;
 use pivotcal_live::LiveEvent;
 use std::time::Duration;
 

@@ -6,7 +6,8 @@ mod live_common;
 
 use live_common::*;
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::{Mode, PosQuat};
+use pivotcal_live::vrpn::wire::PosQuat;
+use pivotcal_live::vrpn::Mode;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 

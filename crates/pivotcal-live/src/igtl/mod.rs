@@ -1,20 +1,19 @@
-//! OpenIGTLink client, written from the protocol description and checked against the
+//! OpenIGTLink, written from the protocol description and checked against the
 //! reference implementation (`libOpenIGTLink`) and pyigtl.
 //!
-//! [`crc`] and [`header`] are the wire primitives, [`body`] the message contents,
-//! [`reader`] the framing of a byte stream, and [`client`] the TCP client that turns
-//! messages into poses of one tool.
+//! [`crc`] and [`header`] are the wire primitives, [`body`] the message contents and
+//! [`reader`] the framing of a byte stream; [`IgtlClient`] is the TCP client that
+//! turns messages into poses of one tool, for sources written [`IgtlSource`]'s way.
 
 pub mod body;
-pub mod client;
+mod client;
 pub mod crc;
 pub mod header;
 pub mod reader;
+mod source;
 
-pub use body::{encode_message, Body, Content, TrackingElement};
-pub use client::{IgtlClient, IgtlOptions};
-pub use header::{Header, HEADER_SIZE};
-pub use reader::{Item, MessageReader, StreamError};
+pub use client::{IgtlClient, IgtlError};
+pub use source::IgtlSource;
 
 /// Default OpenIGTLink port (3D Slicer, PLUS Server).
 pub const DEFAULT_PORT: u16 = 18944;

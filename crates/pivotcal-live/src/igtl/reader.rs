@@ -8,7 +8,8 @@
 use super::body::{decode_body, Body, BodyError};
 use super::crc::crc64;
 use super::header::{Header, HeaderError, HEADER_SIZE};
-use std::io::{ErrorKind, Read};
+use crate::net::{Fill, ReadBuffer};
+use std::io::Read;
 
 /// Largest body accepted for a type this client decodes (TRANSFORM, POSITION, TDATA):
 /// 1 MiB holds a TDATA of 15,000 tools. A larger claim is corruption, refused without
@@ -115,10 +116,8 @@ enum State {
 /// byte slice in tests).
 pub struct MessageReader<R> {
     inner: R,
-    data: Vec<u8>,
-    pos: usize,
+    buf: ReadBuffer,
     state: State,
-    chunk: Box<[u8]>,
     stats: Stats,
 }
 
@@ -127,10 +126,8 @@ impl<R: Read> MessageReader<R> {
     pub fn new(inner: R) -> Self {
         MessageReader {
             inner,
-            data: Vec::with_capacity(64 * 1024),
-            pos: 0,
+            buf: ReadBuffer::new(),
             state: State::Header,
-            chunk: vec![0u8; 64 * 1024].into_boxed_slice(),
             stats: Stats::default(),
         }
     }
@@ -145,38 +142,16 @@ impl<R: Read> MessageReader<R> {
         &mut self.inner
     }
 
-    fn available(&self) -> usize {
-        self.data.len() - self.pos
-    }
-
-    fn consume(&mut self, n: usize) {
-        self.pos += n;
-        if self.pos == self.data.len() {
-            self.data.clear();
-            self.pos = 0;
-        } else if self.pos > 32 * 1024 && self.pos * 2 > self.data.len() {
-            self.data.drain(..self.pos);
-            self.pos = 0;
-        }
-    }
-
     /// The next item from what is already buffered, without reading.
     pub fn poll_buffered(&mut self) -> Result<Option<Item>, StreamError> {
-        self.try_frame()
-    }
-
-    /// Frames from what is buffered, without reading.
-    fn try_frame(&mut self) -> Result<Option<Item>, StreamError> {
         loop {
             match std::mem::replace(&mut self.state, State::Header) {
                 State::Header => {
-                    if self.available() < HEADER_SIZE {
+                    let Some(raw) = self.buf.pending().first_chunk::<HEADER_SIZE>() else {
                         return Ok(None);
-                    }
-                    let mut raw = [0u8; HEADER_SIZE];
-                    raw.copy_from_slice(&self.data[self.pos..self.pos + HEADER_SIZE]);
-                    let header = Header::decode(&raw)?;
-                    self.consume(HEADER_SIZE);
+                    };
+                    let header = Header::decode(raw)?;
+                    self.buf.consume(HEADER_SIZE);
                     let decoded = DECODED_TYPES.contains(&header.type_name.as_str());
                     let limit = if decoded {
                         MAX_DECODED_BODY
@@ -200,11 +175,10 @@ impl<R: Read> MessageReader<R> {
                 }
                 State::Body(header) => {
                     let n = header.body_size as usize;
-                    if self.available() < n {
+                    let Some(body) = self.buf.pending().get(..n) else {
                         self.state = State::Body(header);
                         return Ok(None);
-                    }
-                    let body = &self.data[self.pos..self.pos + n];
+                    };
                     let computed = crc64(body);
                     let item = if computed != header.crc {
                         self.stats.crc_errors += 1;
@@ -221,12 +195,12 @@ impl<R: Read> MessageReader<R> {
                             }
                         }
                     };
-                    self.consume(n);
+                    self.buf.consume(n);
                     return Ok(Some(item));
                 }
                 State::Skip { header, remaining } => {
-                    let take = (self.available() as u64).min(remaining) as usize;
-                    self.consume(take);
+                    let take = (self.buf.pending().len() as u64).min(remaining) as usize;
+                    self.buf.consume(take);
                     let remaining = remaining - take as u64;
                     if remaining > 0 {
                         self.state = State::Skip { header, remaining };
@@ -243,37 +217,30 @@ impl<R: Read> MessageReader<R> {
     /// timed out or would block: call again (after checking a stop flag).
     pub fn poll(&mut self) -> Result<Option<Item>, StreamError> {
         loop {
-            if let Some(item) = self.try_frame()? {
+            if let Some(item) = self.poll_buffered()? {
                 return Ok(Some(item));
             }
-            // While skipping, read straight into the chunk and drop it: a skipped body
-            // never enters `data`.
-            let skipping = matches!(self.state, State::Skip { .. });
-            match self.inner.read(&mut self.chunk) {
-                Ok(0) => return Err(self.eof_error()),
-                Ok(n) => {
+            // The rest of a skipped body is dropped as it arrives: it never enters the
+            // buffer.
+            let skipping = match self.state {
+                State::Skip { remaining, .. } => remaining,
+                _ => 0,
+            };
+            match self.buf.fill(&mut self.inner, skipping)? {
+                Fill::Read(n) => {
                     self.stats.bytes += n as u64;
-                    if skipping {
-                        if let State::Skip { remaining, .. } = &mut self.state {
-                            let take = (n as u64).min(*remaining);
-                            *remaining -= take;
-                            self.data.extend_from_slice(&self.chunk[take as usize..n]);
-                        }
-                    } else {
-                        self.data.extend_from_slice(&self.chunk[..n]);
+                    if let State::Skip { remaining, .. } = &mut self.state {
+                        *remaining -= (n as u64).min(*remaining);
                     }
                 }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    return Ok(None)
-                }
-                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
-                Err(e) => return Err(StreamError::Io(e)),
+                Fill::Idle => return Ok(None),
+                Fill::Eof => return Err(self.eof_error()),
             }
         }
     }
 
     fn eof_error(&self) -> StreamError {
-        let have = self.available() as u64;
+        let have = self.buf.pending().len() as u64;
         match &self.state {
             State::Header if have == 0 => StreamError::Closed,
             State::Header => StreamError::Truncated {
@@ -302,6 +269,7 @@ impl<R: Read> MessageReader<R> {
 mod tests {
     use super::*;
     use crate::igtl::body::{encode_message, transform_content, Content};
+    use std::io::ErrorKind;
 
     const IDENT: [f32; 12] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 2.0, 3.0];
 

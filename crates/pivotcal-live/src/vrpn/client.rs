@@ -8,16 +8,19 @@
 //! several messages each. In TCP-only mode (`vrpn+tcp://`) the client connects to the
 //! server's TCP port and everything flows over it.
 
+use super::source::{label, VrpnSource};
 use super::wire::{
     self, check_cookie, cookie, decode_description, MessageHeader, PosQuat, WireError, COOKIE_SIZE,
-    DISCONNECT_MESSAGE, POS_QUAT_TYPE, SENDER_DESCRIPTION, TYPE_DESCRIPTION, UDP_DESCRIPTION,
+    POS_QUAT_TYPE, SENDER_DESCRIPTION, TYPE_DESCRIPTION, UDP_DESCRIPTION,
 };
-use crate::event::{unix_now, LiveEvent};
-use crate::select::Selector;
+use crate::event::unix_now;
+use crate::net::{self, ConnectError, Fill, ReadBuffer, ReadTimeout, CHUNK_SIZE};
+use crate::protocol::{EventSink, Protocol};
+use crate::source::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason};
-use std::collections::{BTreeSet, HashMap, VecDeque};
-use std::io::{self, ErrorKind, Read, Write};
-use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
+use std::collections::{HashMap, HashSet};
+use std::io::{self, ErrorKind, Write};
+use std::net::{IpAddr, Shutdown, SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::time::{Duration, Instant};
 
 /// Which transport carries the reports.
@@ -31,321 +34,81 @@ pub enum Mode {
 
 /// Why a VRPN connection failed or ended.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum VrpnError {
-    /// Network error.
-    #[error("network error: {0}")]
-    Io(#[from] io::Error),
-    /// Not VRPN, or corrupt.
-    #[error("{0}")]
-    Wire(#[from] WireError),
+    /// No TCP connection to the server.
+    #[error(transparent)]
+    Connect(#[from] ConnectError),
+    /// The connection was made, but the handshake on it failed.
+    #[error("the VRPN handshake with {server} failed: {error}")]
+    Handshake {
+        /// The server's address.
+        server: SocketAddr,
+        /// The socket's error.
+        error: io::Error,
+    },
     /// The server did not connect back in UDP mode.
-    #[error("the VRPN server at {0} did not connect back within {1:.1} s (is it running, and is UDP port {2} reachable? try vrpn+tcp:// for a TCP-only connection)")]
-    NoConnectBack(String, f64, u16),
+    #[error("the VRPN server at {server} did not connect back within {seconds:.1} s (is it running, and is UDP port {} reachable? vrpn+tcp:// connects over TCP only)", server.port())]
+    NoConnectBack {
+        /// The server's address.
+        server: SocketAddr,
+        /// The time allowed.
+        seconds: f64,
+    },
+    /// The server sent no cookie in time.
+    #[error("the VRPN server at {server} sent no cookie within {seconds:.1} s")]
+    NoCookie {
+        /// The server's address.
+        server: SocketAddr,
+        /// The time allowed.
+        seconds: f64,
+    },
+    /// Not VRPN, or corrupt.
+    #[error(transparent)]
+    Wire(#[from] WireError),
     /// The peer closed the connection.
     #[error("the server closed the connection")]
     Closed,
     /// The peer closed the connection in the middle of a message.
-    #[error("the connection closed in the middle of a message ({0} bytes of it received); that message is lost, all before it were kept")]
-    Truncated(usize),
+    #[error("the connection closed in the middle of a message ({got} bytes of it received); that message is lost, all before it were kept")]
+    Truncated {
+        /// Bytes of the message received.
+        got: usize,
+    },
+    /// A socket error while reading.
+    #[error("network error: {0}")]
+    Io(#[from] io::Error),
 }
+
+/// How long the TCP read of a UDP-mode poll waits (descriptions only; the rest of the
+/// wait goes to the UDP socket, where the reports arrive).
+const TCP_WAIT_IN_UDP_MODE: Duration = Duration::from_millis(5);
 
 /// One connection to a VRPN server, reading one tracker's sensor.
 pub struct VrpnClient {
     tcp: TcpStream,
     udp: Option<UdpSocket>,
     peer: String,
+    buffer: ReadBuffer,
+    datagram: Box<[u8]>,
+    decoder: Decoder,
+    tcp_wait: ReadTimeout,
+    udp_wait: ReadTimeout,
+}
+
+/// What the server's ids mean, and which reports are the tool's.
+struct Decoder {
     tracker: String,
     sensor: i32,
     label: String,
     senders: HashMap<i32, String>,
     types: HashMap<i32, String>,
-    buf: Vec<u8>,
-    chunk: Box<[u8]>,
-    datagram: Box<[u8]>,
-    told: BTreeSet<String>,
+    /// (sender id, sensor) already named in a notice; no sensor for undecodable reports.
+    told: HashSet<(i32, Option<i32>)>,
 }
 
-fn read_exact_within(
-    s: &mut TcpStream,
-    buf: &mut [u8],
-    deadline: Instant,
-) -> Result<(), VrpnError> {
-    let mut at = 0;
-    while at < buf.len() {
-        match s.read(&mut buf[at..]) {
-            Ok(0) => return Err(VrpnError::Closed),
-            Ok(n) => at += n,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
-                ) =>
-            {
-                if Instant::now() > deadline {
-                    return Err(VrpnError::Io(io::Error::new(
-                        ErrorKind::TimedOut,
-                        "no VRPN cookie from the server",
-                    )));
-                }
-            }
-            Err(e) => return Err(e.into()),
-        }
-    }
-    Ok(())
-}
-
-impl VrpnClient {
-    /// Connects to the VRPN server at `host:port` and reads sensor `sensor` of tracker
-    /// `tracker` (e.g. `Tracker0`).
-    pub fn connect(
-        host: &str,
-        port: u16,
-        tracker: &str,
-        sensor: i32,
-        mode: Mode,
-        timeout: Duration,
-    ) -> Result<Self, VrpnError> {
-        let server = (host, port)
-            .to_socket_addrs()?
-            .find(|a| a.is_ipv4())
-            .ok_or_else(|| {
-                io::Error::new(ErrorKind::NotFound, format!("{host} has no IPv4 address"))
-            })?;
-        let deadline = Instant::now() + timeout;
-        let (mut tcp, udp) = match mode {
-            Mode::TcpOnly => (TcpStream::connect_timeout(&server, timeout)?, None),
-            Mode::Udp => {
-                let (tcp, udp) = Self::connect_back(server, timeout)?;
-                (tcp, Some(udp))
-            }
-        };
-        tcp.set_nodelay(true)?;
-        tcp.set_read_timeout(Some(Duration::from_millis(20)))?;
-        tcp.set_write_timeout(Some(Duration::from_secs(2)))?;
-        tcp.write_all(&cookie())?;
-        let mut theirs = [0u8; COOKIE_SIZE];
-        read_exact_within(&mut tcp, &mut theirs, deadline)?;
-        check_cookie(&theirs)?;
-        let now = unix_now();
-        let mut hello = Vec::new();
-        if let Some(u) = &udp {
-            let local = u.local_addr()?;
-            let mut ip = local.ip().to_string().into_bytes();
-            ip.push(0);
-            hello.extend(wire::encode_message(
-                now,
-                local.port() as i32,
-                UDP_DESCRIPTION,
-                0,
-                &ip,
-            ));
-        }
-        // Announce our own names, as vrpn_Tracker_Remote does.
-        hello.extend(wire::encode_message(
-            now,
-            0,
-            SENDER_DESCRIPTION,
-            0,
-            &wire::description_payload(tracker),
-        ));
-        hello.extend(wire::encode_message(
-            now,
-            0,
-            TYPE_DESCRIPTION,
-            0,
-            &wire::description_payload(POS_QUAT_TYPE),
-        ));
-        tcp.write_all(&hello)?;
-        let read_wait = if udp.is_some() { 5 } else { 50 };
-        tcp.set_read_timeout(Some(Duration::from_millis(read_wait)))?;
-        if let Some(u) = &udp {
-            u.set_read_timeout(Some(Duration::from_millis(45)))?;
-        }
-        Ok(VrpnClient {
-            tcp,
-            udp,
-            peer: format!(
-                "VRPN server {server} ({})",
-                if mode == Mode::Udp { "UDP" } else { "TCP only" }
-            ),
-            tracker: tracker.to_string(),
-            sensor,
-            label: Self::label(tracker, sensor),
-            senders: HashMap::new(),
-            types: HashMap::new(),
-            buf: Vec::new(),
-            chunk: vec![0u8; 64 * 1024].into_boxed_slice(),
-            datagram: vec![0u8; 65_536].into_boxed_slice(),
-            told: BTreeSet::new(),
-        })
-    }
-
-    /// The device label the client reports poses under: `Tracker0 sensor 0`.
-    pub fn label(tracker: &str, sensor: i32) -> String {
-        format!("{tracker} sensor {sensor}")
-    }
-
-    /// The UDP connect-back handshake.
-    fn connect_back(
-        server: SocketAddr,
-        timeout: Duration,
-    ) -> Result<(TcpStream, UdpSocket), VrpnError> {
-        // The interface that reaches the server is the one to be called back on.
-        let probe = UdpSocket::bind((
-            if server.ip().is_loopback() {
-                "127.0.0.1"
-            } else {
-                "0.0.0.0"
-            },
-            0,
-        ))?;
-        probe.connect(server)?;
-        let ip: IpAddr = probe.local_addr()?.ip();
-        let listener = TcpListener::bind((ip, 0))?;
-        listener.set_nonblocking(true)?;
-        let port = listener.local_addr()?.port();
-        let mut request = format!("{ip} {port}").into_bytes();
-        request.push(0);
-        let start = Instant::now();
-        let mut last_sent: Option<Instant> = None;
-        loop {
-            if last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
-                // A refused datagram (no server yet) is not fatal: keep asking.
-                let _ = probe.send(&request);
-                last_sent = Some(Instant::now());
-            }
-            match listener.accept() {
-                Ok((stream, _)) => {
-                    stream.set_nonblocking(false)?;
-                    let udp = UdpSocket::bind((ip, 0))?;
-                    return Ok((stream, udp));
-                }
-                Err(e) if e.kind() == ErrorKind::WouldBlock => {}
-                Err(e) => return Err(e.into()),
-            }
-            if start.elapsed() > timeout {
-                return Err(VrpnError::NoConnectBack(
-                    server.to_string(),
-                    timeout.as_secs_f64(),
-                    server.port(),
-                ));
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    /// Who this is connected to.
-    pub fn peer(&self) -> &str {
-        &self.peer
-    }
-
-    /// Reads what arrived (waiting about 50 ms at most) and pushes events.
-    pub fn poll(
-        &mut self,
-        selector: &mut Selector,
-        out: &mut VecDeque<LiveEvent>,
-    ) -> Result<(), VrpnError> {
-        // TCP: descriptions always, reports too in TCP-only mode.
-        let tcp = self.poll_tcp(selector, out);
-        // Reports already queued on UDP are delivered even when TCP just closed.
-        if let Some(udp) = self.udp.take() {
-            let result = self.poll_udp(&udp, selector, out);
-            self.udp = Some(udp);
-            result?;
-        }
-        tcp
-    }
-
-    fn poll_tcp(
-        &mut self,
-        selector: &mut Selector,
-        out: &mut VecDeque<LiveEvent>,
-    ) -> Result<(), VrpnError> {
-        loop {
-            match self.tcp.read(&mut self.chunk) {
-                Ok(0) => {
-                    return Err(if self.buf.is_empty() {
-                        VrpnError::Closed
-                    } else {
-                        VrpnError::Truncated(self.buf.len())
-                    })
-                }
-                Ok(n) => {
-                    self.buf.extend_from_slice(&self.chunk[..n]);
-                    let buf = std::mem::take(&mut self.buf);
-                    let (msgs, used) = wire::split_messages(&buf)?;
-                    for (h, p) in msgs {
-                        self.handle(h, p, selector, out);
-                    }
-                    self.buf = buf[used..].to_vec();
-                    if n < self.chunk.len() {
-                        return Ok(());
-                    }
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    return Ok(())
-                }
-                Err(e) if e.kind() == ErrorKind::Interrupted => continue,
-                Err(e) => return Err(e.into()),
-            }
-        }
-    }
-
-    fn poll_udp(
-        &mut self,
-        udp: &UdpSocket,
-        selector: &mut Selector,
-        out: &mut VecDeque<LiveEvent>,
-    ) -> Result<(), VrpnError> {
-        let mut datagram = std::mem::take(&mut self.datagram);
-        // Wait for the first datagram, then drain what else is queued without waiting.
-        udp.set_nonblocking(false)?;
-        let mut budget = 4096;
-        let result = loop {
-            budget -= 1;
-            if budget == 0 {
-                break Ok(());
-            }
-            match udp.recv(&mut datagram) {
-                Ok(n) => {
-                    match wire::split_messages(&datagram[..n]) {
-                        Ok((msgs, _)) => {
-                            for (h, p) in msgs {
-                                self.handle(h, p, selector, out);
-                            }
-                        }
-                        // A bad datagram is dropped alone: UDP has no stream to lose step.
-                        Err(e) => out.push_back(LiveEvent::Notice(format!(
-                            "dropped a UDP datagram of {n} bytes: {e}"
-                        ))),
-                    }
-                    if let Err(e) = udp.set_nonblocking(true) {
-                        break Err(e.into());
-                    }
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                    break Ok(())
-                }
-                // ECONNREFUSED (an ICMP answer to an earlier datagram) or EINTR: go on.
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        ErrorKind::Interrupted | ErrorKind::ConnectionRefused
-                    ) => {}
-                Err(e) => break Err(e.into()),
-            }
-        };
-        self.datagram = datagram;
-        result
-    }
-
-    fn handle(
-        &mut self,
-        h: MessageHeader,
-        payload: &[u8],
-        selector: &mut Selector,
-        out: &mut VecDeque<LiveEvent>,
-    ) {
+impl Decoder {
+    fn handle(&mut self, h: MessageHeader, payload: &[u8], sink: &mut EventSink) {
         match h.type_id {
             SENDER_DESCRIPTION => {
                 if let Ok(name) = decode_description(payload) {
@@ -357,35 +120,31 @@ impl VrpnClient {
                     self.types.insert(h.sender, name);
                 }
             }
-            DISCONNECT_MESSAGE => {}
             t if t < 0 => {}
             t => {
                 if self.types.get(&t).map(String::as_str) != Some(POS_QUAT_TYPE) {
                     return;
                 }
-                let sender = self
-                    .senders
-                    .get(&h.sender)
-                    .cloned()
-                    .unwrap_or_else(|| format!("sender #{}", h.sender));
+                let sender = self.senders.get(&h.sender).map(String::as_str);
                 let pq = match PosQuat::decode(payload) {
                     Ok(pq) => pq,
                     Err(e) => {
-                        if self.told.insert(format!("bad {sender}")) {
-                            out.push_back(LiveEvent::Notice(format!(
-                                "cannot decode a report of {sender:?}: {e}"
-                            )));
+                        if self.told.insert((h.sender, None)) {
+                            sink.notice(format!(
+                                "cannot decode a report of {:?}: {e}",
+                                sender_name(sender, h.sender)
+                            ));
                         }
                         return;
                     }
                 };
-                if sender != self.tracker || pq.sensor != self.sensor {
-                    let other = Self::label(&sender, pq.sensor);
-                    if self.told.insert(other.clone()) {
-                        out.push_back(LiveEvent::Notice(format!(
+                if sender != Some(self.tracker.as_str()) || pq.sensor != self.sensor {
+                    if self.told.insert((h.sender, Some(pq.sensor))) {
+                        let other = label(&sender_name(sender, h.sender), pq.sensor);
+                        sink.notice(format!(
                             "also receiving {other:?}, ignored (using {:?})",
                             self.label
-                        )));
+                        ));
                     }
                     return;
                 }
@@ -402,13 +161,279 @@ impl VrpnClient {
                 } else {
                     h.time_seconds()
                 };
-                selector.offer(&self.label, time, received, pose, out);
+                sink.pose(&self.label, time, received, pose);
+            }
+        }
+    }
+}
+
+fn sender_name(name: Option<&str>, id: i32) -> String {
+    name.map_or_else(|| format!("sender #{id}"), str::to_string)
+}
+
+/// The UDP connect-back handshake: asks the server (by UDP) to connect to a TCP port
+/// of ours, and waits for it within `timeout`.
+fn connect_back(
+    server: SocketAddr,
+    timeout: Duration,
+) -> Result<(TcpStream, UdpSocket), VrpnError> {
+    let setup = |error| VrpnError::Handshake { server, error };
+    // The interface that reaches the server is the one to be called back on.
+    let probe = UdpSocket::bind((
+        if server.ip().is_loopback() {
+            "127.0.0.1"
+        } else {
+            "0.0.0.0"
+        },
+        0,
+    ))
+    .map_err(setup)?;
+    probe.connect(server).map_err(setup)?;
+    let ip: IpAddr = probe.local_addr().map_err(setup)?.ip();
+    let listener = TcpListener::bind((ip, 0)).map_err(setup)?;
+    listener.set_nonblocking(true).map_err(setup)?;
+    let port = listener.local_addr().map_err(setup)?.port();
+    let mut request = format!("{ip} {port}").into_bytes();
+    request.push(0);
+    let start = Instant::now();
+    let mut last_sent: Option<Instant> = None;
+    loop {
+        if last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
+            // A refused datagram (no server yet) is not fatal: keep asking.
+            let _ = probe.send(&request);
+            last_sent = Some(Instant::now());
+        }
+        match listener.accept() {
+            Ok((stream, _)) => {
+                stream.set_nonblocking(false).map_err(setup)?;
+                stream.set_nodelay(true).map_err(setup)?;
+                stream
+                    .set_write_timeout(Some(Duration::from_secs(2)))
+                    .map_err(setup)?;
+                let udp = UdpSocket::bind((ip, 0)).map_err(setup)?;
+                return Ok((stream, udp));
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {}
+            Err(e) => return Err(setup(e)),
+        }
+        if start.elapsed() > timeout {
+            return Err(VrpnError::NoConnectBack {
+                server,
+                seconds: timeout.as_secs_f64(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// Exchanges cookies on `tcp` before `deadline`; bytes the server sent after its
+/// cookie stay in `buffer`.
+fn exchange_cookies(
+    tcp: &mut TcpStream,
+    buffer: &mut ReadBuffer,
+    server: SocketAddr,
+    timeout: Duration,
+    deadline: Instant,
+) -> Result<(), VrpnError> {
+    let setup = |error| VrpnError::Handshake { server, error };
+    tcp.write_all(&cookie()).map_err(setup)?;
+    tcp.set_read_timeout(Some(Duration::from_millis(20)))
+        .map_err(setup)?;
+    while buffer.pending().len() < COOKIE_SIZE {
+        match buffer.fill(tcp, 0).map_err(setup)? {
+            Fill::Read(_) => {}
+            Fill::Idle if Instant::now() > deadline => {
+                return Err(VrpnError::NoCookie {
+                    server,
+                    seconds: timeout.as_secs_f64(),
+                })
+            }
+            Fill::Idle => {}
+            Fill::Eof => return Err(VrpnError::Closed),
+        }
+    }
+    check_cookie(&buffer.pending()[..COOKIE_SIZE])?;
+    buffer.consume(COOKIE_SIZE);
+    Ok(())
+}
+
+impl VrpnClient {
+    /// Frames and handles the whole messages received on TCP so far.
+    fn frame_tcp(&mut self, sink: &mut EventSink) -> Result<(), VrpnError> {
+        let mut messages = wire::messages(self.buffer.pending());
+        for m in &mut messages {
+            let (h, p) = m?;
+            self.decoder.handle(h, p, sink);
+        }
+        let used = messages.used();
+        self.buffer.consume(used);
+        Ok(())
+    }
+
+    fn poll_tcp(&mut self, sink: &mut EventSink) -> Result<(), VrpnError> {
+        loop {
+            self.frame_tcp(sink)?;
+            match self.buffer.fill(&mut self.tcp, 0)? {
+                // A full chunk: more may be waiting.
+                Fill::Read(n) if n == CHUNK_SIZE => {}
+                Fill::Read(_) => return self.frame_tcp(sink),
+                Fill::Idle => return Ok(()),
+                Fill::Eof => {
+                    let got = self.buffer.pending().len();
+                    return Err(if got == 0 {
+                        VrpnError::Closed
+                    } else {
+                        VrpnError::Truncated { got }
+                    });
+                }
             }
         }
     }
 
-    /// Closes the connection.
-    pub fn close(&mut self) {
+    /// Waits for the first datagram, then drains what else is queued without waiting.
+    fn poll_udp(&mut self, udp: &UdpSocket, sink: &mut EventSink) -> Result<(), VrpnError> {
+        udp.set_nonblocking(false)?;
+        for _ in 0..4096 {
+            match udp.recv(&mut self.datagram) {
+                Ok(n) => {
+                    for m in wire::messages(&self.datagram[..n]) {
+                        match m {
+                            Ok((h, p)) => self.decoder.handle(h, p, sink),
+                            // A bad datagram is dropped alone: UDP has no stream to lose
+                            // step with.
+                            Err(e) => sink.notice(format!(
+                                "dropped the rest of a UDP datagram of {n} bytes: {e}"
+                            )),
+                        }
+                    }
+                    udp.set_nonblocking(true)?;
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => break,
+                // ECONNREFUSED (an ICMP answer to an earlier datagram) or EINTR: go on.
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::Interrupted | ErrorKind::ConnectionRefused
+                    ) => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Protocol for VrpnClient {
+    const NAME: &'static str = "VRPN";
+    const SCHEMES: &'static [&'static str] = &["vrpn", "vrpn+tcp"];
+    type Source = VrpnSource;
+    type Error = VrpnError;
+
+    fn parse(url: &mut SourceUrl<'_>) -> Result<VrpnSource, SourceError> {
+        VrpnSource::parse(url)
+    }
+
+    fn tool(source: &VrpnSource) -> Option<&str> {
+        Some(source.label())
+    }
+
+    /// Connects (UDP mode: asks the server to connect back) within `timeout`, exchanges
+    /// cookies, and announces the tracker and Pos_Quat names, as `vrpn_Tracker_Remote`
+    /// does.
+    fn connect(source: &VrpnSource, timeout: Duration) -> Result<Self, VrpnError> {
+        let (host, port) = (source.host(), source.port());
+        let deadline = Instant::now() + timeout;
+        // The connect-back request names an IPv4 address, so both modes use IPv4.
+        let addrs = net::resolve(Self::NAME, host, port, true)?;
+        let (mut tcp, server, udp) = match source.mode() {
+            Mode::TcpOnly => {
+                let (tcp, server) = net::connect_tcp(Self::NAME, host, port, &addrs, timeout)?;
+                (tcp, server, None)
+            }
+            Mode::Udp => {
+                let (tcp, udp) = connect_back(addrs[0], timeout)?;
+                (tcp, addrs[0], Some(udp))
+            }
+        };
+        let mut buffer = ReadBuffer::new();
+        exchange_cookies(&mut tcp, &mut buffer, server, timeout, deadline)?;
+        let setup = |error| VrpnError::Handshake { server, error };
+        let now = unix_now();
+        let mut hello = Vec::new();
+        if let Some(u) = &udp {
+            let local = u.local_addr().map_err(setup)?;
+            let mut ip = local.ip().to_string().into_bytes();
+            ip.push(0);
+            hello.extend(wire::encode_message(
+                now,
+                local.port() as i32,
+                UDP_DESCRIPTION,
+                0,
+                &ip,
+            ));
+        }
+        for (kind, name) in [
+            (SENDER_DESCRIPTION, source.tracker()),
+            (TYPE_DESCRIPTION, POS_QUAT_TYPE),
+        ] {
+            hello.extend(wire::encode_message(
+                now,
+                0,
+                kind,
+                0,
+                &wire::description_payload(name),
+            ));
+        }
+        tcp.write_all(&hello).map_err(setup)?;
+        let transport = match source.mode() {
+            Mode::Udp => "UDP",
+            Mode::TcpOnly => "TCP only",
+        };
+        Ok(VrpnClient {
+            tcp,
+            udp,
+            peer: format!("VRPN server {server} ({transport})"),
+            buffer,
+            datagram: vec![0u8; 65_536].into_boxed_slice(),
+            decoder: Decoder {
+                tracker: source.tracker().to_string(),
+                sensor: source.sensor(),
+                label: source.label().to_string(),
+                senders: HashMap::new(),
+                types: HashMap::new(),
+                told: HashSet::new(),
+            },
+            tcp_wait: ReadTimeout::default(),
+            udp_wait: ReadTimeout::default(),
+        })
+    }
+
+    fn poll(&mut self, wait: Duration, sink: &mut EventSink) -> Result<(), VrpnError> {
+        let tcp_wait = match self.udp {
+            Some(_) => wait.min(TCP_WAIT_IN_UDP_MODE),
+            None => wait,
+        };
+        let tcp = &self.tcp;
+        self.tcp_wait.apply(tcp_wait, |t| tcp.set_read_timeout(t))?;
+        // TCP: descriptions always, reports too in TCP-only mode.
+        let tcp = self.poll_tcp(sink);
+        // Reports already queued on UDP are delivered even when TCP just closed.
+        if let Some(udp) = self.udp.take() {
+            let result = self
+                .udp_wait
+                .apply(wait.saturating_sub(tcp_wait), |t| udp.set_read_timeout(t))
+                .map_err(VrpnError::from)
+                .and_then(|()| self.poll_udp(&udp, sink));
+            self.udp = Some(udp);
+            result?;
+        }
+        tcp
+    }
+
+    fn close(&mut self) {
         let _ = self.tcp.shutdown(Shutdown::Both);
+    }
+
+    fn peer(&self) -> &str {
+        &self.peer
     }
 }

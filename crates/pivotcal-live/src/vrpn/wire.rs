@@ -237,30 +237,56 @@ impl PosQuat {
     }
 }
 
-/// A message split out of a buffer: its header and (unpadded) payload.
+/// A message framed out of a buffer: its header and (unpadded) payload.
 pub type Framed<'a> = (MessageHeader, &'a [u8]);
 
-/// Splits a buffer (a UDP datagram, or TCP bytes) into whole messages. Returns the
-/// messages and how many bytes they used; a trailing partial message is left.
-pub fn split_messages(buf: &[u8]) -> Result<(Vec<Framed<'_>>, usize), WireError> {
-    let mut out = Vec::new();
-    let mut at = 0;
-    while buf.len() - at >= MESSAGE_HEADER_SIZE {
-        let raw: &[u8; MESSAGE_HEADER_SIZE] = buf[at..at + MESSAGE_HEADER_SIZE]
-            .try_into()
-            .expect("24 bytes");
-        let h = MessageHeader::decode(raw)?;
-        let wire = h.wire_len();
-        // The last message of a datagram may come without its padding.
-        let have = buf.len() - at;
-        if have < MESSAGE_HEADER_SIZE + h.payload_len() {
-            break;
-        }
-        let payload = &buf[at + MESSAGE_HEADER_SIZE..at + MESSAGE_HEADER_SIZE + h.payload_len()];
-        out.push((h, payload));
-        at += wire.min(have);
+/// The whole messages at the start of a buffer (a UDP datagram, or TCP bytes), in
+/// order; a trailing partial message is left for [`Messages::used`] to exclude. A
+/// header with an impossible length ends the iteration with its error.
+pub fn messages(buf: &[u8]) -> Messages<'_> {
+    Messages {
+        buf,
+        at: 0,
+        failed: false,
     }
-    Ok((out, at))
+}
+
+/// Iterator of [`messages`].
+#[derive(Clone, Debug)]
+pub struct Messages<'a> {
+    buf: &'a [u8],
+    at: usize,
+    failed: bool,
+}
+
+impl Messages<'_> {
+    /// Bytes taken by the messages yielded so far.
+    pub fn used(&self) -> usize {
+        self.at
+    }
+}
+
+impl<'a> Iterator for Messages<'a> {
+    type Item = Result<Framed<'a>, WireError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.failed {
+            return None;
+        }
+        let rest = &self.buf[self.at..];
+        let raw = rest.first_chunk::<MESSAGE_HEADER_SIZE>()?;
+        let h = match MessageHeader::decode(raw) {
+            Ok(h) => h,
+            Err(e) => {
+                self.failed = true;
+                return Some(Err(e));
+            }
+        };
+        let payload = rest.get(MESSAGE_HEADER_SIZE..MESSAGE_HEADER_SIZE + h.payload_len())?;
+        // The last message of a datagram may come without its padding.
+        self.at += h.wire_len().min(rest.len());
+        Some(Ok((h, payload)))
+    }
 }
 
 #[cfg(test)]
@@ -275,7 +301,8 @@ mod tests {
             .collect()
     }
 
-    /// The real 88-byte Pos_Quat message of issue 4.
+    /// An 88-byte Pos_Quat message as a VRPN tracker server sends it: sender 1, type 4,
+    /// sequence 29, position 0, a rotation of about 99 degrees about -y.
     pub(crate) fn real_message() -> Vec<u8> {
         let mut m = hex("00000058 6b1eae40 000a0b33 00000001 00000004 0000001d");
         m.extend(hex("00000000 00000000"));
@@ -290,8 +317,9 @@ mod tests {
     fn decodes_the_real_88_byte_message() {
         let m = real_message();
         assert_eq!(m.len(), 88);
-        let (msgs, used) = split_messages(&m).unwrap();
-        assert_eq!(used, 88);
+        let mut it = messages(&m);
+        let msgs: Vec<_> = it.by_ref().map(Result::unwrap).collect();
+        assert_eq!(it.used(), 88);
         assert_eq!(msgs.len(), 1);
         let (h, p) = msgs[0];
         assert_eq!(h.length, 88);
@@ -314,6 +342,15 @@ mod tests {
     }
 
     #[test]
+    fn a_partial_message_is_left_for_later() {
+        let mut m = real_message();
+        m.extend_from_slice(&real_message()[..50]);
+        let mut it = messages(&m);
+        assert_eq!(it.by_ref().count(), 1);
+        assert_eq!(it.used(), 88);
+    }
+
+    #[test]
     fn several_messages_per_datagram_with_padding() {
         let mut d = encode_message(
             1.0,
@@ -325,8 +362,9 @@ mod tests {
         assert_eq!(d.len(), 24 + 16); // 4 + 9 = 13 payload bytes, padded to 16
         d.extend(real_message());
         d.extend(real_message());
-        let (msgs, used) = split_messages(&d).unwrap();
-        assert_eq!(used, d.len());
+        let mut it = messages(&d);
+        let msgs: Vec<_> = it.by_ref().map(Result::unwrap).collect();
+        assert_eq!(it.used(), d.len());
         assert_eq!(msgs.len(), 3);
         assert_eq!(decode_description(msgs[0].1).unwrap(), "Tracker0");
         assert_eq!(msgs[2].0.sequence, 29);
@@ -349,10 +387,19 @@ mod tests {
     #[test]
     fn bad_lengths_are_refused() {
         let mut m = real_message();
-        m[0..4].copy_from_slice(&0xFFFF_FFF0u32.to_be_bytes());
-        assert!(matches!(split_messages(&m), Err(WireError::Length(_))));
+        let mut two = real_message();
+        two.extend(&m);
+        two[88..92].copy_from_slice(&0xFFFF_FFF0u32.to_be_bytes());
+        let got: Vec<_> = messages(&two).collect();
+        assert!(
+            matches!(got[..], [Ok(_), Err(WireError::Length(_))]),
+            "{got:?}"
+        );
         m[0..4].copy_from_slice(&3u32.to_be_bytes());
-        assert!(matches!(split_messages(&m), Err(WireError::Length(3))));
+        assert!(matches!(
+            messages(&m).next(),
+            Some(Err(WireError::Length(3)))
+        ));
         assert!(PosQuat::decode(&[0u8; 10]).is_err());
     }
 }

@@ -87,13 +87,7 @@ impl LiveSession {
                 )));
             }
         }
-        let has_reference = matches!(
-            &spec,
-            SourceSpec::Igtl {
-                reference: Some(_),
-                ..
-            }
-        );
+        let has_reference = spec.reference().is_some();
         let policy = ReconnectPolicy {
             max_attempts: Some(args.max_reconnects),
             connect_timeout: Duration::from_secs_f64(args.connect_timeout),
@@ -533,12 +527,7 @@ fn calibrate_in<W: Frame>(
         warnings,
     };
     let mut file = calibration_file(&cal, &info);
-    if let SourceSpec::Igtl {
-        reference: Some(name),
-        max_gap,
-        ..
-    } = session.spec()
-    {
+    if let (Some(name), Some(max_gap)) = (session.spec().reference(), session.spec().max_gap()) {
         // The pairing rule and the largest time gap used (issue: moving reference).
         eprintln!(
             "pivotcal: each pose paired with the latest {name:?} pose no more than {max_gap} s away; largest gap used {largest_gap:.4} s"

@@ -1,0 +1,251 @@
+//! The [`Protocol`] trait that each live protocol implements, the registry that maps a
+//! source string's scheme to its protocol, and the [`EventSink`] a protocol reads
+//! into. How to add a protocol is in the crate documentation.
+
+use crate::event::LiveEvent;
+use crate::igtl::IgtlClient;
+use crate::select::Selector;
+use crate::source::{SourceError, SourceSpec, SourceUrl};
+use crate::vrpn::VrpnClient;
+use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
+use std::any::Any;
+use std::collections::VecDeque;
+use std::fmt;
+use std::time::Duration;
+
+/// A live protocol: how its sources are written, and a connection to one of its
+/// servers that reads poses. [`crate::LiveSource`] drives any protocol listed in the
+/// registry (connecting, polling, reconnecting, closing); the protocol only speaks
+/// its wire format.
+pub trait Protocol: Sized + Send + 'static {
+    /// Name in messages, e.g. `OpenIGTLink`.
+    const NAME: &'static str;
+    /// The schemes of its source strings, in lower case (`igtl` for `igtl://...`).
+    const SCHEMES: &'static [&'static str];
+    /// A parsed, validated source.
+    type Source: Clone + PartialEq + fmt::Debug + fmt::Display + Send + Sync + 'static;
+    /// Why connecting or reading failed; its message is what the user is told.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// Parses a source string whose scheme is one of [`Protocol::SCHEMES`]; the
+    /// source's `Display` must give back a string that parses to the same source.
+    fn parse(url: &mut SourceUrl<'_>) -> Result<Self::Source, SourceError>;
+
+    /// The device whose poses are used, when the source names one.
+    fn tool(source: &Self::Source) -> Option<&str>;
+
+    /// The reference device and the largest time gap in seconds to pair with, when
+    /// the source pairs one.
+    fn reference(source: &Self::Source) -> Option<(&str, f64)> {
+        let _ = source;
+        None
+    }
+
+    /// Pairs the tool with reference device `name`, as the protocol's own source
+    /// option does; a protocol that cannot pair refuses (the default).
+    fn set_reference(source: &mut Self::Source, name: &str) -> Result<(), SourceError> {
+        let _ = name;
+        Err(SourceError::ReferenceUnsupported {
+            given: source.to_string(),
+            protocol: Self::NAME,
+        })
+    }
+
+    /// Connects to the source's server, giving up after about `timeout`.
+    fn connect(source: &Self::Source, timeout: Duration) -> Result<Self, Self::Error>;
+
+    /// Reads what arrived, waiting at most about `wait` for the first bytes, and
+    /// puts the resulting poses, skipped messages and notices into `sink`. An error
+    /// ends the connection; everything read before it is in `sink`.
+    fn poll(&mut self, wait: Duration, sink: &mut EventSink) -> Result<(), Self::Error>;
+
+    /// Says goodbye to the server, as the protocol does, and closes the connection.
+    fn close(&mut self);
+
+    /// Who this is connected to, for "connected to ..." messages: the protocol's
+    /// name, the server's address, and the transport when it has a choice.
+    fn peer(&self) -> &str;
+}
+
+/// Where a protocol's [`Protocol::poll`] puts what it read: poses go through the
+/// source's device selection (the tool picked out of the devices of the stream,
+/// paired with the reference when there is one), notices straight to the queue.
+pub struct EventSink {
+    selector: Selector,
+    events: VecDeque<LiveEvent>,
+}
+
+impl EventSink {
+    /// An empty sink that selects the poses `spec` asks for.
+    pub fn new(spec: &SourceSpec) -> Self {
+        let (reference, max_gap) = match (spec.reference(), spec.max_gap()) {
+            (Some(r), Some(gap)) => (Some(r.to_string()), gap),
+            _ => (None, 0.0),
+        };
+        EventSink {
+            selector: Selector::new(spec.tool().map(str::to_string), reference, max_gap),
+            events: VecDeque::new(),
+        }
+    }
+
+    /// One device's pose at `time` (seconds: the sender's timestamp when it sent one,
+    /// otherwise `received`), received at `received` (Unix seconds), or why the
+    /// message holds none.
+    #[inline]
+    pub fn pose(
+        &mut self,
+        device: &str,
+        time: f64,
+        received: f64,
+        pose: Result<Pose<Tool, Tracker>, SkipReason>,
+    ) {
+        self.selector
+            .offer(device, time, received, pose, &mut self.events);
+    }
+
+    /// Something the user should know.
+    pub fn notice(&mut self, message: String) {
+        self.events.push_back(LiveEvent::Notice(message));
+    }
+
+    /// The oldest event not yet taken.
+    pub fn pop(&mut self) -> Option<LiveEvent> {
+        self.events.pop_front()
+    }
+
+    /// The device whose poses are used, once known.
+    pub fn tool(&self) -> Option<&str> {
+        self.selector.tool()
+    }
+
+    pub(crate) fn push(&mut self, event: LiveEvent) {
+        self.events.push_back(event);
+    }
+
+    /// A new connection: a reference pose of the last one must not be paired.
+    pub(crate) fn connected(&mut self) {
+        self.selector.reset();
+    }
+}
+
+/// A connection of any protocol, as [`crate::LiveSource`] drives it.
+pub(crate) trait Connection: Send {
+    fn poll(&mut self, wait: Duration, sink: &mut EventSink) -> Result<(), String>;
+    fn close(&mut self);
+    fn peer(&self) -> &str;
+}
+
+impl<P: Protocol> Connection for P {
+    fn poll(&mut self, wait: Duration, sink: &mut EventSink) -> Result<(), String> {
+        Protocol::poll(self, wait, sink).map_err(|e| e.to_string())
+    }
+
+    fn close(&mut self) {
+        Protocol::close(self)
+    }
+
+    fn peer(&self) -> &str {
+        Protocol::peer(self)
+    }
+}
+
+/// A source of any protocol, as [`SourceSpec`] holds it.
+pub(crate) trait AnySource: fmt::Debug + fmt::Display + Send + Sync {
+    fn protocol(&self) -> &'static str;
+    fn tool(&self) -> Option<&str>;
+    fn reference(&self) -> Option<(&str, f64)>;
+    fn set_reference(&mut self, name: &str) -> Result<(), SourceError>;
+    fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String>;
+    fn boxed_clone(&self) -> Box<dyn AnySource>;
+    /// The protocol's own source type, to downcast.
+    fn as_any(&self) -> &dyn Any;
+    fn same_as(&self, other: &dyn Any) -> bool;
+}
+
+/// A source of protocol `P`.
+struct Typed<P: Protocol>(P::Source);
+
+impl<P: Protocol> AnySource for Typed<P> {
+    fn protocol(&self) -> &'static str {
+        P::NAME
+    }
+
+    fn tool(&self) -> Option<&str> {
+        P::tool(&self.0)
+    }
+
+    fn reference(&self) -> Option<(&str, f64)> {
+        P::reference(&self.0)
+    }
+
+    fn set_reference(&mut self, name: &str) -> Result<(), SourceError> {
+        P::set_reference(&mut self.0, name)
+    }
+
+    fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String> {
+        match P::connect(&self.0, timeout) {
+            Ok(c) => Ok(Box::new(c)),
+            Err(e) => Err(e.to_string()),
+        }
+    }
+
+    fn boxed_clone(&self) -> Box<dyn AnySource> {
+        Box::new(Typed::<P>(self.0.clone()))
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        &self.0
+    }
+
+    fn same_as(&self, other: &dyn Any) -> bool {
+        other.downcast_ref::<P::Source>() == Some(&self.0)
+    }
+}
+
+impl<P: Protocol> fmt::Debug for Typed<P> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&self.0, f)
+    }
+}
+
+impl<P: Protocol> fmt::Display for Typed<P> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.0, f)
+    }
+}
+
+/// One protocol of the registry.
+pub(crate) struct Registered {
+    pub(crate) name: &'static str,
+    pub(crate) schemes: &'static [&'static str],
+    pub(crate) parse: fn(&mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError>,
+}
+
+const fn register<P: Protocol>() -> Registered {
+    Registered {
+        name: P::NAME,
+        schemes: P::SCHEMES,
+        parse: parse_as::<P>,
+    }
+}
+
+fn parse_as<P: Protocol>(url: &mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError> {
+    Ok(Box::new(Typed::<P>(P::parse(url)?)))
+}
+
+/// The protocols a source string can name, found by its scheme.
+pub(crate) const PROTOCOLS: &[Registered] = &[register::<IgtlClient>(), register::<VrpnClient>()];
+
+/// The schemes of the registry, for messages: `igtl://, vrpn:// or vrpn+tcp://`.
+pub(crate) fn known_schemes() -> String {
+    let all: Vec<String> = PROTOCOLS
+        .iter()
+        .flat_map(|p| p.schemes)
+        .map(|s| format!("{s}://"))
+        .collect();
+    match all.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
