@@ -11,7 +11,7 @@
 //! about 0.1% of one core to decode and under 1% to re-solve after every pose (the live
 //! display re-solves at 10 Hz).
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use pivotcal_core::{Accumulator, Calibration, ResidualStats, Solution, Tracker};
+use pivotcal_core::{Accumulator, Calibration, Pose, ResidualStats, Solution, Tool, Tracker};
 use pivotcal_live::igtl::body::{
     encode_message, pose_from_twelve, tdata_content, transform_content, twelve_from_pose, Content,
     TrackingElement,
@@ -44,36 +44,33 @@ fn decode_igtl(bytes: &[u8]) -> usize {
     poses
 }
 
+/// One TRANSFORM message per pose, in header `version`, with `metadata` (v3).
+fn transform_stream(
+    poses: &[Pose<Tool, Tracker>],
+    version: u16,
+    metadata: &[(&str, &str)],
+) -> Vec<u8> {
+    poses
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| {
+            let content = transform_content(&twelve_from_pose(p));
+            encode_message(
+                version,
+                "TRANSFORM",
+                "StylusToTracker",
+                i as f64,
+                &content,
+                metadata,
+            )
+        })
+        .collect()
+}
+
 fn decoding(c: &mut Criterion) {
     let poses = pivoting_poses(N, [0.0, 0.0, 150.0], [10.0, 20.0, -900.0]);
-    let transforms: Vec<u8> = poses
-        .iter()
-        .enumerate()
-        .flat_map(|(i, p)| {
-            encode_message(
-                1,
-                "TRANSFORM",
-                "StylusToTracker",
-                i as f64,
-                &transform_content(&twelve_from_pose(p)),
-                &[],
-            )
-        })
-        .collect();
-    let transforms_v3: Vec<u8> = poses
-        .iter()
-        .enumerate()
-        .flat_map(|(i, p)| {
-            encode_message(
-                2,
-                "TRANSFORM",
-                "StylusToTracker",
-                i as f64,
-                &transform_content(&twelve_from_pose(p)),
-                &[("TransformStatus", "OK")],
-            )
-        })
-        .collect();
+    let transforms = transform_stream(&poses, 1, &[]);
+    let transforms_v3 = transform_stream(&poses, 2, &[("TransformStatus", "OK")]);
     let tdata: Vec<u8> = poses
         .chunks(2)
         .enumerate()
@@ -94,14 +91,7 @@ fn decoding(c: &mut Criterion) {
         .iter()
         .enumerate()
         .flat_map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            let pq = PosQuat {
-                sensor: 0,
-                position: [t.x, t.y, t.z],
-                quaternion_xyzw: [q.i, q.j, q.k, q.w],
-            };
-            vrpn_message(i as f64, 1, 4, i as u32, &pq.encode())
+            vrpn_message(i as f64, 1, 4, i as u32, &PosQuat::from_pose(0, p).encode())
         })
         .collect();
 
@@ -125,11 +115,8 @@ fn decoding(c: &mut Criterion) {
                 let (_, p) = m.unwrap();
                 let pq = PosQuat::decode(p).unwrap();
                 let [x, y, z, w] = pq.quaternion_xyzw;
-                ok += pivotcal_core::Pose::<pivotcal_core::Tool, Tracker>::from_quaternion(
-                    pq.position,
-                    [w, x, y, z],
-                )
-                .is_ok() as usize;
+                ok += Pose::<Tool, Tracker>::from_quaternion(pq.position, [w, x, y, z]).is_ok()
+                    as usize;
             }
             assert_eq!(ok, N);
         })

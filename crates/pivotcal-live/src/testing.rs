@@ -391,16 +391,7 @@ impl FakeServer for VrpnClient {
     fn poses_script(poses: &[(f64, Pose<Tool, Tracker>)]) -> Self::Script {
         let reports = poses
             .iter()
-            .map(|(t, p)| {
-                let q = p.quaternion();
-                let x = p.translation();
-                let pq = PosQuat {
-                    sensor: 0,
-                    position: [x.x, x.y, x.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                };
-                (*t, pq)
-            })
+            .map(|(t, p)| (*t, PosQuat::from_pose(0, p)))
             .collect();
         let script = VrpnScript {
             tracker: "Tracker0".into(),

@@ -28,6 +28,20 @@ fn messages(n: usize, offset: usize) -> Vec<Vec<u8>> {
         .collect()
 }
 
+/// Serves `bytes` on one connection to a source `igtl://127.0.0.1:PORT{path}` that does
+/// not reconnect; what the source said.
+fn serve_once(bytes: Vec<u8>, path: &str) -> Collected {
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}{path}"),
+        test_policy(0),
+        100,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    got
+}
+
 fn times(got: &Collected) -> Vec<usize> {
     got.poses
         .iter()
@@ -70,13 +84,7 @@ fn disconnect_mid_stream_then_reconnect() {
         &order[..4],
         ["connected", "disconnected", "reconnecting", "connected"]
     );
-    assert!(
-        got.notices()
-            .iter()
-            .any(|n| n.contains("middle of a message (message header: 40 of 58 bytes")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("middle of a message (message header: 40 of 58 bytes");
     // Each connection began with our STT_TDATA request, decodable and CRC-correct.
     for bytes in &sent {
         let mut r = MessageReader::new(&bytes[..]);
@@ -97,14 +105,7 @@ fn corrupt_crc_is_dropped_and_counted() {
         let last = msgs[i].len() - 1;
         msgs[i][last] ^= 1;
     }
-    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(msgs.concat())]]);
-    let got = collect(
-        &format!("igtl://127.0.0.1:{port}"),
-        test_policy(0),
-        100,
-        Duration::from_secs(20),
-    );
-    server.join().unwrap().unwrap();
+    let got = serve_once(msgs.concat(), "");
     assert_eq!(
         times(&got),
         (0..20)
@@ -126,22 +127,9 @@ fn garbage_bytes_end_the_connection_with_a_clear_message() {
     let mut bytes = msgs[..6].concat();
     bytes.extend((0..300u32).map(|i| (i * 97 + 13) as u8));
     bytes.extend(msgs[6..].concat());
-    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
-    let got = collect(
-        &format!("igtl://127.0.0.1:{port}/Stylus"),
-        test_policy(0),
-        100,
-        Duration::from_secs(20),
-    );
-    server.join().unwrap().unwrap();
+    let got = serve_once(bytes, "/Stylus");
     assert_eq!(times(&got), (0..6).collect::<Vec<_>>());
-    assert!(
-        got.notices()
-            .iter()
-            .any(|n| n.contains("garbage in the stream")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("garbage in the stream");
     assert!(matches!(got.events.last(), Some(LiveEvent::GaveUp { .. })));
 }
 
@@ -152,22 +140,9 @@ fn huge_body_claim_is_refused() {
     huge[42..50].copy_from_slice(&(1u64 << 62).to_be_bytes());
     let mut bytes = msgs[..4].concat();
     bytes.extend(huge);
-    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
-    let got = collect(
-        &format!("igtl://127.0.0.1:{port}/Stylus"),
-        test_policy(0),
-        100,
-        Duration::from_secs(20),
-    );
-    server.join().unwrap().unwrap();
+    let got = serve_once(bytes, "/Stylus");
     assert_eq!(times(&got), vec![0, 1, 2, 3]);
-    assert!(
-        got.notices()
-            .iter()
-            .any(|n| n.contains("claims a body of 4611686018427387904 bytes")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("claims a body of 4611686018427387904 bytes");
 }
 
 #[test]
@@ -202,28 +177,11 @@ fn unknown_types_are_skipped_and_other_devices_named() {
         );
         bytes.extend(other);
     }
-    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
-    let got = collect(
-        &format!("igtl://127.0.0.1:{port}"),
-        test_policy(0),
-        100,
-        Duration::from_secs(20),
-    );
-    server.join().unwrap().unwrap();
+    let got = serve_once(bytes, "");
     assert_eq!(times(&got), (0..6).collect::<Vec<_>>());
-    let notices = got.notices();
-    assert!(
-        notices.iter().any(|n| n.contains("using \"Stylus\"")),
-        "{notices:?}"
-    );
-    assert!(
-        notices.iter().any(|n| n.contains("\"Probe\", ignored")),
-        "{notices:?}"
-    );
-    assert!(
-        notices.iter().any(|n| n.contains("skipping IMAGE")),
-        "{notices:?}"
-    );
+    got.assert_told("using \"Stylus\"");
+    got.assert_told("\"Probe\", ignored");
+    got.assert_told("skipping IMAGE");
 }
 
 #[test]
@@ -253,14 +211,7 @@ fn invalid_matrix_is_skipped_not_fatal() {
         msgs[2].clone(),
     ]
     .concat();
-    let (port, server) = serve_tcp_scripts(vec![vec![Step::Write(bytes)]]);
-    let got = collect(
-        &format!("igtl://127.0.0.1:{port}/Stylus"),
-        test_policy(0),
-        100,
-        Duration::from_secs(20),
-    );
-    server.join().unwrap().unwrap();
+    let got = serve_once(bytes, "/Stylus");
     assert_eq!(times(&got), vec![0, 1, 2]);
     let reasons: Vec<_> = got
         .events

@@ -8,7 +8,7 @@ use common::*;
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Accumulator, Calibration, Frame, Pose, ResidualStats, Solution, Tool};
 use pivotcal_live::LiveEvent;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::Duration;
 
 /// The pose the examples' `GetRandomTestMatrix(phi, theta)` builds, in the same f32
@@ -53,6 +53,19 @@ fn assert_pose_close(
     );
 }
 
+/// The examples' poses, in order: phi advances by 0.2 and theta by 0.1 per message
+/// (per message of the channel, for TrackingDataServer).
+fn assert_example_poses(got: &Collected, device: &str) {
+    let (mut phi, mut theta) = (0.0f32, 0.0f32);
+    for (i, p) in got.poses.iter().enumerate() {
+        let (r, t) = example_matrix(phi, theta);
+        assert_pose_close(&p.pose, &r, &t, &format!("{device} pose {i}"));
+        assert_eq!(p.device, device);
+        phi += 0.2;
+        theta += 0.1;
+    }
+}
+
 #[test]
 fn trackerserver_transforms_and_its_disconnects() {
     let Some(exe) = igtl_example("TrackerServer") else {
@@ -60,14 +73,7 @@ fn trackerserver_transforms_and_its_disconnects() {
         return;
     };
     let port = free_port();
-    let _peer = Peer {
-        child: Command::new(exe)
-            .args([port.to_string(), "100".into()])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    };
+    let _peer = Peer::spawn(&exe, &[port.to_string(), "100".into()], Stdio::null());
     // TrackerServer sends 100 TRANSFORMs per connection and then drops the client: the
     // source must say so, reconnect, and go on where the server's counter left off.
     let got = collect(
@@ -83,23 +89,10 @@ fn trackerserver_transforms_and_its_disconnects() {
         got.poses.len(),
         got.notices()
     );
-    let (mut phi, mut theta) = (0.0f32, 0.0f32);
-    for (i, p) in got.poses.iter().enumerate() {
-        let (r, t) = example_matrix(phi, theta);
-        assert_pose_close(&p.pose, &r, &t, &format!("pose {i}"));
-        assert_eq!(p.device, "Tracker");
-        phi += 0.2;
-        theta += 0.1;
-    }
+    assert_example_poses(&got, "Tracker");
     let reconnects = got.count(|e| matches!(e, LiveEvent::Connected { .. }));
     assert!(reconnects >= 2, "connected {reconnects} times");
-    assert!(
-        got.notices()
-            .iter()
-            .any(|n| n.contains("closed the connection")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("closed the connection");
     // Poses are timestamped by the server (igtl::TimeStamp), in Unix seconds.
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -116,14 +109,7 @@ fn trackingdataserver_tdata_after_stt_and_stp() {
     };
     let port = free_port();
     let log = tempfile::NamedTempFile::new().unwrap();
-    let mut peer = Peer {
-        child: Command::new(exe)
-            .arg(port.to_string())
-            .stdout(Stdio::null())
-            .stderr(log.reopen().unwrap())
-            .spawn()
-            .unwrap(),
-    };
+    let mut peer = Peer::spawn(&exe, &[port.to_string()], log.reopen().unwrap().into());
     let got = collect(
         &format!("igtl://127.0.0.1:{port}/Channel%201?resolution=5"),
         test_policy(40),
@@ -136,20 +122,9 @@ fn trackingdataserver_tdata_after_stt_and_stp() {
         got.poses.len(),
         got.notices()
     );
-    // Channel 1 advances phi by 0.2 and theta by 0.1 per message.
-    let (mut phi, mut theta) = (0.0f32, 0.0f32);
-    for (i, p) in got.poses.iter().enumerate() {
-        let (r, t) = example_matrix(phi, theta);
-        assert_pose_close(&p.pose, &r, &t, &format!("Channel 1 pose {i}"));
-        phi += 0.2;
-        theta += 0.1;
-    }
+    assert_example_poses(&got, "Channel 1");
     // The other channels are named, not mixed in.
-    assert!(
-        got.notices().iter().any(|n| n.contains("\"Channel 0\"")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("\"Channel 0\"");
     // The reference implementation decoded our STT_TDATA (it checks the CRC before
     // starting the stream), its 5 ms resolution, and our STP_TDATA on stopping.
     std::thread::sleep(Duration::from_millis(300));

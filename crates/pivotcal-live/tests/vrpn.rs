@@ -21,15 +21,9 @@ fn script(n: usize, per_datagram: usize, cut_after: Option<usize>) -> VrpnScript
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
             (
                 1_797_172_800.0 + i as f64 * 0.0005,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
+                PosQuat::from_pose(0, p),
             )
         })
         .collect();
@@ -65,13 +59,7 @@ fn run(mode: Mode, per_datagram: usize) {
         assert_eq!(p.device, "Tracker0 sensor 0");
     }
     // The decoy sensor is named; the decoy type (velocity) is not taken for poses.
-    assert!(
-        got.notices()
-            .iter()
-            .any(|n| n.contains("Tracker0 sensor 1")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("Tracker0 sensor 1");
     // The HiBall-scale motion (metres) gives back the tip.
     let mut acc = Accumulator::new();
     got.poses.iter().for_each(|p| acc.add(&p.pose));
@@ -120,11 +108,7 @@ fn server_cutting_a_message_in_half() {
         37,
         "every whole report before the cut is kept"
     );
-    let reasons = got.notices();
-    assert!(
-        reasons.iter().any(|r| r.contains("middle of a message")),
-        "{reasons:?}"
-    );
+    got.assert_told("middle of a message");
     assert!(
         matches!(got.events.last(), Some(LiveEvent::GaveUp { .. })),
         "{:?}",
@@ -150,13 +134,7 @@ fn not_a_vrpn_server() {
     );
     server.join().unwrap().unwrap();
     assert!(got.poses.is_empty());
-    let reasons = got.notices();
-    assert!(
-        reasons
-            .iter()
-            .any(|r| r.contains("not a VRPN 07.xx cookie")),
-        "{reasons:?}"
-    );
+    got.assert_told("not a VRPN 07.xx cookie");
 }
 
 #[test]
@@ -182,11 +160,5 @@ fn no_server_connects_back() {
         text.starts_with("127.0.0.1 ") && text.ends_with('\0'),
         "{text:?}"
     );
-    assert!(
-        got.notices()
-            .iter()
-            .any(|r| r.contains("did not connect back")),
-        "{:?}",
-        got.notices()
-    );
+    got.assert_told("did not connect back");
 }

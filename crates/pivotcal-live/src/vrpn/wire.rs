@@ -7,6 +7,8 @@
 //! TYPE_DESCRIPTION (-2) messages, which map them to names such as `Tracker0` and
 //! `vrpn_Tracker Pos_Quat`.
 
+use pivotcal_core::{Pose, Tool, Tracker};
+
 /// Size of the cookie on the wire.
 pub const COOKIE_SIZE: usize = 24;
 /// Size of a message header.
@@ -223,6 +225,17 @@ impl PosQuat {
             position: [f(0), f(1), f(2)],
             quaternion_xyzw: [f(3), f(4), f(5), f(6)],
         })
+    }
+
+    /// The report of `sensor` at `pose`.
+    pub fn from_pose(sensor: i32, pose: &Pose<Tool, Tracker>) -> Self {
+        let q = pose.quaternion();
+        let t = pose.translation();
+        PosQuat {
+            sensor,
+            position: [t.x, t.y, t.z],
+            quaternion_xyzw: [q.i, q.j, q.k, q.w],
+        }
     }
 
     /// Encodes a Pos_Quat payload.

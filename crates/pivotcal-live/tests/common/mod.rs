@@ -44,6 +44,19 @@ pub struct Peer {
     pub child: Child,
 }
 
+impl Peer {
+    /// Starts `exe` with `args`, its output discarded (stderr to `stderr`).
+    pub fn spawn(exe: &std::path::Path, args: &[String], stderr: Stdio) -> Peer {
+        let child = Command::new(exe)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(stderr)
+            .spawn()
+            .unwrap();
+        Peer { child }
+    }
+}
+
 impl Drop for Peer {
     fn drop(&mut self) {
         let _ = self.child.kill();
@@ -126,6 +139,16 @@ impl Collected {
                 _ => None,
             })
             .collect()
+    }
+
+    /// Panics unless a notice or disconnect reason says `text`.
+    #[track_caller]
+    pub fn assert_told(&self, text: &str) {
+        let told = self.notices();
+        assert!(
+            told.iter().any(|n| n.contains(text)),
+            "nothing says {text:?}: {told:?}"
+        );
     }
 }
 
