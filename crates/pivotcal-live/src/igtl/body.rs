@@ -24,6 +24,7 @@ pub const IANA_UTF8: u16 = 106;
 
 /// Why a body that passed its CRC cannot be decoded.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BodyError {
     /// The body is shorter than its layout needs.
     #[error("{what}: {found} bytes, need {needed}")]

@@ -31,6 +31,7 @@ pub struct Header {
 
 /// Why 58 bytes are not a plausible header: the stream is garbage or out of step.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum HeaderError {
     /// The version is neither 1 nor 2 (3 is tolerated as a future v3 revision).
     #[error("header version {0} is not an OpenIGTLink header version (1 or 2); the stream is not OpenIGTLink or is out of step")]

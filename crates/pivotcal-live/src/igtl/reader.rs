@@ -57,6 +57,7 @@ pub enum Item {
 
 /// Why the stream cannot go on. Everything before it was delivered.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum StreamError {
     /// The peer closed the connection between two messages.
     #[error("the server closed the connection")]

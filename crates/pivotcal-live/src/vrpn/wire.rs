@@ -35,6 +35,7 @@ pub const MAX_MESSAGE: usize = 1 << 20;
 
 /// Why bytes are not VRPN.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum WireError {
     /// The peer's cookie is not a VRPN 07.xx cookie.
     #[error("the server's cookie {0:?} is not a VRPN 07.xx cookie; is this a VRPN server, and of a compatible version?")]
