@@ -35,19 +35,25 @@
 //!
 //! 1. Write the wire format in a new module, `src/NAME/`, from the protocol's
 //!    description, with unit tests on bytes the real implementation sends.
-//! 2. Give it a source type (private fields, `Display` that parses back to the same
-//!    source) and a client type that implements [`Protocol`]: `parse` reads the
-//!    [`SourceUrl`] (refuse what does not fit with a [`SourceError`] naming the
-//!    source), `connect` uses the shared resolver and TCP connect (they report a
-//!    [`ConnectError`]), `poll` honours its `wait` and hands every pose to
-//!    [`EventSink::pose`] (the sink picks the tool and pairs the reference), `close`
-//!    says goodbye as the protocol does. Errors are the protocol's own
-//!    `#[non_exhaustive]` enum, whose messages carry the host, port or device.
-//! 3. List the client in `PROTOCOLS` in `src/protocol.rs`; from then on source strings
-//!    with its schemes parse, and [`LiveSource`] connects to them.
+//! 2. Give it a source type (private fields, accessors, and a `Display` that parses
+//!    back to the same source) and a client type that implements [`Protocol`]:
+//!    - `parse` reads the [`SourceUrl`] (`host_port`, `decode`, `take_parsed`) and
+//!      refuses what does not fit with a [`SourceError`] that names the source;
+//!    - `connect` uses the shared `net::resolve` and `net::connect_tcp` (which
+//!      report a [`ConnectError`] with the protocol, host and port);
+//!    - `poll` waits at most its `wait` (set read timeouts through
+//!      `net::ReadTimeout`, frame TCP bytes from a `net::ReadBuffer`) and hands every
+//!      pose, or why a message holds none, to [`EventSink::pose`]: the sink picks the
+//!      tool out of the devices and pairs the reference;
+//!    - `close` says goodbye as the protocol does; `peer` names the server.
+//!
+//!    Its errors are its own `#[non_exhaustive]` enum, whose messages carry the
+//!    server, host, port or device they are about.
+//! 3. List the client in `PROTOCOLS` in `src/protocol.rs`: source strings with its
+//!    schemes then parse, and [`LiveSource`] connects to them.
 //! 4. Add a fake server that writes the exact wire format to `src/testing.rs` and
-//!    implement `testing::FakeServer` for the client (feature `testing`); the
-//!    protocol-generic tests in `tests/protocols.rs` then run against it too.
+//!    implement `testing::FakeServer` for the client (feature `testing`); add the
+//!    client to the protocol-generic tests in `tests/protocols.rs`.
 #![deny(missing_docs)]
 
 mod event;
