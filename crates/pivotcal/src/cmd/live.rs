@@ -93,13 +93,7 @@ impl LiveSession {
                 )));
             }
         }
-        let has_reference = matches!(
-            &spec,
-            SourceSpec::Igtl {
-                reference: Some(_),
-                ..
-            }
-        );
+        let has_reference = spec.reference().is_some();
         let policy = ReconnectPolicy {
             max_attempts: Some(args.max_reconnects.unwrap_or(15)),
             connect_timeout: Duration::from_secs_f64(connect_timeout),
@@ -293,20 +287,18 @@ impl PoseCsv {
 
 /// Pairs a source's tool poses with a reference device, as `?reference=NAME` does.
 fn set_reference(spec: &mut SourceSpec, source: &str, name: &str) -> CliResult<()> {
-    match spec {
-        SourceSpec::Igtl { reference, .. } => match reference {
-            Some(r) if r != name => Err(CliError::input(format!(
-                "{source}: --reference {name} and ?reference={r} in the source name different devices"
-            ))),
-            _ => {
-                *reference = Some(name.to_string());
-                Ok(())
-            }
-        },
-        _ => Err(CliError::input(format!(
-            "{source}: --reference applies to OpenIGTLink sources, which carry the reference's poses in the same stream; a VRPN tracker's sensors are separate streams"
-        ))),
-    }
+    use pivotcal_live::SourceError as S;
+    spec.set_reference(name).map_err(|e| {
+        CliError::input(match e {
+            S::ReferenceUnsupported { protocol, .. } => format!(
+                "{source}: --reference applies to OpenIGTLink sources, which carry the reference's poses in the same stream; {protocol} cannot pair one"
+            ),
+            S::ReferenceConflict { named, .. } => format!(
+                "{source}: --reference {name} and ?reference={named} in the source name different devices"
+            ),
+            other => format!("--reference {name}: {other}"),
+        })
+    })
 }
 
 /// Refuses the file-reading options on a live source, saying why.
@@ -351,12 +343,8 @@ pub fn calibrate(
         live.poses,
         args.read.reference.as_deref(),
     )?;
-    if let SourceSpec::Igtl {
-        reference: Some(name),
-        ..
-    } = session.spec()
-    {
-        options.reference = Some(name.clone());
+    if let Some(name) = session.spec().reference() {
+        options.reference = Some(name.to_string());
     }
     if session.has_reference() {
         session.say("calibrating in the reference frame (inverse(Reference) * Tool)");
@@ -511,16 +499,11 @@ fn calibrate_in<W: Frame>(
                 .unwrap_or_default()
         )));
     }
-    if let SourceSpec::Igtl {
-        reference: Some(r),
-        max_gap,
-        ..
-    } = session.spec()
-    {
+    if let (Some(r), Some(max_gap)) = (session.spec().reference(), session.spec().max_gap()) {
         poses.set_pairing(Some(ReferencePairing {
-            reference: r.clone(),
+            reference: r.to_string(),
             rule: PairingRule::Latest,
-            max_gap_s: Some(*max_gap),
+            max_gap_s: Some(max_gap),
             largest_gap_s: largest_gap,
         }));
     }
