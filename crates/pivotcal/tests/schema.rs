@@ -9,7 +9,8 @@ mod live_common;
 
 use live_common::{have_pyigtl, peer_missing, pivotcal, run_bounded, start_pyigtl};
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::{Mode, PosQuat};
+use pivotcal_live::vrpn::wire::PosQuat;
+use pivotcal_live::vrpn::Mode;
 use serde_json::{json, Value};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -313,7 +314,7 @@ fn schema_is_draft_2020_12_strict_and_documented() {
     for key in required {
         assert!(props.contains_key(key), "required {key} not declared");
     }
-    // Keys being added to the binary are declared ahead; these two are not to be.
+    // The accounting and provenance keys are declared; these two are not to be.
     for key in ["version", "poses_rejected", "poses_trimmed", "noise_model"] {
         assert!(props.contains_key(key), "{key} not declared");
     }
@@ -426,9 +427,8 @@ fn every_method_and_robust_choice_validates() {
     }
 }
 
-/// Every key the schema declares is written by one of the runs above, except those
-/// declared ahead of the code that writes them (and the live-only pairing field, which
-/// the live tests cover): a declared key nothing writes is a stale schema.
+/// Every key the schema declares is written by one of the runs above: a declared key
+/// nothing writes is a stale schema.
 #[test]
 fn every_declared_key_is_written_by_some_run() {
     let dir = tempfile::tempdir().unwrap();
@@ -443,10 +443,9 @@ fn every_declared_key_is_written_by_some_run() {
         repeated_run(d),
     ];
     let written: BTreeSet<String> = runs.iter().flat_map(keys).collect();
-    let ahead = ["version", "poses_rejected", "poses_trimmed", "noise_model"];
     for key in schema()["properties"].as_object().unwrap().keys() {
         assert!(
-            written.contains(key) || ahead.contains(&key.as_str()),
+            written.contains(key),
             "{key} is declared but no run writes it"
         );
     }
@@ -539,6 +538,11 @@ fn live_igtl_reference_run_validates() {
         "--json",
         "--max-reconnects",
         "0",
+        // The peer sends the reference at half rate while it moves: half the poses are
+        // paired with an older reference pose and sit apart, which the default refuses
+        // as two pivots.
+        "--robust",
+        "none",
     ]);
     let out = run_bounded(cmd, Duration::from_secs(60));
     assert!(
