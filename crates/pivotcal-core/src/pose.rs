@@ -101,11 +101,38 @@ fn check_finite(values: impl IntoIterator<Item = f64>) -> Result<(), PoseError> 
     Ok(())
 }
 
+/// The whole validation of [`Pose::new`] in a few dozen flops, without saying why a
+/// pose fails: the six distinct entries of `R^T R - I` within the tolerance, `det R > 0`
+/// and a finite translation. A NaN or infinite entry fails a comparison, so it needs no
+/// test of its own.
+#[inline]
+fn is_valid(r: &Matrix3<f64>, t: &Vector3<f64>) -> bool {
+    let c0 = r.column(0);
+    let c1 = r.column(1);
+    let c2 = r.column(2);
+    let tol = ORTHONORMALITY_TOLERANCE;
+    let near = |x: f64, target: f64| (x - target).abs() <= tol;
+    near(c0.dot(&c0), 1.0)
+        && near(c1.dot(&c1), 1.0)
+        && near(c2.dot(&c2), 1.0)
+        && near(c0.dot(&c1), 0.0)
+        && near(c0.dot(&c2), 0.0)
+        && near(c1.dot(&c2), 0.0)
+        && c0.dot(&c1.cross(&c2)) > 0.0
+        && t.x.is_finite()
+        && t.y.is_finite()
+        && t.z.is_finite()
+}
+
 impl<From: Frame, To: Frame> Pose<From, To> {
     /// A pose from a rotation matrix and a translation, validated: every number finite,
     /// `R` orthonormal within [`ORTHONORMALITY_TOLERANCE`] and with determinant +1.
     /// The matrix is kept as given.
     pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Result<Self, PoseError> {
+        if is_valid(&rotation, &translation) {
+            return Ok(Self::new_unchecked(rotation, translation));
+        }
+        // Say what is wrong (the check above only says whether something is).
         check_finite(rotation.iter().copied().chain(translation.iter().copied()))?;
         let deviation = (rotation.transpose() * rotation - Matrix3::identity()).amax();
         if deviation > ORTHONORMALITY_TOLERANCE {
@@ -325,5 +352,47 @@ impl<A: Frame, B: Frame, C: Frame> Mul<&Pose<A, B>> for &Pose<B, C> {
     type Output = Pose<A, C>;
     fn mul(self, rhs: &Pose<A, B>) -> Pose<A, C> {
         *self * *rhs
+    }
+}
+
+#[cfg(test)]
+mod validation_tests {
+    use super::*;
+    use crate::frame::{Tool, Tracker};
+    use proptest::prelude::*;
+
+    /// The validation spelled out: every number finite, `max |R^T R - I|` within the
+    /// tolerance, `det R > 0` (nalgebra's own product and determinant).
+    fn reference_check(r: &Matrix3<f64>, t: &Vector3<f64>) -> bool {
+        r.iter().chain(t.iter()).all(|v| v.is_finite())
+            && (r.transpose() * r - Matrix3::identity()).amax() <= ORTHONORMALITY_TOLERANCE
+            && r.determinant() > 0.0
+    }
+
+    proptest! {
+        #[test]
+        fn fast_check_agrees_with_the_definition(
+            axis in prop::array::uniform3(-1.0f64..1.0),
+            angle in -3.2f64..3.2,
+            scale in prop::sample::select(vec![1.0, 1.0, 1.0 + 4e-3, 1.0 + 2e-2, 0.9, -1.0]),
+            shear in prop::sample::select(vec![0.0, 0.0, 3e-3, 2e-2]),
+            poison in prop::sample::select(vec![None, Some(f64::NAN), Some(f64::INFINITY)]),
+            at in 0usize..12,
+        ) {
+            let a = Vector3::from(axis);
+            let rot = if a.norm() > 1e-6 {
+                *Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(a), angle).matrix()
+            } else {
+                Matrix3::identity()
+            };
+            let mut r = rot * scale;
+            r[(0, 1)] += shear;
+            let mut t = Vector3::new(1.0, -2.0, 3.0);
+            if let Some(v) = poison {
+                if at < 9 { r[(at % 3, at / 3)] = v } else { t[at - 9] = v }
+            }
+            let fast = Pose::<Tool, Tracker>::new(r, t).is_ok();
+            prop_assert_eq!(fast, reference_check(&r, &t), "r {} t {}", r, t);
+        }
     }
 }
