@@ -1,4 +1,4 @@
-//! The four error figures of CONVENTIONS.md, accumulated in one pass over residuals.
+//! The four error figures of docs/conventions.md, accumulated in one pass over residuals.
 //!
 //! Three different quantities are all called "RMS" by peers; we never print a bare
 //! "RMS". For residuals `r_i = R_i tip + t_i - pivot`:

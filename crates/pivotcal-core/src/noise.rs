@@ -9,7 +9,7 @@
 //! Sigma_i = s_t^2 I + s_r^2 B_i B_i^T,   B_i = [R_i tip]x = R_i [tip]x R_i^T
 //! ```
 //!
-//! (issue 3; the same model underlies the Cramér–Rao bound in [`crate::crb`]). The
+//! (the same model underlies the Cramér–Rao bound in [`crate::crb`]). The
 //! rotation part is largest across the line from the pivot to the tool and vanishes
 //! along it, so the plain one-step covariance `sigma^2 (A^T A)^{-1}`, which assumes
 //! `Sigma_i = sigma^2 I`, is wrong in shape once `s_r |tip|` is comparable to `s_t`: its

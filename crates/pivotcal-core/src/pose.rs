@@ -1,7 +1,7 @@
 //! Rigid poses between typed frames, with validating constructors.
 //!
 //! A `Pose<Tool, Tracker>` is what a tracker reports: `p_tracker = R * p_tool + t`
-//! (CONVENTIONS.md, EQ-1 of the HiBall report, PLUS's `StylusToTracker`).
+//! (docs/conventions.md, EQ-1 of the HiBall report, PLUS's `StylusToTracker`).
 //!
 //! The rotation is stored exactly as read (after validation), not re-orthonormalised:
 //! published one-step results are computed from the matrices as files hold them, and we
@@ -21,7 +21,7 @@ use std::ops::Mul;
 /// deviates by far more.
 pub const ORTHONORMALITY_TOLERANCE: f64 = 1e-2;
 
-/// Largest accepted `| |q| - 1 |` for a quaternion (CONVENTIONS.md).
+/// Largest accepted `| |q| - 1 |` for a quaternion (docs/conventions.md).
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 
 /// Why a set of numbers is not a valid pose.

@@ -464,7 +464,7 @@ pub fn auto<W: Frame>(
     }
 }
 
-/// The seed's method with the honest covariance of the fitted noise model: every pose.
+/// The report's one-step method with the honest covariance of the fitted noise model: every pose.
 pub fn plain<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, CalibrationError> {
     let mut acc = Accumulator::new();
     for p in poses {

@@ -100,7 +100,7 @@ pub struct WeightedFit<W: Frame> {
 }
 
 /// Weighted (generalised) least squares with per-pose covariance
-/// `s_t^2 I + s_r^2 R_i [tip]x [tip]x^T R_i^T` (issue 3, item 2).
+/// `s_t^2 I + s_r^2 R_i [tip]x [tip]x^T R_i^T`.
 ///
 /// `noise`: the tracker's noise if known (`--trans-noise`, `--rot-noise`); otherwise it is
 /// estimated from the one-step residuals by [`crate::noise::NoiseEstimator`] and

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
-/// Translation noise of every condition (mm per coordinate), as the issue asks.
+/// Translation noise of every condition (mm per coordinate).
 pub const TRANS_NOISE: f64 = 0.2;
 
 /// One simulated condition.
@@ -38,7 +38,7 @@ pub struct Condition {
 /// The estimators compared.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Method {
-    /// The seed's one-step least squares with the plain covariance (`--robust none`).
+    /// The report's one-step least squares with the plain covariance (`--robust none`).
     OneStep,
     /// The CLI default, `--robust auto`.
     Auto,
@@ -302,10 +302,10 @@ pub fn run(
     results.into_inner().expect("threads finished")
 }
 
-/// The grid of the issue, chosen so 1000 trials run in minutes: every clean
+/// The grid of conditions, chosen so 1000 trials run in minutes: every clean
 /// combination of n = 30, 100, 1000, cone 10/20/30/45 and rotation noise 0/0.03/0.1
 /// deg, then slip fractions 0.1-0.5 at cone 30 and 0.03 deg for each n.
-pub fn issue_grid() -> Vec<Condition> {
+pub fn grid() -> Vec<Condition> {
     let mut g = Vec::new();
     for &poses in &[30, 100, 1000] {
         for &rot_deg in &[0.0, 0.03, 0.1] {
@@ -416,7 +416,7 @@ mod tests {
             "auto coverage {}",
             s[0].coverage()
         );
-        // And the plain formula is visibly optimistic there (the issue's ~87%).
+        // And the plain formula is visibly optimistic there (about 87%).
         assert!(
             s[1].coverage() < s[0].coverage(),
             "plain {} vs auto {}",

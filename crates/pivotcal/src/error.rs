@@ -1,4 +1,4 @@
-//! CLI errors carry their exit code (CONVENTIONS.md): 2 bad input or usage, 3 no
+//! CLI errors carry their exit code (docs/conventions.md): 2 bad input or usage, 3 no
 //! calibration possible, 4 a user-set limit failed.
 
 use std::fmt;

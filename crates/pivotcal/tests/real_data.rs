@@ -181,8 +181,8 @@ fn lsqr_default_options_give_the_published_result_too() {
 /// (`--robust auto`) reported [0.0012989, -0.0000125, 0.0003759] when this was written.
 ///
 /// The default (`--robust auto`) reports on purpose the covariance under the fitted
-/// translation + rotation noise model (issue 3: honest when rotation noise, carried to
-/// the tip, makes the errors unequal), so only the seed's method is held to this number.
+/// translation + rotation noise model (honest when rotation noise, carried to
+/// the tip, makes the errors unequal), so only the plain one-step method is held to this number.
 #[test]
 fn lsqr_plain_covariance_matches_the_stacked_least_squares_covariance() {
     let p = real(LSQR);
@@ -211,7 +211,7 @@ fn lsqr_plain_covariance_matches_the_stacked_least_squares_covariance() {
 fn lsqr_three_frame_estimate_is_within_1e_3_of_the_published_exact_estimate() {
     // `knownExactTranslations`: frames 0, size/2 (=240) and size-1 (=480).
     // LSQRRecipes does not normalise the quaternions (their norms here are off by up to
-    // 2e-7); pivotcal does (CONVENTIONS.md). On three frames the system is badly
+    // 2e-7); pivotcal does (docs/conventions.md). On three frames the system is badly
     // conditioned (smallest singular value 0.185), so that alone moves the answer by
     // ~1.3e-4 mm: it is reproduced to 1e-3, not to all six printed digits.
     let dir = tempfile::tempdir().unwrap();

@@ -1,4 +1,4 @@
-//! Calibrating and measuring relative to a moving reference (issue 6), through the
+//! Calibrating and measuring relative to a moving reference, through the
 //! binary, on simulated recordings whose reference drifts 100 mm and 20 degrees while the
 //! stylus pivots on a divot fixed to it.
 
@@ -238,7 +238,7 @@ fn reference_not_in_file_names_the_tools_present() {
     );
 }
 
-/// The scenario of issue 6's check: a stylus pivoted on two landmarks of a phantom whose
+/// A stylus pivoted on two landmarks of a phantom whose
 /// reference drifts 100 mm and 20 degrees during the recording. In the reference frame,
 /// `--multi-pivot` finds both divots and their known spacing; the tip is the truth.
 #[test]

@@ -1,9 +1,9 @@
 //! `cargo run --release -p pivotcal-validate --bin accuracy [-- --trials N --quick --out FILE]`
 //!
-//! Runs the Monte Carlo conditions of issue 3 and prints the Markdown tables; with
+//! Runs the Monte Carlo conditions and prints the Markdown tables; with
 //! `--out` (default `docs/accuracy.md` when run from the workspace root) also writes
-//! them, with a summary of the issue's targets. `--quick` runs only n = 100.
-use pivotcal_validate::{clean_twin, issue_grid, markdown, run, Condition, Method};
+//! them, with a summary of the targets. `--quick` runs only n = 100.
+use pivotcal_validate::{clean_twin, grid, markdown, run, Condition, Method};
 use std::time::Instant;
 
 fn main() {
@@ -26,7 +26,7 @@ fn main() {
             _ => usage(),
         }
     }
-    let mut grid = issue_grid();
+    let mut grid = grid();
     if quick {
         grid.retain(|c| c.poses == 100);
     }
@@ -66,10 +66,10 @@ fn usage() -> ! {
     std::process::exit(2)
 }
 
-/// The issue's targets for the default estimator, checked against the run.
+/// The targets for the default estimator, checked against the run.
 fn summary(grid: &[Condition], scores: &[Vec<pivotcal_validate::Score>]) -> String {
     let auto = 0; // Method::ALL[0] is the default.
-    let mut s = String::from("## The issue's targets (default estimator, `--robust auto`)\n\n");
+    let mut s = String::from("## Targets (default estimator, `--robust auto`)\n\n");
     let clean: Vec<usize> = (0..grid.len()).filter(|&i| grid[i].slips == 0.0).collect();
     let worst_ratio = clean
         .iter()
@@ -113,7 +113,7 @@ fn summary(grid: &[Condition], scores: &[Vec<pivotcal_validate::Score>]) -> Stri
     s.push_str(&format!(
         "- 50% slips: **{wrong50}** confidently wrong answers; refusal rate up to {refused50:.3}. Target: a correct answer or a refusal, never a confident wrong one.\n"
     ));
-    // The default is the plain one-step answer on clean data (as the issue asks), and so
+    // The default is the plain one-step answer on clean data, and so
     // carries least squares' errors-in-variables bias where rotation noise meets a
     // narrow cone; `--method corrected` removes it.
     let corrected = Method::ALL
@@ -126,7 +126,7 @@ fn summary(grid: &[Condition], scores: &[Vec<pivotcal_validate::Score>]) -> Stri
     {
         let (a, k) = (&scores[i][auto], &scores[i][corrected]);
         s.push_str(&format!(
-            "- Where the default misses (n = 1000, cone 10, rotation noise 0.1 deg): least squares is biased by rotation noise in its regressors (errors in variables; bias {:.4} mm, RMS/CRB {:.3}, coverage {:.3}). The default keeps that plain answer on clean data, as the issue requires; `--method corrected` subtracts the expected bias (bias {:.4} mm, RMS/CRB **{:.3}**, coverage **{:.3}**).\n",
+            "- Where the default misses (n = 1000, cone 10, rotation noise 0.1 deg): least squares is biased by rotation noise in its regressors (errors in variables; bias {:.4} mm, RMS/CRB {:.3}, coverage {:.3}). The default keeps that plain answer on clean data; `--method corrected` subtracts the expected bias (bias {:.4} mm, RMS/CRB **{:.3}**, coverage **{:.3}**).\n",
             a.bias(), a.ratio(), a.coverage(), k.bias(), k.ratio(), k.coverage()
         ));
     }
