@@ -4,6 +4,8 @@
 //!
 //! Quaternion order is always taken from names (CONVENTIONS.md), never from position.
 
+use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
+use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
 /// What a column holds.
@@ -255,15 +257,64 @@ impl Header {
             .collect()
     }
 
-    fn group_cols(&self, prefix: &str) -> Result<GroupCols, String> {
+    /// The tools as candidates to choose from: unprefixed columns first, then prefixes.
+    pub(crate) fn candidates(&self) -> Vec<Candidate> {
+        self.tools()
+            .into_iter()
+            .map(|p| {
+                let (rank, detail) = if p.is_empty() {
+                    (0, Some("unprefixed x,y,z,...".to_string()))
+                } else {
+                    (1, None)
+                };
+                Candidate {
+                    tool: ToolName::new(p, detail),
+                    rank,
+                }
+            })
+            .collect()
+    }
+
+    /// Why the header names no complete pose, when it names none.
+    pub(crate) fn no_pose(&self) -> Option<String> {
+        if !self.tools().is_empty() {
+            return None;
+        }
+        let why = match self.groups.get("") {
+            Some(g) => g.pose().err().unwrap_or_default(),
+            None => "no pose columns".to_string(),
+        };
+        Some(format!(
+            "the header does not name a pose: {why}. Expected x,y,z with qw,qx,qy,qz (any order; aliases tx, pos_x, q0...), or matrix columns m00..m23 / m00..m33. Header: {}",
+            self.names.join(", ")
+        ))
+    }
+
+    /// The index in [`Self::tools`] of a prefix given by the caller (any case, with or
+    /// without its separator: `Stylus`, `stylus_`).
+    fn find(&self, tools: &[String], name: &str) -> Result<usize, NoMatch> {
+        let want = name.to_ascii_lowercase();
+        let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
+        if let Some(i) = tools.iter().position(|t| t.as_str() == want) {
+            return Ok(i);
+        }
+        match self.groups.get(want) {
+            Some(g) => Err(NoMatch::Incomplete(g.pose().err().unwrap_or_default())),
+            None => Err(NoMatch::Absent),
+        }
+    }
+
+    fn group_cols(&self, prefix: &str) -> GroupCols {
         let group = &self.groups[prefix];
-        let pose = group.pose()?;
+        let pose = group
+            .pose()
+            .expect("a prefix among `tools` has a complete pose");
         let status = group
             .roles
             .get(&Role::Status)
             .or_else(|| self.groups.get("").and_then(|g| g.roles.get(&Role::Status)))
             .copied();
-        Ok(GroupCols { pose, status })
+        GroupCols { pose, status }
     }
 
     /// The time column: unprefixed, else the tool's own.
@@ -279,91 +330,18 @@ impl Header {
             .copied()
     }
 
-    /// Picks the tool (and reference) groups. With no `--tool`, an unprefixed complete
-    /// pose is the tool; otherwise exactly one complete group (besides the reference)
-    /// must exist.
+    /// Picks the tool (and reference) groups: the tool's prefix and columns, and the
+    /// reference's columns. The header must name a pose ([`Self::no_pose`]).
     pub(crate) fn pick(
         &self,
-        tool: Option<&str>,
-        reference: Option<&str>,
-    ) -> Result<(String, GroupCols, Option<GroupCols>), String> {
+        at: Place<'_>,
+        opts: &ReadOptions,
+    ) -> Result<(String, GroupCols, Option<GroupCols>), ReadError> {
         let tools = self.tools();
-        let list = || {
-            tools
-                .iter()
-                .map(|t| {
-                    if t.is_empty() {
-                        "(unprefixed x,y,z,...)".to_string()
-                    } else {
-                        t.clone()
-                    }
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let find = |name: &str, what: &str| -> Result<String, String> {
-            let want = name.to_ascii_lowercase();
-            let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
-            if let Some(t) = tools.iter().find(|t| t.as_str() == want) {
-                return Ok(t.clone());
-            }
-            if let Some(g) = self.groups.get(want) {
-                return Err(format!(
-                    "the {what} \"{name}\" has incomplete columns: {}",
-                    g.pose().err().unwrap_or_default()
-                ));
-            }
-            Err(format!(
-                "no {what} \"{name}\" in this file; tools present (column-name prefixes): {}",
-                if tools.is_empty() {
-                    "none".to_string()
-                } else {
-                    list()
-                }
-            ))
-        };
-        if tools.is_empty() {
-            let why = match self.groups.get("") {
-                Some(g) => g.pose().err().unwrap_or_default(),
-                None => "no pose columns".to_string(),
-            };
-            return Err(format!(
-                "the header does not name a pose: {why}. Expected x,y,z with qw,qx,qy,qz (any order; aliases tx, pos_x, q0...), or matrix columns m00..m23 / m00..m33. Header: {}",
-                self.names.join(", ")
-            ));
-        }
-        let reference = reference.map(|r| find(r, "reference tool")).transpose()?;
-        let tool = match tool {
-            Some(t) => find(t, "tool")?,
-            None => {
-                let rest: Vec<&String> = tools
-                    .iter()
-                    .filter(|t| Some(*t) != reference.as_ref())
-                    .collect();
-                if rest.iter().any(|t| t.is_empty()) {
-                    String::new()
-                } else if rest.len() == 1 {
-                    rest[0].clone()
-                } else if rest.is_empty() {
-                    return Err("the file has no tool besides the reference".to_string());
-                } else {
-                    return Err(format!(
-                        "the file has several tools: {}; pick one with --tool NAME",
-                        list()
-                    ));
-                }
-            }
-        };
-        if reference.as_ref() == Some(&tool) {
-            return Err(format!(
-                "the tool and the reference are the same columns (\"{tool}\")"
-            ));
-        }
-        let tool_cols = self.group_cols(&tool)?;
-        let ref_cols = reference
-            .as_deref()
-            .map(|r| self.group_cols(r))
-            .transpose()?;
+        let choice = choose(at, &self.candidates(), opts, |name| self.find(&tools, name))?;
+        let tool = tools[choice.tool].clone();
+        let tool_cols = self.group_cols(&tool);
+        let ref_cols = choice.reference.map(|r| self.group_cols(&tools[r]));
         Ok((tool, tool_cols, ref_cols))
     }
 }
@@ -386,10 +364,23 @@ mod tests {
         assert_eq!(classify("frame"), None);
     }
 
+    fn opts(tool: Option<&str>, reference: Option<&str>) -> ReadOptions {
+        ReadOptions {
+            tool: tool.map(str::to_string),
+            reference: reference.map(str::to_string),
+            ..ReadOptions::default()
+        }
+    }
+
+    const AT: Place<'static> = Place {
+        file: "t.csv",
+        line: Some(1),
+    };
+
     #[test]
     fn missing_qw_mentions_euler() {
         let h = Header::parse(&["x", "y", "z", "rot_x", "rot_y", "rot_z"]).unwrap();
-        let e = h.pick(None, None).unwrap_err();
+        let e = h.no_pose().unwrap();
         assert!(e.contains("qw") && e.contains("Euler"), "{e}");
     }
 
@@ -413,9 +404,12 @@ mod tests {
             "ref_qz",
         ])
         .unwrap();
-        let e = h.pick(None, None).unwrap_err();
-        assert!(e.contains("ref, stylus") && e.contains("--tool"), "{e}");
-        let (t, cols, r) = h.pick(Some("Stylus"), None).unwrap();
+        let names = |tools: &[ToolName]| tools.iter().map(|t| t.name.clone()).collect::<Vec<_>>();
+        match h.pick(AT, &opts(None, None)).unwrap_err() {
+            ReadError::SeveralTools { tools, .. } => assert_eq!(names(&tools), ["ref", "stylus"]),
+            e => panic!("{e}"),
+        }
+        let (t, cols, r) = h.pick(AT, &opts(Some("Stylus"), None)).unwrap();
         assert_eq!(t, "stylus");
         assert_eq!(
             cols.pose,
@@ -425,7 +419,7 @@ mod tests {
             }
         );
         assert!(r.is_none());
-        let (t, _, r) = h.pick(None, Some("ref")).unwrap();
+        let (t, _, r) = h.pick(AT, &opts(None, Some("ref"))).unwrap();
         assert_eq!(t, "stylus");
         assert_eq!(
             r.unwrap().pose,
@@ -434,7 +428,14 @@ mod tests {
                 q: [11, 12, 13, 14]
             }
         );
-        let e = h.pick(Some("probe"), None).unwrap_err();
-        assert!(e.contains("\"probe\"") && e.contains("ref, stylus"), "{e}");
+        match h.pick(AT, &opts(Some("probe"), None)).unwrap_err() {
+            ReadError::ToolNotFound {
+                wanted, present, ..
+            } => assert_eq!(
+                (wanted.as_str(), names(&present)),
+                ("probe", vec!["ref".to_string(), "stylus".into()])
+            ),
+            e => panic!("{e}"),
+        }
     }
 }

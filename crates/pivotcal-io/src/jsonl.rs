@@ -2,7 +2,8 @@
 //! `{"matrix": [16 numbers, row-major]}`, with optional `"time"` (seconds) and
 //! `"status"`/`"valid"` (a string or boolean; not OK/valid/1/true is skipped).
 
-use crate::lines::{trim, LineReader, Row, RowParser, Span};
+use crate::error::Problem;
+use crate::lines::{trim, FileLines, Row, RowParser, Span};
 use crate::ReadError;
 use pivotcal_core::Pose;
 use pivotcal_core::SkipReason;
@@ -40,9 +41,9 @@ impl RowParser for JsonlLayout {
         let rec: Line = match serde_json::from_slice(t) {
             Ok(r) => r,
             Err(e) => {
-                return Row::Error(format!(
+                return Row::Error(Problem::syntax(format!(
                     "not a pose object ({e}); expected {{\"t\": [x,y,z], \"q\": [w,x,y,z]}} or {{\"matrix\": [16 numbers]}}, optional \"time\""
-                ))
+                )))
             }
         };
         if let Some(s) = rec.status.as_ref().or(rec.valid.as_ref()) {
@@ -62,21 +63,31 @@ impl RowParser for JsonlLayout {
             (None, None, Some(m)) if m.len() == 16 => Pose::from_row_major_4x4(m),
             (None, None, Some(m)) if m.len() == 12 => Pose::from_row_major_3x4(m),
             (None, None, Some(m)) => {
-                return Row::Error(format!(
+                return Row::Error(Problem::syntax(format!(
                     "\"matrix\" has {} numbers; expected 16 (4x4, row-major) or 12 (3x4)",
                     m.len()
-                ))
+                )))
             }
             (Some(_), None, None) => {
-                return Row::Error("\"t\" without \"q\" (the quaternion, [w,x,y,z])".to_string())
+                return Row::Error(Problem::syntax(
+                    "\"t\" without \"q\" (the quaternion, [w,x,y,z])",
+                ))
             }
             (None, Some(_), None) => {
-                return Row::Error("\"q\" without \"t\" (the translation, [x,y,z])".to_string())
+                return Row::Error(Problem::syntax(
+                    "\"q\" without \"t\" (the translation, [x,y,z])",
+                ))
             }
             (None, None, None) => {
-                return Row::Error("no pose: expected \"t\" and \"q\", or \"matrix\"".to_string())
+                return Row::Error(Problem::syntax(
+                    "no pose: expected \"t\" and \"q\", or \"matrix\"",
+                ))
             }
-            _ => return Row::Error("both \"matrix\" and \"t\"/\"q\" given; give one".to_string()),
+            _ => {
+                return Row::Error(Problem::syntax(
+                    "both \"matrix\" and \"t\"/\"q\" given; give one",
+                ))
+            }
         };
         match pose {
             Ok(p) => Row::Pose {
@@ -84,31 +95,19 @@ impl RowParser for JsonlLayout {
                 pose: Ok(p),
                 reference: None,
             },
-            Err(e) => Row::Error(e.to_string()),
+            Err(error) => Row::Error(Problem::InvalidPose {
+                subject: None,
+                error,
+            }),
         }
     }
 }
 
 /// Checks the first object for a time field (for `SourceInfo::has_time`).
 pub(crate) fn open(path: &Path, display: &str) -> Result<(JsonlLayout, Span, bool), ReadError> {
-    let io_err = |e: std::io::Error| ReadError {
-        file: display.to_string(),
-        line: None,
-        message: format!("cannot read: {e}"),
-    };
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let mut start = 0;
+    let mut lines = FileLines::open(path, display)?;
     let mut has_time = false;
-    loop {
-        let first = reader.line_no() == 0;
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            break;
-        };
-        let mut line = line;
-        if first && line.starts_with(b"\xEF\xBB\xBF") {
-            line = &line[3..];
-            start = 3;
-        }
+    while let Some(line) = lines.next_line()? {
         let t = trim(line);
         if t.is_empty() || t[0] == b'#' {
             continue;
@@ -118,13 +117,10 @@ pub(crate) fn open(path: &Path, display: &str) -> Result<(JsonlLayout, Span, boo
         }
         break;
     }
-    Ok((
-        JsonlLayout,
-        Span {
-            start,
-            end: None,
-            first_line: 1,
-        },
-        has_time,
-    ))
+    let span = Span {
+        start: 0,
+        end: None,
+        first_line: 1,
+    };
+    Ok((JsonlLayout, span, has_time))
 }

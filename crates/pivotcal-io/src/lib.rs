@@ -62,30 +62,9 @@ pub struct PoseRecord {
     pub reference: Option<Result<Pose<Reference, Tracker>, SkipReason>>,
 }
 
-/// A problem with the input: exit code 2 in the CLI.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ReadError {
-    /// The file as the user named it (`-` for stdin).
-    pub file: String,
-    /// 1-based line (or frame) number, when the problem is at one place.
-    pub line: Option<usize>,
-    /// What is wrong, and where useful how to fix it.
-    pub message: String,
-}
-
-impl fmt::Display for ReadError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.line {
-            Some(line) => write!(f, "{}:{}: {}", self.file, line, self.message),
-            None => write!(f, "{}: {}", self.file, self.message),
-        }
-    }
-}
-
-impl std::error::Error for ReadError {}
-
 mod columns;
 mod detect;
+mod error;
 pub mod export;
 mod fastrow;
 mod jsonl;
@@ -96,6 +75,10 @@ mod ndi;
 mod plus;
 mod ros;
 mod table;
+mod tools;
+
+pub use error::{ReadError, ToolRole};
+pub use tools::ToolName;
 
 use lines::{LineRecords, Span};
 use std::collections::HashMap;
@@ -134,6 +117,34 @@ impl Format {
         Format::RosCsv,
         Format::JsonLines,
     ];
+
+    /// One line for people: what files the format reads.
+    pub fn description(self) -> &'static str {
+        match self {
+            Format::Table => {
+                "delimited text table with a header (or headerless 12/16-number matrix rows)"
+            }
+            Format::MatrixDir => "a directory of text files, one 4x4 matrix each",
+            Format::PlusMetafile => "PLUS / IGSIO sequence metafile",
+            Format::NdiCsv => "NDI CSV export",
+            Format::MotiveCsv => "OptiTrack Motive CSV export",
+            Format::RosCsv => "ROS rostopic echo -p CSV",
+            Format::JsonLines => "JSON Lines, one pose object per line",
+        }
+    }
+
+    /// Whether it reads a directory rather than a file.
+    pub(crate) fn reads_directory(self) -> bool {
+        self == Format::MatrixDir
+    }
+
+    /// Whether its files can hold several tools, so that a reference can be read.
+    pub(crate) fn holds_several_tools(self) -> bool {
+        matches!(
+            self,
+            Format::Table | Format::PlusMetafile | Format::NdiCsv | Format::MotiveCsv
+        )
+    }
 
     /// The `--format` name.
     pub fn name(self) -> &'static str {
@@ -259,66 +270,49 @@ impl fmt::Debug for Recording {
     }
 }
 
-fn error(file: &str, line: Option<usize>, message: impl Into<String>) -> ReadError {
-    ReadError {
-        file: file.to_string(),
-        line,
-        message: message.into(),
-    }
-}
-
 impl Recording {
     /// Opens a recording and reads its header. `path == "-"` reads stdin: it is spooled
     /// to a temporary file on open so it can be read twice.
     pub fn open(path: &str, opts: &ReadOptions) -> Result<Recording, ReadError> {
         let display = path.to_string();
         let (real, spool) = if path == "-" {
-            let mut tmp = tempfile::NamedTempFile::new().map_err(|e| {
-                error(
-                    "-",
-                    None,
-                    format!("cannot spool stdin to a temporary file: {e}"),
-                )
-            })?;
-            std::io::copy(&mut std::io::stdin().lock(), tmp.as_file_mut())
-                .map_err(|e| error("-", None, format!("cannot read stdin: {e}")))?;
+            let spool_error = |e: std::io::Error| ReadError::read("-", None, &e);
+            let mut tmp = tempfile::NamedTempFile::new().map_err(spool_error)?;
+            std::io::copy(&mut std::io::stdin().lock(), tmp.as_file_mut()).map_err(spool_error)?;
             (tmp.path().to_path_buf(), Some(tmp))
         } else {
             (PathBuf::from(path), None)
         };
-        let meta = std::fs::metadata(&real).map_err(|e| {
-            let why = match e.kind() {
-                std::io::ErrorKind::NotFound => "no such file or directory".to_string(),
-                std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
-                _ => e.to_string(),
-            };
-            error(&display, None, format!("cannot open: {why}"))
-        })?;
+        let meta = std::fs::metadata(&real).map_err(|e| ReadError::open(&display, &e))?;
         let format = match opts.format {
             Some(f) => f,
             None if meta.is_dir() => Format::MatrixDir,
-            None => detect::detect(&real, path)
-                .map_err(|e| error(&display, None, format!("cannot read: {e}")))?,
+            None => detect::detect(&real, path).map_err(|e| ReadError::read(&display, None, &e))?,
         };
-        if meta.is_dir() != (format == Format::MatrixDir) {
-            return Err(error(
-                &display,
-                None,
-                if meta.is_dir() {
-                    format!("is a directory, but the format {format} reads a file (a directory is read as matrix-dir)")
-                } else {
-                    "is a file, but the format matrix-dir reads a directory of matrix files"
-                        .to_string()
-                },
-            ));
-        }
-        if opts.reference.is_some()
-            && matches!(
+        let file = || display.clone();
+        if meta.is_dir() && !format.reads_directory() {
+            return Err(ReadError::IsADirectory {
+                file: file(),
                 format,
-                Format::MatrixDir | Format::RosCsv | Format::JsonLines
-            )
-        {
-            return Err(error(&display, None, format!("--reference needs a format that holds several tools (plus, ndi, motive or table); this is {format}")));
+            });
+        }
+        if !meta.is_dir() && format.reads_directory() {
+            return Err(ReadError::NotADirectory {
+                file: file(),
+                format,
+            });
+        }
+        if opts.reference.is_some() && !format.holds_several_tools() {
+            return Err(ReadError::ReferenceNotSupported {
+                file: file(),
+                format,
+            });
+        }
+        if opts.columns.is_some() && format != Format::Table {
+            return Err(ReadError::ColumnsNotSupported {
+                file: file(),
+                format,
+            });
         }
         let (plan, info) = Self::plan(&real, &display, format, opts)?;
         Ok(Recording {
@@ -337,13 +331,6 @@ impl Recording {
         format: Format,
         opts: &ReadOptions,
     ) -> Result<(Plan, SourceInfo), ReadError> {
-        if opts.columns.is_some() && format != Format::Table {
-            return Err(error(
-                display,
-                None,
-                format!("--columns applies to text tables; this file is read as {format}"),
-            ));
-        }
         Ok(match format {
             Format::Table => {
                 let t = table::open(real, display, opts)?;
@@ -514,9 +501,7 @@ impl Recording {
                         Some(s) => s.clone(),
                         None => {
                             let s = lines::split_spans(&self.path, span.start, span.first_line, n)
-                                .map_err(|e| {
-                                    error(&self.display, None, format!("cannot read: {e}"))
-                                })?;
+                                .map_err(|e| ReadError::read(&self.display, None, &e))?;
                             cache.insert(n, s.clone());
                             s
                         }

@@ -6,6 +6,7 @@
 //! out as borrowed slices (no per-line allocation). A byte range (`start..end`) lets
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
+use crate::error::Problem;
 use crate::{PoseRecord, ReadError};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Pose, Reference, Tool, Tracker};
@@ -129,6 +130,40 @@ impl LineReader {
     }
 }
 
+/// A [`LineReader`] over a whole file whose I/O errors are [`ReadError`]s naming the
+/// file and line: what the formats read their headers with.
+pub(crate) struct FileLines<'a> {
+    reader: LineReader,
+    file: &'a str,
+}
+
+impl<'a> FileLines<'a> {
+    /// Lines of `path` from the start; `file` is its name for messages.
+    pub(crate) fn open(path: &Path, file: &'a str) -> Result<Self, ReadError> {
+        let reader =
+            LineReader::open(path, 0, None, 1).map_err(|e| ReadError::read(file, None, &e))?;
+        Ok(FileLines { reader, file })
+    }
+
+    /// See [`LineReader::next_line`].
+    pub(crate) fn next_line(&mut self) -> Result<Option<&[u8]>, ReadError> {
+        let (file, no) = (self.file, self.reader.line_no() + 1);
+        self.reader
+            .next_line()
+            .map_err(|e| ReadError::read(file, Some(no), &e))
+    }
+
+    /// See [`LineReader::line_no`].
+    pub(crate) fn line_no(&self) -> usize {
+        self.reader.line_no()
+    }
+
+    /// See [`LineReader::offset`].
+    pub(crate) fn offset(&self) -> u64 {
+        self.reader.offset()
+    }
+}
+
 fn read_some(file: &mut File, buf: &mut [u8]) -> io::Result<usize> {
     loop {
         match file.read(buf) {
@@ -148,8 +183,8 @@ pub(crate) enum Row {
         pose: Result<Pose<Tool, Tracker>, SkipReason>,
         reference: Option<Result<Pose<Reference, Tracker>, SkipReason>>,
     },
-    /// Bad input; the message says what is wrong (file and line are added).
-    Error(String),
+    /// Bad input (file and line are added).
+    Error(Problem),
 }
 
 /// A line without its `\r` (CRLF files) and, for the file's very first line, without a
@@ -198,14 +233,8 @@ impl<P: RowParser> LineRecords<P> {
         span: Span,
         parser: P,
     ) -> Result<Self, ReadError> {
-        let reader =
-            LineReader::open(path, span.start, span.end, span.first_line).map_err(|e| {
-                ReadError {
-                    file: display.to_string(),
-                    line: None,
-                    message: format!("cannot read: {e}"),
-                }
-            })?;
+        let reader = LineReader::open(path, span.start, span.end, span.first_line)
+            .map_err(|e| ReadError::read(display, None, &e))?;
         Ok(LineRecords {
             reader: Some(reader),
             parser,
@@ -271,11 +300,7 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                     let local = reader.line_no() + 1;
                     self.reader = None;
                     let line = self.absolute_line(local);
-                    return Some(Err(ReadError {
-                        file: self.file.clone(),
-                        line: Some(line),
-                        message: format!("cannot read: {e}"),
-                    }));
+                    return Some(Err(ReadError::read(&self.file, Some(line), &e)));
                 }
             };
             match self.parser.parse(line) {
@@ -295,15 +320,11 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                         reference,
                     }));
                 }
-                Row::Error(message) => {
+                Row::Error(problem) => {
                     let local = reader.line_no();
                     self.reader = None;
                     let line = self.absolute_line(local);
-                    return Some(Err(ReadError {
-                        file: self.file.clone(),
-                        line: Some(line),
-                        message,
-                    }));
+                    return Some(Err(problem.at(&self.file, line)));
                 }
             }
         }

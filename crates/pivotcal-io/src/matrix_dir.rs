@@ -3,7 +3,8 @@
 //! record is its 1-based position in that order, and errors name the file. Hidden files
 //! are skipped, and when some files end in `.txt` only those are read.
 
-use crate::{PoseRecord, ReadError};
+use crate::error::Problem;
+use crate::{Format, PoseRecord, ReadError};
 use pivotcal_core::Pose;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -45,16 +46,9 @@ fn join(display: &str, name: &str) -> String {
 }
 
 pub(crate) fn open(path: &Path, display: &str) -> Result<DirPlan, ReadError> {
-    let e = |m: String| ReadError {
-        file: display.to_string(),
-        line: None,
-        message: m,
-    };
     let mut files = Vec::new();
-    for entry in
-        std::fs::read_dir(path).map_err(|x| e(format!("cannot list the directory: {x}")))?
-    {
-        let entry = entry.map_err(|x| e(format!("cannot list the directory: {x}")))?;
+    for entry in std::fs::read_dir(path).map_err(|e| ReadError::open(display, &e))? {
+        let entry = entry.map_err(|e| ReadError::read(display, None, &e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         if name.starts_with('.') {
             continue;
@@ -74,7 +68,10 @@ pub(crate) fn open(path: &Path, display: &str) -> Result<DirPlan, ReadError> {
     }
     files.sort_by(|a, b| a.0.cmp(&b.0));
     if files.is_empty() {
-        return Err(e("the directory holds no matrix files".to_string()));
+        return Err(ReadError::Empty {
+            file: display.to_string(),
+            format: Format::MatrixDir,
+        });
     }
     Ok(DirPlan {
         display: display.to_string(),
@@ -93,7 +90,7 @@ pub(crate) struct DirRecords {
 
 /// The 16 (or 12) numbers of a matrix file: separated by blanks, commas or semicolons,
 /// with `#` comments and brackets (`[[1, 0, ...]]`, as numpy prints) ignored.
-fn parse_matrix(text: &str) -> Result<Vec<f64>, String> {
+fn parse_matrix(text: &str) -> Result<Vec<f64>, Problem> {
     let mut values = Vec::with_capacity(16);
     for line in text.lines() {
         let line = line.split('#').next().unwrap_or("");
@@ -101,12 +98,15 @@ fn parse_matrix(text: &str) -> Result<Vec<f64>, String> {
             if tok.is_empty() {
                 continue;
             }
-            let v: f64 = tok.parse().map_err(|_| {
-                format!("\"{}\" is not a number", crate::lines::show(tok.as_bytes()))
+            let v: f64 = tok.parse().map_err(|_| Problem::NotANumber {
+                field: "the matrix".to_string(),
+                text: crate::lines::show(tok.as_bytes()),
             })?;
             values.push(v);
             if values.len() > 16 {
-                return Err("more than 16 numbers: expected one 4x4 matrix per file".to_string());
+                return Err(Problem::syntax(
+                    "more than 16 numbers: expected one 4x4 matrix per file",
+                ));
             }
         }
     }
@@ -123,33 +123,30 @@ impl Iterator for DirRecords {
         let i = self.next;
         self.next += 1;
         let (name, path) = &self.plan.files[i];
-        let fail = |m: String| {
-            Some(Err(ReadError {
-                file: join(&self.plan.display, name),
-                line: Some(i + 1),
-                message: m,
-            }))
-        };
+        let file = || join(&self.plan.display, name);
         let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
         if size > MAX_FILE {
             self.done = true;
-            return fail(format!(
-                "file of {size} bytes is too large to be one matrix"
-            ));
+            let problem = format!("file of {size} bytes is too large to be one matrix");
+            return Some(Err(Problem::syntax(problem).at(&file(), i + 1)));
         }
         let text = match std::fs::read(path) {
             Ok(b) => String::from_utf8_lossy(&b).into_owned(),
             Err(e) => {
                 self.done = true;
-                return fail(format!("cannot read: {e}"));
+                return Some(Err(ReadError::read(&file(), Some(i + 1), &e)));
             }
         };
+        let invalid = |error| Problem::InvalidPose {
+            subject: None,
+            error,
+        };
         let pose = parse_matrix(&text).and_then(|v| match v.len() {
-            16 => Pose::from_row_major_4x4(&v).map_err(|e| e.to_string()),
-            12 => Pose::from_row_major_3x4(&v).map_err(|e| e.to_string()),
-            n => Err(format!(
+            16 => Pose::from_row_major_4x4(&v).map_err(invalid),
+            12 => Pose::from_row_major_3x4(&v).map_err(invalid),
+            n => Err(Problem::syntax(format!(
                 "{n} numbers: expected a 4x4 matrix (16 numbers, row-major)"
-            )),
+            ))),
         });
         match pose {
             Ok(p) => Some(Ok(PoseRecord {
@@ -159,9 +156,9 @@ impl Iterator for DirRecords {
                 pose: Ok(p),
                 reference: None,
             })),
-            Err(m) => {
+            Err(problem) => {
                 self.done = true;
-                fail(m)
+                Some(Err(problem.at(&file(), i + 1)))
             }
         }
     }

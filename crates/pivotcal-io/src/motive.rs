@@ -16,8 +16,9 @@
 //! from `Length Units` and is reported, never rescaled.
 
 use crate::columns::{GroupCols, PoseCols};
-use crate::lines::{trim, LineReader, Span};
+use crate::lines::{trim, FileLines, Span};
 use crate::table::{cells, Delim, Opened, RowLayout, TimeCol};
+use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
 use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -41,82 +42,147 @@ struct Body {
     pos: [Option<usize>; 3],
 }
 
-pub(crate) fn open(
-    path: &Path,
-    display: &str,
-    opts: &ReadOptions,
-) -> Result<(Opened, Option<String>), ReadError> {
-    let err = |line: Option<usize>, m: String| ReadError {
-        file: display.to_string(),
-        line,
-        message: m,
-    };
-    let io_err = |e: std::io::Error| err(None, format!("cannot read: {e}"));
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let mut meta: BTreeMap<String, String> = BTreeMap::new();
-    let mut labelled: BTreeMap<String, Vec<String>> = BTreeMap::new();
-    let mut previous: Vec<String> = Vec::new();
-    let axis_row = loop {
-        let first = reader.line_no() == 0;
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            return Err(err(
-                None,
-                "the header is cut off: no \"Frame,Time (Seconds),X,Y,Z,...\" row was found".into(),
-            ));
-        };
-        if trim(line).is_empty() {
-            continue;
-        }
-        let row = cells(line, Delim::Byte(b','));
-        let no = reader.line_no();
-        if first || (meta.is_empty() && row.first().is_some_and(|c| c == "Format Version")) {
-            for kv in row.chunks(2) {
-                if let [k, v] = kv {
-                    meta.insert(k.trim().to_string(), v.trim().to_string());
-                }
+/// The header rows of an export, up to the `Frame,Time,X,Y,Z,...` row.
+struct Head {
+    /// `Format Version`, `Rotation Type`, `Length Units`, ...
+    meta: BTreeMap<String, String>,
+    /// The axis row: `Frame,Time (Seconds),X,Y,Z,W,...`.
+    axes: Vec<String>,
+    /// The row above it: `,,Rotation,...,Position,...`.
+    components: Vec<String>,
+    /// The `Name` row.
+    names: Vec<String>,
+    /// The number of the axis row, and the offset after it (where the data starts).
+    line: usize,
+    data_start: u64,
+    /// Rigid bodies with all seven pose columns, by name.
+    bodies: BTreeMap<String, GroupCols>,
+}
+
+impl Head {
+    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
+        let mut lines = FileLines::open(path, display)?;
+        let mut meta: BTreeMap<String, String> = BTreeMap::new();
+        let mut labelled: BTreeMap<String, Vec<String>> = BTreeMap::new();
+        let mut components: Vec<String> = Vec::new();
+        let axes = loop {
+            let first = lines.line_no() == 0;
+            let Some(line) = lines.next_line()? else {
+                return Err(ReadError::header(
+                    display,
+                    None,
+                    "the header is cut off: no \"Frame,Time (Seconds),X,Y,Z,...\" row was found",
+                ));
+            };
+            if trim(line).is_empty() {
+                continue;
             }
-        } else if row.first().is_some_and(|c| c.eq_ignore_ascii_case("frame")) {
-            break row;
-        } else if row.first().is_some_and(|c| c.is_empty())
-            && row.get(1).is_some_and(|c| !c.is_empty())
-        {
-            labelled.insert(row[1].to_ascii_lowercase(), row.clone());
-        } else {
-            // The `,,Rotation,...,Position,...` row just above the axis row.
-            previous = row;
+            let row = cells(line, Delim::Byte(b','));
+            let no = lines.line_no();
+            if first || (meta.is_empty() && row.first().is_some_and(|c| c == "Format Version")) {
+                for kv in row.chunks(2) {
+                    if let [k, v] = kv {
+                        meta.insert(k.trim().to_string(), v.trim().to_string());
+                    }
+                }
+            } else if row.first().is_some_and(|c| c.eq_ignore_ascii_case("frame")) {
+                break row;
+            } else if row.first().is_some_and(|c| c.is_empty())
+                && row.get(1).is_some_and(|c| !c.is_empty())
+            {
+                labelled.insert(row[1].to_ascii_lowercase(), row.clone());
+            } else {
+                // The `,,Rotation,...,Position,...` row just above the axis row.
+                components = row;
+            }
+            if no >= MAX_HEADER_LINES {
+                return Err(ReadError::header(
+                    display,
+                    Some(no),
+                    "no \"Frame,Time (Seconds),X,Y,Z,...\" row in the first lines: is this a Motive CSV export?",
+                ));
+            }
+        };
+        let line = lines.line_no();
+        if let Some(rt) = meta.get("Rotation Type") {
+            if !rt.eq_ignore_ascii_case("quaternion") {
+                return Err(ReadError::header(
+                    display,
+                    Some(1),
+                    format!("Rotation Type is \"{rt}\" (Euler angles); export the take again with Rotation Type = Quaternion"),
+                ));
+            }
         }
-        if no >= MAX_HEADER_LINES {
-            return Err(err(
-                Some(no),
-                "no \"Frame,Time (Seconds),X,Y,Z,...\" row in the first lines: is this a Motive CSV export?".into(),
+        let mut row = |label: &str| {
+            labelled.remove(&label.to_ascii_lowercase()).ok_or_else(|| {
+                let problem = format!("the header has no \"{label}\" row (,{label},...)");
+                ReadError::header(display, Some(line), problem)
+            })
+        };
+        let types = row("Type")?;
+        let names = row("Name")?;
+        let bodies = bodies(&axes, &types, &names, &components);
+        if bodies.is_empty() {
+            return Err(ReadError::header(
+                display,
+                Some(line),
+                "no rigid body with Rotation X,Y,Z,W and Position X,Y,Z columns in this export",
             ));
         }
-    };
-    let header_line = reader.line_no();
-    if let Some(rt) = meta.get("Rotation Type") {
-        if !rt.eq_ignore_ascii_case("quaternion") {
-            return Err(err(
-                Some(1),
-                format!("Rotation Type is \"{rt}\" (Euler angles); export the take again with Rotation Type = Quaternion"),
-            ));
-        }
+        Ok(Head {
+            meta,
+            axes,
+            components,
+            names,
+            line,
+            data_start: lines.offset(),
+            bodies,
+        })
     }
-    let units = meta.get("Length Units").map(|u| unit_symbol(u));
-    let types = labelled.get("type").ok_or_else(|| {
-        err(
-            Some(header_line),
-            "the header has no \"Type\" row (,Type,Rigid Body,...)".into(),
-        )
-    })?;
-    let names = labelled.get("name").ok_or_else(|| {
-        err(
-            Some(header_line),
-            "the header has no \"Name\" row (,Name,...)".into(),
-        )
-    })?;
-    let components = &previous;
+
+    fn candidates(&self) -> Vec<Candidate> {
+        self.bodies
+            .keys()
+            .map(|name| Candidate {
+                tool: ToolName::new(name.clone(), None),
+                rank: 0,
+            })
+            .collect()
+    }
+
+    /// A rigid body by name, any case.
+    fn find(&self, want: &str) -> Result<usize, NoMatch> {
+        self.bodies
+            .keys()
+            .position(|n| n.eq_ignore_ascii_case(want))
+            .ok_or(NoMatch::Absent)
+    }
+
+    /// Column names for messages: `Stylus Rotation Y`.
+    fn column_names(&self) -> Vec<String> {
+        self.axes
+            .iter()
+            .enumerate()
+            .map(|(i, a)| match self.names.get(i) {
+                Some(n) if !n.is_empty() && i >= 2 => format!(
+                    "{n} {} {a}",
+                    self.components.get(i).map(String::as_str).unwrap_or("")
+                ),
+                _ => a.clone(),
+            })
+            .collect()
+    }
+}
+
+/// The rigid bodies whose seven pose columns are all present, by name.
+fn bodies(
+    axes: &[String],
+    types: &[String],
+    names: &[String],
+    components: &[String],
+) -> BTreeMap<String, GroupCols> {
     let mut bodies: BTreeMap<String, Body> = BTreeMap::new();
-    for (i, axis) in axis_row.iter().enumerate().skip(2) {
+    for (i, axis) in axes.iter().enumerate().skip(2) {
         let ty = types.get(i).map(String::as_str).unwrap_or("");
         if !ty.eq_ignore_ascii_case("rigid body") {
             continue;
@@ -141,8 +207,8 @@ pub(crate) fn open(
             _ => {}
         }
     }
-    let complete: BTreeMap<&String, GroupCols> = bodies
-        .iter()
+    bodies
+        .into_iter()
         .filter_map(|(n, b)| match (b.rot, b.pos) {
             ([Some(w), Some(x), Some(y), Some(z)], [Some(px), Some(py), Some(pz)]) => Some((
                 n,
@@ -156,74 +222,27 @@ pub(crate) fn open(
             )),
             _ => None,
         })
-        .collect();
-    let list = || {
-        complete
-            .keys()
-            .map(|s| format!("\"{s}\""))
-            .collect::<Vec<_>>()
-            .join(", ")
+        .collect()
+}
+
+/// Reads the header rows, chooses the rigid body (and reference), and lays out the row
+/// reader; the length unit is returned beside it.
+pub(crate) fn open(
+    path: &Path,
+    display: &str,
+    opts: &ReadOptions,
+) -> Result<(Opened, Option<String>), ReadError> {
+    let head = Head::read(path, display)?;
+    let at = Place {
+        file: display,
+        line: Some(head.line),
     };
-    if complete.is_empty() {
-        return Err(err(
-            Some(header_line),
-            "no rigid body with Rotation X,Y,Z,W and Position X,Y,Z columns in this export".into(),
-        ));
-    }
-    let find = |want: &str, what: &str| -> Result<String, ReadError> {
-        complete
-            .keys()
-            .find(|n| n.eq_ignore_ascii_case(want))
-            .map(|n| (*n).clone())
-            .ok_or_else(|| {
-                err(
-                    Some(header_line),
-                    format!(
-                        "no {what} \"{want}\" in this file; rigid bodies present: {}",
-                        list()
-                    ),
-                )
-            })
-    };
-    let reference = opts
-        .reference
-        .as_deref()
-        .map(|r| find(r, "rigid body"))
-        .transpose()?;
-    let tool = match &opts.tool {
-        Some(t) => find(t, "rigid body")?,
-        None => {
-            let rest: Vec<&&String> = complete
-                .keys()
-                .filter(|n| Some(**n) != reference.as_ref())
-                .collect();
-            match rest.as_slice() {
-                [one] => (**one).clone(),
-                [] => {
-                    return Err(err(
-                        Some(header_line),
-                        "no rigid body besides the reference".into(),
-                    ))
-                }
-                _ => {
-                    return Err(err(
-                        Some(header_line),
-                        format!(
-                            "the file has several rigid bodies: {}; pick one with --tool NAME",
-                            list()
-                        ),
-                    ))
-                }
-            }
-        }
-    };
-    if reference.as_ref() == Some(&tool) {
-        return Err(err(
-            Some(header_line),
-            format!("the tool and the reference are the same rigid body \"{tool}\""),
-        ));
-    }
-    let time = axis_row
+    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+    let names: Vec<&String> = head.bodies.keys().collect();
+    let tool = names[choice.tool].clone();
+    let reference = choice.reference.map(|r| names[r].clone());
+    let time = head
+        .axes
         .get(1)
         .filter(|c| c.to_ascii_lowercase().starts_with("time"))
         .map(|_| TimeCol {
@@ -232,27 +251,16 @@ pub(crate) fn open(
             scale: 1.0,
         });
     let has_time = time.is_some();
-    let names: Vec<String> = axis_row
-        .iter()
-        .enumerate()
-        .map(|(i, a)| match names.get(i) {
-            Some(n) if !n.is_empty() && i >= 2 => format!(
-                "{n} {} {a}",
-                components.get(i).map(String::as_str).unwrap_or("")
-            ),
-            _ => a.clone(),
-        })
-        .collect();
     let mut description = format!("OptiTrack Motive CSV, rigid body \"{tool}\"");
-    if let Some(v) = meta.get("Format Version") {
+    if let Some(v) = head.meta.get("Format Version") {
         description.push_str(&format!(", format version {v}"));
     }
     let layout = RowLayout::new(
         Delim::Byte(b','),
-        complete[&tool].clone(),
-        reference.as_ref().map(|r| complete[r].clone()),
+        head.bodies[&tool].clone(),
+        reference.as_ref().map(|r| head.bodies[r].clone()),
         time,
-        names,
+        head.column_names(),
         if reference.is_some() {
             tool.clone()
         } else {
@@ -260,13 +268,14 @@ pub(crate) fn open(
         },
         reference.clone().unwrap_or_default(),
     );
+    let units = head.meta.get("Length Units").map(|u| unit_symbol(u));
     Ok((
         Opened {
             layout,
             span: Span {
-                start: reader.offset(),
+                start: head.data_start,
                 end: None,
-                first_line: header_line + 1,
+                first_line: head.line + 1,
             },
             has_time,
             description,

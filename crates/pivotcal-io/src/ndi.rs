@@ -11,9 +11,11 @@
 //! seen is written `Missing,,,,,,,,`. Because the marker count can vary from row to row,
 //! rows are walked block by block rather than by header position.
 
-use crate::lines::{show, trim, LineReader, Row, RowParser, Span};
+use crate::error::Problem;
+use crate::lines::{show, trim, FileLines, Row, RowParser, Span};
 use crate::table::{split, status_ok, Delim};
-use crate::{ReadError, ReadOptions};
+use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
+use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
 use std::path::Path;
@@ -112,7 +114,7 @@ impl NdiLayout {
         want: &str,
         label: &str,
         bl: &[BlockRef],
-    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, String> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, Problem> {
         let f = &self.fields;
         let cell = |i: usize| -> &[u8] { trim(&line[f[i].0..f[i].1]) };
         let Some(b) = bl
@@ -126,7 +128,7 @@ impl NdiLayout {
         let status = cell(b.start + 4);
         if !status_ok(status) {
             return Ok(Err(SkipReason::Status {
-                tool: (!label.is_empty()).then(|| label.trim_end_matches(": ").to_string()),
+                tool: (!label.is_empty()).then(|| label.to_string()),
                 status: show(status),
             }));
         }
@@ -135,16 +137,22 @@ impl NdiLayout {
             let c = cell(b.start + 5 + k);
             *slot = crate::lines::parse_f64(c).ok_or_else(|| {
                 let name = ["Q0", "Qx", "Qy", "Qz", "Tx", "Ty", "Tz"][k];
-                format!(
-                    "{label}\"{}\" in {name} (column {}) is not a number",
-                    show(c),
-                    b.start + 6 + k
-                )
+                let column = b.start + 6 + k;
+                Problem::NotANumber {
+                    field: match label {
+                        "" => format!("{name} (column {column})"),
+                        _ => format!("{name} (column {column}) of the {label}"),
+                    },
+                    text: show(c),
+                }
             })?;
         }
         Pose::from_quaternion([v[4], v[5], v[6]], [v[0], v[1], v[2], v[3]])
             .map(Ok)
-            .map_err(|e| format!("{label}{e}"))
+            .map_err(|error| Problem::InvalidPose {
+                subject: (!label.is_empty()).then(|| label.to_string()),
+                error,
+            })
     }
 }
 
@@ -159,20 +167,16 @@ impl RowParser for NdiLayout {
         self.fields = fields;
         let bl = match blocks(line, &self.fields) {
             Ok(b) => b,
-            Err(e) => return Row::Error(e),
+            Err(e) => return Row::Error(Problem::Syntax(e)),
         };
-        let label = if self.reference.is_some() {
-            "tool: "
-        } else {
-            ""
-        };
+        let label = if self.reference.is_some() { "tool" } else { "" };
         let tool = match self.pose(line, &self.tool.clone(), label, &bl) {
             Ok(p) => p,
             Err(e) => return Row::Error(e),
         };
         let reference = match self.reference.clone() {
             None => None,
-            Some(r) => match self.pose(line, &r, "reference: ", &bl) {
+            Some(r) => match self.pose(line, &r, "reference", &bl) {
                 Ok(p) => Some(p),
                 Err(e) => return Row::Error(e),
             },
@@ -189,140 +193,128 @@ impl RowParser for NdiLayout {
     }
 }
 
-/// Reads the header and the first row (to learn the tools present).
+/// The header line and the first data row, with the tools that row names.
+struct Head {
+    /// The first data row: where the data starts.
+    span: Span,
+    /// `(normalised port handle, tool info)` of each tool block.
+    tools: Vec<(String, String)>,
+}
+
+impl Head {
+    /// Reads the header and the first row (which names the tools present).
+    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
+        let mut lines = FileLines::open(path, display)?;
+        let mut header: Option<usize> = None;
+        let mut fields = Vec::new();
+        loop {
+            let (offset, no) = (lines.offset(), lines.line_no() + 1);
+            let Some(line) = lines.next_line()? else {
+                break;
+            };
+            let t = trim(line);
+            if t.is_empty() {
+                continue;
+            }
+            if header.is_none() {
+                let text = String::from_utf8_lossy(t);
+                if !(text.contains("Q0") && text.contains("Tx")) {
+                    return Err(ReadError::header(
+                        display,
+                        Some(no),
+                        "the header lacks the NDI columns (#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,...)",
+                    ));
+                }
+                header = Some(no);
+                continue;
+            }
+            if t[0] == b'#' {
+                continue;
+            }
+            split(line, Delim::Byte(b','), usize::MAX, &mut fields);
+            let bl = blocks(line, &fields).map_err(|m| Problem::Syntax(m).at(display, no))?;
+            let cell = |i: usize| {
+                String::from_utf8_lossy(trim(&line[fields[i].0..fields[i].1])).into_owned()
+            };
+            let tools = bl
+                .iter()
+                .map(|b| (norm_port(&cell(b.start + 2)), cell(b.start)))
+                .collect();
+            let span = Span {
+                start: offset,
+                end: None,
+                first_line: no,
+            };
+            return Ok(Head { span, tools });
+        }
+        Err(match header {
+            None => ReadError::Empty {
+                file: display.to_string(),
+                format: Format::NdiCsv,
+            },
+            Some(line) => ReadError::header(
+                display,
+                Some(line),
+                "the header is not followed by any data row",
+            ),
+        })
+    }
+
+    /// The tools by port handle, with their tool info.
+    fn candidates(&self) -> Vec<Candidate> {
+        self.tools
+            .iter()
+            .map(|(port, info)| Candidate {
+                tool: ToolName::new(format!("Port:{port}"), Some(info.clone())),
+                rank: 0,
+            })
+            .collect()
+    }
+
+    /// A tool given by port handle (`Port:01`, `1`), by its whole tool info, or by a word
+    /// of it (part number, serial number with or without `s/n:`).
+    fn find(&self, want: &str) -> Result<usize, NoMatch> {
+        let np = norm_port(want);
+        let w = want.trim();
+        let word = |tok: &str| {
+            tok.eq_ignore_ascii_case(w)
+                || tok
+                    .strip_prefix("s/n:")
+                    .is_some_and(|sn| sn.eq_ignore_ascii_case(w))
+        };
+        let tools = &self.tools;
+        tools
+            .iter()
+            .position(|(p, _)| *p == np)
+            .or_else(|| {
+                tools
+                    .iter()
+                    .position(|(_, info)| info.eq_ignore_ascii_case(w))
+            })
+            .or_else(|| {
+                tools
+                    .iter()
+                    .position(|(_, info)| info.split_whitespace().any(word))
+            })
+            .ok_or(NoMatch::Absent)
+    }
+}
+
+/// Reads the header and the first row (to learn the tools present), and chooses the
+/// tool (and reference).
 pub(crate) fn open(
     path: &Path,
     display: &str,
     opts: &ReadOptions,
 ) -> Result<(NdiLayout, Span, String), ReadError> {
-    let err = |line: Option<usize>, m: String| ReadError {
-        file: display.to_string(),
-        line,
-        message: m,
+    let head = Head::read(path, display)?;
+    let at = Place {
+        file: display,
+        line: Some(head.span.first_line),
     };
-    let io_err = |e: std::io::Error| err(None, format!("cannot read: {e}"));
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let mut header: Option<usize> = None;
-    let mut span = None;
-    let mut tools: Vec<(String, String)> = Vec::new();
-    let mut fields = Vec::new();
-    loop {
-        let offset = reader.offset();
-        let no = reader.line_no() + 1;
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            break;
-        };
-        let t = trim(line);
-        if t.is_empty() {
-            continue;
-        }
-        if header.is_none() {
-            let text = String::from_utf8_lossy(t);
-            if !(text.contains("Q0") && text.contains("Tx")) {
-                return Err(err(
-                    Some(no),
-                    "the header lacks the NDI columns (#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,...)"
-                        .into(),
-                ));
-            }
-            header = Some(no);
-            continue;
-        }
-        if t[0] == b'#' {
-            continue;
-        }
-        split(line, Delim::Byte(b','), usize::MAX, &mut fields);
-        let bl = blocks(line, &fields).map_err(|m| err(Some(no), m))?;
-        for b in &bl {
-            let cell = |i: usize| {
-                String::from_utf8_lossy(trim(&line[fields[i].0..fields[i].1])).into_owned()
-            };
-            tools.push((norm_port(&cell(b.start + 2)), cell(b.start)));
-        }
-        span = Some(Span {
-            start: offset,
-            end: None,
-            first_line: no,
-        });
-        break;
-    }
-    let header_line = header.ok_or_else(|| {
-        err(
-            None,
-            "the file is empty: expected the NDI header #Tools,ToolInfo,...".into(),
-        )
-    })?;
-    let span = span.ok_or_else(|| {
-        err(
-            Some(header_line),
-            "the header is not followed by any data row".into(),
-        )
-    })?;
-    let list = || {
-        tools
-            .iter()
-            .map(|(p, info)| {
-                if info.is_empty() {
-                    format!("Port:{p}")
-                } else {
-                    format!("Port:{p} ({info})")
-                }
-            })
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    let find = |want: &str, what: &str| -> Result<String, ReadError> {
-        let np = norm_port(want);
-        tools
-            .iter()
-            .find(|(p, _)| *p == np)
-            .or_else(|| tools.iter().find(|(_, info)| info.eq_ignore_ascii_case(want.trim())))
-            .or_else(|| {
-                // A whole word of the tool info: the part number or the serial number.
-                let w = want.trim();
-                tools.iter().find(|(_, info)| {
-                    info.split_whitespace()
-                        .any(|tok| tok.eq_ignore_ascii_case(w) || tok.strip_prefix("s/n:").is_some_and(|sn| sn.eq_ignore_ascii_case(w)))
-                })
-            })
-            .map(|(p, _)| p.clone())
-            .ok_or_else(|| err(Some(span.first_line), format!("no {what} \"{want}\" in this file (by port handle or tool info); tools present: {}", list())))
-    };
-    let reference = opts
-        .reference
-        .as_deref()
-        .map(|r| find(r, "reference tool"))
-        .transpose()?;
-    let tool = match &opts.tool {
-        Some(t) => find(t, "tool")?,
-        None => {
-            let rest: Vec<&(String, String)> = tools
-                .iter()
-                .filter(|(p, _)| Some(p) != reference.as_ref())
-                .collect();
-            match rest.as_slice() {
-                [one] => one.0.clone(),
-                [] => return Err(err(Some(span.first_line), "no tool besides the reference in this file".into())),
-                _ => {
-                    return Err(err(
-                        Some(span.first_line),
-                        format!("the file has several tools: {}; pick one with --tool PORT or --tool TOOLINFO", list()),
-                    ))
-                }
-            }
-        }
-    };
-    if reference.as_ref() == Some(&tool) {
-        return Err(err(
-            Some(span.first_line),
-            format!("the tool and the reference are the same port ({tool})"),
-        ));
-    }
-    let info = tools
-        .iter()
-        .find(|(p, _)| *p == tool)
-        .map(|(_, i)| i.clone())
-        .unwrap_or_default();
+    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+    let (tool, info) = head.tools[choice.tool].clone();
+    let reference = choice.reference.map(|r| head.tools[r].0.clone());
     let mut description = format!("NDI CSV, tool Port:{tool}");
     if !info.is_empty() {
         description.push_str(&format!(" ({info})"));
@@ -336,7 +328,7 @@ pub(crate) fn open(
             reference,
             fields: Vec::new(),
         },
-        span,
+        head.span,
         description,
     ))
 }

@@ -13,7 +13,9 @@
 //! image data follows) or at the blank line ending an NRRD header. Frames are emitted as
 //! soon as the next frame's first field is seen, so memory is O(1) in the frame count.
 
-use crate::lines::{show, trim, LineReader};
+use crate::error::Problem;
+use crate::lines::{show, trim, FileLines, LineReader};
+use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
 use crate::{PoseRecord, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
@@ -71,11 +73,8 @@ impl PlusPlan {
     }
 
     pub(crate) fn records(&self, path: &Path, display: &str) -> Result<PlusRecords, ReadError> {
-        let reader = LineReader::open(path, 0, None, 1).map_err(|e| ReadError {
-            file: display.to_string(),
-            line: None,
-            message: format!("cannot read: {e}"),
-        })?;
+        let reader =
+            LineReader::open(path, 0, None, 1).map_err(|e| ReadError::read(display, None, &e))?;
         Ok(PlusRecords {
             reader: Some(reader),
             file: display.to_string(),
@@ -132,7 +131,8 @@ pub(crate) struct PlusRecords {
     line: Vec<u8>,
 }
 
-/// The 16 numbers of a transform value, and how many were found.
+/// The 16 numbers of a transform value, and how many were found; else the text that is
+/// not a number.
 fn parse_matrix(v: &[u8]) -> Result<([f64; 16], usize), String> {
     let mut m = [0.0; 16];
     let mut n = 0;
@@ -140,8 +140,7 @@ fn parse_matrix(v: &[u8]) -> Result<([f64; 16], usize), String> {
         .split(|&b| b == b' ' || b == b'\t')
         .filter(|t| !t.is_empty())
     {
-        let x = crate::lines::parse_f64(tok)
-            .ok_or_else(|| format!("\"{}\" is not a number", show(tok)))?;
+        let x = crate::lines::parse_f64(tok).ok_or_else(|| show(tok))?;
         if n < 16 {
             m[n] = x;
         }
@@ -151,14 +150,16 @@ fn parse_matrix(v: &[u8]) -> Result<([f64; 16], usize), String> {
 }
 
 impl PlusRecords {
-    fn error(&mut self, line: usize, message: String) -> Option<Result<PoseRecord, ReadError>> {
+    /// Ends reading with `e`.
+    fn fail(&mut self, e: ReadError) -> Option<Result<PoseRecord, ReadError>> {
         self.reader = None;
         self.current = None;
-        Some(Err(ReadError {
-            file: self.file.clone(),
-            line: Some(line),
-            message,
-        }))
+        Some(Err(e))
+    }
+
+    fn error(&mut self, line: usize, problem: Problem) -> Option<Result<PoseRecord, ReadError>> {
+        let e = problem.at(&self.file, line);
+        self.fail(e)
     }
 
     fn pose_of<F: Frame>(
@@ -166,7 +167,7 @@ impl PlusRecords {
         frame: usize,
         m: &Option<(usize, [f64; 16], usize)>,
         status: &Option<String>,
-    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, (usize, String)> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, (usize, Problem)> {
         if let Some(s) = status {
             if !crate::table::status_ok(s.as_bytes()) {
                 return Ok(Err(SkipReason::Status {
@@ -183,14 +184,15 @@ impl PlusRecords {
         if *n != 16 {
             return Err((
                 *line,
-                format!(
+                Problem::syntax(format!(
                     "frame {frame}: {name}Transform has {n} numbers; expected 16 (row-major 4x4)"
-                ),
+                )),
             ));
         }
-        Pose::from_row_major_4x4(m)
-            .map(Ok)
-            .map_err(|e| (*line, format!("frame {frame}: {name}Transform: {e}")))
+        Pose::from_row_major_4x4(m).map(Ok).map_err(|error| {
+            let subject = Some(format!("frame {frame} {name}Transform"));
+            (*line, Problem::InvalidPose { subject, error })
+        })
     }
 
     /// Turns a complete frame into a record.
@@ -238,7 +240,10 @@ impl Iterator for PlusRecords {
                     let f = self.current.take()?;
                     return self.emit(f);
                 }
-                Err(e) => return self.error(no, format!("cannot read: {e}")),
+                Err(e) => {
+                    let e = ReadError::read(&self.file, Some(no), &e);
+                    return self.fail(e);
+                }
             };
             let line = buf;
             let t = trim(&line);
@@ -267,7 +272,7 @@ impl Iterator for PlusRecords {
             if self.current.as_ref().is_none_or(|c| c.number != frame) {
                 let latest = self.current.as_ref().map(|c| c.number).or(self.last_frame);
                 if let Some(latest) = latest.filter(|&l| frame < l) {
-                    return self.error(no, format!("frame {frame} appears after frame {latest}: frame fields must be in frame order"));
+                    return self.error(no, Problem::syntax(format!("frame {frame} appears after frame {latest}: frame fields must be in frame order")));
                 }
                 if let Some(prev) = self.current.take() {
                     self.last_frame = Some(prev.number);
@@ -292,9 +297,10 @@ impl Iterator for PlusRecords {
                             c.reference = Some((no, m, n));
                         }
                     }
-                    Err(e) => {
-                        let name = String::from_utf8_lossy(field).into_owned();
-                        return self.error(no, format!("frame {frame}: {name}: {e}"));
+                    Err(text) => {
+                        let name = String::from_utf8_lossy(field);
+                        let field = format!("{name} of frame {frame}");
+                        return self.error(no, Problem::NotANumber { field, text });
                     }
                 }
             } else if field == self.tool_status_key.as_slice() {
@@ -307,13 +313,9 @@ impl Iterator for PlusRecords {
                 match crate::lines::parse_f64(value) {
                     Some(x) => self.current.as_mut()?.time = Some(x),
                     None => {
-                        return self.error(
-                            no,
-                            format!(
-                                "frame {frame}: Timestamp \"{}\" is not a number",
-                                show(value)
-                            ),
-                        )
+                        let field = format!("Timestamp of frame {frame}");
+                        let text = show(value);
+                        return self.error(no, Problem::NotANumber { field, text });
                     }
                 }
             }
@@ -325,147 +327,137 @@ impl Iterator for PlusRecords {
     }
 }
 
-/// Reads the header up to the end of the first frame to learn the transforms present,
-/// then picks the tool (and reference).
-pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<PlusPlan, ReadError> {
-    let err = |line: Option<usize>, m: String| ReadError {
-        file: display.to_string(),
-        line,
-        message: m,
-    };
-    let io_err = |e: std::io::Error| err(None, format!("cannot read: {e}"));
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let mut names: Vec<String> = Vec::new();
-    let mut first_frame: Option<usize> = None;
-    let mut nrrd = false;
-    let mut seen = false;
-    loop {
-        let first = reader.line_no() == 0;
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            break;
-        };
-        let t = trim(line);
-        if first && t.starts_with(b"NRRD") {
-            nrrd = true;
-        }
-        if t.is_empty() {
-            if nrrd && seen {
+/// What the header says up to the end of the first frame.
+struct Head {
+    nrrd: bool,
+    /// The transforms of the first frame (`StylusToTracker`), sorted.
+    names: Vec<String>,
+}
+
+impl Head {
+    /// Reads the header up to the end of the first frame, to learn the transforms present.
+    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
+        let mut lines = FileLines::open(path, display)?;
+        let mut names: Vec<String> = Vec::new();
+        let mut first_frame: Option<usize> = None;
+        let mut nrrd = false;
+        let mut seen = false;
+        loop {
+            let first = lines.line_no() == 0;
+            let Some(line) = lines.next_line()? else {
+                break;
+            };
+            let t = trim(line);
+            if first && t.starts_with(b"NRRD") {
+                nrrd = true;
+            }
+            if t.is_empty() {
+                if nrrd && seen {
+                    break;
+                }
+                continue;
+            }
+            seen = true;
+            let Some((key, _)) = key_value(t) else {
+                continue;
+            };
+            if is_end(key) {
                 break;
             }
-            continue;
-        }
-        seen = true;
-        let Some((key, _)) = key_value(t) else {
-            continue;
-        };
-        if is_end(key) {
-            break;
-        }
-        let Some((frame, field)) = frame_field(key) else {
-            continue;
-        };
-        match first_frame {
-            None => first_frame = Some(frame),
-            Some(f) if f != frame => break,
-            _ => {}
-        }
-        if let Some(name) = field.strip_suffix(b"Transform") {
-            let name = String::from_utf8_lossy(name).into_owned();
-            if !names.contains(&name) {
-                names.push(name);
+            let Some((frame, field)) = frame_field(key) else {
+                continue;
+            };
+            match first_frame {
+                None => first_frame = Some(frame),
+                Some(f) if f != frame => break,
+                _ => {}
             }
-        }
-    }
-    if first_frame.is_none() {
-        return Err(err(
-            None,
-            "no frames: the header has no Seq_FrameNNNN_... fields (a truncated file, or not a tracked sequence)".into(),
-        ));
-    }
-    if names.is_empty() {
-        return Err(err(
-            None,
-            "the first frame has no transform (Seq_Frame0000_<Name>ToTrackerTransform)".into(),
-        ));
-    }
-    names.sort();
-    let list = names.join(", ");
-    let find = |want: &str, what: &str| -> Result<String, ReadError> {
-        let w = want.trim();
-        let w = w.strip_suffix("Transform").unwrap_or(w);
-        names
-            .iter()
-            .find(|n| n.eq_ignore_ascii_case(w))
-            .or_else(|| {
-                names
-                    .iter()
-                    .find(|n| n.eq_ignore_ascii_case(&format!("{w}ToTracker")))
-            })
-            .cloned()
-            .ok_or_else(|| {
-                err(
-                    None,
-                    format!("no {what} \"{want}\" in this file; transforms present: {list}"),
-                )
-            })
-    };
-    let reference = opts
-        .reference
-        .as_deref()
-        .map(|r| find(r, "reference transform"))
-        .transpose()?;
-    let tool = match &opts.tool {
-        Some(t) => find(t, "tool transform")?,
-        None => {
-            let to_tracker: Vec<&String> = names
-                .iter()
-                .filter(|n| n.ends_with("ToTracker") && Some(*n) != reference.as_ref())
-                .collect();
-            match to_tracker.as_slice() {
-                [one] => (*one).clone(),
-                [] if names.len() == 1 => names[0].clone(),
-                _ => {
-                    let tools: Vec<&str> = names
-                        .iter()
-                        .filter_map(|n| n.strip_suffix("ToTracker"))
-                        .collect();
-                    return Err(err(
-                        None,
-                        format!(
-                            "the file has several tools ({}); pick one with --tool NAME, e.g. --tool {}",
-                            if tools.is_empty() { list.clone() } else { tools.join(", ") },
-                            tools.first().copied().unwrap_or("Stylus")
-                        ),
-                    ));
+            if let Some(name) = field.strip_suffix(b"Transform") {
+                let name = String::from_utf8_lossy(name).into_owned();
+                if !names.contains(&name) {
+                    names.push(name);
                 }
             }
         }
-    };
-    if let Some(r) = &reference {
-        let to = |n: &str| {
-            n.rsplit_once("To")
-                .map(|(_, b)| b.to_string())
-                .unwrap_or_default()
-        };
-        if r == &tool {
-            return Err(err(
+        if first_frame.is_none() {
+            return Err(ReadError::header(
+                display,
                 None,
-                format!("the tool and the reference are the same transform ({tool})"),
+                "no frames: the header has no Seq_FrameNNNN_... fields (a truncated file, or not a tracked sequence)",
             ));
         }
-        if to(r) != to(&tool) {
-            return Err(err(
+        if names.is_empty() {
+            return Err(ReadError::header(
+                display,
                 None,
-                format!(
-                    "{tool} and {r} are not relative to the same frame, so they cannot be composed"
-                ),
+                "the first frame has no transform (Seq_Frame0000_<Name>ToTrackerTransform)",
             ));
+        }
+        names.sort();
+        Ok(Head { nrrd, names })
+    }
+
+    /// The transforms as tools: `StylusToTracker` is the tool `Stylus`, and is chosen
+    /// by default over a transform to another frame.
+    fn candidates(&self) -> Vec<Candidate> {
+        self.names
+            .iter()
+            .map(|n| match n.strip_suffix("ToTracker") {
+                Some(short) => Candidate {
+                    tool: ToolName::new(short, None),
+                    rank: 0,
+                },
+                None => Candidate {
+                    tool: ToolName::new(n.clone(), None),
+                    rank: 1,
+                },
+            })
+            .collect()
+    }
+
+    /// A transform by its name, with or without `Transform`, or a tool by the name
+    /// before `ToTracker`; any case.
+    fn find(&self, want: &str) -> Result<usize, NoMatch> {
+        let w = want.trim();
+        let w = w.strip_suffix("Transform").unwrap_or(w);
+        let to_tracker = format!("{w}ToTracker");
+        self.names
+            .iter()
+            .position(|n| n.eq_ignore_ascii_case(w))
+            .or_else(|| {
+                self.names
+                    .iter()
+                    .position(|n| n.eq_ignore_ascii_case(&to_tracker))
+            })
+            .ok_or(NoMatch::Absent)
+    }
+}
+
+/// Reads the header up to the end of the first frame to learn the transforms present,
+/// then chooses the tool (and reference).
+pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<PlusPlan, ReadError> {
+    let head = Head::read(path, display)?;
+    let at = Place {
+        file: display,
+        line: None,
+    };
+    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+    let tool = head.names[choice.tool].clone();
+    let reference = choice.reference.map(|r| head.names[r].clone());
+    if let Some(r) = &reference {
+        let to = |n: &str| n.rsplit_once("To").map(|(_, b)| b.to_string());
+        if to(r) != to(&tool) {
+            return Err(ReadError::DifferentFrames {
+                file: display.to_string(),
+                tool,
+                reference: r.clone(),
+            });
         }
     }
     Ok(PlusPlan {
         tool,
         reference,
-        nrrd,
-        tools: names,
+        nrrd: head.nrrd,
+        tools: head.names,
     })
 }

@@ -5,44 +5,80 @@
 //! (REP 103), so units are `"m"`. Quaternion order comes from the names (x,y,z,w).
 
 use crate::columns::{GroupCols, PoseCols};
-use crate::lines::Span;
-use crate::lines::{trim, LineReader};
+use crate::lines::{trim, FileLines, Span};
 use crate::table::{cells, Delim, Opened, RowLayout, TimeCol};
-use crate::{ReadError, ReadOptions};
+use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
+use crate::{Format, ReadError, ReadOptions};
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The field suffixes of a pose: translation and quaternion, as `rostopic` names them.
 const POSE_SUFFIXES: [(&str, &str); 2] = [("position", "orientation"), ("translation", "rotation")];
 
-pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
-    let err = |line: Option<usize>, m: String| ReadError {
-        file: display.to_string(),
-        line,
-        message: m,
-    };
-    let io_err = |e: std::io::Error| err(None, format!("cannot read: {e}"));
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let header = loop {
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            return Err(err(
-                None,
-                "the file is empty: expected a rostopic header line (%time,field...)".into(),
-            ));
+/// The header line and the poses it names, by field prefix (`field.pose`,
+/// `field.transform`).
+struct Head {
+    header: Vec<String>,
+    line: usize,
+    data_start: u64,
+    groups: BTreeMap<String, GroupCols>,
+}
+
+impl Head {
+    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
+        let mut lines = FileLines::open(path, display)?;
+        let header = loop {
+            let Some(line) = lines.next_line()? else {
+                return Err(ReadError::Empty {
+                    file: display.to_string(),
+                    format: Format::RosCsv,
+                });
+            };
+            if !trim(line).is_empty() {
+                break cells(line, Delim::Byte(b','));
+            }
         };
-        if !trim(line).is_empty() {
-            break cells(line, Delim::Byte(b','));
+        let line = lines.line_no();
+        let groups = pose_groups(&header);
+        if groups.is_empty() {
+            return Err(ReadError::header(
+                display,
+                Some(line),
+                "no pose fields found: expected field...position.x/y/z with field...orientation.x/y/z/w \
+                 (PoseStamped) or field...translation.* with field...rotation.* (TransformStamped)",
+            ));
         }
-    };
-    let header_line = reader.line_no();
-    let span = Span {
-        start: reader.offset(),
-        end: None,
-        first_line: header_line + 1,
-    };
+        Ok(Head {
+            header,
+            line,
+            data_start: lines.offset(),
+            groups,
+        })
+    }
+
+    fn candidates(&self) -> Vec<Candidate> {
+        self.groups
+            .keys()
+            .map(|prefix| Candidate {
+                tool: ToolName::new(prefix.clone(), None),
+                rank: 0,
+            })
+            .collect()
+    }
+
+    /// A pose by its field prefix, or a part of it.
+    fn find(&self, want: &str) -> Result<usize, NoMatch> {
+        self.groups
+            .keys()
+            .position(|n| n == want || n.contains(want))
+            .ok_or(NoMatch::Absent)
+    }
+}
+
+/// Pose fields grouped by the prefix before `position.`/`translation.`.
+fn pose_groups(header: &[String]) -> BTreeMap<String, GroupCols> {
     let find = |name: &str| header.iter().position(|h| h == name);
-    // Group pose fields by the prefix before `position.`/`translation.`.
-    let mut groups: BTreeMap<String, GroupCols> = BTreeMap::new();
+    let mut groups = BTreeMap::new();
     for (i, h) in header.iter().enumerate() {
         for (tr, rot) in POSE_SUFFIXES {
             let Some(prefix) = h.strip_suffix(&format!(".{tr}.x")) else {
@@ -70,34 +106,27 @@ pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Ope
             }
         }
     }
-    let names: Vec<&String> = groups.keys().collect();
-    let tool = match (&opts.tool, groups.len()) {
-        (_, 0) => {
-            return Err(err(
-                Some(header_line),
-                "no pose fields found: expected field...position.x/y/z with field...orientation.x/y/z/w \
-                 (PoseStamped) or field...translation.* with field...rotation.* (TransformStamped)"
-                    .into(),
-            ))
-        }
-        (None, 1) => names[0].clone(),
-        (Some(t), _) => match names.iter().find(|n| n.as_str() == t || n.contains(t.as_str())) {
-            Some(n) => (*n).clone(),
-            None => {
-                return Err(err(
-                    Some(header_line),
-                    format!("no pose \"{t}\" in this file; poses present: {}", names.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")),
-                ))
-            }
-        },
-        (None, _) => {
-            return Err(err(
-                Some(header_line),
-                format!("several poses per row: {}; pick one with --tool", names.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")),
-            ))
-        }
+    groups
+}
+
+/// Reads the header line and chooses the pose (ROS files name no reference).
+pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
+    let head = Head::read(path, display)?;
+    let at = Place {
+        file: display,
+        line: Some(head.line),
     };
-    let cols = groups[&tool].clone();
+    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+    let names: Vec<&String> = head.groups.keys().collect();
+    let tool = names[choice.tool].clone();
+    let span = Span {
+        start: head.data_start,
+        end: None,
+        first_line: head.line + 1,
+    };
+    let header = head.header;
+    let find = |name: &str| header.iter().position(|h| h == name);
+    let cols = head.groups[&tool].clone();
     // Message time (header stamp) first, the recording time `%time` when it is zero.
     let stamp = header.iter().position(|h| h.ends_with("header.stamp"));
     let rec_time = find("%time").or_else(|| find("time"));

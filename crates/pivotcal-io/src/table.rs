@@ -5,9 +5,11 @@
 //! reused vector and parses only the columns it needs, with no allocation per line.
 
 use crate::columns::{GroupCols, Header, PoseCols};
+use crate::error::Problem;
 use crate::fastrow::FastRow;
-use crate::lines::{parse_f64, show, trim, LineReader, Row, RowParser, Span};
-use crate::{ReadError, ReadOptions};
+use crate::lines::{parse_f64, show, trim, FileLines, Row, RowParser, Span};
+use crate::tools::Place;
+use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, PoseError, Tracker};
 use std::path::Path;
@@ -228,7 +230,7 @@ impl RowLayout {
     }
 
     #[inline]
-    fn cell(&self, line: &[u8], i: usize) -> Result<Cell, String> {
+    fn cell(&self, line: &[u8], i: usize) -> Result<Cell, Problem> {
         let (a, b) = self.fields[i];
         let raw = &line[a..b];
         if let Some(v) = parse_f64(raw) {
@@ -247,11 +249,10 @@ impl RowLayout {
                 return Ok(Cell::Value(v));
             }
         }
-        Err(format!(
-            "\"{}\" in {} is not a number",
-            show(raw),
-            self.col_name(i)
-        ))
+        Err(Problem::NotANumber {
+            field: self.col_name(i),
+            text: show(raw),
+        })
     }
 
     /// Reads one tool's pose from the current fields.
@@ -261,7 +262,7 @@ impl RowLayout {
         line: &[u8],
         cols: &GroupCols,
         label: &str,
-    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, String> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, Problem> {
         if let Some(s) = cols.status {
             let (a, b) = self.fields[s];
             if !status_ok(&line[a..b]) {
@@ -299,7 +300,7 @@ impl RowLayout {
         vals: &mut [f64; 16],
         label: &str,
         build: impl Fn(&[f64]) -> Result<Pose<F, Tracker>, PoseError>,
-    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, String> {
+    ) -> Result<Result<Pose<F, Tracker>, SkipReason>, Problem> {
         let mut empty = 0;
         for (k, &i) in idx.iter().enumerate() {
             match self.cell(line, i)? {
@@ -316,16 +317,17 @@ impl RowLayout {
                 .filter(|&&i| matches!(self.cell(line, i), Ok(Cell::Empty)))
                 .map(|&i| self.col_name(i))
                 .collect();
-            return Err(format!("empty cell(s) in {}", missing.join(", ")));
+            return Err(Problem::syntax(format!(
+                "empty cell(s) in {}",
+                missing.join(", ")
+            )));
         }
-        match build(&vals[..idx.len()]) {
-            Ok(p) => Ok(Ok(p)),
-            Err(e) => Err(if label.is_empty() {
-                e.to_string()
-            } else {
-                format!("{label}: {e}")
-            }),
-        }
+        build(&vals[..idx.len()])
+            .map(Ok)
+            .map_err(|error| Problem::InvalidPose {
+                subject: (!label.is_empty()).then(|| label.to_string()),
+                error,
+            })
     }
 }
 
@@ -417,12 +419,12 @@ impl RowParser for RowLayout {
         self.fields = fields;
         if self.fields.len() < self.need {
             let missing = self.col_name(self.need - 1);
-            return Row::Error(format!(
+            return Row::Error(Problem::syntax(format!(
                 "the row has {} field(s) but {} is needed: is the line truncated, or is it not {}?",
                 self.fields.len(),
                 missing,
                 self.delim.describe()
-            ));
+            )));
         }
         let tool = match self.pose(line, &self.tool, &self.tool_label) {
             Ok(p) => p,
@@ -453,7 +455,7 @@ impl RowParser for RowLayout {
                 v.map(|x| x * tc.scale)
             }
         };
-        // A frame where the reference is unusable is unusable (issue 6).
+        // A frame where the reference is unusable is unusable.
         let pose = match (&tool, &reference) {
             (Ok(_), Some(Err(skip))) => Err(skip.clone()),
             _ => tool,
@@ -472,14 +474,6 @@ pub(crate) struct Opened {
     pub span: Span,
     pub has_time: bool,
     pub description: String,
-}
-
-fn err(display: &str, line: Option<usize>, message: impl Into<String>) -> ReadError {
-    ReadError {
-        file: display.to_string(),
-        line,
-        message: message.into(),
-    }
 }
 
 fn numeric_count(line: &[u8], delim: Delim) -> Option<usize> {
@@ -511,155 +505,141 @@ fn numeric_count(line: &[u8], delim: Delim) -> Option<usize> {
     Some(ranges.len())
 }
 
-const BOM: &[u8] = b"\xEF\xBB\xBF";
+/// The first line that is not blank or a `#` comment.
+struct FirstLine {
+    text: Vec<u8>,
+    /// Its number, the offset of its start and of the line after it.
+    no: usize,
+    offset: u64,
+    after: u64,
+    /// The last comment before it, without its `#`s.
+    comment: Option<String>,
+}
 
-/// Reads the header of a table: skips a BOM, blank lines and `#` comments, then takes
-/// the first line as the header unless it is all numbers.
-pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
-    let io_err = |e: std::io::Error| err(display, None, format!("cannot read: {e}"));
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let mut last_comment: Option<String> = None;
-    let (first, first_offset) = loop {
-        let mut offset = reader.offset();
-        let first_line = reader.line_no() == 0;
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            return Err(err(
-                display,
-                None,
-                "the file is empty: no header and no rows",
-            ));
-        };
-        let mut line = line;
-        if first_line && line.starts_with(BOM) {
-            line = &line[3..];
-            offset += 3;
-        }
-        let t = trim(line);
-        if t.is_empty() {
-            continue;
-        }
-        if t[0] == b'#' {
-            last_comment = Some(
-                String::from_utf8_lossy(&t[1..])
-                    .trim_start_matches('#')
-                    .trim()
-                    .to_string(),
-            );
-            continue;
-        }
-        break (line.to_vec(), offset);
-    };
-    let first_no = reader.line_no();
-    let delim = Delim::detect(&first);
-    let numeric = numeric_count(&first, delim);
-    let after_first = reader.offset();
-
-    let (header_cells, data_span, header_line): (Vec<String>, Span, Option<usize>) = match (
-        &opts.columns,
-        numeric,
-    ) {
-        (Some(cols), _) => {
-            // `--columns` is the header; a header line in the file is replaced by it.
-            let span = if numeric.is_some() {
-                Span {
-                    start: first_offset,
-                    end: None,
-                    first_line: first_no,
-                }
-            } else {
-                Span {
-                    start: after_first,
-                    end: None,
-                    first_line: first_no + 1,
-                }
+impl FirstLine {
+    /// Reads up to the first line that is not blank or a comment; `None` when there is none.
+    fn read(lines: &mut FileLines<'_>) -> Result<Option<FirstLine>, ReadError> {
+        let mut comment = None;
+        loop {
+            let offset = lines.offset();
+            let Some(line) = lines.next_line()? else {
+                return Ok(None);
             };
-            (
-                cols.iter().map(|c| c.trim().to_string()).collect(),
-                span,
-                None,
-            )
-        }
-        (None, None) => (
-            cells(&first, delim),
-            Span {
-                start: after_first,
-                end: None,
-                first_line: first_no + 1,
-            },
-            Some(first_no),
-        ),
-        (None, Some(n)) => {
-            let span = Span {
-                start: first_offset,
-                end: None,
-                first_line: first_no,
-            };
-            // A header written as a comment (`# timestamp tx ty tz qx qy qz qw`).
-            let from_comment = last_comment.as_ref().and_then(|c| {
-                let cells = cells(c.as_bytes(), Delim::detect(c.as_bytes()));
-                let header = Header::parse(&cells).ok()?;
-                (cells.len() == n
-                    && header
-                        .pick(opts.tool.as_deref(), opts.reference.as_deref())
-                        .is_ok())
-                .then_some(cells)
-            });
-            match (from_comment, n) {
-                (Some(cells), _) => (cells, span, None),
-                (None, 16) => (
-                    (0..4).flat_map(|r| (0..4).map(move |c| format!("m{r}{c}"))).collect(),
-                    span,
-                    None,
-                ),
-                (None, 12) => (
-                    (0..3).flat_map(|r| (0..4).map(move |c| format!("m{r}{c}"))).collect(),
-                    span,
-                    None,
-                ),
-                (None, 7) => {
-                    return Err(err(
-                        display,
-                        Some(first_no),
-                        "7 numbers per row and no header: the quaternion order cannot be guessed. Name the columns, e.g. \
-                         `--columns x,y,z,qw,qx,qy,qz` (scalar first, NDI style) or `--columns x,y,z,qx,qy,qz,qw` \
-                         (scalar last, ROS/OptiTrack style)",
-                    ))
-                }
-                (None, 8) => {
-                    return Err(err(
-                        display,
-                        Some(first_no),
-                        "8 numbers per row and no header: name the columns, e.g. `--columns time,x,y,z,qw,qx,qy,qz` \
-                         or `--columns time,x,y,z,qx,qy,qz,qw` (the quaternion order is taken from names, never guessed)",
-                    ))
-                }
-                (None, n) => {
-                    return Err(err(
-                        display,
-                        Some(first_no),
-                        format!(
-                            "{n} numbers per row and no header: only 16 (4x4 matrix, row-major) and 12 (3x4) are recognised \
-                             without names; name the columns with --columns, e.g. `--columns time,x,y,z,qw,qx,qy,qz`"
-                        ),
-                    ))
-                }
+            let t = trim(line);
+            if t.is_empty() {
+                continue;
             }
+            if t[0] == b'#' {
+                let text = String::from_utf8_lossy(&t[1..]);
+                comment = Some(text.trim_start_matches('#').trim().to_string());
+                continue;
+            }
+            let text = line.to_vec();
+            return Ok(Some(FirstLine {
+                text,
+                no: lines.line_no(),
+                offset,
+                after: lines.offset(),
+                comment,
+            }));
+        }
+    }
+
+    /// The data from this line on.
+    fn span_from(&self) -> Span {
+        Span {
+            start: self.offset,
+            end: None,
+            first_line: self.no,
+        }
+    }
+
+    /// The data after this line (it is a header).
+    fn span_after(&self) -> Span {
+        Span {
+            start: self.after,
+            end: None,
+            first_line: self.no + 1,
+        }
+    }
+}
+
+/// Column names for headerless rows of `n` numbers: a header written as a comment
+/// (`# timestamp tx ty tz qx qy qz qw`) that fits them, else matrix elements for 12 or
+/// 16 numbers.
+fn headerless_names(
+    first: &FirstLine,
+    n: usize,
+    file: &str,
+    opts: &ReadOptions,
+) -> Result<Vec<String>, ReadError> {
+    if let Some(c) = &first.comment {
+        let cells = cells(c.as_bytes(), Delim::detect(c.as_bytes()));
+        let at = Place { file, line: None };
+        let fits = |h: &Header| h.no_pose().is_none() && h.pick(at, opts).is_ok();
+        if cells.len() == n && Header::parse(&cells).is_ok_and(|h| fits(&h)) {
+            return Ok(cells);
+        }
+    }
+    let rows = match n {
+        16 => 4,
+        12 => 3,
+        _ => {
+            return Err(ReadError::NeedColumnNames {
+                file: file.to_string(),
+                line: first.no,
+                numbers: n,
+            })
         }
     };
-    let header = Header::parse(&header_cells).map_err(|m| err(display, header_line, m))?;
-    let (tool, tool_cols, ref_cols) = header
-        .pick(opts.tool.as_deref(), opts.reference.as_deref())
-        .map_err(|m| {
-            err(
-                display,
-                header_line,
-                if opts.columns.is_some() {
-                    format!("--columns: {m}")
-                } else {
-                    m
-                },
-            )
-        })?;
+    Ok((0..rows)
+        .flat_map(|r| (0..4).map(move |c| format!("m{r}{c}")))
+        .collect())
+}
+
+/// Reads the header of a table: skips blank lines and `#` comments, then takes the
+/// first line as the header unless it is all numbers. [`ReadOptions::columns`], when
+/// given, is the header, and replaces a header line of the file.
+pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
+    let mut lines = FileLines::open(path, display)?;
+    let Some(first) = FirstLine::read(&mut lines)? else {
+        return Err(ReadError::Empty {
+            file: display.to_string(),
+            format: Format::Table,
+        });
+    };
+    let delim = Delim::detect(&first.text);
+    let numeric = numeric_count(&first.text, delim);
+    let (header_cells, span, header_line) = match (&opts.columns, numeric) {
+        (Some(cols), Some(_)) => (trimmed(cols), first.span_from(), None),
+        (Some(cols), None) => (trimmed(cols), first.span_after(), None),
+        (None, None) => (
+            cells(&first.text, delim),
+            first.span_after(),
+            Some(first.no),
+        ),
+        (None, Some(n)) => (
+            headerless_names(&first, n, display, opts)?,
+            first.span_from(),
+            None,
+        ),
+    };
+    let header_error = |problem: String| match opts.columns {
+        Some(_) => ReadError::ColumnNames {
+            file: display.to_string(),
+            problem,
+        },
+        None => ReadError::header(display, header_line, problem),
+    };
+    let header = Header::parse(&header_cells).map_err(header_error)?;
+    if let Some(problem) = header.no_pose() {
+        return Err(header_error(problem));
+    }
+    let at = Place {
+        file: display,
+        line: header_line,
+    };
+    let (tool, tool_cols, ref_cols) = header.pick(at, opts)?;
     let time = header.time(&tool).map(|index| TimeCol {
         index,
         fallback: None,
@@ -681,27 +661,27 @@ pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Ope
     if header_line.is_none() && opts.columns.is_none() {
         description.push_str(", no header");
     }
+    let tool_label = match opts.reference {
+        Some(_) => "tool".to_string(),
+        None => String::new(),
+    };
     let layout = RowLayout::new(
         delim,
         tool_cols,
         ref_cols,
         time,
         header.names,
-        if ref_cols_present(opts) {
-            "tool".into()
-        } else {
-            String::new()
-        },
+        tool_label,
         "reference".into(),
     );
     Ok(Opened {
         layout,
-        span: data_span,
+        span,
         has_time,
         description,
     })
 }
 
-fn ref_cols_present(opts: &ReadOptions) -> bool {
-    opts.reference.is_some()
+fn trimmed(names: &[String]) -> Vec<String> {
+    names.iter().map(|c| c.trim().to_string()).collect()
 }

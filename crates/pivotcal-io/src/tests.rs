@@ -40,6 +40,11 @@ pub(crate) fn all(rec: &Recording) -> Result<Vec<PoseRecord>, ReadError> {
     rec.records().unwrap().collect()
 }
 
+/// The names of tools in an error, for comparing.
+pub(crate) fn tool_names(tools: &[ToolName]) -> Vec<&str> {
+    tools.iter().map(|t| t.name.as_str()).collect()
+}
+
 pub(crate) fn assert_pose(r: &PoseRecord, rot: [f64; 9], t: [f64; 3]) {
     let p = r
         .pose
@@ -200,10 +205,13 @@ fn matrix_columns_and_headerless_matrices() {
 fn headerless_seven_columns_explain_both_orders() {
     let f = fixture("seven.txt", b"1 2 3 1 0 0 0\n");
     let e = open(&f, &opts()).unwrap_err();
-    assert_eq!(e.file, f.path);
-    assert_eq!(e.line, Some(1));
-    assert!(e.message.contains("--columns x,y,z,qw,qx,qy,qz"), "{e}");
-    assert!(e.message.contains("--columns x,y,z,qx,qy,qz,qw"), "{e}");
+    assert!(
+        matches!(&e, ReadError::NeedColumnNames { file, line: 1, numbers: 7 } if *file == f.path),
+        "{e:?}"
+    );
+    let shown = e.to_string();
+    assert!(shown.contains("x,y,z,qw,qx,qy,qz"), "{e}");
+    assert!(shown.contains("x,y,z,qx,qy,qz,qw"), "{e}");
 
     // With --columns both orders read, and differ as they should.
     let text = format!("1 2 3 {S} 0 0 {S}\n");
@@ -311,7 +319,7 @@ fn broken_tables_name_file_line_and_problem() {
         ),
         ("", None, &["empty"]),
         ("# only a comment\n", None, &["empty"]),
-        ("1 2 3 4 5\n", Some(1), &["5 numbers", "--columns"]),
+        ("1 2 3 4 5\n", Some(1), &["5 numbers", "need names"]),
         ("time 1 2 3 4 5 6 7\n", Some(1), &["does not name a pose"]),
         ("x,x,y,z,qw,qx,qy,qz\n", Some(1), &["both name x"]),
     ];
@@ -321,18 +329,19 @@ fn broken_tables_name_file_line_and_problem() {
             Err(e) => e,
             Ok(rec) => all(&rec).expect_err(text),
         };
-        assert_eq!(e.file, f.path, "{text}");
-        assert_eq!(e.line, *line, "{text}: {e}");
-        for w in *words {
-            assert!(
-                e.message.contains(w),
-                "{text:?}: message {:?} lacks {w:?}",
-                e.message
-            );
-        }
-        // Display puts file and line first, as compilers do.
+        assert_eq!(e.file(), f.path, "{text}");
+        assert_eq!(e.line(), *line, "{text}: {e}");
         let shown = e.to_string();
-        assert!(shown.starts_with(&f.path), "{shown}");
+        for w in *words {
+            assert!(shown.contains(w), "{text:?}: message {shown:?} lacks {w:?}");
+        }
+        // Display puts file and line first, as compilers do, and names no option flag.
+        let place = match line {
+            Some(l) => format!("{}:{l}: ", f.path),
+            None => format!("{}: ", f.path),
+        };
+        assert!(shown.starts_with(&place), "{shown}");
+        assert!(!shown.contains("--"), "{shown}");
     }
 }
 
@@ -350,8 +359,14 @@ fn reading_stops_at_the_first_error() {
 #[test]
 fn missing_file_and_directory_mismatch() {
     let e = Recording::open("/nonexistent/rec.csv", &opts()).unwrap_err();
-    assert_eq!(e.file, "/nonexistent/rec.csv");
-    assert!(e.message.contains("no such file"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Open { file, kind: std::io::ErrorKind::NotFound, .. } if file == "/nonexistent/rec.csv"),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "/nonexistent/rec.csv: cannot open: no such file or directory"
+    );
     let d = tempfile::tempdir().unwrap();
     let e = Recording::open(
         d.path().to_str().unwrap(),
@@ -361,7 +376,16 @@ fn missing_file_and_directory_mismatch() {
         },
     )
     .unwrap_err();
-    assert!(e.message.contains("directory"), "{e}");
+    assert!(
+        matches!(
+            e,
+            ReadError::IsADirectory {
+                format: Format::Table,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -451,7 +475,7 @@ fn errors_in_later_chunks_name_the_absolute_line() {
     assert_eq!(errors.len(), 1);
     assert_eq!(errors[0], sequential);
     let expect = text.lines().position(|l| l.contains("oops")).unwrap() + 1;
-    assert_eq!(errors[0].line, Some(expect));
+    assert_eq!(errors[0].line(), Some(expect));
 }
 
 /// Number syntax at the edges, and the fast decimal path bit-identical to

@@ -2,8 +2,9 @@
 //! from the same frames (issue 6). Fixtures copy the layout of real files, quirks
 //! included; poses are hand-written rotations (see `tests.rs`).
 
-use crate::tests::{all, assert_pose, fixture, open, RX180, RZ90, S};
+use crate::tests::{all, assert_pose, fixture, open, tool_names, RX180, RZ90, S};
 use crate::*;
+use pivotcal_core::PoseError;
 
 const I3: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
@@ -138,17 +139,24 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
         false,
     );
     let f = fixture("pivot.seq.mha", &text);
-    let e = open(&f, &opts()).unwrap_err();
-    assert!(
-        e.message.contains("Reference, Stylus") && e.message.contains("--tool"),
-        "{e}"
-    );
-    let e = open(&f, &tool("Probe")).unwrap_err();
-    assert!(
-        e.message.contains("\"Probe\"")
-            && e.message.contains("ReferenceToTracker, StylusToTracker"),
-        "{e}"
-    );
+    match open(&f, &opts()).unwrap_err() {
+        ReadError::SeveralTools { tools, .. } => {
+            assert_eq!(tool_names(&tools), ["Reference", "Stylus"]);
+        }
+        e => panic!("{e:?}"),
+    }
+    match open(&f, &tool("Probe")).unwrap_err() {
+        ReadError::ToolNotFound {
+            role,
+            wanted,
+            present,
+            ..
+        } => {
+            assert_eq!((role, wanted.as_str()), (ToolRole::Tool, "Probe"));
+            assert_eq!(tool_names(&present), ["Reference", "Stylus"]);
+        }
+        e => panic!("{e:?}"),
+    }
 
     let r = all(&open(&f, &tool("Stylus")).unwrap()).unwrap();
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
@@ -202,23 +210,34 @@ fn plus_broken_files() {
         b"ObjectType = Image\nNDims = 3\nDimSize = 0 0 5\n",
     );
     let e = open(&f, &opts()).unwrap_err();
-    assert!(e.message.contains("no frames"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { problem, .. } if problem.contains("no frames")),
+        "{e:?}"
+    );
 
     let bad = m16([2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0], [0.0; 3]);
     let f = fixture("scaled.mha", &plus_mha(&[(&bad, "OK", "", "")], false));
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(17));
-    assert!(
-        e.message.contains("frame 0") && e.message.contains("not orthonormal"),
-        "{e}"
-    );
+    match &e {
+        ReadError::InvalidPose {
+            line: 17,
+            subject: Some(subject),
+            error: PoseError::NotOrthonormal { .. },
+            ..
+        } => assert_eq!(subject, "frame 0 StylusToTrackerTransform"),
+        e => panic!("{e:?}"),
+    }
+    assert!(e.to_string().contains("not orthonormal"), "{e}");
 
     let f = fixture(
         "short.mha",
         &plus_mha(&[("1 0 0 0 0 1 0", "OK", "", "")], false),
     );
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert!(e.message.contains("has 7 numbers"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { problem, .. } if problem.contains("has 7 numbers")),
+        "{e:?}"
+    );
 
     let good = m16(I3, [1.0, 2.0, 3.0]);
     let mut text = String::from_utf8(plus_mha(
@@ -232,7 +251,10 @@ fn plus_broken_files() {
     );
     let f = fixture("order.mha", text.as_bytes());
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert!(e.message.contains("frame 0 appears after frame 1"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { problem, .. } if problem.contains("frame 0 appears after frame 1")),
+        "{e:?}"
+    );
 }
 
 // ---------------------------------------------------------------- NDI
@@ -260,18 +282,33 @@ fn ndi_csv() -> String {
 fn ndi_two_tools_by_port_or_info() {
     let f = fixture("track.csv", ndi_csv().as_bytes());
     let e = open(&f, &opts()).unwrap_err();
-    assert_eq!(e.line, Some(2));
+    match &e {
+        ReadError::SeveralTools { line, tools, .. } => {
+            assert_eq!(*line, Some(2));
+            assert_eq!(
+                tools,
+                &[
+                    ToolName::new("Port:1", Some("8700340 s/n:3A0C1C00".into())),
+                    ToolName::new("Port:2", Some("8700449 s/n:1B2C3D00".into())),
+                ]
+            );
+        }
+        e => panic!("{e:?}"),
+    }
     assert!(
-        e.message
-            .contains("Port:1 (8700340 s/n:3A0C1C00), Port:2 (8700449 s/n:1B2C3D00)")
-            && e.message.contains("--tool"),
+        e.to_string()
+            .ends_with("Port:1 (8700340 s/n:3A0C1C00), Port:2 (8700449 s/n:1B2C3D00)"),
         "{e}"
     );
-    let e = open(&f, &tool("7")).unwrap_err();
-    assert!(
-        e.message.contains("\"7\"") && e.message.contains("Port:2"),
-        "{e}"
-    );
+    match open(&f, &tool("7")).unwrap_err() {
+        ReadError::ToolNotFound {
+            wanted, present, ..
+        } => {
+            assert_eq!(wanted, "7");
+            assert_eq!(tool_names(&present), ["Port:1", "Port:2"]);
+        }
+        e => panic!("{e:?}"),
+    }
 
     let rec = open(&f, &tool("Port:1")).unwrap();
     assert_eq!(rec.info().format, Format::NdiCsv);
@@ -310,21 +347,29 @@ fn ndi_broken_rows() {
     text.push_str("2,8700340 s/n:3A0C1C00,1045,Port:1,0,OK,1,0,0,0,1,2\n");
     let f = fixture("cut.csv", text.as_bytes());
     let e = all(&open(&f, &tool("1")).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(5));
-    assert!(e.message.contains("truncated"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { line: 5, problem, .. } if problem.contains("truncated")),
+        "{e:?}"
+    );
 
     let text = "#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,#Markers\n\
                 1,T,1,Port:1,0,OK,1,0,0,0,1,2,x3,0.1,0\n";
     let f = fixture("num.csv", text.as_bytes());
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert!(e.message.contains("\"x3\" in Tz"), "{e}");
+    assert!(
+        matches!(&e, ReadError::NotANumber { line: 2, field, text, .. } if text == "x3" && field == "Tz (column 13)"),
+        "{e:?}"
+    );
 
     let f = fixture(
         "hdr.csv",
         b"#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error\n",
     );
     let e = open(&f, &opts()).unwrap_err();
-    assert!(e.message.contains("not followed by any data row"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("not followed by any data row")),
+        "{e:?}"
+    );
 }
 
 // ---------------------------------------------------------------- Motive
@@ -365,16 +410,22 @@ fn motive_csv(units: &str, parent: bool) -> String {
 #[test]
 fn motive_rigid_bodies_units_and_occlusion() {
     let f = fixture("Take.csv", motive_csv("Millimeters", true).as_bytes());
-    let e = open(&f, &opts()).unwrap_err();
-    assert!(
-        e.message.contains("\"Phantom\", \"Stylus\"") && e.message.contains("--tool"),
-        "{e}"
-    );
-    let e = open(&f, &tool("Wand")).unwrap_err();
-    assert!(
-        e.message.contains("\"Wand\"") && e.message.contains("\"Stylus\""),
-        "{e}"
-    );
+    match open(&f, &opts()).unwrap_err() {
+        ReadError::SeveralTools { tools, line, .. } => {
+            assert_eq!(tool_names(&tools), ["Phantom", "Stylus"]);
+            assert_eq!(line, Some(8));
+        }
+        e => panic!("{e:?}"),
+    }
+    match open(&f, &tool("Wand")).unwrap_err() {
+        ReadError::ToolNotFound {
+            wanted, present, ..
+        } => {
+            assert_eq!(wanted, "Wand");
+            assert_eq!(tool_names(&present), ["Phantom", "Stylus"]);
+        }
+        e => panic!("{e:?}"),
+    }
 
     let rec = open(&f, &tool("stylus")).unwrap();
     assert_eq!(rec.info().format, Format::MotiveCsv);
@@ -416,23 +467,25 @@ fn motive_broken_headers() {
     let f = fixture("euler.csv", text.as_bytes());
     let e = open(&f, &tool("Stylus")).unwrap_err();
     assert!(
-        e.message.contains("Rotation Type") && e.message.contains("Quaternion"),
-        "{e}"
+        matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("Rotation Type") && problem.contains("Quaternion")),
+        "{e:?}"
     );
 
     let full = motive_csv("Millimeters", true);
     let cut: String = full.lines().take(5).map(|l| format!("{l}\n")).collect();
     let f = fixture("cut.csv", cut.as_bytes());
     let e = open(&f, &tool("Stylus")).unwrap_err();
-    assert!(e.message.contains("cut off"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { problem, .. } if problem.contains("cut off")),
+        "{e:?}"
+    );
 
     let text = full.replace("0,0.000000,0,0,", "0,0.000000,0,zero,");
     let f = fixture("bad.csv", text.as_bytes());
     let e = all(&open(&f, &tool("Stylus")).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(9));
     assert!(
-        e.message.contains("\"zero\"") && e.message.contains("Stylus Rotation Y"),
-        "{e}"
+        matches!(&e, ReadError::NotANumber { line: 9, field, text, .. } if text == "zero" && field.contains("Stylus Rotation Y")),
+        "{e:?}"
     );
 }
 
@@ -469,7 +522,10 @@ fn ros_pose_stamped_and_transform_stamped() {
 
     let f = fixture("odd.csv", b"%time,field.header.seq,field.data\n1,2,3\n");
     let e = open(&f, &opts()).unwrap_err();
-    assert!(e.message.contains("no pose fields"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("no pose fields")),
+        "{e:?}"
+    );
 }
 
 // ---------------------------------------------------------------- JSONL, matrix dir
@@ -496,8 +552,10 @@ fn json_lines() {
         b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n{\"t\": [1, 2, 3]}\n",
     );
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(2));
-    assert!(e.message.contains("without \"q\""), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { line: 2, problem, .. } if problem.contains("without \"q\"")),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -537,8 +595,8 @@ fn matrix_directory_in_name_order() {
         .find_map(Result::err)
         .unwrap();
     assert!(
-        e.file.ends_with("/003.txt") && e.line == Some(3) && e.message.contains("6 numbers"),
-        "{e}"
+        matches!(&e, ReadError::Parse { file, line: 3, problem } if file.ends_with("/003.txt") && problem.contains("6 numbers")),
+        "{e:?}"
     );
 }
 
@@ -559,18 +617,35 @@ fn table_with_prefixed_reference_columns() {
         r[1].pose.as_ref().unwrap_err().to_string(),
         "reference: status \"MISSING\""
     );
-    let e = open(&f, &with_ref(None, "phantom")).unwrap_err();
-    assert!(
-        e.message.contains("\"phantom\"") && e.message.contains("ref, stylus"),
-        "{e}"
-    );
+    match open(&f, &with_ref(None, "phantom")).unwrap_err() {
+        ReadError::ToolNotFound {
+            role,
+            wanted,
+            present,
+            ..
+        } => {
+            assert_eq!((role, wanted.as_str()), (ToolRole::Reference, "phantom"));
+            assert_eq!(tool_names(&present), ["ref", "stylus"]);
+        }
+        e => panic!("{e:?}"),
+    }
 }
 
 #[test]
 fn reference_is_refused_where_a_file_has_one_pose() {
     let f = fixture("p.jsonl", b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n");
     let e = open(&f, &with_ref(None, "ref")).unwrap_err();
-    assert!(e.message.contains("--reference"), "{e}");
+    assert!(
+        matches!(
+            e,
+            ReadError::ReferenceNotSupported {
+                format: Format::JsonLines,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(!e.to_string().contains("--"), "{e}");
 }
 
 // ---------------------------------------------------------------- no input makes a reader panic

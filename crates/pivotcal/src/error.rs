@@ -46,8 +46,47 @@ impl fmt::Display for CliError {
 
 impl From<pivotcal_io::ReadError> for CliError {
     fn from(e: pivotcal_io::ReadError) -> Self {
-        CliError::input(e.to_string())
+        CliError::input(match flag_advice(&e) {
+            Some(advice) => format!("{e}; {advice}"),
+            None => e.to_string(),
+        })
     }
+}
+
+/// What to do about a reading error with this CLI's options, where they can fix it (the
+/// library's messages state the problem and name no options).
+fn flag_advice(e: &pivotcal_io::ReadError) -> Option<String> {
+    use pivotcal_io::ReadError as E;
+    Some(match e {
+        E::SeveralTools { tools, .. } => match tools.first() {
+            Some(t) if !t.name.is_empty() => {
+                format!("pick one with --tool NAME, e.g. --tool {}", t.name)
+            }
+            _ => "pick one with --tool NAME".to_string(),
+        },
+        E::NeedColumnNames { numbers, .. } => {
+            let examples: &[&str] = match numbers {
+                7 => &["x,y,z,qw,qx,qy,qz", "x,y,z,qx,qy,qz,qw"],
+                8 => &["time,x,y,z,qw,qx,qy,qz", "time,x,y,z,qx,qy,qz,qw"],
+                _ => &["time,x,y,z,qw,qx,qy,qz"],
+            };
+            let shown: Vec<String> = examples
+                .iter()
+                .map(|c| format!("`--columns {c}`"))
+                .collect();
+            format!("give them with --columns, e.g. {}", shown.join(" or "))
+        }
+        E::ColumnNames { .. } => "check --columns".to_string(),
+        E::ColumnsNotSupported { .. } => "--columns applies to --format table".to_string(),
+        E::ReferenceNotSupported { .. } => "--reference cannot be used with this file".to_string(),
+        E::SameToolAndReference { .. } => {
+            "--tool and --reference must name different tools".to_string()
+        }
+        E::IsADirectory { .. } | E::NotADirectory { .. } => {
+            "leave out --format to detect it".to_string()
+        }
+        _ => return None,
+    })
 }
 
 impl From<pivotcal_core::CalibrationError> for CliError {

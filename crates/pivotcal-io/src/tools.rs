@@ -1,0 +1,227 @@
+//! Choosing the tool (and the reference) among those a file holds, the same way for
+//! every format: each format lists what its file holds and how a name given by the
+//! caller matches one of them; [`choose`] applies [`ReadOptions::tool`] and
+//! [`ReadOptions::reference`] and gives the errors.
+
+use crate::{ReadError, ReadOptions, ToolRole};
+use std::fmt;
+
+/// A tool that a recording holds, named as [`ReadOptions::tool`] and
+/// [`ReadOptions::reference`] select it.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub struct ToolName {
+    /// What selects it: a transform name (`Stylus`), a port handle (`Port:1`), a rigid
+    /// body, a column-name prefix (`stylus`); empty for a table's unprefixed columns.
+    pub name: String,
+    /// More about it where the file says (NDI's tool info: part and serial number).
+    pub detail: Option<String>,
+}
+
+impl ToolName {
+    pub(crate) fn new(name: impl Into<String>, detail: Option<String>) -> ToolName {
+        ToolName {
+            name: name.into(),
+            detail: detail.filter(|d| !d.is_empty()),
+        }
+    }
+}
+
+impl fmt::Display for ToolName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (&self.detail, self.name.is_empty()) {
+            (Some(d), true) => write!(f, "({d})"),
+            (Some(d), false) => write!(f, "{} ({d})", self.name),
+            (None, _) => f.write_str(&self.name),
+        }
+    }
+}
+
+/// One tool of a file, as its format found it.
+pub(crate) struct Candidate {
+    pub tool: ToolName,
+    /// Without a named tool, the single candidate of the best (lowest) rank left after
+    /// the reference is chosen.
+    pub rank: u8,
+}
+
+/// How a name given by the caller fails to match a candidate.
+pub(crate) enum NoMatch {
+    /// No candidate has the name.
+    Absent,
+    /// The name is in the file, but not a complete pose (the words say what is missing).
+    Incomplete(String),
+}
+
+/// Where the tools are named: for the errors.
+#[derive(Clone, Copy)]
+pub(crate) struct Place<'a> {
+    pub file: &'a str,
+    pub line: Option<usize>,
+}
+
+/// The chosen tool and reference, as indices into the candidates.
+pub(crate) struct Choice {
+    pub tool: usize,
+    pub reference: Option<usize>,
+}
+
+/// Chooses the tool and the reference among `candidates`. `find` matches a name given
+/// by the caller (by the format's own rules: case, aliases, port numbers). With no tool
+/// named, the tool is the single candidate of the best rank left once the reference is
+/// taken.
+pub(crate) fn choose(
+    at: Place<'_>,
+    candidates: &[Candidate],
+    opts: &ReadOptions,
+    find: impl Fn(&str) -> Result<usize, NoMatch>,
+) -> Result<Choice, ReadError> {
+    let file = || at.file.to_string();
+    let lookup = |wanted: &str, role: ToolRole| {
+        find(wanted).map_err(|m| match m {
+            NoMatch::Absent => ReadError::ToolNotFound {
+                file: file(),
+                line: at.line,
+                role,
+                wanted: wanted.to_string(),
+                present: candidates.iter().map(|c| c.tool.clone()).collect(),
+            },
+            NoMatch::Incomplete(problem) => ReadError::IncompleteTool {
+                file: file(),
+                line: at.line,
+                role,
+                wanted: wanted.to_string(),
+                problem,
+            },
+        })
+    };
+    let reference = opts
+        .reference
+        .as_deref()
+        .map(|r| lookup(r, ToolRole::Reference))
+        .transpose()?;
+    let tool = match opts.tool.as_deref() {
+        Some(t) => lookup(t, ToolRole::Tool)?,
+        None => {
+            let rest: Vec<usize> = (0..candidates.len())
+                .filter(|&i| Some(i) != reference)
+                .collect();
+            let best = rest.iter().map(|&i| candidates[i].rank).min();
+            let top: Vec<usize> = rest
+                .into_iter()
+                .filter(|&i| Some(candidates[i].rank) == best)
+                .collect();
+            match (top.as_slice(), reference) {
+                ([one], _) => *one,
+                ([], Some(r)) => {
+                    return Err(ReadError::OnlyReference {
+                        file: file(),
+                        line: at.line,
+                        reference: candidates[r].tool.name.clone(),
+                    })
+                }
+                _ => {
+                    return Err(ReadError::SeveralTools {
+                        file: file(),
+                        line: at.line,
+                        tools: top.iter().map(|&i| candidates[i].tool.clone()).collect(),
+                    })
+                }
+            }
+        }
+    };
+    if reference == Some(tool) {
+        return Err(ReadError::SameToolAndReference {
+            file: file(),
+            line: at.line,
+            tool: candidates[tool].tool.name.clone(),
+        });
+    }
+    Ok(Choice { tool, reference })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cands(names: &[(&str, u8)]) -> Vec<Candidate> {
+        names
+            .iter()
+            .map(|&(n, rank)| Candidate {
+                tool: ToolName::new(n, None),
+                rank,
+            })
+            .collect()
+    }
+
+    fn run(
+        c: &[Candidate],
+        tool: Option<&str>,
+        reference: Option<&str>,
+    ) -> Result<(usize, Option<usize>), ReadError> {
+        let opts = ReadOptions {
+            tool: tool.map(str::to_string),
+            reference: reference.map(str::to_string),
+            ..ReadOptions::default()
+        };
+        let at = Place {
+            file: "f",
+            line: Some(1),
+        };
+        choose(at, c, &opts, |w| {
+            c.iter()
+                .position(|x| x.tool.name.eq_ignore_ascii_case(w))
+                .ok_or(NoMatch::Absent)
+        })
+        .map(|ch| (ch.tool, ch.reference))
+    }
+
+    #[test]
+    fn the_best_rank_decides_and_the_reference_is_left_out() {
+        let c = cands(&[("a", 1), ("b", 1), ("", 0)]);
+        assert_eq!(run(&c, None, None).unwrap(), (2, None));
+        let c = cands(&[("a", 1), ("b", 1)]);
+        match run(&c, None, None).unwrap_err() {
+            ReadError::SeveralTools { tools, line, .. } => {
+                assert_eq!(line, Some(1));
+                assert_eq!(
+                    tools,
+                    vec![ToolName::new("a", None), ToolName::new("b", None)]
+                );
+            }
+            e => panic!("{e:?}"),
+        }
+        assert_eq!(run(&c, None, Some("B")).unwrap(), (0, Some(1)));
+        assert_eq!(run(&c, Some("b"), Some("a")).unwrap(), (1, Some(0)));
+        let one = cands(&[("a", 0)]);
+        assert!(matches!(
+            run(&one, None, Some("a")),
+            Err(ReadError::OnlyReference { reference, .. }) if reference == "a"
+        ));
+        assert!(matches!(
+            run(&c, Some("a"), Some("a")),
+            Err(ReadError::SameToolAndReference { tool, .. }) if tool == "a"
+        ));
+        match run(&c, Some("z"), None).unwrap_err() {
+            ReadError::ToolNotFound {
+                role,
+                wanted,
+                present,
+                ..
+            } => {
+                assert_eq!(
+                    (role, wanted.as_str(), present.len()),
+                    (ToolRole::Tool, "z", 2)
+                );
+            }
+            e => panic!("{e:?}"),
+        }
+        assert!(matches!(
+            run(&c, None, Some("z")),
+            Err(ReadError::ToolNotFound {
+                role: ToolRole::Reference,
+                ..
+            })
+        ));
+    }
+}
