@@ -65,7 +65,7 @@ pub enum ReadError {
         format: Format,
     },
     /// The path is a file, and the format reads a directory.
-    #[error("{file}: is a file, but the format {format} reads a directory ({})", format.description())]
+    #[error("{file}: is a file, but the format {format} reads a directory")]
     NotADirectory {
         /// The file.
         file: String,
@@ -181,8 +181,8 @@ pub enum ReadError {
         /// The reference's transform.
         reference: String,
     },
-    /// A reference was asked for in a format that holds one pose per frame.
-    #[error("{file}: a reference tool needs a format that holds several tools ({}); this is {format}", names(Format::ALL.iter().filter(|f| f.holds_several_tools())))]
+    /// A reference was asked for in a format that reads one pose per frame.
+    #[error("{file}: a reference tool can be read from the formats {} only; this file is read as {format}", names(Format::ALL.iter().filter(|f| f.reads_reference())))]
     ReferenceNotSupported {
         /// The file.
         file: String,

@@ -3,15 +3,16 @@
 //! `"status"`/`"valid"` (a string or boolean; not OK/valid/1/true is skipped).
 
 use crate::error::Problem;
-use crate::lines::{trim, FileLines, Row, RowParser, Span};
-use crate::ReadError;
+use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::lines::{trim, FileLines, LinePlan, Row, RowParser, Span};
+use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::Pose;
 use pivotcal_core::SkipReason;
 use serde::Deserialize;
-use std::path::Path;
 
+/// The row parser: every line is an object of the same shape.
 #[derive(Clone)]
-pub(crate) struct JsonlLayout;
+struct JsonlLayout;
 
 #[derive(Deserialize)]
 struct Line {
@@ -103,24 +104,62 @@ impl RowParser for JsonlLayout {
     }
 }
 
-/// Checks the first object for a time field (for `SourceInfo::has_time`).
-pub(crate) fn open(path: &Path, display: &str) -> Result<(JsonlLayout, Span, bool), ReadError> {
-    let mut lines = FileLines::open(path, display)?;
-    let mut has_time = false;
-    while let Some(line) = lines.next_line()? {
-        let t = trim(line);
-        if t.is_empty() || t[0] == b'#' {
-            continue;
-        }
-        if let Ok(serde_json::Value::Object(m)) = serde_json::from_slice::<serde_json::Value>(t) {
-            has_time = m.get("time").is_some_and(|v| v.is_number());
-        }
-        break;
+/// JSON Lines files.
+pub(crate) struct Jsonl;
+
+impl Format {
+    /// JSON Lines, one pose object per line.
+    pub const JSONL: Format = Format(&Jsonl);
+}
+
+impl PoseFormat for Jsonl {
+    fn name(&self) -> &'static str {
+        "jsonl"
     }
-    let span = Span {
-        start: 0,
-        end: None,
-        first_line: 1,
-    };
-    Ok((JsonlLayout, span, has_time))
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["json", "ndjson"]
+    }
+
+    fn description(&self) -> &'static str {
+        "JSON Lines, one pose object per line ({\"t\": [x,y,z], \"q\": [w,x,y,z]} or {\"matrix\": [...]})"
+    }
+
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
+        if probe.starts_with(b"{") {
+            Some(Confidence::Content)
+        } else if probe.has_extension(&[".jsonl", ".ndjson"]) {
+            Some(Confidence::Extension)
+        } else {
+            None
+        }
+    }
+
+    /// Checks the first object for a time field (for `SourceInfo::has_time`).
+    fn open(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let mut lines = FileLines::open(src.path, src.file)?;
+        let mut has_time = false;
+        while let Some(line) = lines.next_line()? {
+            let t = trim(line);
+            if t.is_empty() || t[0] == b'#' {
+                continue;
+            }
+            if let Ok(serde_json::Value::Object(m)) = serde_json::from_slice::<serde_json::Value>(t)
+            {
+                has_time = m.get("time").is_some_and(|v| v.is_number());
+            }
+            break;
+        }
+        let span = Span {
+            start: 0,
+            end: None,
+            first_line: 1,
+        };
+        Ok(Opened {
+            plan: LinePlan::boxed(span, JsonlLayout),
+            units: None,
+            description: "JSON Lines".into(),
+            has_time,
+        })
+    }
 }

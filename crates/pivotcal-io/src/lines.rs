@@ -7,12 +7,15 @@
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
 use crate::error::Problem;
-use crate::{PoseRecord, ReadError};
+use crate::format::{Plan, Source};
+use crate::{PoseRecord, ReadError, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::{self, Read, Seek, SeekFrom};
 use std::path::Path;
+use std::sync::Mutex;
 
 /// Size of the read buffer: large enough that the syscall cost disappears, small
 /// enough to stay in L2 cache.
@@ -328,6 +331,61 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                 }
             }
         }
+    }
+}
+
+/// The plan of a format with one record per line: the data's span and the layout that
+/// parses a line. Splits at line boundaries for [`Plan::chunks`]; each part gets its own
+/// copy of the parser, whose `parse` is called directly (no dynamic dispatch per line).
+pub(crate) struct LinePlan<P> {
+    span: Span,
+    parser: P,
+    /// Split points already computed, by part count (two passes ask twice).
+    spans: Mutex<HashMap<usize, Vec<Span>>>,
+}
+
+impl<P: RowParser + Clone + Sync> LinePlan<P> {
+    /// The plan reading `span` with `parser`.
+    pub(crate) fn boxed(span: Span, parser: P) -> Box<dyn Plan> {
+        Box::new(LinePlan {
+            span,
+            parser,
+            spans: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// The records of one part; a part whose first line was not counted
+    /// (`first_line == 0`) finds the line numbers of its errors from the data's start.
+    fn part(&self, src: Source<'_>, span: Span) -> Result<RecordIter, ReadError> {
+        let it = LineRecords::new(src.path, src.file, span, self.parser.clone())?;
+        Ok(if span.first_line == 0 {
+            let origin = (self.span.start, self.span.first_line);
+            Box::new(it.uncounted(src.path, span.start, origin))
+        } else {
+            Box::new(it)
+        })
+    }
+}
+
+impl<P: RowParser + Clone + Sync> Plan for LinePlan<P> {
+    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError> {
+        self.part(src, self.span)
+    }
+
+    fn chunks(&self, src: Source<'_>, n: usize) -> Result<Vec<RecordIter>, ReadError> {
+        let spans = {
+            let mut cache = self.spans.lock().unwrap_or_else(|p| p.into_inner());
+            match cache.get(&n) {
+                Some(s) => s.clone(),
+                None => {
+                    let s = split_spans(src.path, self.span.start, self.span.first_line, n)
+                        .map_err(|e| ReadError::read(src.file, None, &e))?;
+                    cache.insert(n, s.clone());
+                    s
+                }
+            }
+        };
+        spans.into_iter().map(|s| self.part(src, s)).collect()
     }
 }
 

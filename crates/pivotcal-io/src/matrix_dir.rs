@@ -4,36 +4,47 @@
 //! are skipped, and when some files end in `.txt` only those are read.
 
 use crate::error::Problem;
-use crate::{Format, PoseRecord, ReadError};
+use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::{Format, PoseRecord, ReadError, ReadOptions, RecordIter};
 use pivotcal_core::Pose;
 use std::ops::Range;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Largest matrix file read: a 4x4 matrix in text is a few hundred bytes.
 const MAX_FILE: u64 = 1 << 20;
 
 /// The sorted file list (names only; matrices are read while iterating).
-#[derive(Clone)]
-pub(crate) struct DirPlan {
-    display: String,
+struct DirPlan {
     files: Arc<Vec<(String, PathBuf)>>,
 }
 
 impl DirPlan {
-    pub(crate) fn len(&self) -> usize {
-        self.files.len()
-    }
-
     /// Records of files `range` (indices relative to the range start).
-    pub(crate) fn records(&self, range: Range<usize>) -> DirRecords {
-        DirRecords {
-            plan: self.clone(),
+    fn part(&self, display: &str, range: Range<usize>) -> RecordIter {
+        Box::new(DirRecords {
+            display: display.to_string(),
+            files: Arc::clone(&self.files),
             next: range.start,
             end: range.end,
             first: range.start,
             done: false,
-        }
+        })
+    }
+}
+
+/// Splittable by file.
+impl Plan for DirPlan {
+    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError> {
+        Ok(self.part(src.file, 0..self.files.len()))
+    }
+
+    fn chunks(&self, src: Source<'_>, n: usize) -> Result<Vec<RecordIter>, ReadError> {
+        let len = self.files.len();
+        let n = n.clamp(1, len.max(1));
+        Ok((0..n)
+            .map(|k| self.part(src.file, len * k / n..len * (k + 1) / n))
+            .collect())
     }
 }
 
@@ -45,43 +56,75 @@ fn join(display: &str, name: &str) -> String {
     }
 }
 
-pub(crate) fn open(path: &Path, display: &str) -> Result<DirPlan, ReadError> {
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(path).map_err(|e| ReadError::open(display, &e))? {
-        let entry = entry.map_err(|e| ReadError::read(display, None, &e))?;
-        let name = entry.file_name().to_string_lossy().into_owned();
-        if name.starts_with('.') {
-            continue;
+/// Directories of matrix files.
+pub(crate) struct MatrixDir;
+
+impl Format {
+    /// A directory of text files, one 4x4 matrix each (scikit-surgery, NifTK).
+    pub const MATRIX_DIR: Format = Format(&MatrixDir);
+}
+
+impl PoseFormat for MatrixDir {
+    fn name(&self) -> &'static str {
+        "matrix-dir"
+    }
+
+    fn description(&self) -> &'static str {
+        "a directory of text files, one 4x4 matrix each (scikit-surgery, NifTK)"
+    }
+
+    fn reads_directory(&self) -> bool {
+        true
+    }
+
+    /// Every directory: it is the only format that reads one.
+    fn detect(&self, _probe: &Probe<'_>) -> Option<Confidence> {
+        Some(Confidence::Content)
+    }
+
+    /// Lists the matrix files.
+    fn open(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let display = src.file;
+        let mut files = Vec::new();
+        for entry in std::fs::read_dir(src.path).map_err(|e| ReadError::open(display, &e))? {
+            let entry = entry.map_err(|e| ReadError::read(display, None, &e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') {
+                continue;
+            }
+            let p = entry.path();
+            if p.is_file() {
+                files.push((name, p));
+            }
         }
-        let p = entry.path();
-        if p.is_file() {
-            files.push((name, p));
+        // Where matrix files are `.txt` (scikit-surgery, NifTK), other files (a README,
+        // `.DS_Store`, a results file of another extension) are not frames.
+        let txt = |n: &str| n.to_ascii_lowercase().ends_with(".txt");
+        if files.iter().any(|(n, _)| txt(n)) {
+            files.retain(|(n, _)| txt(n));
         }
+        files.sort_by(|a, b| a.0.cmp(&b.0));
+        if files.is_empty() {
+            return Err(ReadError::Empty {
+                file: display.to_string(),
+                format: Format::MATRIX_DIR,
+            });
+        }
+        Ok(Opened {
+            description: format!("directory of {} matrix files", files.len()),
+            plan: Box::new(DirPlan {
+                files: Arc::new(files),
+            }),
+            units: None,
+            has_time: false,
+        })
     }
-    // Where matrix files are `.txt` (scikit-surgery, NifTK), other files (a README,
-    // `.DS_Store`, a results file of another extension) are not frames.
-    if files
-        .iter()
-        .any(|(n, _)| n.to_ascii_lowercase().ends_with(".txt"))
-    {
-        files.retain(|(n, _)| n.to_ascii_lowercase().ends_with(".txt"));
-    }
-    files.sort_by(|a, b| a.0.cmp(&b.0));
-    if files.is_empty() {
-        return Err(ReadError::Empty {
-            file: display.to_string(),
-            format: Format::MatrixDir,
-        });
-    }
-    Ok(DirPlan {
-        display: display.to_string(),
-        files: Arc::new(files),
-    })
 }
 
 /// Iterator over a range of the directory's files. Stops after the first error.
-pub(crate) struct DirRecords {
-    plan: DirPlan,
+struct DirRecords {
+    display: String,
+    files: Arc<Vec<(String, PathBuf)>>,
     next: usize,
     end: usize,
     first: usize,
@@ -122,8 +165,8 @@ impl Iterator for DirRecords {
         }
         let i = self.next;
         self.next += 1;
-        let (name, path) = &self.plan.files[i];
-        let file = || join(&self.plan.display, name);
+        let (name, path) = &self.files[i];
+        let file = || join(&self.display, name);
         let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
         if size > MAX_FILE {
             self.done = true;

@@ -16,12 +16,12 @@
 //! from `Length Units` and is reported, never rescaled.
 
 use crate::columns::{GroupCols, PoseCols};
-use crate::lines::{trim, FileLines, Span};
-use crate::table::{cells, Delim, Opened, RowLayout, TimeCol};
+use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::lines::{trim, FileLines, LinePlan, Span};
+use crate::table::{cells, Delim, RowLayout, TimeCol};
 use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
-use crate::{ReadError, ReadOptions};
+use crate::{Format, ReadError, ReadOptions};
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// Header rows are few; a file without the `Frame,Time` row within this many lines is
 /// not a Motive export (or its header is cut off).
@@ -60,8 +60,9 @@ struct Head {
 }
 
 impl Head {
-    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
-        let mut lines = FileLines::open(path, display)?;
+    fn read(src: Source<'_>) -> Result<Head, ReadError> {
+        let display = src.file;
+        let mut lines = FileLines::open(src.path, display)?;
         let mut meta: BTreeMap<String, String> = BTreeMap::new();
         let mut labelled: BTreeMap<String, Vec<String>> = BTreeMap::new();
         let mut components: Vec<String> = Vec::new();
@@ -225,61 +226,91 @@ fn bodies(
         .collect()
 }
 
-/// Reads the header rows, chooses the rigid body (and reference), and lays out the row
-/// reader; the length unit is returned beside it.
-pub(crate) fn open(
-    path: &Path,
-    display: &str,
-    opts: &ReadOptions,
-) -> Result<(Opened, Option<String>), ReadError> {
-    let head = Head::read(path, display)?;
-    let at = Place {
-        file: display,
-        line: Some(head.line),
-    };
-    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
-    let names: Vec<&String> = head.bodies.keys().collect();
-    let tool = names[choice.tool].clone();
-    let reference = choice.reference.map(|r| names[r].clone());
-    let time = head
-        .axes
-        .get(1)
-        .filter(|c| c.to_ascii_lowercase().starts_with("time"))
-        .map(|_| TimeCol {
-            index: 1,
-            fallback: None,
-            scale: 1.0,
-        });
-    let has_time = time.is_some();
-    let mut description = format!("OptiTrack Motive CSV, rigid body \"{tool}\"");
-    if let Some(v) = head.meta.get("Format Version") {
-        description.push_str(&format!(", format version {v}"));
+/// OptiTrack Motive CSV exports.
+pub(crate) struct Motive;
+
+impl Format {
+    /// OptiTrack Motive CSV export.
+    pub const MOTIVE: Format = Format(&Motive);
+}
+
+impl PoseFormat for Motive {
+    fn name(&self) -> &'static str {
+        "motive"
     }
-    let layout = RowLayout::new(
-        Delim::Byte(b','),
-        head.bodies[&tool].clone(),
-        reference.as_ref().map(|r| head.bodies[r].clone()),
-        time,
-        head.column_names(),
-        if reference.is_some() {
-            tool.clone()
-        } else {
-            String::new()
-        },
-        reference.clone().unwrap_or_default(),
-    );
-    let units = head.meta.get("Length Units").map(|u| unit_symbol(u));
-    Ok((
-        Opened {
-            layout,
-            span: Span {
-                start: head.data_start,
-                end: None,
-                first_line: head.line + 1,
-            },
-            has_time,
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["optitrack"]
+    }
+
+    fn description(&self) -> &'static str {
+        "OptiTrack Motive CSV export (rigid bodies, quaternion rotation)"
+    }
+
+    fn reads_reference(&self) -> bool {
+        true
+    }
+
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
+        probe
+            .starts_with(b"Format Version")
+            .then_some(Confidence::Content)
+    }
+
+    fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
+        let head = Head::read(src)?;
+        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+    }
+
+    /// Reads the header rows, chooses the rigid body (and reference), and lays out the
+    /// row reader.
+    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let head = Head::read(src)?;
+        let at = Place {
+            file: src.file,
+            line: Some(head.line),
+        };
+        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let names: Vec<&String> = head.bodies.keys().collect();
+        let tool = names[choice.tool].clone();
+        let reference = choice.reference.map(|r| names[r].clone());
+        let time = head
+            .axes
+            .get(1)
+            .filter(|c| c.to_ascii_lowercase().starts_with("time"))
+            .map(|_| TimeCol {
+                index: 1,
+                fallback: None,
+                scale: 1.0,
+            });
+        let has_time = time.is_some();
+        let mut description = format!("OptiTrack Motive CSV, rigid body \"{tool}\"");
+        if let Some(v) = head.meta.get("Format Version") {
+            description.push_str(&format!(", format version {v}"));
+        }
+        let labels = match &reference {
+            Some(r) => (tool.clone(), r.clone()),
+            None => (String::new(), String::new()),
+        };
+        let layout = RowLayout::new(
+            Delim::Byte(b','),
+            head.bodies[&tool].clone(),
+            reference.as_ref().map(|r| head.bodies[r].clone()),
+            time,
+            head.column_names(),
+            labels.0,
+            labels.1,
+        );
+        let span = Span {
+            start: head.data_start,
+            end: None,
+            first_line: head.line + 1,
+        };
+        Ok(Opened {
+            plan: LinePlan::boxed(span, layout),
+            units: head.meta.get("Length Units").map(|u| unit_symbol(u)),
             description,
-        },
-        units,
-    ))
+            has_time,
+        })
+    }
 }

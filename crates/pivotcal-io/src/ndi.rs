@@ -12,13 +12,13 @@
 //! rows are walked block by block rather than by header position.
 
 use crate::error::Problem;
-use crate::lines::{show, trim, FileLines, Row, RowParser, Span};
+use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::lines::{show, trim, FileLines, LinePlan, Row, RowParser, Span};
 use crate::table::{split, status_ok, Delim};
 use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
 use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
-use std::path::Path;
 
 /// Cells per tool block before the markers: info, frame, port, face, status, 4 q, 3 t,
 /// error, marker count.
@@ -203,8 +203,9 @@ struct Head {
 
 impl Head {
     /// Reads the header and the first row (which names the tools present).
-    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
-        let mut lines = FileLines::open(path, display)?;
+    fn read(src: Source<'_>) -> Result<Head, ReadError> {
+        let display = src.file;
+        let mut lines = FileLines::open(src.path, display)?;
         let mut header: Option<usize> = None;
         let mut fields = Vec::new();
         loop {
@@ -250,7 +251,7 @@ impl Head {
         Err(match header {
             None => ReadError::Empty {
                 file: display.to_string(),
-                format: Format::NdiCsv,
+                format: Format::NDI,
             },
             Some(line) => ReadError::header(
                 display,
@@ -300,35 +301,67 @@ impl Head {
     }
 }
 
-/// Reads the header and the first row (to learn the tools present), and chooses the
-/// tool (and reference).
-pub(crate) fn open(
-    path: &Path,
-    display: &str,
-    opts: &ReadOptions,
-) -> Result<(NdiLayout, Span, String), ReadError> {
-    let head = Head::read(path, display)?;
-    let at = Place {
-        file: display,
-        line: Some(head.span.first_line),
-    };
-    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
-    let (tool, info) = head.tools[choice.tool].clone();
-    let reference = choice.reference.map(|r| head.tools[r].0.clone());
-    let mut description = format!("NDI CSV, tool Port:{tool}");
-    if !info.is_empty() {
-        description.push_str(&format!(" ({info})"));
+/// NDI CSV exports.
+pub(crate) struct Ndi;
+
+impl Format {
+    /// NDI Combined API / NDI Track CSV export.
+    pub const NDI: Format = Format(&Ndi);
+}
+
+impl PoseFormat for Ndi {
+    fn name(&self) -> &'static str {
+        "ndi"
     }
-    if let Some(r) = &reference {
-        description.push_str(&format!(", reference Port:{r}"));
+
+    fn description(&self) -> &'static str {
+        "NDI Combined API / NDI Track CSV export"
     }
-    Ok((
-        NdiLayout {
+
+    fn reads_reference(&self) -> bool {
+        true
+    }
+
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
+        let yes = probe.starts_with(b"#Tools")
+            || (probe.starts_with(b"Tools,") && probe.contains(b"Q0"))
+            || (probe.contains(b"ToolInfo") && probe.contains(b"PortHandle"));
+        yes.then_some(Confidence::Content)
+    }
+
+    fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
+        let head = Head::read(src)?;
+        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+    }
+
+    /// Reads the header and the first row (to learn the tools present), and chooses the
+    /// tool (and reference).
+    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let head = Head::read(src)?;
+        let at = Place {
+            file: src.file,
+            line: Some(head.span.first_line),
+        };
+        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let (tool, info) = head.tools[choice.tool].clone();
+        let reference = choice.reference.map(|r| head.tools[r].0.clone());
+        let mut description = format!("NDI CSV, tool Port:{tool}");
+        if !info.is_empty() {
+            description.push_str(&format!(" ({info})"));
+        }
+        if let Some(r) = &reference {
+            description.push_str(&format!(", reference Port:{r}"));
+        }
+        let layout = NdiLayout {
             tool,
             reference,
             fields: Vec::new(),
-        },
-        head.span,
-        description,
-    ))
+        };
+        Ok(Opened {
+            plan: LinePlan::boxed(head.span, layout),
+            units: Some("mm".into()),
+            description,
+            has_time: false,
+        })
+    }
 }

@@ -14,12 +14,12 @@
 //! soon as the next frame's first field is seen, so memory is O(1) in the frame count.
 
 use crate::error::Problem;
+use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::lines::{show, trim, FileLines, LineReader};
 use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
-use crate::{PoseRecord, ReadError, ReadOptions};
+use crate::{Format, PoseRecord, ReadError, ReadOptions, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
-use std::path::Path;
 
 /// A header line split into key and value.
 fn key_value(line: &[u8]) -> Option<(&[u8], &[u8])> {
@@ -57,7 +57,7 @@ pub(crate) struct PlusPlan {
 }
 
 impl PlusPlan {
-    pub(crate) fn description(&self) -> String {
+    fn description(&self) -> String {
         let mut d = format!(
             "PLUS sequence {}, {}",
             if self.nrrd { "NRRD" } else { "metafile" },
@@ -71,11 +71,15 @@ impl PlusPlan {
         }
         d
     }
+}
 
-    pub(crate) fn records(&self, path: &Path, display: &str) -> Result<PlusRecords, ReadError> {
-        let reader =
-            LineReader::open(path, 0, None, 1).map_err(|e| ReadError::read(display, None, &e))?;
-        Ok(PlusRecords {
+/// Frames span several lines, so a sequence file is read in one part.
+impl Plan for PlusPlan {
+    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError> {
+        let display = src.file;
+        let reader = LineReader::open(src.path, 0, None, 1)
+            .map_err(|e| ReadError::read(display, None, &e))?;
+        Ok(Box::new(PlusRecords {
             reader: Some(reader),
             file: display.to_string(),
             tool_key: format!("{}Transform", self.tool).into_bytes(),
@@ -96,7 +100,7 @@ impl PlusPlan {
             index: 0,
             seen_header_line: false,
             line: Vec::new(),
-        })
+        }))
     }
 }
 
@@ -336,8 +340,9 @@ struct Head {
 
 impl Head {
     /// Reads the header up to the end of the first frame, to learn the transforms present.
-    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
-        let mut lines = FileLines::open(path, display)?;
+    fn read(src: Source<'_>) -> Result<Head, ReadError> {
+        let display = src.file;
+        let mut lines = FileLines::open(src.path, display)?;
         let mut names: Vec<String> = Vec::new();
         let mut first_frame: Option<usize> = None;
         let mut nrrd = false;
@@ -433,31 +438,82 @@ impl Head {
     }
 }
 
-/// Reads the header up to the end of the first frame to learn the transforms present,
-/// then chooses the tool (and reference).
-pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<PlusPlan, ReadError> {
-    let head = Head::read(path, display)?;
-    let at = Place {
-        file: display,
-        line: None,
-    };
-    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
-    let tool = head.names[choice.tool].clone();
-    let reference = choice.reference.map(|r| head.names[r].clone());
-    if let Some(r) = &reference {
-        let to = |n: &str| n.rsplit_once("To").map(|(_, b)| b.to_string());
-        if to(r) != to(&tool) {
-            return Err(ReadError::DifferentFrames {
-                file: display.to_string(),
-                tool,
-                reference: r.clone(),
-            });
+/// PLUS / IGSIO sequence files.
+pub(crate) struct Plus;
+
+impl Format {
+    /// PLUS / IGSIO sequence metafile (`.mha`, `.igs.mha`, `.seq.mha`, `.mhd`, `.igs.nrrd`).
+    pub const PLUS: Format = Format(&Plus);
+}
+
+impl PoseFormat for Plus {
+    fn name(&self) -> &'static str {
+        "plus"
+    }
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["mha", "igs", "nrrd", "metafile"]
+    }
+
+    fn description(&self) -> &'static str {
+        "PLUS / IGSIO sequence file (.mha, .igs.mha, .seq.mha, .mhd, .igs.nrrd)"
+    }
+
+    fn reads_reference(&self) -> bool {
+        true
+    }
+
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
+        if probe.starts_with(b"ObjectType")
+            || probe.starts_with(b"NDims")
+            || probe.starts_with(b"NRRD")
+            || (probe.starts_with(b"Seq_Frame") && probe.contains(b"="))
+        {
+            Some(Confidence::Content)
+        } else if probe.has_extension(&[".mha", ".mhd", ".nrrd"]) {
+            Some(Confidence::Extension)
+        } else {
+            None
         }
     }
-    Ok(PlusPlan {
-        tool,
-        reference,
-        nrrd: head.nrrd,
-        tools: head.names,
-    })
+
+    fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
+        let head = Head::read(src)?;
+        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+    }
+
+    /// Reads the header up to the end of the first frame to learn the transforms
+    /// present, then chooses the tool (and reference).
+    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let head = Head::read(src)?;
+        let at = Place {
+            file: src.file,
+            line: None,
+        };
+        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let tool = head.names[choice.tool].clone();
+        let reference = choice.reference.map(|r| head.names[r].clone());
+        if let Some(r) = &reference {
+            let to = |n: &str| n.rsplit_once("To").map(|(_, b)| b.to_string());
+            if to(r) != to(&tool) {
+                return Err(ReadError::DifferentFrames {
+                    file: src.file.to_string(),
+                    tool,
+                    reference: r.clone(),
+                });
+            }
+        }
+        let plan = PlusPlan {
+            tool,
+            reference,
+            nrrd: head.nrrd,
+            tools: head.names,
+        };
+        Ok(Opened {
+            description: plan.description(),
+            plan: Box::new(plan),
+            units: Some("mm".into()),
+            has_time: true,
+        })
+    }
 }

@@ -5,12 +5,12 @@
 //! (REP 103), so units are `"m"`. Quaternion order comes from the names (x,y,z,w).
 
 use crate::columns::{GroupCols, PoseCols};
-use crate::lines::{trim, FileLines, Span};
-use crate::table::{cells, Delim, Opened, RowLayout, TimeCol};
+use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::lines::{trim, FileLines, LinePlan, Span};
+use crate::table::{cells, Delim, RowLayout, TimeCol};
 use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
 use crate::{Format, ReadError, ReadOptions};
 use std::collections::BTreeMap;
-use std::path::Path;
 
 /// The field suffixes of a pose: translation and quaternion, as `rostopic` names them.
 const POSE_SUFFIXES: [(&str, &str); 2] = [("position", "orientation"), ("translation", "rotation")];
@@ -25,13 +25,14 @@ struct Head {
 }
 
 impl Head {
-    fn read(path: &Path, display: &str) -> Result<Head, ReadError> {
-        let mut lines = FileLines::open(path, display)?;
+    fn read(src: Source<'_>) -> Result<Head, ReadError> {
+        let display = src.file;
+        let mut lines = FileLines::open(src.path, display)?;
         let header = loop {
             let Some(line) = lines.next_line()? else {
                 return Err(ReadError::Empty {
                     file: display.to_string(),
-                    format: Format::RosCsv,
+                    format: Format::ROS,
                 });
             };
             if !trim(line).is_empty() {
@@ -109,54 +110,86 @@ fn pose_groups(header: &[String]) -> BTreeMap<String, GroupCols> {
     groups
 }
 
-/// Reads the header line and chooses the pose (ROS files name no reference).
-pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
-    let head = Head::read(path, display)?;
-    let at = Place {
-        file: display,
-        line: Some(head.line),
-    };
-    let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
-    let names: Vec<&String> = head.groups.keys().collect();
-    let tool = names[choice.tool].clone();
-    let span = Span {
-        start: head.data_start,
-        end: None,
-        first_line: head.line + 1,
-    };
-    let header = head.header;
-    let find = |name: &str| header.iter().position(|h| h == name);
-    let cols = head.groups[&tool].clone();
-    // Message time (header stamp) first, the recording time `%time` when it is zero.
-    let stamp = header.iter().position(|h| h.ends_with("header.stamp"));
-    let rec_time = find("%time").or_else(|| find("time"));
-    let time = match (stamp, rec_time) {
-        (Some(s), fb) => Some(TimeCol {
-            index: s,
-            fallback: fb,
-            scale: 1e-9,
-        }),
-        (None, Some(t)) => Some(TimeCol {
-            index: t,
-            fallback: None,
-            scale: 1e-9,
-        }),
-        (None, None) => None,
-    };
-    let has_time = time.is_some();
-    let layout = RowLayout::new(
-        Delim::Byte(b','),
-        cols,
-        None,
-        time,
-        header,
-        String::new(),
-        String::new(),
-    );
-    Ok(Opened {
-        layout,
-        span,
-        has_time,
-        description: format!("rostopic echo -p CSV, {tool} (metres)"),
-    })
+/// ROS `rostopic echo -p` CSV files.
+pub(crate) struct Ros;
+
+impl Format {
+    /// ROS `rostopic echo -p` CSV of `PoseStamped` or `TransformStamped`.
+    pub const ROS: Format = Format(&Ros);
+}
+
+impl PoseFormat for Ros {
+    fn name(&self) -> &'static str {
+        "ros"
+    }
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["rostopic"]
+    }
+
+    fn description(&self) -> &'static str {
+        "ROS `rostopic echo -p` CSV of PoseStamped or TransformStamped (metres)"
+    }
+
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
+        (probe.starts_with(b"%time") || probe.contains(b"field.header."))
+            .then_some(Confidence::Content)
+    }
+
+    fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
+        let head = Head::read(src)?;
+        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+    }
+
+    /// Reads the header line and chooses the pose.
+    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let head = Head::read(src)?;
+        let at = Place {
+            file: src.file,
+            line: Some(head.line),
+        };
+        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let names: Vec<&String> = head.groups.keys().collect();
+        let tool = names[choice.tool].clone();
+        let span = Span {
+            start: head.data_start,
+            end: None,
+            first_line: head.line + 1,
+        };
+        let header = head.header;
+        let find = |name: &str| header.iter().position(|h| h == name);
+        let cols = head.groups[&tool].clone();
+        // Message time (header stamp) first, the recording time `%time` when it is zero.
+        let stamp = header.iter().position(|h| h.ends_with("header.stamp"));
+        let rec_time = find("%time").or_else(|| find("time"));
+        let time = match (stamp, rec_time) {
+            (Some(s), fb) => Some(TimeCol {
+                index: s,
+                fallback: fb,
+                scale: 1e-9,
+            }),
+            (None, Some(t)) => Some(TimeCol {
+                index: t,
+                fallback: None,
+                scale: 1e-9,
+            }),
+            (None, None) => None,
+        };
+        let has_time = time.is_some();
+        let layout = RowLayout::new(
+            Delim::Byte(b','),
+            cols,
+            None,
+            time,
+            header,
+            String::new(),
+            String::new(),
+        );
+        Ok(Opened {
+            plan: LinePlan::boxed(span, layout),
+            units: Some("m".into()),
+            description: format!("rostopic echo -p CSV, {tool} (metres)"),
+            has_time,
+        })
+    }
 }

@@ -1,5 +1,5 @@
-//! Delimited text tables: the generic `table` format, and the row engine that the
-//! Motive and ROS readers reuse once they have found their columns.
+//! Delimited text tables: the generic `table` format, and the row engine ([`RowLayout`])
+//! that the Motive and ROS readers reuse once they have found their columns.
 //!
 //! The hot path ([`RowLayout::parse`]) splits a borrowed line into field ranges in a
 //! reused vector and parses only the columns it needs, with no allocation per line.
@@ -7,12 +7,12 @@
 use crate::columns::{GroupCols, Header, PoseCols};
 use crate::error::Problem;
 use crate::fastrow::FastRow;
-use crate::lines::{parse_f64, show, trim, FileLines, Row, RowParser, Span};
+use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::lines::{parse_f64, show, trim, FileLines, LinePlan, Row, RowParser, Span};
 use crate::tools::Place;
-use crate::{Format, ReadError, ReadOptions};
+use crate::{Format, ReadError, ReadOptions, ToolName};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, PoseError, Tracker};
-use std::path::Path;
 
 /// How fields are separated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -468,14 +468,6 @@ impl RowParser for RowLayout {
     }
 }
 
-/// What the header phase found.
-pub(crate) struct Opened {
-    pub layout: RowLayout,
-    pub span: Span,
-    pub has_time: bool,
-    pub description: String,
-}
-
 fn numeric_count(line: &[u8], delim: Delim) -> Option<usize> {
     let mut ranges = Vec::new();
     split(line, delim, usize::MAX, &mut ranges);
@@ -565,19 +557,12 @@ impl FirstLine {
 }
 
 /// Column names for headerless rows of `n` numbers: a header written as a comment
-/// (`# timestamp tx ty tz qx qy qz qw`) that fits them, else matrix elements for 12 or
-/// 16 numbers.
-fn headerless_names(
-    first: &FirstLine,
-    n: usize,
-    file: &str,
-    opts: &ReadOptions,
-) -> Result<Vec<String>, ReadError> {
+/// (`# timestamp tx ty tz qx qy qz qw`) that names a pose in as many cells, else matrix
+/// elements for 12 or 16 numbers.
+fn headerless_names(first: &FirstLine, n: usize, file: &str) -> Result<Vec<String>, ReadError> {
     if let Some(c) = &first.comment {
         let cells = cells(c.as_bytes(), Delim::detect(c.as_bytes()));
-        let at = Place { file, line: None };
-        let fits = |h: &Header| h.no_pose().is_none() && h.pick(at, opts).is_ok();
-        if cells.len() == n && Header::parse(&cells).is_ok_and(|h| fits(&h)) {
+        if cells.len() == n && Header::parse(&cells).is_ok_and(|h| h.no_pose().is_none()) {
             return Ok(cells);
         }
     }
@@ -597,89 +582,158 @@ fn headerless_names(
         .collect())
 }
 
-/// Reads the header of a table: skips blank lines and `#` comments, then takes the
-/// first line as the header unless it is all numbers. [`ReadOptions::columns`], when
-/// given, is the header, and replaces a header line of the file.
-pub(crate) fn open(path: &Path, display: &str, opts: &ReadOptions) -> Result<Opened, ReadError> {
-    let mut lines = FileLines::open(path, display)?;
-    let Some(first) = FirstLine::read(&mut lines)? else {
-        return Err(ReadError::Empty {
-            file: display.to_string(),
-            format: Format::Table,
+/// What a table's first lines say.
+struct Head {
+    delim: Delim,
+    header: Header,
+    /// The header line, where the file has one and it is used.
+    line: Option<usize>,
+    /// The data.
+    span: Span,
+}
+
+impl Head {
+    /// Reads the header of a table: skips blank lines and `#` comments, then takes the
+    /// first line as the header unless it is all numbers. [`ReadOptions::columns`], when
+    /// given, is the header, and replaces a header line of the file.
+    fn read(src: Source<'_>, opts: &ReadOptions) -> Result<Head, ReadError> {
+        let file = src.file;
+        let mut lines = FileLines::open(src.path, file)?;
+        let Some(first) = FirstLine::read(&mut lines)? else {
+            return Err(ReadError::Empty {
+                file: file.to_string(),
+                format: Format::TABLE,
+            });
+        };
+        let delim = Delim::detect(&first.text);
+        let numeric = numeric_count(&first.text, delim);
+        let (cells, span, line) = match (&opts.columns, numeric) {
+            (Some(cols), Some(_)) => (trimmed(cols), first.span_from(), None),
+            (Some(cols), None) => (trimmed(cols), first.span_after(), None),
+            (None, None) => (
+                cells(&first.text, delim),
+                first.span_after(),
+                Some(first.no),
+            ),
+            (None, Some(n)) => (headerless_names(&first, n, file)?, first.span_from(), None),
+        };
+        let header_error = |problem: String| match opts.columns {
+            Some(_) => ReadError::ColumnNames {
+                file: file.to_string(),
+                problem,
+            },
+            None => ReadError::header(file, line, problem),
+        };
+        let header = Header::parse(&cells).map_err(header_error)?;
+        if let Some(problem) = header.no_pose() {
+            return Err(header_error(problem));
+        }
+        Ok(Head {
+            delim,
+            header,
+            line,
+            span,
+        })
+    }
+}
+
+/// Delimited text tables.
+pub(crate) struct Table;
+
+impl Format {
+    /// Delimited text table with a header (or headerless 12/16-number matrix rows).
+    pub const TABLE: Format = Format(&Table);
+}
+
+impl PoseFormat for Table {
+    fn name(&self) -> &'static str {
+        "table"
+    }
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["csv", "txt", "tsv"]
+    }
+
+    fn description(&self) -> &'static str {
+        "delimited text table with a header, or headerless rows of a 3x4 or 4x4 matrix"
+    }
+
+    fn reads_reference(&self) -> bool {
+        true
+    }
+
+    fn takes_column_names(&self) -> bool {
+        true
+    }
+
+    /// Any file no other format recognises.
+    fn detect(&self, _probe: &Probe<'_>) -> Option<Confidence> {
+        Some(Confidence::Fallback)
+    }
+
+    fn tools(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
+        let head = Head::read(src, opts)?;
+        Ok(head
+            .header
+            .candidates()
+            .into_iter()
+            .map(|c| c.tool)
+            .collect())
+    }
+
+    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let Head {
+            delim,
+            header,
+            line,
+            span,
+        } = Head::read(src, opts)?;
+        let at = Place {
+            file: src.file,
+            line,
+        };
+        let (tool, tool_cols, ref_cols) = header.pick(at, opts)?;
+        let time = header.time(&tool).map(|index| TimeCol {
+            index,
+            fallback: None,
+            scale: 1.0,
         });
-    };
-    let delim = Delim::detect(&first.text);
-    let numeric = numeric_count(&first.text, delim);
-    let (header_cells, span, header_line) = match (&opts.columns, numeric) {
-        (Some(cols), Some(_)) => (trimmed(cols), first.span_from(), None),
-        (Some(cols), None) => (trimmed(cols), first.span_after(), None),
-        (None, None) => (
-            cells(&first.text, delim),
-            first.span_after(),
-            Some(first.no),
-        ),
-        (None, Some(n)) => (
-            headerless_names(&first, n, display, opts)?,
-            first.span_from(),
-            None,
-        ),
-    };
-    let header_error = |problem: String| match opts.columns {
-        Some(_) => ReadError::ColumnNames {
-            file: display.to_string(),
-            problem,
-        },
-        None => ReadError::header(display, header_line, problem),
-    };
-    let header = Header::parse(&header_cells).map_err(header_error)?;
-    if let Some(problem) = header.no_pose() {
-        return Err(header_error(problem));
+        let has_time = time.is_some();
+        let kind = match &tool_cols.pose {
+            PoseCols::Quat { .. } => "position + quaternion",
+            PoseCols::Matrix(m) if m.len() == 16 => "4x4 matrix",
+            PoseCols::Matrix(_) => "3x4 matrix",
+        };
+        let mut description = format!("{} table, {kind}", delim.describe());
+        if !tool.is_empty() {
+            description.push_str(&format!(", tool \"{tool}\""));
+        }
+        if let Some(r) = &opts.reference {
+            description.push_str(&format!(", reference \"{r}\""));
+        }
+        if line.is_none() && opts.columns.is_none() {
+            description.push_str(", no header");
+        }
+        let tool_label = match opts.reference {
+            Some(_) => "tool".to_string(),
+            None => String::new(),
+        };
+        let layout = RowLayout::new(
+            delim,
+            tool_cols,
+            ref_cols,
+            time,
+            header.names,
+            tool_label,
+            "reference".into(),
+        );
+        Ok(Opened {
+            plan: LinePlan::boxed(span, layout),
+            units: None,
+            description,
+            has_time,
+        })
     }
-    let at = Place {
-        file: display,
-        line: header_line,
-    };
-    let (tool, tool_cols, ref_cols) = header.pick(at, opts)?;
-    let time = header.time(&tool).map(|index| TimeCol {
-        index,
-        fallback: None,
-        scale: 1.0,
-    });
-    let has_time = time.is_some();
-    let kind = match &tool_cols.pose {
-        PoseCols::Quat { .. } => "position + quaternion",
-        PoseCols::Matrix(m) if m.len() == 16 => "4x4 matrix",
-        PoseCols::Matrix(_) => "3x4 matrix",
-    };
-    let mut description = format!("{} table, {kind}", delim.describe());
-    if !tool.is_empty() {
-        description.push_str(&format!(", tool \"{tool}\""));
-    }
-    if let Some(r) = &opts.reference {
-        description.push_str(&format!(", reference \"{r}\""));
-    }
-    if header_line.is_none() && opts.columns.is_none() {
-        description.push_str(", no header");
-    }
-    let tool_label = match opts.reference {
-        Some(_) => "tool".to_string(),
-        None => String::new(),
-    };
-    let layout = RowLayout::new(
-        delim,
-        tool_cols,
-        ref_cols,
-        time,
-        header.names,
-        tool_label,
-        "reference".into(),
-    );
-    Ok(Opened {
-        layout,
-        span,
-        has_time,
-        description,
-    })
 }
 
 fn trimmed(names: &[String]) -> Vec<String> {

@@ -92,7 +92,7 @@ fn simulate_output_reads_with_time() {
         format!("time,x,y,z,qw,qx,qy,qz\n0.00,1.5,2.5,3.5,{S},0,0,{S}\n0.01,-1,-2,-3,0,1,0,0\n");
     let f = fixture("sim.csv", text.as_bytes());
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::Table);
+    assert_eq!(rec.info().format, Format::TABLE);
     assert_eq!(rec.info().units, None);
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
@@ -371,31 +371,15 @@ fn missing_file_and_directory_mismatch() {
     let e = Recording::open(
         d.path().to_str().unwrap(),
         &ReadOptions {
-            format: Some(Format::Table),
+            format: Some(Format::TABLE),
             ..opts()
         },
     )
     .unwrap_err();
     assert!(
-        matches!(
-            e,
-            ReadError::IsADirectory {
-                format: Format::Table,
-                ..
-            }
-        ),
+        matches!(e, ReadError::IsADirectory { format, .. } if format == Format::TABLE),
         "{e:?}"
     );
-}
-
-#[test]
-fn format_names_round_trip() {
-    for f in Format::ALL {
-        assert_eq!(f.to_string().parse::<Format>().unwrap(), f);
-    }
-    assert_eq!("PLUS".parse::<Format>().unwrap(), Format::PlusMetafile);
-    let e = "xls".parse::<Format>().unwrap_err();
-    assert!(e.contains("matrix-dir") && e.contains("jsonl"), "{e}");
 }
 
 /// A big table split in parts gives the same records as one pass, with part-relative

@@ -108,7 +108,7 @@ fn plus_metafile_single_tool_with_statuses() {
     );
     let f = fixture("Recording.igs.mha", &text);
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::PlusMetafile);
+    assert_eq!(rec.info().format, Format::PLUS);
     assert_eq!(rec.info().units.as_deref(), Some("mm"));
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
@@ -311,7 +311,7 @@ fn ndi_two_tools_by_port_or_info() {
     }
 
     let rec = open(&f, &tool("Port:1")).unwrap();
-    assert_eq!(rec.info().format, Format::NdiCsv);
+    assert_eq!(rec.info().format, Format::NDI);
     assert_eq!(rec.info().units.as_deref(), Some("mm"));
     let r = all(&rec).unwrap();
     assert_eq!(r.len(), 3);
@@ -428,7 +428,7 @@ fn motive_rigid_bodies_units_and_occlusion() {
     }
 
     let rec = open(&f, &tool("stylus")).unwrap();
-    assert_eq!(rec.info().format, Format::MotiveCsv);
+    assert_eq!(rec.info().format, Format::MOTIVE);
     assert_eq!(rec.info().units.as_deref(), Some("mm"));
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
@@ -501,7 +501,7 @@ fn ros_pose_stamped_and_transform_stamped() {
     );
     let f = fixture("pose.csv", text.as_bytes());
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::RosCsv);
+    assert_eq!(rec.info().format, Format::ROS);
     assert_eq!(rec.info().units.as_deref(), Some("m"));
     let r = all(&rec).unwrap();
     assert_pose(&r[0], RZ90, [0.0105, -0.003, -1.5]);
@@ -539,7 +539,7 @@ fn json_lines() {
     );
     let f = fixture("poses.jsonl", text.as_bytes());
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::JsonLines);
+    assert_eq!(rec.info().format, Format::JSONL);
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
     assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
@@ -572,7 +572,7 @@ fn matrix_directory_in_name_order() {
     write("README.md", "not a matrix".into());
     let p = dir.path().to_str().unwrap();
     let rec = Recording::open(p, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::MatrixDir);
+    assert_eq!(rec.info().format, Format::MATRIX_DIR);
     let r: Vec<PoseRecord> = rec.records().unwrap().map(Result::unwrap).collect();
     assert_eq!(r.len(), 2);
     assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
@@ -636,16 +636,40 @@ fn reference_is_refused_where_a_file_has_one_pose() {
     let f = fixture("p.jsonl", b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n");
     let e = open(&f, &with_ref(None, "ref")).unwrap_err();
     assert!(
-        matches!(
-            e,
-            ReadError::ReferenceNotSupported {
-                format: Format::JsonLines,
-                ..
-            }
-        ),
+        matches!(e, ReadError::ReferenceNotSupported { format, .. } if format == Format::JSONL),
         "{e:?}"
     );
     assert!(!e.to_string().contains("--"), "{e}");
+}
+
+// ---------------------------------------------------------------- listing the tools
+
+#[test]
+fn list_tools_names_what_tool_and_reference_choose_from() {
+    let list = |f: &crate::tests::Fixture| list_tools(&f.path, &opts()).unwrap();
+    let s = m16(RZ90, [10.5, -3.0, -1500.0]);
+    let f = fixture("pivot.seq.mha", &plus_mha(&[(&s, "OK", &s, "OK")], false));
+    assert_eq!(tool_names(&list(&f)), ["Reference", "Stylus"]);
+    let f = fixture("track.csv", ndi_csv().as_bytes());
+    assert_eq!(
+        list(&f),
+        [
+            ToolName::new("Port:1", Some("8700340 s/n:3A0C1C00".into())),
+            ToolName::new("Port:2", Some("8700449 s/n:1B2C3D00".into())),
+        ]
+    );
+    let f = fixture("Take.csv", motive_csv("Millimeters", true).as_bytes());
+    assert_eq!(tool_names(&list(&f)), ["Phantom", "Stylus"]);
+    let f = fixture(
+        "t.csv",
+        b"time,x,y,z,qw,qx,qy,qz,ref_x,ref_y,ref_z,ref_qw,ref_qx,ref_qy,ref_qz
+",
+    );
+    let tools = list(&f);
+    assert_eq!(tool_names(&tools), ["", "ref"]);
+    assert_eq!(tools[0].to_string(), "(unprefixed x,y,z,...)");
+    let f = fixture("p.jsonl", b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n");
+    assert!(list(&f).is_empty());
 }
 
 // ---------------------------------------------------------------- no input makes a reader panic
@@ -695,7 +719,7 @@ mod never_panics {
             drain(&bytes, &ReadOptions::default());
             drain(&bytes, &ReadOptions { tool: tool.clone(), ..ReadOptions::default() });
             drain(&bytes, &ReadOptions { tool, reference: Some("A".into()), ..ReadOptions::default() });
-            for f in Format::ALL {
+            for &f in Format::ALL {
                 drain(&bytes, &ReadOptions { format: Some(f), ..ReadOptions::default() });
             }
         }

@@ -1,15 +1,15 @@
 //! Input options shared by every subcommand that reads a recording.
 
-use crate::error::{CliError, CliResult};
+use crate::error::CliResult;
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use pivotcal_io::{Format, ReadOptions, Recording};
 
 /// How to read the input recording.
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct InputArgs {
-    /// Force the input format instead of detecting it: table, matrix-dir, plus, ndi,
-    /// motive, ros, jsonl.
-    #[arg(long, value_name = "FORMAT")]
-    pub format: Option<String>,
+    /// Force the input format instead of detecting it.
+    #[arg(long, value_name = "FORMAT", ignore_case = true, value_parser = format_parser())]
+    pub format: Option<Format>,
     /// Name the columns of a file (acts as its header), e.g. x,y,z,qx,qy,qz,qw.
     #[arg(long, value_name = "NAMES", value_delimiter = ',')]
     pub columns: Option<Vec<String>>,
@@ -22,18 +22,22 @@ pub struct InputArgs {
     pub reference: Option<String>,
 }
 
+/// `--format` values: the names of the reader's formats (aliases accepted, not listed),
+/// each with its description for `--help`.
+fn format_parser() -> impl TypedValueParser<Value = Format> {
+    let values = Format::ALL.iter().map(|f| {
+        PossibleValue::new(f.name())
+            .help(f.description())
+            .aliases(f.aliases().iter().copied())
+    });
+    PossibleValuesParser::new(values).try_map(|name| name.parse::<Format>())
+}
+
 impl InputArgs {
     /// The reader options.
     pub fn read_options(&self) -> CliResult<ReadOptions> {
-        let format = match &self.format {
-            None => None,
-            Some(s) => Some(
-                s.parse::<Format>()
-                    .map_err(|e| CliError::input(format!("--format {s}: {e}")))?,
-            ),
-        };
         Ok(ReadOptions {
-            format,
+            format: self.format,
             columns: self.columns.clone(),
             tool: self.tool.clone(),
             reference: self.reference.clone(),

@@ -1,0 +1,391 @@
+//! The format registry: what every recording format provides ([`PoseFormat`]), the
+//! list of them ([`Format::ALL`]), and detection.
+//!
+//! A format is used at open time only: it reads the header, chooses the tool, and hands
+//! back a [`Plan`] that makes the record iterators. Rows are then parsed by the plan's
+//! own concrete parser (for line formats, [`crate::lines::LinePlan`] over a
+//! [`crate::lines::RowParser`]), so the trait objects here cost nothing per row.
+//!
+//! # How to add a format
+//!
+//! 1. Write one module, `src/myformat.rs`, with a unit struct that implements
+//!    [`PoseFormat`]:
+//!    - `name` (the `--format` value), `aliases`, a one-line `description`;
+//!    - `detect`: look at the [`Probe`] (the path and the first bytes and line) and say
+//!      how sure you are, by content or by extension;
+//!    - `open`: read the header, choose the tool with [`crate::tools::choose`] where the
+//!      file holds several, and return an [`Opened`] whose plan yields the records: for
+//!      one record per line, implement [`crate::lines::RowParser`] for a layout and use
+//!      [`crate::lines::LinePlan::boxed`]; otherwise implement [`Plan`];
+//!    - `tools`, and `reads_reference`, where the file holds several tools;
+//!    - a constant `impl Format { pub const MYFORMAT: Format = Format(&MyFormat); }`.
+//! 2. Add `mod myformat;` in `lib.rs` and `Format::MYFORMAT` to [`Format::ALL`] below,
+//!    where `--help` should list it. Detection, `--format` parsing and the CLI's help
+//!    text follow from the list.
+//!
+//! Errors are [`ReadError`]s: header problems through [`ReadError::header`], row
+//! problems as a [`crate::error::Problem`] that the line reader places.
+
+use crate::{ReadError, ReadOptions, RecordIter, ToolName};
+use std::fmt;
+use std::fs::File;
+use std::io::{self, Read};
+use std::path::Path;
+use std::str::FromStr;
+
+/// A recording format: one entry of the registry ([`Format::ALL`]).
+#[derive(Clone, Copy)]
+pub struct Format(pub(crate) &'static dyn PoseFormat);
+
+impl Format {
+    /// Every format, in the order `--help` lists them. Detection asks them in this order
+    /// too, so that where two recognise a file as surely, the first wins.
+    pub const ALL: &'static [Format] = &[
+        Format::TABLE,
+        Format::MATRIX_DIR,
+        Format::PLUS,
+        Format::NDI,
+        Format::MOTIVE,
+        Format::ROS,
+        Format::JSONL,
+    ];
+
+    /// The `--format` name (`table`, `plus`, ...).
+    pub fn name(self) -> &'static str {
+        self.0.name()
+    }
+
+    /// Other names accepted for it (`csv`, `mha`, ...).
+    pub fn aliases(self) -> &'static [&'static str] {
+        self.0.aliases()
+    }
+
+    /// One line for people: what files the format reads.
+    pub fn description(self) -> &'static str {
+        self.0.description()
+    }
+
+    /// Whether it reads a directory rather than a file.
+    pub(crate) fn reads_directory(self) -> bool {
+        self.0.reads_directory()
+    }
+
+    /// Whether a reference tool can be read from the same frames.
+    pub(crate) fn reads_reference(self) -> bool {
+        self.0.reads_reference()
+    }
+}
+
+impl PartialEq for Format {
+    fn eq(&self, other: &Format) -> bool {
+        self.name() == other.name()
+    }
+}
+
+impl Eq for Format {}
+
+impl std::hash::Hash for Format {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.name().hash(state);
+    }
+}
+
+impl fmt::Debug for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Format({})", self.name())
+    }
+}
+
+impl fmt::Display for Format {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is no format's name or alias.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown format \"{given}\"; expected one of: {}", Format::ALL.iter().map(|f| f.name()).collect::<Vec<_>>().join(", "))]
+#[non_exhaustive]
+pub struct UnknownFormat {
+    /// The name given, trimmed and lower-cased.
+    pub given: String,
+}
+
+impl FromStr for Format {
+    type Err = UnknownFormat;
+
+    /// A format by its name or an alias, in any case.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim().to_ascii_lowercase();
+        Format::ALL
+            .iter()
+            .copied()
+            .find(|f| f.name() == s || f.aliases().contains(&s.as_str()))
+            .ok_or(UnknownFormat { given: s })
+    }
+}
+
+/// How surely a format recognises a file; the surest wins.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub(crate) enum Confidence {
+    /// Read as this format when nothing else recognises the file.
+    Fallback,
+    /// The file name's extension is the format's.
+    Extension,
+    /// The first line is the format's.
+    Content,
+}
+
+/// What detection looks at.
+pub(crate) struct Probe<'a> {
+    /// The path as the caller gave it, lower-cased (`-` has no extension).
+    pub name: String,
+    /// Whether it is a directory (then `first_line` is empty).
+    pub is_dir: bool,
+    /// The first line that is not blank, trimmed, without a byte-order mark.
+    pub first_line: &'a [u8],
+}
+
+impl Probe<'_> {
+    /// The first line starts with `prefix`, in any case.
+    pub fn starts_with(&self, prefix: &[u8]) -> bool {
+        let l = self.first_line;
+        l.len() >= prefix.len() && l[..prefix.len()].eq_ignore_ascii_case(prefix)
+    }
+
+    /// The first line contains `needle`.
+    pub fn contains(&self, needle: &[u8]) -> bool {
+        memchr::memmem::find(self.first_line, needle).is_some()
+    }
+
+    /// The name ends with one of `extensions` (given lower-case, with their dot).
+    pub fn has_extension(&self, extensions: &[&str]) -> bool {
+        extensions.iter().any(|e| self.name.ends_with(e))
+    }
+}
+
+/// The file a format reads: the real path, and its name for messages.
+#[derive(Clone, Copy)]
+pub(crate) struct Source<'a> {
+    pub path: &'a Path,
+    pub file: &'a str,
+}
+
+/// What a format found when opening a file.
+pub(crate) struct Opened {
+    /// How to produce the records.
+    pub plan: Box<dyn Plan>,
+    /// See [`crate::SourceInfo::units`].
+    pub units: Option<String>,
+    /// See [`crate::SourceInfo::description`].
+    pub description: String,
+    /// See [`crate::SourceInfo::has_time`].
+    pub has_time: bool,
+}
+
+/// How to produce the records of an opened file, decided once from its header.
+pub(crate) trait Plan: Send + Sync {
+    /// Every record in input order.
+    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError>;
+
+    /// Up to `n` consecutive parts (see [`crate::Recording::chunks`]); one part unless
+    /// the format can split.
+    fn chunks(&self, src: Source<'_>, _n: usize) -> Result<Vec<RecordIter>, ReadError> {
+        Ok(vec![self.records(src)?])
+    }
+}
+
+/// What a recording format provides. See the module documentation for how to add one.
+pub(crate) trait PoseFormat: Sync {
+    /// The `--format` name.
+    fn name(&self) -> &'static str;
+
+    /// Other names accepted for it.
+    fn aliases(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// One line for people.
+    fn description(&self) -> &'static str;
+
+    /// Whether it reads a directory rather than a file.
+    fn reads_directory(&self) -> bool {
+        false
+    }
+
+    /// Whether a reference tool can be read from the same frames
+    /// ([`ReadOptions::reference`]).
+    fn reads_reference(&self) -> bool {
+        false
+    }
+
+    /// Whether [`ReadOptions::columns`] can name its columns.
+    fn takes_column_names(&self) -> bool {
+        false
+    }
+
+    /// How surely this is a file (or directory) of the format; `None` when it is not.
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence>;
+
+    /// The tools the file holds, for the caller to choose from; empty where a file holds
+    /// one pose per frame.
+    fn tools(&self, _src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
+        Ok(Vec::new())
+    }
+
+    /// Reads the header, chooses the tool (and reference), and plans the reading.
+    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError>;
+}
+
+/// Bytes looked at: enough for the first line of every supported format.
+const SNIFF: usize = 16 * 1024;
+
+/// The format of `src` (a directory when `is_dir`), recognised by the registered
+/// formats from its name as the caller gave it and its first line.
+pub(crate) fn detect(src: Source<'_>, is_dir: bool) -> Result<Format, ReadError> {
+    let head = if is_dir {
+        Vec::new()
+    } else {
+        sniff(src.path).map_err(|e| ReadError::read(src.file, None, &e))?
+    };
+    let probe = Probe {
+        name: src.file.to_ascii_lowercase(),
+        is_dir,
+        first_line: first_line(&head),
+    };
+    recognise(&probe).ok_or_else(|| ReadError::header(src.file, None, "no format recognises it"))
+}
+
+/// The surest of the formats that recognise the probe; the first listed among equals.
+fn recognise(probe: &Probe<'_>) -> Option<Format> {
+    let mut best: Option<(Confidence, Format)> = None;
+    for &f in Format::ALL {
+        if f.reads_directory() != probe.is_dir {
+            continue;
+        }
+        if let Some(c) = f.0.detect(probe) {
+            if best.is_none_or(|(b, _)| c > b) {
+                best = Some((c, f));
+            }
+        }
+    }
+    best.map(|(_, f)| f)
+}
+
+/// The first bytes of a file.
+fn sniff(path: &Path) -> io::Result<Vec<u8>> {
+    let mut head = vec![0u8; SNIFF];
+    let mut file = File::open(path)?;
+    let mut got = 0;
+    while got < SNIFF {
+        let n = file.read(&mut head[got..])?;
+        if n == 0 {
+            break;
+        }
+        got += n;
+    }
+    head.truncate(got);
+    Ok(head)
+}
+
+/// The first line of `head` that is not blank, trimmed, without a byte-order mark.
+fn first_line(head: &[u8]) -> &[u8] {
+    let head = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
+    head.split(|&b| b == b'\n')
+        .map(|line| crate::lines::trim(line.strip_suffix(b"\r").unwrap_or(line)))
+        .find(|t| !t.is_empty())
+        .unwrap_or(&[])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn from_content(head: &[u8]) -> Format {
+        let probe = Probe {
+            name: "-".into(),
+            is_dir: false,
+            first_line: first_line(head),
+        };
+        recognise(&probe).unwrap()
+    }
+
+    fn from_name(name: &str) -> Format {
+        let probe = Probe {
+            name: name.into(),
+            is_dir: false,
+            first_line: b"1 2 3",
+        };
+        recognise(&probe).unwrap()
+    }
+
+    #[test]
+    fn first_lines_of_each_format() {
+        assert_eq!(
+            from_content(b"ObjectType = Image\nNDims = 3\n"),
+            Format::PLUS
+        );
+        assert_eq!(
+            from_content(b"NRRD0004\n# Complete NRRD file format specification at:\n"),
+            Format::PLUS
+        );
+        assert_eq!(
+            from_content(b"#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error\n"),
+            Format::NDI
+        );
+        assert_eq!(
+            from_content(b"\xEF\xBB\xBFFormat Version,1.23,Take Name,t1\n"),
+            Format::MOTIVE
+        );
+        assert_eq!(
+            from_content(b"%time,field.header.seq,field.header.stamp,field.header.frame_id,field.pose.position.x\n"),
+            Format::ROS
+        );
+        assert_eq!(
+            from_content(b"\n{\"t\": [1,2,3], \"q\": [1,0,0,0]}\n"),
+            Format::JSONL
+        );
+        assert_eq!(from_content(b"time,x,y,z,qw,qx,qy,qz\n"), Format::TABLE);
+        assert_eq!(from_content(b"# x y z\n1 2 3\n"), Format::TABLE);
+        assert_eq!(from_name("rec.igs.nrrd"), Format::PLUS);
+        assert_eq!(from_name("poses.ndjson"), Format::JSONL);
+        assert_eq!(from_name("-"), Format::TABLE);
+        let dir = Probe {
+            name: "poses/".into(),
+            is_dir: true,
+            first_line: b"",
+        };
+        assert_eq!(recognise(&dir), Some(Format::MATRIX_DIR));
+    }
+
+    #[test]
+    fn names_and_aliases_parse_in_any_case() {
+        for &f in Format::ALL {
+            assert_eq!(f.to_string().parse::<Format>().unwrap(), f);
+            for a in f.aliases() {
+                assert_eq!(a.to_ascii_uppercase().parse::<Format>().unwrap(), f);
+            }
+        }
+        assert_eq!("PLUS".parse::<Format>().unwrap(), Format::PLUS);
+        let e = "xls".parse::<Format>().unwrap_err();
+        assert_eq!(e.given, "xls");
+        let shown = e.to_string();
+        assert!(
+            shown.contains("matrix-dir") && shown.contains("jsonl"),
+            "{shown}"
+        );
+    }
+
+    /// Names and aliases are unique across the registry.
+    #[test]
+    fn no_name_is_taken_twice() {
+        let mut all: Vec<&str> = Format::ALL
+            .iter()
+            .flat_map(|f| std::iter::once(f.name()).chain(f.aliases().iter().copied()))
+            .collect();
+        let n = all.len();
+        all.sort_unstable();
+        all.dedup();
+        assert_eq!(all.len(), n);
+    }
+}
