@@ -2,7 +2,7 @@
 //! (the `pivotcal simulate` layout and digits, ~90 MB): one pass with `records()` and one with
 //! `chunks(2)` on two threads. Throughput is reported in records per second.
 //!
-//! `CARGO_TARGET_DIR=/work/main/target-io cargo bench -p pivotcal-io --bench read`
+//! `cargo bench -p pivotcal-io --bench read`
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use pivotcal_io::{ReadOptions, Recording};

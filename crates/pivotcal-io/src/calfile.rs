@@ -1,8 +1,8 @@
-//! The calibration result as JSON: the CONVENTIONS.md schema, written by
-//! `pivotcal calibrate --json` / `--out cal.json` and read back by `pivotcal digitize`.
+//! The calibration result as JSON, written by `pivotcal calibrate --json` / `--out
+//! cal.json` and read back by `pivotcal digitize`.
 //!
-//! The keys of CONVENTIONS.md are always present; the extra keys below them describe the
-//! uncertainty and the motion in more detail. Readers ignore keys they do not know, so
+//! The keys from `tip` to `frame` are the project's fixed schema and always present; the
+//! extra keys below them describe the uncertainty and the motion in more detail. Readers ignore keys they do not know, so
 //! files written by later versions still load.
 
 use serde::{Deserialize, Serialize};

@@ -2,9 +2,9 @@
 //! elements, time and status, and the grouping of prefixed names (`stylus_x`,
 //! `ref_qw`) into tools.
 //!
-//! Quaternion order is always taken from names (CONVENTIONS.md), never from position.
+//! Quaternion order is always taken from names, never from position.
 
-use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
+use crate::tools::{Candidate, NoMatch, ToolName, Tools};
 use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
@@ -217,6 +217,8 @@ impl Group {
 pub(crate) struct Header {
     pub groups: BTreeMap<String, Group>,
     pub names: Vec<String>,
+    /// The line of the file that holds it, where it is read from one.
+    pub line: Option<usize>,
 }
 
 impl Header {
@@ -257,24 +259,6 @@ impl Header {
             .collect()
     }
 
-    /// The tools as candidates to choose from: unprefixed columns first, then prefixes.
-    pub(crate) fn candidates(&self) -> Vec<Candidate> {
-        self.tools()
-            .into_iter()
-            .map(|p| {
-                let (rank, detail) = if p.is_empty() {
-                    (0, Some("unprefixed x,y,z,...".to_string()))
-                } else {
-                    (1, None)
-                };
-                Candidate {
-                    tool: ToolName::new(p, detail),
-                    rank,
-                }
-            })
-            .collect()
-    }
-
     /// Why the header names no complete pose, when it names none.
     pub(crate) fn no_pose(&self) -> Option<String> {
         if !self.tools().is_empty() {
@@ -288,20 +272,6 @@ impl Header {
             "the header does not name a pose: {why}. Expected x,y,z with qw,qx,qy,qz (any order; aliases tx, pos_x, q0...), or matrix columns m00..m23 / m00..m33. Header: {}",
             self.names.join(", ")
         ))
-    }
-
-    /// The index in [`Self::tools`] of a prefix given by the caller (any case, with or
-    /// without its separator: `Stylus`, `stylus_`).
-    fn find(&self, tools: &[String], name: &str) -> Result<usize, NoMatch> {
-        let want = name.to_ascii_lowercase();
-        let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
-        if let Some(i) = tools.iter().position(|t| t.as_str() == want) {
-            return Ok(i);
-        }
-        match self.groups.get(want) {
-            Some(g) => Err(NoMatch::Incomplete(g.pose().err().unwrap_or_default())),
-            None => Err(NoMatch::Absent),
-        }
     }
 
     fn group_cols(&self, prefix: &str) -> GroupCols {
@@ -334,15 +304,52 @@ impl Header {
     /// reference's columns. The header must name a pose ([`Self::no_pose`]).
     pub(crate) fn pick(
         &self,
-        at: Place<'_>,
+        file: &str,
         opts: &ReadOptions,
     ) -> Result<(String, GroupCols, Option<GroupCols>), ReadError> {
         let tools = self.tools();
-        let choice = choose(at, &self.candidates(), opts, |name| self.find(&tools, name))?;
+        let choice = self.choose(file, opts)?;
         let tool = tools[choice.tool].clone();
         let tool_cols = self.group_cols(&tool);
         let ref_cols = choice.reference.map(|r| self.group_cols(&tools[r]));
         Ok((tool, tool_cols, ref_cols))
+    }
+}
+
+impl Tools for Header {
+    /// Unprefixed columns first, then prefixes.
+    fn candidates(&self) -> Vec<Candidate> {
+        self.tools()
+            .into_iter()
+            .map(|p| {
+                let (rank, detail) = if p.is_empty() {
+                    (0, Some("unprefixed x,y,z,...".to_string()))
+                } else {
+                    (1, None)
+                };
+                Candidate {
+                    tool: ToolName::new(p, detail),
+                    rank,
+                }
+            })
+            .collect()
+    }
+
+    /// A prefix in any case, with or without its separator (`Stylus`, `stylus_`).
+    fn find(&self, name: &str) -> Result<usize, NoMatch> {
+        let want = name.to_ascii_lowercase();
+        let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
+        if let Some(i) = self.tools().iter().position(|t| t.as_str() == want) {
+            return Ok(i);
+        }
+        match self.groups.get(want) {
+            Some(g) => Err(NoMatch::Incomplete(g.pose().err().unwrap_or_default())),
+            None => Err(NoMatch::Absent),
+        }
+    }
+
+    fn line(&self) -> Option<usize> {
+        self.line
     }
 }
 
@@ -372,11 +379,6 @@ mod tests {
         }
     }
 
-    const AT: Place<'static> = Place {
-        file: "t.csv",
-        line: Some(1),
-    };
-
     #[test]
     fn missing_qw_mentions_euler() {
         let h = Header::parse(&["x", "y", "z", "rot_x", "rot_y", "rot_z"]).unwrap();
@@ -405,11 +407,11 @@ mod tests {
         ])
         .unwrap();
         let names = |tools: &[ToolName]| tools.iter().map(|t| t.name.clone()).collect::<Vec<_>>();
-        match h.pick(AT, &opts(None, None)).unwrap_err() {
+        match h.pick("t.csv", &opts(None, None)).unwrap_err() {
             ReadError::SeveralTools { tools, .. } => assert_eq!(names(&tools), ["ref", "stylus"]),
             e => panic!("{e}"),
         }
-        let (t, cols, r) = h.pick(AT, &opts(Some("Stylus"), None)).unwrap();
+        let (t, cols, r) = h.pick("t.csv", &opts(Some("Stylus"), None)).unwrap();
         assert_eq!(t, "stylus");
         assert_eq!(
             cols.pose,
@@ -419,7 +421,7 @@ mod tests {
             }
         );
         assert!(r.is_none());
-        let (t, _, r) = h.pick(AT, &opts(None, Some("ref"))).unwrap();
+        let (t, _, r) = h.pick("t.csv", &opts(None, Some("ref"))).unwrap();
         assert_eq!(t, "stylus");
         assert_eq!(
             r.unwrap().pose,
@@ -428,7 +430,7 @@ mod tests {
                 q: [11, 12, 13, 14]
             }
         );
-        match h.pick(AT, &opts(Some("probe"), None)).unwrap_err() {
+        match h.pick("t.csv", &opts(Some("probe"), None)).unwrap_err() {
             ReadError::ToolNotFound {
                 wanted, present, ..
             } => assert_eq!(

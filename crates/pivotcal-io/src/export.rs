@@ -28,7 +28,7 @@ use std::str::FromStr;
 /// Output formats for `calibrate --out`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum OutFormat {
-    /// The CONVENTIONS.md JSON object (written by the CLI).
+    /// The calibration JSON object of [`crate::calfile`] (written by the CLI).
     Json,
     /// PLUS device-set XML `Transform` element.
     PlusXml,
@@ -210,23 +210,15 @@ mod tests {
         for f in OutFormat::ALL {
             assert_eq!(f.name().parse::<OutFormat>().unwrap(), f);
         }
-        assert_eq!(
-            OutFormat::from_extension(Path::new("cal.TFM")),
-            Some(OutFormat::ItkTfm)
-        );
-        assert_eq!(
-            OutFormat::from_extension(Path::new("a/b/cal.xml")),
-            Some(OutFormat::PlusXml)
-        );
-        assert_eq!(
-            OutFormat::from_extension(Path::new("cal.txt")),
-            Some(OutFormat::MatrixTxt)
-        );
-        assert_eq!(
-            OutFormat::from_extension(Path::new("cal.json")),
-            Some(OutFormat::Json)
-        );
-        assert_eq!(OutFormat::from_extension(Path::new("cal")), None);
+        for (path, want) in [
+            ("cal.TFM", Some(OutFormat::ItkTfm)),
+            ("a/b/cal.xml", Some(OutFormat::PlusXml)),
+            ("cal.txt", Some(OutFormat::MatrixTxt)),
+            ("cal.json", Some(OutFormat::Json)),
+            ("cal", None),
+        ] {
+            assert_eq!(OutFormat::from_extension(Path::new(path)), want, "{path}");
+        }
         assert!("pdf".parse::<OutFormat>().unwrap_err().contains("plus-xml"));
     }
 

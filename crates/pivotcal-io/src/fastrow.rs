@@ -137,7 +137,7 @@ fn number(line: &[u8], mut i: usize, d: u8) -> Option<(f64, usize)> {
 /// possible (one 64-bit load, a digit test, three multiplies), since tracker output is
 /// mostly long fractions.
 #[inline(always)]
-fn digits(line: &[u8], mut i: usize, m: &mut u64) -> usize {
+pub(crate) fn digits(line: &[u8], mut i: usize, m: &mut u64) -> usize {
     let n = line.len();
     while i + 8 <= n {
         let mut chunk = [0u8; 8];
@@ -198,6 +198,7 @@ const POW10_U64: [u64; 9] = [
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::tests::random_decimals;
 
     #[test]
     fn columns_numbers_and_text() {
@@ -247,17 +248,7 @@ mod tests {
         let plan = FastRow::new(b',', &[0, 1], &[]);
         let mut v = [0.0; 2];
         let mut r = [(0, 0); 2];
-        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
-        for _ in 0..100_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let digits = (x % 17) as usize + 1;
-            let point = (x >> 8) as usize % (digits + 1);
-            let mantissa = format!("{:017}", (x >> 5) % 100_000_000_000_000_000);
-            let mant = &mantissa[mantissa.len() - digits..];
-            let sign = if x & 1 == 1 { "-" } else { "" };
-            let text = format!("{sign}{}.{}", &mant[..point], &mant[point..]);
+        for text in random_decimals(100_000, 17) {
             let line = format!("{text}, {text} ");
             assert!(
                 plan.parse(line.as_bytes(), &mut v, &mut r).is_some(),

@@ -10,21 +10,26 @@
 //!
 //! 1. Write one module, `src/myformat.rs`, with a unit struct that implements
 //!    [`PoseFormat`]:
-//!    - `name` (the `--format` value), `aliases`, a one-line `description`;
-//!    - `detect`: look at the [`Probe`] (the path and the first bytes and line) and say
-//!      how sure you are, by content or by extension;
-//!    - `open`: read the header, choose the tool with [`crate::tools::choose`] where the
-//!      file holds several, and return an [`Opened`] whose plan yields the records: for
-//!      one record per line, implement [`crate::lines::RowParser`] for a layout and use
+//!    - `name` (the value that selects it, the CLI's `--format`), `aliases`, and a
+//!      one-line `description` (the CLI's `--help` shows it);
+//!    - `detect`: look at the [`Probe`] (the path as given and the first line) and say
+//!      how sure you are: [`Confidence::Content`] or [`Confidence::Extension`];
+//!    - `open`: read the header (with [`crate::lines::FileLines`]), and return an
+//!      [`Opened`] whose plan yields the records: for one record per line, implement
+//!      [`crate::lines::RowParser`] for a layout and use
 //!      [`crate::lines::LinePlan::boxed`]; otherwise implement [`Plan`];
-//!    - `tools`, and `reads_reference`, where the file holds several tools;
-//!    - a constant `impl Format { pub const MYFORMAT: Format = Format(&MyFormat); }`.
-//! 2. Add `mod myformat;` in `lib.rs` and `Format::MYFORMAT` to [`Format::ALL`] below,
-//!    where `--help` should list it. Detection, `--format` parsing and the CLI's help
-//!    text follow from the list.
+//!    - where a file holds several tools: implement [`crate::tools::Tools`] for the
+//!      header (the tools and how a name matches one), call its `choose` in `open`,
+//!      return its `names` from `tools`, and say `reads_reference` if a second tool
+//!      can be read from the same row as a reference.
+//! 2. Register it: `mod myformat;` in `lib.rs`, and in the registry below a constant
+//!    `pub const MYFORMAT: Format = Format(&crate::myformat::MyFormat);` listed in
+//!    [`Format::ALL`] where `--help` should show it. Detection, parsing a format's name
+//!    and the CLI's `--format` values and help follow from the list.
 //!
-//! Errors are [`ReadError`]s: header problems through [`ReadError::header`], row
-//! problems as a [`crate::error::Problem`] that the line reader places.
+//! Errors are [`ReadError`]s: header problems through `ReadError::header` (or a variant
+//! with the problem's data), row problems as a [`crate::error::Problem`] that the line
+//! reader turns into the error of its file and line.
 
 use crate::{ReadError, ReadOptions, RecordIter, ToolName};
 use std::fmt;
@@ -37,7 +42,29 @@ use std::str::FromStr;
 #[derive(Clone, Copy)]
 pub struct Format(pub(crate) &'static dyn PoseFormat);
 
+/// The registry: one constant per format, and their list.
 impl Format {
+    /// Delimited text table with a header (or headerless 12/16-number matrix rows).
+    pub const TABLE: Format = Format(&crate::table::Table);
+
+    /// A directory of text files, one 4x4 matrix each (scikit-surgery, NifTK).
+    pub const MATRIX_DIR: Format = Format(&crate::matrix_dir::MatrixDir);
+
+    /// PLUS / IGSIO sequence metafile (`.mha`, `.igs.mha`, `.seq.mha`, `.mhd`, `.igs.nrrd`).
+    pub const PLUS: Format = Format(&crate::plus::Plus);
+
+    /// NDI Combined API / NDI Track CSV export.
+    pub const NDI: Format = Format(&crate::ndi::Ndi);
+
+    /// OptiTrack Motive CSV export.
+    pub const MOTIVE: Format = Format(&crate::motive::Motive);
+
+    /// ROS `rostopic echo -p` CSV of `PoseStamped` or `TransformStamped`.
+    pub const ROS: Format = Format(&crate::ros::Ros);
+
+    /// JSON Lines, one pose object per line.
+    pub const JSONL: Format = Format(&crate::jsonl::Jsonl);
+
     /// Every format, in the order `--help` lists them. Detection asks them in this order
     /// too, so that where two recognise a file as surely, the first wins.
     pub const ALL: &'static [Format] = &[

@@ -5,7 +5,7 @@
 use crate::error::Problem;
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{trim, FileLines, LinePlan, Row, RowParser, Span};
-use crate::{Format, ReadError, ReadOptions};
+use crate::{ReadError, ReadOptions};
 use pivotcal_core::Pose;
 use pivotcal_core::SkipReason;
 use serde::Deserialize;
@@ -106,11 +106,6 @@ impl RowParser for JsonlLayout {
 
 /// JSON Lines files.
 pub(crate) struct Jsonl;
-
-impl Format {
-    /// JSON Lines, one pose object per line.
-    pub const JSONL: Format = Format(&Jsonl);
-}
 
 impl PoseFormat for Jsonl {
     fn name(&self) -> &'static str {

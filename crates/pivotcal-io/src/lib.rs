@@ -32,7 +32,7 @@
 //! [`ReadError::SeveralTools`] lists them), and [`ReadOptions::reference`] reads a second
 //! one from the same frame, so that the caller can calibrate in the reference's frame
 //! ([`PoseRecord::relative`]). Each format is one module behind one trait, listed in one
-//! registry; the `format` module's documentation says how to add one.
+//! registry; `src/format.rs` says how to add one.
 //!
 //! The [`export`] module writes the calibrated tip for PLUS, 3D Slicer (ITK `.tfm`)
 //! and NifTK / scikit-surgery (4x4 text); [`calfile`] is the calibration's JSON file.

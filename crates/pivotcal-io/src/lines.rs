@@ -7,6 +7,7 @@
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
 use crate::error::Problem;
+use crate::fastrow::digits;
 use crate::format::{Plan, Source};
 use crate::{PoseRecord, ReadError, RecordIter};
 use pivotcal_core::SkipReason;
@@ -503,28 +504,12 @@ fn parse_plain_decimal(s: &[u8]) -> Option<f64> {
     };
     let n = d.len();
     let mut mantissa: u64 = 0;
-    let mut i = 0;
-    while i < n {
-        let c = d[i].wrapping_sub(b'0');
-        if c > 9 {
-            break;
-        }
-        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(c));
-        i += 1;
-    }
-    let int_digits = i;
+    let int_digits = digits(d, 0, &mut mantissa);
+    let mut i = int_digits;
     let mut frac = 0;
     if i < n && d[i] == b'.' {
-        i += 1;
-        let start = i;
-        while i < n {
-            let c = d[i].wrapping_sub(b'0');
-            if c > 9 {
-                break;
-            }
-            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(c));
-            i += 1;
-        }
+        let start = i + 1;
+        i = digits(d, start, &mut mantissa);
         frac = i - start;
     }
     // More than 15 digits may have wrapped and may not be exact: general parser.
@@ -632,55 +617,42 @@ mod tests {
 #[cfg(test)]
 mod fast_path_tests {
     use super::parse_f64;
+    use crate::tests::random_decimals;
 
-    /// The fast path must give exactly the bits of the standard parser.
+    /// The fast path gives exactly the bits of the standard parser (the reader must
+    /// reproduce published results from the same digits), and the syntax at the edges.
     #[test]
-    fn plain_decimals_match_std_bit_for_bit() {
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-        for _ in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let digits = (x % 15) as usize + 1;
-            let dot = (x >> 8) as usize % (digits + 1);
-            let mut s = String::new();
-            if x & 1 == 1 {
-                s.push('-');
-            }
-            let mut y = x >> 16;
-            for i in 0..digits {
-                if i == dot {
-                    s.push('.');
-                }
-                s.push(char::from(b'0' + (y % 10) as u8));
-                y /= 10;
-                if y == 0 {
-                    y = x.rotate_left(i as u32 + 7);
-                }
-            }
+    fn decimals_match_std_bit_for_bit() {
+        for s in random_decimals(200_000, 18) {
             let want: f64 = s.parse().unwrap();
-            let got = parse_f64(s.as_bytes()).unwrap();
-            assert_eq!(got.to_bits(), want.to_bits(), "{s}");
+            assert_eq!(
+                parse_f64(s.as_bytes()).map(f64::to_bits),
+                Some(want.to_bits()),
+                "{s}"
+            );
         }
         for s in [
             "0",
             "-0",
             "1.",
             ".5",
+            "-.5",
             "+2.5",
             "1.149e-001",
             "123456789012345678",
+            "12345678.123456789012",
             "0.1000000000000000055511151231257827",
         ] {
             let want: f64 = s.parse().unwrap();
             assert_eq!(
-                parse_f64(s.as_bytes()).unwrap().to_bits(),
-                want.to_bits(),
+                parse_f64(s.as_bytes()).map(f64::to_bits),
+                Some(want.to_bits()),
                 "{s}"
             );
         }
-        assert_eq!(parse_f64(b"."), None);
-        assert_eq!(parse_f64(b"1.2.3"), None);
-        assert_eq!(parse_f64(b"-"), None);
+        assert_eq!(parse_f64(b"nan").map(f64::is_nan), Some(true));
+        for bad in [&b"."[..], b"1.2.3", b"-", b""] {
+            assert_eq!(parse_f64(bad), None);
+        }
     }
 }

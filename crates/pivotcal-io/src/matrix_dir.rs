@@ -59,11 +59,6 @@ fn join(display: &str, name: &str) -> String {
 /// Directories of matrix files.
 pub(crate) struct MatrixDir;
 
-impl Format {
-    /// A directory of text files, one 4x4 matrix each (scikit-surgery, NifTK).
-    pub const MATRIX_DIR: Format = Format(&MatrixDir);
-}
-
 impl PoseFormat for MatrixDir {
     fn name(&self) -> &'static str {
         "matrix-dir"

@@ -19,8 +19,8 @@ use crate::columns::{GroupCols, PoseCols};
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{trim, FileLines, LinePlan, Span};
 use crate::table::{cells, Delim, RowLayout, TimeCol};
-use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
-use crate::{Format, ReadError, ReadOptions};
+use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
 /// Header rows are few; a file without the `Frame,Time` row within this many lines is
@@ -141,24 +141,6 @@ impl Head {
         })
     }
 
-    fn candidates(&self) -> Vec<Candidate> {
-        self.bodies
-            .keys()
-            .map(|name| Candidate {
-                tool: ToolName::new(name.clone(), None),
-                rank: 0,
-            })
-            .collect()
-    }
-
-    /// A rigid body by name, any case.
-    fn find(&self, want: &str) -> Result<usize, NoMatch> {
-        self.bodies
-            .keys()
-            .position(|n| n.eq_ignore_ascii_case(want))
-            .ok_or(NoMatch::Absent)
-    }
-
     /// Column names for messages: `Stylus Rotation Y`.
     fn column_names(&self) -> Vec<String> {
         self.axes
@@ -172,6 +154,24 @@ impl Head {
                 _ => a.clone(),
             })
             .collect()
+    }
+}
+
+impl Tools for Head {
+    fn candidates(&self) -> Vec<Candidate> {
+        Candidate::equal(self.bodies.keys())
+    }
+
+    /// A rigid body by name, any case.
+    fn find(&self, want: &str) -> Result<usize, NoMatch> {
+        self.bodies
+            .keys()
+            .position(|n| n.eq_ignore_ascii_case(want))
+            .ok_or(NoMatch::Absent)
+    }
+
+    fn line(&self) -> Option<usize> {
+        Some(self.line)
     }
 }
 
@@ -229,11 +229,6 @@ fn bodies(
 /// OptiTrack Motive CSV exports.
 pub(crate) struct Motive;
 
-impl Format {
-    /// OptiTrack Motive CSV export.
-    pub const MOTIVE: Format = Format(&Motive);
-}
-
 impl PoseFormat for Motive {
     fn name(&self) -> &'static str {
         "motive"
@@ -258,19 +253,14 @@ impl PoseFormat for Motive {
     }
 
     fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        let head = Head::read(src)?;
-        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+        Ok(Head::read(src)?.names())
     }
 
     /// Reads the header rows, chooses the rigid body (and reference), and lays out the
     /// row reader.
     fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
         let head = Head::read(src)?;
-        let at = Place {
-            file: src.file,
-            line: Some(head.line),
-        };
-        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let choice = head.choose(src.file, opts)?;
         let names: Vec<&String> = head.bodies.keys().collect();
         let tool = names[choice.tool].clone();
         let reference = choice.reference.map(|r| names[r].clone());

@@ -15,7 +15,7 @@ use crate::error::Problem;
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{show, trim, FileLines, LinePlan, Row, RowParser, Span};
 use crate::table::{split, status_ok, Delim};
-use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
+use crate::tools::{Candidate, NoMatch, ToolName, Tools};
 use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
@@ -260,7 +260,9 @@ impl Head {
             ),
         })
     }
+}
 
+impl Tools for Head {
     /// The tools by port handle, with their tool info.
     fn candidates(&self) -> Vec<Candidate> {
         self.tools
@@ -299,15 +301,14 @@ impl Head {
             })
             .ok_or(NoMatch::Absent)
     }
+
+    fn line(&self) -> Option<usize> {
+        Some(self.span.first_line)
+    }
 }
 
 /// NDI CSV exports.
 pub(crate) struct Ndi;
-
-impl Format {
-    /// NDI Combined API / NDI Track CSV export.
-    pub const NDI: Format = Format(&Ndi);
-}
 
 impl PoseFormat for Ndi {
     fn name(&self) -> &'static str {
@@ -330,19 +331,14 @@ impl PoseFormat for Ndi {
     }
 
     fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        let head = Head::read(src)?;
-        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+        Ok(Head::read(src)?.names())
     }
 
     /// Reads the header and the first row (to learn the tools present), and chooses the
     /// tool (and reference).
     fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
         let head = Head::read(src)?;
-        let at = Place {
-            file: src.file,
-            line: Some(head.span.first_line),
-        };
-        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let choice = head.choose(src.file, opts)?;
         let (tool, info) = head.tools[choice.tool].clone();
         let reference = choice.reference.map(|r| head.tools[r].0.clone());
         let mut description = format!("NDI CSV, tool Port:{tool}");

@@ -16,8 +16,8 @@
 use crate::error::Problem;
 use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::lines::{show, trim, FileLines, LineReader};
-use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
-use crate::{Format, PoseRecord, ReadError, ReadOptions, RecordIter};
+use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
 
@@ -401,7 +401,9 @@ impl Head {
         names.sort();
         Ok(Head { nrrd, names })
     }
+}
 
+impl Tools for Head {
     /// The transforms as tools: `StylusToTracker` is the tool `Stylus`, and is chosen
     /// by default over a transform to another frame.
     fn candidates(&self) -> Vec<Candidate> {
@@ -436,15 +438,14 @@ impl Head {
             })
             .ok_or(NoMatch::Absent)
     }
+
+    fn line(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// PLUS / IGSIO sequence files.
 pub(crate) struct Plus;
-
-impl Format {
-    /// PLUS / IGSIO sequence metafile (`.mha`, `.igs.mha`, `.seq.mha`, `.mhd`, `.igs.nrrd`).
-    pub const PLUS: Format = Format(&Plus);
-}
 
 impl PoseFormat for Plus {
     fn name(&self) -> &'static str {
@@ -478,19 +479,14 @@ impl PoseFormat for Plus {
     }
 
     fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        let head = Head::read(src)?;
-        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+        Ok(Head::read(src)?.names())
     }
 
     /// Reads the header up to the end of the first frame to learn the transforms
     /// present, then chooses the tool (and reference).
     fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
         let head = Head::read(src)?;
-        let at = Place {
-            file: src.file,
-            line: None,
-        };
-        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let choice = head.choose(src.file, opts)?;
         let tool = head.names[choice.tool].clone();
         let reference = choice.reference.map(|r| head.names[r].clone());
         if let Some(r) = &reference {

@@ -8,7 +8,7 @@ use crate::columns::{GroupCols, PoseCols};
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{trim, FileLines, LinePlan, Span};
 use crate::table::{cells, Delim, RowLayout, TimeCol};
-use crate::tools::{choose, Candidate, NoMatch, Place, ToolName};
+use crate::tools::{Candidate, NoMatch, ToolName, Tools};
 use crate::{Format, ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
@@ -56,15 +56,11 @@ impl Head {
             groups,
         })
     }
+}
 
+impl Tools for Head {
     fn candidates(&self) -> Vec<Candidate> {
-        self.groups
-            .keys()
-            .map(|prefix| Candidate {
-                tool: ToolName::new(prefix.clone(), None),
-                rank: 0,
-            })
-            .collect()
+        Candidate::equal(self.groups.keys())
     }
 
     /// A pose by its field prefix, or a part of it.
@@ -73,6 +69,10 @@ impl Head {
             .keys()
             .position(|n| n == want || n.contains(want))
             .ok_or(NoMatch::Absent)
+    }
+
+    fn line(&self) -> Option<usize> {
+        Some(self.line)
     }
 }
 
@@ -113,11 +113,6 @@ fn pose_groups(header: &[String]) -> BTreeMap<String, GroupCols> {
 /// ROS `rostopic echo -p` CSV files.
 pub(crate) struct Ros;
 
-impl Format {
-    /// ROS `rostopic echo -p` CSV of `PoseStamped` or `TransformStamped`.
-    pub const ROS: Format = Format(&Ros);
-}
-
 impl PoseFormat for Ros {
     fn name(&self) -> &'static str {
         "ros"
@@ -137,18 +132,13 @@ impl PoseFormat for Ros {
     }
 
     fn tools(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        let head = Head::read(src)?;
-        Ok(head.candidates().into_iter().map(|c| c.tool).collect())
+        Ok(Head::read(src)?.names())
     }
 
     /// Reads the header line and chooses the pose.
     fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
         let head = Head::read(src)?;
-        let at = Place {
-            file: src.file,
-            line: Some(head.line),
-        };
-        let choice = choose(at, &head.candidates(), opts, |w| head.find(w))?;
+        let choice = head.choose(src.file, opts)?;
         let names: Vec<&String> = head.groups.keys().collect();
         let tool = names[choice.tool].clone();
         let span = Span {

@@ -9,7 +9,7 @@ use crate::error::Problem;
 use crate::fastrow::FastRow;
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{parse_f64, show, trim, FileLines, LinePlan, Row, RowParser, Span};
-use crate::tools::Place;
+use crate::tools::Tools;
 use crate::{Format, ReadError, ReadOptions, ToolName};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, PoseError, Tracker};
@@ -585,9 +585,8 @@ fn headerless_names(first: &FirstLine, n: usize, file: &str) -> Result<Vec<Strin
 /// What a table's first lines say.
 struct Head {
     delim: Delim,
+    /// The header (with its line, where the file has one and it is used).
     header: Header,
-    /// The header line, where the file has one and it is used.
-    line: Option<usize>,
     /// The data.
     span: Span,
 }
@@ -624,14 +623,14 @@ impl Head {
             },
             None => ReadError::header(file, line, problem),
         };
-        let header = Header::parse(&cells).map_err(header_error)?;
+        let mut header = Header::parse(&cells).map_err(header_error)?;
         if let Some(problem) = header.no_pose() {
             return Err(header_error(problem));
         }
+        header.line = line;
         Ok(Head {
             delim,
             header,
-            line,
             span,
         })
     }
@@ -639,11 +638,6 @@ impl Head {
 
 /// Delimited text tables.
 pub(crate) struct Table;
-
-impl Format {
-    /// Delimited text table with a header (or headerless 12/16-number matrix rows).
-    pub const TABLE: Format = Format(&Table);
-}
 
 impl PoseFormat for Table {
     fn name(&self) -> &'static str {
@@ -672,27 +666,16 @@ impl PoseFormat for Table {
     }
 
     fn tools(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        let head = Head::read(src, opts)?;
-        Ok(head
-            .header
-            .candidates()
-            .into_iter()
-            .map(|c| c.tool)
-            .collect())
+        Ok(Head::read(src, opts)?.header.names())
     }
 
     fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
         let Head {
             delim,
             header,
-            line,
             span,
         } = Head::read(src, opts)?;
-        let at = Place {
-            file: src.file,
-            line,
-        };
-        let (tool, tool_cols, ref_cols) = header.pick(at, opts)?;
+        let (tool, tool_cols, ref_cols) = header.pick(src.file, opts)?;
         let time = header.time(&tool).map(|index| TimeCol {
             index,
             fallback: None,
@@ -711,7 +694,7 @@ impl PoseFormat for Table {
         if let Some(r) = &opts.reference {
             description.push_str(&format!(", reference \"{r}\""));
         }
-        if line.is_none() && opts.columns.is_none() {
+        if header.line.is_none() && opts.columns.is_none() {
             description.push_str(", no header");
         }
         let tool_label = match opts.reference {

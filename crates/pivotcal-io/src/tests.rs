@@ -40,9 +40,55 @@ pub(crate) fn all(rec: &Recording) -> Result<Vec<PoseRecord>, ReadError> {
     rec.records().unwrap().collect()
 }
 
-/// The names of tools in an error, for comparing.
+/// The names of tools, for comparing.
 pub(crate) fn tool_names(tools: &[ToolName]) -> Vec<&str> {
     tools.iter().map(|t| t.name.as_str()).collect()
+}
+
+/// The names of the tools a [`ReadError::SeveralTools`] offers.
+pub(crate) fn several(e: ReadError) -> Vec<String> {
+    match e {
+        ReadError::SeveralTools { tools, .. } => tools.into_iter().map(|t| t.name).collect(),
+        e => panic!("not SeveralTools: {e:?}"),
+    }
+}
+
+/// Role, name asked for, and names present of a [`ReadError::ToolNotFound`].
+pub(crate) fn not_found(e: ReadError) -> (ToolRole, String, Vec<String>) {
+    match e {
+        ReadError::ToolNotFound {
+            role,
+            wanted,
+            present,
+            ..
+        } => (role, wanted, present.into_iter().map(|t| t.name).collect()),
+        e => panic!("not ToolNotFound: {e:?}"),
+    }
+}
+
+/// The identity rotation, row-major.
+pub(crate) const I3: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+
+/// Decimals as trackers write them, for bit-exact parser tests: a sign or none, 1 to
+/// `max_digits` (at most 18) digits, a point anywhere among them or none; from a fixed
+/// xorshift seed, so failures repeat.
+pub(crate) fn random_decimals(count: usize, max_digits: u64) -> impl Iterator<Item = String> {
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    (0..count).map(move |_| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let digits = (x % max_digits) as usize + 1;
+        let point = (x >> 8) as usize % (digits + 2);
+        let mantissa = format!("{:018}", (x >> 5) % 1_000_000_000_000_000_000);
+        let mant = &mantissa[mantissa.len() - digits..];
+        let sign = if x & 1 == 1 { "-" } else { "" };
+        if point <= digits {
+            format!("{sign}{}.{}", &mant[..point], &mant[point..])
+        } else {
+            format!("{sign}{mant}")
+        }
+    })
 }
 
 pub(crate) fn assert_pose(r: &PoseRecord, rot: [f64; 9], t: [f64; 3]) {
@@ -50,26 +96,33 @@ pub(crate) fn assert_pose(r: &PoseRecord, rot: [f64; 9], t: [f64; 3]) {
         .pose
         .as_ref()
         .unwrap_or_else(|s| panic!("line {} skipped: {}", r.line, s));
-    let m = p.to_row_major_4x4();
+    assert_matrix(&p.to_row_major_4x4(), rot, t, &format!("line {}", r.line));
+}
+
+/// A row-major 4x4 matrix has rotation `rot` (to 1e-9) and translation `t` (to 1e-12,
+/// relative to values above 1).
+pub(crate) fn assert_matrix(m: &[f64; 16], rot: [f64; 9], t: [f64; 3], what: &str) {
     let got_r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
-    for k in 0..9 {
-        assert!(
-            (got_r[k] - rot[k]).abs() < 1e-9,
-            "line {}: rotation {:?} != {:?}",
-            r.line,
-            got_r,
-            rot
-        );
-    }
     let got_t = [m[3], m[7], m[11]];
-    for k in 0..3 {
-        assert!(
-            (got_t[k] - t[k]).abs() < 1e-12,
-            "line {}: translation {:?} != {:?}",
-            r.line,
-            got_t,
-            t
-        );
+    let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * b.abs().max(1.0);
+    assert!(
+        got_r.iter().zip(rot).all(|(&a, b)| close(a, b, 1e-9)),
+        "{what}: rotation {got_r:?} != {rot:?}"
+    );
+    assert!(
+        got_t
+            .iter()
+            .zip(t)
+            .all(|(&a, b)| (a - b).abs() < 1e-12 || close(a, b, 1e-12)),
+        "{what}: translation {got_t:?} != {t:?}"
+    );
+}
+
+/// Why a record is skipped, in words.
+pub(crate) fn skip(r: &PoseRecord) -> String {
+    match &r.pose {
+        Err(s) => s.to_string(),
+        Ok(_) => panic!("line {} is not skipped", r.line),
     }
 }
 
@@ -128,29 +181,17 @@ fn real_file_quirks_all_read() {
     assert_eq!(r[0].line, 5);
     assert_eq!(r[1].line, 7);
     assert_pose(&r[0], RX180, [10.0, 2.0, 0.3]);
-    assert_pose(
-        &r[1],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [0.1149, 0.0, 0.0],
-    );
+    assert_pose(&r[1], I3, [0.1149, 0.0, 0.0]);
 
     let text = "x;y;z;qw;qx;qy;qz;\n1,5;2;3;1;0;0;0;\n";
     let f = fixture("semi.csv", text.as_bytes());
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(
-        &r[0],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [1.5, 2.0, 3.0],
-    );
+    assert_pose(&r[0], I3, [1.5, 2.0, 3.0]);
 
     let text = "x, y, z, qw, qx, qy, qz,\n 1, 2, 3, 1, 0, 0, 0,\n";
     let f = fixture("trailing.csv", text.as_bytes());
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(
-        &r[0],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [1.0, 2.0, 3.0],
-    );
+    assert_pose(&r[0], I3, [1.0, 2.0, 3.0]);
 }
 
 #[test]
@@ -230,11 +271,7 @@ fn columns_replace_a_header_line() {
     let r = all(&open(&f, &cols("x,y,z,qx,qy,qz,qw")).unwrap()).unwrap();
     assert_eq!(r.len(), 1);
     assert_eq!(r[0].line, 2);
-    assert_pose(
-        &r[0],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [1.0, 2.0, 3.0],
-    );
+    assert_pose(&r[0], I3, [1.0, 2.0, 3.0]);
 }
 
 #[test]
@@ -258,15 +295,9 @@ fn status_rows_are_skipped_with_the_value() {
     assert_eq!(r.len(), 6);
     let ok: Vec<bool> = r.iter().map(|r| r.pose.is_ok()).collect();
     assert_eq!(ok, [true, false, true, false, true, false]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "status \"MISSING\""
-    );
-    assert_eq!(r[3].pose.as_ref().unwrap_err().to_string(), "status \"0\"");
-    assert_eq!(
-        r[5].pose.as_ref().unwrap_err().to_string(),
-        "occluded (empty cells)"
-    );
+    assert_eq!(skip(&r[1]), "status \"MISSING\"");
+    assert_eq!(skip(&r[3]), "status \"0\"");
+    assert_eq!(skip(&r[5]), "occluded (empty cells)");
     assert_eq!(
         r.iter().map(|r| r.index).collect::<Vec<_>>(),
         [0, 1, 2, 3, 4, 5]
@@ -460,45 +491,4 @@ fn errors_in_later_chunks_name_the_absolute_line() {
     assert_eq!(errors[0], sequential);
     let expect = text.lines().position(|l| l.contains("oops")).unwrap() + 1;
     assert_eq!(errors[0].line(), Some(expect));
-}
-
-/// Number syntax at the edges, and the fast decimal path bit-identical to
-/// `f64::from_str` on random decimals of 1 to 15 digits (the reader must reproduce
-/// published results from the same digits).
-#[test]
-fn number_parsing_matches_std() {
-    use crate::lines::parse_f64;
-    assert_eq!(parse_f64(b"-.5"), Some(-0.5));
-    assert_eq!(parse_f64(b"7."), Some(7.0));
-    assert_eq!(parse_f64(b"."), None);
-    assert_eq!(parse_f64(b"1.2.3"), None);
-    assert_eq!(parse_f64(b"-"), None);
-    assert_eq!(parse_f64(b"nan").map(f64::is_nan), Some(true));
-    assert_eq!(
-        parse_f64(b"12345678.123456789012"),
-        "12345678.123456789012".parse().ok()
-    );
-    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-    for _ in 0..200_000 {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        let digits = (x % 18) as usize + 1;
-        let point = (x >> 8) as usize % (digits + 1);
-        let mut text = String::new();
-        if x & 1 == 1 {
-            text.push('-');
-        }
-        let mantissa = format!("{:018}", (x >> 5) % 1_000_000_000_000_000_000);
-        let mant = &mantissa[mantissa.len() - digits..];
-        text.push_str(&mant[..point]);
-        text.push('.');
-        text.push_str(&mant[point..]);
-        let want: f64 = text.parse().unwrap();
-        assert_eq!(
-            parse_f64(text.as_bytes()).map(f64::to_bits),
-            Some(want.to_bits()),
-            "{text}"
-        );
-    }
 }

@@ -1,12 +1,13 @@
-//! Tests of the tracker and toolkit formats (issue 5) and of reading a reference tool
-//! from the same frames (issue 6). Fixtures copy the layout of real files, quirks
-//! included; poses are hand-written rotations (see `tests.rs`).
+//! Tests of the tracker and toolkit formats and of reading a reference tool from the
+//! same frames. Fixtures copy the layout of real files, quirks included; poses are
+//! hand-written rotations (see `tests.rs`).
 
-use crate::tests::{all, assert_pose, fixture, open, tool_names, RX180, RZ90, S};
+use crate::tests::{
+    all, assert_matrix, assert_pose, fixture, not_found, open, several, skip, tool_names, I3,
+    RX180, RZ90, S,
+};
 use crate::*;
 use pivotcal_core::PoseError;
-
-const I3: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
 
 fn opts() -> ReadOptions {
     ReadOptions::default()
@@ -38,14 +39,7 @@ const REL_T: [f64; 3] = [10.5, 3.0, 500.0];
 
 fn assert_relative(r: &PoseRecord) {
     let rel = r.relative().expect("reference read").expect("both usable");
-    let m = rel.to_row_major_4x4();
-    let got = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
-    for k in 0..9 {
-        assert!((got[k] - REL_R[k]).abs() < 1e-9, "{got:?}");
-    }
-    for (k, &i) in [3, 7, 11].iter().enumerate() {
-        assert!((m[i] - REL_T[k]).abs() < 1e-9, "{m:?}");
-    }
+    assert_matrix(&rel.to_row_major_4x4(), REL_R, REL_T, "relative pose");
 }
 
 // ---------------------------------------------------------------- PLUS
@@ -115,10 +109,7 @@ fn plus_metafile_single_tool_with_statuses() {
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(r[0].time, Some(10.0));
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "StylusToTracker: status \"INVALID\""
-    );
+    assert_eq!(skip(&r[1]), "StylusToTracker: status \"INVALID\"");
     assert_eq!(r[2].index, 2);
     assert_eq!(r[2].time, Some(10.1));
     // The transform line of frame 0: 15 header lines, FrameNumber, then the transform.
@@ -139,24 +130,13 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
         false,
     );
     let f = fixture("pivot.seq.mha", &text);
-    match open(&f, &opts()).unwrap_err() {
-        ReadError::SeveralTools { tools, .. } => {
-            assert_eq!(tool_names(&tools), ["Reference", "Stylus"]);
-        }
-        e => panic!("{e:?}"),
-    }
-    match open(&f, &tool("Probe")).unwrap_err() {
-        ReadError::ToolNotFound {
-            role,
-            wanted,
-            present,
-            ..
-        } => {
-            assert_eq!((role, wanted.as_str()), (ToolRole::Tool, "Probe"));
-            assert_eq!(tool_names(&present), ["Reference", "Stylus"]);
-        }
-        e => panic!("{e:?}"),
-    }
+    assert_eq!(
+        several(open(&f, &opts()).unwrap_err()),
+        ["Reference", "Stylus"]
+    );
+    let (role, wanted, present) = not_found(open(&f, &tool("Probe")).unwrap_err());
+    assert_eq!((role, wanted.as_str()), (ToolRole::Tool, "Probe"));
+    assert_eq!(present, ["Reference", "Stylus"]);
 
     let r = all(&open(&f, &tool("Stylus")).unwrap()).unwrap();
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
@@ -169,14 +149,8 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
     let r = all(&rec).unwrap();
     assert_eq!(r.len(), 3);
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "ReferenceToTracker: status \"MISSING\""
-    );
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "StylusToTracker: status \"MISSING\""
-    );
+    assert_eq!(skip(&r[1]), "ReferenceToTracker: status \"MISSING\"");
+    assert_eq!(skip(&r[2]), "StylusToTracker: status \"MISSING\"");
     assert!(matches!(r[1].reference, Some(Err(_))));
 }
 
@@ -196,10 +170,7 @@ fn plus_nrrd_variant() {
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
     assert_eq!(r.len(), 2);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "StylusToTracker: status \"OUT_OF_VIEW\""
-    );
+    assert_eq!(skip(&r[1]), "StylusToTracker: status \"OUT_OF_VIEW\"");
     assert_eq!(r[1].time, Some(0.6));
 }
 
@@ -300,15 +271,9 @@ fn ndi_two_tools_by_port_or_info() {
             .ends_with("Port:1 (8700340 s/n:3A0C1C00), Port:2 (8700449 s/n:1B2C3D00)"),
         "{e}"
     );
-    match open(&f, &tool("7")).unwrap_err() {
-        ReadError::ToolNotFound {
-            wanted, present, ..
-        } => {
-            assert_eq!(wanted, "7");
-            assert_eq!(tool_names(&present), ["Port:1", "Port:2"]);
-        }
-        e => panic!("{e:?}"),
-    }
+    let (_, wanted, present) = not_found(open(&f, &tool("7")).unwrap_err());
+    assert_eq!(wanted, "7");
+    assert_eq!(present, ["Port:1", "Port:2"]);
 
     let rec = open(&f, &tool("Port:1")).unwrap();
     assert_eq!(rec.info().format, Format::NDI);
@@ -317,10 +282,7 @@ fn ndi_two_tools_by_port_or_info() {
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_pose(&r[1], RZ90, [10.5, -3.0, -1500.0]);
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "status \"Missing\""
-    );
+    assert_eq!(skip(&r[2]), "status \"Missing\"");
     assert_eq!((r[0].line, r[2].line), (2, 4));
 
     let r = all(&open(&f, &tool("8700449")).unwrap()).unwrap();
@@ -331,14 +293,8 @@ fn ndi_two_tools_by_port_or_info() {
 
     let r = all(&open(&f, &with_ref(None, "2")).unwrap()).unwrap();
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "reference: status \"Missing\""
-    );
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "tool: status \"Missing\""
-    );
+    assert_eq!(skip(&r[1]), "reference: status \"Missing\"");
+    assert_eq!(skip(&r[2]), "tool: status \"Missing\"");
 }
 
 #[test]
@@ -410,22 +366,12 @@ fn motive_csv(units: &str, parent: bool) -> String {
 #[test]
 fn motive_rigid_bodies_units_and_occlusion() {
     let f = fixture("Take.csv", motive_csv("Millimeters", true).as_bytes());
-    match open(&f, &opts()).unwrap_err() {
-        ReadError::SeveralTools { tools, line, .. } => {
-            assert_eq!(tool_names(&tools), ["Phantom", "Stylus"]);
-            assert_eq!(line, Some(8));
-        }
-        e => panic!("{e:?}"),
-    }
-    match open(&f, &tool("Wand")).unwrap_err() {
-        ReadError::ToolNotFound {
-            wanted, present, ..
-        } => {
-            assert_eq!(wanted, "Wand");
-            assert_eq!(tool_names(&present), ["Phantom", "Stylus"]);
-        }
-        e => panic!("{e:?}"),
-    }
+    let e = open(&f, &opts()).unwrap_err();
+    assert_eq!(e.line(), Some(8));
+    assert_eq!(several(e), ["Phantom", "Stylus"]);
+    let (_, wanted, present) = not_found(open(&f, &tool("Wand")).unwrap_err());
+    assert_eq!(wanted, "Wand");
+    assert_eq!(present, ["Phantom", "Stylus"]);
 
     let rec = open(&f, &tool("stylus")).unwrap();
     assert_eq!(rec.info().format, Format::MOTIVE);
@@ -435,22 +381,13 @@ fn motive_rigid_bodies_units_and_occlusion() {
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(r[0].line, 9);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "occluded (empty cells)"
-    );
+    assert_eq!(skip(&r[1]), "occluded (empty cells)");
     assert_eq!(r[2].time, Some(0.016667));
 
     let r = all(&open(&f, &with_ref(Some("Stylus"), "Phantom")).unwrap()).unwrap();
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "Stylus: occluded (empty cells)"
-    );
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "Phantom: occluded (empty cells)"
-    );
+    assert_eq!(skip(&r[1]), "Stylus: occluded (empty cells)");
+    assert_eq!(skip(&r[2]), "Phantom: occluded (empty cells)");
 
     // Older export without the Parent row, in metres.
     let f = fixture("Take_m.csv", motive_csv("Meters", false).as_bytes());
@@ -613,22 +550,10 @@ fn table_with_prefixed_reference_columns() {
     let rec = open(&f, &with_ref(None, "ref")).unwrap();
     let r = all(&rec).unwrap();
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "reference: status \"MISSING\""
-    );
-    match open(&f, &with_ref(None, "phantom")).unwrap_err() {
-        ReadError::ToolNotFound {
-            role,
-            wanted,
-            present,
-            ..
-        } => {
-            assert_eq!((role, wanted.as_str()), (ToolRole::Reference, "phantom"));
-            assert_eq!(tool_names(&present), ["ref", "stylus"]);
-        }
-        e => panic!("{e:?}"),
-    }
+    assert_eq!(skip(&r[1]), "reference: status \"MISSING\"");
+    let (role, wanted, present) = not_found(open(&f, &with_ref(None, "phantom")).unwrap_err());
+    assert_eq!((role, wanted.as_str()), (ToolRole::Reference, "phantom"));
+    assert_eq!(present, ["ref", "stylus"]);
 }
 
 #[test]

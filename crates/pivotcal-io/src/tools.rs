@@ -1,7 +1,7 @@
 //! Choosing the tool (and the reference) among those a file holds, the same way for
-//! every format: each format lists what its file holds and how a name given by the
-//! caller matches one of them; [`choose`] applies [`ReadOptions::tool`] and
-//! [`ReadOptions::reference`] and gives the errors.
+//! every format: each format's header implements [`Tools`] (what the file holds and how
+//! a name given by the caller matches one of them), and [`choose`] applies
+//! [`ReadOptions::tool`] and [`ReadOptions::reference`] and gives the errors.
 
 use crate::{ReadError, ReadOptions, ToolRole};
 use std::fmt;
@@ -45,6 +45,19 @@ pub(crate) struct Candidate {
     pub rank: u8,
 }
 
+impl Candidate {
+    /// Candidates of equal rank, without details.
+    pub(crate) fn equal<S: Into<String>>(names: impl IntoIterator<Item = S>) -> Vec<Candidate> {
+        names
+            .into_iter()
+            .map(|n| Candidate {
+                tool: ToolName::new(n, None),
+                rank: 0,
+            })
+            .collect()
+    }
+}
+
 /// How a name given by the caller fails to match a candidate.
 pub(crate) enum NoMatch {
     /// No candidate has the name.
@@ -53,42 +66,60 @@ pub(crate) enum NoMatch {
     Incomplete(String),
 }
 
-/// Where the tools are named: for the errors.
-#[derive(Clone, Copy)]
-pub(crate) struct Place<'a> {
-    pub file: &'a str,
-    pub line: Option<usize>,
-}
-
 /// The chosen tool and reference, as indices into the candidates.
 pub(crate) struct Choice {
     pub tool: usize,
     pub reference: Option<usize>,
 }
 
-/// Chooses the tool and the reference among `candidates`. `find` matches a name given
-/// by the caller (by the format's own rules: case, aliases, port numbers). With no tool
-/// named, the tool is the single candidate of the best rank left once the reference is
-/// taken.
-pub(crate) fn choose(
-    at: Place<'_>,
+/// The tools that a format found in a file's header, and how a name given by the
+/// caller matches one of them (by the format's own rules: case, aliases, port numbers).
+pub(crate) trait Tools {
+    /// The tools, in the order that [`Self::find`] counts them.
+    fn candidates(&self) -> Vec<Candidate>;
+
+    /// The index of the tool that `name` names.
+    fn find(&self, name: &str) -> Result<usize, NoMatch>;
+
+    /// The line that names the tools, for messages, where there is one.
+    fn line(&self) -> Option<usize>;
+
+    /// The tools as the caller names them.
+    fn names(&self) -> Vec<ToolName> {
+        self.candidates().into_iter().map(|c| c.tool).collect()
+    }
+
+    /// Chooses the tool and reference as `opts` asks (see [`choose`]).
+    fn choose(&self, file: &str, opts: &ReadOptions) -> Result<Choice, ReadError> {
+        choose(file, self.line(), &self.candidates(), opts, |n| {
+            self.find(n)
+        })
+    }
+}
+
+/// Chooses the tool and the reference among `candidates`; `find` matches a name given
+/// by the caller. With no tool named, the tool is the single candidate of the best rank
+/// left once the reference is taken. Errors name `file` and `line`.
+fn choose(
+    file: &str,
+    line: Option<usize>,
     candidates: &[Candidate],
     opts: &ReadOptions,
     find: impl Fn(&str) -> Result<usize, NoMatch>,
 ) -> Result<Choice, ReadError> {
-    let file = || at.file.to_string();
+    let file = || file.to_string();
     let lookup = |wanted: &str, role: ToolRole| {
         find(wanted).map_err(|m| match m {
             NoMatch::Absent => ReadError::ToolNotFound {
                 file: file(),
-                line: at.line,
+                line,
                 role,
                 wanted: wanted.to_string(),
                 present: candidates.iter().map(|c| c.tool.clone()).collect(),
             },
             NoMatch::Incomplete(problem) => ReadError::IncompleteTool {
                 file: file(),
-                line: at.line,
+                line,
                 role,
                 wanted: wanted.to_string(),
                 problem,
@@ -116,14 +147,14 @@ pub(crate) fn choose(
                 ([], Some(r)) => {
                     return Err(ReadError::OnlyReference {
                         file: file(),
-                        line: at.line,
+                        line,
                         reference: candidates[r].tool.name.clone(),
                     })
                 }
                 _ => {
                     return Err(ReadError::SeveralTools {
                         file: file(),
-                        line: at.line,
+                        line,
                         tools: top.iter().map(|&i| candidates[i].tool.clone()).collect(),
                     })
                 }
@@ -133,7 +164,7 @@ pub(crate) fn choose(
     if reference == Some(tool) {
         return Err(ReadError::SameToolAndReference {
             file: file(),
-            line: at.line,
+            line,
             tool: candidates[tool].tool.name.clone(),
         });
     }
@@ -144,7 +175,7 @@ pub(crate) fn choose(
 mod tests {
     use super::*;
 
-    fn cands(names: &[(&str, u8)]) -> Vec<Candidate> {
+    fn ranked(names: &[(&str, u8)]) -> Vec<Candidate> {
         names
             .iter()
             .map(|&(n, rank)| Candidate {
@@ -164,11 +195,7 @@ mod tests {
             reference: reference.map(str::to_string),
             ..ReadOptions::default()
         };
-        let at = Place {
-            file: "f",
-            line: Some(1),
-        };
-        choose(at, c, &opts, |w| {
+        choose("f", Some(1), c, &opts, |w| {
             c.iter()
                 .position(|x| x.tool.name.eq_ignore_ascii_case(w))
                 .ok_or(NoMatch::Absent)
@@ -178,9 +205,9 @@ mod tests {
 
     #[test]
     fn the_best_rank_decides_and_the_reference_is_left_out() {
-        let c = cands(&[("a", 1), ("b", 1), ("", 0)]);
+        let c = ranked(&[("a", 1), ("b", 1), ("", 0)]);
         assert_eq!(run(&c, None, None).unwrap(), (2, None));
-        let c = cands(&[("a", 1), ("b", 1)]);
+        let c = ranked(&[("a", 1), ("b", 1)]);
         match run(&c, None, None).unwrap_err() {
             ReadError::SeveralTools { tools, line, .. } => {
                 assert_eq!(line, Some(1));
@@ -193,7 +220,7 @@ mod tests {
         }
         assert_eq!(run(&c, None, Some("B")).unwrap(), (0, Some(1)));
         assert_eq!(run(&c, Some("b"), Some("a")).unwrap(), (1, Some(0)));
-        let one = cands(&[("a", 0)]);
+        let one = ranked(&[("a", 0)]);
         assert!(matches!(
             run(&one, None, Some("a")),
             Err(ReadError::OnlyReference { reference, .. }) if reference == "a"

@@ -228,6 +228,14 @@ fn ndi_file_with_a_missing_tool() {
     let r = calibrate(&p, &["--tool", "Port:7"]);
     assert_refused("absent tool", &r, "ndi_missing.csv");
     assert_eq!(r.code, Some(2), "{}", r.stderr);
+    // Without --tool: the tools listed, and the flag that picks one.
+    let r = calibrate(&p, &[]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("Port:1") && r.stderr.contains("--tool"),
+        "{}",
+        r.stderr
+    );
     // A row cut short inside a tool block.
     s.push_str("2,8700340 s/n:3A0C1C00,20,Port:1,0,OK,1,0,0\n");
     let p = write(d.path(), "ndi_cut.csv", s.as_bytes());
@@ -357,6 +365,11 @@ fn wrong_options_name_the_problem() {
     let r = calibrate(&p, &[]);
     assert_refused("seven columns", &r, "seven.txt");
     assert_eq!(r.code, Some(2));
+    assert!(
+        r.stderr.contains("--columns x,y,z,qw,qx,qy,qz"),
+        "{}",
+        r.stderr
+    );
     // --columns naming too many columns for the rows.
     let r = calibrate(&p, &["--columns", "t,x,y,z,qx,qy,qz,qw"]);
     assert_refused("too many --columns", &r, "seven.txt");
