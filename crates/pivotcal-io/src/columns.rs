@@ -2,8 +2,10 @@
 //! elements, time and status, and the grouping of prefixed names (`stylus_x`,
 //! `ref_qw`) into tools.
 //!
-//! Quaternion order is always taken from names (CONVENTIONS.md), never from position.
+//! Quaternion order is always taken from names, never from position.
 
+use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
 /// What a column holds.
@@ -215,6 +217,8 @@ impl Group {
 pub(crate) struct Header {
     pub groups: BTreeMap<String, Group>,
     pub names: Vec<String>,
+    /// The line of the file that holds it, where it is read from one.
+    pub line: Option<usize>,
 }
 
 impl Header {
@@ -255,15 +259,32 @@ impl Header {
             .collect()
     }
 
-    fn group_cols(&self, prefix: &str) -> Result<GroupCols, String> {
+    /// Why the header names no complete pose, when it names none.
+    pub(crate) fn no_pose(&self) -> Option<String> {
+        if !self.tools().is_empty() {
+            return None;
+        }
+        let why = match self.groups.get("") {
+            Some(g) => g.pose().err().unwrap_or_default(),
+            None => "no pose columns".to_string(),
+        };
+        Some(format!(
+            "the header does not name a pose: {why}. Expected x,y,z with qw,qx,qy,qz (any order; aliases tx, pos_x, q0...), or matrix columns m00..m23 / m00..m33. Header: {}",
+            self.names.join(", ")
+        ))
+    }
+
+    fn group_cols(&self, prefix: &str) -> GroupCols {
         let group = &self.groups[prefix];
-        let pose = group.pose()?;
+        let pose = group
+            .pose()
+            .expect("a prefix among `tools` has a complete pose");
         let status = group
             .roles
             .get(&Role::Status)
             .or_else(|| self.groups.get("").and_then(|g| g.roles.get(&Role::Status)))
             .copied();
-        Ok(GroupCols { pose, status })
+        GroupCols { pose, status }
     }
 
     /// The time column: unprefixed, else the tool's own.
@@ -279,92 +300,56 @@ impl Header {
             .copied()
     }
 
-    /// Picks the tool (and reference) groups. With no `--tool`, an unprefixed complete
-    /// pose is the tool; otherwise exactly one complete group (besides the reference)
-    /// must exist.
+    /// Picks the tool (and reference) groups: the tool's prefix and columns, and the
+    /// reference's columns. The header must name a pose ([`Self::no_pose`]).
     pub(crate) fn pick(
         &self,
-        tool: Option<&str>,
-        reference: Option<&str>,
-    ) -> Result<(String, GroupCols, Option<GroupCols>), String> {
+        file: &str,
+        opts: &ReadOptions,
+    ) -> Result<(String, GroupCols, Option<GroupCols>), ReadError> {
         let tools = self.tools();
-        let list = || {
-            tools
-                .iter()
-                .map(|t| {
-                    if t.is_empty() {
-                        "(unprefixed x,y,z,...)".to_string()
-                    } else {
-                        t.clone()
-                    }
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
-        let find = |name: &str, what: &str| -> Result<String, String> {
-            let want = name.to_ascii_lowercase();
-            let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
-            if let Some(t) = tools.iter().find(|t| t.as_str() == want) {
-                return Ok(t.clone());
-            }
-            if let Some(g) = self.groups.get(want) {
-                return Err(format!(
-                    "the {what} \"{name}\" has incomplete columns: {}",
-                    g.pose().err().unwrap_or_default()
-                ));
-            }
-            Err(format!(
-                "no {what} \"{name}\" in this file; tools present (column-name prefixes): {}",
-                if tools.is_empty() {
-                    "none".to_string()
-                } else {
-                    list()
-                }
-            ))
-        };
-        if tools.is_empty() {
-            let why = match self.groups.get("") {
-                Some(g) => g.pose().err().unwrap_or_default(),
-                None => "no pose columns".to_string(),
-            };
-            return Err(format!(
-                "the header does not name a pose: {why}. Expected x,y,z with qw,qx,qy,qz (any order; aliases tx, pos_x, q0...), or matrix columns m00..m23 / m00..m33. Header: {}",
-                self.names.join(", ")
-            ));
-        }
-        let reference = reference.map(|r| find(r, "reference tool")).transpose()?;
-        let tool = match tool {
-            Some(t) => find(t, "tool")?,
-            None => {
-                let rest: Vec<&String> = tools
-                    .iter()
-                    .filter(|t| Some(*t) != reference.as_ref())
-                    .collect();
-                if rest.iter().any(|t| t.is_empty()) {
-                    String::new()
-                } else if rest.len() == 1 {
-                    rest[0].clone()
-                } else if rest.is_empty() {
-                    return Err("the file has no tool besides the reference".to_string());
-                } else {
-                    return Err(format!(
-                        "the file has several tools: {}; pick one with --tool NAME",
-                        list()
-                    ));
-                }
-            }
-        };
-        if reference.as_ref() == Some(&tool) {
-            return Err(format!(
-                "the tool and the reference are the same columns (\"{tool}\")"
-            ));
-        }
-        let tool_cols = self.group_cols(&tool)?;
-        let ref_cols = reference
-            .as_deref()
-            .map(|r| self.group_cols(r))
-            .transpose()?;
+        let choice = self.choose(file, opts)?;
+        let tool = tools[choice.tool].clone();
+        let tool_cols = self.group_cols(&tool);
+        let ref_cols = choice.reference.map(|r| self.group_cols(&tools[r]));
         Ok((tool, tool_cols, ref_cols))
+    }
+}
+
+impl Tools for Header {
+    /// Unprefixed columns first, then prefixes.
+    fn candidates(&self) -> Vec<Candidate> {
+        self.tools()
+            .into_iter()
+            .map(|p| {
+                let (rank, detail) = if p.is_empty() {
+                    (0, Some("unprefixed x,y,z,...".to_string()))
+                } else {
+                    (1, None)
+                };
+                Candidate {
+                    tool: ToolName::new(p, detail),
+                    rank,
+                }
+            })
+            .collect()
+    }
+
+    /// A prefix in any case, with or without its separator (`Stylus`, `stylus_`).
+    fn find(&self, name: &str) -> Result<usize, NoMatch> {
+        let want = name.to_ascii_lowercase();
+        let want = want.trim_end_matches(['_', '.', ' ', ':', '-', '/']);
+        if let Some(i) = self.tools().iter().position(|t| t.as_str() == want) {
+            return Ok(i);
+        }
+        match self.groups.get(want) {
+            Some(g) => Err(NoMatch::Incomplete(g.pose().err().unwrap_or_default())),
+            None => Err(NoMatch::Absent),
+        }
+    }
+
+    fn line(&self) -> Option<usize> {
+        self.line
     }
 }
 
@@ -386,10 +371,18 @@ mod tests {
         assert_eq!(classify("frame"), None);
     }
 
+    fn opts(tool: Option<&str>, reference: Option<&str>) -> ReadOptions {
+        ReadOptions {
+            tool: tool.map(str::to_string),
+            reference: reference.map(str::to_string),
+            ..ReadOptions::default()
+        }
+    }
+
     #[test]
     fn missing_qw_mentions_euler() {
         let h = Header::parse(&["x", "y", "z", "rot_x", "rot_y", "rot_z"]).unwrap();
-        let e = h.pick(None, None).unwrap_err();
+        let e = h.no_pose().unwrap();
         assert!(e.contains("qw") && e.contains("Euler"), "{e}");
     }
 
@@ -413,9 +406,12 @@ mod tests {
             "ref_qz",
         ])
         .unwrap();
-        let e = h.pick(None, None).unwrap_err();
-        assert!(e.contains("ref, stylus") && e.contains("--tool"), "{e}");
-        let (t, cols, r) = h.pick(Some("Stylus"), None).unwrap();
+        let names = |tools: &[ToolName]| tools.iter().map(|t| t.name.clone()).collect::<Vec<_>>();
+        match h.pick("t.csv", &opts(None, None)).unwrap_err() {
+            ReadError::SeveralTools { tools, .. } => assert_eq!(names(&tools), ["ref", "stylus"]),
+            e => panic!("{e}"),
+        }
+        let (t, cols, r) = h.pick("t.csv", &opts(Some("Stylus"), None)).unwrap();
         assert_eq!(t, "stylus");
         assert_eq!(
             cols.pose,
@@ -425,7 +421,7 @@ mod tests {
             }
         );
         assert!(r.is_none());
-        let (t, _, r) = h.pick(None, Some("ref")).unwrap();
+        let (t, _, r) = h.pick("t.csv", &opts(None, Some("ref"))).unwrap();
         assert_eq!(t, "stylus");
         assert_eq!(
             r.unwrap().pose,
@@ -434,7 +430,14 @@ mod tests {
                 q: [11, 12, 13, 14]
             }
         );
-        let e = h.pick(Some("probe"), None).unwrap_err();
-        assert!(e.contains("\"probe\"") && e.contains("ref, stylus"), "{e}");
+        match h.pick("t.csv", &opts(Some("probe"), None)).unwrap_err() {
+            ReadError::ToolNotFound {
+                wanted, present, ..
+            } => assert_eq!(
+                (wanted.as_str(), names(&present)),
+                ("probe", vec!["ref".to_string(), "stylus".into()])
+            ),
+            e => panic!("{e}"),
+        }
     }
 }

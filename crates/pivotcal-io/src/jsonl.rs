@@ -2,15 +2,17 @@
 //! `{"matrix": [16 numbers, row-major]}`, with optional `"time"` (seconds) and
 //! `"status"`/`"valid"` (a string or boolean; not OK/valid/1/true is skipped).
 
-use crate::lines::{trim, LineReader, Row, RowParser, Span};
-use crate::ReadError;
+use crate::error::Problem;
+use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::lines::{trim, FileLines, LinePlan, Row, RowParser, Span};
+use crate::{ReadError, ReadOptions};
 use pivotcal_core::Pose;
 use pivotcal_core::SkipReason;
 use serde::Deserialize;
-use std::path::Path;
 
+/// The row parser: every line is an object of the same shape.
 #[derive(Clone)]
-pub(crate) struct JsonlLayout;
+struct JsonlLayout;
 
 #[derive(Deserialize)]
 struct Line {
@@ -40,9 +42,9 @@ impl RowParser for JsonlLayout {
         let rec: Line = match serde_json::from_slice(t) {
             Ok(r) => r,
             Err(e) => {
-                return Row::Error(format!(
+                return Row::Error(Problem::syntax(format!(
                     "not a pose object ({e}); expected {{\"t\": [x,y,z], \"q\": [w,x,y,z]}} or {{\"matrix\": [16 numbers]}}, optional \"time\""
-                ))
+                )))
             }
         };
         if let Some(s) = rec.status.as_ref().or(rec.valid.as_ref()) {
@@ -62,21 +64,31 @@ impl RowParser for JsonlLayout {
             (None, None, Some(m)) if m.len() == 16 => Pose::from_row_major_4x4(m),
             (None, None, Some(m)) if m.len() == 12 => Pose::from_row_major_3x4(m),
             (None, None, Some(m)) => {
-                return Row::Error(format!(
+                return Row::Error(Problem::syntax(format!(
                     "\"matrix\" has {} numbers; expected 16 (4x4, row-major) or 12 (3x4)",
                     m.len()
-                ))
+                )))
             }
             (Some(_), None, None) => {
-                return Row::Error("\"t\" without \"q\" (the quaternion, [w,x,y,z])".to_string())
+                return Row::Error(Problem::syntax(
+                    "\"t\" without \"q\" (the quaternion, [w,x,y,z])",
+                ))
             }
             (None, Some(_), None) => {
-                return Row::Error("\"q\" without \"t\" (the translation, [x,y,z])".to_string())
+                return Row::Error(Problem::syntax(
+                    "\"q\" without \"t\" (the translation, [x,y,z])",
+                ))
             }
             (None, None, None) => {
-                return Row::Error("no pose: expected \"t\" and \"q\", or \"matrix\"".to_string())
+                return Row::Error(Problem::syntax(
+                    "no pose: expected \"t\" and \"q\", or \"matrix\"",
+                ))
             }
-            _ => return Row::Error("both \"matrix\" and \"t\"/\"q\" given; give one".to_string()),
+            _ => {
+                return Row::Error(Problem::syntax(
+                    "both \"matrix\" and \"t\"/\"q\" given; give one",
+                ))
+            }
         };
         match pose {
             Ok(p) => Row::Pose {
@@ -84,47 +96,65 @@ impl RowParser for JsonlLayout {
                 pose: Ok(p),
                 reference: None,
             },
-            Err(e) => Row::Error(e.to_string()),
+            Err(error) => Row::Error(Problem::InvalidPose {
+                subject: None,
+                error,
+            }),
         }
     }
 }
 
-/// Checks the first object for a time field (for `SourceInfo::has_time`).
-pub(crate) fn open(path: &Path, display: &str) -> Result<(JsonlLayout, Span, bool), ReadError> {
-    let io_err = |e: std::io::Error| ReadError {
-        file: display.to_string(),
-        line: None,
-        message: format!("cannot read: {e}"),
-    };
-    let mut reader = LineReader::open(path, 0, None, 1).map_err(io_err)?;
-    let mut start = 0;
-    let mut has_time = false;
-    loop {
-        let first = reader.line_no() == 0;
-        let Some(line) = reader.next_line().map_err(io_err)? else {
-            break;
-        };
-        let mut line = line;
-        if first && line.starts_with(b"\xEF\xBB\xBF") {
-            line = &line[3..];
-            start = 3;
-        }
-        let t = trim(line);
-        if t.is_empty() || t[0] == b'#' {
-            continue;
-        }
-        if let Ok(serde_json::Value::Object(m)) = serde_json::from_slice::<serde_json::Value>(t) {
-            has_time = m.get("time").is_some_and(|v| v.is_number());
-        }
-        break;
+/// JSON Lines files.
+pub(crate) struct Jsonl;
+
+impl PoseFormat for Jsonl {
+    fn name(&self) -> &'static str {
+        "jsonl"
     }
-    Ok((
-        JsonlLayout,
-        Span {
-            start,
+
+    fn aliases(&self) -> &'static [&'static str] {
+        &["json", "ndjson"]
+    }
+
+    fn description(&self) -> &'static str {
+        "JSON Lines, one pose object per line ({\"t\": [x,y,z], \"q\": [w,x,y,z]} or {\"matrix\": [...]})"
+    }
+
+    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
+        if probe.starts_with(b"{") {
+            Some(Confidence::Content)
+        } else if probe.has_extension(&[".jsonl", ".ndjson"]) {
+            Some(Confidence::Extension)
+        } else {
+            None
+        }
+    }
+
+    /// Checks the first object for a time field (for `SourceInfo::has_time`).
+    fn open(&self, src: Source<'_>, _opts: &ReadOptions) -> Result<Opened, ReadError> {
+        let mut lines = FileLines::open(src.path, src.file)?;
+        let mut has_time = false;
+        while let Some(line) = lines.next_line()? {
+            let t = trim(line);
+            if t.is_empty() || t[0] == b'#' {
+                continue;
+            }
+            if let Ok(serde_json::Value::Object(m)) = serde_json::from_slice::<serde_json::Value>(t)
+            {
+                has_time = m.get("time").is_some_and(|v| v.is_number());
+            }
+            break;
+        }
+        let span = Span {
+            start: 0,
             end: None,
             first_line: 1,
-        },
-        has_time,
-    ))
+        };
+        Ok(Opened {
+            plan: LinePlan::boxed(span, JsonlLayout),
+            units: None,
+            description: "JSON Lines".into(),
+            has_time,
+        })
+    }
 }

@@ -6,12 +6,17 @@
 //! out as borrowed slices (no per-line allocation). A byte range (`start..end`) lets
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
-use crate::{PoseRecord, ReadError};
+use crate::error::Problem;
+use crate::fastrow::digits;
+use crate::format::{Plan, Source};
+use crate::{PoseRecord, ReadError, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Pose, Reference, Tool, Tracker};
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::{self, Read, Seek, SeekFrom};
 use std::path::Path;
+use std::sync::Mutex;
 
 /// Size of the read buffer: large enough that the syscall cost disappears, small
 /// enough to stay in L2 cache.
@@ -129,6 +134,40 @@ impl LineReader {
     }
 }
 
+/// A [`LineReader`] over a whole file whose I/O errors are [`ReadError`]s naming the
+/// file and line: what the formats read their headers with.
+pub(crate) struct FileLines<'a> {
+    reader: LineReader,
+    file: &'a str,
+}
+
+impl<'a> FileLines<'a> {
+    /// Lines of `path` from the start; `file` is its name for messages.
+    pub(crate) fn open(path: &Path, file: &'a str) -> Result<Self, ReadError> {
+        let reader =
+            LineReader::open(path, 0, None, 1).map_err(|e| ReadError::read(file, None, &e))?;
+        Ok(FileLines { reader, file })
+    }
+
+    /// See [`LineReader::next_line`].
+    pub(crate) fn next_line(&mut self) -> Result<Option<&[u8]>, ReadError> {
+        let (file, no) = (self.file, self.reader.line_no() + 1);
+        self.reader
+            .next_line()
+            .map_err(|e| ReadError::read(file, Some(no), &e))
+    }
+
+    /// See [`LineReader::line_no`].
+    pub(crate) fn line_no(&self) -> usize {
+        self.reader.line_no()
+    }
+
+    /// See [`LineReader::offset`].
+    pub(crate) fn offset(&self) -> u64 {
+        self.reader.offset()
+    }
+}
+
 fn read_some(file: &mut File, buf: &mut [u8]) -> io::Result<usize> {
     loop {
         match file.read(buf) {
@@ -148,8 +187,8 @@ pub(crate) enum Row {
         pose: Result<Pose<Tool, Tracker>, SkipReason>,
         reference: Option<Result<Pose<Reference, Tracker>, SkipReason>>,
     },
-    /// Bad input; the message says what is wrong (file and line are added).
-    Error(String),
+    /// Bad input (file and line are added).
+    Error(Problem),
 }
 
 /// A line without its `\r` (CRLF files) and, for the file's very first line, without a
@@ -198,14 +237,8 @@ impl<P: RowParser> LineRecords<P> {
         span: Span,
         parser: P,
     ) -> Result<Self, ReadError> {
-        let reader =
-            LineReader::open(path, span.start, span.end, span.first_line).map_err(|e| {
-                ReadError {
-                    file: display.to_string(),
-                    line: None,
-                    message: format!("cannot read: {e}"),
-                }
-            })?;
+        let reader = LineReader::open(path, span.start, span.end, span.first_line)
+            .map_err(|e| ReadError::read(display, None, &e))?;
         Ok(LineRecords {
             reader: Some(reader),
             parser,
@@ -271,11 +304,7 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                     let local = reader.line_no() + 1;
                     self.reader = None;
                     let line = self.absolute_line(local);
-                    return Some(Err(ReadError {
-                        file: self.file.clone(),
-                        line: Some(line),
-                        message: format!("cannot read: {e}"),
-                    }));
+                    return Some(Err(ReadError::read(&self.file, Some(line), &e)));
                 }
             };
             match self.parser.parse(line) {
@@ -295,18 +324,69 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                         reference,
                     }));
                 }
-                Row::Error(message) => {
+                Row::Error(problem) => {
                     let local = reader.line_no();
                     self.reader = None;
                     let line = self.absolute_line(local);
-                    return Some(Err(ReadError {
-                        file: self.file.clone(),
-                        line: Some(line),
-                        message,
-                    }));
+                    return Some(Err(problem.at(&self.file, line)));
                 }
             }
         }
+    }
+}
+
+/// The plan of a format with one record per line: the data's span and the layout that
+/// parses a line. Splits at line boundaries for [`Plan::chunks`]; each part gets its own
+/// copy of the parser, whose `parse` is called directly (no dynamic dispatch per line).
+pub(crate) struct LinePlan<P> {
+    span: Span,
+    parser: P,
+    /// Split points already computed, by part count (two passes ask twice).
+    spans: Mutex<HashMap<usize, Vec<Span>>>,
+}
+
+impl<P: RowParser + Clone + Sync> LinePlan<P> {
+    /// The plan reading `span` with `parser`.
+    pub(crate) fn boxed(span: Span, parser: P) -> Box<dyn Plan> {
+        Box::new(LinePlan {
+            span,
+            parser,
+            spans: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// The records of one part; a part whose first line was not counted
+    /// (`first_line == 0`) finds the line numbers of its errors from the data's start.
+    fn part(&self, src: Source<'_>, span: Span) -> Result<RecordIter, ReadError> {
+        let it = LineRecords::new(src.path, src.file, span, self.parser.clone())?;
+        Ok(if span.first_line == 0 {
+            let origin = (self.span.start, self.span.first_line);
+            Box::new(it.uncounted(src.path, span.start, origin))
+        } else {
+            Box::new(it)
+        })
+    }
+}
+
+impl<P: RowParser + Clone + Sync> Plan for LinePlan<P> {
+    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError> {
+        self.part(src, self.span)
+    }
+
+    fn chunks(&self, src: Source<'_>, n: usize) -> Result<Vec<RecordIter>, ReadError> {
+        let spans = {
+            let mut cache = self.spans.lock().unwrap_or_else(|p| p.into_inner());
+            match cache.get(&n) {
+                Some(s) => s.clone(),
+                None => {
+                    let s = split_spans(src.path, self.span.start, self.span.first_line, n)
+                        .map_err(|e| ReadError::read(src.file, None, &e))?;
+                    cache.insert(n, s.clone());
+                    s
+                }
+            }
+        };
+        spans.into_iter().map(|s| self.part(src, s)).collect()
     }
 }
 
@@ -424,28 +504,12 @@ fn parse_plain_decimal(s: &[u8]) -> Option<f64> {
     };
     let n = d.len();
     let mut mantissa: u64 = 0;
-    let mut i = 0;
-    while i < n {
-        let c = d[i].wrapping_sub(b'0');
-        if c > 9 {
-            break;
-        }
-        mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(c));
-        i += 1;
-    }
-    let int_digits = i;
+    let int_digits = digits(d, 0, &mut mantissa);
+    let mut i = int_digits;
     let mut frac = 0;
     if i < n && d[i] == b'.' {
-        i += 1;
-        let start = i;
-        while i < n {
-            let c = d[i].wrapping_sub(b'0');
-            if c > 9 {
-                break;
-            }
-            mantissa = mantissa.wrapping_mul(10).wrapping_add(u64::from(c));
-            i += 1;
-        }
+        let start = i + 1;
+        i = digits(d, start, &mut mantissa);
         frac = i - start;
     }
     // More than 15 digits may have wrapped and may not be exact: general parser.
@@ -553,55 +617,42 @@ mod tests {
 #[cfg(test)]
 mod fast_path_tests {
     use super::parse_f64;
+    use crate::tests::random_decimals;
 
-    /// The fast path must give exactly the bits of the standard parser.
+    /// The fast path gives exactly the bits of the standard parser (the reader must
+    /// reproduce published results from the same digits), and the syntax at the edges.
     #[test]
-    fn plain_decimals_match_std_bit_for_bit() {
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-        for _ in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let digits = (x % 15) as usize + 1;
-            let dot = (x >> 8) as usize % (digits + 1);
-            let mut s = String::new();
-            if x & 1 == 1 {
-                s.push('-');
-            }
-            let mut y = x >> 16;
-            for i in 0..digits {
-                if i == dot {
-                    s.push('.');
-                }
-                s.push(char::from(b'0' + (y % 10) as u8));
-                y /= 10;
-                if y == 0 {
-                    y = x.rotate_left(i as u32 + 7);
-                }
-            }
+    fn decimals_match_std_bit_for_bit() {
+        for s in random_decimals(200_000, 18) {
             let want: f64 = s.parse().unwrap();
-            let got = parse_f64(s.as_bytes()).unwrap();
-            assert_eq!(got.to_bits(), want.to_bits(), "{s}");
+            assert_eq!(
+                parse_f64(s.as_bytes()).map(f64::to_bits),
+                Some(want.to_bits()),
+                "{s}"
+            );
         }
         for s in [
             "0",
             "-0",
             "1.",
             ".5",
+            "-.5",
             "+2.5",
             "1.149e-001",
             "123456789012345678",
+            "12345678.123456789012",
             "0.1000000000000000055511151231257827",
         ] {
             let want: f64 = s.parse().unwrap();
             assert_eq!(
-                parse_f64(s.as_bytes()).unwrap().to_bits(),
-                want.to_bits(),
+                parse_f64(s.as_bytes()).map(f64::to_bits),
+                Some(want.to_bits()),
                 "{s}"
             );
         }
-        assert_eq!(parse_f64(b"."), None);
-        assert_eq!(parse_f64(b"1.2.3"), None);
-        assert_eq!(parse_f64(b"-"), None);
+        assert_eq!(parse_f64(b"nan").map(f64::is_nan), Some(true));
+        for bad in [&b"."[..], b"1.2.3", b"-", b""] {
+            assert_eq!(parse_f64(bad), None);
+        }
     }
 }

@@ -40,31 +40,89 @@ pub(crate) fn all(rec: &Recording) -> Result<Vec<PoseRecord>, ReadError> {
     rec.records().unwrap().collect()
 }
 
+/// The names of tools, for comparing.
+pub(crate) fn tool_names(tools: &[ToolName]) -> Vec<&str> {
+    tools.iter().map(|t| t.name.as_str()).collect()
+}
+
+/// The names of the tools a [`ReadError::SeveralTools`] offers.
+pub(crate) fn several(e: ReadError) -> Vec<String> {
+    match e {
+        ReadError::SeveralTools { tools, .. } => tools.into_iter().map(|t| t.name).collect(),
+        e => panic!("not SeveralTools: {e:?}"),
+    }
+}
+
+/// Role, name asked for, and names present of a [`ReadError::ToolNotFound`].
+pub(crate) fn not_found(e: ReadError) -> (ToolRole, String, Vec<String>) {
+    match e {
+        ReadError::ToolNotFound {
+            role,
+            wanted,
+            present,
+            ..
+        } => (role, wanted, present.into_iter().map(|t| t.name).collect()),
+        e => panic!("not ToolNotFound: {e:?}"),
+    }
+}
+
+/// The identity rotation, row-major.
+pub(crate) const I3: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+
+/// Decimals as trackers write them, for bit-exact parser tests: a sign or none, 1 to
+/// `max_digits` (at most 18) digits, a point anywhere among them or none; from a fixed
+/// xorshift seed, so failures repeat.
+pub(crate) fn random_decimals(count: usize, max_digits: u64) -> impl Iterator<Item = String> {
+    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+    (0..count).map(move |_| {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        let digits = (x % max_digits) as usize + 1;
+        let point = (x >> 8) as usize % (digits + 2);
+        let mantissa = format!("{:018}", (x >> 5) % 1_000_000_000_000_000_000);
+        let mant = &mantissa[mantissa.len() - digits..];
+        let sign = if x & 1 == 1 { "-" } else { "" };
+        if point <= digits {
+            format!("{sign}{}.{}", &mant[..point], &mant[point..])
+        } else {
+            format!("{sign}{mant}")
+        }
+    })
+}
+
 pub(crate) fn assert_pose(r: &PoseRecord, rot: [f64; 9], t: [f64; 3]) {
     let p = r
         .pose
         .as_ref()
         .unwrap_or_else(|s| panic!("line {} skipped: {}", r.line, s));
-    let m = p.to_row_major_4x4();
+    assert_matrix(&p.to_row_major_4x4(), rot, t, &format!("line {}", r.line));
+}
+
+/// A row-major 4x4 matrix has rotation `rot` (to 1e-9) and translation `t` (to 1e-12,
+/// relative to values above 1).
+pub(crate) fn assert_matrix(m: &[f64; 16], rot: [f64; 9], t: [f64; 3], what: &str) {
     let got_r = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
-    for k in 0..9 {
-        assert!(
-            (got_r[k] - rot[k]).abs() < 1e-9,
-            "line {}: rotation {:?} != {:?}",
-            r.line,
-            got_r,
-            rot
-        );
-    }
     let got_t = [m[3], m[7], m[11]];
-    for k in 0..3 {
-        assert!(
-            (got_t[k] - t[k]).abs() < 1e-12,
-            "line {}: translation {:?} != {:?}",
-            r.line,
-            got_t,
-            t
-        );
+    let close = |a: f64, b: f64, tol: f64| (a - b).abs() <= tol * b.abs().max(1.0);
+    assert!(
+        got_r.iter().zip(rot).all(|(&a, b)| close(a, b, 1e-9)),
+        "{what}: rotation {got_r:?} != {rot:?}"
+    );
+    assert!(
+        got_t
+            .iter()
+            .zip(t)
+            .all(|(&a, b)| (a - b).abs() < 1e-12 || close(a, b, 1e-12)),
+        "{what}: translation {got_t:?} != {t:?}"
+    );
+}
+
+/// Why a record is skipped, in words.
+pub(crate) fn skip(r: &PoseRecord) -> String {
+    match &r.pose {
+        Err(s) => s.to_string(),
+        Ok(_) => panic!("line {} is not skipped", r.line),
     }
 }
 
@@ -87,7 +145,7 @@ fn simulate_output_reads_with_time() {
         format!("time,x,y,z,qw,qx,qy,qz\n0.00,1.5,2.5,3.5,{S},0,0,{S}\n0.01,-1,-2,-3,0,1,0,0\n");
     let f = fixture("sim.csv", text.as_bytes());
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::Table);
+    assert_eq!(rec.info().format, Format::TABLE);
     assert_eq!(rec.info().units, None);
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
@@ -123,29 +181,17 @@ fn real_file_quirks_all_read() {
     assert_eq!(r[0].line, 5);
     assert_eq!(r[1].line, 7);
     assert_pose(&r[0], RX180, [10.0, 2.0, 0.3]);
-    assert_pose(
-        &r[1],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [0.1149, 0.0, 0.0],
-    );
+    assert_pose(&r[1], I3, [0.1149, 0.0, 0.0]);
 
     let text = "x;y;z;qw;qx;qy;qz;\n1,5;2;3;1;0;0;0;\n";
     let f = fixture("semi.csv", text.as_bytes());
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(
-        &r[0],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [1.5, 2.0, 3.0],
-    );
+    assert_pose(&r[0], I3, [1.5, 2.0, 3.0]);
 
     let text = "x, y, z, qw, qx, qy, qz,\n 1, 2, 3, 1, 0, 0, 0,\n";
     let f = fixture("trailing.csv", text.as_bytes());
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(
-        &r[0],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [1.0, 2.0, 3.0],
-    );
+    assert_pose(&r[0], I3, [1.0, 2.0, 3.0]);
 }
 
 #[test]
@@ -200,10 +246,13 @@ fn matrix_columns_and_headerless_matrices() {
 fn headerless_seven_columns_explain_both_orders() {
     let f = fixture("seven.txt", b"1 2 3 1 0 0 0\n");
     let e = open(&f, &opts()).unwrap_err();
-    assert_eq!(e.file, f.path);
-    assert_eq!(e.line, Some(1));
-    assert!(e.message.contains("--columns x,y,z,qw,qx,qy,qz"), "{e}");
-    assert!(e.message.contains("--columns x,y,z,qx,qy,qz,qw"), "{e}");
+    assert!(
+        matches!(&e, ReadError::NeedColumnNames { file, line: 1, numbers: 7 } if *file == f.path),
+        "{e:?}"
+    );
+    let shown = e.to_string();
+    assert!(shown.contains("x,y,z,qw,qx,qy,qz"), "{e}");
+    assert!(shown.contains("x,y,z,qx,qy,qz,qw"), "{e}");
 
     // With --columns both orders read, and differ as they should.
     let text = format!("1 2 3 {S} 0 0 {S}\n");
@@ -222,11 +271,7 @@ fn columns_replace_a_header_line() {
     let r = all(&open(&f, &cols("x,y,z,qx,qy,qz,qw")).unwrap()).unwrap();
     assert_eq!(r.len(), 1);
     assert_eq!(r[0].line, 2);
-    assert_pose(
-        &r[0],
-        [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        [1.0, 2.0, 3.0],
-    );
+    assert_pose(&r[0], I3, [1.0, 2.0, 3.0]);
 }
 
 #[test]
@@ -250,15 +295,9 @@ fn status_rows_are_skipped_with_the_value() {
     assert_eq!(r.len(), 6);
     let ok: Vec<bool> = r.iter().map(|r| r.pose.is_ok()).collect();
     assert_eq!(ok, [true, false, true, false, true, false]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "status \"MISSING\""
-    );
-    assert_eq!(r[3].pose.as_ref().unwrap_err().to_string(), "status \"0\"");
-    assert_eq!(
-        r[5].pose.as_ref().unwrap_err().to_string(),
-        "occluded (empty cells)"
-    );
+    assert_eq!(skip(&r[1]), "status \"MISSING\"");
+    assert_eq!(skip(&r[3]), "status \"0\"");
+    assert_eq!(skip(&r[5]), "occluded (empty cells)");
     assert_eq!(
         r.iter().map(|r| r.index).collect::<Vec<_>>(),
         [0, 1, 2, 3, 4, 5]
@@ -311,7 +350,7 @@ fn broken_tables_name_file_line_and_problem() {
         ),
         ("", None, &["empty"]),
         ("# only a comment\n", None, &["empty"]),
-        ("1 2 3 4 5\n", Some(1), &["5 numbers", "--columns"]),
+        ("1 2 3 4 5\n", Some(1), &["5 numbers", "need names"]),
         ("time 1 2 3 4 5 6 7\n", Some(1), &["does not name a pose"]),
         ("x,x,y,z,qw,qx,qy,qz\n", Some(1), &["both name x"]),
     ];
@@ -321,18 +360,19 @@ fn broken_tables_name_file_line_and_problem() {
             Err(e) => e,
             Ok(rec) => all(&rec).expect_err(text),
         };
-        assert_eq!(e.file, f.path, "{text}");
-        assert_eq!(e.line, *line, "{text}: {e}");
-        for w in *words {
-            assert!(
-                e.message.contains(w),
-                "{text:?}: message {:?} lacks {w:?}",
-                e.message
-            );
-        }
-        // Display puts file and line first, as compilers do.
+        assert_eq!(e.file(), f.path, "{text}");
+        assert_eq!(e.line(), *line, "{text}: {e}");
         let shown = e.to_string();
-        assert!(shown.starts_with(&f.path), "{shown}");
+        for w in *words {
+            assert!(shown.contains(w), "{text:?}: message {shown:?} lacks {w:?}");
+        }
+        // Display puts file and line first, as compilers do, and names no option flag.
+        let place = match line {
+            Some(l) => format!("{}:{l}: ", f.path),
+            None => format!("{}: ", f.path),
+        };
+        assert!(shown.starts_with(&place), "{shown}");
+        assert!(!shown.contains("--"), "{shown}");
     }
 }
 
@@ -350,28 +390,27 @@ fn reading_stops_at_the_first_error() {
 #[test]
 fn missing_file_and_directory_mismatch() {
     let e = Recording::open("/nonexistent/rec.csv", &opts()).unwrap_err();
-    assert_eq!(e.file, "/nonexistent/rec.csv");
-    assert!(e.message.contains("no such file"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Open { file, kind: std::io::ErrorKind::NotFound, .. } if file == "/nonexistent/rec.csv"),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "/nonexistent/rec.csv: cannot open: no such file or directory"
+    );
     let d = tempfile::tempdir().unwrap();
     let e = Recording::open(
         d.path().to_str().unwrap(),
         &ReadOptions {
-            format: Some(Format::Table),
+            format: Some(Format::TABLE),
             ..opts()
         },
     )
     .unwrap_err();
-    assert!(e.message.contains("directory"), "{e}");
-}
-
-#[test]
-fn format_names_round_trip() {
-    for f in Format::ALL {
-        assert_eq!(f.to_string().parse::<Format>().unwrap(), f);
-    }
-    assert_eq!("PLUS".parse::<Format>().unwrap(), Format::PlusMetafile);
-    let e = "xls".parse::<Format>().unwrap_err();
-    assert!(e.contains("matrix-dir") && e.contains("jsonl"), "{e}");
+    assert!(
+        matches!(e, ReadError::IsADirectory { format, .. } if format == Format::TABLE),
+        "{e:?}"
+    );
 }
 
 /// A big table split in parts gives the same records as one pass, with part-relative
@@ -451,46 +490,5 @@ fn errors_in_later_chunks_name_the_absolute_line() {
     assert_eq!(errors.len(), 1);
     assert_eq!(errors[0], sequential);
     let expect = text.lines().position(|l| l.contains("oops")).unwrap() + 1;
-    assert_eq!(errors[0].line, Some(expect));
-}
-
-/// Number syntax at the edges, and the fast decimal path bit-identical to
-/// `f64::from_str` on random decimals of 1 to 15 digits (the reader must reproduce
-/// published results from the same digits).
-#[test]
-fn number_parsing_matches_std() {
-    use crate::lines::parse_f64;
-    assert_eq!(parse_f64(b"-.5"), Some(-0.5));
-    assert_eq!(parse_f64(b"7."), Some(7.0));
-    assert_eq!(parse_f64(b"."), None);
-    assert_eq!(parse_f64(b"1.2.3"), None);
-    assert_eq!(parse_f64(b"-"), None);
-    assert_eq!(parse_f64(b"nan").map(f64::is_nan), Some(true));
-    assert_eq!(
-        parse_f64(b"12345678.123456789012"),
-        "12345678.123456789012".parse().ok()
-    );
-    let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-    for _ in 0..200_000 {
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        let digits = (x % 18) as usize + 1;
-        let point = (x >> 8) as usize % (digits + 1);
-        let mut text = String::new();
-        if x & 1 == 1 {
-            text.push('-');
-        }
-        let mantissa = format!("{:018}", (x >> 5) % 1_000_000_000_000_000_000);
-        let mant = &mantissa[mantissa.len() - digits..];
-        text.push_str(&mant[..point]);
-        text.push('.');
-        text.push_str(&mant[point..]);
-        let want: f64 = text.parse().unwrap();
-        assert_eq!(
-            parse_f64(text.as_bytes()).map(f64::to_bits),
-            Some(want.to_bits()),
-            "{text}"
-        );
-    }
+    assert_eq!(errors[0].line(), Some(expect));
 }

@@ -1,11 +1,13 @@
-//! Tests of the tracker and toolkit formats (issue 5) and of reading a reference tool
-//! from the same frames (issue 6). Fixtures copy the layout of real files, quirks
-//! included; poses are hand-written rotations (see `tests.rs`).
+//! Tests of the tracker and toolkit formats and of reading a reference tool from the
+//! same frames. Fixtures copy the layout of real files, quirks included; poses are
+//! hand-written rotations (see `tests.rs`).
 
-use crate::tests::{all, assert_pose, fixture, open, RX180, RZ90, S};
+use crate::tests::{
+    all, assert_matrix, assert_pose, fixture, not_found, open, several, skip, tool_names, I3,
+    RX180, RZ90, S,
+};
 use crate::*;
-
-const I3: [f64; 9] = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+use pivotcal_core::PoseError;
 
 fn opts() -> ReadOptions {
     ReadOptions::default()
@@ -37,14 +39,7 @@ const REL_T: [f64; 3] = [10.5, 3.0, 500.0];
 
 fn assert_relative(r: &PoseRecord) {
     let rel = r.relative().expect("reference read").expect("both usable");
-    let m = rel.to_row_major_4x4();
-    let got = [m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]];
-    for k in 0..9 {
-        assert!((got[k] - REL_R[k]).abs() < 1e-9, "{got:?}");
-    }
-    for (k, &i) in [3, 7, 11].iter().enumerate() {
-        assert!((m[i] - REL_T[k]).abs() < 1e-9, "{m:?}");
-    }
+    assert_matrix(&rel.to_row_major_4x4(), REL_R, REL_T, "relative pose");
 }
 
 // ---------------------------------------------------------------- PLUS
@@ -107,17 +102,14 @@ fn plus_metafile_single_tool_with_statuses() {
     );
     let f = fixture("Recording.igs.mha", &text);
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::PlusMetafile);
+    assert_eq!(rec.info().format, Format::PLUS);
     assert_eq!(rec.info().units.as_deref(), Some("mm"));
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(r[0].time, Some(10.0));
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "StylusToTracker: status \"INVALID\""
-    );
+    assert_eq!(skip(&r[1]), "StylusToTracker: status \"INVALID\"");
     assert_eq!(r[2].index, 2);
     assert_eq!(r[2].time, Some(10.1));
     // The transform line of frame 0: 15 header lines, FrameNumber, then the transform.
@@ -138,17 +130,13 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
         false,
     );
     let f = fixture("pivot.seq.mha", &text);
-    let e = open(&f, &opts()).unwrap_err();
-    assert!(
-        e.message.contains("Reference, Stylus") && e.message.contains("--tool"),
-        "{e}"
+    assert_eq!(
+        several(open(&f, &opts()).unwrap_err()),
+        ["Reference", "Stylus"]
     );
-    let e = open(&f, &tool("Probe")).unwrap_err();
-    assert!(
-        e.message.contains("\"Probe\"")
-            && e.message.contains("ReferenceToTracker, StylusToTracker"),
-        "{e}"
-    );
+    let (role, wanted, present) = not_found(open(&f, &tool("Probe")).unwrap_err());
+    assert_eq!((role, wanted.as_str()), (ToolRole::Tool, "Probe"));
+    assert_eq!(present, ["Reference", "Stylus"]);
 
     let r = all(&open(&f, &tool("Stylus")).unwrap()).unwrap();
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
@@ -161,14 +149,8 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
     let r = all(&rec).unwrap();
     assert_eq!(r.len(), 3);
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "ReferenceToTracker: status \"MISSING\""
-    );
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "StylusToTracker: status \"MISSING\""
-    );
+    assert_eq!(skip(&r[1]), "ReferenceToTracker: status \"MISSING\"");
+    assert_eq!(skip(&r[2]), "StylusToTracker: status \"MISSING\"");
     assert!(matches!(r[1].reference, Some(Err(_))));
 }
 
@@ -188,10 +170,7 @@ fn plus_nrrd_variant() {
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
     assert_eq!(r.len(), 2);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "StylusToTracker: status \"OUT_OF_VIEW\""
-    );
+    assert_eq!(skip(&r[1]), "StylusToTracker: status \"OUT_OF_VIEW\"");
     assert_eq!(r[1].time, Some(0.6));
 }
 
@@ -202,23 +181,34 @@ fn plus_broken_files() {
         b"ObjectType = Image\nNDims = 3\nDimSize = 0 0 5\n",
     );
     let e = open(&f, &opts()).unwrap_err();
-    assert!(e.message.contains("no frames"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { problem, .. } if problem.contains("no frames")),
+        "{e:?}"
+    );
 
     let bad = m16([2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0], [0.0; 3]);
     let f = fixture("scaled.mha", &plus_mha(&[(&bad, "OK", "", "")], false));
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(17));
-    assert!(
-        e.message.contains("frame 0") && e.message.contains("not orthonormal"),
-        "{e}"
-    );
+    match &e {
+        ReadError::InvalidPose {
+            line: 17,
+            subject: Some(subject),
+            error: PoseError::NotOrthonormal { .. },
+            ..
+        } => assert_eq!(subject, "frame 0 StylusToTrackerTransform"),
+        e => panic!("{e:?}"),
+    }
+    assert!(e.to_string().contains("not orthonormal"), "{e}");
 
     let f = fixture(
         "short.mha",
         &plus_mha(&[("1 0 0 0 0 1 0", "OK", "", "")], false),
     );
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert!(e.message.contains("has 7 numbers"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { problem, .. } if problem.contains("has 7 numbers")),
+        "{e:?}"
+    );
 
     let good = m16(I3, [1.0, 2.0, 3.0]);
     let mut text = String::from_utf8(plus_mha(
@@ -232,7 +222,10 @@ fn plus_broken_files() {
     );
     let f = fixture("order.mha", text.as_bytes());
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert!(e.message.contains("frame 0 appears after frame 1"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { problem, .. } if problem.contains("frame 0 appears after frame 1")),
+        "{e:?}"
+    );
 }
 
 // ---------------------------------------------------------------- NDI
@@ -260,30 +253,36 @@ fn ndi_csv() -> String {
 fn ndi_two_tools_by_port_or_info() {
     let f = fixture("track.csv", ndi_csv().as_bytes());
     let e = open(&f, &opts()).unwrap_err();
-    assert_eq!(e.line, Some(2));
+    match &e {
+        ReadError::SeveralTools { line, tools, .. } => {
+            assert_eq!(*line, Some(2));
+            assert_eq!(
+                tools,
+                &[
+                    ToolName::new("Port:1", Some("8700340 s/n:3A0C1C00".into())),
+                    ToolName::new("Port:2", Some("8700449 s/n:1B2C3D00".into())),
+                ]
+            );
+        }
+        e => panic!("{e:?}"),
+    }
     assert!(
-        e.message
-            .contains("Port:1 (8700340 s/n:3A0C1C00), Port:2 (8700449 s/n:1B2C3D00)")
-            && e.message.contains("--tool"),
+        e.to_string()
+            .ends_with("Port:1 (8700340 s/n:3A0C1C00), Port:2 (8700449 s/n:1B2C3D00)"),
         "{e}"
     );
-    let e = open(&f, &tool("7")).unwrap_err();
-    assert!(
-        e.message.contains("\"7\"") && e.message.contains("Port:2"),
-        "{e}"
-    );
+    let (_, wanted, present) = not_found(open(&f, &tool("7")).unwrap_err());
+    assert_eq!(wanted, "7");
+    assert_eq!(present, ["Port:1", "Port:2"]);
 
     let rec = open(&f, &tool("Port:1")).unwrap();
-    assert_eq!(rec.info().format, Format::NdiCsv);
+    assert_eq!(rec.info().format, Format::NDI);
     assert_eq!(rec.info().units.as_deref(), Some("mm"));
     let r = all(&rec).unwrap();
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_pose(&r[1], RZ90, [10.5, -3.0, -1500.0]);
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "status \"Missing\""
-    );
+    assert_eq!(skip(&r[2]), "status \"Missing\"");
     assert_eq!((r[0].line, r[2].line), (2, 4));
 
     let r = all(&open(&f, &tool("8700449")).unwrap()).unwrap();
@@ -294,14 +293,8 @@ fn ndi_two_tools_by_port_or_info() {
 
     let r = all(&open(&f, &with_ref(None, "2")).unwrap()).unwrap();
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "reference: status \"Missing\""
-    );
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "tool: status \"Missing\""
-    );
+    assert_eq!(skip(&r[1]), "reference: status \"Missing\"");
+    assert_eq!(skip(&r[2]), "tool: status \"Missing\"");
 }
 
 #[test]
@@ -310,21 +303,29 @@ fn ndi_broken_rows() {
     text.push_str("2,8700340 s/n:3A0C1C00,1045,Port:1,0,OK,1,0,0,0,1,2\n");
     let f = fixture("cut.csv", text.as_bytes());
     let e = all(&open(&f, &tool("1")).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(5));
-    assert!(e.message.contains("truncated"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { line: 5, problem, .. } if problem.contains("truncated")),
+        "{e:?}"
+    );
 
     let text = "#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,#Markers\n\
                 1,T,1,Port:1,0,OK,1,0,0,0,1,2,x3,0.1,0\n";
     let f = fixture("num.csv", text.as_bytes());
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert!(e.message.contains("\"x3\" in Tz"), "{e}");
+    assert!(
+        matches!(&e, ReadError::NotANumber { line: 2, field, text, .. } if text == "x3" && field == "Tz (column 13)"),
+        "{e:?}"
+    );
 
     let f = fixture(
         "hdr.csv",
         b"#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error\n",
     );
     let e = open(&f, &opts()).unwrap_err();
-    assert!(e.message.contains("not followed by any data row"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("not followed by any data row")),
+        "{e:?}"
+    );
 }
 
 // ---------------------------------------------------------------- Motive
@@ -366,40 +367,27 @@ fn motive_csv(units: &str, parent: bool) -> String {
 fn motive_rigid_bodies_units_and_occlusion() {
     let f = fixture("Take.csv", motive_csv("Millimeters", true).as_bytes());
     let e = open(&f, &opts()).unwrap_err();
-    assert!(
-        e.message.contains("\"Phantom\", \"Stylus\"") && e.message.contains("--tool"),
-        "{e}"
-    );
-    let e = open(&f, &tool("Wand")).unwrap_err();
-    assert!(
-        e.message.contains("\"Wand\"") && e.message.contains("\"Stylus\""),
-        "{e}"
-    );
+    assert_eq!(e.line(), Some(8));
+    assert_eq!(several(e), ["Phantom", "Stylus"]);
+    let (_, wanted, present) = not_found(open(&f, &tool("Wand")).unwrap_err());
+    assert_eq!(wanted, "Wand");
+    assert_eq!(present, ["Phantom", "Stylus"]);
 
     let rec = open(&f, &tool("stylus")).unwrap();
-    assert_eq!(rec.info().format, Format::MotiveCsv);
+    assert_eq!(rec.info().format, Format::MOTIVE);
     assert_eq!(rec.info().units.as_deref(), Some("mm"));
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
     assert_eq!(r.len(), 3);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(r[0].line, 9);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "occluded (empty cells)"
-    );
+    assert_eq!(skip(&r[1]), "occluded (empty cells)");
     assert_eq!(r[2].time, Some(0.016667));
 
     let r = all(&open(&f, &with_ref(Some("Stylus"), "Phantom")).unwrap()).unwrap();
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "Stylus: occluded (empty cells)"
-    );
-    assert_eq!(
-        r[2].pose.as_ref().unwrap_err().to_string(),
-        "Phantom: occluded (empty cells)"
-    );
+    assert_eq!(skip(&r[1]), "Stylus: occluded (empty cells)");
+    assert_eq!(skip(&r[2]), "Phantom: occluded (empty cells)");
 
     // Older export without the Parent row, in metres.
     let f = fixture("Take_m.csv", motive_csv("Meters", false).as_bytes());
@@ -416,23 +404,25 @@ fn motive_broken_headers() {
     let f = fixture("euler.csv", text.as_bytes());
     let e = open(&f, &tool("Stylus")).unwrap_err();
     assert!(
-        e.message.contains("Rotation Type") && e.message.contains("Quaternion"),
-        "{e}"
+        matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("Rotation Type") && problem.contains("Quaternion")),
+        "{e:?}"
     );
 
     let full = motive_csv("Millimeters", true);
     let cut: String = full.lines().take(5).map(|l| format!("{l}\n")).collect();
     let f = fixture("cut.csv", cut.as_bytes());
     let e = open(&f, &tool("Stylus")).unwrap_err();
-    assert!(e.message.contains("cut off"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { problem, .. } if problem.contains("cut off")),
+        "{e:?}"
+    );
 
     let text = full.replace("0,0.000000,0,0,", "0,0.000000,0,zero,");
     let f = fixture("bad.csv", text.as_bytes());
     let e = all(&open(&f, &tool("Stylus")).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(9));
     assert!(
-        e.message.contains("\"zero\"") && e.message.contains("Stylus Rotation Y"),
-        "{e}"
+        matches!(&e, ReadError::NotANumber { line: 9, field, text, .. } if text == "zero" && field.contains("Stylus Rotation Y")),
+        "{e:?}"
     );
 }
 
@@ -448,7 +438,7 @@ fn ros_pose_stamped_and_transform_stamped() {
     );
     let f = fixture("pose.csv", text.as_bytes());
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::RosCsv);
+    assert_eq!(rec.info().format, Format::ROS);
     assert_eq!(rec.info().units.as_deref(), Some("m"));
     let r = all(&rec).unwrap();
     assert_pose(&r[0], RZ90, [0.0105, -0.003, -1.5]);
@@ -469,7 +459,10 @@ fn ros_pose_stamped_and_transform_stamped() {
 
     let f = fixture("odd.csv", b"%time,field.header.seq,field.data\n1,2,3\n");
     let e = open(&f, &opts()).unwrap_err();
-    assert!(e.message.contains("no pose fields"), "{e}");
+    assert!(
+        matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("no pose fields")),
+        "{e:?}"
+    );
 }
 
 // ---------------------------------------------------------------- JSONL, matrix dir
@@ -483,7 +476,7 @@ fn json_lines() {
     );
     let f = fixture("poses.jsonl", text.as_bytes());
     let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::JsonLines);
+    assert_eq!(rec.info().format, Format::JSONL);
     assert!(rec.info().has_time);
     let r = all(&rec).unwrap();
     assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
@@ -496,8 +489,10 @@ fn json_lines() {
         b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n{\"t\": [1, 2, 3]}\n",
     );
     let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert_eq!(e.line, Some(2));
-    assert!(e.message.contains("without \"q\""), "{e}");
+    assert!(
+        matches!(&e, ReadError::Parse { line: 2, problem, .. } if problem.contains("without \"q\"")),
+        "{e:?}"
+    );
 }
 
 #[test]
@@ -514,7 +509,7 @@ fn matrix_directory_in_name_order() {
     write("README.md", "not a matrix".into());
     let p = dir.path().to_str().unwrap();
     let rec = Recording::open(p, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::MatrixDir);
+    assert_eq!(rec.info().format, Format::MATRIX_DIR);
     let r: Vec<PoseRecord> = rec.records().unwrap().map(Result::unwrap).collect();
     assert_eq!(r.len(), 2);
     assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
@@ -537,8 +532,8 @@ fn matrix_directory_in_name_order() {
         .find_map(Result::err)
         .unwrap();
     assert!(
-        e.file.ends_with("/003.txt") && e.line == Some(3) && e.message.contains("6 numbers"),
-        "{e}"
+        matches!(&e, ReadError::Parse { file, line: 3, problem } if file.ends_with("/003.txt") && problem.contains("6 numbers")),
+        "{e:?}"
     );
 }
 
@@ -555,22 +550,51 @@ fn table_with_prefixed_reference_columns() {
     let rec = open(&f, &with_ref(None, "ref")).unwrap();
     let r = all(&rec).unwrap();
     assert_relative(&r[0]);
-    assert_eq!(
-        r[1].pose.as_ref().unwrap_err().to_string(),
-        "reference: status \"MISSING\""
-    );
-    let e = open(&f, &with_ref(None, "phantom")).unwrap_err();
-    assert!(
-        e.message.contains("\"phantom\"") && e.message.contains("ref, stylus"),
-        "{e}"
-    );
+    assert_eq!(skip(&r[1]), "reference: status \"MISSING\"");
+    let (role, wanted, present) = not_found(open(&f, &with_ref(None, "phantom")).unwrap_err());
+    assert_eq!((role, wanted.as_str()), (ToolRole::Reference, "phantom"));
+    assert_eq!(present, ["ref", "stylus"]);
 }
 
 #[test]
 fn reference_is_refused_where_a_file_has_one_pose() {
     let f = fixture("p.jsonl", b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n");
     let e = open(&f, &with_ref(None, "ref")).unwrap_err();
-    assert!(e.message.contains("--reference"), "{e}");
+    assert!(
+        matches!(e, ReadError::ReferenceNotSupported { format, .. } if format == Format::JSONL),
+        "{e:?}"
+    );
+    assert!(!e.to_string().contains("--"), "{e}");
+}
+
+// ---------------------------------------------------------------- listing the tools
+
+#[test]
+fn list_tools_names_what_tool_and_reference_choose_from() {
+    let list = |f: &crate::tests::Fixture| list_tools(&f.path, &opts()).unwrap();
+    let s = m16(RZ90, [10.5, -3.0, -1500.0]);
+    let f = fixture("pivot.seq.mha", &plus_mha(&[(&s, "OK", &s, "OK")], false));
+    assert_eq!(tool_names(&list(&f)), ["Reference", "Stylus"]);
+    let f = fixture("track.csv", ndi_csv().as_bytes());
+    assert_eq!(
+        list(&f),
+        [
+            ToolName::new("Port:1", Some("8700340 s/n:3A0C1C00".into())),
+            ToolName::new("Port:2", Some("8700449 s/n:1B2C3D00".into())),
+        ]
+    );
+    let f = fixture("Take.csv", motive_csv("Millimeters", true).as_bytes());
+    assert_eq!(tool_names(&list(&f)), ["Phantom", "Stylus"]);
+    let f = fixture(
+        "t.csv",
+        b"time,x,y,z,qw,qx,qy,qz,ref_x,ref_y,ref_z,ref_qw,ref_qx,ref_qy,ref_qz
+",
+    );
+    let tools = list(&f);
+    assert_eq!(tool_names(&tools), ["", "ref"]);
+    assert_eq!(tools[0].to_string(), "(unprefixed x,y,z,...)");
+    let f = fixture("p.jsonl", b"{\"t\": [1, 2, 3], \"q\": [1, 0, 0, 0]}\n");
+    assert!(list(&f).is_empty());
 }
 
 // ---------------------------------------------------------------- no input makes a reader panic
@@ -620,7 +644,7 @@ mod never_panics {
             drain(&bytes, &ReadOptions::default());
             drain(&bytes, &ReadOptions { tool: tool.clone(), ..ReadOptions::default() });
             drain(&bytes, &ReadOptions { tool, reference: Some("A".into()), ..ReadOptions::default() });
-            for f in Format::ALL {
+            for &f in Format::ALL {
                 drain(&bytes, &ReadOptions { format: Some(f), ..ReadOptions::default() });
             }
         }

@@ -133,11 +133,9 @@ impl Args {
             (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
             _ => None,
         };
-        let spin = self.spin.as_ref().map(|path| {
-            Ok::<_, CliError>(Input::File {
-                path: path.clone(),
-                read: self.read.read_options()?,
-            })
+        let spin = self.spin.as_ref().map(|path| Input::File {
+            path: path.clone(),
+            read: self.read.read_options(),
         });
         Ok(Options {
             method: self.method,
@@ -145,7 +143,7 @@ impl Args {
             trim: self.trim,
             multi_pivot: self.multi_pivot,
             reference: self.read.reference.clone(),
-            spin: spin.transpose()?,
+            spin,
             duplicates: if self.keep_duplicates {
                 Duplicates::Keep
             } else {
@@ -192,7 +190,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         return live::calibrate(&args, &source, &mut options);
     }
     let input = args.input.as_deref().unwrap_or("-");
-    let source = FileSource::open(input, &args.read.read_options()?)?;
+    let source = FileSource::open(input, &args.read.read_options())?;
     let report = pivotcal_engine::calibrate(&source, &options)?;
     finish(&args, &source, &report, &options)
 }

@@ -81,7 +81,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     }
     let input = args.input.as_deref().unwrap_or("-");
     let in_reference = args.read.reference.is_some();
-    let source = FileSource::open(input, &args.read.read_options()?)?;
+    let source = FileSource::open(input, &args.read.read_options())?;
     let frame = frame_name(in_reference);
     eprintln!("pivotcal: tip positions in the {frame} frame");
     let has_time = source.recording().info().has_time;
