@@ -105,7 +105,7 @@ fn check_finite(values: impl IntoIterator<Item = f64>) -> Result<(), PoseError> 
 /// pose fails: the six distinct entries of `R^T R - I` within the tolerance, `det R > 0`
 /// and a finite translation. A NaN or infinite entry fails a comparison, so it needs no
 /// test of its own.
-#[inline]
+#[inline(always)]
 fn is_valid(r: &Matrix3<f64>, t: &Vector3<f64>) -> bool {
     let c0 = r.column(0);
     let c1 = r.column(1);
@@ -128,6 +128,7 @@ impl<From: Frame, To: Frame> Pose<From, To> {
     /// A pose from a rotation matrix and a translation, validated: every number finite,
     /// `R` orthonormal within [`ORTHONORMALITY_TOLERANCE`] and with determinant +1.
     /// The matrix is kept as given.
+    #[inline]
     pub fn new(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Result<Self, PoseError> {
         if is_valid(&rotation, &translation) {
             return Ok(Self::new_unchecked(rotation, translation));
