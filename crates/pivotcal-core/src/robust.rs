@@ -13,7 +13,11 @@
 //!   covariance of the fitted noise model. Otherwise, and always for recordings of at
 //!   most [`CHECK_BELOW`] poses (where a few slips pull least squares enough to hide
 //!   themselves), [`AutoPass::refine`] runs [`ransac`] on the poses in memory and keeps
-//!   its answer only if it rejected a pose beyond that same limit.
+//!   its answer only if it rejected a pose beyond that same limit. Recordings shorter
+//!   than [`SHORT_RECORDING`] poses are also tested pose by pose against the others by
+//!   the exact deleted-residual F test, which needs no scale estimate: a pose beyond the
+//!   noise of the others is rejected, or, with fewer than [`MIN_CONSENSUS`] poses, the
+//!   recording refused.
 //! - [`ransac`]: hypotheses from random minimal sets of three poses (two poses leave the
 //!   tip along their relative rotation axis free), scored by the least quantile of
 //!   squares (Rousseeuw 1984) unless the user gives a distance threshold (then by MSAC,
@@ -45,7 +49,7 @@ use crate::weighted::{set_covariance, weighted_solve};
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use statrs::distribution::{ChiSquared, ContinuousCDF};
+use statrs::distribution::{ChiSquared, ContinuousCDF, FisherSnedecor};
 
 /// A pose whose distance exceeds this multiple of the median distance makes
 /// [`AutoPass`] suspect slips. For isotropic Gaussian residuals the median distance is
@@ -79,6 +83,15 @@ pub const INLIER_LEVEL: f64 = 0.999;
 /// Fraction of poses whose distance the least-quantile-of-squares score takes (0.3: the
 /// fit tolerates up to 70% slips, so a nominal 50% with its binomial spread is safe).
 pub const LQS_QUANTILE: f64 = 0.3;
+
+/// The fewest poses a consensus may hold (three minimal sets' worth of equations less
+/// one: 18 equations for 6 unknowns).
+pub const MIN_CONSENSUS: usize = 6;
+
+/// Recordings of fewer poses than this are also checked pose by pose with the exact
+/// deleted-residual test ([`AutoPass::refine`]): below it the consensus fit's median
+/// scale, over a handful of poses, is too rough to reject a slip of a few noise levels.
+pub const SHORT_RECORDING: usize = 12;
 
 /// Settings shared by the robust estimators.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -415,11 +428,19 @@ impl<W: Frame> AutoPass<W> {
     /// distance of its inliers (the streaming test's limit, now judged against a fit the
     /// slips cannot pull), there are no slips and the answer is [`AutoPass::finish`]'s:
     /// every pose, the plain one-step solution. A refusal (no consensus) stands.
+    /// Recordings shorter than [`SHORT_RECORDING`] then face the deleted-residual test
+    /// (and those shorter than [`MIN_CONSENSUS`], too short for [`ransac`], only that).
     pub fn refine(
         self,
         poses: &[Pose<Tool, W>],
         config: &RobustConfig,
     ) -> Result<RobustFit<W>, CalibrationError> {
+        if poses.len() < MIN_CONSENSUS {
+            // Too short for a consensus, and for the streaming tests (their quantiles of
+            // four or five distances say little): the exact test of each pose against
+            // the others decides.
+            return self.unless_discordant(poses);
+        }
         let fit = match ransac(poses, config) {
             Ok(fit) => fit,
             Err(e @ (CalibrationError::NoConsensus(_) | CalibrationError::TwoPivots { .. })) => {
@@ -427,12 +448,49 @@ impl<W: Frame> AutoPass<W> {
             }
             // A degenerate subset while the whole recording solves: nothing to reject.
             Err(e) if self.suspects_slips() => return Err(e),
-            Err(_) => return Ok(self.finish()),
+            Err(_) => return self.unless_discordant(poses),
         };
         if !has_gross_outliers(&fit, poses) {
-            return Ok(self.finish());
+            return self.unless_discordant(poses);
         }
         Ok(fit)
+    }
+
+    /// [`AutoPass::finish`], unless the recording is shorter than [`SHORT_RECORDING`]
+    /// and [`discordant_pose`] finds a pose the others predict worse than their noise
+    /// allows (in so few poses, a median-based scale is too rough to tell a slip from
+    /// the noise). That pose is then rejected, or, when fewer than [`MIN_CONSENSUS`]
+    /// poses would remain, the recording is refused.
+    fn unless_discordant(self, poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, CalibrationError> {
+        let n = poses.len();
+        if n >= SHORT_RECORDING {
+            return Ok(self.finish());
+        }
+        let Some((k, distance, p_value)) = discordant_pose(poses) else {
+            return Ok(self.finish());
+        };
+        if n - 1 < MIN_CONSENSUS {
+            return Err(CalibrationError::NoConsensus(format!(
+                "one of the {n} poses lies {distance:.3} from the pivot the others agree on, beyond their noise (p = {p_value:.1e}): the tip slipped, and with fewer than {MIN_CONSENSUS} poses left no consensus can set a slip aside. Record again, longer, holding the tip firmly in one divot"
+            )));
+        }
+        let mask: Vec<bool> = (0..n).map(|i| i != k).collect();
+        let sol = solve_mask(poses, &mask)?;
+        let (mut cal, fit) = calibrate_subset(sol, poses, |i| mask[i]);
+        let rule = RejectionRule::Discordant { distance, p_value };
+        cal.warnings.push(Warning::Rejected {
+            rejected: 1,
+            total: n,
+            rule: rule.clone(),
+        });
+        Ok(RobustFit {
+            calibration: cal,
+            outliers: vec![k],
+            rule: Some(rule),
+            threshold: None,
+            noise: fit.model,
+            iterations: n,
+        })
     }
 }
 
@@ -533,7 +591,14 @@ fn search<W: Frame>(
     if m < 3 {
         return None;
     }
-    let k = ((LQS_QUANTILE * m as f64).ceil() as usize).clamp(1, m) - 1;
+    // The score is the distance of the h-th closest pose, h at least the smallest
+    // consensus accepted: with fewer, the three poses of the minimal set (which fit
+    // themselves almost exactly) would make the score, and a clean short recording
+    // would look like three agreeing poses among scattered ones.
+    let k = ((LQS_QUANTILE * m as f64).ceil() as usize)
+        .max(MIN_CONSENSUS)
+        .clamp(1, m)
+        - 1;
     let mut scratch = vec![0.0; m];
     let mut best: Option<(Vector3<f64>, Vector3<f64>, f64)> = None;
     let mut needed = config.max_iterations;
@@ -722,8 +787,8 @@ pub fn ransac<W: Frame>(
         .iter()
         .map(|p| distance(&tip, &pivot, p) <= limit)
         .collect();
-    if start.iter().filter(|&&m| m).count() < 6 {
-        return Err(no_consensus(start.iter().filter(|&&m| m).count(), n, limit));
+    if start.iter().filter(|&&m| m).count() < MIN_CONSENSUS {
+        return Err(refusal(poses, &start, &pivot, limit, config, &mut rng));
     }
     let (sol, inliers, _) = consensus_refit(poses, start, config.threshold)?;
     let used = inliers.iter().filter(|&&m| m).count();
@@ -735,7 +800,14 @@ pub fn ransac<W: Frame>(
         .map(|(p, _)| sol.residual(p).norm())
         .fold(0.0, f64::max);
     if used < needed {
-        return Err(no_consensus(used, n, max_inlier));
+        return Err(refusal(
+            poses,
+            &inliers,
+            &sol.pivot.coords,
+            max_inlier,
+            config,
+            &mut rng,
+        ));
     }
     // A second group of poses agreeing on another pivot: refuse rather than pick one.
     let rest: Vec<usize> = outlier_list(&inliers);
@@ -790,8 +862,103 @@ pub fn ransac<W: Frame>(
 
 fn no_consensus(agree: usize, n: usize, limit: f64) -> CalibrationError {
     CalibrationError::NoConsensus(format!(
-        "only {agree} of {n} poses agree on one pivot within {limit:.3}; the recording has too many slips (or several divots). Record again holding the tip firmly in one divot"
+        "only {agree} of {n} poses agree on one pivot within {limit:.3}, and the others agree on no second one: the tip slipped too often. Record again holding the tip firmly in one divot"
     ))
+}
+
+/// Why too few poses agree: when the poses outside the consensus (`agreeing` false)
+/// hold a consensus of their own within the same `limit`, the tip visited two divots
+/// ([`CalibrationError::TwoPivots`]); otherwise they scatter, and the tip slipped
+/// ([`CalibrationError::NoConsensus`]).
+fn refusal<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    agreeing: &[bool],
+    pivot: &Vector3<f64>,
+    limit: f64,
+    config: &RobustConfig,
+    rng: &mut ChaCha8Rng,
+) -> CalibrationError {
+    let agree = agreeing.iter().filter(|&&m| m).count();
+    let rest = outlier_list(agreeing);
+    if rest.len() >= MIN_CONSENSUS {
+        let second = RobustConfig {
+            threshold: Some(limit.max(f64::MIN_POSITIVE)),
+            max_iterations: 300,
+            ..*config
+        };
+        if let Some((t2, p2, lim2, _)) = search(poses, &rest, &second, rng) {
+            let other = rest
+                .iter()
+                .filter(|&&i| distance(&t2, &p2, &poses[i]) <= lim2)
+                .count();
+            if other >= MIN_CONSENSUS {
+                return CalibrationError::TwoPivots {
+                    first: agree,
+                    second: other,
+                    poses: poses.len(),
+                    distance: (p2 - pivot).norm(),
+                };
+            }
+        }
+    }
+    no_consensus(agree, poses.len(), limit)
+}
+
+/// Significance below which [`discordant_pose`] calls a pose a slip (after the
+/// Bonferroni correction for testing every pose).
+pub const DISCORDANCE_LEVEL: f64 = 1e-3;
+
+/// A pose that disagrees with the others beyond their noise, in a recording too short
+/// for a consensus fit (fewer than [`MIN_CONSENSUS`] poses): the outlier test by
+/// deleted residuals (Cook & Weisberg, *Residuals and Influence in Regression*, 1982,
+/// ch. 2.2). Each pose in turn is predicted by the least squares of the others; with
+/// isotropic Gaussian noise of variance `s^2` its prediction error `e` has covariance
+/// `s^2 (I + J P J^T)` (`J = [I | -R_i]`, `P` the others' unscaled covariance), and
+/// `e^T (I + J P J^T)^-1 e / (3 s_(i)^2)`, with `s_(i)^2` the others' residual variance,
+/// is `F(3, 3(n-1) - 6)`: exact, whatever the noise level. Returns the most discordant
+/// pose's index, its distance from the others' pivot and its Bonferroni-corrected
+/// p-value, when that is below [`DISCORDANCE_LEVEL`].
+fn discordant_pose<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<(usize, f64, f64)> {
+    let n = poses.len();
+    let mut worst: Option<(usize, f64, f64)> = None;
+    for i in 0..n {
+        let mut acc = Accumulator::new();
+        for (j, p) in poses.iter().enumerate() {
+            if j != i {
+                acc.add(p);
+            }
+        }
+        let dof = (3 * (n - 1)).saturating_sub(6);
+        let Ok(sol) = Solution::from_accumulator(&acc) else {
+            continue;
+        };
+        if dof == 0 {
+            continue;
+        }
+        let s2 = sol.sum_squares / dof as f64;
+        if s2.is_nan() || s2 <= 0.0 {
+            continue;
+        }
+        let p = &poses[i];
+        let e = sol.residual(p);
+        let mut j = nalgebra::Matrix3x6::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-p.rotation()));
+        let v = Matrix3::identity() + j * sol.unscaled_covariance * j.transpose();
+        let Some(w) = v.try_inverse() else {
+            continue;
+        };
+        let f = e.dot(&(w * e)) / (3.0 * s2);
+        let Ok(dist) = FisherSnedecor::new(3.0, dof as f64) else {
+            continue;
+        };
+        let pval = (dist.sf(f) * n as f64).min(1.0);
+        if worst.is_none_or(|w| pval < w.2) {
+            worst = Some((i, e.norm(), pval));
+        }
+    }
+    worst.filter(|w| w.2 < DISCORDANCE_LEVEL)
 }
 
 /// An M-estimator by iteratively reweighted least squares (`--robust irls`), started

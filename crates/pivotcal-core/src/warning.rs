@@ -35,6 +35,14 @@ pub enum RejectionRule {
     },
     /// A coordinate residual 3 or more standard deviations from the mean (PLUS's rule).
     Sigma3,
+    /// In a short recording, a pose the others predict worse than their noise allows
+    /// (the deleted-residual F test).
+    Discordant {
+        /// Its distance from the pivot of the others (input units).
+        distance: f64,
+        /// The test's p-value, corrected for testing every pose.
+        p_value: f64,
+    },
 }
 
 impl fmt::Display for RejectionRule {
@@ -59,6 +67,10 @@ impl fmt::Display for RejectionRule {
             ),
             RejectionRule::Sigma3 => f.write_str(
                 "a coordinate residual 3 or more standard deviations from the mean (PLUS's rule)",
+            ),
+            RejectionRule::Discordant { distance, p_value } => write!(
+                f,
+                "{distance:.3} from the pivot of the other poses, beyond their noise (deleted-residual F test, p = {p_value:.1e})"
             ),
         }
     }

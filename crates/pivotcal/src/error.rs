@@ -115,9 +115,6 @@ impl From<pivotcal_engine::Error> for CliError {
                     C::TwoPivots { .. } => {
                         "; use --multi-pivot for recordings that visit several divots"
                     }
-                    C::NoConsensus(_) => {
-                        "; or, if the tip visited several divots, use --multi-pivot"
-                    }
                     C::SameOrientation { .. } | C::SingleAxis { .. } | C::TooFewPoses { .. } => "",
                     _ => "",
                 };
