@@ -100,6 +100,74 @@ fn strip_unit(s: &str) -> &str {
     s
 }
 
+/// A unit named in a column name.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Unit {
+    /// A length, by its symbol (`mm`, `cm`, `m`, `um`, `in`).
+    Length(&'static str),
+    /// A time, by its length in seconds (`ms`: 0.001).
+    Time(f64),
+}
+
+/// The unit a word names: `mm`, `Millimeters`, `m`, `s`, `ms`, ...
+fn unit_word(w: &str) -> Option<Unit> {
+    Some(match w.trim().to_ascii_lowercase().as_str() {
+        "mm" | "millimeter" | "millimeters" | "millimetre" | "millimetres" => Unit::Length("mm"),
+        "cm" | "centimeter" | "centimeters" | "centimetre" | "centimetres" => Unit::Length("cm"),
+        "m" | "meter" | "meters" | "metre" | "metres" => Unit::Length("m"),
+        "um" | "\u{b5}m" | "micrometer" | "micrometers" | "micrometre" | "micrometres" => {
+            Unit::Length("um")
+        }
+        "in" | "inch" | "inches" => Unit::Length("in"),
+        "s" | "sec" | "secs" | "second" | "seconds" => Unit::Time(1.0),
+        "ms" | "msec" | "millisecond" | "milliseconds" => Unit::Time(1e-3),
+        "us" | "\u{b5}s" | "usec" | "microsecond" | "microseconds" => Unit::Time(1e-6),
+        "ns" | "nsec" | "nanosecond" | "nanoseconds" => Unit::Time(1e-9),
+        _ => return None,
+    })
+}
+
+/// A name and the unit it ends with: `x (mm)`, `x [m]`, `tx_mm`, `pos_x_m`, `time_ms`.
+/// `None` when the name ends with no unit word.
+fn split_unit(s: &str) -> Option<(&str, Unit)> {
+    let s = s.trim();
+    for (open, close) in [('(', ')'), ('[', ']')] {
+        if let Some(i) = s.find(open) {
+            if i > 0 && s.ends_with(close) {
+                return unit_word(&s[i + 1..s.len() - 1]).map(|u| (s[..i].trim(), u));
+            }
+        }
+    }
+    let i = s.rfind(['_', ' ', '.', '-'])?;
+    if i == 0 {
+        return None;
+    }
+    unit_word(&s[i + 1..]).map(|u| (s[..i].trim_end(), u))
+}
+
+/// Whether a unit fits what a column holds: lengths for positions (and a matrix's
+/// translation column), times for time.
+fn unit_fits(role: Role, unit: Unit) -> bool {
+    match unit {
+        Unit::Length(_) => matches!(role, Role::X | Role::Y | Role::Z | Role::M(0..=2, 3)),
+        Unit::Time(_) => role == Role::Time,
+    }
+}
+
+/// [`classify`], with the unit the name states (`tx_mm`, `X (mm)`, `pos_x_m`), where it
+/// states one that fits the column.
+pub(crate) fn classify_with_unit(raw: &str) -> Option<(String, Role, Option<Unit>)> {
+    let s = raw.trim().trim_matches('"').trim_start_matches('%');
+    if let Some((base, unit)) = split_unit(s) {
+        if let Some((prefix, role)) = classify(base) {
+            if unit_fits(role, unit) {
+                return Some((prefix, role, Some(unit)));
+            }
+        }
+    }
+    classify(s).map(|(p, r)| (p, r, None))
+}
+
 /// `(prefix, role)` for a header cell: `"x"` -> `("", X)`, `"stylus_qw"` -> `("stylus", Qw)`,
 /// `"Ref.Pos.X"` -> `("ref", X)`. Unknown names give `None` and are ignored.
 pub(crate) fn classify(raw: &str) -> Option<(String, Role)> {
@@ -217,6 +285,8 @@ impl Group {
 pub(crate) struct Header {
     pub groups: BTreeMap<String, Group>,
     pub names: Vec<String>,
+    /// The units that column names state, by column.
+    pub units: BTreeMap<usize, Unit>,
     /// The line of the file that holds it, where it is read from one.
     pub line: Option<usize>,
 }
@@ -228,7 +298,10 @@ impl Header {
         for (i, cell) in cells.iter().enumerate() {
             let cell = cell.as_ref();
             header.names.push(cell.trim().trim_matches('"').to_string());
-            if let Some((prefix, role)) = classify(cell) {
+            if let Some((prefix, role, unit)) = classify_with_unit(cell) {
+                if let Some(u) = unit {
+                    header.units.insert(i, u);
+                }
                 let group = header.groups.entry(prefix.clone()).or_default();
                 if let Some(prev) = group.roles.insert(role, i) {
                     return Err(format!(
@@ -248,6 +321,43 @@ impl Header {
             }
         }
         Ok(header)
+    }
+
+    /// The length unit that the names of a tool's position columns state: `None` when
+    /// none states one, an error naming the columns when they disagree.
+    pub(crate) fn length_unit(&self, cols: &GroupCols) -> Result<Option<&'static str>, String> {
+        let position: Vec<usize> = match &cols.pose {
+            PoseCols::Quat { t, .. } => t.to_vec(),
+            PoseCols::Matrix(m) => vec![m[3], m[7], m[11]],
+        };
+        let mut found: Option<(usize, &'static str)> = None;
+        for i in position {
+            if let Some(Unit::Length(u)) = self.units.get(&i) {
+                match found {
+                    Some((j, v)) if v != *u => {
+                        return Err(format!(
+                        "columns {} (\"{}\") and {} (\"{}\") name different units ({v} and {u})",
+                        j + 1,
+                        self.names[j],
+                        i + 1,
+                        self.names[i]
+                    ))
+                    }
+                    Some(_) => {}
+                    None => found = Some((i, u)),
+                }
+            }
+        }
+        Ok(found.map(|(_, u)| u))
+    }
+
+    /// Seconds per unit of a time column, from its name (`time_ms`: 0.001; 1 unless the
+    /// name states a unit).
+    pub(crate) fn time_scale(&self, index: usize) -> f64 {
+        match self.units.get(&index) {
+            Some(Unit::Time(s)) => *s,
+            _ => 1.0,
+        }
     }
 
     /// Prefixes whose columns make a complete pose.

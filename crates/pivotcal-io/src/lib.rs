@@ -65,3 +65,5 @@ pub use tools::ToolName;
 mod tests;
 #[cfg(test)]
 mod tests_formats;
+#[cfg(test)]
+mod tests_layouts;

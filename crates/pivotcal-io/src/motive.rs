@@ -11,6 +11,19 @@
 //! Frame,Time (Seconds),X,Y,Z,W,X,Y,Z,,...
 //! ```
 //!
+//! Older exports (Motive 1.21 and before) have the same rows without their labels
+//! (`,,Rigid Body,...`, `,,Stylus,...`, `,,1,...`), and per rigid body `Error Per Marker`
+//! and `Marker Quality` columns whose axis cell is empty:
+//!
+//! ```text
+//! Format Version,1.21,Take Name,...,Rotation Type,Quaternion,Length Units,Meters,...
+//! ,,Rigid Body,Rigid Body,...
+//! ,,Stylus,Stylus,...
+//! ,,1,1,...
+//! ,,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Error Per Marker,Marker Quality,...
+//! Frame,Time,X,Y,Z,W,X,Y,Z,,,...
+//! ```
+//!
 //! Rigid-body rotation is a quaternion X,Y,Z,W (named per column, so the order is read,
 //! not assumed); occluded frames have empty cells and are skipped. The length unit comes
 //! from `Length Units` and is reported, never rescaled.
@@ -66,6 +79,7 @@ impl Head {
         let mut meta: BTreeMap<String, String> = BTreeMap::new();
         let mut labelled: BTreeMap<String, Vec<String>> = BTreeMap::new();
         let mut components: Vec<String> = Vec::new();
+        let mut unlabelled: Vec<Vec<String>> = Vec::new();
         let axes = loop {
             let first = lines.line_no() == 0;
             let Some(line) = lines.next_line()? else {
@@ -86,6 +100,15 @@ impl Head {
                         meta.insert(k.trim().to_string(), v.trim().to_string());
                     }
                 }
+                // Keys found wherever they stand, should a cell be missing before them.
+                for w in row.windows(2) {
+                    if META_KEYS
+                        .iter()
+                        .any(|k| w[0].trim().eq_ignore_ascii_case(k))
+                    {
+                        meta.insert(w[0].trim().to_string(), w[1].trim().to_string());
+                    }
+                }
             } else if row.first().is_some_and(|c| c.eq_ignore_ascii_case("frame")) {
                 break row;
             } else if row.first().is_some_and(|c| c.is_empty())
@@ -93,7 +116,9 @@ impl Head {
             {
                 labelled.insert(row[1].to_ascii_lowercase(), row.clone());
             } else {
-                // The `,,Rotation,...,Position,...` row just above the axis row.
+                // Rows of the older layout, or the `,,Rotation,...,Position,...` row just
+                // above the axis row.
+                unlabelled.push(row.clone());
                 components = row;
             }
             if no >= MAX_HEADER_LINES {
@@ -113,6 +138,9 @@ impl Head {
                     format!("Rotation Type is \"{rt}\" (Euler angles); export the take again with Rotation Type = Quaternion"),
                 ));
             }
+        }
+        if !labelled.contains_key("type") {
+            older_layout(&mut labelled, &unlabelled);
         }
         let mut row = |label: &str| {
             labelled.remove(&label.to_ascii_lowercase()).ok_or_else(|| {
@@ -172,6 +200,32 @@ impl Tools for Head {
 
     fn line(&self) -> Option<usize> {
         Some(self.line)
+    }
+}
+
+/// Keys of the first row looked for in any position.
+const META_KEYS: [&str; 3] = ["Format Version", "Rotation Type", "Length Units"];
+
+/// The label rows of older exports (Motive 1.21 and before), which carry no
+/// `Type`/`Name`/`ID` words: `,,Rigid Body,...`, `,,Stylus,...`, `,,1,...`, then the
+/// `,,Rotation,...,Position,...,Error Per Marker,...` row. The type row is the first
+/// whose cells name rigid bodies or markers, the name row the one after it; they are
+/// filed under the words of the newer layout.
+fn older_layout(labelled: &mut BTreeMap<String, Vec<String>>, rows: &[Vec<String>]) {
+    let is_type = |c: &String| {
+        let c = c.to_ascii_lowercase();
+        c == "rigid body" || c == "rigid body marker" || c == "marker" || c == "bone"
+    };
+    let Some(t) = rows
+        .iter()
+        .position(|r| r.iter().skip(2).any(is_type) && r.iter().take(2).all(String::is_empty))
+    else {
+        return;
+    };
+    labelled.insert("type".into(), rows[t].clone());
+    // The last row is the components row, never the names.
+    if t + 2 < rows.len() {
+        labelled.insert("name".into(), rows[t + 1].clone());
     }
 }
 

@@ -676,10 +676,29 @@ impl PoseFormat for Table {
             span,
         } = Head::read(src, opts)?;
         let (tool, tool_cols, ref_cols) = header.pick(src.file, opts)?;
+        let unit_error = |problem: String| match opts.columns {
+            Some(_) => ReadError::ColumnNames {
+                file: src.file.to_string(),
+                problem,
+            },
+            None => ReadError::header(src.file, header.line, problem),
+        };
+        let mut units = header.length_unit(&tool_cols).map_err(unit_error)?;
+        if let Some(r) = &ref_cols {
+            match (units, header.length_unit(r).map_err(unit_error)?) {
+                (Some(a), Some(b)) if a != b => {
+                    return Err(unit_error(format!(
+                        "the tool's positions are in {a} and the reference's in {b}"
+                    )))
+                }
+                (None, b) => units = b,
+                _ => {}
+            }
+        }
         let time = header.time(&tool).map(|index| TimeCol {
             index,
             fallback: None,
-            scale: 1.0,
+            scale: header.time_scale(index),
         });
         let has_time = time.is_some();
         let kind = match &tool_cols.pose {
@@ -712,7 +731,7 @@ impl PoseFormat for Table {
         );
         Ok(Opened {
             plan: LinePlan::boxed(span, layout),
-            units: None,
+            units: units.map(str::to_string),
             description,
             has_time,
         })

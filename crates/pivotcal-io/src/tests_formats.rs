@@ -618,7 +618,7 @@ mod never_panics {
     }
 
     /// Headers of every format, to reach each reader's row parsing.
-    const HEADS: [&str; 8] = [
+    const HEADS: [&str; 10] = [
         "time,x,y,z,qw,qx,qy,qz\n",
         "m00 m01 m02 m03 m10 m11 m12 m13 m20 m21 m22 m23\n",
         "ObjectType = Image\nSeq_Frame0000_StylusToTrackerTransform = ",
@@ -627,6 +627,8 @@ mod never_panics {
         "%time,field.header.stamp,field.pose.position.x,field.pose.position.y,field.pose.position.z,field.pose.orientation.x,field.pose.orientation.y,field.pose.orientation.z,field.pose.orientation.w\n",
         "{\"t\": [",
         "",
+        "Tools,Port 1: A  s/n:1,Frame,Face,State,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,Markers,Port 2: B  s/n:2,Frame,Face,State,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,Markers\n2,Port 1: A,",
+        "Format Version,1.21,Rotation Type,Quaternion,Length Units,Meters\n\n,,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body,Rigid Body\n,,A,A,A,A,A,A,A,A\n,,1,1,1,1,1,1,1,1\n,,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Error Per Marker\nFrame,Time,X,Y,Z,W,X,Y,Z,\n",
     ];
 
     proptest! {
@@ -638,7 +640,7 @@ mod never_panics {
         }
 
         #[test]
-        fn text_after_each_header(head in 0usize..8, body in "[0-9eE+\\-., ;\t\n\r#\"a-zOKNV:=_{}\\[\\]]{0,400}", tool in proptest::option::of("[A-Za-z0-9:]{1,6}")) {
+        fn text_after_each_header(head in 0usize..10, body in "[0-9eE+\\-., ;\t\n\r#\"a-zOKNV:=_{}\\[\\]]{0,400}", tool in proptest::option::of("[A-Za-z0-9:]{1,6}")) {
             let mut bytes = HEADS[head].as_bytes().to_vec();
             bytes.extend_from_slice(body.as_bytes());
             drain(&bytes, &ReadOptions::default());
