@@ -64,16 +64,16 @@ fn motive_121(poses: &[Pose<Tool, Tracker>]) -> String {
          Capture Start Time,2019-03-12 02.41.07.467 PM,Total Frames in Take,0,Total Exported Frames,0,\
          Rotation Type,Quaternion,Length Units,Meters,Coordinate Space,Global\n\n",
     );
-    s.push_str(&format!(",,{}\n", vec!["Rigid Body"; 18].join(",")));
+    s.push_str(&format!(",,{}\n", ["Rigid Body"; 18].join(",")));
     s.push_str(&format!(
         ",,{},{}\n",
-        vec!["Stylus"; 9].join(","),
-        vec!["Phantom"; 9].join(",")
+        ["Stylus"; 9].join(","),
+        ["Phantom"; 9].join(",")
     ));
     s.push_str(&format!(
         ",,{},{}\n",
-        vec!["1"; 9].join(","),
-        vec!["2"; 9].join(",")
+        ["1"; 9].join(","),
+        ["2"; 9].join(",")
     ));
     let block = "Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Error Per Marker,Marker Quality";
     s.push_str(&format!(",,{block},{block}\n"));
