@@ -197,6 +197,58 @@ pub enum ReadError {
         /// Its format.
         format: Format,
     },
+    /// A MATLAB v7.3 MAT-file: an HDF5 file, which is not read.
+    #[error("{file}: a MATLAB v7.3 MAT-file (HDF5), which is not read: save the variable again in MATLAB as version 7 (save(FILE, NAME, '-v7')), or export it as a text table")]
+    MatVersion73 {
+        /// The file.
+        file: String,
+    },
+    /// The MAT-file holds several variables of poses and none was chosen
+    /// ([`crate::ReadOptions::variable`]).
+    #[error(
+        "{file}: several variables hold poses and none was chosen: {}",
+        names(variables)
+    )]
+    SeveralVariables {
+        /// The file.
+        file: String,
+        /// The variables that fit a pose layout, each with its size and layout.
+        variables: Vec<String>,
+    },
+    /// The variable asked for is not in the MAT-file, or holds no poses.
+    #[error(
+        "{file}: {problem}; variables in the file: {}",
+        names_or_none_str(present)
+    )]
+    VariableNotFound {
+        /// The file.
+        file: String,
+        /// The name asked for (`None`: none was, and no variable holds poses).
+        wanted: Option<String>,
+        /// What is wrong with it, in words.
+        problem: String,
+        /// Every numeric variable, with its size.
+        present: Vec<String>,
+    },
+    /// An n x 7 variable of positions and quaternions, whose column order the file does
+    /// not state: the columns need names ([`crate::ReadOptions::columns`]).
+    #[error("{file}: variable \"{variable}\" holds {rows} x 7 rows of position and quaternion, whose column order a MAT-file does not state: the quaternion order cannot be guessed (x,y,z,qw,qx,qy,qz is scalar first; x,y,z,qx,qy,qz,qw is scalar last), so the 7 columns need names")]
+    ColumnOrderNeeded {
+        /// The file.
+        file: String,
+        /// The variable.
+        variable: String,
+        /// Its number of rows.
+        rows: usize,
+    },
+    /// A variable was named for a format that has no variables.
+    #[error("{file}: variables apply to MAT-files; this file is read as {format}")]
+    VariableNotSupported {
+        /// The file.
+        file: String,
+        /// Its format.
+        format: Format,
+    },
     /// A row, frame or file of data does not read as its format says.
     #[error("{file}:{line}: {problem}")]
     Parse {
@@ -254,6 +306,11 @@ impl ReadError {
             | ReadError::DifferentFrames { file, .. }
             | ReadError::ReferenceNotSupported { file, .. }
             | ReadError::ColumnsNotSupported { file, .. }
+            | ReadError::MatVersion73 { file }
+            | ReadError::SeveralVariables { file, .. }
+            | ReadError::VariableNotFound { file, .. }
+            | ReadError::ColumnOrderNeeded { file, .. }
+            | ReadError::VariableNotSupported { file, .. }
             | ReadError::Parse { file, .. }
             | ReadError::NotANumber { file, .. }
             | ReadError::InvalidPose { file, .. } => file,
@@ -281,7 +338,12 @@ impl ReadError {
             | ReadError::ColumnNames { .. }
             | ReadError::DifferentFrames { .. }
             | ReadError::ReferenceNotSupported { .. }
-            | ReadError::ColumnsNotSupported { .. } => None,
+            | ReadError::ColumnsNotSupported { .. }
+            | ReadError::MatVersion73 { .. }
+            | ReadError::SeveralVariables { .. }
+            | ReadError::VariableNotFound { .. }
+            | ReadError::ColumnOrderNeeded { .. }
+            | ReadError::VariableNotSupported { .. } => None,
         }
     }
 
@@ -414,6 +476,14 @@ fn names<T: fmt::Display>(items: impl IntoIterator<Item = T>) -> String {
         .map(|t| t.to_string())
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+fn names_or_none_str(items: &[String]) -> String {
+    if items.is_empty() {
+        "none".to_string()
+    } else {
+        names(items)
+    }
 }
 
 fn names_or_none(items: &[ToolName]) -> String {

@@ -65,6 +65,9 @@ impl Format {
     /// JSON Lines, one pose object per line.
     pub const JSONL: Format = Format(&crate::jsonl::Jsonl);
 
+    /// MATLAB MAT-file (level 5: v5, v6, v7), a variable of poses.
+    pub const MAT: Format = Format(&crate::mat::Mat);
+
     /// Every format, in the order `--help` lists them. Detection asks them in this order
     /// too, so that where two recognise a file as surely, the first wins.
     pub const ALL: &'static [Format] = &[
@@ -75,6 +78,7 @@ impl Format {
         Format::MOTIVE,
         Format::ROS,
         Format::JSONL,
+        Format::MAT,
     ];
 
     /// The `--format` name (`table`, `plus`, ...).
@@ -251,6 +255,11 @@ pub(crate) trait PoseFormat: Sync {
         false
     }
 
+    /// Whether [`ReadOptions::variable`] can pick one of its variables.
+    fn reads_variables(&self) -> bool {
+        false
+    }
+
     /// How surely this is a file (or directory) of the format; `None` when it is not.
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence>;
 
@@ -374,6 +383,11 @@ mod tests {
         );
         assert_eq!(from_content(b"time,x,y,z,qw,qx,qy,qz\n"), Format::TABLE);
         assert_eq!(from_content(b"# x y z\n1 2 3\n"), Format::TABLE);
+        assert_eq!(
+            from_content(b"MATLAB 5.0 MAT-file, Platform: posix, Created on: Mon Jan  1 00:00:00 2024\x00\x00"),
+            Format::MAT
+        );
+        assert_eq!(from_name("poses.mat"), Format::MAT);
         assert_eq!(from_name("rec.igs.nrrd"), Format::PLUS);
         assert_eq!(from_name("poses.ndjson"), Format::JSONL);
         assert_eq!(from_name("-"), Format::TABLE);

@@ -27,7 +27,8 @@
 //! Formats ([`Format::ALL`]) are detected from content (and the extension for PLUS and
 //! JSONL): text tables (`table`), a directory of 4x4 matrix files (`matrix-dir`), PLUS /
 //! IGSIO sequence files (`plus`), NDI CSV (`ndi`), OptiTrack Motive CSV (`motive`), ROS
-//! `rostopic echo -p` CSV (`ros`) and JSON Lines (`jsonl`). Where a file holds several
+//! `rostopic echo -p` CSV (`ros`), JSON Lines (`jsonl`) and MATLAB MAT-files (`mat`, a
+//! variable of poses; [`ReadOptions::variable`] picks one where several fit). Where a file holds several
 //! tools ([`list_tools`]), [`ReadOptions::tool`] picks one (else
 //! [`ReadError::SeveralTools`] lists them), and [`ReadOptions::reference`] reads a second
 //! one from the same frame, so that the caller can calibrate in the reference's frame
@@ -47,6 +48,7 @@ mod fastrow;
 mod format;
 mod jsonl;
 mod lines;
+mod mat;
 mod matrix_dir;
 mod motive;
 mod ndi;

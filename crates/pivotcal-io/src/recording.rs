@@ -55,6 +55,8 @@ pub struct ReadOptions {
     /// A second tool read from the same frames as a moving reference; its pose goes to
     /// [`PoseRecord::reference`].
     pub reference: Option<String>,
+    /// MAT-files: the variable that holds the poses, where several do.
+    pub variable: Option<String>,
 }
 
 /// What was found when opening a recording.
@@ -146,6 +148,9 @@ impl Input {
         }
         if opts.columns.is_some() && !format.0.takes_column_names() {
             return Err(ReadError::ColumnsNotSupported { file, format });
+        }
+        if opts.variable.is_some() && !format.0.reads_variables() {
+            return Err(ReadError::VariableNotSupported { file, format });
         }
         Ok(format)
     }

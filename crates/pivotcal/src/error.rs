@@ -77,7 +77,19 @@ fn flag_advice(e: &pivotcal_io::ReadError) -> Option<String> {
             format!("give them with --columns, e.g. {}", shown.join(" or "))
         }
         E::ColumnNames { .. } => "check --columns".to_string(),
-        E::ColumnsNotSupported { .. } => "--columns applies to --format table".to_string(),
+        E::ColumnsNotSupported { .. } => {
+            "--columns applies to --format table and to n x 7 MAT-file variables".to_string()
+        }
+        E::SeveralVariables { variables, .. } => match variables.first() {
+            Some(v) => format!(
+                "pick one with --variable NAME, e.g. --variable {}",
+                v.split(' ').next().unwrap_or(v)
+            ),
+            None => "pick one with --variable NAME".to_string(),
+        },
+        E::VariableNotFound { wanted: Some(_), .. } => "check --variable".to_string(),
+        E::ColumnOrderNeeded { .. } => "give them with --columns, e.g. `--columns x,y,z,qw,qx,qy,qz` or `--columns x,y,z,qx,qy,qz,qw`".to_string(),
+        E::VariableNotSupported { .. } => "--variable applies to MAT-files".to_string(),
         E::ReferenceNotSupported { .. } => "--reference cannot be used with this file".to_string(),
         E::SameToolAndReference { .. } => {
             "--tool and --reference must name different tools".to_string()

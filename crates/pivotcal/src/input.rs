@@ -19,6 +19,9 @@ pub struct InputArgs {
     /// reference): work in its frame, frame by frame `inverse(Reference) * Tool`.
     #[arg(long, value_name = "NAME")]
     pub reference: Option<String>,
+    /// The MATLAB variable holding the poses, in a MAT-file with several.
+    #[arg(long, value_name = "NAME")]
+    pub variable: Option<String>,
 }
 
 /// `--format` values: the names of the reader's formats (aliases accepted, not listed),
@@ -40,6 +43,7 @@ impl InputArgs {
             columns: self.columns.clone(),
             tool: self.tool.clone(),
             reference: self.reference.clone(),
+            variable: self.variable.clone(),
         }
     }
 }

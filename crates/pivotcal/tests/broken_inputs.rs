@@ -117,7 +117,7 @@ fn binary_garbage() {
         .collect();
     let p = write(d.path(), "garbage.bin", &bytes);
     assert_refused("garbage", &calibrate(&p, &[]), "garbage.bin");
-    for fmt in ["table", "plus", "ndi", "motive", "ros", "jsonl"] {
+    for fmt in ["table", "plus", "ndi", "motive", "ros", "jsonl", "mat"] {
         let r = calibrate(&p, &["--format", fmt]);
         assert_refused(&format!("garbage as {fmt}"), &r, "garbage.bin");
     }

@@ -318,6 +318,9 @@ fn refuse_file_options(args: &crate::input::InputArgs) -> CliResult<()> {
             "--tool applies to files; name a live source's device in its URL (igtl://HOST/DEVICE, vrpn://TRACKER@HOST?sensor=N)",
         ));
     }
+    if args.variable.is_some() {
+        return Err(CliError::input("--variable applies to MAT-files"));
+    }
     Ok(())
 }
 
