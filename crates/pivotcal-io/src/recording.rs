@@ -47,7 +47,8 @@ impl PoseRecord {
 pub struct ReadOptions {
     /// Force a format instead of detecting it.
     pub format: Option<Format>,
-    /// Column names for a table, acting as its header (`x,y,z,qx,qy,qz,qw`).
+    /// Column names for a table, acting as its header (`x,y,z,qx,qy,qz,qw`); for an
+    /// `n x 7` MAT-file variable, the order of its columns.
     pub columns: Option<Vec<String>>,
     /// Which tool to read where a file holds several: PLUS transform name (`Stylus`),
     /// NDI port handle or tool info, Motive rigid body name, table column prefix.
