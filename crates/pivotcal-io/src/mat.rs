@@ -483,6 +483,16 @@ impl PoseFormat for Mat {
     /// Reads the variables, chooses one, and builds its poses.
     fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError> {
         let vars = variables(src)?;
+        if let Some(wanted) = &opts.tool {
+            // A MAT-file holds variables, not named tools: never ignore the name.
+            return Err(ReadError::ToolNotFound {
+                file: src.file.to_string(),
+                line: None,
+                role: crate::ToolRole::Tool,
+                wanted: wanted.clone(),
+                present: Vec::new(),
+            });
+        }
         let (v, layout, n) = choose(&vars, src, opts)?;
         let order = match (layout, &opts.columns) {
             (Layout::Rows7, Some(names)) => Some(seven_columns(src, names)?),

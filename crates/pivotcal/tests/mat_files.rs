@@ -168,6 +168,10 @@ fn mat_files_in_every_layout_give_the_known_tip() {
         &["calibrate", p.to_str().unwrap()],
         &["big.mat", "v7.3", "-v7"],
     );
+    refused(
+        &["calibrate", &f("pages_4x4xn_v7.mat"), "--tool", "Stylus"],
+        &["no tool \"Stylus\"", "tools present: none"],
+    );
     // A file cut off in its variable.
     let whole = std::fs::read(f("pages_4x4xn_v7.mat")).unwrap();
     let cut = dir.path().join("cut.mat");
