@@ -32,6 +32,7 @@ mod error;
 mod options;
 mod pipeline;
 mod report;
+pub mod report_data;
 mod residuals;
 mod run;
 mod source;
@@ -42,8 +43,9 @@ pub use report::{
     EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
     SegmentReport, ShaftReport, TrimReport,
 };
+pub use report_data::{Layout, ReportData};
 pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};
-pub use run::calibrate;
+pub use run::{calibrate, calibrate_with_data, Outcome};
 pub use source::{
     FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
 };

@@ -68,6 +68,8 @@ pub struct Scan<W: Frame = Tracker> {
     pub skipped: BTreeMap<SkipReason, usize>,
     /// Whether exact consecutive repeats are dropped.
     pub dedupe: bool,
+    /// The times of the first and the last record that carry one (seconds).
+    pub time_span: Option<(f64, f64)>,
     chunks: Vec<ChunkSpool>,
 }
 
@@ -93,6 +95,8 @@ struct ChunkScan<W: Frame> {
     last_valid: Option<Pose<Tool, W>>,
     spool: Option<File>,
     spooled: usize,
+    first_time: Option<f64>,
+    last_time: Option<f64>,
 }
 
 fn threads() -> usize {
@@ -143,11 +147,17 @@ fn scan_chunk<W: Select>(
         last_valid: None,
         spool: None,
         spooled: 0,
+        first_time: None,
+        last_time: None,
     };
     let mut buf = [0u8; SPOOL_RECORD];
     for rec in iter {
         let rec = rec?;
         s.records += 1;
+        if rec.time.is_some() {
+            s.first_time = s.first_time.or(rec.time);
+            s.last_time = rec.time;
+        }
         let index = rec.index;
         match W::take(rec) {
             Err(skip) => {
@@ -204,6 +214,7 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
         unused: Vec::new(),
         skipped: BTreeMap::new(),
         dedupe,
+        time_span: None,
         chunks: Vec::new(),
     };
     let mut prev_valid: Option<Pose<Tool, W>> = None;
@@ -233,6 +244,12 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
             skip_first,
         });
         out.total += c.records;
+        if let (Some(first), Some(last)) = (c.first_time, c.last_time) {
+            out.time_span = Some(match out.time_span {
+                Some((a, _)) => (a, last),
+                None => (first, last),
+            });
+        }
         if c.last_valid.is_some() {
             prev_valid = c.last_valid;
         }

@@ -7,9 +7,11 @@ use crate::report::{
     EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
     SegmentReport, ShaftReport, TrimReport,
 };
+use crate::report_data::{self, AxisKind, Basis, DistanceModel, Fit, Layout, ReportData};
 use crate::source::PoseSource;
 use crate::Error;
 use nalgebra::{Matrix3, Matrix6, Vector3};
+use pivotcal_core::motion::Motion;
 use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
 use pivotcal_core::segment;
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
@@ -36,11 +38,39 @@ use pivotcal_core::{
 /// assert_eq!(report.poses_used, rec.poses.len());
 /// ```
 pub fn calibrate(source: &dyn PoseSource, options: &Options) -> Result<Report, Error> {
-    options.check()?;
+    calibrate_in(source, options, None).result
+}
+
+/// A calibration with the data of its report's figures.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The calibration, or why there is none.
+    pub result: Result<Report, Error>,
+    /// The figures' data: `None` when no pose could be looked at (the recording could
+    /// not be read through, or the options are refused: `result` says why); an error
+    /// when the extra pass failed. Present for a refused calibration, with what the
+    /// poses show.
+    pub data: Option<Result<ReportData, Error>>,
+}
+
+/// [`calibrate`], then one more pass over the poses that bins what a report draws
+/// ([`ReportData`], bounded in size by `layout` whatever the number of poses). The
+/// calibration is the same as [`calibrate`]'s.
+pub fn calibrate_with_data(source: &dyn PoseSource, options: &Options, layout: &Layout) -> Outcome {
+    calibrate_in(source, options, Some(layout))
+}
+
+fn calibrate_in(source: &dyn PoseSource, options: &Options, layout: Option<&Layout>) -> Outcome {
+    if let Err(e) = options.check() {
+        return Outcome {
+            result: Err(e),
+            data: None,
+        };
+    }
     if options.reference.is_some() {
-        run::<Reference>(source, options)
+        run::<Reference>(source, options, layout)
     } else {
-        run::<Tracker>(source, options)
+        run::<Tracker>(source, options, layout)
     }
 }
 
@@ -66,41 +96,180 @@ fn config(options: &Options) -> RobustConfig {
     }
 }
 
-fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, Error> {
-    let scan = pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop)?;
+fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&Layout>) -> Outcome {
+    let fail = |e: Error| Outcome {
+        result: Err(e),
+        data: None,
+    };
+    let scan = match pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop) {
+        Ok(scan) => scan,
+        Err(e) => return fail(e),
+    };
     let refuse = |e: CalibrationError| Error::NoCalibration {
         input: source.name().to_string(),
         used: scan.acc.len() as usize,
         total: scan.total,
         source: e,
     };
-    let solution = Solution::from_accumulator(&scan.acc).map_err(refuse)?;
+    let solution = match Solution::from_accumulator(&scan.acc) {
+        Ok(solution) => solution,
+        Err(e) => {
+            let data = layout.map(|l| {
+                let axis = match &e {
+                    CalibrationError::SingleAxis { axis, .. } => {
+                        (Vector3::from(*axis), AxisKind::RotationAxis)
+                    }
+                    _ => (
+                        Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()).weakest_direction(),
+                        AxisKind::Weakest,
+                    ),
+                };
+                report_data::gather(source, &scan, None, axis, l)
+            });
+            return Outcome {
+                result: Err(refuse(e)),
+                data,
+            };
+        }
+    };
     let mut found = Found {
         method: options.method,
         robust: options.robust,
         ..Found::default()
     };
-    let cal = if options.multi_pivot {
+    let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
-        multi_pivot(source, &scan, &mut found).map_err(|e| e.into_error(&refuse))?
+        multi_pivot(source, &scan, &mut found)
     } else if options.trim {
-        trim(source, &scan, options, &mut found).map_err(|e| e.into_error(&refuse))?
+        trim(source, &scan, options, &mut found)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
-        let parts = pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
+        pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
             s.add(&solution.residual(p));
-        })?;
-        let mut stats = ResidualStats::new();
-        parts.iter().for_each(|p| stats.merge(p));
-        Calibration::new(solution, &stats)
+        })
+        .map(|parts| {
+            let mut stats = ResidualStats::new();
+            parts.iter().for_each(|p| stats.merge(p));
+            Calibration::new(solution.clone(), &stats)
+        })
+        .map_err(Failure::Source)
     } else {
-        estimate(source, &scan, solution, options, &mut found).map_err(|e| e.into_error(&refuse))?
+        estimate(source, &scan, solution.clone(), options, &mut found)
     };
-    let shaft = match &options.spin {
-        Some(input) => Some(shaft::<W>(input, options, &cal.tip.coords)?),
-        None => None,
+    let cal = match estimated {
+        Ok(cal) => cal,
+        Err(Failure::Source(e)) => return fail(e),
+        Err(Failure::Estimate(e)) => {
+            // The plain least-squares fit shows why the estimator found no answer.
+            let data = layout.map(|l| {
+                let fit = refused_fit(&solution);
+                let axis = (solution.tip.coords, AxisKind::Tip);
+                report_data::gather(source, &scan, Some(&fit), axis, l)
+            });
+            return Outcome {
+                result: Err(refuse(e)),
+                data,
+            };
+        }
     };
-    Ok(report(source, &scan, cal, found, shaft, options))
+    let (shaft, shaft_error) = match &options.spin {
+        Some(input) => match shaft::<W>(input, options, &cal.tip.coords) {
+            Ok(s) => (Some(s), None),
+            Err(e) => (None, Some(e)),
+        },
+        None => (None, None),
+    };
+    let fit = layout.map(|_| calibrated_fit(&cal, &found));
+    let report = report(source, &scan, cal, found, shaft, options);
+    let data = match (layout, &fit) {
+        (Some(l), Some(fit)) => Some(report_data::gather(
+            source,
+            &scan,
+            Some(fit),
+            coverage_axis(&report),
+            l,
+        )),
+        _ => None,
+    };
+    Outcome {
+        result: match shaft_error {
+            Some(e) => Err(e),
+            None => Ok(report),
+        },
+        data,
+    }
+}
+
+/// The residuals' basis of a calibration: its tip, its pivot(s), what it set aside, and
+/// the noise model it fitted (else the isotropic residual variance).
+fn calibrated_fit<W: Frame>(cal: &Calibration<W>, found: &Found) -> Fit {
+    let tip = cal.tip.coords;
+    let mut rejected = found.rejected.clone();
+    rejected.sort_unstable();
+    let mut trimmed = found.trimmed.clone();
+    trimmed.sort_unstable();
+    let (centres, segments) = match &found.multi_pivot {
+        Some(mp) => (mp.pivots.clone(), mp.segments.clone()),
+        None => (vec![cal.pivot.coords], Vec::new()),
+    };
+    let model = match &found.noise {
+        Some(noise) => Some(DistanceModel::from_noise(noise, &tip)),
+        None => (cal.residual_variance.is_finite() && cal.residual_variance > 0.0)
+            .then(|| DistanceModel::isotropic(cal.residual_variance)),
+    };
+    let range = model
+        .map(|m| 1.5 * m.quantile(report_data::LIMIT_LEVEL))
+        .unwrap_or(4.0 * cal.figures.rms_distance);
+    Fit {
+        basis: Basis::Calibration,
+        tip,
+        centres,
+        rejected,
+        trimmed,
+        segments,
+        model,
+        range: histogram_range(range, cal.figures.max_distance),
+        residual_variance: cal.residual_variance,
+        tip_covariance: cal.tip_covariance,
+    }
+}
+
+/// The plain least-squares fit of every pose, for a refused estimate.
+fn refused_fit<W: Frame>(solution: &Solution<W>) -> Fit {
+    let rms = (solution.sum_squares / solution.poses.max(1) as f64).sqrt();
+    Fit {
+        basis: Basis::RefusedLeastSquares,
+        tip: solution.tip.coords,
+        centres: vec![solution.pivot.coords],
+        rejected: Vec::new(),
+        trimmed: Vec::new(),
+        segments: Vec::new(),
+        model: None,
+        range: histogram_range(4.0 * rms, rms),
+        residual_variance: f64::NAN,
+        tip_covariance: Matrix3::zeros(),
+    }
+}
+
+/// A positive histogram range, even for residuals that are all zero.
+fn histogram_range(range: f64, fallback: f64) -> f64 {
+    if range.is_finite() && range > 0.0 {
+        range
+    } else if fallback.is_finite() && fallback > 0.0 {
+        1.05 * fallback
+    } else {
+        1e-9
+    }
+}
+
+/// The tool-frame direction the coverage figure follows: the measured shaft, else the
+/// tip's direction.
+fn coverage_axis(report: &Report) -> (Vector3<f64>, AxisKind) {
+    match &report.shaft {
+        Some(s) => (s.direction, AxisKind::Shaft),
+        None if report.tip.norm() > 0.0 => (report.tip, AxisKind::Tip),
+        None => (Vector3::z(), AxisKind::Weakest),
+    }
 }
 
 /// An estimator's failure: reading the source again, or the estimate itself.
@@ -118,15 +287,6 @@ impl From<Error> for Failure {
 impl From<CalibrationError> for Failure {
     fn from(e: CalibrationError) -> Self {
         Failure::Estimate(e)
-    }
-}
-
-impl Failure {
-    fn into_error(self, refuse: &impl Fn(CalibrationError) -> Error) -> Error {
-        match self {
-            Failure::Source(e) => e,
-            Failure::Estimate(e) => refuse(e),
-        }
     }
 }
 
