@@ -37,7 +37,8 @@ pub struct Layout {
     pub columns: usize,
     /// Bins of the residual histogram.
     pub histogram_bins: usize,
-    /// Cells across the square grid of the orientation coverage.
+    /// Cells across the square grid of the orientation coverage (odd: the mean
+    /// direction is a cell's middle).
     pub grid: usize,
 }
 
@@ -46,7 +47,7 @@ impl Default for Layout {
         Layout {
             columns: 800,
             histogram_bins: 50,
-            grid: 120,
+            grid: 121,
         }
     }
 }
@@ -489,8 +490,20 @@ impl Projection {
             .min_by(|a, b| a.dot(&s).abs().total_cmp(&b.dot(&s).abs()))
             .expect("three axes");
         let a0 = (pick - s * pick.dot(&s)).normalize();
-        let m = r0 * s;
-        let e1 = r0 * a0;
+        // The mean direction itself (the mean rotation's polar factor is poorly
+        // determined when the tool spun all round); azimuth 0 from the polar factor.
+        let mean = mean_r * s;
+        let m = if mean.norm() > 1e-6 {
+            mean.normalize()
+        } else {
+            r0 * s
+        };
+        let b = r0 * a0;
+        let e1 = (b - m * m.dot(&b)).try_normalize(1e-9).unwrap_or_else(|| {
+            m.cross(&Vector3::x())
+                .try_normalize(1e-9)
+                .unwrap_or(Vector3::y())
+        });
         let e2 = m.cross(&e1);
         (
             Projection {

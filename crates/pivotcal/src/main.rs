@@ -10,6 +10,7 @@ mod cmd;
 mod error;
 mod input;
 mod output;
+mod report;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

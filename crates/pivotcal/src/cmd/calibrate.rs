@@ -39,6 +39,11 @@ pub struct Args {
     /// Write one CSV row per pose: index, used, distance, residual x/y/z.
     #[arg(long, value_name = "FILE")]
     pub residuals: Option<String>,
+    /// Write a self-contained HTML page (summary and figures: residuals over time and
+    /// their histogram, orientation coverage, the tip's ellipsoid, divots, the
+    /// reference's motion); also written, showing why, when the calibration is refused.
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<String>,
     /// Exit with code 4 if rms_distance exceeds this (input units).
     #[arg(long, value_name = "X")]
     pub max_rms_distance: Option<f64>,
@@ -191,8 +196,88 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     }
     let input = args.input.as_deref().unwrap_or("-");
     let source = FileSource::open(input, &args.read.read_options())?;
-    let report = pivotcal_engine::calibrate(&source, &options)?;
-    finish(&args, &source, &report, &options)
+    calibrate_source(&args, &source, &options, |_| {})
+}
+
+/// Calibrates `source` and finishes; `amend` adds what the caller knows to the result
+/// (a live run's warnings). With `--report` the page is written first, and also for a
+/// refused calibration.
+pub fn calibrate_source(
+    args: &Args,
+    source: &dyn PoseSource,
+    options: &Options,
+    amend: impl FnOnce(&mut Report),
+) -> CliResult<ExitCode> {
+    let Some(path) = &args.report else {
+        let mut report = pivotcal_engine::calibrate(source, options)?;
+        amend(&mut report);
+        return finish(args, source, &report, options);
+    };
+    let out = pivotcal_engine::calibrate_with_data(source, options, &crate::report::layout());
+    let ctx = report_context(args, source, options);
+    match out.result {
+        Ok(mut report) => {
+            amend(&mut report);
+            let data = out
+                .data
+                .transpose()?
+                .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
+            crate::report::write(path, &ctx, crate::report::Shown::Calibrated(&report), &data)?;
+            eprintln!("pivotcal: report written to {path}");
+            finish(args, source, &report, options)
+        }
+        Err(e) => {
+            let reason = match (&e, e.calibration_error()) {
+                (pivotcal_engine::Error::NoShaft { .. }, Some(c)) => {
+                    format!(
+                        "no shaft from the spin recording: {}",
+                        crate::report::short_reason(c)
+                    )
+                }
+                (_, Some(c)) => crate::report::short_reason(c),
+                _ => String::new(),
+            };
+            let err = CliError::from(e);
+            match out.data {
+                Some(Ok(data)) if err.code == 3 => {
+                    let shown = crate::report::Shown::Refused {
+                        reason,
+                        message: &err.message,
+                    };
+                    crate::report::write(path, &ctx, shown, &data)?;
+                    eprintln!("pivotcal: report written to {path} (the calibration was refused)");
+                }
+                _ => eprintln!("pivotcal: no report written: nothing to show"),
+            }
+            Err(err)
+        }
+    }
+}
+
+/// What the report says about the input.
+fn report_context<'a>(
+    args: &'a Args,
+    source: &'a dyn PoseSource,
+    options: &'a Options,
+) -> crate::report::Context<'a> {
+    let method = if options.multi_pivot {
+        "multi-pivot (robust step: none)".to_string()
+    } else {
+        format!(
+            "{} (robust step: {})",
+            options.method.name(),
+            options.robust.name()
+        )
+    };
+    crate::report::Context {
+        input: source.name(),
+        description: source.description(),
+        tool: args.read.tool.as_deref(),
+        reference: options.reference.as_deref(),
+        units: source.units(),
+        method,
+        live: args.live.live.is_some(),
+    }
 }
 
 /// The end of a calibration, from a file or live: the pairing note, the residuals file,

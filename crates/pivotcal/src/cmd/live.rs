@@ -507,17 +507,17 @@ fn calibrate_in<W: Frame>(
             largest_gap_s: largest_gap,
         }));
     }
-    let mut report = pivotcal_engine::calibrate(&poses, options)?;
-    if let (Some(target), false) = (live.until_ci, reached) {
-        let radius = report
-            .tip_ellipsoid
-            .as_ref()
-            .map_or(f64::NAN, |e| e.semi_axes[0]);
-        report
-            .warnings
-            .push(Warning::Unconverged { radius, target });
-    }
-    crate::cmd::calibrate::finish(args, &poses, &report, options)
+    crate::cmd::calibrate::calibrate_source(args, &poses, options, |report| {
+        if let (Some(target), false) = (live.until_ci, reached) {
+            let radius = report
+                .tip_ellipsoid
+                .as_ref()
+                .map_or(f64::NAN, |e| e.semi_axes[0]);
+            report
+                .warnings
+                .push(Warning::Unconverged { radius, target });
+        }
+    })
 }
 
 /// Runs `digitize --live`: one tip position per pose, or their mean.

@@ -1,0 +1,493 @@
+//! `calibrate --report FILE.html` through the binary, rendered by headless Chromium
+//! (Debian's `chromium`, installed by `.ci/setup-report.sh`): a clean recording, one
+//! with slips, a multi-pivot recording on a moving reference, a refused one and a live
+//! run. Each page must render with no console message, fetch nothing, show the tip's
+//! numbers and every figure with its title; each is screenshotted (to
+//! `PIVOTCAL_REPORT_SHOTS` when set, to look at). The page's size does not grow with
+//! the number of poses.
+
+mod live_common;
+
+use live_common::{pivotcal, run_bounded};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+/// Chromium, or `None` (a failure on CI) when it is missing.
+fn chromium() -> Option<PathBuf> {
+    let found = std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .flat_map(|d| ["chromium", "chromium-browser"].map(|n| d.join(n)))
+            .find(|p| p.is_file())
+    });
+    if found.is_none() {
+        if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+            panic!("chromium missing on CI (run .ci/setup-report.sh)");
+        }
+        eprintln!("NOTICE: skipping, chromium missing (run .ci/setup-report.sh)");
+    }
+    found
+}
+
+/// Headless flags: no first-run work, no background requests, and no network at all
+/// (every host name resolves to nothing), so a page that tried to fetch would fail.
+fn headless(chromium: &Path, profile: &Path) -> Command {
+    let mut c = Command::new(chromium);
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-default-apps",
+        "--disable-extensions",
+        "--no-first-run",
+        "--no-pings",
+        "--hide-scrollbars",
+        "--proxy-server=127.0.0.1:9",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--enable-logging=stderr",
+        "--v=0",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()));
+    c
+}
+
+/// What Chromium made of a page: its DOM after loading, and a screenshot.
+struct Rendered {
+    dom: String,
+}
+
+fn render(chromium: &Path, page: &Path, shot: &Path, height: u32) -> Rendered {
+    let profile = tempfile::tempdir().unwrap();
+    let url = format!("file://{}", page.canonicalize().unwrap().display());
+    let mut dump = headless(chromium, profile.path());
+    dump.args(["--dump-dom", &url]);
+    let out = run_bounded(dump, Duration::from_secs(90));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "chromium --dump-dom failed: {stderr}");
+    let console: Vec<&str> = stderr.lines().filter(|l| l.contains("CONSOLE")).collect();
+    assert!(console.is_empty(), "console messages: {console:?}");
+    let dom = String::from_utf8(out.stdout).unwrap();
+    let mut snap = headless(chromium, profile.path());
+    snap.arg(format!("--window-size=1100,{height}"))
+        .arg(format!("--screenshot={}", shot.display()))
+        .arg(&url);
+    let out = run_bounded(snap, Duration::from_secs(90));
+    assert!(
+        out.status.success(),
+        "chromium --screenshot failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let png = std::fs::read(shot).unwrap();
+    assert!(
+        png.starts_with(b"\x89PNG") && png.len() > 20_000,
+        "screenshot {} is {} bytes",
+        shot.display(),
+        png.len()
+    );
+    if let Some(dir) = std::env::var_os("PIVOTCAL_REPORT_SHOTS") {
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::copy(shot, Path::new(&dir).join(shot.file_name().unwrap())).unwrap();
+        std::fs::copy(page, Path::new(&dir).join(page.file_name().unwrap())).unwrap();
+    }
+    Rendered { dom }
+}
+
+/// The page fetches nothing: no script, style sheet, image, frame or font from
+/// elsewhere (inline SVG only; its `xmlns` is a name, not a fetch).
+fn assert_self_contained(html: &str) {
+    let lower = html.to_ascii_lowercase();
+    for bad in [
+        "<script", "<link", "<img", "<iframe", "<object", "<embed", " src=", "href=", "url(",
+        "@import",
+    ] {
+        assert!(!lower.contains(bad), "the page contains {bad:?}");
+    }
+}
+
+/// The figures' titles, in order, from the rendered DOM.
+fn figure_titles(dom: &str) -> Vec<String> {
+    dom.split("<figure")
+        .skip(1)
+        .map(|f| {
+            let start = f.find("<h2>").expect("a figure without a title") + 4;
+            let end = f[start..].find("</h2>").unwrap() + start;
+            f[start..end].to_string()
+        })
+        .collect()
+}
+
+/// Each figure holds an SVG with axis descriptions (text) and a caption.
+fn assert_figures_complete(dom: &str) {
+    for f in dom.split("<figure").skip(1) {
+        let f = &f[..f.find("</figure>").unwrap()];
+        assert!(
+            f.contains("<svg"),
+            "a figure without a drawing: {}",
+            &f[..200]
+        );
+        let caption = f.split("<figcaption>").nth(1).unwrap_or("");
+        assert!(caption.len() > 40, "a figure without a caption");
+        assert!(f.matches("<text").count() >= 4, "a figure without labels");
+    }
+}
+
+/// The numbers in the element with `id`.
+fn numbers_of(dom: &str, id: &str) -> Vec<f64> {
+    let key = format!("id=\"{id}\">");
+    let start = dom.find(&key).unwrap_or_else(|| panic!("no #{id}")) + key.len();
+    let end = dom[start..].find('<').unwrap() + start;
+    dom[start..end]
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect()
+}
+
+fn verdict(dom: &str) -> String {
+    let start = dom.find("id=\"verdict\">").expect("no verdict") + 13;
+    let end = dom[start..].find("</p>").unwrap() + start;
+    dom[start..end].to_string()
+}
+
+fn json(out: &std::process::Output) -> serde_json::Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{e}: stdout {} stderr {}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+    })
+}
+
+fn vec3(v: &serde_json::Value) -> [f64; 3] {
+    let a = v.as_array().unwrap();
+    [0, 1, 2].map(|k| a[k].as_f64().unwrap())
+}
+
+fn dist(a: [f64; 3], b: &[f64]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+fn run(args: &[&str]) -> std::process::Output {
+    let mut c = pivotcal();
+    c.args(args);
+    run_bounded(c, Duration::from_secs(120))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The page's tip equals the JSON's (to the digits shown), which is near the truth.
+fn assert_tip(dom: &str, j: &serde_json::Value, truth: &[f64], tol: f64) {
+    let shown = numbers_of(dom, "tip");
+    let tip = vec3(&j["tip"]);
+    assert_eq!(shown.len(), 3);
+    for k in 0..3 {
+        assert!(
+            (shown[k] - tip[k]).abs() <= 0.00005 + 1e-12,
+            "page {shown:?}, JSON {tip:?}"
+        );
+    }
+    assert!(dist(tip, truth) < tol, "tip {tip:?}, truth {truth:?}");
+}
+
+/// Simulates a recording; returns it with its truth.
+fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
+    let csv = dir.join(format!("{name}.csv"));
+    let truth = dir.join(format!("{name}.truth.json"));
+    let mut args = vec!["simulate", "--out", s(&csv), "--truth", s(&truth)];
+    args.extend_from_slice(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    (csv, t)
+}
+
+fn truth_tip(t: &serde_json::Value) -> Vec<f64> {
+    vec3(&t["tip"]).to_vec()
+}
+
+const BASIC: [&str; 4] = [
+    "Residual per pose over time",
+    "Residual histogram against the noise model",
+    "Orientation coverage",
+    "The tip's 95% ellipsoid",
+];
+
+#[test]
+fn clean_recording_report() {
+    let Some(chromium) = chromium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = simulate(dir.path(), "clean", &["--poses", "2000", "--seed", "21"]);
+    let page = dir.path().join("clean.html");
+    let o = run(&["calibrate", s(&csv), "--json", "--report", s(&page)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert_self_contained(&html);
+    let r = render(&chromium, &page, &dir.path().join("clean.png"), 3400);
+    assert_eq!(figure_titles(&r.dom), BASIC);
+    assert_figures_complete(&r.dom);
+    assert_tip(&r.dom, &j, &truth_tip(&truth), 0.3);
+    assert!(verdict(&r.dom).starts_with("Good"), "{}", verdict(&r.dom));
+    let semi = numbers_of(&r.dom, "semi-axes");
+    let want = &j["tip_ellipsoid"]["semi_axes"];
+    assert!((semi[0] - want[0].as_f64().unwrap()).abs() < 1e-4);
+    // The noise model's limit is drawn, and the summary has the input's accounting.
+    assert!(r.dom.contains("noise model's 99.9% limit"));
+    assert!(r
+        .dom
+        .contains("2000 read, 2000 used, 0 skipped, 0 rejected"));
+    assert!(r.dom.contains("19.99 s"), "duration missing");
+}
+
+#[test]
+fn recording_with_slips_marks_them() {
+    let Some(chromium) = chromium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = simulate(
+        dir.path(),
+        "slips",
+        &["--poses", "3000", "--outliers", "0.05", "--seed", "4"],
+    );
+    let page = dir.path().join("slips.html");
+    let o = run(&["calibrate", s(&csv), "--json", "--report", s(&page)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    let r = render(&chromium, &page, &dir.path().join("slips.png"), 3400);
+    assert_self_contained(&std::fs::read_to_string(&page).unwrap());
+    assert_eq!(figure_titles(&r.dom), BASIC);
+    assert_figures_complete(&r.dom);
+    assert_tip(&r.dom, &j, &truth_tip(&truth), 0.3);
+    let rejected = j["poses_rejected"].as_u64().unwrap();
+    let slipped = truth["slipped"].as_array().unwrap().len() as u64;
+    assert!(rejected >= slipped * 9 / 10, "{rejected} of {slipped}");
+    assert!(r.dom.contains(&format!("{rejected} rejected")));
+    assert!(r.dom.contains("rejected as slips"));
+    let v = verdict(&r.dom);
+    assert!(
+        v.starts_with("Check the warnings") && v.contains("rejected"),
+        "{v}"
+    );
+}
+
+/// A stylus pivoted in two divots 50 mm apart on a phantom whose reference drifts 100
+/// mm and 20 degrees: the divots' figures and the reference's motion.
+#[test]
+fn multi_pivot_recording_with_a_moving_reference() {
+    use nalgebra::{Rotation3, Unit, Vector3};
+    use pivotcal_core::{Pose, Reference, Simulation, Tool, Tracker};
+    let Some(chromium) = chromium() else { return };
+    let tip = [8.0, 4.0, 175.0];
+    let (a, b) = ([40.0, -15.0, 10.0], [70.0, 25.0, 10.0]);
+    let seg = |pivot: [f64; 3], seed: u64| {
+        Simulation {
+            poses: 400,
+            tip,
+            pivot,
+            seed,
+            ..Simulation::default()
+        }
+        .generate::<Reference>()
+        .poses
+    };
+    let in_a = seg(a, 31);
+    let in_b = seg(b, 32);
+    let last = *in_a.last().unwrap().rotation();
+    let transit = (0..40).map(|k| {
+        let f = k as f64 / 39.0;
+        let p = Vector3::from(a) * (1.0 - f)
+            + Vector3::from(b) * f
+            + Vector3::new(0.0, 0.0, 20.0 * (std::f64::consts::PI * f).sin());
+        Pose::<Tool, Reference>::new(last, p - last * Vector3::from(tip)).unwrap()
+    });
+    let relative: Vec<_> = in_a.iter().copied().chain(transit).chain(in_b).collect();
+    let n = relative.len() as f64 - 1.0;
+    let axis = Unit::new_normalize(Vector3::new(0.2, 0.9, -0.4));
+    let fields = |t: &Vector3<f64>, q: nalgebra::UnitQuaternion<f64>| {
+        format!("{},{},{},{},{},{},{}", t.x, t.y, t.z, q.w, q.i, q.j, q.k)
+    };
+    let mut text = String::from("time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,ref_x,ref_y,ref_z,ref_qw,ref_qx,ref_qy,ref_qz\n");
+    for (i, rel) in relative.iter().enumerate() {
+        let f = i as f64 / n;
+        let reference = Pose::<Reference, Tracker>::from_rotation(
+            &Rotation3::from_axis_angle(&axis, 20f64.to_radians() * f),
+            Vector3::new(300.0, -100.0, 900.0) + Vector3::new(0.6, -0.48, 0.64) * (100.0 * f),
+        )
+        .unwrap();
+        let stylus: Pose<Tool, Tracker> = reference * *rel;
+        text += &format!(
+            "{},{},{}\n",
+            i as f64 * 0.01,
+            fields(stylus.translation(), stylus.quaternion()),
+            fields(reference.translation(), reference.quaternion())
+        );
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("phantom.csv");
+    std::fs::write(&csv, text).unwrap();
+    let page = dir.path().join("multi.html");
+    let o = run(&[
+        "calibrate",
+        s(&csv),
+        "--tool",
+        "stylus",
+        "--reference",
+        "ref",
+        "--multi-pivot",
+        "--json",
+        "--report",
+        s(&page),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    let r = render(&chromium, &page, &dir.path().join("multi.png"), 5200);
+    assert_self_contained(&std::fs::read_to_string(&page).unwrap());
+    let mut want: Vec<&str> = BASIC.to_vec();
+    want.extend([
+        "Divots along the recording",
+        "Divot layout",
+        "Reference motion over time",
+    ]);
+    assert_eq!(figure_titles(&r.dom), want);
+    assert_figures_complete(&r.dom);
+    assert_tip(&r.dom, &j, &tip, 0.3);
+    // The divots' distance as the JSON gives it, with its uncertainty, near the truth.
+    let d = j["pivot_distances"][0]["distance"].as_f64().unwrap();
+    assert!((d - 50.0).abs() < 0.2, "{d}");
+    assert!(
+        r.dom.contains(&format!("{d:.4} ±")),
+        "distance {d:.4} not shown"
+    );
+    assert!(r.dom.contains("Pivots (Reference frame)"));
+    assert!(r.dom.contains(">ref<"), "reference not named");
+}
+
+/// A tool spun about one axis only: exit 3, and the page still says why and shows the
+/// coverage with that axis.
+#[test]
+fn refused_recording_still_writes_the_report() {
+    let Some(chromium) = chromium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("time,x,y,z,qw,qx,qy,qz\n");
+    // Spinning about tool Z, which is also the tip's direction: R tip = tip.
+    for k in 0..400 {
+        let th = (k as f64 * 0.9 - 180.0).to_radians();
+        text += &format!(
+            "{},{},{},{},{},0,0,{}\n",
+            k as f64 * 0.01,
+            10.0,
+            20.0,
+            30.0 - 150.0,
+            (th / 2.0).cos(),
+            (th / 2.0).sin()
+        );
+    }
+    let csv = dir.path().join("spin_only.csv");
+    std::fs::write(&csv, text).unwrap();
+    let page = dir.path().join("refused.html");
+    let o = run(&["calibrate", s(&csv), "--report", s(&page)]);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let r = render(&chromium, &page, &dir.path().join("refused.png"), 1800);
+    assert_self_contained(&std::fs::read_to_string(&page).unwrap());
+    assert_eq!(figure_titles(&r.dom), ["Orientation coverage"]);
+    assert_figures_complete(&r.dom);
+    let v = verdict(&r.dom);
+    assert_eq!(v, "Refused: the tool rotated about a single axis only");
+    assert!(r.dom.contains("every pose pointed here"));
+    assert!(r
+        .dom
+        .contains("tool +Z, the one axis the tool turned about"));
+    assert!(r.dom.contains("400 read, 400 usable"));
+}
+
+/// `--live`: the page is written when the run ends, from the poses received.
+#[test]
+fn live_run_writes_the_report_at_the_end() {
+    use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
+    use pivotcal_live::vrpn::wire::PosQuat;
+    use pivotcal_live::vrpn::Mode;
+    let Some(chromium) = chromium() else { return };
+    let tip = [0.01, -0.02, 0.18];
+    let pivot = [1.2, -0.4, 2.1];
+    let reports = pivoting_poses(400, tip, pivot)
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = p.quaternion();
+            let t = p.translation();
+            (
+                1.0e9 + i as f64 * 0.01,
+                PosQuat {
+                    sensor: 0,
+                    position: [t.x, t.y, t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect();
+    let script = VrpnScript {
+        tracker: "Tracker0".into(),
+        reports,
+        per_datagram: 4,
+        decoys: false,
+        cut_after: None,
+    };
+    let (port, server) = serve_vrpn(Mode::Udp, script);
+    let dir = tempfile::tempdir().unwrap();
+    let page = dir.path().join("live.html");
+    let source = format!("vrpn://Tracker0@127.0.0.1:{port}");
+    let o = run(&[
+        "calibrate",
+        "--live",
+        &source,
+        "--poses",
+        "400",
+        "--json",
+        "--max-reconnects",
+        "0",
+        "--report",
+        s(&page),
+    ]);
+    server.join().unwrap().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&o);
+    let r = render(&chromium, &page, &dir.path().join("live.png"), 3400);
+    assert_self_contained(&std::fs::read_to_string(&page).unwrap());
+    assert_eq!(figure_titles(&r.dom), BASIC);
+    assert_figures_complete(&r.dom);
+    assert_tip(&r.dom, &j, &tip, 1e-6);
+    assert!(r.dom.contains(&format!("{source} (live)")));
+    assert!(r.dom.contains("400 read, 400 used"));
+}
+
+/// The page's size is bounded: 20,000 and 200,000 poses give the same size within a
+/// few percent, well under 2 MB.
+#[test]
+fn report_size_does_not_grow_with_the_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sizes = Vec::new();
+    for n in ["20000", "200000"] {
+        let (csv, _) = simulate(dir.path(), &format!("n{n}"), &["--poses", n, "--seed", "8"]);
+        let page = dir.path().join(format!("n{n}.html"));
+        let o = run(&["calibrate", s(&csv), "--report", s(&page)]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        sizes.push(std::fs::metadata(&page).unwrap().len() as f64);
+    }
+    assert!(sizes[1] < 2.0e6, "{sizes:?}");
+    assert!(
+        (sizes[1] / sizes[0] - 1.0).abs() < 0.05,
+        "20k poses: {} bytes, 200k: {} bytes",
+        sizes[0],
+        sizes[1]
+    );
+}
