@@ -188,6 +188,11 @@ fn v3(v: &[f64; 3], digits: usize) -> String {
     format!("{:.d$} {:.d$} {:.d$}", v[0], v[1], v[2], d = digits)
 }
 
+/// Three summary numbers ([`num`]).
+fn n3(v: &[f64; 3]) -> String {
+    format!("{} {} {}", num(v[0]), num(v[1]), num(v[2]))
+}
+
 fn row(h: &mut String, name: &str, value_html: &str) {
     let _ = writeln!(h, "<tr><th>{}</th><td>{value_html}</td></tr>", esc(name));
 }
@@ -209,7 +214,7 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
                 "Tip (tool frame)",
                 &format!(
                     "<span class=\"num\" id=\"tip\">{}</span>{}",
-                    v3(&tip, 4),
+                    n3(&tip),
                     esc(&unit)
                 ),
             );
@@ -252,7 +257,7 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
                 Some(e) => {
                     let mut s = format!(
                         "semi-axes <span class=\"num\" id=\"semi-axes\">{}</span>{}; directions (tool frame):",
-                        v3(&e.semi_axes, 4),
+                        n3(&e.semi_axes),
                         esc(&unit)
                     );
                     for a in &e.axes {
@@ -267,11 +272,11 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
                 ),
             }
             let figs = format!(
-                "rms_component <span class=\"num\">{:.4}</span>, rms_distance <span class=\"num\">{:.4}</span>, mean_distance <span class=\"num\">{:.4}</span>, max_distance <span class=\"num\">{:.4}</span>{}",
-                r.rms_component,
-                r.rms_distance,
-                r.mean_distance,
-                r.max_distance,
+                "rms_component <span class=\"num\">{}</span>, rms_distance <span class=\"num\">{}</span>, mean_distance <span class=\"num\">{}</span>, max_distance <span class=\"num\">{}</span>{}",
+                num(r.rms_component),
+                num(r.rms_distance),
+                num(r.mean_distance),
+                num(r.max_distance),
                 esc(&unit)
             );
             row(h, "Error figures", &figs);
@@ -287,10 +292,10 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
                     h,
                     "Fitted noise",
                     &format!(
-                        "translation sd {:.4}{} per coordinate, rotation sd {:.4} deg",
-                        n.trans_sd,
+                        "translation sd {}{} per coordinate, rotation sd {} deg",
+                        num(n.trans_sd),
                         esc(&unit),
-                        n.rot_sd_deg
+                        num(n.rot_sd_deg)
                     ),
                 );
             }
@@ -355,7 +360,8 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
         h,
         "Duration",
         &match data.time_span {
-            Some((a, b)) => format!("{:.2} s ({a:.3} s to {b:.3} s)", b - a),
+            Some((a, b)) if a.abs() < 1e5 => format!("{:.2} s (time {a:.3} s to {b:.3} s)", b - a),
+            Some((a, b)) => format!("{:.2} s", b - a),
             None => "unknown (no time column)".to_string(),
         },
     );
@@ -398,7 +404,7 @@ fn verdict(shown: &Shown, unit: &str) -> (&'static str, String) {
             let radius = r
                 .tip_ellipsoid
                 .as_ref()
-                .map(|e| format!(", 95% radius {:.3}{unit}", e.semi_axes[0]))
+                .map(|e| format!(", 95% radius {}{unit}", num(e.semi_axes[0])))
                 .unwrap_or_default();
             (
                 "good",
@@ -520,6 +526,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
             .light_line_style(WHITE)
             .bold_line_style(LIGHT)
             .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| tick(*v, top))
             .draw()
             .map_err(fail)?;
         let clamp = |y: f64| y.min(top);
@@ -738,6 +745,7 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
         chart
             .configure_mesh()
             .x_desc(format!("tip-to-pivot distance |r| ({u})"))
+            .x_label_formatter(&|v| tick(*v, range))
             .y_desc("poses per bin")
             .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style(text_style(14))
@@ -1201,8 +1209,8 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
                 .bold_line_style(LIGHT)
                 .x_labels(5)
                 .y_labels(5)
-                .x_label_formatter(&|v| trim_num(*v))
-                .y_label_formatter(&|v| trim_num(*v))
+                .x_label_formatter(&|v| tick(*v, extent))
+                .y_label_formatter(&|v| tick(*v, extent))
                 .draw()
                 .map_err(fail)?;
             chart
@@ -1239,14 +1247,25 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
     })
 }
 
-/// A tick label without trailing zeros (small uncertainties need more digits).
-fn trim_num(v: f64) -> String {
-    let s = format!("{v:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".to_string()
+/// A tick label for an axis spanning `range`: enough decimals to tell ticks apart,
+/// scientific notation for tiny ranges.
+fn tick(v: f64, range: f64) -> String {
+    if v.abs() <= range.abs() * 1e-9 {
+        return "0".to_string();
+    }
+    if range.abs() < 1e-3 {
+        return format!("{v:.1e}");
+    }
+    let decimals = (2.0 - range.abs().log10().floor()).clamp(0.0, 6.0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// A number of the summary: four decimals, or three significant digits when smaller.
+fn num(v: f64) -> String {
+    if v == 0.0 || v.abs() >= 1e-3 || !v.is_finite() {
+        format!("{v:.4}")
     } else {
-        s.to_string()
+        format!("{v:.3e}")
     }
 }
 
@@ -1338,6 +1357,8 @@ fn layout_figure(data: &ReportData, u: &str) -> Draw<Figure> {
             .configure_mesh()
             .x_desc(format!("along the divots' main axis ({u})"))
             .y_desc(format!("across it, in their plane ({u})"))
+            .x_label_formatter(&|v| tick(*v, extent))
+            .y_label_formatter(&|v| tick(*v, extent))
             .label_style(text_style(13))
             .axis_desc_style(text_style(14))
             .light_line_style(WHITE)
@@ -1434,6 +1455,7 @@ fn reference_figure(
                 .configure_mesh()
                 .x_desc(axis_index_desc(data))
                 .y_desc(desc)
+                .y_label_formatter(&|v| tick(*v, top))
                 .label_style(text_style(13))
                 .axis_desc_style(text_style(14))
                 .light_line_style(WHITE)
