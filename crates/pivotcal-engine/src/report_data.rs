@@ -131,7 +131,7 @@ impl Column {
 /// The column of input index `index` among `columns` columns over `total` records.
 #[inline]
 pub fn column_of(index: usize, columns: usize, total: usize) -> usize {
-    ((index as u128 * columns as u128) / total.max(1) as u128).min(columns as u128 - 1) as usize
+    ((index as f64 * (columns as f64 / total.max(1) as f64)) as usize).min(columns.max(1) - 1)
 }
 
 /// The distribution of the residual distance `|r|` under a Gaussian noise model whose
@@ -221,6 +221,7 @@ pub struct Histogram {
     pub used_beyond: u64,
     /// Poses rejected or cut away beyond the last bin.
     pub not_used_beyond: u64,
+    inverse_width: f64,
 }
 
 impl Histogram {
@@ -231,12 +232,13 @@ impl Histogram {
             not_used: vec![0; bins],
             used_beyond: 0,
             not_used_beyond: 0,
+            inverse_width: 1.0 / width,
         }
     }
 
     #[inline]
     fn add(&mut self, d: f64, used: bool) {
-        let k = (d / self.width) as usize;
+        let k = (d * self.inverse_width) as usize;
         match (k < self.used.len(), used) {
             (true, true) => self.used[k] += 1,
             (true, false) => self.not_used[k] += 1,
@@ -478,7 +480,10 @@ struct Projection {
     m: Vector3<f64>,
     e1: Vector3<f64>,
     e2: Vector3<f64>,
-    target_chord: f64,
+    /// Cosine of the target tilt.
+    target_cos: f64,
+    /// `W` with `sum(W .* R) = vee(R0^T R) . s`.
+    spin_weights: Matrix3<f64>,
 }
 
 impl Projection {
@@ -505,6 +510,10 @@ impl Projection {
                 .unwrap_or(Vector3::y())
         });
         let e2 = m.cross(&e1);
+        let mut spin_weights = Matrix3::zeros();
+        spin_weights.set_column(0, &(r0.column(1) * s.z - r0.column(2) * s.y));
+        spin_weights.set_column(1, &(r0.column(2) * s.x - r0.column(0) * s.z));
+        spin_weights.set_column(2, &(r0.column(0) * s.y - r0.column(1) * s.x));
         (
             Projection {
                 s,
@@ -512,7 +521,8 @@ impl Projection {
                 m,
                 e1,
                 e2,
-                target_chord: 2.0 * (TILT_TARGET_DEG.to_radians() / 2.0).sin(),
+                target_cos: TILT_TARGET_DEG.to_radians().cos(),
+                spin_weights,
             },
             a0,
         )
@@ -541,7 +551,7 @@ fn nearest_rotation(m: &Matrix3<f64>) -> Matrix3<f64> {
 }
 
 /// One chunk's bins.
-struct State {
+pub(crate) struct State {
     columns: Vec<Column>,
     histogram: Histogram,
     cells: Vec<u32>,
@@ -549,7 +559,8 @@ struct State {
     spin: Vec<u64>,
     sectors: [u64; SECTORS],
     poses: u64,
-    max_chord: f64,
+    /// The lowest cosine of the tilt.
+    min_z: f64,
     /// Per divot: sum of rotations and count.
     divots: Vec<(Matrix3<f64>, u64)>,
     reference: Vec<ReferenceColumn>,
@@ -557,7 +568,7 @@ struct State {
 }
 
 impl State {
-    fn merge(&mut self, o: State) {
+    pub(crate) fn merge(&mut self, o: State) {
         for (a, b) in self.columns.iter_mut().zip(&o.columns) {
             a.merge(b);
         }
@@ -573,7 +584,7 @@ impl State {
             *a += b;
         }
         self.poses += o.poses;
-        self.max_chord = self.max_chord.max(o.max_chord);
+        self.min_z = self.min_z.min(o.min_z);
         for (a, b) in self.divots.iter_mut().zip(&o.divots) {
             a.0 += b.0;
             a.1 += b.1;
@@ -581,19 +592,28 @@ impl State {
     }
 }
 
-struct Gatherer<'a> {
+pub(crate) struct Gatherer<'a> {
     fit: Option<&'a Fit>,
     proj: &'a Projection,
     columns: usize,
-    total: usize,
+    /// Columns per input index.
+    column_scale: f64,
+    /// Grid cells per unit of the projection.
+    cell_scale: f64,
     grid: usize,
     bins: usize,
     divots: usize,
+    range: f64,
 }
 
 impl Gatherer<'_> {
-    fn state(&self) -> State {
-        let range = self.fit.map_or(1.0, |f| f.range);
+    #[inline]
+    fn column(&self, index: usize) -> usize {
+        ((index as f64 * self.column_scale) as usize).min(self.columns - 1)
+    }
+
+    pub(crate) fn state(&self) -> State {
+        let range = self.range;
         State {
             columns: vec![Column::default(); self.columns],
             histogram: Histogram::new(range / self.bins as f64, self.bins),
@@ -602,7 +622,7 @@ impl Gatherer<'_> {
             spin: vec![0; SPIN_BINS],
             sectors: [0; SECTORS],
             poses: 0,
-            max_chord: 0.0,
+            min_z: 1.0,
             divots: vec![(Matrix3::zeros(), 0); self.divots],
             reference: Vec::new(),
             reference0: None,
@@ -610,8 +630,8 @@ impl Gatherer<'_> {
     }
 
     #[inline]
-    fn visit(&self, st: &mut State, index: usize, r: &Matrix3<f64>, t: &Vector3<f64>) {
-        let col = column_of(index, self.columns, self.total);
+    pub(crate) fn visit(&self, st: &mut State, index: usize, r: &Matrix3<f64>, t: &Vector3<f64>) {
+        let col = self.column(index);
         let mut in_solve = true;
         if let Some(fit) = self.fit {
             let d = fit.residual(r, t);
@@ -634,45 +654,37 @@ impl Gatherer<'_> {
         if !in_solve {
             return;
         }
-        // Coverage of the poses in the solve.
+        // Coverage of the poses in the solve. For unit d and m the chord is
+        // sqrt(2 - 2z) and its ratio to the in-plane length sqrt(1 - z^2) is
+        // sqrt(2 / (1 + z)): one square root.
         let p = self.proj;
         st.poses += 1;
         let d = r * p.s;
         let (x, y, z) = (d.dot(&p.e1), d.dot(&p.e2), d.dot(&p.m));
-        let chord = (d - p.m).norm();
-        st.max_chord = st.max_chord.max(chord);
+        st.min_z = st.min_z.min(z);
         if z < 0.0 {
             st.beyond_horizon += 1;
         } else {
-            let perp = (x * x + y * y).sqrt();
-            let (px, py) = if perp > 0.0 {
-                (chord * x / perp, chord * y / perp)
-            } else {
-                (0.0, 0.0)
-            };
-            let g = self.grid as f64;
+            let f = (2.0 / (1.0 + z)).sqrt();
             let cell = |v: f64| {
-                (((v + std::f64::consts::SQRT_2) / (2.0 * std::f64::consts::SQRT_2) * g) as usize)
-                    .min(self.grid - 1)
+                (((v + std::f64::consts::SQRT_2) * self.cell_scale) as usize).min(self.grid - 1)
             };
-            st.cells[cell(py) * self.grid + cell(px)] += 1;
+            st.cells[cell(y * f) * self.grid + cell(x * f)] += 1;
         }
-        if chord >= p.target_chord {
-            let phi = y.atan2(x).rem_euclid(std::f64::consts::TAU);
-            let k = ((phi / std::f64::consts::TAU * SECTORS as f64) as usize).min(SECTORS - 1);
-            st.sectors[k] += 1;
+        if z <= p.target_cos {
+            st.sectors[sector(x, y)] += 1;
         }
-        // Spin: the twist about s of R0^T R, 2 atan2(vee . s, 1 + trace).
-        let rel = p.r0.transpose() * r;
-        let vee = Vector3::new(
-            rel[(2, 1)] - rel[(1, 2)],
-            rel[(0, 2)] - rel[(2, 0)],
-            rel[(1, 0)] - rel[(0, 1)],
-        );
-        let twist = 2.0 * vee.dot(&p.s).atan2(1.0 + rel.trace());
-        let deg = twist.to_degrees();
-        let wrapped = (deg + 180.0).rem_euclid(360.0);
-        let k = ((wrapped / 360.0 * SPIN_BINS as f64) as usize).min(SPIN_BINS - 1);
+        // Spin: the twist about s of R0^T R, 2 atan2(vee(R0^T R) . s, 1 + trace(R0^T R));
+        // both are linear in R: sums of R weighted elementwise.
+        let twist = 2.0 * fast_atan2(p.spin_weights.dot(r), 1.0 + p.r0.dot(r));
+        // twist is within (-360, 360] degrees: wrap to [0, 360) from -180.
+        let mut wrapped = twist.to_degrees() + 180.0;
+        if wrapped < 0.0 {
+            wrapped += 360.0;
+        } else if wrapped >= 360.0 {
+            wrapped -= 360.0;
+        }
+        let k = ((wrapped * (SPIN_BINS as f64 / 360.0)) as usize).min(SPIN_BINS - 1);
         st.spin[k] += 1;
     }
 
@@ -681,7 +693,7 @@ impl Gatherer<'_> {
         if st.reference.is_empty() {
             st.reference = vec![ReferenceColumn::default(); self.columns];
         }
-        let col = column_of(index, self.columns, self.total);
+        let col = self.column(index);
         let disp = (reference.translation() - first.translation()).norm();
         let rel = first.rotation().transpose() * reference.rotation();
         let angle = ((rel.trace() - 1.0) / 2.0)
@@ -691,6 +703,188 @@ impl Gatherer<'_> {
         st.reference[col].displacement.add(disp);
         st.reference[col].angle_deg.add(angle);
     }
+}
+
+/// `atan2(y, x)` within 2e-5 rad, by an odd polynomial of degree 11 for atan on [0, 1]
+/// after folding the octants: the spin histogram's bins are 10 degrees wide, and this
+/// costs a fraction of the library's atan2 on the report's pass over every pose.
+#[inline]
+fn fast_atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
+    if den == 0.0 {
+        return 0.0;
+    }
+    let z = num / den;
+    let z2 = z * z;
+    let mut a = z
+        * (0.999_977_26
+            + z2 * (-0.332_623_47
+                + z2 * (0.193_543_46
+                    + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_20)))));
+    if ay > ax {
+        a = FRAC_PI_2 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    if y < 0.0 {
+        -a
+    } else {
+        a
+    }
+}
+
+/// The azimuth sector of the in-plane direction `(x, y)`: twelve of 30 degrees, found by
+/// comparing with tan 30 and tan 60 in the quadrant.
+#[inline]
+fn sector(x: f64, y: f64) -> usize {
+    const _: () = assert!(SECTORS == 12);
+    const TAN30: f64 = 0.577_350_269_189_625_8;
+    const TAN60: f64 = 1.732_050_807_568_877_2;
+    let (ax, ay) = (x.abs(), y.abs());
+    let sub = if ay < ax * TAN30 {
+        0
+    } else if ay < ax * TAN60 {
+        1
+    } else {
+        2
+    };
+    match (x >= 0.0, y >= 0.0) {
+        (true, true) => sub,
+        (false, true) => 5 - sub,
+        (false, false) => 6 + sub,
+        (true, false) => 11 - sub,
+    }
+}
+
+/// The bins of one report: the projection and layout, fixed before a pass; the
+/// per-chunk [`State`] is filled by [`Binner::visit`] and finished into a [`ReportData`].
+pub(crate) struct Binner {
+    proj: Projection,
+    azimuth_zero: Vector3<f64>,
+    axis_kind: AxisKind,
+    columns: usize,
+    total: usize,
+    grid: usize,
+    bins: usize,
+    divots: usize,
+    range: f64,
+}
+
+impl Binner {
+    /// The bins for `scan`, following the tool-frame direction `axis`; `fit` sets the
+    /// histogram range and the divots.
+    pub(crate) fn new<W: Frame>(
+        scan: &Scan<W>,
+        fit: Option<&Fit>,
+        axis: (Vector3<f64>, AxisKind),
+        layout: &Layout,
+    ) -> Self {
+        let total = scan.total;
+        let s = if axis.0.norm() > 0.0 && axis.0.iter().all(|x| x.is_finite()) {
+            axis.0.normalize()
+        } else {
+            Vector3::z()
+        };
+        let (proj, azimuth_zero) = Projection::new(s, scan.acc.mean_rotation());
+        Binner {
+            proj,
+            azimuth_zero,
+            axis_kind: axis.1,
+            columns: layout.columns.max(1).min(total.max(1)),
+            total,
+            grid: layout.grid.max(2),
+            bins: layout.histogram_bins.max(1),
+            divots: fit.map_or(0, |f| {
+                if f.segments.is_empty() {
+                    0
+                } else {
+                    f.centres.len()
+                }
+            }),
+            range: fit.map_or(1.0, |f| f.range),
+        }
+    }
+
+    /// The visitor of a pass measuring residuals against `fit`.
+    pub(crate) fn gatherer<'a>(&'a self, fit: Option<&'a Fit>) -> Gatherer<'a> {
+        Gatherer {
+            fit,
+            proj: &self.proj,
+            columns: self.columns,
+            column_scale: self.columns as f64 / self.total.max(1) as f64,
+            cell_scale: self.grid as f64 / (2.0 * std::f64::consts::SQRT_2),
+            grid: self.grid,
+            bins: self.bins,
+            divots: self.divots,
+            range: self.range,
+        }
+    }
+
+    /// The report's data from the merged bins; `fit` gives the noise model.
+    pub(crate) fn finish<W: Frame>(
+        &self,
+        mut state: State,
+        scan: &Scan<W>,
+        fit: Option<&Fit>,
+    ) -> ReportData {
+        for &i in &scan.unused {
+            state.columns[column_of(i, self.columns, self.total)].skipped += 1;
+        }
+        let residuals = fit.map(|f| Residuals {
+            basis: f.basis,
+            columns: state.columns.clone(),
+            model: f.model,
+            limit: f.model.map(|m| m.quantile(LIMIT_LEVEL)),
+            histogram: state.histogram.clone(),
+        });
+        let (divots, divot_distances) = match fit {
+            Some(f) if self.divots > 0 => divot_uncertainty(f, &state.divots),
+            _ => (Vec::new(), Vec::new()),
+        };
+        let max_tilt_deg = if state.poses > 0 {
+            state.min_z.clamp(-1.0, 1.0).acos().to_degrees()
+        } else {
+            0.0
+        };
+        let s = self.proj.s;
+        let a0 = self.azimuth_zero;
+        ReportData {
+            total: self.total,
+            usable: scan.acc.len() as usize,
+            skipped: scan.skipped.clone(),
+            time_span: scan.time_span,
+            residuals,
+            coverage: Coverage {
+                axis: [s.x, s.y, s.z],
+                axis_kind: self.axis_kind,
+                grid: self.grid,
+                cells: state.cells,
+                beyond_horizon: state.beyond_horizon,
+                spin: state.spin,
+                sectors: state.sectors,
+                poses: state.poses,
+                max_tilt_deg,
+                motion: Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()),
+                azimuth_zero: [a0.x, a0.y, a0.z],
+            },
+            divots,
+            divot_distances,
+            reference: (!state.reference.is_empty()).then_some(state.reference),
+        }
+    }
+}
+
+/// The merged states of a pass's chunks, in input order.
+pub(crate) fn merge_states(parts: Vec<State>, g: &Gatherer) -> State {
+    let mut parts = parts.into_iter();
+    let mut st = parts.next().unwrap_or_else(|| g.state());
+    for p in parts {
+        st.merge(p);
+    }
+    st
 }
 
 /// The pass: bins every used pose of `scan` (and, in a reference's frame, the
@@ -704,34 +898,9 @@ pub(crate) fn gather<W: Select>(
     axis: (Vector3<f64>, AxisKind),
     layout: &Layout,
 ) -> Result<ReportData, Error> {
-    let total = scan.total;
-    let columns = layout.columns.max(1).min(total.max(1));
-    let grid = layout.grid.max(2);
-    let bins = layout.histogram_bins.max(1);
-    let s = if axis.0.norm() > 0.0 && axis.0.iter().all(|x| x.is_finite()) {
-        axis.0.normalize()
-    } else {
-        Vector3::z()
-    };
-    let (proj, azimuth_zero) = Projection::new(s, scan.acc.mean_rotation());
-    let divots = fit.map_or(0, |f| {
-        if f.segments.is_empty() {
-            0
-        } else {
-            f.centres.len()
-        }
-    });
-    let g = Gatherer {
-        fit,
-        proj: &proj,
-        columns,
-        total,
-        grid,
-        bins,
-        divots,
-    };
-    let in_reference = W::NAME == Reference::NAME;
-    let mut state = if in_reference {
+    let binner = Binner::new(scan, fit, axis, layout);
+    let g = binner.gatherer(fit);
+    let state = if W::NAME == Reference::NAME {
         // The records again: they hold the reference's own poses.
         let mut st = g.state();
         pipeline::for_each_record::<W, Error>(source, scan.dedupe, |index, rec, used| {
@@ -751,55 +920,9 @@ pub(crate) fn gather<W: Select>(
             || g.state(),
             |st, index, p: &Pose<Tool, W>| g.visit(st, index, p.rotation(), p.translation()),
         )?;
-        let mut parts = parts.into_iter();
-        let mut st = parts.next().unwrap_or_else(|| g.state());
-        for p in parts {
-            st.merge(p);
-        }
-        st
+        merge_states(parts, &g)
     };
-    for &i in &scan.unused {
-        state.columns[column_of(i, columns, total)].skipped += 1;
-    }
-    let residuals = fit.map(|f| Residuals {
-        basis: f.basis,
-        columns: state.columns.clone(),
-        model: f.model,
-        limit: f.model.map(|m| m.quantile(LIMIT_LEVEL)),
-        histogram: state.histogram.clone(),
-    });
-    let (divots, divot_distances) = match fit {
-        Some(f) if divots > 0 => divot_uncertainty(f, &state.divots),
-        _ => (Vec::new(), Vec::new()),
-    };
-    let max_tilt_deg = if state.poses > 0 {
-        (2.0 * (state.max_chord / 2.0).min(1.0).asin()).to_degrees()
-    } else {
-        0.0
-    };
-    Ok(ReportData {
-        total,
-        usable: scan.acc.len() as usize,
-        skipped: scan.skipped.clone(),
-        time_span: scan.time_span,
-        residuals,
-        coverage: Coverage {
-            axis: [s.x, s.y, s.z],
-            axis_kind: axis.1,
-            grid,
-            cells: state.cells,
-            beyond_horizon: state.beyond_horizon,
-            spin: state.spin,
-            sectors: state.sectors,
-            poses: state.poses,
-            max_tilt_deg,
-            motion: Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()),
-            azimuth_zero: [azimuth_zero.x, azimuth_zero.y, azimuth_zero.z],
-        },
-        divots,
-        divot_distances,
-        reference: (!state.reference.is_empty()).then_some(state.reference),
-    })
+    Ok(binner.finish(state, scan, fit))
 }
 
 /// The divots' covariances and the uncertainty of the distances between them. Pivot `k`
@@ -931,6 +1054,48 @@ mod tests {
         // Full spin: every spin bin holds about 1/36 of the poses.
         for &s in &cov.spin {
             assert!((400..=720).contains(&s), "{:?}", cov.spin);
+        }
+    }
+
+    /// The sector by comparisons is the sector of the angle.
+    #[test]
+    fn sectors_are_the_angles_twelfths() {
+        for k in 0..3600 {
+            let a = (k as f64 + 0.37) / 10.0;
+            let (x, y) = (a.to_radians().cos() * 2.5, a.to_radians().sin() * 2.5);
+            assert_eq!(sector(x, y), (a / 30.0) as usize, "{a}");
+        }
+    }
+
+    #[test]
+    fn fast_atan2_is_atan2() {
+        let mut worst = 0.0f64;
+        for k in 0..20_000 {
+            let a = -std::f64::consts::PI + k as f64 * std::f64::consts::TAU / 20_000.0 + 1e-4;
+            for r in [1e-3, 1.0, 7.5] {
+                let (y, x) = (r * a.sin(), r * a.cos());
+                worst = worst.max((fast_atan2(y, x) - y.atan2(x)).abs());
+            }
+        }
+        assert!(worst < 2e-5, "{worst}");
+    }
+
+    /// The spin by elementwise weights is the twist angle of `R0^T R` about `s`.
+    #[test]
+    fn spin_weights_give_the_twist() {
+        use nalgebra::{Rotation3, Unit};
+        let s = Vector3::new(0.1, -0.2, 0.97).normalize();
+        let mean = Rotation3::from_euler_angles(0.3, -0.2, 1.1).into_inner();
+        let (p, _) = Projection::new(s, &mean);
+        for (spin, tilt) in [(0.7, 0.0), (-2.5, 0.0), (1.3, 0.2)] {
+            let twist = Rotation3::from_axis_angle(&Unit::new_normalize(s), spin);
+            let swing =
+                Rotation3::from_axis_angle(&Unit::new_normalize(s.cross(&Vector3::x())), tilt);
+            let r = p.r0 * (swing * twist).into_inner();
+            let got = 2.0 * fast_atan2(p.spin_weights.dot(&r), 1.0 + p.r0.dot(&r));
+            // Swing-twist: the twist of R0^T R about s is the spin (the swing is about an
+            // axis perpendicular to s).
+            assert!((got - spin).abs() < 1e-4, "spin {spin}, tilt {tilt}: {got}");
         }
     }
 

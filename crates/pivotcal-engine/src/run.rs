@@ -7,7 +7,9 @@ use crate::report::{
     EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
     SegmentReport, ShaftReport, TrimReport,
 };
-use crate::report_data::{self, AxisKind, Basis, DistanceModel, Fit, Layout, ReportData};
+use crate::report_data::{
+    self, AxisKind, Basis, Binner, DistanceModel, Fit, Gatherer, Layout, ReportData, State,
+};
 use crate::source::PoseSource;
 use crate::Error;
 use nalgebra::{Matrix3, Matrix6, Vector3};
@@ -86,6 +88,8 @@ struct Found {
     trim: Option<TrimReport>,
     method: Method,
     robust: Robust,
+    /// The report's bins, filled during pass 2 where it measured the final answer.
+    bins: Option<State>,
 }
 
 fn config(options: &Options) -> RobustConfig {
@@ -137,6 +141,25 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         robust: options.robust,
         ..Found::default()
     };
+    // The default estimators' pass 2 knows the answer already (the least-squares one,
+    // unless slips turn up): the report's bins ride along instead of a pass of their own.
+    let early = match layout {
+        Some(l)
+            if W::NAME != Reference::NAME
+                && !options.multi_pivot
+                && !options.trim
+                && options.spin.is_none()
+                && options.method == Method::OneStep
+                && matches!(options.robust, Robust::Auto | Robust::None) =>
+        {
+            let fit = least_squares_fit(&solution, Basis::Calibration);
+            let binner = Binner::new(&scan, Some(&fit), (solution.tip.coords, AxisKind::Tip), l);
+            Some((fit, binner))
+        }
+        _ => None,
+    };
+    let gatherer = early.as_ref().map(|(fit, b)| b.gatherer(Some(fit)));
+    let bins = gatherer.as_ref();
     let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
@@ -144,17 +167,30 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     } else if options.trim {
         trim(source, &scan, options, &mut found)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
-        pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
-            s.add(&solution.residual(p));
-        })
+        pipeline::for_each_used(
+            source,
+            &scan,
+            || (ResidualStats::new(), bins.map(|g| g.state())),
+            |s, i, p| {
+                s.0.add(&solution.residual(p));
+                if let (Some(g), Some(st)) = (bins, &mut s.1) {
+                    g.visit(st, i, p.rotation(), p.translation());
+                }
+            },
+        )
         .map(|parts| {
             let mut stats = ResidualStats::new();
-            parts.iter().for_each(|p| stats.merge(p));
+            let mut states = Vec::new();
+            for (p, st) in parts {
+                stats.merge(&p);
+                states.extend(st);
+            }
+            found.bins = bins.map(|g| report_data::merge_states(states, g));
             Calibration::new(solution.clone(), &stats)
         })
         .map_err(Failure::Source)
     } else {
-        estimate(source, &scan, solution.clone(), options, &mut found)
+        estimate(source, &scan, solution.clone(), options, &mut found, bins)
     };
     let cal = match estimated {
         Ok(cal) => cal,
@@ -162,7 +198,7 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         Err(Failure::Estimate(e)) => {
             // The plain least-squares fit shows why the estimator found no answer.
             let data = layout.map(|l| {
-                let fit = refused_fit(&solution);
+                let fit = least_squares_fit(&solution, Basis::RefusedLeastSquares);
                 let axis = (solution.tip.coords, AxisKind::Tip);
                 report_data::gather(source, &scan, Some(&fit), axis, l)
             });
@@ -180,9 +216,13 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         None => (None, None),
     };
     let fit = layout.map(|_| calibrated_fit(&cal, &found));
+    let early_bins = found.bins.take();
     let report = report(source, &scan, cal, found, shaft, options);
-    let data = match (layout, &fit) {
-        (Some(l), Some(fit)) => Some(report_data::gather(
+    let data = match (layout, &fit, early_bins, &early) {
+        (Some(_), Some(fit), Some(state), Some((_, binner))) => {
+            Some(Ok(binner.finish(state, &scan, Some(fit))))
+        }
+        (Some(l), Some(fit), _, _) => Some(report_data::gather(
             source,
             &scan,
             Some(fit),
@@ -217,9 +257,7 @@ fn calibrated_fit<W: Frame>(cal: &Calibration<W>, found: &Found) -> Fit {
         None => (cal.residual_variance.is_finite() && cal.residual_variance > 0.0)
             .then(|| DistanceModel::isotropic(cal.residual_variance)),
     };
-    let range = model
-        .map(|m| 1.5 * m.quantile(report_data::LIMIT_LEVEL))
-        .unwrap_or(4.0 * cal.figures.rms_distance);
+    let range = HISTOGRAM_RMS * cal.figures.rms_distance;
     Fit {
         basis: Basis::Calibration,
         tip,
@@ -234,22 +272,27 @@ fn calibrated_fit<W: Frame>(cal: &Calibration<W>, found: &Found) -> Fit {
     }
 }
 
-/// The plain least-squares fit of every pose, for a refused estimate.
-fn refused_fit<W: Frame>(solution: &Solution<W>) -> Fit {
+/// The plain least-squares fit of every pose: the answer of the default estimators on
+/// clean data, or what a refused estimate started from.
+fn least_squares_fit<W: Frame>(solution: &Solution<W>, basis: Basis) -> Fit {
     let rms = (solution.sum_squares / solution.poses.max(1) as f64).sqrt();
     Fit {
-        basis: Basis::RefusedLeastSquares,
+        basis,
         tip: solution.tip.coords,
         centres: vec![solution.pivot.coords],
         rejected: Vec::new(),
         trimmed: Vec::new(),
         segments: Vec::new(),
         model: None,
-        range: histogram_range(4.0 * rms, rms),
+        range: histogram_range(HISTOGRAM_RMS * rms, rms),
         residual_variance: f64::NAN,
         tip_covariance: Matrix3::zeros(),
     }
 }
+
+/// The histogram's range in RMS distances: the 99.9% limit of clean residuals is 2.3 to
+/// 2.6 of them (isotropic noise to rotation noise dominating).
+const HISTOGRAM_RMS: f64 = 4.0;
 
 /// A positive histogram range, even for residuals that are all zero.
 fn histogram_range(range: f64, fallback: f64) -> f64 {
@@ -308,24 +351,31 @@ fn estimate<W: Select>(
     solution: Solution<W>,
     options: &Options,
     found: &mut Found,
+    bins: Option<&Gatherer>,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
         let parts = pipeline::for_each_used(
             source,
             scan,
-            || AutoPass::new(solution.clone()),
-            |s, _, p| {
-                s.add(p);
+            || (AutoPass::new(solution.clone()), bins.map(|g| g.state())),
+            |s, i, p| {
+                s.0.add(p);
+                if let (Some(g), Some(st)) = (bins, &mut s.1) {
+                    g.visit(st, i, p.rotation(), p.translation());
+                }
             },
         )?;
-        let mut parts = parts.into_iter();
-        let mut pass = parts
+        let (passes, states): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
+        let mut passes = passes.into_iter();
+        let mut pass = passes
             .next()
             .unwrap_or_else(|| AutoPass::new(solution.clone()));
-        parts.for_each(|p| pass.merge(&p));
+        passes.for_each(|p| pass.merge(&p));
         if !pass.needs_poses() {
             let fit = pass.finish();
             found.noise = Some(fit.noise);
+            found.bins =
+                bins.map(|g| report_data::merge_states(states.into_iter().flatten().collect(), g));
             return Ok(fit.calibration);
         }
         let (index, poses) = load(source, scan)?;

@@ -198,7 +198,10 @@ fn row(h: &mut String, name: &str, value_html: &str) {
 }
 
 fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
-    let unit = ctx.units.map(|u| format!(" {u}")).unwrap_or_default();
+    let unit = ctx
+        .units
+        .map(|u| format!(" {u}"))
+        .unwrap_or_else(|| " (input units)".to_string());
     let (class, verdict) = verdict(shown, &unit);
     let _ = writeln!(
         h,
@@ -689,7 +692,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
             }
             c
         }
-        _ => "Each pose's distance under the plain least-squares fit of every pose, which was refused: two levels mean two divots, scattered high points mean slips.".to_string(),
+        _ => "Each pose's distance under the plain least-squares fit of every pose, which the robust step then refused: distances far above the tracker's noise, or in groups, mean the poses do not share one pivot (a second divot, or slips).".to_string(),
     };
     if clipped {
         let _ = write!(
@@ -825,7 +828,11 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
             .map_err(fail)?;
         Ok(())
     })?;
-    let mut caption = "The bars should follow the black curve (the distances the fitted noise would give); a long tail or a second hump means slips or a moving divot.".to_string();
+    let mut caption = if res.model.is_some() {
+        "The bars should follow the black curve (the distances the fitted noise would give); a long tail or a second hump means slips or a moving divot.".to_string()
+    } else {
+        "The distances under the refused plain least-squares fit: one hump is noise, a second hump or a long tail means slips or a second divot.".to_string()
+    };
     if h.used_beyond + h.not_used_beyond > 0 {
         let _ = write!(
             caption,
@@ -835,7 +842,11 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
     }
     Ok(Figure {
         id: "fig-histogram",
-        title: "Residual histogram against the noise model".to_string(),
+        title: if res.model.is_some() {
+            "Residual histogram against the noise model".to_string()
+        } else {
+            "Residual histogram (plain least squares; refused)".to_string()
+        },
         svg,
         caption,
     })

@@ -247,7 +247,8 @@ pub fn calibrate_source(
                     crate::report::write(path, &ctx, shown, &data)?;
                     eprintln!("pivotcal: report written to {path} (the calibration was refused)");
                 }
-                _ => eprintln!("pivotcal: no report written: nothing to show"),
+                Some(Err(e)) => eprintln!("pivotcal: no report written: {e}"),
+                _ => eprintln!("pivotcal: no report written (no pose could be looked at)"),
             }
             Err(err)
         }
