@@ -7,9 +7,13 @@ use crate::report::{
     EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
     SegmentReport, ShaftReport, TrimReport,
 };
+use crate::report_data::{
+    self, AxisKind, Basis, Binner, DistanceModel, Fit, Gatherer, Layout, ReportData, State,
+};
 use crate::source::PoseSource;
 use crate::Error;
 use nalgebra::{Matrix3, Matrix6, Vector3};
+use pivotcal_core::motion::Motion;
 use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
 use pivotcal_core::segment;
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
@@ -36,11 +40,39 @@ use pivotcal_core::{
 /// assert_eq!(report.poses_used, rec.poses.len());
 /// ```
 pub fn calibrate(source: &dyn PoseSource, options: &Options) -> Result<Report, Error> {
-    options.check()?;
+    calibrate_in(source, options, None).result
+}
+
+/// A calibration with the data of its report's figures.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The calibration, or why there is none.
+    pub result: Result<Report, Error>,
+    /// The figures' data: `None` when no pose could be looked at (the recording could
+    /// not be read through, or the options are refused: `result` says why); an error
+    /// when the extra pass failed. Present for a refused calibration, with what the
+    /// poses show.
+    pub data: Option<Result<ReportData, Error>>,
+}
+
+/// [`calibrate`], then one more pass over the poses that bins what a report draws
+/// ([`ReportData`], bounded in size by `layout` whatever the number of poses). The
+/// calibration is the same as [`calibrate`]'s.
+pub fn calibrate_with_data(source: &dyn PoseSource, options: &Options, layout: &Layout) -> Outcome {
+    calibrate_in(source, options, Some(layout))
+}
+
+fn calibrate_in(source: &dyn PoseSource, options: &Options, layout: Option<&Layout>) -> Outcome {
+    if let Err(e) = options.check() {
+        return Outcome {
+            result: Err(e),
+            data: None,
+        };
+    }
     if options.reference.is_some() {
-        run::<Reference>(source, options)
+        run::<Reference>(source, options, layout)
     } else {
-        run::<Tracker>(source, options)
+        run::<Tracker>(source, options, layout)
     }
 }
 
@@ -56,6 +88,8 @@ struct Found {
     trim: Option<TrimReport>,
     method: Method,
     robust: Robust,
+    /// The report's bins, filled during pass 2 where it measured the final answer.
+    bins: Option<State>,
 }
 
 fn config(options: &Options) -> RobustConfig {
@@ -66,41 +100,219 @@ fn config(options: &Options) -> RobustConfig {
     }
 }
 
-fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, Error> {
-    let scan = pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop)?;
+fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&Layout>) -> Outcome {
+    let fail = |e: Error| Outcome {
+        result: Err(e),
+        data: None,
+    };
+    let scan = match pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop) {
+        Ok(scan) => scan,
+        Err(e) => return fail(e),
+    };
     let refuse = |e: CalibrationError| Error::NoCalibration {
         input: source.name().to_string(),
         used: scan.acc.len() as usize,
         total: scan.total,
         source: e,
     };
-    let solution = Solution::from_accumulator(&scan.acc).map_err(refuse)?;
+    let solution = match Solution::from_accumulator(&scan.acc) {
+        Ok(solution) => solution,
+        Err(e) => {
+            let data = layout.map(|l| {
+                let axis = match &e {
+                    CalibrationError::SingleAxis { axis, .. } => {
+                        (Vector3::from(*axis), AxisKind::RotationAxis)
+                    }
+                    _ => (
+                        Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()).weakest_direction(),
+                        AxisKind::Weakest,
+                    ),
+                };
+                report_data::gather(source, &scan, None, axis, l)
+            });
+            return Outcome {
+                result: Err(refuse(e)),
+                data,
+            };
+        }
+    };
     let mut found = Found {
         method: options.method,
         robust: options.robust,
         ..Found::default()
     };
-    let cal = if options.multi_pivot {
+    // The default estimators' pass 2 knows the answer already (the least-squares one,
+    // unless slips turn up): the report's bins ride along instead of a pass of their own.
+    let early = match layout {
+        Some(l)
+            if W::NAME != Reference::NAME
+                && !options.multi_pivot
+                && !options.trim
+                && options.spin.is_none()
+                && options.method == Method::OneStep
+                && matches!(options.robust, Robust::Auto | Robust::None) =>
+        {
+            let fit = least_squares_fit(&solution, Basis::Calibration);
+            let binner = Binner::new(&scan, Some(&fit), (solution.tip.coords, AxisKind::Tip), l);
+            Some((fit, binner))
+        }
+        _ => None,
+    };
+    let gatherer = early.as_ref().map(|(fit, b)| b.gatherer(Some(fit)));
+    let bins = gatherer.as_ref();
+    let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
-        multi_pivot(source, &scan, &mut found).map_err(|e| e.into_error(&refuse))?
+        multi_pivot(source, &scan, &mut found)
     } else if options.trim {
-        trim(source, &scan, options, &mut found).map_err(|e| e.into_error(&refuse))?
+        trim(source, &scan, options, &mut found)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
-        let parts = pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
-            s.add(&solution.residual(p));
-        })?;
-        let mut stats = ResidualStats::new();
-        parts.iter().for_each(|p| stats.merge(p));
-        Calibration::new(solution, &stats)
+        pipeline::for_each_used(
+            source,
+            &scan,
+            || (ResidualStats::new(), bins.map(|g| g.state())),
+            |s, i, p| {
+                s.0.add(&solution.residual(p));
+                if let (Some(g), Some(st)) = (bins, &mut s.1) {
+                    g.visit(st, i, p.rotation(), p.translation());
+                }
+            },
+        )
+        .map(|parts| {
+            let mut stats = ResidualStats::new();
+            let mut states = Vec::new();
+            for (p, st) in parts {
+                stats.merge(&p);
+                states.extend(st);
+            }
+            found.bins = bins.map(|g| report_data::merge_states(states, g));
+            Calibration::new(solution.clone(), &stats)
+        })
+        .map_err(Failure::Source)
     } else {
-        estimate(source, &scan, solution, options, &mut found).map_err(|e| e.into_error(&refuse))?
+        estimate(source, &scan, solution.clone(), options, &mut found, bins)
     };
-    let shaft = match &options.spin {
-        Some(input) => Some(shaft::<W>(input, options, &cal.tip.coords)?),
-        None => None,
+    let cal = match estimated {
+        Ok(cal) => cal,
+        Err(Failure::Source(e)) => return fail(e),
+        Err(Failure::Estimate(e)) => {
+            // The plain least-squares fit shows why the estimator found no answer.
+            let data = layout.map(|l| {
+                let fit = least_squares_fit(&solution, Basis::RefusedLeastSquares);
+                let axis = (solution.tip.coords, AxisKind::Tip);
+                report_data::gather(source, &scan, Some(&fit), axis, l)
+            });
+            return Outcome {
+                result: Err(refuse(e)),
+                data,
+            };
+        }
     };
-    Ok(report(source, &scan, cal, found, shaft, options))
+    let (shaft, shaft_error) = match &options.spin {
+        Some(input) => match shaft::<W>(input, options, &cal.tip.coords) {
+            Ok(s) => (Some(s), None),
+            Err(e) => (None, Some(e)),
+        },
+        None => (None, None),
+    };
+    let fit = layout.map(|_| calibrated_fit(&cal, &found));
+    let early_bins = found.bins.take();
+    let report = report(source, &scan, cal, found, shaft, options);
+    let data = match (layout, &fit, early_bins, &early) {
+        (Some(_), Some(fit), Some(state), Some((_, binner))) => {
+            Some(Ok(binner.finish(state, &scan, Some(fit))))
+        }
+        (Some(l), Some(fit), _, _) => Some(report_data::gather(
+            source,
+            &scan,
+            Some(fit),
+            coverage_axis(&report),
+            l,
+        )),
+        _ => None,
+    };
+    Outcome {
+        result: match shaft_error {
+            Some(e) => Err(e),
+            None => Ok(report),
+        },
+        data,
+    }
+}
+
+/// The residuals' basis of a calibration: its tip, its pivot(s), what it set aside, and
+/// the noise model it fitted (else the isotropic residual variance).
+fn calibrated_fit<W: Frame>(cal: &Calibration<W>, found: &Found) -> Fit {
+    let tip = cal.tip.coords;
+    let mut rejected = found.rejected.clone();
+    rejected.sort_unstable();
+    let mut trimmed = found.trimmed.clone();
+    trimmed.sort_unstable();
+    let (centres, segments) = match &found.multi_pivot {
+        Some(mp) => (mp.pivots.clone(), mp.segments.clone()),
+        None => (vec![cal.pivot.coords], Vec::new()),
+    };
+    let model = match &found.noise {
+        Some(noise) => Some(DistanceModel::from_noise(noise, &tip)),
+        None => (cal.residual_variance.is_finite() && cal.residual_variance > 0.0)
+            .then(|| DistanceModel::isotropic(cal.residual_variance)),
+    };
+    let range = HISTOGRAM_RMS * cal.figures.rms_distance;
+    Fit {
+        basis: Basis::Calibration,
+        tip,
+        centres,
+        rejected,
+        trimmed,
+        segments,
+        model,
+        range: histogram_range(range, cal.figures.max_distance),
+        residual_variance: cal.residual_variance,
+        tip_covariance: cal.tip_covariance,
+    }
+}
+
+/// The plain least-squares fit of every pose: the answer of the default estimators on
+/// clean data, or what a refused estimate started from.
+fn least_squares_fit<W: Frame>(solution: &Solution<W>, basis: Basis) -> Fit {
+    let rms = (solution.sum_squares / solution.poses.max(1) as f64).sqrt();
+    Fit {
+        basis,
+        tip: solution.tip.coords,
+        centres: vec![solution.pivot.coords],
+        rejected: Vec::new(),
+        trimmed: Vec::new(),
+        segments: Vec::new(),
+        model: None,
+        range: histogram_range(HISTOGRAM_RMS * rms, rms),
+        residual_variance: f64::NAN,
+        tip_covariance: Matrix3::zeros(),
+    }
+}
+
+/// The histogram's range in RMS distances: the 99.9% limit of clean residuals is 2.3 to
+/// 2.6 of them (isotropic noise to rotation noise dominating).
+const HISTOGRAM_RMS: f64 = 4.0;
+
+/// A positive histogram range, even for residuals that are all zero.
+fn histogram_range(range: f64, fallback: f64) -> f64 {
+    if range.is_finite() && range > 0.0 {
+        range
+    } else if fallback.is_finite() && fallback > 0.0 {
+        1.05 * fallback
+    } else {
+        1e-9
+    }
+}
+
+/// The tool-frame direction the coverage figure follows: the measured shaft, else the
+/// tip's direction.
+fn coverage_axis(report: &Report) -> (Vector3<f64>, AxisKind) {
+    match &report.shaft {
+        Some(s) => (s.direction, AxisKind::Shaft),
+        None if report.tip.norm() > 0.0 => (report.tip, AxisKind::Tip),
+        None => (Vector3::z(), AxisKind::Weakest),
+    }
 }
 
 /// An estimator's failure: reading the source again, or the estimate itself.
@@ -118,15 +330,6 @@ impl From<Error> for Failure {
 impl From<CalibrationError> for Failure {
     fn from(e: CalibrationError) -> Self {
         Failure::Estimate(e)
-    }
-}
-
-impl Failure {
-    fn into_error(self, refuse: &impl Fn(CalibrationError) -> Error) -> Error {
-        match self {
-            Failure::Source(e) => e,
-            Failure::Estimate(e) => refuse(e),
-        }
     }
 }
 
@@ -148,24 +351,31 @@ fn estimate<W: Select>(
     solution: Solution<W>,
     options: &Options,
     found: &mut Found,
+    bins: Option<&Gatherer>,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
         let parts = pipeline::for_each_used(
             source,
             scan,
-            || AutoPass::new(solution.clone()),
-            |s, _, p| {
-                s.add(p);
+            || (AutoPass::new(solution.clone()), bins.map(|g| g.state())),
+            |s, i, p| {
+                s.0.add(p);
+                if let (Some(g), Some(st)) = (bins, &mut s.1) {
+                    g.visit(st, i, p.rotation(), p.translation());
+                }
             },
         )?;
-        let mut parts = parts.into_iter();
-        let mut pass = parts
+        let (passes, states): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
+        let mut passes = passes.into_iter();
+        let mut pass = passes
             .next()
             .unwrap_or_else(|| AutoPass::new(solution.clone()));
-        parts.for_each(|p| pass.merge(&p));
+        passes.for_each(|p| pass.merge(&p));
         if !pass.needs_poses() {
             let fit = pass.finish();
             found.noise = Some(fit.noise);
+            found.bins =
+                bins.map(|g| report_data::merge_states(states.into_iter().flatten().collect(), g));
             return Ok(fit.calibration);
         }
         let (index, poses) = load(source, scan)?;
