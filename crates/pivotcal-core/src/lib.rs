@@ -60,7 +60,10 @@ pub use frame::{Frame, Reference, Tool, Tracker};
 pub use noise::{fit_noise, NoiseEstimator, NoiseFit, NoiseModel};
 pub use point::Point;
 pub use pose::{Pose, PoseError, ORTHONORMALITY_TOLERANCE, QUATERNION_NORM_TOLERANCE};
-pub use simulate::{ReferenceMotion, SimulatedRecording, SimulatedReferenceRecording, Simulation};
+pub use simulate::{
+    PhantomRecording, PhantomRegistration, ReferenceMotion, SimulatedRecording,
+    SimulatedReferenceRecording, Simulation,
+};
 pub use skip::SkipReason;
 pub use solution::{
     check_motion, confidence_radius_squared, ellipsoid, one_step_stacked, Calibration, Ellipsoid,

@@ -231,3 +231,282 @@ impl Simulation {
         }
     }
 }
+
+/// The true pose of a reference drifting as `motion` says, at `s` in `[0, 1]` of the
+/// recording (the path of [`Simulation::generate_with_reference`]).
+fn reference_path(motion: &ReferenceMotion, s: f64) -> Pose<crate::Reference, crate::Tracker> {
+    let axis = Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
+    let direction = Vector3::new(0.6, 0.64, -0.48).normalize();
+    let start = Vector3::new(-120.0, 35.0, -80.0);
+    let r = Rotation3::from_axis_angle(&axis, motion.rotation_deg.to_radians() * s);
+    Pose::from_rotation(&r, start + direction * motion.translation * s).expect("finite")
+}
+
+/// A phantom registration: a stylus visits several divots on a phantom in turn, is swept
+/// to and fro in each (a smooth motion, as a hand makes, not independent random
+/// orientations), and is carried between them; it is held still, out of any divot,
+/// before the first visit and after the last. The phantom may carry a tracked reference
+/// that drifts and jitters ([`PhantomRegistration::generate`]).
+///
+/// Ranges `(min, max)` are drawn uniformly per divot (or per transit).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PhantomRegistration {
+    /// Number of divots visited (each once, in order).
+    pub divots: usize,
+    /// Distance from each divot to the next (input units); no two divots are closer
+    /// than the minimum.
+    pub spacing: (f64, f64),
+    /// Frames resting in each divot.
+    pub dwell: (usize, usize),
+    /// Angle the shaft is swept through in each divot, end to end (degrees).
+    pub sweep_deg: (f64, f64),
+    /// Frames carrying the tip from one divot to the next.
+    pub transit: (usize, usize),
+    /// Frames with the stylus held still (out of any divot) before the first divot and
+    /// after the last.
+    pub stationary: usize,
+    /// True tip in the tool frame.
+    pub tip: [f64; 3],
+    /// The first divot in the phantom's frame.
+    pub first_divot: [f64; 3],
+    /// Translation noise of the stylus poses, per coordinate (input units).
+    pub noise: f64,
+    /// Rotation noise of the stylus poses, per axis (degrees).
+    pub rot_noise_deg: f64,
+    /// Random seed: the same seed gives the same recording.
+    pub seed: u64,
+}
+
+impl Default for PhantomRegistration {
+    /// Eight divots 40-50 mm apart, 80-100 frames swept through 35-45 degrees in each,
+    /// 10-20 frames of transit, 50 still frames at each end; the stylus of
+    /// [`Simulation::default`].
+    fn default() -> Self {
+        let s = Simulation::default();
+        PhantomRegistration {
+            divots: 8,
+            spacing: (40.0, 50.0),
+            dwell: (80, 100),
+            sweep_deg: (35.0, 45.0),
+            transit: (10, 20),
+            stationary: 50,
+            tip: s.tip,
+            first_divot: [60.0, 40.0, -20.0],
+            noise: s.noise,
+            rot_noise_deg: s.rot_noise_deg,
+            seed: s.seed,
+        }
+    }
+}
+
+/// A simulated phantom registration: what the tracker reports and the truth.
+#[derive(Clone, Debug)]
+pub struct PhantomRecording {
+    /// `StylusToTracker` as reported (noisy).
+    pub tool: Vec<Pose<Tool, crate::Tracker>>,
+    /// `ReferenceToTracker` as reported (noisy), when the phantom carries a reference.
+    pub reference: Option<Vec<Pose<crate::Reference, crate::Tracker>>>,
+    /// The true tip in the tool frame.
+    pub tip: Point<Tool>,
+    /// The true divots, in order of visit, in the phantom's frame: the reference's when
+    /// there is one, else the tracker's (the phantom then stands still).
+    pub pivots: Vec<Vector3<f64>>,
+    /// The frames resting in each divot, `(first, last)` inclusive, in order of visit.
+    pub visits: Vec<(usize, usize)>,
+}
+
+fn uniform<R: Rng>(rng: &mut R, (a, b): (f64, f64)) -> f64 {
+    a + rng.random::<f64>() * (b - a)
+}
+
+fn uniform_count<R: Rng>(rng: &mut R, (a, b): (usize, usize)) -> usize {
+    if b <= a {
+        a
+    } else {
+        rng.random_range(a..=b)
+    }
+}
+
+fn smoothstep(u: f64) -> f64 {
+    u * u * (3.0 - 2.0 * u)
+}
+
+impl PhantomRegistration {
+    /// The divots: a walk in the phantom's x-y plane (with a few units of height) from
+    /// `first_divot`, each step within `spacing`, no divot closer than its minimum to
+    /// an earlier one.
+    fn layout<R: Rng>(&self, rng: &mut R) -> Vec<Vector3<f64>> {
+        let mut pivots = vec![Vector3::from(self.first_divot)];
+        while pivots.len() < self.divots {
+            let last = *pivots.last().expect("one divot");
+            let mut next = last;
+            for _ in 0..200 {
+                let d = uniform(rng, self.spacing);
+                let a = rng.random::<f64>() * std::f64::consts::TAU;
+                let dz = uniform(rng, (-0.1, 0.1)) * d;
+                let step = Vector3::new(a.cos(), a.sin(), 0.0) * (d * d - dz * dz).sqrt()
+                    + Vector3::new(0.0, 0.0, dz);
+                next = last + step;
+                if pivots
+                    .iter()
+                    .all(|p| (p - next).norm() >= self.spacing.0 * 0.999)
+                {
+                    break;
+                }
+            }
+            pivots.push(next);
+        }
+        pivots
+    }
+
+    /// Generates the recording, the phantom carrying a reference that moves as `motion`
+    /// says (its `noise` and `rot_noise_deg` are the jitter of the reported reference
+    /// poses), or standing still in the tracker's frame with no reference (`None`).
+    /// Deterministic for a given `seed`.
+    pub fn generate(&self, motion: Option<&ReferenceMotion>) -> PhantomRecording {
+        use nalgebra::UnitQuaternion;
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x00D1_7075);
+        let tip = Vector3::from(self.tip);
+        let len = tip.norm();
+        let shaft = if len > 0.0 { tip / len } else { Vector3::z() };
+        let shaft_axis = Unit::new_normalize(shaft);
+        // Tip pointing down (-Z of the phantom), the tool above the divot.
+        let down = Rotation3::rotation_between(&shaft, &-Vector3::z()).unwrap_or_else(|| {
+            Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        });
+        let pivots = self.layout(&mut rng);
+        let up = Vector3::z();
+        // Phantom-frame poses of the stylus (true): rotation and tip position.
+        let mut path: Vec<(UnitQuaternion<f64>, Vector3<f64>)> = Vec::new();
+        // Where the stylus is held still: 60 units above the first (last) divot.
+        let lifted = |k: usize, r: &UnitQuaternion<f64>| (*r, pivots[k] + up * 60.0);
+        let mut visits = Vec::with_capacity(self.divots);
+        let mut previous: Option<(UnitQuaternion<f64>, Vector3<f64>)> = None;
+        for (k, pivot) in pivots.iter().enumerate() {
+            // How this divot is swept: about a base tilt, two tilt angles oscillating
+            // with different periods (a Lissajous path over the cone), a slow turn in
+            // the fingers about the shaft.
+            let base_tilt = uniform(&mut rng, (5.0, 20.0)).to_radians();
+            let base_azimuth = rng.random::<f64>() * std::f64::consts::TAU;
+            let grip = uniform(&mut rng, (-30.0, 30.0)).to_radians();
+            let amplitude = 0.5 * uniform(&mut rng, self.sweep_deg).to_radians();
+            let cycles = [
+                uniform(&mut rng, (0.6, 1.5)),
+                uniform(&mut rng, (0.6, 1.5)),
+                uniform(&mut rng, (0.3, 1.0)),
+            ];
+            let phases: [f64; 3] =
+                std::array::from_fn(|_| rng.random::<f64>() * std::f64::consts::TAU);
+            let turn = uniform(&mut rng, (5.0, 20.0)).to_radians();
+            let base = Rotation3::from_axis_angle(
+                &Unit::new_normalize(Vector3::new(base_azimuth.cos(), base_azimuth.sin(), 0.0)),
+                base_tilt,
+            );
+            let dwell = uniform_count(&mut rng, self.dwell).max(1);
+            let pose_at = |s: f64| {
+                let w = |i: usize| (std::f64::consts::TAU * cycles[i] * s + phases[i]).sin();
+                let tilt = Rotation3::new(Vector3::new(amplitude * w(0), amplitude * w(1), 0.0));
+                let spin = Rotation3::from_axis_angle(&shaft_axis, grip + turn * w(2));
+                let r = tilt * base * down * spin;
+                (UnitQuaternion::from_rotation_matrix(&r), *pivot)
+            };
+            let first = pose_at(0.0);
+            let from = match previous {
+                None => {
+                    let hold = lifted(k, &first.0);
+                    for _ in 0..self.stationary {
+                        path.push(hold);
+                    }
+                    hold
+                }
+                Some(p) => p,
+            };
+            let transit = uniform_count(&mut rng, self.transit);
+            for j in 0..transit {
+                let u = (j + 1) as f64 / (transit + 1) as f64;
+                let e = smoothstep(u);
+                let r = from.0.slerp(&first.0, e);
+                let p = from.1 * (1.0 - e)
+                    + first.1 * e
+                    + up * (15.0 * (std::f64::consts::PI * u).sin());
+                path.push((r, p));
+            }
+            let begin = path.len();
+            let span = dwell.saturating_sub(1).max(1) as f64;
+            for j in 0..dwell {
+                path.push(pose_at(j as f64 / span));
+            }
+            visits.push((begin, path.len() - 1));
+            previous = path.last().copied();
+        }
+        let end_hold = previous.map(|p| lifted(pivots.len() - 1, &p.0));
+        if let (Some(from), Some(hold)) = (previous, end_hold) {
+            let transit = uniform_count(&mut rng, self.transit);
+            for j in 0..transit {
+                let u = (j + 1) as f64 / (transit + 1) as f64;
+                let e = smoothstep(u);
+                path.push((from.0.slerp(&hold.0, e), from.1 * (1.0 - e) + hold.1 * e));
+            }
+        }
+        let hold_start = path.len();
+        if let Some(hold) = end_hold {
+            for _ in 0..self.stationary {
+                path.push(hold);
+            }
+        }
+        let n = path.len();
+        let ref_true = |i: usize| match motion {
+            Some(m) => reference_path(m, i as f64 / (n.max(2) - 1) as f64),
+            None => Pose::identity(),
+        };
+        let t_noise = Normal::new(0.0, self.noise).expect("finite noise");
+        let r_noise = Normal::new(0.0, self.rot_noise_deg.to_radians()).expect("finite noise");
+        let (jt, jr) = motion.map_or((0.0, 0.0), |m| (m.noise, m.rot_noise_deg.to_radians()));
+        let jt = Normal::new(0.0, jt).expect("finite jitter");
+        let jr = Normal::new(0.0, jr).expect("finite jitter");
+        let gauss3 = |d: &Normal<f64>, rng: &mut ChaCha8Rng| {
+            Vector3::new(d.sample(rng), d.sample(rng), d.sample(rng))
+        };
+        let mut tool = Vec::with_capacity(n);
+        let mut reference = Vec::with_capacity(n);
+        // The stylus held still stays still in the tracker's frame while the phantom
+        // moves on under it.
+        let held_start = ref_true(0);
+        let held_end = ref_true(hold_start);
+        for (i, (q, p)) in path.iter().enumerate() {
+            let r = q.to_rotation_matrix();
+            let in_phantom =
+                Pose::<Tool, crate::Reference>::from_rotation(&r, p - r * tip).expect("finite");
+            let holder = if i < self.stationary {
+                held_start
+            } else if i >= hold_start {
+                held_end
+            } else {
+                ref_true(i)
+            };
+            let truth: Pose<Tool, crate::Tracker> = holder * in_phantom;
+            let noise_rot = Rotation3::new(gauss3(&r_noise, &mut rng));
+            let r_meas = noise_rot * Rotation3::from_matrix_unchecked(*truth.rotation());
+            let t_meas = truth.translation() + gauss3(&t_noise, &mut rng);
+            tool.push(Pose::from_rotation(&r_meas, t_meas).expect("finite simulated pose"));
+            if motion.is_some() {
+                let rt = ref_true(i);
+                let jitter = Rotation3::new(gauss3(&jr, &mut rng));
+                reference.push(
+                    Pose::from_rotation(
+                        &(jitter * Rotation3::from_matrix_unchecked(*rt.rotation())),
+                        rt.translation() + gauss3(&jt, &mut rng),
+                    )
+                    .expect("finite"),
+                );
+            }
+        }
+        PhantomRecording {
+            tool,
+            reference: motion.is_some().then_some(reference),
+            tip: Point::from_vector(tip),
+            pivots,
+            visits,
+        }
+    }
+}

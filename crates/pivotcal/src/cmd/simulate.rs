@@ -1,7 +1,7 @@
 //! `pivotcal simulate`: a recording with a known answer.
 
 use crate::error::{write_error, CliError, CliResult};
-use pivotcal_core::{ReferenceMotion, Simulation, Tracker};
+use pivotcal_core::{PhantomRegistration, ReferenceMotion, Simulation, Tracker};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -63,6 +63,78 @@ pub struct Args {
     /// `--reference reference`); the truth's pivot is then in the reference frame.
     #[arg(long, value_name = "MM,DEG", value_parser = parse_motion)]
     pub reference_motion: Option<(f64, f64)>,
+    /// Jitter of the reported reference poses: translation standard deviation per
+    /// coordinate (mm) and, optionally, rotation per axis (degrees; default 0.01).
+    #[arg(long, value_name = "MM[,DEG]", value_parser = parse_jitter, requires = "reference_motion")]
+    pub reference_jitter: Option<(f64, f64)>,
+    /// A phantom registration instead of one divot: the stylus visits N divots in turn,
+    /// swept to and fro in each, carried between them, and held still before the first
+    /// and after the last (--poses does not apply: the length follows from --dwell,
+    /// --transit and --stationary). The truth lists the divots and their distances.
+    #[arg(long, value_name = "N", conflicts_with_all = ["poses", "cone", "spin", "outliers"])]
+    pub divots: Option<usize>,
+    /// With --divots: distance from each divot to the next, mm (no two closer than MIN).
+    #[arg(long, value_name = "MIN[,MAX]", value_parser = parse_range, requires = "divots")]
+    pub divot_spacing: Option<(f64, f64)>,
+    /// With --divots: frames resting in each divot.
+    #[arg(long, value_name = "MIN[,MAX]", value_parser = parse_count_range, requires = "divots")]
+    pub dwell: Option<(usize, usize)>,
+    /// With --divots: angle the shaft is swept through in each divot, end to end (degrees).
+    #[arg(long, value_name = "MIN[,MAX]", value_parser = parse_range, requires = "divots")]
+    pub sweep: Option<(f64, f64)>,
+    /// With --divots: frames carrying the tip from one divot to the next.
+    #[arg(long, value_name = "MIN[,MAX]", value_parser = parse_count_range, requires = "divots")]
+    pub transit: Option<(usize, usize)>,
+    /// With --divots: frames with the stylus held still, out of any divot, at each end.
+    #[arg(long, value_name = "N", requires = "divots")]
+    pub stationary: Option<usize>,
+}
+
+/// `A` or `A,B` (finite, non-negative, A <= B).
+fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    let (a, b) = match v.as_slice() {
+        [a] => (*a, *a),
+        [a, b] => (*a, *b),
+        _ => return Err(format!("expected MIN or MIN,MAX, got {s:?}")),
+    };
+    if !(a.is_finite() && b.is_finite() && a >= 0.0 && a <= b) {
+        return Err(format!("expected non-negative MIN <= MAX, got {s:?}"));
+    }
+    Ok((a, b))
+}
+
+/// `A` or `A,B` whole numbers, A <= B.
+fn parse_count_range(s: &str) -> Result<(usize, usize), String> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|p| p.trim().parse::<usize>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [a] => Ok((*a, *a)),
+        [a, b] if a <= b => Ok((*a, *b)),
+        _ => Err(format!("expected MIN or MIN,MAX frames, got {s:?}")),
+    }
+}
+
+/// `MM` or `MM,DEG`.
+fn parse_jitter(s: &str) -> Result<(f64, f64), String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    let (mm, deg) = match v.as_slice() {
+        [mm] => (*mm, ReferenceMotion::default().rot_noise_deg),
+        [mm, deg] => (*mm, *deg),
+        _ => return Err(format!("expected MM or MM,DEG, got {s:?}")),
+    };
+    if !(mm.is_finite() && deg.is_finite() && mm >= 0.0 && deg >= 0.0) {
+        return Err(format!("expected non-negative MM[,DEG], got {s:?}"));
+    }
+    Ok((mm, deg))
 }
 
 fn parse_motion(s: &str) -> Result<(f64, f64), String> {
@@ -117,6 +189,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err(bad("--rate must be positive"));
     }
+    if let Some(divots) = args.divots {
+        return phantom(&args, divots);
+    }
     let defaults = Simulation::default();
     let sim = Simulation {
         poses: args.poses,
@@ -152,11 +227,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
             )
         }
         Some((mm, deg)) => {
-            let motion = ReferenceMotion {
-                translation: mm,
-                rotation_deg: deg,
-                ..ReferenceMotion::default()
-            };
+            let motion = reference_motion(mm, deg, args.reference_jitter);
             let rec = sim.generate_with_reference(&motion);
             let slipped = sim.generate::<Tracker>().slipped;
             writeln!(
@@ -199,6 +270,128 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 "poses": sim.poses, "cone_deg": sim.cone_deg, "spin_deg": sim.spin_deg,
                 "noise": sim.noise, "rot_noise_deg": sim.rot_noise_deg,
                 "outlier_fraction": sim.outlier_fraction, "seed": sim.seed
+            }
+        });
+        std::fs::write(
+            path,
+            serde_json::to_string_pretty(&truth).expect("json") + "\n",
+        )
+        .map_err(|e| write_error(path, e))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The reference's motion: drift of `mm` and `deg` over the recording, jitter as given
+/// (else the default's).
+fn reference_motion(mm: f64, deg: f64, jitter: Option<(f64, f64)>) -> ReferenceMotion {
+    let d = ReferenceMotion::default();
+    let (noise, rot_noise_deg) = jitter.unwrap_or((d.noise, d.rot_noise_deg));
+    ReferenceMotion {
+        translation: mm,
+        rotation_deg: deg,
+        noise,
+        rot_noise_deg,
+    }
+}
+
+/// `--divots N`: a phantom registration and its truth.
+fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
+    let bad = |what: &str| CliError::input(format!("simulate: {what}"));
+    if divots == 0 {
+        return Err(bad("--divots must be at least 1"));
+    }
+    let d = PhantomRegistration::default();
+    let sim = PhantomRegistration {
+        divots,
+        spacing: args.divot_spacing.unwrap_or(d.spacing),
+        dwell: args.dwell.unwrap_or(d.dwell),
+        sweep_deg: args.sweep.unwrap_or(d.sweep_deg),
+        transit: args.transit.unwrap_or(d.transit),
+        stationary: args.stationary.unwrap_or(d.stationary),
+        tip: args.tip.unwrap_or(d.tip),
+        first_divot: args.pivot.unwrap_or(d.first_divot),
+        noise: args.noise,
+        rot_noise_deg: args.rot_noise,
+        seed: args.seed,
+    };
+    if sim.dwell.0 < 1 {
+        return Err(bad("--dwell must be at least 1 frame"));
+    }
+    if sim.sweep_deg.1 > 120.0 {
+        return Err(bad("--sweep must be at most 120 degrees"));
+    }
+    let motion = args
+        .reference_motion
+        .map(|(mm, deg)| reference_motion(mm, deg, args.reference_jitter));
+    let rec = sim.generate(motion.as_ref());
+    let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
+    let werr = |e| write_error(&out_name, e);
+    let sink: Box<dyn Write> = match &args.out {
+        Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
+    match &rec.reference {
+        None => {
+            writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
+            for (i, pose) in rec.tool.iter().enumerate() {
+                writeln!(w, "{:.4},{}", i as f64 / args.rate, pose_fields(pose)).map_err(werr)?;
+            }
+        }
+        Some(reference) => {
+            writeln!(
+                w,
+                "time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,reference_x,reference_y,reference_z,reference_qw,reference_qx,reference_qy,reference_qz"
+            )
+            .map_err(werr)?;
+            for (i, (tool, r)) in rec.tool.iter().zip(reference).enumerate() {
+                writeln!(
+                    w,
+                    "{:.4},{},{}",
+                    i as f64 / args.rate,
+                    pose_fields(tool),
+                    pose_fields(r)
+                )
+                .map_err(werr)?;
+            }
+        }
+    }
+    w.flush().map_err(werr)?;
+    if let Some(path) = &args.truth {
+        let pivots: Vec<[f64; 3]> = rec.pivots.iter().map(|p| [p.x, p.y, p.z]).collect();
+        let mut distances = Vec::new();
+        for i in 0..pivots.len() {
+            for j in i + 1..pivots.len() {
+                distances.push(serde_json::json!({
+                    "from": i, "to": j, "distance": (rec.pivots[i] - rec.pivots[j]).norm()
+                }));
+            }
+        }
+        let visits: Vec<serde_json::Value> = rec
+            .visits
+            .iter()
+            .enumerate()
+            .map(|(k, (first, last))| serde_json::json!({"first": first, "last": last, "pivot": k}))
+            .collect();
+        let truth = serde_json::json!({
+            "tip": rec.tip.to_array(),
+            "pivot": pivots[0],
+            "pivots": pivots,
+            "pivot_distances": distances,
+            "segments": visits,
+            "frame": if rec.reference.is_some() { "Reference" } else { "Tracker" },
+            "poses": rec.tool.len(),
+            "units": "mm",
+            "simulation": {
+                "divots": sim.divots, "spacing": [sim.spacing.0, sim.spacing.1],
+                "dwell": [sim.dwell.0, sim.dwell.1],
+                "sweep_deg": [sim.sweep_deg.0, sim.sweep_deg.1],
+                "transit": [sim.transit.0, sim.transit.1], "stationary": sim.stationary,
+                "noise": sim.noise, "rot_noise_deg": sim.rot_noise_deg, "seed": sim.seed,
+                "reference_motion": motion.as_ref().map(|m| serde_json::json!({
+                    "translation": m.translation, "rotation_deg": m.rotation_deg,
+                    "jitter": m.noise, "jitter_rot_deg": m.rot_noise_deg
+                }))
             }
         });
         std::fs::write(
