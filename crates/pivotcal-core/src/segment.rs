@@ -1,22 +1,30 @@
 //! Messy real recordings: motion before and after the pivoting, and several divots.
 //!
 //! The tip is the same all along a recording; what changes is where it rests. With a
-//! tip estimate, each pose gives a tracker-frame tip position `p_i = R_i tip + t_i`,
-//! which stays put (within the noise) while the tip rests in a divot and moves while
-//! the user picks the tool up, carries it to the next divot or puts it away. So:
+//! tip estimate, each pose gives a position `p_i = R_i tip + t_i` of the tip in the
+//! frame the divots are fixed in. A stretch rests in a divot when `p_i` stays put (within
+//! the noise) **while the tool rotates**: a tool held still also keeps `p_i` put, for
+//! any tip, and tells nothing about the tip, so such a stretch is motion, not a divot.
 //!
-//! 1. solve short windows of consecutive poses; the windows that pivot cleanly (RMS
-//!    distance within 3x the median window's) give a robust first tip (their
-//!    coordinate-wise median) and the noise scale;
-//! 2. walk the poses in time, cutting a segment wherever `p_i` leaves the running
-//!    centre of the current one by more than 6 noise scales; short segments are motion
-//!    (trimmed), and segments whose centres agree are the same divot;
-//! 3. solve one tip with one pivot per divot (the centred sums of each divot's poses
-//!    add up: `tip = -(sum_k S_RR^k)^{-1} sum_k S_Rt^k`), and repeat 2-3 with the new
-//!    tip until the segmentation is stable.
+//! 1. A first tip, robustly: pairs of nearby poses `(i, j)` whose orientations differ
+//!    satisfy `(R_i - R_j) tip = t_j - t_i` when both rest in one divot, and pairs
+//!    across a transit do not. Candidate tips come from short windows of consecutive
+//!    poses; the one with the smallest median pair residual is refined by least
+//!    trimmed squares over the pairs (concentration steps keeping the better half).
+//!    The median pair residual also gives the noise scale.
+//! 2. With that tip, walk the poses in time and cut wherever `p_i` leaves the running
+//!    centre of the current stretch by more than the 99.9% limit of the noise. Stretches
+//!    whose centres agree are the same divot; a divot the tool did not rotate in (its
+//!    orientation spread below [`REST_SPREAD_DEG`]) or with fewer than
+//!    [`MIN_DIVOT_POSES`] poses is motion.
+//! 3. Solve one tip with one pivot per divot (the centred sums of each divot's poses
+//!    add up: `tip = -(sum_k S_RR^k)^{-1} sum_k S_Rt^k`, `pivot_k = Rbar_k tip +
+//!    tbar_k`), take the noise scale from its residuals, and repeat 2-3 until the
+//!    stretches are stable.
 //!
-//! Distances between the pivots check the result against a phantom with known divot
-//! spacing.
+//! The joint solve's covariance gives each pivot's and each divot-to-divot distance's
+//! uncertainty (the pivots are correlated through the common tip), to check the result
+//! against a phantom with known divot spacing.
 
 use crate::accumulator::Accumulator;
 use crate::error::CalibrationError;
@@ -25,6 +33,42 @@ use crate::motion::Motion;
 use crate::pose::Pose;
 use crate::solution::{check_motion, Solution};
 use nalgebra::{Matrix3, Vector3};
+
+/// Below this orientation spread (RMS degrees from the mean orientation) a stretch where
+/// the tip stays put is the tool held still, not pivoting in a divot.
+pub const REST_SPREAD_DEG: f64 = 2.0;
+
+/// Fewest poses that make a divot.
+pub const MIN_DIVOT_POSES: usize = 10;
+
+/// Shortest stretch kept (shorter ones are motion, or a pose off by noise).
+const MIN_RUN: usize = 5;
+
+/// Cut limit on `|p_i - centre|` in noise standard deviations (per coordinate): the
+/// chi-square(3) 99.97% point.
+const CUT_SIGMAS: f64 = 4.5;
+
+/// Ends of a stretch farther than this from its centre (noise standard deviations per
+/// coordinate) are cut too: a pose at rest is that far in one case in ten.
+const EDGE_SIGMAS: f64 = 2.5;
+
+/// Pairs of poses this many apart are compared for the first tip.
+const LAGS: [usize; 5] = [1, 2, 4, 8, 16];
+
+/// Pairs of poses closer in orientation than this (degrees) tell nothing about the tip.
+const PAIR_MIN_ANGLE_DEG: f64 = 2.0;
+
+/// At most this many pairs are scored (evenly spread over a long recording).
+const MAX_PAIRS: usize = 20_000;
+
+/// Candidate tips are ranked on at most this many pairs.
+const SCORE_PAIRS: usize = 600;
+
+/// At most this many candidate windows are tried.
+const MAX_CANDIDATES: usize = 200;
+
+/// Median of chi-square with 3 degrees of freedom.
+const CHI2_3_MEDIAN: f64 = 2.365_973_884;
 
 /// A run of consecutive poses with the tip in one divot.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,6 +79,20 @@ pub struct Segment {
     pub last: usize,
     /// The divot (index into [`MultiPivot::pivots`]).
     pub pivot: usize,
+}
+
+/// The distance between two divots' pivots, with its standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DivotDistance {
+    /// First pivot's index.
+    pub from: usize,
+    /// Second pivot's index (`from < to`).
+    pub to: usize,
+    /// Distance (input units).
+    pub distance: f64,
+    /// Its standard deviation from the joint covariance of the pivots (input units;
+    /// not finite without residual degrees of freedom).
+    pub sd: f64,
 }
 
 /// One tip, one pivot per divot.
@@ -50,13 +108,45 @@ pub struct MultiPivot<W: Frame> {
     pub segments: Vec<Segment>,
     /// Indices of the poses not in any segment (motion between or around divots).
     pub trimmed: Vec<usize>,
-    /// `(i, j, distance)` between pivots `i < j`.
-    pub distances: Vec<(usize, usize, f64)>,
+    /// Distances between every two pivots `i < j`, in the order (0,1), (0,2), ...,
+    /// (1,2), ...
+    pub distances: Vec<DivotDistance>,
     /// RMS tip-to-pivot distance of the poses used.
     pub rms_distance: f64,
+    /// Residual variance per coordinate, `sum |r|^2 / (3n - 3 - 3k)`.
+    pub residual_variance: f64,
+    /// Its degrees of freedom, `3n - 3 - 3k`.
+    pub dof: usize,
+    /// `(sum_k S_RR^k)^-1`: the tip's covariance per unit residual variance.
+    pub tip_unscaled: Matrix3<f64>,
+    /// Each divot's mean rotation `Rbar_k`.
+    pub mean_rotations: Vec<Matrix3<f64>>,
     /// The motion of the poses used.
     pub motion: Motion,
     frame: std::marker::PhantomData<W>,
+}
+
+impl<W: Frame> MultiPivot<W> {
+    /// Covariance of the tip (squared input units).
+    pub fn tip_covariance(&self) -> Matrix3<f64> {
+        self.tip_unscaled * self.residual_variance
+    }
+
+    /// Covariance of pivots `k` and `l`: `sigma^2 (delta_kl I / n_k + Rbar_k P Rbar_l^T)`
+    /// with `P` the tip's unscaled covariance (the pivots share the tip's error; their
+    /// means are independent of it and of each other).
+    pub fn pivot_covariance(&self, k: usize, l: usize) -> Matrix3<f64> {
+        let mut c = self.mean_rotations[k] * self.tip_unscaled * self.mean_rotations[l].transpose();
+        if k == l {
+            c += Matrix3::identity() / self.pivot_poses[k] as f64;
+        }
+        c * self.residual_variance
+    }
+
+    /// Cross-covariance of pivot `k` and the tip: `sigma^2 Rbar_k P`.
+    pub fn pivot_tip_covariance(&self, k: usize) -> Matrix3<f64> {
+        self.mean_rotations[k] * self.tip_unscaled * self.residual_variance
+    }
 }
 
 /// What trimming kept of a single-divot recording.
@@ -73,60 +163,183 @@ pub struct Trim {
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     let mid = v.len() / 2;
     let (_, m, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
     *m
 }
 
-/// A first tip and the noise scale from windows of consecutive poses.
-fn window_start<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<(Vector3<f64>, f64, usize)> {
-    let n = poses.len();
-    let w = (n / 20).clamp(12, 60);
-    let mut tips = Vec::new();
-    let mut i = 0;
-    while i + w <= n {
-        let mut acc = Accumulator::new();
-        for p in &poses[i..i + w] {
-            acc.add(p);
-        }
-        if let Ok(s) = Solution::from_accumulator(&acc) {
-            let rms = (s.sum_squares / w as f64).sqrt();
-            tips.push((s.tip.coords, rms));
-        }
-        i += w / 2;
-    }
-    if tips.is_empty() {
-        return None;
-    }
-    let med_rms = median(tips.iter().map(|t| t.1).collect());
-    let good: Vec<&(Vector3<f64>, f64)> = tips.iter().filter(|t| t.1 <= 3.0 * med_rms).collect();
-    let tip = Vector3::new(
-        median(good.iter().map(|t| t.0.x).collect()),
-        median(good.iter().map(|t| t.0.y).collect()),
-        median(good.iter().map(|t| t.0.z).collect()),
-    );
-    Some((tip, med_rms.max(f64::MIN_POSITIVE), w))
+#[inline]
+fn tip_at<W: Frame>(p: &Pose<Tool, W>, tip: &Vector3<f64>) -> Vector3<f64> {
+    p.rotation() * tip + p.translation()
 }
 
-/// Cuts the recording into pivoting segments for a given tip; returns the segments and
-/// their divot centres.
+/// Nearby pairs of poses whose orientations differ by at least [`PAIR_MIN_ANGLE_DEG`],
+/// at most [`MAX_PAIRS`] of them.
+fn pairs<W: Frame>(poses: &[Pose<Tool, W>]) -> Vec<(usize, usize)> {
+    let n = poses.len();
+    let cos_min = PAIR_MIN_ANGLE_DEG.to_radians().cos();
+    let total: usize = LAGS.iter().map(|&h| n.saturating_sub(h)).sum();
+    let step = total.div_ceil(MAX_PAIRS).max(1);
+    let mut out = Vec::new();
+    let mut k = 0usize;
+    for &h in &LAGS {
+        for i in 0..n.saturating_sub(h) {
+            k += 1;
+            if !k.is_multiple_of(step) {
+                continue;
+            }
+            let (a, b) = (poses[i].rotation(), poses[i + h].rotation());
+            // cos of the angle between them: (trace(A^T B) - 1) / 2.
+            let cos = (a.component_mul(b).sum() - 1.0) * 0.5;
+            if cos <= cos_min {
+                out.push((i, i + h));
+            }
+        }
+    }
+    out
+}
+
+#[inline]
+fn pair_residual<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    (i, j): (usize, usize),
+    tip: &Vector3<f64>,
+) -> f64 {
+    (tip_at(&poses[i], tip) - tip_at(&poses[j], tip)).norm()
+}
+
+/// Candidate tips from windows of consecutive poses of a few lengths.
+fn candidates<W: Frame>(poses: &[Pose<Tool, W>]) -> Vec<Vector3<f64>> {
+    let n = poses.len();
+    let mut sizes = vec![16, 32, (n / 20).clamp(16, 120)];
+    sizes.sort_unstable();
+    sizes.dedup();
+    let windows: usize = sizes.iter().map(|&w| 2 * n / w.max(1)).sum();
+    let thin = windows.div_ceil(MAX_CANDIDATES).max(1);
+    let mut out = Vec::new();
+    for &w in &sizes {
+        if w > n {
+            continue;
+        }
+        let stride = (w / 2).max(1) * thin;
+        let mut i = 0;
+        while i + w <= n {
+            let mut acc = Accumulator::new();
+            for p in &poses[i..i + w] {
+                acc.add(p);
+            }
+            if let Ok(s) = Solution::from_accumulator(&acc) {
+                out.push(s.tip.coords);
+            }
+            i += stride;
+        }
+    }
+    out
+}
+
+/// Least-squares tip over pairs: `min sum |(R_i - R_j) tip + t_i - t_j|^2`.
+fn solve_pairs<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    pairs: &[(usize, usize)],
+) -> Option<Vector3<f64>> {
+    let mut ata = Matrix3::zeros();
+    let mut atb = Vector3::zeros();
+    for &(i, j) in pairs {
+        let a = poses[i].rotation() - poses[j].rotation();
+        let b = poses[i].translation() - poses[j].translation();
+        ata += a.transpose() * a;
+        atb += a.transpose() * b;
+    }
+    ata.cholesky().map(|c| -c.solve(&atb))
+}
+
+/// The first tip and the noise scale (per coordinate) from nearby pairs of poses.
+fn first_tip<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<(Vector3<f64>, f64)> {
+    let pairs = pairs(poses);
+    if pairs.len() < 6 {
+        return None;
+    }
+    let score_on = |pairs: &[(usize, usize)], tip: &Vector3<f64>| {
+        median(
+            pairs
+                .iter()
+                .map(|&p| pair_residual(poses, p, tip))
+                .collect(),
+        )
+    };
+    let score = |tip: &Vector3<f64>| score_on(&pairs, tip);
+    // The candidates are ranked on an even subsample of the pairs.
+    let step = pairs.len().div_ceil(SCORE_PAIRS).max(1);
+    let sample: Vec<(usize, usize)> = pairs.iter().step_by(step).copied().collect();
+    let mut best: Option<(Vector3<f64>, f64)> = None;
+    for c in candidates(poses) {
+        let s = score_on(&sample, &c);
+        if s.is_finite() && best.is_none_or(|(_, b)| s < b) {
+            best = Some((c, s));
+        }
+    }
+    if let Some(all) = solve_pairs(poses, &pairs) {
+        let s = score_on(&sample, &all);
+        if s.is_finite() && best.is_none_or(|(_, b)| s < b) {
+            best = Some((all, s));
+        }
+    }
+    let (mut tip, _) = best?;
+    let mut s = score(&tip);
+    // Concentration steps of least trimmed squares: refit on the better half.
+    for _ in 0..10 {
+        let mut r: Vec<(f64, (usize, usize))> = pairs
+            .iter()
+            .map(|&p| (pair_residual(poses, p, &tip), p))
+            .collect();
+        let h = r.len() / 2 + 1;
+        r.select_nth_unstable_by(h - 1, |a, b| a.0.total_cmp(&b.0));
+        let kept: Vec<(usize, usize)> = r[..h].iter().map(|x| x.1).collect();
+        let Some(next) = solve_pairs(poses, &kept) else {
+            break;
+        };
+        let s_next = score(&next);
+        if s_next.partial_cmp(&s) != Some(std::cmp::Ordering::Less) {
+            break;
+        }
+        let moved = (next - tip).norm();
+        tip = next;
+        s = s_next;
+        if moved <= 1e-9 * (1.0 + tip.norm()) {
+            break;
+        }
+    }
+    // |p_i - p_j|^2 / (2 sigma^2) is chi-square(3) for a pair at rest.
+    let sigma = s / (2.0 * CHI2_3_MEDIAN).sqrt();
+    Some((tip, sigma.max(f64::MIN_POSITIVE)))
+}
+
+/// The stretches resting in a divot for a given tip and noise scale: the segments (in
+/// time order) and the accumulators of each divot.
 fn cut<W: Frame>(
     poses: &[Pose<Tool, W>],
     tip: &Vector3<f64>,
-    limit: f64,
-    min_len: usize,
-) -> (Vec<Segment>, Vec<Vector3<f64>>) {
+    sigma: f64,
+) -> (Vec<Segment>, Vec<Accumulator<W>>) {
+    let limit = CUT_SIGMAS * sigma;
     let mut runs: Vec<(usize, usize, Vector3<f64>)> = Vec::new();
     let mut start = 0;
     let mut sum = Vector3::zeros();
     let mut count = 0usize;
     for (i, p) in poses.iter().enumerate() {
-        let q = p.rotation() * tip + p.translation();
-        if count > 0 && (q - sum / count as f64).norm() > limit {
-            runs.push((start, i - 1, sum / count as f64));
-            start = i;
-            sum = Vector3::zeros();
-            count = 0;
+        let q = tip_at(p, tip);
+        if count > 0 {
+            let m = count as f64;
+            // The centre is itself uncertain by sigma / sqrt(m).
+            if (q - sum / m).norm() > limit * (1.0 + 1.0 / m).sqrt() {
+                runs.push((start, i - 1, sum / m));
+                start = i;
+                sum = Vector3::zeros();
+                count = 0;
+            }
         }
         sum += q;
         count += 1;
@@ -134,112 +347,181 @@ fn cut<W: Frame>(
     if count > 0 {
         runs.push((start, poses.len() - 1, sum / count as f64));
     }
-    let mut centres: Vec<(Vector3<f64>, usize)> = Vec::new();
-    let mut segments = Vec::new();
+    // The tip lifting off or settling in stays within the cut limit for a frame or two,
+    // a few noise scales off the divot: trim ends beyond EDGE_SIGMAS from the centre.
+    let edge = EDGE_SIGMAS * sigma;
+    for run in runs.iter_mut() {
+        let (mut first, mut last, c) = *run;
+        while first < last && (tip_at(&poses[first], tip) - c).norm() > edge {
+            first += 1;
+        }
+        while last > first && (tip_at(&poses[last], tip) - c).norm() > edge {
+            last -= 1;
+        }
+        *run = (first, last, c);
+    }
+    // Runs whose centres agree are one divot.
+    let mut groups: Vec<(Vector3<f64>, usize, Accumulator<W>)> = Vec::new();
+    let mut assigned: Vec<(usize, usize, usize)> = Vec::new();
     for (first, last, c) in runs {
         let len = last - first + 1;
-        if len < min_len {
+        if len < MIN_RUN {
             continue;
         }
-        let k = match centres.iter().position(|(x, _)| (x - c).norm() <= limit) {
+        let k = match groups.iter().position(|(x, _, _)| (x - c).norm() <= limit) {
             Some(k) => {
-                let (x, m) = centres[k];
-                centres[k] = ((x * m as f64 + c * len as f64) / (m + len) as f64, m + len);
+                let (x, m, _) = &mut groups[k];
+                *x = (*x * *m as f64 + c * len as f64) / (*m + len) as f64;
+                *m += len;
                 k
             }
             None => {
-                centres.push((c, len));
-                centres.len() - 1
+                groups.push((c, len, Accumulator::new()));
+                groups.len() - 1
             }
         };
-        segments.push(Segment {
-            first,
-            last,
-            pivot: k,
-        });
+        for p in &poses[first..=last] {
+            groups[k].2.add(p);
+        }
+        assigned.push((first, last, k));
     }
-    (segments, centres.into_iter().map(|c| c.0).collect())
+    // A divot is where the tool rotated with the tip put.
+    let mut index = vec![None; groups.len()];
+    let mut accs = Vec::new();
+    for (k, (_, m, acc)) in groups.into_iter().enumerate() {
+        let motion = Motion::from_s_rr(&acc.s_rr(), acc.len());
+        if m >= MIN_DIVOT_POSES && motion.spread_deg >= REST_SPREAD_DEG {
+            index[k] = Some(accs.len());
+            accs.push(acc);
+        }
+    }
+    let segments = assigned
+        .into_iter()
+        .filter_map(|(first, last, k)| index[k].map(|pivot| Segment { first, last, pivot }))
+        .collect();
+    (segments, accs)
+}
+
+/// The joint solve of one tip and one pivot per divot from the divots' accumulators.
+struct Joint {
+    tip: Vector3<f64>,
+    pivots: Vec<Vector3<f64>>,
+    tip_unscaled: Matrix3<f64>,
+    motion: Motion,
+    used: usize,
+}
+
+fn joint<W: Frame>(accs: &[Accumulator<W>]) -> Result<Joint, CalibrationError> {
+    let mut s_rr = Matrix3::zeros();
+    let mut s_rt = Vector3::zeros();
+    let mut used = 0;
+    for a in accs {
+        s_rr += a.s_rr();
+        s_rt += a.s_rt();
+        used += a.len();
+    }
+    let motion = Motion::from_s_rr(&s_rr, used);
+    check_motion(&motion, used as usize)?;
+    let singular = || CalibrationError::Singular("the rotation sums have no inverse".into());
+    let chol = s_rr.cholesky().ok_or_else(singular)?;
+    let tip = -chol.solve(&s_rt);
+    let tip_unscaled = chol.inverse();
+    let pivots = accs
+        .iter()
+        .map(|a| a.mean_rotation() * tip + a.mean_translation())
+        .collect();
+    Ok(Joint {
+        tip,
+        pivots,
+        tip_unscaled,
+        motion,
+        used: used as usize,
+    })
 }
 
 /// Multi-pivot calibration: segments, one tip, one pivot per divot, distances between
-/// pivots. Also serves single-divot recordings with motion before and after
-/// ([`trim`]).
+/// pivots with their uncertainty. Also serves single-divot recordings with motion before
+/// and after ([`trim`]).
 pub fn multi_pivot<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<MultiPivot<W>, CalibrationError> {
     let n = poses.len();
-    let (mut tip, scale, w) = window_start(poses).ok_or(CalibrationError::TooFewPoses {
+    let too_few = CalibrationError::TooFewPoses {
         found: n,
-        needed: 24,
-    })?;
-    let limit = 6.0 * scale;
-    let min_len = (w / 2).max(8);
-    let mut last_segments = Vec::new();
+        needed: 2 * MIN_DIVOT_POSES,
+    };
+    if n < 2 * MIN_DIVOT_POSES {
+        return Err(too_few);
+    }
+    let (mut tip, mut sigma) = first_tip(poses).ok_or(too_few)?;
+    let mut last_segments: Vec<Segment> = Vec::new();
     let mut result = None;
-    for _ in 0..10 {
-        let (segments, centres) = cut(poses, &tip, limit, min_len);
+    for _ in 0..20 {
+        let (segments, accs) = cut(poses, &tip, sigma);
         if segments.is_empty() {
             return Err(CalibrationError::NoConsensus(
-                "no stretch of the recording holds the tip still in a divot".into(),
+                "no stretch of the recording holds the tip still in a divot while the tool rotates"
+                    .into(),
             ));
         }
-        let mut accs: Vec<Accumulator<W>> = vec![Accumulator::new(); centres.len()];
+        let j = joint(&accs)?;
+        let mut ss = 0.0;
         for s in &segments {
             for p in &poses[s.first..=s.last] {
-                accs[s.pivot].add(p);
+                ss += (tip_at(p, &j.tip) - j.pivots[s.pivot]).norm_squared();
             }
         }
-        let mut s_rr = Matrix3::zeros();
-        let mut s_rt = Vector3::zeros();
-        let mut used = 0;
-        for a in &accs {
-            s_rr += a.s_rr();
-            s_rt += a.s_rt();
-            used += a.len();
-        }
-        let motion = Motion::from_s_rr(&s_rr, used);
-        check_motion(&motion, used as usize)?;
-        let chol = s_rr.cholesky().ok_or_else(|| {
-            CalibrationError::Singular("the rotation sums have no inverse".into())
-        })?;
-        tip = -chol.solve(&s_rt);
-        let pivots: Vec<Vector3<f64>> = accs
-            .iter()
-            .map(|a| a.mean_rotation() * tip + a.mean_translation())
-            .collect();
+        let dof = (3 * j.used).saturating_sub(3 + 3 * accs.len());
         let stable = segments == last_segments;
+        tip = j.tip;
+        if dof > 0 {
+            sigma = (ss / dof as f64).sqrt().max(f64::MIN_POSITIVE);
+        }
         last_segments = segments.clone();
-        result = Some((segments, pivots, accs, motion));
+        result = Some((segments, accs, j, ss, dof));
         if stable {
             break;
         }
     }
-    let (segments, pivots, accs, motion) = result.expect("one round");
+    let (segments, accs, j, ss, dof) = result.expect("one round");
     let mut in_segment = vec![false; n];
-    let mut ss = 0.0;
     for s in &segments {
-        for i in s.first..=s.last {
-            in_segment[i] = true;
-            ss += (poses[i].rotation() * tip + poses[i].translation() - pivots[s.pivot])
-                .norm_squared();
-        }
+        in_segment[s.first..=s.last]
+            .iter_mut()
+            .for_each(|x| *x = true);
     }
-    let used: usize = accs.iter().map(|a| a.len() as usize).sum();
-    let mut distances = Vec::new();
-    for i in 0..pivots.len() {
-        for j in i + 1..pivots.len() {
-            distances.push((i, j, (pivots[i] - pivots[j]).norm()));
-        }
-    }
-    Ok(MultiPivot {
-        tip,
+    let residual_variance = if dof > 0 { ss / dof as f64 } else { f64::NAN };
+    let mut mp = MultiPivot {
+        tip: j.tip,
         pivot_poses: accs.iter().map(|a| a.len() as usize).collect(),
-        pivots,
+        mean_rotations: accs.iter().map(|a| *a.mean_rotation()).collect(),
+        pivots: j.pivots,
         segments,
         trimmed: (0..n).filter(|&i| !in_segment[i]).collect(),
-        distances,
-        rms_distance: (ss / used.max(1) as f64).sqrt(),
-        motion,
+        distances: Vec::new(),
+        rms_distance: (ss / j.used.max(1) as f64).sqrt(),
+        residual_variance,
+        dof,
+        tip_unscaled: j.tip_unscaled,
+        motion: j.motion,
         frame: std::marker::PhantomData,
-    })
+    };
+    for a in 0..mp.pivots.len() {
+        for b in a + 1..mp.pivots.len() {
+            let d = mp.pivots[a] - mp.pivots[b];
+            let distance = d.norm();
+            let u = d / distance;
+            // Var(|p_a - p_b|) = u^T (C_aa + C_bb - C_ab - C_ba) u to first order.
+            let c = mp.pivot_covariance(a, a) + mp.pivot_covariance(b, b)
+                - mp.pivot_covariance(a, b)
+                - mp.pivot_covariance(b, a);
+            mp.distances.push(DivotDistance {
+                from: a,
+                to: b,
+                distance,
+                sd: u.dot(&(c * u)).max(0.0).sqrt(),
+            });
+        }
+    }
+    Ok(mp)
 }
 
 /// Trims the motion before and after the pivoting of a single-divot recording: keeps
@@ -321,7 +603,11 @@ mod tests {
             "tip {:?}",
             mp.tip
         );
-        assert!((mp.distances[0].2 - 50.0).abs() < 0.1, "{:?}", mp.distances);
+        assert!(
+            (mp.distances[0].distance - 50.0).abs() < 0.1,
+            "{:?}",
+            mp.distances
+        );
         // Most transit poses are trimmed, few pivoting ones are.
         let pivoting = |i: usize| (40..340).contains(&i) || (380..680).contains(&i);
         let wrong_trim = mp.trimmed.iter().filter(|&&i| pivoting(i)).count();

@@ -56,6 +56,9 @@ pub struct PivotDistance {
     pub to: usize,
     /// Distance (input units).
     pub distance: f64,
+    /// Its standard deviation, from the joint covariance of the two pivots (input
+    /// units; `None` without residual degrees of freedom).
+    pub distance_sd: Option<f64>,
 }
 
 /// One stretch of a recording resting in one divot.
@@ -77,6 +80,9 @@ pub struct MultiPivotReport {
     pub pivots: Vec<Vector3<f64>>,
     /// Poses used per pivot.
     pub pivot_poses: Vec<usize>,
+    /// Covariance of each pivot (squared input units).
+    #[serde(serialize_with = "matrices")]
+    pub pivot_covariances: Vec<Matrix3<f64>>,
     /// Distances between the pivots.
     pub pivot_distances: Vec<PivotDistance>,
     /// The stretches resting in each divot.
@@ -262,6 +268,15 @@ fn matrix<S: Serializer>(m: &Matrix3<f64>, s: S) -> Result<S::Ok, S::Error> {
     let rows: [[Option<f64>; 3]; 3] =
         std::array::from_fn(|r| std::array::from_fn(|c| finite(m[(r, c)])));
     rows.serialize(s)
+}
+
+fn matrices<S: Serializer>(m: &[Matrix3<f64>], s: S) -> Result<S::Ok, S::Error> {
+    m.iter()
+        .map(|m| -> [[Option<f64>; 3]; 3] {
+            std::array::from_fn(|r| std::array::from_fn(|c| finite(m[(r, c)])))
+        })
+        .collect::<Vec<_>>()
+        .serialize(s)
 }
 
 fn sentences<S: Serializer>(w: &[Warning], s: S) -> Result<S::Ok, S::Error> {

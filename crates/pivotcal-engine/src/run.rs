@@ -15,8 +15,8 @@ use pivotcal_core::segment;
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
 use pivotcal_core::spin;
 use pivotcal_core::{
-    Accumulator, Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference,
-    ResidualStats, Solution, Tool, Tracker, Warning,
+    Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference, ResidualStats,
+    Solution, Tool, Tracker, Warning,
 };
 
 /// Calibrates the tip from `source` as `options` say.
@@ -292,33 +292,21 @@ fn multi_pivot<W: Select>(
     let (index, poses) = load(source, scan)?;
     let mp = segment::multi_pivot(&poses)?;
     let k = mp.pivots.len();
-    // The divots' centred sums add up, so the tip's covariance is
-    // sigma^2 (sum_k S_RR^k)^-1 and pivot k's is sigma^2 / n_k I + Rbar_k cov(tip)
-    // Rbar_k^T (the centred and mean parts are uncorrelated).
-    let mut accs: Vec<Accumulator<W>> = vec![Accumulator::new(); k];
     let mut stats = ResidualStats::new();
     for seg in &mp.segments {
         for p in &poses[seg.first..=seg.last] {
-            accs[seg.pivot].add(p);
             stats.add(&(p.rotation() * mp.tip + p.translation() - mp.pivots[seg.pivot]));
         }
     }
-    let s_rr: Matrix3<f64> = accs.iter().map(|a| a.s_rr()).sum();
-    let used: usize = accs.iter().map(|a| a.len() as usize).sum();
-    let p_tip = s_rr
-        .try_inverse()
-        .ok_or_else(|| CalibrationError::Singular("the rotation sums have no inverse".into()))?;
-    let dof = (3 * used).saturating_sub(3 + 3 * k);
-    let sigma2 = if dof > 0 {
-        stats.sum_squares() / dof as f64
-    } else {
-        f64::NAN
-    };
-    let r0 = *accs[0].mean_rotation();
+    let used: usize = mp.pivot_poses.iter().sum();
+    // [pivot; tip] of the first divot per unit residual variance, as a single solve
+    // reports it: the joint solve's blocks (segment::MultiPivot's covariances).
+    let r0 = mp.mean_rotations[0];
+    let p_tip = mp.tip_unscaled;
     let mut unscaled = Matrix6::zeros();
     unscaled
         .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(Matrix3::identity() / accs[0].len() as f64 + r0 * p_tip * r0.transpose()));
+        .copy_from(&(Matrix3::identity() / mp.pivot_poses[0] as f64 + r0 * p_tip * r0.transpose()));
     unscaled
         .fixed_view_mut::<3, 3>(0, 3)
         .copy_from(&(r0 * p_tip));
@@ -335,12 +323,11 @@ fn multi_pivot<W: Select>(
         motion: mp.motion.clone(),
     };
     let mut cal = Calibration::new(sol, &stats);
-    let cov = unscaled * sigma2;
-    cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
-    cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
-    cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(0, 3).into_owned();
-    cal.residual_variance = sigma2;
-    cal.dof = dof;
+    cal.tip_covariance = mp.tip_covariance();
+    cal.pivot_covariance = mp.pivot_covariance(0, 0);
+    cal.pivot_tip_covariance = mp.pivot_tip_covariance(0);
+    cal.residual_variance = mp.residual_variance;
+    cal.dof = mp.dof;
     found.trimmed = mp.trimmed.iter().map(|&i| index[i]).collect();
     cal.warnings.push(Warning::Divots {
         divots: k,
@@ -350,10 +337,16 @@ fn multi_pivot<W: Select>(
     found.multi_pivot = Some(MultiPivotReport {
         pivots: mp.pivots.clone(),
         pivot_poses: mp.pivot_poses.clone(),
+        pivot_covariances: (0..k).map(|i| mp.pivot_covariance(i, i)).collect(),
         pivot_distances: mp
             .distances
             .iter()
-            .map(|&(from, to, distance)| PivotDistance { from, to, distance })
+            .map(|d| PivotDistance {
+                from: d.from,
+                to: d.to,
+                distance: d.distance,
+                distance_sd: d.sd.is_finite().then_some(d.sd),
+            })
             .collect(),
         segments: mp
             .segments

@@ -105,9 +105,13 @@ pub fn human(r: &Report) -> String {
     }
     if let Some(mp) = &r.multi_pivot {
         for d in &mp.pivot_distances {
+            let sd = match d.distance_sd {
+                Some(sd) => format!(" (sd {sd:.4}{u})"),
+                None => String::new(),
+            };
             let _ = writeln!(
                 s,
-                "distance pivot {} to pivot {} {:>10.4}{u}",
+                "distance pivot {} to pivot {} {:>10.4}{u}{sd}",
                 d.from, d.to, d.distance
             );
         }

@@ -347,7 +347,13 @@ fn multi_pivot_run_validates() {
     let j = multi_pivot_run(dir.path());
     assert_valid("--multi-pivot", &j);
     assert_eq!(j["method"], "multi-pivot");
-    for key in ["pivots", "pivot_poses", "pivot_distances", "segments"] {
+    for key in [
+        "pivots",
+        "pivot_poses",
+        "pivot_covariances",
+        "pivot_distances",
+        "segments",
+    ] {
         assert!(j.get(key).is_some(), "--multi-pivot wrote no {key}");
     }
     assert_eq!(
@@ -356,6 +362,7 @@ fn multi_pivot_run_validates() {
         "{}",
         j["segments"]
     );
+    assert!(j["pivot_distances"][0]["distance_sd"].as_f64().unwrap() > 0.0);
 }
 
 #[test]
