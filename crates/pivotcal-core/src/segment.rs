@@ -32,6 +32,7 @@ use crate::frame::{Frame, Tool};
 use crate::motion::Motion;
 use crate::pose::Pose;
 use crate::solution::{check_motion, Solution};
+use crate::warning::Warning;
 use nalgebra::{Matrix3, Vector3};
 
 /// Below this orientation spread (RMS degrees from the mean orientation) a stretch where
@@ -51,6 +52,11 @@ const CUT_SIGMAS: f64 = 4.5;
 /// Ends of a stretch farther than this from its centre (noise standard deviations per
 /// coordinate) are cut too: a pose at rest is that far in one case in ten.
 const EDGE_SIGMAS: f64 = 2.5;
+
+/// A slope within the stretches at rest explaining more than this many times the noise
+/// per degree of freedom is a divot moving (measured: 7-110 for a divot drifting 10-100
+/// units over 300-2000 poses, at most about 2 for still divots).
+const DRIFT_FACTOR: f64 = 4.0;
 
 /// Pairs of poses this many apart are compared for the first tip.
 const LAGS: [usize; 5] = [1, 2, 4, 8, 16];
@@ -524,6 +530,65 @@ pub fn multi_pivot<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<MultiPivot<W>, C
     Ok(mp)
 }
 
+/// Whether the tip drifts within the stretches at rest: the slope of `p_i` over time in
+/// each segment, tested jointly against the residual noise (chi-square with 3 degrees of
+/// freedom per segment, beyond its 99.9% point and [`DRIFT_FACTOR`] times its mean: the
+/// tip lifting off and settling in at the ends of a stretch gives a little slope too). A
+/// divot that moves (a phantom drifting in the tracker's frame) is cut into a chain of
+/// short "divots", each drifting: a slope explaining several times the noise.
+fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> bool {
+    let mut t = 0.0;
+    let mut df = 0usize;
+    for s in &mp.segments {
+        let m = s.last - s.first + 1;
+        if m < 3 {
+            continue;
+        }
+        let centre = (s.first + s.last) as f64 / 2.0;
+        let mut sxx = 0.0;
+        let mut sxq = Vector3::zeros();
+        for (i, p) in poses.iter().enumerate().take(s.last + 1).skip(s.first) {
+            let x = i as f64 - centre;
+            sxx += x * x;
+            sxq += tip_at(p, &mp.tip) * x;
+        }
+        // |b|^2 sxx with b = sxq / sxx: the squared length the slope explains.
+        t += sxq.norm_squared() / sxx;
+        df += 3;
+    }
+    if df == 0 || mp.residual_variance.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        return false;
+    }
+    let limit = statrs::distribution::ChiSquared::new(df as f64)
+        .map(|c| statrs::distribution::ContinuousCDF::inverse_cdf(&c, 0.999))
+        .unwrap_or(f64::INFINITY);
+    let t = t / mp.residual_variance;
+    t > limit && t > DRIFT_FACTOR * df as f64
+}
+
+/// The warning for a recording calibrated with one pivot that rests in several divots
+/// in turn: `None` when [`multi_pivot`] finds fewer than two divots (or none), or when
+/// the tip drifts within them (a moving divot, not several).
+pub fn several_divots<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<Warning> {
+    let mp = multi_pivot(poses).ok()?;
+    if mp.pivots.len() < 2 || drifts(poses, &mp) {
+        return None;
+    }
+    let (nearest, farthest) = mp
+        .distances
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), d| {
+            (lo.min(d.distance), hi.max(d.distance))
+        });
+    Some(Warning::SeveralDivots {
+        divots: mp.pivots.len(),
+        resting: mp.pivot_poses.iter().sum(),
+        poses: poses.len(),
+        nearest,
+        farthest,
+    })
+}
+
 /// Trims the motion before and after the pivoting of a single-divot recording: keeps
 /// the span from the first to the last pose resting in the divot most poses rest in.
 pub fn trim<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<Trim, CalibrationError> {
@@ -633,5 +698,56 @@ mod tests {
         let t = trim(&poses).unwrap();
         assert!((45..=55).contains(&t.before), "{t:?}");
         assert!((25..=35).contains(&t.after), "{t:?}");
+    }
+
+    #[test]
+    fn a_tool_held_still_is_not_a_divot() {
+        let tip = [10.0, -5.0, 180.0];
+        let p1 = [400.0, -150.0, 1000.0];
+        let a = Simulation {
+            poses: 300,
+            tip,
+            pivot: p1,
+            seed: 5,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        // 200 poses of the tool held still 80 mm away (tracker noise only): its tip
+        // stays put too, for any tip.
+        let still = Simulation {
+            poses: 200,
+            cone_deg: 0.0,
+            spin_deg: 0.0,
+            tip,
+            pivot: [480.0, -150.0, 1000.0],
+            seed: 7,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let mut poses = still.poses.clone();
+        poses.extend(&a.poses);
+        let mp = multi_pivot(&poses).unwrap();
+        assert_eq!(mp.pivots.len(), 1, "{:?}", mp.segments);
+        assert!((0..200).all(|i| mp.trimmed.contains(&i)));
+        assert!((mp.tip - Vector3::from(tip)).norm() < 0.2);
+        assert!(several_divots(&poses).is_none());
+    }
+
+    #[test]
+    fn a_phantom_registration_is_several_divots() {
+        let rec = crate::PhantomRegistration::default().generate(None);
+        let mp = multi_pivot(&rec.tool).unwrap();
+        assert_eq!(mp.pivots.len(), 8);
+        for d in &mp.distances {
+            let truth = (rec.pivots[d.from] - rec.pivots[d.to]).norm();
+            assert!(
+                (d.distance - truth).abs() < 5.0 * d.sd + 1e-3,
+                "{d:?} vs {truth}"
+            );
+        }
+        match several_divots(&rec.tool) {
+            Some(Warning::SeveralDivots { divots, .. }) => assert_eq!(divots, 8),
+            other => panic!("{other:?}"),
+        }
     }
 }

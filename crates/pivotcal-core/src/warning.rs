@@ -134,6 +134,20 @@ pub enum Warning {
         /// Poses of motion between or around them, not used.
         unused: usize,
     },
+    /// A recording calibrated with one pivot rests in several divots in turn (a phantom
+    /// registration): one pivot cannot fit it, and the answer is not the tip.
+    SeveralDivots {
+        /// Divots found (stretches where the tip stays put while the tool rotates).
+        divots: usize,
+        /// Poses resting in them.
+        resting: usize,
+        /// Poses calibrated.
+        poses: usize,
+        /// Distance between the two nearest divots (input units).
+        nearest: f64,
+        /// Distance between the two farthest (input units).
+        farthest: f64,
+    },
     /// A live session ended before the tip's uncertainty reached the target asked for.
     Unconverged {
         /// The tip's 95% radius reached (largest semi-axis, input units).
@@ -150,6 +164,7 @@ impl Warning {
         match self {
             Warning::LargeResiduals { .. } => Some(Remedy::Reference),
             Warning::RotationBias { .. } => Some(Remedy::CorrectedMethod),
+            Warning::SeveralDivots { .. } => Some(Remedy::MultiPivot),
             _ => None,
         }
     }
@@ -225,6 +240,16 @@ impl fmt::Display for Warning {
             } => write!(
                 f,
                 "{divots} divot(s) in {segments} segment(s); {unused} pose(s) of motion between or around them not used"
+            ),
+            Warning::SeveralDivots {
+                divots,
+                resting,
+                poses,
+                nearest,
+                farthest,
+            } => write!(
+                f,
+                "several divots: the tip rests in {divots} different divots in turn ({resting} of {poses} poses, the divots {nearest:.1} to {farthest:.1} apart), which one pivot cannot fit: this tip is not to be trusted. Solve with one pivot per divot"
             ),
             Warning::Unconverged { radius, target } => write!(
                 f,

@@ -80,12 +80,14 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
         robust: options.robust,
         ..Found::default()
     };
-    let cal = if options.multi_pivot {
+    // The used poses, where an estimator needed them in memory.
+    let mut loaded: Option<Loaded<W>> = None;
+    let mut cal = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
         multi_pivot(source, &scan, &mut found).map_err(|e| e.into_error(&refuse))?
     } else if options.trim {
-        trim(source, &scan, options, &mut found).map_err(|e| e.into_error(&refuse))?
+        trim(source, &scan, options, &mut found, &mut loaded).map_err(|e| e.into_error(&refuse))?
     } else if options.method == Method::OneStep && options.robust == Robust::None {
         let parts = pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
             s.add(&solution.residual(p));
@@ -94,13 +96,48 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
         parts.iter().for_each(|p| stats.merge(p));
         Calibration::new(solution, &stats)
     } else {
-        estimate(source, &scan, solution, options, &mut found).map_err(|e| e.into_error(&refuse))?
+        estimate(source, &scan, solution, options, &mut found, &mut loaded)
+            .map_err(|e| e.into_error(&refuse))?
     };
+    if !options.multi_pivot {
+        check_divots(source, &scan, &mut cal, &found, loaded)?;
+    }
     let shaft = match &options.spin {
         Some(input) => Some(shaft::<W>(input, options, &cal.tip.coords)?),
         None => None,
     };
     Ok(report(source, &scan, cal, found, shaft, options))
+}
+
+/// A single-pivot answer on a recording that rests in several divots in turn is not the
+/// tip: says so ([`Warning::SeveralDivots`]). Looked for only where the answer already
+/// shows trouble (residuals too large for a tracker's noise, or a tenth of the poses or
+/// more rejected or cut), on the poses an estimator loaded, else loaded for it; a
+/// clean recording costs nothing.
+fn check_divots<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    cal: &mut Calibration<W>,
+    found: &Found,
+    loaded: Option<Loaded<W>>,
+) -> Result<(), Error> {
+    let given = scan.acc.len() as usize;
+    let dropped = found.rejected.len() + found.trimmed.len();
+    let large = cal
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::LargeResiduals { .. }));
+    if !(large || 10 * dropped >= given) {
+        return Ok(());
+    }
+    let poses = match loaded {
+        Some((_, poses)) => poses,
+        None => load(source, scan)?.1,
+    };
+    if let Some(w) = segment::several_divots(&poses) {
+        cal.warnings.push(w);
+    }
+    Ok(())
 }
 
 /// An estimator's failure: reading the source again, or the estimate itself.
@@ -148,6 +185,7 @@ fn estimate<W: Select>(
     solution: Solution<W>,
     options: &Options,
     found: &mut Found,
+    loaded: &mut Option<Loaded<W>>,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
         let parts = pipeline::for_each_used(
@@ -172,12 +210,14 @@ fn estimate<W: Select>(
         let fit = pass.refine(&poses, &config(options))?;
         found.rejected = fit.outliers.iter().map(|&k| index[k]).collect();
         found.noise = Some(fit.noise);
+        *loaded = Some((index, poses));
         return Ok(fit.calibration);
     }
     let (index, poses) = load(source, scan)?;
     let fit = fit_in_memory(&poses, options)?;
     found.rejected = fit.rejected.iter().map(|&k| index[k]).collect();
     found.noise = fit.noise;
+    *loaded = Some((index, poses));
     Ok(fit.calibration)
 }
 
@@ -258,6 +298,7 @@ fn trim<W: Select>(
     scan: &Scan<W>,
     options: &Options,
     found: &mut Found,
+    loaded: &mut Option<Loaded<W>>,
 ) -> Result<Calibration<W>, Failure> {
     let (index, poses) = load(source, scan)?;
     let t = segment::trim(&poses)?;
@@ -280,6 +321,7 @@ fn trim<W: Select>(
         last_kept: report.last_kept,
     });
     found.trim = Some(report);
+    *loaded = Some((index, poses));
     Ok(cal)
 }
 

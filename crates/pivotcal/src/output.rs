@@ -157,6 +157,11 @@ pub fn emit(
         save(path, out_format, report)?;
     }
     let text = if json {
+        // The JSON holds the library's sentences, which name no flags: stderr repeats
+        // the warnings with this command's advice.
+        for w in &report.warnings {
+            eprintln!("pivotcal: warning: {}", warning_text(w));
+        }
         report.to_json() + "\n"
     } else {
         human(report)

@@ -77,9 +77,11 @@ pub struct Args {
     /// `outliers` and reported (JSON `trimmed`).
     #[arg(long, conflicts_with = "multi_pivot")]
     pub trim: bool,
-    /// The tip visits several divots in one recording: find the stretches resting in
-    /// each, solve one tip with one pivot per divot, and report the distances between
-    /// the pivots (JSON `pivots`, `pivot_distances`, `segments`; `pivot` is the first).
+    /// The tip visits several divots in one recording (a phantom registration): find
+    /// the stretches where the tip stays put while the tool rotates (a tool held still
+    /// is motion, not a divot), solve one tip with one pivot per divot, and report the
+    /// distances between the pivots with their standard deviations (JSON `pivots`,
+    /// `pivot_covariances`, `pivot_distances`, `segments`; `pivot` is the first).
     #[arg(long)]
     pub multi_pivot: bool,
     /// A second recording spinning the tool about its shaft (tip in the divot, shaft

@@ -1,0 +1,283 @@
+//! Phantom registrations through the binary: `pivotcal simulate --divots` makes a stylus
+//! visit eight divots 40-50 mm apart on a phantom whose tracked reference drifts 100 mm
+//! and jitters, sweeping it through 35-45 degrees in each, with transits between them
+//! and still frames at both ends; the truth lists the divots. `calibrate --multi-pivot
+//! --reference` must find every divot, the tip and every divot-to-divot distance within
+//! 1 mm; without `--multi-pivot` the answer must never be a confident single pivot.
+
+mod live_common;
+
+use live_common::{pivotcal, run_bounded};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Output;
+use std::time::Duration;
+
+const LIMIT: Duration = Duration::from_secs(120);
+
+fn run(args: &[&str]) -> Output {
+    let mut cmd = pivotcal();
+    cmd.args(args);
+    run_bounded(cmd, LIMIT)
+}
+
+fn json_of(o: &Output) -> Value {
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).expect("JSON")
+}
+
+fn vec3(v: &Value) -> [f64; 3] {
+    let a = v.as_array().expect("an array");
+    [0, 1, 2].map(|i| a[i].as_f64().expect("a number"))
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// A simulated phantom registration and its truth.
+fn phantom(dir: &Path, seed: u64, extra: &[&str]) -> (PathBuf, Value) {
+    let csv = dir.join(format!("phantom{seed}.csv"));
+    let truth = dir.join(format!("phantom{seed}.json"));
+    let seed = seed.to_string();
+    let mut args = vec![
+        "simulate",
+        "--divots",
+        "8",
+        "--reference-motion",
+        "100,20",
+        "--reference-jitter",
+        "1",
+        "--seed",
+        &seed,
+        "--out",
+        csv.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    (csv, t)
+}
+
+/// Squared Mahalanobis distance of `d` under the 3x3 covariance `c`.
+fn mahalanobis2(d: [f64; 3], c: &Value) -> f64 {
+    let m: Vec<[f64; 3]> = c.as_array().unwrap().iter().map(vec3).collect();
+    let m = nalgebra::Matrix3::from_fn(|r, k| m[r][k]);
+    let d = nalgebra::Vector3::from(d);
+    let inv = m.try_inverse().expect("a covariance");
+    d.dot(&(inv * d))
+}
+
+#[test]
+fn simulate_writes_the_divots_distances_and_visits() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, t) = phantom(dir.path(), 3, &[]);
+    let pivots: Vec<[f64; 3]> = t["pivots"].as_array().unwrap().iter().map(vec3).collect();
+    assert_eq!(pivots.len(), 8);
+    assert_eq!(t["frame"], "Reference");
+    let d = t["pivot_distances"].as_array().unwrap();
+    assert_eq!(d.len(), 28);
+    // Each divot 40-50 mm from the next, none closer than 40 to another.
+    for k in 0..7 {
+        let s = dist(pivots[k], pivots[k + 1]);
+        assert!(
+            (39.9..=50.1).contains(&s),
+            "divots {k}, {} {s} apart",
+            k + 1
+        );
+    }
+    for e in d {
+        assert!(e["distance"].as_f64().unwrap() >= 39.9, "{e}");
+    }
+    // 50 still frames, then a transit, then 80-100 frames in each divot.
+    let visits = t["segments"].as_array().unwrap();
+    assert!(visits[0]["first"].as_u64().unwrap() >= 60);
+    for v in visits {
+        let n = v["last"].as_u64().unwrap() - v["first"].as_u64().unwrap() + 1;
+        assert!((80..=100).contains(&n), "{v}");
+    }
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count() - 1;
+    assert_eq!(rows as u64, t["poses"].as_u64().unwrap());
+    let last = visits.last().unwrap()["last"].as_u64().unwrap();
+    assert!(rows as u64 >= last + 60);
+}
+
+#[test]
+fn multi_pivot_finds_every_divot_the_tip_and_the_distances() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in [1, 2, 3, 4] {
+        let (csv, t) = phantom(dir.path(), seed, &[]);
+        let j = json_of(&run(&[
+            "calibrate",
+            csv.to_str().unwrap(),
+            "--reference",
+            "reference",
+            "--multi-pivot",
+            "--json",
+        ]));
+        let pivots: Vec<[f64; 3]> = j["pivots"].as_array().unwrap().iter().map(vec3).collect();
+        let truth: Vec<[f64; 3]> = t["pivots"].as_array().unwrap().iter().map(vec3).collect();
+        assert_eq!(pivots.len(), 8, "seed {seed}: {}", j["segments"]);
+        let e = dist(vec3(&j["tip"]), vec3(&t["tip"]));
+        assert!(e < 1.0, "seed {seed}: tip {e} mm off");
+        for (k, (p, q)) in pivots.iter().zip(&truth).enumerate() {
+            assert!(
+                dist(*p, *q) < 1.5,
+                "seed {seed}: divot {k} {p:?}, truth {q:?}"
+            );
+        }
+        let got = j["pivot_distances"].as_array().unwrap();
+        let want = t["pivot_distances"].as_array().unwrap();
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert_eq!((&g["from"], &g["to"]), (&w["from"], &w["to"]));
+            let err = g["distance"].as_f64().unwrap() - w["distance"].as_f64().unwrap();
+            let sd = g["distance_sd"].as_f64().unwrap();
+            assert!(err.abs() < 1.0, "seed {seed}: {g} vs {w}");
+            assert!(
+                err.abs() < 5.0 * sd,
+                "seed {seed}: {g} off by {err}, sd {sd}"
+            );
+        }
+        assert_eq!(j["pivot_covariances"].as_array().unwrap().len(), 8);
+        // Each segment lies in the divot's resting frames, give or take the lift-off.
+        let visits = t["segments"].as_array().unwrap();
+        for s in j["segments"].as_array().unwrap() {
+            let v = &visits[s["pivot"].as_u64().unwrap() as usize];
+            let (a, b) = (s["first"].as_i64().unwrap(), s["last"].as_i64().unwrap());
+            let (va, vb) = (v["first"].as_i64().unwrap(), v["last"].as_i64().unwrap());
+            assert!(a >= va - 3 && b <= vb + 3, "seed {seed}: {s} vs {v}");
+        }
+        // The still frames at both ends carry no tip information: motion, not divots.
+        let outliers: Vec<u64> = j["outliers"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        let n = t["poses"].as_u64().unwrap();
+        for i in (0..50).chain(n - 50..n) {
+            assert!(outliers.contains(&i), "seed {seed}: still pose {i} used");
+        }
+    }
+}
+
+/// Without `--multi-pivot`, whatever the estimator: a refusal (exit 3), or a warning
+/// that names several divots and `--multi-pivot`, or an answer whose 99.9% ellipsoid
+/// holds the truth.
+#[test]
+fn without_multi_pivot_no_confident_single_answer() {
+    let dir = tempfile::tempdir().unwrap();
+    let variants: [&[&str]; 10] = [
+        &[],
+        &["--robust", "none"],
+        &["--robust", "ransac"],
+        &["--robust", "irls"],
+        &["--robust", "sigma3"],
+        &["--method", "weighted"],
+        &["--method", "corrected"],
+        &["--method", "two-step"],
+        &["--method", "sphere"],
+        &["--trim"],
+    ];
+    for seed in [5, 6] {
+        let (csv, t) = phantom(dir.path(), seed, &[]);
+        for extra in variants {
+            let mut args = vec![
+                "calibrate",
+                csv.to_str().unwrap(),
+                "--reference",
+                "reference",
+                "--json",
+            ];
+            args.extend(extra);
+            let o = run(&args);
+            let err = String::from_utf8_lossy(&o.stderr);
+            match o.status.code() {
+                Some(3) => continue,
+                Some(0) => {}
+                other => panic!("seed {seed} {extra:?}: exit {other:?}: {err}"),
+            }
+            let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+            let warned = j["warnings"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|w| w.as_str().unwrap().contains("several divots"));
+            if warned {
+                assert!(
+                    err.contains("several divots") && err.contains("--multi-pivot"),
+                    "seed {seed} {extra:?}: {err}"
+                );
+                continue;
+            }
+            let tip = vec3(&j["tip"]);
+            let truth = vec3(&t["tip"]);
+            let d = [tip[0] - truth[0], tip[1] - truth[1], tip[2] - truth[2]];
+            let m2 = mahalanobis2(d, &j["tip_covariance"]);
+            // chi-square(3) at 99.9%.
+            assert!(
+                m2 < 16.27,
+                "seed {seed} {extra:?}: exit 0, no several-divots warning, and the truth \
+                 outside the 99.9% ellipsoid (Mahalanobis^2 {m2}): {}",
+                j["warnings"]
+            );
+        }
+    }
+    // The table says it too.
+    let (csv, _) = phantom(dir.path(), 5, &[]);
+    let o = run(&[
+        "calibrate",
+        csv.to_str().unwrap(),
+        "--reference",
+        "reference",
+    ]);
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("warning: several divots") && table.contains("(--multi-pivot)"),
+        "{table}"
+    );
+}
+
+/// A divot that moves (a phantom drifting in the tracker's frame, calibrated without
+/// its reference) is not several divots: the advice is the reference, not --multi-pivot.
+#[test]
+fn a_drifting_divot_is_not_called_several_divots() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("drift.csv");
+    let o = run(&[
+        "simulate",
+        "--poses",
+        "600",
+        "--reference-motion",
+        "30,5",
+        "--seed",
+        "4",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let j = json_of(&run(&[
+        "calibrate",
+        csv.to_str().unwrap(),
+        "--tool",
+        "stylus",
+        "--json",
+    ]));
+    let w: Vec<&str> = j["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    assert!(w.iter().any(|w| w.starts_with("large residuals")), "{w:?}");
+    assert!(!w.iter().any(|w| w.contains("several divots")), "{w:?}");
+}
