@@ -19,8 +19,8 @@ use pivotcal_core::segment;
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
 use pivotcal_core::spin;
 use pivotcal_core::{
-    Accumulator, Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference,
-    ResidualStats, Solution, Tool, Tracker, Warning,
+    Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference, ResidualStats,
+    Solution, Tool, Tracker, Warning,
 };
 
 /// Calibrates the tip from `source` as `options` say.
@@ -160,12 +160,14 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     };
     let gatherer = early.as_ref().map(|(fit, b)| b.gatherer(Some(fit)));
     let bins = gatherer.as_ref();
+    // The used poses, where an estimator needed them in memory.
+    let mut loaded: Option<Loaded<W>> = None;
     let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
         multi_pivot(source, &scan, &mut found)
     } else if options.trim {
-        trim(source, &scan, options, &mut found)
+        trim(source, &scan, options, &mut found, &mut loaded)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
         pipeline::for_each_used(
             source,
@@ -190,9 +192,17 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         })
         .map_err(Failure::Source)
     } else {
-        estimate(source, &scan, solution.clone(), options, &mut found, bins)
+        estimate(
+            source,
+            &scan,
+            solution.clone(),
+            options,
+            &mut found,
+            bins,
+            &mut loaded,
+        )
     };
-    let cal = match estimated {
+    let mut cal = match estimated {
         Ok(cal) => cal,
         Err(Failure::Source(e)) => return fail(e),
         Err(Failure::Estimate(e)) => {
@@ -208,6 +218,11 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             };
         }
     };
+    if !options.multi_pivot {
+        if let Err(e) = check_divots(source, &scan, &mut cal, &found, loaded) {
+            return fail(e);
+        }
+    }
     let (shaft, shaft_error) = match &options.spin {
         Some(input) => match shaft::<W>(input, options, &cal.tip.coords) {
             Ok(s) => (Some(s), None),
@@ -315,6 +330,37 @@ fn coverage_axis(report: &Report) -> (Vector3<f64>, AxisKind) {
     }
 }
 
+/// A single-pivot answer on a recording that rests in several divots in turn is not the
+/// tip: says so ([`Warning::SeveralDivots`]). Looked for only where the answer already
+/// shows trouble (residuals too large for a tracker's noise, or a tenth of the poses or
+/// more rejected or cut), on the poses an estimator loaded, else loaded for it; a
+/// clean recording costs nothing.
+fn check_divots<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    cal: &mut Calibration<W>,
+    found: &Found,
+    loaded: Option<Loaded<W>>,
+) -> Result<(), Error> {
+    let given = scan.acc.len() as usize;
+    let dropped = found.rejected.len() + found.trimmed.len();
+    let large = cal
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::LargeResiduals { .. }));
+    if !(large || 10 * dropped >= given) {
+        return Ok(());
+    }
+    let poses = match loaded {
+        Some((_, poses)) => poses,
+        None => load(source, scan)?.1,
+    };
+    if let Some(w) = segment::several_divots(&poses) {
+        cal.warnings.push(w);
+    }
+    Ok(())
+}
+
 /// An estimator's failure: reading the source again, or the estimate itself.
 enum Failure {
     Source(Error),
@@ -352,6 +398,7 @@ fn estimate<W: Select>(
     options: &Options,
     found: &mut Found,
     bins: Option<&Gatherer>,
+    loaded: &mut Option<Loaded<W>>,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
         let parts = pipeline::for_each_used(
@@ -382,12 +429,14 @@ fn estimate<W: Select>(
         let fit = pass.refine(&poses, &config(options))?;
         found.rejected = fit.outliers.iter().map(|&k| index[k]).collect();
         found.noise = Some(fit.noise);
+        *loaded = Some((index, poses));
         return Ok(fit.calibration);
     }
     let (index, poses) = load(source, scan)?;
     let fit = fit_in_memory(&poses, options)?;
     found.rejected = fit.rejected.iter().map(|&k| index[k]).collect();
     found.noise = fit.noise;
+    *loaded = Some((index, poses));
     Ok(fit.calibration)
 }
 
@@ -468,6 +517,7 @@ fn trim<W: Select>(
     scan: &Scan<W>,
     options: &Options,
     found: &mut Found,
+    loaded: &mut Option<Loaded<W>>,
 ) -> Result<Calibration<W>, Failure> {
     let (index, poses) = load(source, scan)?;
     let t = segment::trim(&poses)?;
@@ -490,6 +540,7 @@ fn trim<W: Select>(
         last_kept: report.last_kept,
     });
     found.trim = Some(report);
+    *loaded = Some((index, poses));
     Ok(cal)
 }
 
@@ -502,33 +553,21 @@ fn multi_pivot<W: Select>(
     let (index, poses) = load(source, scan)?;
     let mp = segment::multi_pivot(&poses)?;
     let k = mp.pivots.len();
-    // The divots' centred sums add up, so the tip's covariance is
-    // sigma^2 (sum_k S_RR^k)^-1 and pivot k's is sigma^2 / n_k I + Rbar_k cov(tip)
-    // Rbar_k^T (the centred and mean parts are uncorrelated).
-    let mut accs: Vec<Accumulator<W>> = vec![Accumulator::new(); k];
     let mut stats = ResidualStats::new();
     for seg in &mp.segments {
         for p in &poses[seg.first..=seg.last] {
-            accs[seg.pivot].add(p);
             stats.add(&(p.rotation() * mp.tip + p.translation() - mp.pivots[seg.pivot]));
         }
     }
-    let s_rr: Matrix3<f64> = accs.iter().map(|a| a.s_rr()).sum();
-    let used: usize = accs.iter().map(|a| a.len() as usize).sum();
-    let p_tip = s_rr
-        .try_inverse()
-        .ok_or_else(|| CalibrationError::Singular("the rotation sums have no inverse".into()))?;
-    let dof = (3 * used).saturating_sub(3 + 3 * k);
-    let sigma2 = if dof > 0 {
-        stats.sum_squares() / dof as f64
-    } else {
-        f64::NAN
-    };
-    let r0 = *accs[0].mean_rotation();
+    let used: usize = mp.pivot_poses.iter().sum();
+    // [pivot; tip] of the first divot per unit residual variance, as a single solve
+    // reports it: the joint solve's blocks (segment::MultiPivot's covariances).
+    let r0 = mp.mean_rotations[0];
+    let p_tip = mp.tip_unscaled;
     let mut unscaled = Matrix6::zeros();
     unscaled
         .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(Matrix3::identity() / accs[0].len() as f64 + r0 * p_tip * r0.transpose()));
+        .copy_from(&(Matrix3::identity() / mp.pivot_poses[0] as f64 + r0 * p_tip * r0.transpose()));
     unscaled
         .fixed_view_mut::<3, 3>(0, 3)
         .copy_from(&(r0 * p_tip));
@@ -545,12 +584,11 @@ fn multi_pivot<W: Select>(
         motion: mp.motion.clone(),
     };
     let mut cal = Calibration::new(sol, &stats);
-    let cov = unscaled * sigma2;
-    cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
-    cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
-    cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(0, 3).into_owned();
-    cal.residual_variance = sigma2;
-    cal.dof = dof;
+    cal.tip_covariance = mp.tip_covariance();
+    cal.pivot_covariance = mp.pivot_covariance(0, 0);
+    cal.pivot_tip_covariance = mp.pivot_tip_covariance(0);
+    cal.residual_variance = mp.residual_variance;
+    cal.dof = mp.dof;
     found.trimmed = mp.trimmed.iter().map(|&i| index[i]).collect();
     cal.warnings.push(Warning::Divots {
         divots: k,
@@ -560,10 +598,16 @@ fn multi_pivot<W: Select>(
     found.multi_pivot = Some(MultiPivotReport {
         pivots: mp.pivots.clone(),
         pivot_poses: mp.pivot_poses.clone(),
+        pivot_covariances: (0..k).map(|i| mp.pivot_covariance(i, i)).collect(),
         pivot_distances: mp
             .distances
             .iter()
-            .map(|&(from, to, distance)| PivotDistance { from, to, distance })
+            .map(|d| PivotDistance {
+                from: d.from,
+                to: d.to,
+                distance: d.distance,
+                distance_sd: d.sd.is_finite().then_some(d.sd),
+            })
             .collect(),
         segments: mp
             .segments
