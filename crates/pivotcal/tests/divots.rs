@@ -41,18 +41,18 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 /// A simulated phantom registration and its truth.
-fn phantom(dir: &Path, seed: u64, extra: &[&str]) -> (PathBuf, Value) {
+fn phantom(dir: &Path, seed: u64, jitter: &str) -> (PathBuf, Value) {
     let csv = dir.join(format!("phantom{seed}.csv"));
     let truth = dir.join(format!("phantom{seed}.json"));
     let seed = seed.to_string();
-    let mut args = vec![
+    let args = [
         "simulate",
         "--divots",
         "8",
         "--reference-motion",
         "100,20",
         "--reference-jitter",
-        "1",
+        jitter,
         "--seed",
         &seed,
         "--out",
@@ -60,7 +60,6 @@ fn phantom(dir: &Path, seed: u64, extra: &[&str]) -> (PathBuf, Value) {
         "--truth",
         truth.to_str().unwrap(),
     ];
-    args.extend(extra);
     let o = run(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let t = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
@@ -79,7 +78,7 @@ fn mahalanobis2(d: [f64; 3], c: &Value) -> f64 {
 #[test]
 fn simulate_writes_the_divots_distances_and_visits() {
     let dir = tempfile::tempdir().unwrap();
-    let (csv, t) = phantom(dir.path(), 3, &[]);
+    let (csv, t) = phantom(dir.path(), 3, "1");
     let pivots: Vec<[f64; 3]> = t["pivots"].as_array().unwrap().iter().map(vec3).collect();
     assert_eq!(pivots.len(), 8);
     assert_eq!(t["frame"], "Reference");
@@ -113,8 +112,9 @@ fn simulate_writes_the_divots_distances_and_visits() {
 #[test]
 fn multi_pivot_finds_every_divot_the_tip_and_the_distances() {
     let dir = tempfile::tempdir().unwrap();
-    for seed in [1, 2, 3, 4] {
-        let (csv, t) = phantom(dir.path(), seed, &[]);
+    // Reference jitter 1 and 1.5 mm per coordinate (1.7 and 2.6 mm in 3D).
+    for (seed, jitter) in [(1, "1"), (2, "1"), (3, "1"), (4, "1.5"), (8, "1.5")] {
+        let (csv, t) = phantom(dir.path(), seed, jitter);
         let j = json_of(&run(&[
             "calibrate",
             csv.to_str().unwrap(),
@@ -189,7 +189,7 @@ fn without_multi_pivot_no_confident_single_answer() {
         &["--trim"],
     ];
     for seed in [5, 6] {
-        let (csv, t) = phantom(dir.path(), seed, &[]);
+        let (csv, t) = phantom(dir.path(), seed, "1");
         for extra in variants {
             let mut args = vec![
                 "calibrate",
@@ -233,7 +233,7 @@ fn without_multi_pivot_no_confident_single_answer() {
         }
     }
     // The table says it too.
-    let (csv, _) = phantom(dir.path(), 5, &[]);
+    let (csv, _) = phantom(dir.path(), 5, "1");
     let o = run(&[
         "calibrate",
         csv.to_str().unwrap(),
