@@ -21,12 +21,15 @@ python3 -c "import pyigtl, numpy" 2>/dev/null ||
   python3 -m pip install --quiet --disable-pip-version-check pyigtl numpy
 
 # The examples ship as sources: build TrackerServer (TRANSFORM) and TrackingDataServer
-# (TDATA after STT_TDATA) against the installed library, outside the git tree.
+# (TDATA after STT_TDATA), the servers pivotcal reads from, and ReceiveServer (prints
+# every TRANSFORM it receives), the one `pivotcal send` writes to, against the installed
+# library, outside the git tree.
 mkdir -p "$OUT/bin"
-for dir in Tracker TrackingData; do
+for dir in Tracker TrackingData Receiver; do
   case $dir in
     Tracker) exe=TrackerServer ;;
     TrackingData) exe=TrackingDataServer ;;
+    Receiver) exe=ReceiveServer ;;
   esac
   if [ -x "$OUT/bin/$exe" ]; then
     continue
@@ -39,4 +42,4 @@ for dir in Tracker TrackingData; do
   cmake --build "$OUT/build/$dir/build" --target "$exe" -j 2 >/dev/null
   cp "$OUT/build/$dir/build/$exe" "$OUT/bin/$exe"
 done
-echo "live peers ready: $OUT/bin/TrackerServer, $OUT/bin/TrackingDataServer, pyigtl $(python3 -c 'import pyigtl; print(pyigtl.__version__)' 2>/dev/null || echo '?')"
+echo "live peers ready: $OUT/bin/TrackerServer, $OUT/bin/TrackingDataServer, $OUT/bin/ReceiveServer, pyigtl $(python3 -c 'import pyigtl; print(pyigtl.__version__)' 2>/dev/null || echo '?')"

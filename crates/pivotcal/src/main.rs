@@ -36,6 +36,8 @@ enum Command {
     /// (`calibrate --live SOURCE` and `digitize --live SOURCE` calibrate and measure
     /// live.)
     Record(cmd::record::Args),
+    /// Send a calibration to 3D Slicer or a PLUS Server as an OpenIGTLink TRANSFORM.
+    Send(cmd::send::Args),
 }
 
 fn main() -> ExitCode {
@@ -55,5 +57,6 @@ fn run(cli: Cli) -> error::CliResult<ExitCode> {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Plan(args) => cmd::plan::run(args),
         Command::Record(args) => cmd::record::run(args),
+        Command::Send(args) => cmd::send::run(args),
     }
 }

@@ -118,6 +118,12 @@ pub struct LiveCalibrate {
     /// calibration offline.
     #[arg(long, value_name = "FILE")]
     pub record: Option<String>,
+    /// When the calibration finishes, send it to 3D Slicer / PLUS as an OpenIGTLink
+    /// TRANSFORM (TipToTool, the tip as translation) named NAME [default:
+    /// StylusTipToStylus], on its own connection to the igtl:// source's server, or to
+    /// igtl://HOST[:PORT]/NAME.
+    #[arg(long, value_name = "NAME", num_args = 0..=1, default_missing_value = "StylusTipToStylus", requires = "live")]
+    pub send: Option<String>,
     #[command(flatten)]
     pub conn: LiveArgs,
 }
@@ -186,6 +192,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     }
     let mut options = args.options()?;
+    if let Some(send) = &args.live.send {
+        crate::cmd::send::destination(args.live.live.as_deref(), send)?;
+    }
     if let Some(source) = args.live.live.clone() {
         return live::calibrate(&args, &source, &mut options);
     }
@@ -220,7 +229,11 @@ pub fn finish(
     if let Some(path) = &args.residuals {
         write_residuals(path, source, report, options.duplicates)?;
     }
-    emit(report, args.out.as_deref(), args.out_format, args.json)
+    let code = emit(report, args.out.as_deref(), args.out_format, args.json)?;
+    if let Some(send) = &args.live.send {
+        crate::cmd::send::after_calibration(args.live.live.as_deref(), send, report)?;
+    }
+    Ok(code)
 }
 
 /// Writes the `--residuals` CSV: `used` is 0 for records not used (skipped, rejected,

@@ -5,4 +5,5 @@ pub mod digitize;
 pub mod live;
 pub mod plan;
 pub mod record;
+pub mod send;
 pub mod simulate;
