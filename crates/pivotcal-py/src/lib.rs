@@ -1,0 +1,941 @@
+//! The native module `pivotcal._pivotcal` of the `pivotcal` Python package.
+//!
+//! Every calibration goes through [`pivotcal_engine::calibrate`], the function the
+//! command line calls, so `Calibration.to_json()` is the document `pivotcal calibrate
+//! --json` prints. The Python layer (`python/pivotcal/__init__.py`) turns what users
+//! pass (array-likes, `(R, t)` tuples, paths) into C-contiguous float64 arrays of shape
+//! `(N, 4, 4)` or a path string; this module checks them again, so a wrong shape or a
+//! NaN is a `ValueError`, never a crash. The solve runs with the GIL released.
+#![deny(missing_docs)]
+
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArrayMethods};
+use pivotcal_core::crb::Design;
+use pivotcal_core::{NoiseModel, Pose, Reference, ReferenceMotion, Simulation, Tool, Tracker};
+use pivotcal_engine::{
+    Duplicates, Error, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Poses,
+    ReferencePairing, Report, Robust,
+};
+use pivotcal_io::{Format, ReadError, ReadOptions, Recording};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+create_exception!(
+    pivotcal,
+    DegenerateError,
+    PyValueError,
+    "The poses cannot give a calibration (the command line's exit code 3): too few poses, (nearly) one orientation throughout, rotation about a single axis, no consensus. `reason` says why."
+);
+create_exception!(
+    pivotcal,
+    FormatError,
+    PyValueError,
+    "A recording cannot be read: `file` and `line` (None where there is none) say where, the message what."
+);
+
+/// The name of arrays handed in, in results and messages.
+const IN_MEMORY: &str = "poses";
+/// The reference's name for arrays of reference poses.
+const ARRAY_REFERENCE: &str = "reference";
+
+fn format_error(py: Python<'_>, e: &ReadError) -> PyErr {
+    let err = FormatError::new_err(e.to_string());
+    let v = err.value(py);
+    let _ = v.setattr("file", e.file());
+    let _ = v.setattr("line", e.line());
+    err
+}
+
+fn engine_error(py: Python<'_>, e: Error) -> PyErr {
+    match &e {
+        Error::Read(r) => format_error(py, r),
+        Error::NoCalibration { source, .. } | Error::NoShaft { source, .. } => {
+            let err = DegenerateError::new_err(e.to_string());
+            let _ = err.value(py).setattr("reason", source.to_string());
+            err
+        }
+        Error::Spool(_) => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// Poses of an `(N, 4, 4)` float64 array (row-major homogeneous matrices).
+fn matrices<F: pivotcal_core::Frame, T: pivotcal_core::Frame>(
+    what: &str,
+    data: &[f64],
+) -> Result<Vec<Pose<F, T>>, String> {
+    let n = data.len() / 16;
+    data.chunks_exact(16)
+        .enumerate()
+        .map(|(i, m)| Pose::from_row_major_4x4(m).map_err(|e| format!("{what}[{i}] (of {n}): {e}")))
+        .collect()
+}
+
+/// A C-contiguous `(N, 4, 4)` array's numbers, refusing any other shape.
+fn slice<'a>(what: &str, a: &'a PyReadonlyArray3<'_, f64>) -> PyResult<&'a [f64]> {
+    let shape = a.shape();
+    if shape[1] != 4 || shape[2] != 4 {
+        return Err(PyValueError::new_err(format!(
+            "{what} must have shape (N, 4, 4), not {shape:?}"
+        )));
+    }
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{what} must be C-contiguous")))
+}
+
+/// What the poses argument names: a file, or arrays (tool and, optionally, reference).
+enum Given<'py> {
+    File(String),
+    Arrays(
+        PyReadonlyArray3<'py, f64>,
+        Option<PyReadonlyArray3<'py, f64>>,
+    ),
+}
+
+impl<'py> Given<'py> {
+    fn new(poses: &Bound<'py, PyAny>, reference: Option<&Bound<'py, PyAny>>) -> PyResult<Self> {
+        if let Ok(path) = poses.extract::<String>() {
+            return Ok(Given::File(path));
+        }
+        let tool = poses.extract::<PyReadonlyArray3<'py, f64>>().map_err(|_| {
+            PyValueError::new_err("poses must be a float64 array of shape (N, 4, 4) or a path")
+        })?;
+        let reference = match reference {
+            None => None,
+            Some(r) => Some(r.extract::<PyReadonlyArray3<'py, f64>>().map_err(|_| {
+                PyValueError::new_err(
+                    "with poses as an array, reference must be a float64 array of shape (N, 4, 4)",
+                )
+            })?),
+        };
+        Ok(Given::Arrays(tool, reference))
+    }
+}
+
+/// Poses in memory for the engine, from the arrays' numbers.
+fn in_memory(tool: &[f64], reference: Option<&[f64]>) -> Result<Poses, String> {
+    let poses: Vec<Pose<Tool, Tracker>> = matrices("poses", tool)?;
+    let Some(reference) = reference else {
+        return Ok(Poses::new(IN_MEMORY, &poses));
+    };
+    if reference.len() != tool.len() {
+        return Err(format!(
+            "reference holds {} poses and poses {}: one reference pose per tool pose",
+            reference.len() / 16,
+            tool.len() / 16
+        ));
+    }
+    let refs: Vec<Pose<Reference, Tracker>> = matrices("reference", reference)?;
+    let mut p = Poses::empty(IN_MEMORY, "poses in memory");
+    for (t, r) in poses.into_iter().zip(refs) {
+        p.push(None, Ok(t), Some(Ok(r)));
+    }
+    p.set_pairing(Some(ReferencePairing {
+        reference: ARRAY_REFERENCE.to_string(),
+        rule: PairingRule::SameRow,
+        max_gap_s: None,
+        largest_gap_s: 0.0,
+    }));
+    Ok(p)
+}
+
+fn read_options(
+    tool: Option<String>,
+    reference: Option<String>,
+    format: Option<&str>,
+    columns: Option<Vec<String>>,
+) -> PyResult<ReadOptions> {
+    let format = match format {
+        None => None,
+        Some(f) => Some(f.parse::<Format>().map_err(|e| {
+            PyValueError::new_err(format!(
+                "{e}; formats: {}",
+                Format::ALL
+                    .iter()
+                    .map(|f| f.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })?),
+    };
+    Ok(ReadOptions {
+        format,
+        columns,
+        tool,
+        reference,
+    })
+}
+
+fn choice<T: Copy>(
+    what: &str,
+    given: &str,
+    all: &[T],
+    name: impl Fn(&T) -> &'static str,
+) -> PyResult<T> {
+    all.iter()
+        .copied()
+        .find(|m| name(m) == given)
+        .ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "{what} {given:?}: must be one of {}",
+                all.iter()
+                    .map(|m| format!("{:?}", name(m)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ))
+        })
+}
+
+/// The calibration: tip, pivot, their uncertainty, the error figures and what was left
+/// out, as `pivotcal calibrate` reports them.
+#[pyclass(frozen, module = "pivotcal", name = "Calibration")]
+struct Calibration {
+    report: Report,
+}
+
+fn vec3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
+    Array1::from_vec(vec![v.x, v.y, v.z]).into_pyarray(py)
+}
+
+fn mat3<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((3, 3), |(r, c)| m[(r, c)]).into_pyarray(py)
+}
+
+fn rows<'py, const C: usize>(py: Python<'py>, m: &[[f64; C]]) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.len(), C), |(r, c)| m[r][c]).into_pyarray(py)
+}
+
+#[pymethods]
+impl Calibration {
+    /// The tip in the tool frame, shape (3,), input units.
+    #[getter]
+    fn tip<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec3(py, &self.report.tip)
+    }
+
+    /// The pivot in the frame named by `frame`, shape (3,) (with multi_pivot the first
+    /// divot's).
+    #[getter]
+    fn pivot<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec3(py, &self.report.pivot)
+    }
+
+    /// Covariance of the tip, shape (3, 3), squared input units (NaN where not
+    /// estimable).
+    #[getter]
+    fn tip_covariance<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        mat3(py, &self.report.tip_covariance)
+    }
+
+    /// Covariance of the pivot, shape (3, 3).
+    #[getter]
+    fn pivot_covariance<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        mat3(py, &self.report.pivot_covariance)
+    }
+
+    /// `sqrt(sum |r|^2 / 3n)`: scikit-surgerycalibration's and MITK's "RMS".
+    #[getter]
+    fn rms_component(&self) -> f64 {
+        self.report.rms_component
+    }
+
+    /// `sqrt(sum |r|^2 / n)`: the 3D RMS tip-to-pivot distance.
+    #[getter]
+    fn rms_distance(&self) -> f64 {
+        self.report.rms_distance
+    }
+
+    /// `sum |r| / n`: PLUS's "error".
+    #[getter]
+    fn mean_distance(&self) -> f64 {
+        self.report.mean_distance
+    }
+
+    /// `max |r|`.
+    #[getter]
+    fn max_distance(&self) -> f64 {
+        self.report.max_distance
+    }
+
+    /// Every pose record read.
+    #[getter]
+    fn poses_total(&self) -> usize {
+        self.report.poses_total
+    }
+
+    /// Poses in the final solve.
+    #[getter]
+    fn poses_used(&self) -> usize {
+        self.report.poses_used
+    }
+
+    /// 0-based input indices of the poses not used, ascending (int64 array).
+    #[getter]
+    fn outliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        Array1::from_iter(self.report.outliers.iter().map(|&i| i as i64)).into_pyarray(py)
+    }
+
+    /// Poses the robust step rejected.
+    #[getter]
+    fn poses_rejected(&self) -> usize {
+        self.report.poses_rejected
+    }
+
+    /// Poses cut away as motion (trim, or between divots).
+    #[getter]
+    fn poses_trimmed(&self) -> usize {
+        self.report.poses_trimmed
+    }
+
+    /// Warnings in plain words.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.report.warnings.iter().map(|w| w.to_string()).collect()
+    }
+
+    /// The estimator (`one-step`, `weighted`, ..., `multi-pivot`).
+    #[getter]
+    fn method(&self) -> &'static str {
+        self.report.method.name()
+    }
+
+    /// The outlier handling (`auto`, `none`, ...).
+    #[getter]
+    fn robust(&self) -> &'static str {
+        self.report.robust.name()
+    }
+
+    /// The length unit where the input states it, else None.
+    #[getter]
+    fn units(&self) -> Option<String> {
+        self.report.units.clone()
+    }
+
+    /// The pivot's frame: `Tracker` or `Reference`.
+    #[getter]
+    fn frame(&self) -> &'static str {
+        if self.report.in_reference() {
+            "Reference"
+        } else {
+            "Tracker"
+        }
+    }
+
+    /// TipToTool, shape (4, 4): identity rotation, the tip as translation (the matrix
+    /// the `.xml`, `.tfm` and `.txt` outputs and `pivotcal send` carry).
+    #[getter]
+    fn tip_to_tool<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let t = self.report.tip;
+        rows(py, &pivotcal_io::export::tip_to_tool([t.x, t.y, t.z]))
+    }
+
+    /// The tip frame (4, 4): origin at the tip, Z along the shaft, or None.
+    #[getter]
+    fn tip_transform<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.report.tip_transform.as_ref().map(|m| rows(py, m))
+    }
+
+    /// Semi-axes (3,) of the tip's 95% ellipsoid, input units, largest first; None
+    /// when not estimable.
+    #[getter]
+    fn tip_ellipsoid_semi_axes<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.report
+            .tip_ellipsoid
+            .as_ref()
+            .map(|e| Array1::from_vec(e.semi_axes.to_vec()).into_pyarray(py))
+    }
+
+    /// The ellipsoid's axes (3, 3), row k the unit tool-frame direction of semi-axis k.
+    #[getter]
+    fn tip_ellipsoid_axes<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.report
+            .tip_ellipsoid
+            .as_ref()
+            .map(|e| rows(py, &e.axes))
+    }
+
+    /// Residual variance per coordinate, or None.
+    #[getter]
+    fn residual_variance(&self) -> Option<f64> {
+        self.report.residual_variance
+    }
+
+    /// RMS angle of the poses used from their mean orientation (degrees), or None.
+    #[getter]
+    fn orientation_spread_deg(&self) -> Option<f64> {
+        self.report.orientation_spread_deg
+    }
+
+    /// With multi_pivot: one pivot per divot, shape (K, 3); else None.
+    #[getter]
+    fn pivots<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        self.report.multi_pivot.as_ref().map(|m| {
+            let p: Vec<[f64; 3]> = m.pivots.iter().map(|v| [v.x, v.y, v.z]).collect();
+            rows(py, &p)
+        })
+    }
+
+    /// With multi_pivot: the stretches resting in a divot, `(first, last, pivot)`
+    /// (input indices, inclusive; an index into `pivots`); else None.
+    #[getter]
+    fn segments(&self) -> Option<Vec<(usize, usize, usize)>> {
+        self.report.multi_pivot.as_ref().map(|m| {
+            m.segments
+                .iter()
+                .map(|s| (s.first, s.last, s.pivot))
+                .collect()
+        })
+    }
+
+    /// With multi_pivot: `(from, to, distance)` for each pair of pivots; else None.
+    #[getter]
+    fn pivot_distances(&self) -> Option<Vec<(usize, usize, f64)>> {
+        self.report.multi_pivot.as_ref().map(|m| {
+            m.pivot_distances
+                .iter()
+                .map(|d| (d.from, d.to, d.distance))
+                .collect()
+        })
+    }
+
+    /// The JSON object of `pivotcal calibrate --json` (the same text, without the
+    /// final newline).
+    fn to_json(&self) -> String {
+        self.report.to_json()
+    }
+
+    /// The JSON object as a dict.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        py.import("json")?
+            .call_method1("loads", (self.report.to_json(),))
+    }
+
+    fn __repr__(&self) -> String {
+        let r = &self.report;
+        format!(
+            "Calibration(tip=[{:.4}, {:.4}, {:.4}], pivot=[{:.4}, {:.4}, {:.4}], frame={:?}, rms_distance={:.4}, poses_used={} of {}, warnings={})",
+            r.tip.x, r.tip.y, r.tip.z, r.pivot.x, r.pivot.y, r.pivot.z,
+            self.frame(), r.rms_distance, r.poses_used, r.poses_total, r.warnings.len()
+        )
+    }
+}
+
+/// Runs the engine on `given` with the GIL released.
+fn run(py: Python<'_>, given: &Given<'_>, read: ReadOptions, options: Options) -> PyResult<Report> {
+    match given {
+        Given::File(path) => {
+            let (path, options) = (path.clone(), options);
+            py.allow_threads(move || {
+                let source = FileSource::open(&path, &read)?;
+                pivotcal_engine::calibrate(&source, &options)
+            })
+            .map_err(|e| engine_error(py, e))
+        }
+        Given::Arrays(tool, reference) => {
+            let tool = slice("poses", tool)?;
+            let reference = reference
+                .as_ref()
+                .map(|r| slice("reference", r))
+                .transpose()?;
+            let result = py.allow_threads(move || {
+                let poses = in_memory(tool, reference).map_err(Err)?;
+                pivotcal_engine::calibrate(&poses, &options).map_err(Ok)
+            });
+            result.map_err(|e| match e {
+                Ok(e) => engine_error(py, e),
+                Err(msg) => PyValueError::new_err(msg),
+            })
+        }
+    }
+}
+
+/// The engine's calibration; see `pivotcal.calibrate`.
+#[pyfunction]
+#[pyo3(signature = (poses, *, method, robust, reference, trim, multi_pivot, keep_duplicates,
+    threshold, seed, trans_noise, rot_noise_deg, spin, tool, format, columns))]
+#[allow(clippy::too_many_arguments)]
+fn calibrate(
+    py: Python<'_>,
+    poses: &Bound<'_, PyAny>,
+    method: &str,
+    robust: &str,
+    reference: Option<&Bound<'_, PyAny>>,
+    trim: bool,
+    multi_pivot: bool,
+    keep_duplicates: bool,
+    threshold: Option<f64>,
+    seed: u64,
+    trans_noise: Option<f64>,
+    rot_noise_deg: Option<f64>,
+    spin: Option<&Bound<'_, PyAny>>,
+    tool: Option<String>,
+    format: Option<&str>,
+    columns: Option<Vec<String>>,
+) -> PyResult<Calibration> {
+    let method = choice("method", method, &Method::ALL, Method::name)?;
+    let robust = choice("robust", robust, &Robust::ALL, Robust::name)?;
+    let file_reference = reference.and_then(|r| r.extract::<String>().ok());
+    let given = Given::new(
+        poses,
+        if file_reference.is_some() {
+            None
+        } else {
+            reference
+        },
+    )?;
+    let noise = match (trans_noise, rot_noise_deg) {
+        (Some(t), Some(r)) => Some(NoiseModel::from_degrees(t, r)),
+        (None, None) => None,
+        _ => {
+            return Err(PyValueError::new_err(
+                "trans_noise and rot_noise_deg are given together",
+            ))
+        }
+    };
+    let read = read_options(tool, file_reference.clone(), format, columns)?;
+    let reference_name = match (&given, &file_reference) {
+        (Given::File(_), name) => name.clone(),
+        (Given::Arrays(_, Some(_)), _) => Some(ARRAY_REFERENCE.to_string()),
+        (Given::Arrays(_, None), Some(_)) => {
+            return Err(PyValueError::new_err(
+                "reference names a tool of a file; with poses as an array give the reference's poses as an array",
+            ))
+        }
+        (Given::Arrays(_, None), None) => None,
+    };
+    let spin = match spin {
+        None => None,
+        Some(s) => Some(match s.extract::<String>() {
+            Ok(path) => Input::File {
+                path,
+                read: read.clone(),
+            },
+            Err(_) => {
+                let a = s.extract::<PyReadonlyArray3<'_, f64>>().map_err(|_| {
+                    PyValueError::new_err(
+                        "spin must be a float64 array of shape (N, 4, 4) or a path",
+                    )
+                })?;
+                let poses = in_memory(slice("spin", &a)?, None).map_err(PyValueError::new_err)?;
+                Input::Memory(poses)
+            }
+        }),
+    };
+    let options = Options {
+        method,
+        robust,
+        trim,
+        multi_pivot,
+        reference: reference_name,
+        spin,
+        duplicates: if keep_duplicates {
+            Duplicates::Keep
+        } else {
+            Duplicates::Drop
+        },
+        threshold,
+        seed,
+        noise,
+        limits: Limits::default(),
+    };
+    let report = run(py, &given, read, options)?;
+    Ok(Calibration { report })
+}
+
+/// scikit-surgerycalibration's algebraic one-step pivot calibration, by the engine
+/// (one-step least squares, every pose kept): `(tip, pivot, rms_component)`.
+#[pyfunction]
+fn pivot_calibration(
+    py: Python<'_>,
+    matrices: PyReadonlyArray3<'_, f64>,
+) -> PyResult<(Vec<f64>, Vec<f64>, f64)> {
+    let options = Options {
+        robust: Robust::None,
+        duplicates: Duplicates::Keep,
+        ..Options::default()
+    };
+    let given = Given::Arrays(matrices, None);
+    let r = run(py, &given, ReadOptions::default(), options)?;
+    Ok((
+        vec![r.tip.x, r.tip.y, r.tip.z],
+        vec![r.pivot.x, r.pivot.y, r.pivot.z],
+        r.rms_component,
+    ))
+}
+
+/// Poses `(N, 4, 4)` and times `(N,)`.
+type PosesAndTimes<'py> = (Bound<'py, PyArray3<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// The valid poses of a recording, `(N, 4, 4)`, and their times (NaN where the file
+/// has none); with `reference`, in the reference's frame.
+#[pyfunction]
+#[pyo3(signature = (path, *, tool, reference, format, columns))]
+fn read<'py>(
+    py: Python<'py>,
+    path: String,
+    tool: Option<String>,
+    reference: Option<String>,
+    format: Option<&str>,
+    columns: Option<Vec<String>>,
+) -> PyResult<PosesAndTimes<'py>> {
+    let opts = read_options(tool, reference, format, columns)?;
+    let relative = opts.reference.is_some();
+    let (m, t) = py
+        .allow_threads(move || -> Result<(Vec<f64>, Vec<f64>), ReadError> {
+            let rec = Recording::open(&path, &opts)?;
+            let (mut m, mut t) = (Vec::new(), Vec::new());
+            for r in rec.records()? {
+                let r = r?;
+                let row = if relative {
+                    match r.relative() {
+                        Some(Ok(p)) => p.to_row_major_4x4(),
+                        _ => continue,
+                    }
+                } else {
+                    match &r.pose {
+                        Ok(p) => p.to_row_major_4x4(),
+                        Err(_) => continue,
+                    }
+                };
+                m.extend_from_slice(&row);
+                t.push(r.time.unwrap_or(f64::NAN));
+            }
+            Ok((m, t))
+        })
+        .map_err(|e| format_error(py, &e))?;
+    let n = t.len();
+    let poses = Array3::from_shape_vec((n, 4, 4), m).expect("16 numbers a pose");
+    Ok((poses.into_pyarray(py), Array1::from_vec(t).into_pyarray(py)))
+}
+
+/// Tip positions `R tip + t` (N, 3) of `poses` with the calibrated `tip`; with
+/// `reference` poses, in the reference's frame.
+#[pyfunction]
+#[pyo3(signature = (tip, poses, *, reference, tool, format, columns))]
+fn digitize<'py>(
+    py: Python<'py>,
+    tip: [f64; 3],
+    poses: &Bound<'py, PyAny>,
+    reference: Option<&Bound<'py, PyAny>>,
+    tool: Option<String>,
+    format: Option<&str>,
+    columns: Option<Vec<String>>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if tip.iter().any(|v| !v.is_finite()) {
+        return Err(PyValueError::new_err("the tip is not finite"));
+    }
+    let tip = Vector3::from(tip);
+    let file_reference = reference.and_then(|r| r.extract::<String>().ok());
+    let given = Given::new(
+        poses,
+        if file_reference.is_some() {
+            None
+        } else {
+            reference
+        },
+    )?;
+    let collect = |source: &dyn PoseSource, in_reference: bool| {
+        let mut out: Vec<f64> = Vec::new();
+        pivotcal_engine::tip_positions::<Error>(source, &tip, in_reference, |_, p| {
+            let p = p.unwrap_or_else(|| Vector3::repeat(f64::NAN));
+            out.extend_from_slice(&[p.x, p.y, p.z]);
+            Ok(())
+        })?;
+        Ok::<_, Error>(out)
+    };
+    let out = match &given {
+        Given::File(path) => {
+            let read = read_options(tool, file_reference.clone(), format, columns)?;
+            let path = path.clone();
+            let in_reference = file_reference.is_some();
+            py.allow_threads(move || {
+                let source = FileSource::open(&path, &read)?;
+                collect(&source, in_reference)
+            })
+            .map_err(|e| engine_error(py, e))?
+        }
+        Given::Arrays(t, r) => {
+            let t = slice("poses", t)?;
+            let r = r.as_ref().map(|r| slice("reference", r)).transpose()?;
+            let poses = in_memory(t, r).map_err(PyValueError::new_err)?;
+            py.allow_threads(|| collect(&poses, r.is_some()))
+                .map_err(|e| engine_error(py, e))?
+        }
+    };
+    let n = out.len() / 3;
+    Ok(Array2::from_shape_vec((n, 3), out)
+        .expect("3 a row")
+        .into_pyarray(py))
+}
+
+/// A simulated recording with a known answer: `(poses (N, 4, 4), tip, pivot, slipped,
+/// reference poses or None)`.
+#[pyfunction]
+#[pyo3(signature = (poses, *, cone, spin, noise, rot_noise, outliers, tip, pivot, seed, reference_motion))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn simulate<'py>(
+    py: Python<'py>,
+    poses: usize,
+    cone: f64,
+    spin: f64,
+    noise: f64,
+    rot_noise: f64,
+    outliers: f64,
+    tip: Option<[f64; 3]>,
+    pivot: Option<[f64; 3]>,
+    seed: u64,
+    reference_motion: Option<(f64, f64)>,
+) -> PyResult<(
+    Bound<'py, PyArray3<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Option<Bound<'py, PyArray3<f64>>>,
+)> {
+    let bad = |what: &str| Err(PyValueError::new_err(what.to_string()));
+    if !(cone.is_finite() && (0.0..=90.0).contains(&cone)) {
+        return bad("cone must be between 0 and 90 degrees");
+    }
+    if !(spin.is_finite() && (0.0..=180.0).contains(&spin)) {
+        return bad("spin must be between 0 and 180 degrees");
+    }
+    if !(noise.is_finite() && noise >= 0.0 && rot_noise.is_finite() && rot_noise >= 0.0) {
+        return bad("noise and rot_noise must be finite and non-negative");
+    }
+    if !(0.0..=1.0).contains(&outliers) {
+        return bad("outliers is a fraction between 0 and 1");
+    }
+    if poses > 100_000_000 {
+        return bad("poses: at most 100,000,000");
+    }
+    let finite3 = |v: &Option<[f64; 3]>| v.is_none_or(|v| v.iter().all(|x| x.is_finite()));
+    if !finite3(&tip) || !finite3(&pivot) {
+        return bad("tip and pivot must be finite");
+    }
+    if let Some((mm, deg)) = reference_motion {
+        if !(mm.is_finite() && deg.is_finite()) {
+            return bad("reference_motion must be two finite numbers (mm, deg)");
+        }
+    }
+    let defaults = Simulation::default();
+    let sim = Simulation {
+        poses,
+        cone_deg: cone,
+        spin_deg: spin,
+        noise,
+        rot_noise_deg: rot_noise,
+        outlier_fraction: outliers,
+        seed,
+        tip: tip.unwrap_or(defaults.tip),
+        pivot: pivot.unwrap_or(defaults.pivot),
+        ..defaults
+    };
+    let flat = |rows: Vec<[f64; 16]>| {
+        let n = rows.len();
+        Array3::from_shape_vec((n, 4, 4), rows.concat()).expect("16 a pose")
+    };
+    let (tool, tip, pivot, slipped, reference) = py.allow_threads(|| match reference_motion {
+        None => {
+            let rec = sim.generate::<Tracker>();
+            let rows = rec.poses.iter().map(|p| p.to_row_major_4x4()).collect();
+            (
+                flat(rows),
+                rec.tip.to_array(),
+                rec.pivot.to_array(),
+                rec.slipped,
+                None,
+            )
+        }
+        Some((mm, deg)) => {
+            let motion = ReferenceMotion {
+                translation: mm,
+                rotation_deg: deg,
+                ..ReferenceMotion::default()
+            };
+            let rec = sim.generate_with_reference(&motion);
+            let slipped = sim.generate::<Tracker>().slipped;
+            let tool = rec.tool.iter().map(|p| p.to_row_major_4x4()).collect();
+            let reference = rec.reference.iter().map(|p| p.to_row_major_4x4()).collect();
+            (
+                flat(tool),
+                rec.tip.to_array(),
+                rec.pivot.to_array(),
+                slipped,
+                Some(flat(reference)),
+            )
+        }
+    });
+    Ok((
+        tool.into_pyarray(py),
+        Array1::from_vec(tip.to_vec()).into_pyarray(py),
+        Array1::from_vec(pivot.to_vec()).into_pyarray(py),
+        Array1::from_vec(slipped).into_pyarray(py),
+        reference.map(|r| r.into_pyarray(py)),
+    ))
+}
+
+/// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
+const CHI2_3_95: f64 = 7.814_727_903_251_178;
+/// The widest cone planned (degrees).
+const MAX_CONE_DEG: f64 = 80.0;
+
+/// The 95% radius of the Cramér–Rao bound of `design`, None when the motion does not
+/// determine the tip.
+fn ci95(design: &Design) -> Option<f64> {
+    let b: Matrix3<f64> = design.tip_bound()?;
+    let l = SymmetricEigen::new((b + b.transpose()) * 0.5)
+        .eigenvalues
+        .max();
+    (l.is_finite() && l > 0.0).then(|| (CHI2_3_95 * l).sqrt())
+}
+
+/// `pivotcal plan`: poses, cone or uncertainty from the Cramér–Rao bound, as the
+/// dict `plan --json` prints.
+#[pyfunction]
+#[pyo3(signature = (noise, length, *, rot_noise, cone, spin, target_ci, poses))]
+#[allow(clippy::too_many_arguments)]
+fn plan<'py>(
+    py: Python<'py>,
+    noise: f64,
+    length: f64,
+    rot_noise: f64,
+    cone: Option<f64>,
+    spin: f64,
+    target_ci: Option<f64>,
+    poses: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let bad = |m: String| PyValueError::new_err(m);
+    let positive = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(bad(format!("{name} {v}: must be a positive number")))
+        }
+    };
+    positive("noise", noise)?;
+    positive("length", length)?;
+    if !(rot_noise.is_finite() && rot_noise >= 0.0) {
+        return Err(bad(format!(
+            "rot_noise {rot_noise}: must be zero or positive (degrees)"
+        )));
+    }
+    if !(spin.is_finite() && (0.0..=180.0).contains(&spin)) {
+        return Err(bad(format!(
+            "spin {spin}: must be between 0 and 180 degrees"
+        )));
+    }
+    if let Some(c) = cone {
+        if !(c.is_finite() && c > 0.0 && c <= MAX_CONE_DEG) {
+            return Err(bad(format!(
+                "cone {c}: must be above 0 and at most {MAX_CONE_DEG} degrees"
+            )));
+        }
+    }
+    if let Some(t) = target_ci {
+        positive("target_ci", t)?;
+    }
+    if poses.is_some_and(|n| n < 3) {
+        return Err(bad("poses: at least 3".into()));
+    }
+    let design = |poses: usize, cone: f64| Design {
+        poses,
+        cone_deg: cone,
+        spin_deg: spin,
+        tool_length: length,
+        noise: NoiseModel::from_degrees(noise, rot_noise),
+    };
+    let undetermined = || {
+        DegenerateError::new_err(
+            "this motion cannot determine the tip: tilt the tool (a cone above 0 deg) and spin it about the shaft",
+        )
+    };
+    let (answer, poses, cone) = match (target_ci, poses, cone) {
+        (Some(target), _, Some(cone)) => {
+            let one = ci95(&design(1, cone)).ok_or_else(undetermined)?;
+            let n = (one / target).powi(2).ceil();
+            if !(n.is_finite() && n < 1e9) {
+                return Err(DegenerateError::new_err(format!(
+                    "a 95% tip radius of {target} needs more than 1e9 poses at a {cone} deg cone"
+                )));
+            }
+            ("poses", (n as usize).max(3), cone)
+        }
+        (None, Some(n), Some(cone)) => ("ci", n, cone),
+        (Some(target), Some(n), None) => {
+            let at = |c: f64| ci95(&design(n, c)).unwrap_or(f64::INFINITY);
+            if at(MAX_CONE_DEG) > target {
+                return Err(DegenerateError::new_err(format!(
+                    "{n} poses do not reach a 95% tip radius of {target} even with a {MAX_CONE_DEG} deg cone ({:.4}); record more poses",
+                    at(MAX_CONE_DEG)
+                )));
+            }
+            let (mut lo, mut hi) = (0.1, MAX_CONE_DEG);
+            if at(lo) <= target {
+                hi = lo;
+            }
+            for _ in 0..50 {
+                if hi - lo < 1e-3 {
+                    break;
+                }
+                let mid = 0.5 * (lo + hi);
+                if at(mid) <= target {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            ("cone", n, (hi * 100.0).ceil() / 100.0)
+        }
+        _ => {
+            return Err(bad(
+                "plan needs cone with target_ci (how many poses) or with poses (what uncertainty), or poses with target_ci (what cone)".into(),
+            ))
+        }
+    };
+    let d = design(poses, cone);
+    let r95 = ci95(&d).ok_or_else(undetermined)?;
+    let rms = d.tip_rms_bound().ok_or_else(undetermined)?;
+    let out = PyDict::new(py);
+    out.set_item("answer", answer)?;
+    out.set_item("poses", poses)?;
+    out.set_item("cone_deg", cone)?;
+    out.set_item("spin_deg", spin)?;
+    out.set_item("tool_length", length)?;
+    out.set_item("trans_noise", noise)?;
+    out.set_item("rot_noise_deg", rot_noise)?;
+    out.set_item("rot_noise_at_tip", rot_noise.to_radians() * length)?;
+    out.set_item("target_ci", target_ci)?;
+    out.set_item("tip_ci95", r95)?;
+    out.set_item("tip_rms_bound", rms)?;
+    Ok(out)
+}
+
+/// The native module `pivotcal._pivotcal`.
+#[pymodule]
+fn _pivotcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("DegenerateError", py.get_type::<DegenerateError>())?;
+    m.add("FormatError", py.get_type::<FormatError>())?;
+    m.add_class::<Calibration>()?;
+    m.add_function(wrap_pyfunction!(calibrate, m)?)?;
+    m.add_function(wrap_pyfunction!(pivot_calibration, m)?)?;
+    m.add_function(wrap_pyfunction!(read, m)?)?;
+    m.add_function(wrap_pyfunction!(digitize, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(plan, m)?)?;
+    let formats = PyList::new(py, Format::ALL.iter().map(|f| f.name()))?;
+    m.add("FORMATS", formats)?;
+    m.add(
+        "METHODS",
+        PyList::new(py, Method::ALL.iter().map(|f| f.name()))?,
+    )?;
+    m.add(
+        "ROBUST",
+        PyList::new(py, Robust::ALL.iter().map(|f| f.name()))?,
+    )?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
