@@ -8,16 +8,19 @@
 //! NaN is a `ValueError`, never a crash. The solve runs with the GIL released.
 #![deny(missing_docs)]
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArrayMethods};
 use pivotcal_core::crb::Design;
-use pivotcal_core::{NoiseModel, Pose, Reference, ReferenceMotion, Simulation, Tool, Tracker};
+use pivotcal_core::{
+    Accumulator, NoiseModel, Pose, Reference, ReferenceMotion, ResidualStats, Simulation,
+    SkipReason, Solution, Tool, Tracker,
+};
 use pivotcal_engine::{
     Duplicates, Error, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Poses,
-    ReferencePairing, Report, Robust,
+    Records, ReferencePairing, Report, Robust,
 };
-use pivotcal_io::{Format, ReadError, ReadOptions, Recording};
+use pivotcal_io::{Format, PoseRecord, ReadError, ReadOptions, Recording};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -62,18 +65,6 @@ fn engine_error(py: Python<'_>, e: Error) -> PyErr {
     }
 }
 
-/// Poses of an `(N, 4, 4)` float64 array (row-major homogeneous matrices).
-fn matrices<F: pivotcal_core::Frame, T: pivotcal_core::Frame>(
-    what: &str,
-    data: &[f64],
-) -> Result<Vec<Pose<F, T>>, String> {
-    let n = data.len() / 16;
-    data.chunks_exact(16)
-        .enumerate()
-        .map(|(i, m)| Pose::from_row_major_4x4(m).map_err(|e| format!("{what}[{i}] (of {n}): {e}")))
-        .collect()
-}
-
 /// A C-contiguous `(N, 4, 4)` array's numbers, refusing any other shape.
 fn slice<'a>(what: &str, a: &'a PyReadonlyArray3<'_, f64>) -> PyResult<&'a [f64]> {
     let shape = a.shape();
@@ -115,31 +106,125 @@ impl<'py> Given<'py> {
     }
 }
 
-/// Poses in memory for the engine, from the arrays' numbers.
-fn in_memory(tool: &[f64], reference: Option<&[f64]>) -> Result<Poses, String> {
-    let poses: Vec<Pose<Tool, Tracker>> = matrices("poses", tool)?;
-    let Some(reference) = reference else {
-        return Ok(Poses::new(IN_MEMORY, &poses));
-    };
-    if reference.len() != tool.len() {
-        return Err(format!(
-            "reference holds {} poses and poses {}: one reference pose per tool pose",
-            reference.len() / 16,
-            tool.len() / 16
-        ));
+/// Checks every pose of an `(N, 4, 4)` array's numbers (in parallel parts); the error
+/// names the first bad one.
+fn check_matrices<F: pivotcal_core::Frame, T: pivotcal_core::Frame>(
+    what: &str,
+    data: &[f64],
+) -> Result<(), String> {
+    let n = data.len() / 16;
+    let bad = in_parts(n, |a, b| {
+        (a..b).find_map(|i| {
+            Pose::<F, T>::from_row_major_4x4(&data[16 * i..16 * i + 16])
+                .err()
+                .map(|e| (i, e))
+        })
+    })
+    .into_iter()
+    .flatten()
+    .next();
+    match bad {
+        Some((i, e)) => Err(format!("{what}[{i}] (of {n}): {e}")),
+        None => Ok(()),
     }
-    let refs: Vec<Pose<Reference, Tracker>> = matrices("reference", reference)?;
-    let mut p = Poses::empty(IN_MEMORY, "poses in memory");
-    for (t, r) in poses.into_iter().zip(refs) {
-        p.push(None, Ok(t), Some(Ok(r)));
+}
+
+/// Arrays of poses as the engine's source, read in place: each pass makes the records
+/// as it goes (no copy of the poses is kept), in parallel parts.
+struct ArraySource<'a> {
+    tool: &'a [f64],
+    reference: Option<&'a [f64]>,
+}
+
+impl<'a> ArraySource<'a> {
+    /// Checks every pose (and that there is one reference pose per tool pose).
+    fn new(tool: &'a [f64], reference: Option<&'a [f64]>) -> Result<Self, String> {
+        check_matrices::<Tool, Tracker>("poses", tool)?;
+        if let Some(r) = reference {
+            if r.len() != tool.len() {
+                return Err(format!(
+                    "reference holds {} poses and poses {}: one reference pose per tool pose",
+                    r.len() / 16,
+                    tool.len() / 16
+                ));
+            }
+            check_matrices::<Reference, Tracker>("reference", r)?;
+        }
+        Ok(ArraySource { tool, reference })
     }
-    p.set_pairing(Some(ReferencePairing {
-        reference: ARRAY_REFERENCE.to_string(),
-        rule: PairingRule::SameRow,
-        max_gap_s: None,
-        largest_gap_s: 0.0,
-    }));
-    Ok(p)
+
+    fn record(&self, i: usize, index: usize) -> PoseRecord {
+        PoseRecord {
+            index,
+            line: i + 1,
+            time: None,
+            pose: checked(&self.tool[16 * i..16 * i + 16]),
+            reference: self.reference.map(|r| checked(&r[16 * i..16 * i + 16])),
+        }
+    }
+}
+
+/// The pose of 16 numbers [`ArraySource::new`] has checked: the rotation is taken as it
+/// is (a second orthonormality test per pass would be most of a pass's time).
+#[inline]
+fn checked<F: pivotcal_core::Frame>(m: &[f64]) -> Result<Pose<F, Tracker>, SkipReason> {
+    let r = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
+    Pose::from_rotation(
+        &Rotation3::from_matrix_unchecked(r),
+        Vector3::new(m[3], m[7], m[11]),
+    )
+    .map_err(|e| SkipReason::InvalidPose {
+        tool: None,
+        problem: e.summary(),
+    })
+}
+
+impl PoseSource for ArraySource<'_> {
+    fn name(&self) -> &str {
+        IN_MEMORY
+    }
+
+    fn description(&self) -> String {
+        "poses in memory".to_string()
+    }
+
+    fn units(&self) -> Option<&str> {
+        None
+    }
+
+    fn pairing(&self) -> Option<ReferencePairing> {
+        self.reference.map(|_| ReferencePairing {
+            reference: ARRAY_REFERENCE.to_string(),
+            rule: PairingRule::SameRow,
+            max_gap_s: None,
+            largest_gap_s: 0.0,
+        })
+    }
+
+    fn parts(&self, n: usize) -> Result<Vec<Records<'_>>, Error> {
+        let len = self.tool.len() / 16;
+        let n = n.clamp(1, len.max(1));
+        Ok((0..n)
+            .map(|k| {
+                let (a, b) = (len * k / n, len * (k + 1) / n);
+                Box::new((a..b).map(move |i| Ok(self.record(i, i - a)))) as Records<'_>
+            })
+            .collect())
+    }
+
+    fn cheap_to_reread(&self) -> bool {
+        true
+    }
+}
+
+/// Poses in memory for the engine (a copy), from an array's numbers.
+fn in_memory(tool: &[f64]) -> Result<Poses, String> {
+    check_matrices::<Tool, Tracker>("spin", tool)?;
+    let poses: Vec<Pose<Tool, Tracker>> = tool
+        .chunks_exact(16)
+        .filter_map(|m| Pose::from_row_major_4x4(m).ok())
+        .collect();
+    Ok(Poses::new(IN_MEMORY, &poses))
 }
 
 fn read_options(
@@ -441,8 +526,8 @@ fn run(py: Python<'_>, given: &Given<'_>, read: ReadOptions, options: Options) -
                 .map(|r| slice("reference", r))
                 .transpose()?;
             let result = py.allow_threads(move || {
-                let poses = in_memory(tool, reference).map_err(Err)?;
-                pivotcal_engine::calibrate(&poses, &options).map_err(Ok)
+                let source = ArraySource::new(tool, reference).map_err(Err)?;
+                pivotcal_engine::calibrate(&source, &options).map_err(Ok)
             });
             result.map_err(|e| match e {
                 Ok(e) => engine_error(py, e),
@@ -519,7 +604,7 @@ fn calibrate(
                         "spin must be a float64 array of shape (N, 4, 4) or a path",
                     )
                 })?;
-                let poses = in_memory(slice("spin", &a)?, None).map_err(PyValueError::new_err)?;
+                let poses = in_memory(slice("spin", &a)?).map_err(PyValueError::new_err)?;
                 Input::Memory(poses)
             }
         }),
@@ -545,25 +630,95 @@ fn calibrate(
     Ok(Calibration { report })
 }
 
-/// scikit-surgerycalibration's algebraic one-step pivot calibration, by the engine
-/// (one-step least squares, every pose kept): `(tip, pivot, rms_component)`.
+/// Runs `f` over `n` items split into one consecutive part per core, results in order.
+fn in_parts<T: Send>(n: usize, f: impl Fn(usize, usize) -> T + Sync) -> Vec<T> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |t| t.get())
+        .clamp(1, 8);
+    let parts = threads.min(n / 50_000).max(1);
+    if parts == 1 {
+        return vec![f(0, n)];
+    }
+    std::thread::scope(|s| {
+        let f = &f;
+        let handles: Vec<_> = (0..parts)
+            .map(|k| s.spawn(move || f(n * k / parts, n * (k + 1) / parts)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a part does not panic"))
+            .collect()
+    })
+}
+
+/// scikit-surgerycalibration's algebraic one-step pivot calibration: least squares over
+/// every pose given (none rejected, repeats kept), `(tip, pivot, rms_component)`.
+///
+/// It is the estimator of the engine's default method (pivotcal-core's streaming
+/// `Accumulator` and `Solution::from_accumulator`, with the same refusals of degenerate
+/// motion), run straight over the array in two parallel passes, without the per-record
+/// accounting that `calibrate` reports (skips, duplicates, outliers): with every pose
+/// kept there is nothing to account for. The tests check that it equals
+/// `calibrate(poses, robust="none", keep_duplicates=True)`.
 #[pyfunction]
 fn pivot_calibration(
     py: Python<'_>,
     matrices: PyReadonlyArray3<'_, f64>,
 ) -> PyResult<(Vec<f64>, Vec<f64>, f64)> {
-    let options = Options {
-        robust: Robust::None,
-        duplicates: Duplicates::Keep,
-        ..Options::default()
-    };
-    let given = Given::Arrays(matrices, None);
-    let r = run(py, &given, ReadOptions::default(), options)?;
-    Ok((
-        vec![r.tip.x, r.tip.y, r.tip.z],
-        vec![r.pivot.x, r.pivot.y, r.pivot.z],
-        r.rms_component,
-    ))
+    let data = slice("tracking_matrices", &matrices)?;
+    let n = data.len() / 16;
+    let result = py.allow_threads(|| {
+        // Pass 1: check each pose and accumulate it; a part stops at its first bad pose.
+        let mut acc = Accumulator::<Tracker>::new();
+        for part in in_parts(n, |a, b| {
+            let mut acc = Accumulator::<Tracker>::new();
+            for i in a..b {
+                match Pose::<Tool, Tracker>::from_row_major_4x4(&data[16 * i..16 * i + 16]) {
+                    Ok(p) => acc.add(&p),
+                    Err(e) => return Err(format!("tracking_matrices[{i}] (of {n}): {e}")),
+                }
+            }
+            Ok(acc)
+        }) {
+            acc.merge(&part.map_err(Err)?);
+        }
+        let solution = Solution::from_accumulator(&acc).map_err(Ok)?;
+        // Pass 2: the residuals of the checked poses.
+        let (tip, pivot) = (solution.tip.coords, solution.pivot.coords);
+        let mut stats = ResidualStats::new();
+        for part in in_parts(n, |a, b| {
+            let mut s = ResidualStats::new();
+            for m in data[16 * a..16 * b].chunks_exact(16) {
+                let r = Vector3::new(
+                    m[0] * tip.x + m[1] * tip.y + m[2] * tip.z + m[3] - pivot.x,
+                    m[4] * tip.x + m[5] * tip.y + m[6] * tip.z + m[7] - pivot.y,
+                    m[8] * tip.x + m[9] * tip.y + m[10] * tip.z + m[11] - pivot.z,
+                );
+                s.add(&r);
+            }
+            s
+        }) {
+            stats.merge(&part);
+        }
+        Ok((solution, stats.figures().rms_component))
+    });
+    match result {
+        Ok((s, rms)) => Ok((
+            vec![s.tip.coords.x, s.tip.coords.y, s.tip.coords.z],
+            vec![s.pivot.coords.x, s.pivot.coords.y, s.pivot.coords.z],
+            rms,
+        )),
+        Err(Err(msg)) => Err(PyValueError::new_err(msg)),
+        Err(Ok(e)) => Err(engine_error(
+            py,
+            Error::NoCalibration {
+                input: IN_MEMORY.to_string(),
+                used: n,
+                total: n,
+                source: e,
+            },
+        )),
+    }
 }
 
 /// Poses `(N, 4, 4)` and times `(N,)`.
@@ -660,8 +815,8 @@ fn digitize<'py>(
         Given::Arrays(t, r) => {
             let t = slice("poses", t)?;
             let r = r.as_ref().map(|r| slice("reference", r)).transpose()?;
-            let poses = in_memory(t, r).map_err(PyValueError::new_err)?;
-            py.allow_threads(|| collect(&poses, r.is_some()))
+            let source = ArraySource::new(t, r).map_err(PyValueError::new_err)?;
+            py.allow_threads(|| collect(&source, r.is_some()))
                 .map_err(|e| engine_error(py, e))?
         }
     };

@@ -161,9 +161,10 @@ def test_simulate_is_seeded_and_truthful():
         pivotcal.simulate(10, cone=120)
 
 
-def test_the_solve_releases_the_gil():
-    poses, _ = pivotcal.simulate(400_000, seed=1)
-    pivotcal.pivot_calibration(poses[:1000])
+@pytest.mark.parametrize("solve", [pivotcal.pivot_calibration, pivotcal.calibrate])
+def test_the_solve_releases_the_gil(solve):
+    poses, _ = pivotcal.simulate(300_000, seed=1)
+    solve(poses[:1000])
     old = sys.getswitchinterval()
     sys.setswitchinterval(1e-4)
     try:
@@ -178,7 +179,7 @@ def test_the_solve_releases_the_gil():
 
         def work():
             t0 = time.perf_counter()
-            pivotcal.pivot_calibration(poses)
+            solve(poses)
             span["solve"] = time.perf_counter() - t0
             done.set()
 
@@ -191,6 +192,7 @@ def test_the_solve_releases_the_gil():
     finally:
         sys.setswitchinterval(old)
     # Held for the whole solve, the GIL would let this loop run for a switch interval
-    # (0.1 ms) at most; released, it runs for most of the solve.
+    # (0.1 ms) at most; released, it runs for a good share of it (it shares the cores
+    # with the solving threads).
     assert span["solve"] > 0.01, "too fast to tell"
-    assert ticks > 0.3 * rate * span["solve"], (ticks, rate, span)
+    assert ticks > 0.1 * rate * span["solve"], (ticks, rate, span)

@@ -223,7 +223,7 @@ def test_a_scaled_matrix_or_reflection_is_refused_by_index():
         pivotcal.calibrate(bad)
     bad = poses.copy()
     bad[3, :3, 0] *= -1.0
-    with pytest.raises(ValueError, match=r"poses\[3\].*reflection"):
+    with pytest.raises(ValueError, match=r"tracking_matrices\[3\] \(of 20\).*reflection"):
         pivotcal.pivot_calibration(bad)
     with pytest.raises(ValueError, match="one reference pose per tool pose"):
         pivotcal.calibrate(poses, reference=poses[:5])

@@ -57,9 +57,11 @@ def test_same_answer_on_a_real_recording():
 
 def test_residual_error_is_rms_component_of_calibrate():
     poses, _ = pivotcal.simulate(200, noise=0.3, seed=3)
-    _, _, e = pivotcal.pivot_calibration(poses)
+    tip, pivot, e = pivotcal.pivot_calibration(poses)
     cal = pivotcal.calibrate(poses, robust="none", keep_duplicates=True)
     assert abs(e - cal.rms_component) < 1e-12
+    np.testing.assert_allclose(tip[:, 0], cal.tip, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(pivot[:, 0], cal.pivot, rtol=0, atol=1e-9)
     # The definition, computed here: sqrt(mean of the squared residual components).
     r = poses[:, :3, :3] @ cal.tip + poses[:, :3, 3] - cal.pivot
     assert abs(e - np.sqrt(np.mean(r * r))) < 1e-9
