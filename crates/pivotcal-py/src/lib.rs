@@ -251,6 +251,8 @@ fn read_options(
         columns,
         tool,
         reference,
+        // A MAT-file's only variable that holds poses is read.
+        ..ReadOptions::default()
     })
 }
 
