@@ -157,8 +157,20 @@ def test_json_lines(tmp_path, known):
     close(t, times)
 
 
+def test_mat_file(tmp_path, known):
+    import scipy.io as scipy_io  # installed by .ci/run
+    poses, _ = known
+    f = tmp_path / "poses.mat"
+    # MATLAB's usual layout: a 4x4xN array of poses.
+    scipy_io.savemat(f, {"T": np.transpose(poses, (1, 2, 0))})
+    p, _ = pivotcal.read(f)
+    close(p, poses)
+
+
 def test_every_format_is_covered_above():
-    assert set(pivotcal.FORMATS) == {"table", "matrix-dir", "plus", "ndi", "motive", "ros", "jsonl"}
+    assert set(pivotcal.FORMATS) == {
+        "table", "matrix-dir", "plus", "ndi", "motive", "ros", "jsonl", "mat",
+    }
 
 
 def test_format_error_names_file_and_line(tmp_path):
