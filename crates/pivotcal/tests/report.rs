@@ -408,6 +408,41 @@ fn refused_recording_still_writes_the_report() {
         .dom
         .contains("tool +Z, the one axis the tool turned about"));
     assert!(r.dom.contains("400 read, 400 usable"));
+
+    // Two divots without --multi-pivot: refused by the robust step; the page shows the
+    // residuals of the plain least-squares fit it refused.
+    let (a, _) = simulate(dir.path(), "a", &["--poses", "400", "--pivot", "0,0,0"]);
+    let (b, _) = simulate(
+        dir.path(),
+        "b",
+        &["--poses", "400", "--seed", "2", "--pivot", "50,0,0"],
+    );
+    let text = std::fs::read_to_string(&a).unwrap()
+        + &std::fs::read_to_string(&b)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| format!("{l}\n"))
+            .collect::<String>();
+    let two = dir.path().join("two.csv");
+    std::fs::write(&two, text).unwrap();
+    let page = dir.path().join("two_divots.html");
+    let o = run(&["calibrate", s(&two), "--report", s(&page)]);
+    assert_eq!(o.status.code(), Some(3));
+    let r = render(&chromium, &page, &dir.path().join("two_divots.png"), 2600);
+    assert_eq!(
+        figure_titles(&r.dom),
+        [
+            "Residual per pose over time (plain least squares; refused)",
+            "Residual histogram (plain least squares; refused)",
+            "Orientation coverage"
+        ]
+    );
+    assert_figures_complete(&r.dom);
+    assert_eq!(
+        verdict(&r.dom),
+        "Refused: two groups of poses agree on different pivots"
+    );
 }
 
 /// `--live`: the page is written when the run ends, from the poses received.
@@ -471,15 +506,27 @@ fn live_run_writes_the_report_at_the_end() {
 }
 
 /// The page's size is bounded: 20,000 and 200,000 poses give the same size within a
-/// few percent, well under 2 MB.
+/// few percent, well under 2 MB. (The longer recording is the shorter one ten times over
+/// with fresh times: simulating 200,000 poses in a debug build takes most of a minute.)
 #[test]
 fn report_size_does_not_grow_with_the_poses() {
     let dir = tempfile::tempdir().unwrap();
+    let (short, _) = simulate(dir.path(), "n20k", &["--poses", "20000", "--seed", "8"]);
+    let text = std::fs::read_to_string(&short).unwrap();
+    let mut lines = text.lines();
+    let mut long = format!("{}\n", lines.next().unwrap());
+    let rows: Vec<&str> = lines.collect();
+    for k in 0..200_000 {
+        let row = rows[k % rows.len()];
+        let rest = &row[row.find(',').unwrap()..];
+        long += &format!("{:.2}{rest}\n", k as f64 * 0.01);
+    }
+    let long_path = dir.path().join("n200k.csv");
+    std::fs::write(&long_path, long).unwrap();
     let mut sizes = Vec::new();
-    for n in ["20000", "200000"] {
-        let (csv, _) = simulate(dir.path(), &format!("n{n}"), &["--poses", n, "--seed", "8"]);
-        let page = dir.path().join(format!("n{n}.html"));
-        let o = run(&["calibrate", s(&csv), "--report", s(&page)]);
+    for (csv, name) in [(&short, "n20k.html"), (&long_path, "n200k.html")] {
+        let page = dir.path().join(name);
+        let o = run(&["calibrate", s(csv), "--report", s(&page)]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         sizes.push(std::fs::metadata(&page).unwrap().len() as f64);
     }
