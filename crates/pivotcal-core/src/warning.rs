@@ -35,6 +35,14 @@ pub enum RejectionRule {
     },
     /// A coordinate residual 3 or more standard deviations from the mean (PLUS's rule).
     Sigma3,
+    /// In a short recording, a pose the others predict worse than their noise allows
+    /// (the deleted-residual F test).
+    Discordant {
+        /// Its distance from the pivot of the others (input units).
+        distance: f64,
+        /// The test's p-value, corrected for testing every pose.
+        p_value: f64,
+    },
 }
 
 impl fmt::Display for RejectionRule {
@@ -59,6 +67,10 @@ impl fmt::Display for RejectionRule {
             ),
             RejectionRule::Sigma3 => f.write_str(
                 "a coordinate residual 3 or more standard deviations from the mean (PLUS's rule)",
+            ),
+            RejectionRule::Discordant { distance, p_value } => write!(
+                f,
+                "{distance:.3} from the pivot of the other poses, beyond their noise (deleted-residual F test, p = {p_value:.1e})"
             ),
         }
     }
@@ -134,6 +146,20 @@ pub enum Warning {
         /// Poses of motion between or around them, not used.
         unused: usize,
     },
+    /// A recording calibrated with one pivot rests in several divots in turn (a phantom
+    /// registration): one pivot cannot fit it, and the answer is not the tip.
+    SeveralDivots {
+        /// Divots found (stretches where the tip stays put while the tool rotates).
+        divots: usize,
+        /// Poses resting in them.
+        resting: usize,
+        /// Poses calibrated.
+        poses: usize,
+        /// Distance between the two nearest divots (input units).
+        nearest: f64,
+        /// Distance between the two farthest (input units).
+        farthest: f64,
+    },
     /// A live session ended before the tip's uncertainty reached the target asked for.
     Unconverged {
         /// The tip's 95% radius reached (largest semi-axis, input units).
@@ -150,6 +176,7 @@ impl Warning {
         match self {
             Warning::LargeResiduals { .. } => Some(Remedy::Reference),
             Warning::RotationBias { .. } => Some(Remedy::CorrectedMethod),
+            Warning::SeveralDivots { .. } => Some(Remedy::MultiPivot),
             _ => None,
         }
     }
@@ -225,6 +252,16 @@ impl fmt::Display for Warning {
             } => write!(
                 f,
                 "{divots} divot(s) in {segments} segment(s); {unused} pose(s) of motion between or around them not used"
+            ),
+            Warning::SeveralDivots {
+                divots,
+                resting,
+                poses,
+                nearest,
+                farthest,
+            } => write!(
+                f,
+                "several divots: the tip rests in {divots} different divots in turn ({resting} of {poses} poses, the divots {nearest:.1} to {farthest:.1} apart), which one pivot cannot fit: this tip is not to be trusted. Solve with one pivot per divot"
             ),
             Warning::Unconverged { radius, target } => write!(
                 f,

@@ -47,7 +47,8 @@ impl PoseRecord {
 pub struct ReadOptions {
     /// Force a format instead of detecting it.
     pub format: Option<Format>,
-    /// Column names for a table, acting as its header (`x,y,z,qx,qy,qz,qw`).
+    /// Column names for a table, acting as its header (`x,y,z,qx,qy,qz,qw`); for an
+    /// `n x 7` MAT-file variable, the order of its columns.
     pub columns: Option<Vec<String>>,
     /// Which tool to read where a file holds several: PLUS transform name (`Stylus`),
     /// NDI port handle or tool info, Motive rigid body name, table column prefix.
@@ -55,6 +56,8 @@ pub struct ReadOptions {
     /// A second tool read from the same frames as a moving reference; its pose goes to
     /// [`PoseRecord::reference`].
     pub reference: Option<String>,
+    /// MAT-files: the variable that holds the poses, where several do.
+    pub variable: Option<String>,
 }
 
 /// What was found when opening a recording.
@@ -146,6 +149,9 @@ impl Input {
         }
         if opts.columns.is_some() && !format.0.takes_column_names() {
             return Err(ReadError::ColumnsNotSupported { file, format });
+        }
+        if opts.variable.is_some() && !format.0.reads_variables() {
+            return Err(ReadError::VariableNotSupported { file, format });
         }
         Ok(format)
     }

@@ -82,9 +82,11 @@ pub struct Args {
     /// `outliers` and reported (JSON `trimmed`).
     #[arg(long, conflicts_with = "multi_pivot")]
     pub trim: bool,
-    /// The tip visits several divots in one recording: find the stretches resting in
-    /// each, solve one tip with one pivot per divot, and report the distances between
-    /// the pivots (JSON `pivots`, `pivot_distances`, `segments`; `pivot` is the first).
+    /// The tip visits several divots in one recording (a phantom registration): find
+    /// the stretches where the tip stays put while the tool rotates (a tool held still
+    /// is motion, not a divot), solve one tip with one pivot per divot, and report the
+    /// distances between the pivots with their standard deviations (JSON `pivots`,
+    /// `pivot_covariances`, `pivot_distances`, `segments`; `pivot` is the first).
     #[arg(long)]
     pub multi_pivot: bool,
     /// A second recording spinning the tool about its shaft (tip in the divot, shaft
@@ -123,6 +125,12 @@ pub struct LiveCalibrate {
     /// calibration offline.
     #[arg(long, value_name = "FILE")]
     pub record: Option<String>,
+    /// When the calibration finishes, send it to 3D Slicer / PLUS as an OpenIGTLink
+    /// TRANSFORM (TipToTool, the tip as translation) named NAME [default:
+    /// StylusTipToStylus], on its own connection to the igtl:// source's server, or to
+    /// igtl://HOST[:PORT]/NAME.
+    #[arg(long, value_name = "NAME", num_args = 0..=1, default_missing_value = "StylusTipToStylus", requires = "live")]
+    pub send: Option<String>,
     #[command(flatten)]
     pub conn: LiveArgs,
 }
@@ -191,6 +199,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     }
     let mut options = args.options()?;
+    if let Some(send) = &args.live.send {
+        crate::cmd::send::destination(args.live.live.as_deref(), send)?;
+    }
     if let Some(source) = args.live.live.clone() {
         return live::calibrate(&args, &source, &mut options);
     }
@@ -306,7 +317,11 @@ pub fn finish(
     if let Some(path) = &args.residuals {
         write_residuals(path, source, report, options.duplicates)?;
     }
-    emit(report, args.out.as_deref(), args.out_format, args.json)
+    let code = emit(report, args.out.as_deref(), args.out_format, args.json)?;
+    if let Some(send) = &args.live.send {
+        crate::cmd::send::after_calibration(args.live.live.as_deref(), send, report)?;
+    }
+    Ok(code)
 }
 
 /// Writes the `--residuals` CSV: `used` is 0 for records not used (skipped, rejected,
