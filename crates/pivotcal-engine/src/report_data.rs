@@ -10,7 +10,6 @@
 //! residuals of the plain least-squares fit where there is one.
 
 use crate::pipeline::{self, Scan, Select};
-use crate::report::SegmentReport;
 use crate::source::PoseSource;
 use crate::Error;
 use nalgebra::{Matrix3, Vector3};
@@ -346,30 +345,6 @@ impl Coverage {
     }
 }
 
-/// One divot of a multi-pivot calibration.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Divot {
-    /// Its pivot (input units, in the calibration's frame).
-    pub pivot: [f64; 3],
-    /// Poses used for it.
-    pub poses: u64,
-    /// The pivot's covariance: `sigma^2 / n I + Rbar cov(tip) Rbar^T`.
-    pub covariance: Matrix3<f64>,
-}
-
-/// The distance between two divots with its standard deviation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DivotDistance {
-    /// First divot.
-    pub from: usize,
-    /// Second divot.
-    pub to: usize,
-    /// Distance (input units).
-    pub distance: f64,
-    /// Its standard deviation (input units).
-    pub sd: f64,
-}
-
 /// The moving reference's own motion over one column of input index, relative to its
 /// first pose.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -395,10 +370,6 @@ pub struct ReportData {
     pub residuals: Option<Residuals>,
     /// The orientations.
     pub coverage: Coverage,
-    /// Multi-pivot: the divots.
-    pub divots: Vec<Divot>,
-    /// Multi-pivot: the distances between them.
-    pub divot_distances: Vec<DivotDistance>,
     /// A moving reference's motion over time, columns as for the residuals.
     pub reference: Option<Vec<ReferenceColumn>>,
 }
@@ -424,12 +395,9 @@ pub(crate) struct Fit {
     pub rejected: Vec<usize>,
     /// Input indices, sorted.
     pub trimmed: Vec<usize>,
-    pub segments: Vec<SegmentReport>,
     pub model: Option<DistanceModel>,
     /// Histogram range (input units).
     pub range: f64,
-    pub residual_variance: f64,
-    pub tip_covariance: Matrix3<f64>,
 }
 
 impl Fit {
@@ -454,12 +422,6 @@ impl Fit {
             .iter()
             .map(|c| (q - c).norm())
             .fold(f64::INFINITY, f64::min)
-    }
-
-    fn segment_of(&self, index: usize) -> Option<usize> {
-        let k = self.segments.partition_point(|s| s.first <= index);
-        let s = self.segments.get(k.checked_sub(1)?)?;
-        (index <= s.last).then_some(s.pivot)
     }
 }
 
@@ -561,8 +523,6 @@ pub(crate) struct State {
     poses: u64,
     /// The lowest cosine of the tilt.
     min_z: f64,
-    /// Per divot: sum of rotations and count.
-    divots: Vec<(Matrix3<f64>, u64)>,
     reference: Vec<ReferenceColumn>,
     reference0: Option<Pose<Reference, Tracker>>,
 }
@@ -585,10 +545,6 @@ impl State {
         }
         self.poses += o.poses;
         self.min_z = self.min_z.min(o.min_z);
-        for (a, b) in self.divots.iter_mut().zip(&o.divots) {
-            a.0 += b.0;
-            a.1 += b.1;
-        }
     }
 }
 
@@ -602,7 +558,6 @@ pub(crate) struct Gatherer<'a> {
     cell_scale: f64,
     grid: usize,
     bins: usize,
-    divots: usize,
     range: f64,
 }
 
@@ -623,7 +578,6 @@ impl Gatherer<'_> {
             sectors: [0; SECTORS],
             poses: 0,
             min_z: 1.0,
-            divots: vec![(Matrix3::zeros(), 0); self.divots],
             reference: Vec::new(),
             reference0: None,
         }
@@ -644,12 +598,6 @@ impl Gatherer<'_> {
             }
             in_solve = kind == Kind::Used;
             st.histogram.add(d, in_solve);
-            if in_solve && !st.divots.is_empty() {
-                if let Some(k) = fit.segment_of(index) {
-                    st.divots[k].0 += r;
-                    st.divots[k].1 += 1;
-                }
-            }
         }
         if !in_solve {
             return;
@@ -769,13 +717,12 @@ pub(crate) struct Binner {
     total: usize,
     grid: usize,
     bins: usize,
-    divots: usize,
     range: f64,
 }
 
 impl Binner {
     /// The bins for `scan`, following the tool-frame direction `axis`; `fit` sets the
-    /// histogram range and the divots.
+    /// histogram range.
     pub(crate) fn new<W: Frame>(
         scan: &Scan<W>,
         fit: Option<&Fit>,
@@ -797,13 +744,6 @@ impl Binner {
             total,
             grid: layout.grid.max(2),
             bins: layout.histogram_bins.max(1),
-            divots: fit.map_or(0, |f| {
-                if f.segments.is_empty() {
-                    0
-                } else {
-                    f.centres.len()
-                }
-            }),
             range: fit.map_or(1.0, |f| f.range),
         }
     }
@@ -818,7 +758,6 @@ impl Binner {
             cell_scale: self.grid as f64 / (2.0 * std::f64::consts::SQRT_2),
             grid: self.grid,
             bins: self.bins,
-            divots: self.divots,
             range: self.range,
         }
     }
@@ -840,10 +779,6 @@ impl Binner {
             limit: f.model.map(|m| m.quantile(LIMIT_LEVEL)),
             histogram: state.histogram.clone(),
         });
-        let (divots, divot_distances) = match fit {
-            Some(f) if self.divots > 0 => divot_uncertainty(f, &state.divots),
-            _ => (Vec::new(), Vec::new()),
-        };
         let max_tilt_deg = if state.poses > 0 {
             state.min_z.clamp(-1.0, 1.0).acos().to_degrees()
         } else {
@@ -870,8 +805,6 @@ impl Binner {
                 motion: Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()),
                 azimuth_zero: [a0.x, a0.y, a0.z],
             },
-            divots,
-            divot_distances,
             reference: (!state.reference.is_empty()).then_some(state.reference),
         }
     }
@@ -923,52 +856,6 @@ pub(crate) fn gather<W: Select>(
         merge_states(parts, &g)
     };
     Ok(binner.finish(state, scan, fit))
-}
-
-/// The divots' covariances and the uncertainty of the distances between them. Pivot `k`
-/// is `Rbar_k tip + tbar_k`; its error is `Rbar_k dtip` plus the mean translation noise
-/// of its poses, uncorrelated with `dtip`, so `cov(p_k) = sigma^2 / n_k I + Rbar_k C
-/// Rbar_k^T` and `cov(p_i - p_j) = sigma^2 (1/n_i + 1/n_j) I + D C D^T` with
-/// `D = Rbar_i - Rbar_j` and `C` the tip's covariance.
-fn divot_uncertainty(fit: &Fit, sums: &[(Matrix3<f64>, u64)]) -> (Vec<Divot>, Vec<DivotDistance>) {
-    let s2 = fit.residual_variance;
-    let c = fit.tip_covariance;
-    let means: Vec<Matrix3<f64>> = sums.iter().map(|(s, n)| s / (*n).max(1) as f64).collect();
-    let divots: Vec<Divot> = fit
-        .centres
-        .iter()
-        .zip(sums)
-        .zip(&means)
-        .map(|((p, (_, n)), rbar)| Divot {
-            pivot: [p.x, p.y, p.z],
-            poses: *n,
-            covariance: Matrix3::identity() * (s2 / (*n).max(1) as f64)
-                + rbar * c * rbar.transpose(),
-        })
-        .collect();
-    let mut distances = Vec::new();
-    for i in 0..divots.len() {
-        for j in i + 1..divots.len() {
-            let diff = fit.centres[i] - fit.centres[j];
-            let distance = diff.norm();
-            let u = if distance > 0.0 {
-                diff / distance
-            } else {
-                Vector3::x()
-            };
-            let d = means[i] - means[j];
-            let n = |k: usize| sums[k].1.max(1) as f64;
-            let var =
-                s2 * (1.0 / n(i) + 1.0 / n(j)) + (u.transpose() * d * c * d.transpose() * u)[0];
-            distances.push(DivotDistance {
-                from: i,
-                to: j,
-                distance,
-                sd: var.max(0.0).sqrt(),
-            });
-        }
-    }
-    (divots, distances)
 }
 
 #[cfg(test)]
@@ -1162,42 +1049,5 @@ mod tests {
             "{:?}",
             cov.spin
         );
-    }
-
-    /// The divot distances' standard deviation against repeated simulated recordings:
-    /// the z-scores of the measured spacing have unit RMS.
-    #[test]
-    fn divot_distance_sd_matches_repeated_recordings() {
-        let (a, b) = ([40.0, -15.0, 10.0], [70.0, 25.0, 10.0]);
-        let mut z2 = 0.0;
-        let trials = 60;
-        for t in 0..trials {
-            let seg = |pivot: [f64; 3], seed: u64| {
-                Simulation {
-                    poses: 150,
-                    cone_deg: 20.0,
-                    noise: 0.3,
-                    pivot,
-                    seed,
-                    ..Simulation::default()
-                }
-                .generate::<Tracker>()
-                .poses
-            };
-            let mut poses = seg(a, 1000 + 2 * t);
-            poses.extend(seg(b, 1001 + 2 * t));
-            let options = Options {
-                multi_pivot: true,
-                ..Options::default()
-            };
-            let out = calibrate_with_data(&Poses::new("mp", &poses), &options, &Layout::default());
-            out.result.unwrap();
-            let data = out.data.unwrap().unwrap();
-            assert_eq!(data.divots.len(), 2);
-            let d = data.divot_distances[0];
-            z2 += ((d.distance - 50.0) / d.sd).powi(2);
-        }
-        let rms = (z2 / trials as f64).sqrt();
-        assert!((0.75..1.3).contains(&rms), "z rms {rms}");
     }
 }

@@ -263,9 +263,9 @@ fn calibrated_fit<W: Frame>(cal: &Calibration<W>, found: &Found) -> Fit {
     rejected.sort_unstable();
     let mut trimmed = found.trimmed.clone();
     trimmed.sort_unstable();
-    let (centres, segments) = match &found.multi_pivot {
-        Some(mp) => (mp.pivots.clone(), mp.segments.clone()),
-        None => (vec![cal.pivot.coords], Vec::new()),
+    let centres = match &found.multi_pivot {
+        Some(mp) => mp.pivots.clone(),
+        None => vec![cal.pivot.coords],
     };
     let model = match &found.noise {
         Some(noise) => Some(DistanceModel::from_noise(noise, &tip)),
@@ -279,11 +279,8 @@ fn calibrated_fit<W: Frame>(cal: &Calibration<W>, found: &Found) -> Fit {
         centres,
         rejected,
         trimmed,
-        segments,
         model,
         range: histogram_range(range, cal.figures.max_distance),
-        residual_variance: cal.residual_variance,
-        tip_covariance: cal.tip_covariance,
     }
 }
 
@@ -297,11 +294,8 @@ fn least_squares_fit<W: Frame>(solution: &Solution<W>, basis: Basis) -> Fit {
         centres: vec![solution.pivot.coords],
         rejected: Vec::new(),
         trimmed: Vec::new(),
-        segments: Vec::new(),
         model: None,
         range: histogram_range(HISTOGRAM_RMS * rms, rms),
-        residual_variance: f64::NAN,
-        tip_covariance: Matrix3::zeros(),
     }
 }
 

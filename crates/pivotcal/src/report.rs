@@ -119,8 +119,8 @@ pub fn render(ctx: &Context, shown: &Shown, data: &ReportData) -> Draw<String> {
         }
         if let Some(mp) = &r.multi_pivot {
             figures.push(segments_figure(mp, data)?);
-            if data.divots.len() >= 2 {
-                figures.push(layout_figure(data, u)?);
+            if mp.pivots.len() >= 2 {
+                figures.push(layout_figure(mp, u)?);
             }
         }
     }
@@ -233,16 +233,17 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
                             mp.pivot_poses.get(k).copied().unwrap_or(0)
                         );
                     }
-                    for d in &data.divot_distances {
+                    for d in &mp.pivot_distances {
                         let _ = write!(
                             s,
-                            "distance pivot {} to pivot {}: <span class=\"num\">{:.4} &plusmn; {:.4}</span>{} (95%)<br>",
-                            d.from,
-                            d.to,
-                            d.distance,
-                            1.96 * d.sd,
-                            esc(&unit)
+                            "distance pivot {} to pivot {}: <span class=\"num\">{:.4}</span>",
+                            d.from, d.to, d.distance
                         );
+                        if let Some(sd) = d.distance_sd {
+                            let _ =
+                                write!(s, " &plusmn; <span class=\"num\">{:.4}</span>", 1.96 * sd);
+                        }
+                        let _ = write!(s, "{} (95%)<br>", esc(&unit));
                     }
                     row(h, &format!("Pivots ({:?} frame)", r.frame), &s);
                 }
@@ -1330,8 +1331,8 @@ fn segments_figure(mp: &pivotcal_engine::MultiPivotReport, data: &ReportData) ->
     })
 }
 
-fn layout_figure(data: &ReportData, u: &str) -> Draw<Figure> {
-    let pts: Vec<Vector3<f64>> = data.divots.iter().map(|d| Vector3::from(d.pivot)).collect();
+fn layout_figure(mp: &pivotcal_engine::MultiPivotReport, u: &str) -> Draw<Figure> {
+    let pts: Vec<Vector3<f64>> = mp.pivots.clone();
     let centre = pts.iter().sum::<Vector3<f64>>() / pts.len() as f64;
     // The divots' best-fit plane: the two largest principal axes of their spread.
     let mut cov = Matrix3::zeros();
@@ -1354,7 +1355,7 @@ fn layout_figure(data: &ReportData, u: &str) -> Draw<Figure> {
         .fold(0.0, f64::max)
         .max(1e-9)
         * 1.35;
-    let many = data.divots.len() > 4;
+    let many = mp.pivots.len() > 4;
     let svg = svg((WIDTH, 480), |root| {
         let mut chart = ChartBuilder::on(&root)
             .margin(12)
@@ -1376,7 +1377,7 @@ fn layout_figure(data: &ReportData, u: &str) -> Draw<Figure> {
             .bold_line_style(LIGHT)
             .draw()
             .map_err(fail)?;
-        for d in &data.divot_distances {
+        for d in &mp.pivot_distances {
             if many && d.to != d.from + 1 {
                 continue;
             }
@@ -1390,21 +1391,35 @@ fn layout_figure(data: &ReportData, u: &str) -> Draw<Figure> {
             let mid = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0 + extent * 0.04);
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{:.3} ± {:.3} {u}", d.distance, 1.96 * d.sd),
+                    match d.distance_sd {
+                        Some(sd) => format!("{:.3} ± {:.3} {u}", d.distance, 1.96 * sd),
+                        None => format!("{:.3} {u}", d.distance),
+                    },
                     mid,
                     text_style(14).pos(Pos::new(HPos::Center, VPos::Bottom)),
                 )))
                 .map_err(fail)?;
         }
-        for (k, (p, d)) in xy.iter().zip(&data.divots).enumerate() {
+        for (k, p) in xy.iter().enumerate() {
             let colour = DIVOT_COLOURS[k % DIVOT_COLOURS.len()];
             chart
                 .draw_series(std::iter::once(Circle::new(*p, 7, colour.filled())))
                 .map_err(fail)?;
-            let r95 = 2.7955 * (d.covariance.trace() / 3.0).max(0.0).sqrt();
+            let poses = mp.pivot_poses.get(k).copied().unwrap_or(0);
+            // The largest semi-axis of the pivot's 95% ellipsoid (chi-square, 3 dof).
+            let label = match mp.pivot_covariances.get(k) {
+                Some(c) if c.iter().all(|x| x.is_finite()) => {
+                    let largest = c.symmetric_eigen().eigenvalues.max().max(0.0);
+                    format!(
+                        "pivot {k} ({poses} poses, ±{:.3} {u})",
+                        2.7955 * largest.sqrt()
+                    )
+                }
+                _ => format!("pivot {k} ({poses} poses)"),
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("pivot {k} ({} poses, ±{:.3} {u})", d.poses, r95),
+                    label,
                     (p.0, p.1 - extent * 0.06),
                     text_style(13).pos(Pos::new(HPos::Center, VPos::Top)),
                 )))
@@ -1416,7 +1431,7 @@ fn layout_figure(data: &ReportData, u: &str) -> Draw<Figure> {
         id: "fig-divots",
         title: "Divot layout".to_string(),
         svg,
-        caption: "The measured divots in their best-fit plane, with the distances between them and their 95% intervals (under each pivot: the poses used and its 95% radius): compare them with the phantom's drawing.".to_string(),
+        caption: "The measured divots in their best-fit plane, with the distances between them and their 95% intervals (under each pivot: the poses used and the largest semi-axis of its 95% ellipsoid): compare them with the phantom's drawing.".to_string(),
     })
 }
 

@@ -359,9 +359,13 @@ fn multi_pivot_recording_with_a_moving_reference() {
     // The divots' distance as the JSON gives it, with its uncertainty, near the truth.
     let d = j["pivot_distances"][0]["distance"].as_f64().unwrap();
     assert!((d - 50.0).abs() < 0.2, "{d}");
+    let sd = j["pivot_distances"][0]["distance_sd"].as_f64().unwrap();
     assert!(
-        r.dom.contains(&format!("{d:.4} ±")),
-        "distance {d:.4} not shown"
+        r.dom.contains(&format!(
+            "{d:.4}</span> ± <span class=\"num\">{:.4}</span>",
+            1.96 * sd
+        )),
+        "distance {d:.4} with its 95% interval not shown"
     );
     assert!(r.dom.contains("Pivots (Reference frame)"));
     assert!(r.dom.contains(">ref<"), "reference not named");
