@@ -50,6 +50,7 @@ mod skip;
 mod solution;
 pub mod sphere;
 pub mod spin;
+pub mod tilt;
 mod warning;
 mod weighted;
 

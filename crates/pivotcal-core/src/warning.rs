@@ -134,6 +134,15 @@ pub enum Warning {
         /// Poses of motion between or around them, not used.
         unused: usize,
     },
+    /// The tool's axis hardly tilted: the motion was mostly spin about it, which leaves
+    /// the tip's position along the axis poorly determined.
+    LittleTilt {
+        /// The largest tilt of the axis (tool origin to tip) from its mean direction
+        /// (degrees).
+        tilt_max_deg: f64,
+        /// The spin about it (degrees).
+        spin_deg: f64,
+    },
     /// A live session ended before the tip's uncertainty reached the target asked for.
     Unconverged {
         /// The tip's 95% radius reached (largest semi-axis, input units).
@@ -172,7 +181,7 @@ impl fmt::Display for Warning {
         match self {
             Warning::SmallSpread { spread_deg } => write!(
                 f,
-                "small orientation spread: the poses differ by only {spread_deg:.1} deg RMS; rotate the tool 20-40 deg about its tip for a well-determined tip"
+                "small orientation spread: the poses differ by only {spread_deg:.1} deg RMS; tilt the tool in a cone of 20-40 deg about its tip for a well-determined tip"
             ),
             Warning::WeakDirection {
                 axis,
@@ -225,6 +234,13 @@ impl fmt::Display for Warning {
             } => write!(
                 f,
                 "{divots} divot(s) in {segments} segment(s); {unused} pose(s) of motion between or around them not used"
+            ),
+            Warning::LittleTilt {
+                tilt_max_deg,
+                spin_deg,
+            } => write!(
+                f,
+                "little tilt: the tool's axis (tool origin to tip) tilted at most {tilt_max_deg:.1} deg from its mean direction (spin about it {spin_deg:.1} deg); spin alone does not fix the tip along that axis. Tilt the tool in a cone of 20-40 deg about its tip"
             ),
             Warning::Unconverged { radius, target } => write!(
                 f,

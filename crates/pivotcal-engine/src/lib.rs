@@ -28,6 +28,7 @@
 //! own advice from the variant.
 #![deny(missing_docs)]
 
+mod checks;
 mod error;
 mod options;
 mod pipeline;

@@ -142,6 +142,10 @@ pub struct Options {
     pub noise: Option<NoiseModel>,
     /// Limits to check.
     pub limits: Limits,
+    /// The rotation of the tip frame in the report's TipToTool transform
+    /// ([`crate::Report::tip_transform`]), which every saved form of the calibration
+    /// holds: the identity, or Z along the shaft.
+    pub tip_axes: pivotcal_io::export::TipAxes,
 }
 
 impl Options {

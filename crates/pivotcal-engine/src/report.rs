@@ -182,9 +182,20 @@ pub struct Report {
     /// Degrees of freedom of the residual variance.
     #[serde(skip)]
     pub dof: usize,
-    /// RMS angle of the poses used from their mean orientation (degrees).
+    /// The overall spread of the orientations used, tilt and spin together: roughly the
+    /// RMS rotation angle from their mean orientation (degrees).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub orientation_spread_deg: Option<f64>,
+    /// Tilt of the tool's axis (origin to tip) from its mean direction,
+    /// `acos(mean cos)` (degrees; see `pivotcal_core::tilt`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tilt_deg: Option<f64>,
+    /// The largest tilt of any pose used (degrees): the cone's half-angle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tilt_max_deg: Option<f64>,
+    /// Spin about the tool's axis, `acos(|mean (cos, sin)|)` (degrees).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spin_deg: Option<f64>,
     /// Tool-frame direction in which the tip is least certain.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub weakest_direction: Option<[f64; 3]>,
@@ -215,10 +226,14 @@ pub struct Report {
     /// The shaft, from a spin recording.
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub shaft: Option<ShaftReport>,
-    /// Tip-frame coordinates to tool coordinates (4x4, row-major): origin at the tip,
-    /// Z along the shaft (or the tip offset).
+    /// TipToTool: tip-frame coordinates to tool coordinates (4x4, row-major), the
+    /// transform every saved form of the calibration holds: origin at the tip, axes as
+    /// [`Report::tip_axes`] says (`None` for axes along the shaft when the tip is at the
+    /// tool origin).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tip_transform: Option<[[f64; 4]; 4]>,
+    /// The rotation convention of `tip_transform`: the identity, or Z along the shaft.
+    pub tip_axes: pivotcal_io::export::TipAxes,
     /// How the reference's poses were paired with the tool's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference_pairing: Option<ReferencePairing>,

@@ -1,6 +1,7 @@
 //! The calibration: pass 1 over the source, the chosen estimator, pass 2 for the
 //! figures, and the result. The only place where the options decide what runs.
 
+use crate::checks;
 use crate::options::{Duplicates, Method, Options, Robust};
 use crate::pipeline::{self, Scan, Select};
 use crate::report::{
@@ -18,6 +19,7 @@ use pivotcal_core::{
     Accumulator, Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference,
     ResidualStats, Solution, Tool, Tracker, Warning,
 };
+use pivotcal_io::export::TipAxes;
 
 /// Calibrates the tip from `source` as `options` say.
 ///
@@ -100,7 +102,24 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
         Some(input) => Some(shaft::<W>(input, options, &cal.tip.coords)?),
         None => None,
     };
-    Ok(report(source, &scan, cal, found, shaft, options))
+    let mut not_in_solve: Vec<usize> = found
+        .rejected
+        .iter()
+        .chain(&found.trimmed)
+        .copied()
+        .collect();
+    not_in_solve.sort_unstable();
+    let orientation = checks::orientation(source, &scan, &cal, &not_in_solve)?;
+    let mut cal = cal;
+    cal.warnings
+        .extend(checks::tilt_warning(&cal, orientation.as_ref()));
+    let mut report = report(source, &scan, cal, found, shaft, options);
+    if let Some(f) = orientation {
+        report.tilt_deg = Some(f.tilt_deg);
+        report.tilt_max_deg = Some(f.tilt_max_deg);
+        report.spin_deg = f.spin_deg.is_finite().then_some(f.spin_deg);
+    }
+    Ok(report)
 }
 
 /// An estimator's failure: reading the source again, or the estimate itself.
@@ -414,15 +433,20 @@ fn report<W: Select>(
     outliers.sort_unstable();
     outliers.dedup();
     let tip = cal.tip.coords;
-    let tip_transform = spin::tip_transform(&tip, shaft.as_ref().map(|s| &s.direction)).map(|t| {
-        let r = t.rotation();
-        let o = t.translation();
-        let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
-        for (i, row) in m.iter_mut().take(3).enumerate() {
-            *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
+    let tip_transform = match options.tip_axes {
+        TipAxes::Identity => Some(pivotcal_io::export::tip_to_tool([tip.x, tip.y, tip.z])),
+        TipAxes::Shaft => {
+            spin::tip_transform(&tip, shaft.as_ref().map(|s| &s.direction)).map(|t| {
+                let r = t.rotation();
+                let o = t.translation();
+                let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
+                for (i, row) in m.iter_mut().take(3).enumerate() {
+                    *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
+                }
+                m
+            })
         }
-        m
-    });
+    };
     let frame = if W::NAME == Reference::NAME {
         FrameName::Reference
     } else {
@@ -468,6 +492,9 @@ fn report<W: Select>(
         residual_variance: finite(cal.residual_variance),
         dof: cal.dof,
         orientation_spread_deg: Some(cal.motion.spread_deg),
+        tilt_deg: None,
+        tilt_max_deg: None,
+        spin_deg: None,
         weakest_direction: Some([weak.x, weak.y, weak.z]),
         weakest_sd: finite(weak_sd),
         skipped: scan.skipped.clone(),
@@ -480,6 +507,7 @@ fn report<W: Select>(
         trimmed: found.trim,
         shaft,
         tip_transform,
+        tip_axes: options.tip_axes,
         reference_pairing: if frame == FrameName::Reference {
             source.pairing()
         } else {

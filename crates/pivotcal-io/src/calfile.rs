@@ -114,3 +114,171 @@ impl CalibrationFile {
         serde_json::to_string_pretty(self).expect("calibration serialises")
     }
 }
+
+/// A calibration read back from any file a calibration is saved as: the JSON object,
+/// a PLUS device-set `.xml`, a 4x4 `.txt` matrix or an ITK / 3D Slicer `.tfm`
+/// ([`crate::export`]). The tip is in every one; the rest only where the file holds it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StoredCalibration {
+    /// The tip in the tool frame.
+    pub tip: [f64; 3],
+    /// Which kind of file it was read from.
+    pub format: crate::export::OutFormat,
+    /// The length unit, where the file states it.
+    pub units: Option<String>,
+    /// The frame of the pivot (`Tracker`, `Reference`), where the file states it.
+    pub frame: Option<String>,
+    /// The pivot, where the file holds it (JSON).
+    pub pivot: Option<[f64; 3]>,
+    /// The tip's covariance, where the file holds a finite one (JSON).
+    pub tip_covariance: Option<[[f64; 3]; 3]>,
+    /// The pivot's covariance, where the file holds a finite one (JSON).
+    pub pivot_covariance: Option<[[f64; 3]; 3]>,
+    /// `rms_distance` of the calibration, where the file holds it (JSON).
+    pub rms_distance: Option<f64>,
+    /// `mean_distance` of the calibration, where the file holds it (JSON, PLUS `Error`,
+    /// the `.tfm` note).
+    pub mean_distance: Option<f64>,
+    /// Poses the calibration used, where the file says (JSON).
+    pub poses_used: Option<usize>,
+    /// The whole JSON object, for a JSON file.
+    pub json: Option<CalibrationFile>,
+}
+
+/// Why a calibration file cannot be read back.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CalFileError {
+    /// The file cannot be read.
+    #[error("{file}: cannot read the calibration: {error}")]
+    Read {
+        /// The file.
+        file: String,
+        /// What the system said.
+        error: std::io::Error,
+    },
+    /// Not a kind of file a calibration is saved as.
+    #[error(
+        "{file}: not a calibration file pivotcal reads (it goes by the extension): it reads {}",
+        KINDS
+    )]
+    UnknownKind {
+        /// The file.
+        file: String,
+    },
+    /// The file is of a known kind but does not hold a calibration.
+    #[error("{file}: not a readable {kind}: {problem}")]
+    Malformed {
+        /// The file.
+        file: String,
+        /// What kind of file it was read as.
+        kind: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// The kinds of calibration file read back, for messages.
+const KINDS: &str = ".json (pivotcal's calibration object), .xml (PLUS device set, StylusTipToStylus), .txt (4x4 TipToTool matrix) and .tfm (ITK / 3D Slicer transform)";
+
+/// The kind of calibration file a path names, by its extension.
+fn kind_of(path: &str) -> Option<crate::export::OutFormat> {
+    crate::export::OutFormat::from_extension(std::path::Path::new(path))
+}
+
+/// Reads a calibration back from `path`, of the kind its extension names (`.json`,
+/// `.xml`, `.txt`, `.tfm`); anything else is refused, naming what is read.
+pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
+    use crate::export::{self, OutFormat};
+    let format = kind_of(path).ok_or_else(|| CalFileError::UnknownKind {
+        file: path.to_string(),
+    })?;
+    let text = std::fs::read_to_string(path).map_err(|error| CalFileError::Read {
+        file: path.to_string(),
+        error,
+    })?;
+    let malformed = |kind: &'static str| {
+        move |problem: String| CalFileError::Malformed {
+            file: path.to_string(),
+            kind,
+            problem,
+        }
+    };
+    let finite3 = |m: &[[Option<f64>; 3]; 3]| -> Option<[[f64; 3]; 3]> {
+        let mut out = [[0.0; 3]; 3];
+        for (r, row) in m.iter().enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                out[r][c] = v.filter(|x| x.is_finite())?;
+            }
+        }
+        Some(out)
+    };
+    let stored = match format {
+        OutFormat::Json => {
+            let bad = malformed("pivotcal calibration (JSON)");
+            let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                bad(format!(
+                    "not JSON (line {}, column {}: {e})",
+                    e.line(),
+                    e.column()
+                ))
+            })?;
+            if !value.is_object() {
+                return Err(bad(format!(
+                    "a JSON {}, not the calibration object",
+                    match value {
+                        serde_json::Value::Array(_) => "array",
+                        serde_json::Value::Number(_) => "number",
+                        serde_json::Value::String(_) => "string",
+                        _ => "value",
+                    }
+                )));
+            }
+            let cal: CalibrationFile =
+                serde_json::from_value(value).map_err(|e| bad(e.to_string()))?;
+            StoredCalibration {
+                tip: cal.tip,
+                format,
+                units: cal.units.clone(),
+                frame: Some(cal.frame.clone()),
+                pivot: Some(cal.pivot),
+                tip_covariance: finite3(&cal.tip_covariance),
+                pivot_covariance: finite3(&cal.pivot_covariance),
+                rms_distance: Some(cal.rms_distance),
+                mean_distance: Some(cal.mean_distance),
+                poses_used: Some(cal.poses_used),
+                json: Some(cal),
+            }
+        }
+        _ => {
+            type Reader = fn(&str) -> Result<export::ReadBack, String>;
+            let (read, kind): (Reader, &'static str) = match format {
+                OutFormat::PlusXml => (export::read_plus_xml, "PLUS device set (XML)"),
+                OutFormat::ItkTfm => (export::read_itk_tfm, "ITK transform file"),
+                _ => (export::read_matrix_txt, "4x4 matrix text file"),
+            };
+            let back = read(&text).map_err(malformed(kind))?;
+            StoredCalibration {
+                tip: export::tip_of(&back.matrix),
+                format,
+                units: back.units,
+                frame: None,
+                pivot: None,
+                tip_covariance: None,
+                pivot_covariance: None,
+                rms_distance: None,
+                mean_distance: back.mean_distance,
+                poses_used: None,
+                json: None,
+            }
+        }
+    };
+    if stored.tip.iter().any(|v| !v.is_finite()) {
+        return Err(CalFileError::Malformed {
+            file: path.to_string(),
+            kind: "calibration",
+            problem: "the tip is not finite".into(),
+        });
+    }
+    Ok(stored)
+}

@@ -19,6 +19,32 @@ fn arr(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
+/// Decimals that give `x` about `significant` significant digits (0 to 12): a
+/// metre-scale recording prints as many digits as a millimetre-scale one.
+pub fn decimals(x: f64, significant: i32) -> usize {
+    if !(x.is_finite() && x != 0.0) {
+        return 4;
+    }
+    (significant - 1 - x.abs().log10().floor() as i32).clamp(0, 12) as usize
+}
+
+/// A small figure (an error, a spread, a semi-axis) with 4 significant digits, never
+/// rounded to zero.
+pub fn sig(x: f64) -> String {
+    format!("{x:.*}", decimals(x, 4))
+}
+
+/// Decimals for the coordinates of a table: 7 significant digits of the largest of
+/// `vectors` (the tip of a 200 mm tool prints 4 decimals, that of a 0.2 m one 7).
+fn coordinate_decimals(vectors: &[[f64; 3]]) -> usize {
+    let largest =
+        vectors.iter().flatten().fold(
+            0.0f64,
+            |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
+        );
+    decimals(largest, 7)
+}
+
 /// The short human-readable table.
 pub fn human(r: &Report) -> String {
     let u = r
@@ -52,12 +78,13 @@ pub fn human(r: &Report) -> String {
     if r.poses_trimmed > 0 {
         let _ = writeln!(s, "  not used       {} (motion cut away)", r.poses_trimmed);
     }
-    let _ = writeln!(s, "{:<17}{}{u}", "tip (Tool)", vec3(&arr(&r.tip), 4));
+    let d = coordinate_decimals(&[arr(&r.tip)]);
+    let _ = writeln!(s, "{:<17}{}{u}", "tip (Tool)", vec3(&arr(&r.tip), d));
     let _ = writeln!(
         s,
         "{:<17}{}{u}",
         format!("pivot ({:?})", r.frame),
-        vec3(&arr(&r.pivot), 4)
+        vec3(&arr(&r.pivot), d)
     );
     if let Some(e) = &r.tip_ellipsoid {
         let _ = writeln!(
@@ -68,8 +95,11 @@ pub fn human(r: &Report) -> String {
             let a = e.axes[k];
             let _ = writeln!(
                 s,
-                "  {:>10.4}  along [{:>7.4} {:>7.4} {:>7.4}]",
-                e.semi_axes[k], a[0], a[1], a[2]
+                "  {:>10}  along [{:>7.4} {:>7.4} {:>7.4}]",
+                sig(e.semi_axes[k]),
+                a[0],
+                a[1],
+                a[2]
             );
         }
     } else {
@@ -78,21 +108,27 @@ pub fn human(r: &Report) -> String {
             "tip 95% ellipsoid: not estimable (no residual degrees of freedom)"
         );
     }
-    let _ = writeln!(s, "rms_component    {:>12.4}{u}", r.rms_component);
-    let _ = writeln!(s, "rms_distance     {:>12.4}{u}", r.rms_distance);
-    let _ = writeln!(s, "mean_distance    {:>12.4}{u}", r.mean_distance);
-    let _ = writeln!(s, "max_distance     {:>12.4}{u}", r.max_distance);
-    if let Some(spread) = r.orientation_spread_deg {
+    let _ = writeln!(s, "rms_component    {:>12}{u}", sig(r.rms_component));
+    let _ = writeln!(s, "rms_distance     {:>12}{u}", sig(r.rms_distance));
+    let _ = writeln!(s, "mean_distance    {:>12}{u}", sig(r.mean_distance));
+    let _ = writeln!(s, "max_distance     {:>12}{u}", sig(r.max_distance));
+    if let (Some(tilt), Some(widest)) = (r.tilt_deg, r.tilt_max_deg) {
         let _ = writeln!(
             s,
-            "orientation spread {spread:.1} deg (root-mean-square angle from the mean orientation)"
+            "tilt             {tilt:>12.1} deg (tool axis, origin to tip, from its mean direction; widest {widest:.1} deg)"
         );
+    }
+    if let Some(spin) = r.spin_deg {
+        let _ = writeln!(s, "spin             {spin:>12.1} deg (about that axis)");
     }
     if let (Some(d), Some(sd)) = (r.weakest_direction, r.weakest_sd) {
         let _ = writeln!(
             s,
-            "weakest direction [{:.4} {:.4} {:.4}] (tool frame): tip sd {:.4}{u}",
-            d[0], d[1], d[2], sd
+            "weakest direction [{:.4} {:.4} {:.4}] (tool frame): tip sd {}{u}",
+            d[0],
+            d[1],
+            d[2],
+            sig(sd)
         );
     }
     if let Some(sh) = &r.shaft {
@@ -104,11 +140,11 @@ pub fn human(r: &Report) -> String {
         );
     }
     if let Some(mp) = &r.multi_pivot {
-        for d in &mp.pivot_distances {
+        for p in &mp.pivot_distances {
             let _ = writeln!(
                 s,
-                "distance pivot {} to pivot {} {:>10.4}{u}",
-                d.from, d.to, d.distance
+                "distance pivot {} to pivot {} {:>10.d$}{u}",
+                p.from, p.to, p.distance
             );
         }
     }
@@ -119,22 +155,24 @@ pub fn human(r: &Report) -> String {
 }
 
 /// The three report lines of `digitize --mean`: mean point in `frame`, sd per axis,
-/// RMS distance from the mean and the standard error of the mean.
+/// RMS distance from the mean and the standard error of the mean, with as many digits
+/// at any scale.
 pub fn mean_report(m: &MeanPoint, frame: &str, units: Option<&str>) -> String {
     let u = units.map(|u| format!(" {u}")).unwrap_or_default();
     let (c, sd) = (m.mean(), m.sd());
+    let d = coordinate_decimals(&[arr(&c)]).max(decimals(m.standard_error(), 2));
     format!(
-        "mean point ({frame}) {:.4} {:.4} {:.4}{u}\n\
-         sd per axis       {:.4} {:.4} {:.4}{u}\n\
-         rms distance from mean {:.4}{u}; standard error of the mean {:.4}{u}; {} poses\n",
+        "mean point ({frame}) {:.d$} {:.d$} {:.d$}{u}\n\
+         sd per axis       {} {} {}{u}\n\
+         rms distance from mean {}{u}; standard error of the mean {}{u}; {} poses\n",
         c.x,
         c.y,
         c.z,
-        sd.x,
-        sd.y,
-        sd.z,
-        m.rms_from_mean(),
-        m.standard_error(),
+        sig(sd.x),
+        sig(sd.y),
+        sig(sd.z),
+        sig(m.rms_from_mean()),
+        sig(m.standard_error()),
         m.len()
     )
 }
@@ -171,16 +209,42 @@ pub fn emit(
     Ok(std::process::ExitCode::SUCCESS)
 }
 
-/// Saves a calibration to `path` in `format`, else the one its extension names
-/// (`.json`, `.xml` PLUS device set, `.tfm` ITK / 3D Slicer, `.txt` 4x4 matrix), else
-/// JSON (what `pivotcal digitize --calibration` reads back).
+/// The format `--out FILE` is saved in: `format` when given, else the one the
+/// extension names (`.json`, `.xml` PLUS device set, `.tfm` ITK / 3D Slicer, `.txt` 4x4
+/// matrix). Any other extension is refused (exit 2), before anything is computed or
+/// written.
+pub fn out_format(path: &str, format: Option<OutFormat>) -> CliResult<OutFormat> {
+    if let Some(f) = format {
+        return Ok(f);
+    }
+    OutFormat::from_extension(std::path::Path::new(path)).ok_or_else(|| {
+        CliError::input(format!(
+            "--out {path}: cannot tell the format from the extension; use .json, .xml (PLUS), .tfm (ITK / 3D Slicer) or .txt (4x4 matrix), or name it with --out-format {}",
+            OutFormat::ALL
+                .iter()
+                .map(|f| f.name())
+                .collect::<Vec<_>>()
+                .join("|")
+        ))
+    })
+}
+
+/// Saves a calibration to `path` in the format of [`out_format`]: the JSON object, or
+/// the report's TipToTool transform (`tip_transform`) for the other formats.
 pub fn save(path: &str, format: Option<OutFormat>, report: &Report) -> CliResult<()> {
-    let format = format
-        .or_else(|| OutFormat::from_extension(std::path::Path::new(path)))
-        .unwrap_or(OutFormat::Json);
+    let format = out_format(path, format)?;
     let tip = [report.tip.x, report.tip.y, report.tip.z];
-    let text = export::render(format, tip, report.mean_distance, &plus_date_now())
-        .unwrap_or_else(|| report.to_json() + "\n");
+    let m = report
+        .tip_transform
+        .unwrap_or_else(|| export::tip_to_tool(tip));
+    let text = export::render(
+        format,
+        &m,
+        report.mean_distance,
+        &plus_date_now(),
+        report.units.as_deref(),
+    )
+    .unwrap_or_else(|| report.to_json() + "\n");
     std::fs::write(path, text).map_err(|e| write_error(path, e))
 }
 

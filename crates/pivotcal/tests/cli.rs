@@ -124,7 +124,8 @@ fn human_output_names_every_figure() {
         "mean_distance",
         "max_distance",
         "95% ellipsoid",
-        "orientation spread",
+        "tilt ",
+        "spin ",
         "weakest direction",
         "100 used of 100 read",
     ] {

@@ -184,7 +184,15 @@ fn spin_recording_gives_the_shaft_within_its_reported_error() {
             "4",
         ],
     );
-    let j = run_json(&["calibrate", &pivot, "--spin", &spin, "--json"]);
+    let j = run_json(&[
+        "calibrate",
+        &pivot,
+        "--spin",
+        &spin,
+        "--tip-axes",
+        "shaft",
+        "--json",
+    ]);
     let t: Vec<f64> = (0..3).map(|k| truth["tip"][k].as_f64().unwrap()).collect();
     let len = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
     let shaft: Vec<f64> = (0..3).map(|k| j["shaft"][k].as_f64().unwrap()).collect();
@@ -198,7 +206,7 @@ fn spin_recording_gives_the_shaft_within_its_reported_error() {
         angle <= 2.63 * sd,
         "shaft off by {angle} deg, reported sd {sd}"
     );
-    // The tip frame: origin at the tip, Z along the shaft, a rotation.
+    // The tip frame with --tip-axes shaft: origin at the tip, Z along the shaft.
     let m = &j["tip_transform"];
     for k in 0..3 {
         assert!((m[k][3].as_f64().unwrap() - j["tip"][k].as_f64().unwrap()).abs() < 1e-9);

@@ -219,7 +219,15 @@ fn spin_run(dir: &Path) -> Value {
             "4",
         ],
     );
-    json_of(&["calibrate", s(&pivot), "--spin", s(&spin), "--json"])
+    json_of(&[
+        "calibrate",
+        s(&pivot),
+        "--spin",
+        s(&spin),
+        "--tip-axes",
+        "shaft",
+        "--json",
+    ])
 }
 
 fn trim_run(dir: &Path) -> Value {
@@ -318,9 +326,11 @@ fn schema_is_draft_2020_12_strict_and_documented() {
     for key in ["version", "poses_rejected", "poses_trimmed", "noise_model"] {
         assert!(props.contains_key(key), "{key} not declared");
     }
-    for key in ["tilt_deg", "spin_deg"] {
-        assert!(!props.contains_key(key), "{key} must not be declared");
-    }
+    // The damaged copy below adds this key: it must stay undeclared.
+    assert!(
+        !props.contains_key("tip_length"),
+        "tip_length must not be declared"
+    );
 }
 
 #[test]
@@ -569,7 +579,7 @@ fn damaged_copies_of_a_real_output_do_not_validate() {
     assert_invalid(
         "an unknown key",
         &with(&|m| {
-            m.insert("tilt_deg".into(), json!(12.0));
+            m.insert("tip_length".into(), json!(12.0));
         }),
     );
     // Wrong types.

@@ -10,14 +10,14 @@ use pivotcal_core::NoiseModel;
 use pivotcal_engine::{
     Duplicates, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Report, Robust,
 };
-use pivotcal_io::export::OutFormat;
+use pivotcal_io::export::{OutFormat, TipAxes};
 use std::io::Write;
 use std::process::ExitCode;
 
 /// Arguments of `pivotcal calibrate`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker:\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --reference ReferenceToTracker\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nLive, the display shows the poses collected, the orientation coverage, the current tip with its 95% radius and the error figures; the run stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, and the answer is the same calibration as on a file of the poses received (the --record file).\n\nThe JSON keys, frames, figure names and exit codes are described in docs/conventions.md and docs/calibration.schema.json.\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
+    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker:\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --reference ReferenceToTracker\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nLive, the display shows the poses collected, the orientation coverage, the current tip with its 95% radius and the error figures; the run stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, and the answer is the same calibration as on a file of the poses received (the --record file).\n\n--out FILE: .json, .xml (PLUS), .tfm (ITK / 3D Slicer) or .txt (4x4), each holding TipToTool (StylusTipToStylus: tip-frame coordinates to tool coordinates, translation = the tip; --tip-axes picks its rotation).\n\nThe JSON keys, frames, figure names and exit codes are described in docs/conventions.md and docs/calibration.schema.json.\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
 )]
 pub struct Args {
     /// The recording (`-` for stdin; a directory of 4x4 matrix files also works).
@@ -28,14 +28,20 @@ pub struct Args {
     /// Print one JSON object (docs/conventions.md) instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Also save the result: by extension `.json` (what `pivotcal digitize
-    /// --calibration` reads), `.xml` (PLUS device-set StylusTipToStylus), `.tfm` (ITK /
-    /// 3D Slicer linear transform), `.txt` (4x4 tool-to-tip matrix, scikit-surgery/NifTK).
+    /// Also save the result: by extension `.json` (the JSON object), `.xml` (PLUS
+    /// device-set StylusTipToStylus), `.tfm` (ITK / 3D Slicer linear transform), `.txt`
+    /// (the 4x4 TipToTool matrix, scikit-surgery/NifTK); `pivotcal digitize
+    /// --calibration` reads all four. Another extension needs --out-format.
     #[arg(long, value_name = "FILE")]
     pub out: Option<String>,
     /// Format of --out regardless of its extension: json, plus-xml, tfm, txt.
     #[arg(long, value_name = "FORMAT", requires = "out", value_parser = parse_out_format)]
     pub out_format: Option<OutFormat>,
+    /// The rotation of the tip frame in TipToTool (the transform of `tip_transform` and
+    /// of every --out file): identity (the tool's axes), or shaft (Z along the shaft:
+    /// the --spin shaft, else the direction from the tool origin to the tip).
+    #[arg(long, value_name = "AXES", default_value = "identity", value_parser = parse_tip_axes)]
+    pub tip_axes: TipAxes,
     /// Write one CSV row per pose: index, used, distance, residual x/y/z.
     #[arg(long, value_name = "FILE")]
     pub residuals: Option<String>,
@@ -126,6 +132,10 @@ fn parse_out_format(s: &str) -> Result<OutFormat, String> {
     s.parse()
 }
 
+fn parse_tip_axes(s: &str) -> Result<TipAxes, String> {
+    s.parse()
+}
+
 impl Args {
     /// The engine's options.
     pub fn options(&self) -> CliResult<Options> {
@@ -155,6 +165,7 @@ impl Args {
             limits: Limits {
                 max_rms_distance: self.max_rms_distance,
             },
+            tip_axes: self.tip_axes,
         })
     }
 }
@@ -184,6 +195,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 "{name} applies to a live source (--live SOURCE), not to a file"
             )));
         }
+    }
+    if let Some(out) = &args.out {
+        crate::output::out_format(out, args.out_format)?;
     }
     let mut options = args.options()?;
     if let Some(source) = args.live.live.clone() {

@@ -6,7 +6,7 @@ use crate::input::InputArgs;
 use crate::output::mean_report;
 use nalgebra::Vector3;
 use pivotcal_engine::{frame_name, FileSource, MeanPoint};
-use pivotcal_io::calfile::CalibrationFile;
+use pivotcal_io::calfile::{read_calibration, CalFileError, StoredCalibration};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -16,7 +16,8 @@ use std::process::ExitCode;
     after_help = "Examples:\n  pivotcal digitize --calibration cal.json points.csv > tips.csv\n  pivotcal digitize --calibration cal.json --mean hold.csv\n  pivotcal digitize --calibration cal.json --reference Reference phantom.mha\n\nLive from a tracker:\n  pivotcal digitize --live igtl://localhost:18944/StylusToTracker --calibration cal.json\n  pivotcal digitize --live vrpn://Tracker0@localhost --calibration cal.json --mean --seconds 2"
 )]
 pub struct Args {
-    /// The calibration written by `pivotcal calibrate --out`.
+    /// The calibration written by `pivotcal calibrate --out`: .json, .xml (PLUS), .txt
+    /// (4x4 TipToTool) or .tfm (ITK / 3D Slicer).
     #[arg(long, value_name = "FILE")]
     pub calibration: String,
     /// The recording of poses (`-` for stdin).
@@ -53,16 +54,49 @@ pub struct LiveDigitize {
     pub conn: LiveArgs,
 }
 
-/// Reads a calibration file, naming it in every error.
-pub fn load_calibration(path: &str) -> CliResult<CalibrationFile> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CliError::input(format!("{path}: cannot read calibration: {e}")))?;
-    let cal =
-        CalibrationFile::from_json(&text).map_err(|e| CliError::input(format!("{path}: {e}")))?;
-    if cal.tip.iter().any(|v| !v.is_finite()) {
-        return Err(CliError::input(format!("{path}: the tip is not finite")));
+/// Reads a calibration back from any file `pivotcal calibrate --out` writes (`.json`,
+/// `.xml`, `.txt`, `.tfm`), naming it in every error.
+pub fn load_calibration(path: &str) -> CliResult<StoredCalibration> {
+    read_calibration(path).map_err(|e| match e {
+        CalFileError::UnknownKind { .. } => {
+            CliError::input(format!("{e}, as `pivotcal calibrate --out` writes them"))
+        }
+        other => CliError::input(other.to_string()),
+    })
+}
+
+/// How many times the calibration's residual a `--mean` hold may spread before a
+/// warning says the calibration is probably not this tool's.
+const HOLD_SPREAD_RATIO: f64 = 5.0;
+
+/// A warning when the calibration and the poses state different length units.
+pub fn units_warning(cal: &StoredCalibration, poses: Option<&str>) -> Option<String> {
+    match (cal.units.as_deref(), poses) {
+        (Some(c), Some(p)) if !c.eq_ignore_ascii_case(p) => Some(format!(
+            "the calibration is in {c} but the poses are in {p}: the tip positions mix the two units (calibrate from poses in {p}, or convert one of them)"
+        )),
+        _ => None,
     }
-    Ok(cal)
+}
+
+/// A warning when a `--mean` hold spreads many times the calibration's own residual:
+/// held on one point with the right calibration, the positions scatter by about the
+/// tracker's noise, which is what the calibration's residual measured.
+pub fn hold_warning(cal: &StoredCalibration, mean: &MeanPoint) -> Option<String> {
+    let (name, residual) = match (cal.rms_distance, cal.mean_distance) {
+        (Some(r), _) => ("rms_distance", r),
+        (None, Some(m)) => ("mean_distance", m),
+        _ => return None,
+    };
+    let spread = mean.rms_from_mean();
+    let ratio = spread / residual;
+    (mean.len() >= 3 && residual > 0.0 && ratio > HOLD_SPREAD_RATIO).then(|| {
+        format!(
+            "the held tip positions spread {} (rms distance from their mean), {ratio:.0} times the calibration's {name} ({}): if the tip stayed on one point, this calibration is not this tool's (another tool, sensor or tip), or the tip slipped",
+            crate::output::sig(spread),
+            crate::output::sig(residual)
+        )
+    })
 }
 
 /// Runs the subcommand: in the tracker frame, or with `--reference` in that tool's frame
@@ -82,6 +116,10 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     let input = args.input.as_deref().unwrap_or("-");
     let in_reference = args.read.reference.is_some();
     let source = FileSource::open(input, &args.read.read_options())?;
+    let units = source.recording().info().units.clone();
+    if let Some(w) = units_warning(&cal, units.as_deref()) {
+        eprintln!("pivotcal: warning: {w}");
+    }
     let frame = frame_name(in_reference);
     eprintln!("pivotcal: tip positions in the {frame} frame");
     let has_time = source.recording().info().has_time;
@@ -127,8 +165,13 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 "{input}: no valid pose to average"
             )));
         }
-        w.write_all(mean_report(&mean, frame, cal.units.as_deref()).as_bytes())
-            .map_err(werr)?;
+        w.write_all(
+            mean_report(&mean, frame, units.as_deref().or(cal.units.as_deref())).as_bytes(),
+        )
+        .map_err(werr)?;
+        if let Some(warning) = hold_warning(&cal, &mean) {
+            eprintln!("pivotcal: warning: {warning}");
+        }
     }
     w.flush().map_err(werr)?;
     Ok(ExitCode::SUCCESS)

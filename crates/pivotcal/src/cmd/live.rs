@@ -524,7 +524,7 @@ fn calibrate_in<W: Frame>(
 pub fn digitize(
     args: &crate::cmd::digitize::Args,
     source: &str,
-    cal: &pivotcal_io::calfile::CalibrationFile,
+    cal: &pivotcal_io::calfile::StoredCalibration,
 ) -> CliResult<ExitCode> {
     refuse_file_options(&args.read)?;
     let tip = pivotcal_core::Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
@@ -536,10 +536,9 @@ pub fn digitize(
         args.read.reference.as_deref(),
     )?;
     let want = pivotcal_engine::frame_name(session.has_reference());
-    if cal.frame != want {
+    if let Some(frame) = cal.frame.as_deref().filter(|f| *f != want) {
         session.say(&format!(
-            "warning: the calibration's pivot is in the {} frame, the points are measured in the {want} frame",
-            cal.frame
+            "warning: the calibration's pivot is in the {frame} frame, the points are measured in the {want} frame"
         ));
     }
     let mut out = std::io::stdout().lock();
@@ -585,6 +584,9 @@ pub fn digitize(
     if args.mean {
         out.write_all(crate::output::mean_report(&mean, want, cal.units.as_deref()).as_bytes())
             .map_err(werr)?;
+        if let Some(warning) = crate::cmd::digitize::hold_warning(cal, &mean) {
+            eprintln!("pivotcal: warning: {warning}");
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
