@@ -58,6 +58,8 @@ struct Found {
     trim: Option<TrimReport>,
     method: Method,
     robust: Robust,
+    /// Tilt and spin sums of the streaming pass 2, when it ran over the poses solved.
+    tilt: Option<pivotcal_core::tilt::TiltSpin>,
 }
 
 fn config(options: &Options) -> RobustConfig {
@@ -89,9 +91,12 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
     } else if options.trim {
         trim(source, &scan, options, &mut found).map_err(|e| e.into_error(&refuse))?
     } else if options.method == Method::OneStep && options.robust == Robust::None {
-        let parts = pipeline::for_each_used(source, &scan, ResidualStats::new, |s, _, p| {
-            s.add(&solution.residual(p));
-        })?;
+        let tip = solution.tip.coords;
+        let (parts, tilt) =
+            checks::for_each_used_with_tilt(source, &scan, &tip, ResidualStats::new, |s, _, p| {
+                s.add(&solution.residual(p));
+            })?;
+        found.tilt = tilt;
         let mut stats = ResidualStats::new();
         parts.iter().for_each(|p| stats.merge(p));
         Calibration::new(solution, &stats)
@@ -102,14 +107,20 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
         Some(input) => Some(shaft::<W>(input, options, &cal.tip.coords)?),
         None => None,
     };
-    let mut not_in_solve: Vec<usize> = found
-        .rejected
-        .iter()
-        .chain(&found.trimmed)
-        .copied()
-        .collect();
-    not_in_solve.sort_unstable();
-    let orientation = checks::orientation(source, &scan, &cal, &not_in_solve)?;
+    let orientation = match found.tilt.take() {
+        // Summed in the streaming pass 2 over exactly the poses of the solve.
+        Some(t) if found.rejected.is_empty() && found.trimmed.is_empty() => t.figures(),
+        _ => {
+            let mut skip: Vec<usize> = found
+                .rejected
+                .iter()
+                .chain(&found.trimmed)
+                .copied()
+                .collect();
+            skip.sort_unstable();
+            checks::orientation(source, &scan, &cal, &skip)?
+        }
+    };
     let mut cal = cal;
     cal.warnings
         .extend(checks::tilt_warning(&cal, orientation.as_ref()));
@@ -169,9 +180,10 @@ fn estimate<W: Select>(
     found: &mut Found,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
-        let parts = pipeline::for_each_used(
+        let (parts, tilt) = checks::for_each_used_with_tilt(
             source,
             scan,
+            &solution.tip.coords,
             || AutoPass::new(solution.clone()),
             |s, _, p| {
                 s.add(p);
@@ -185,6 +197,7 @@ fn estimate<W: Select>(
         if !pass.needs_poses() {
             let fit = pass.finish();
             found.noise = Some(fit.noise);
+            found.tilt = tilt;
             return Ok(fit.calibration);
         }
         let (index, poses) = load(source, scan)?;
