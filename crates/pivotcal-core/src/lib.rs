@@ -67,5 +67,5 @@ pub use solution::{
     check_motion, confidence_radius_squared, ellipsoid, one_step_stacked, Calibration, Ellipsoid,
     Solution, LARGE_RESIDUAL_RATIO,
 };
-pub use warning::{RejectionRule, Remedy, Warning};
+pub use warning::{QuaternionOrder, RejectionRule, Remedy, Warning};
 pub use weighted::{corrected, weighted, WeightedFit};

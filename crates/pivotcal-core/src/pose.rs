@@ -306,6 +306,14 @@ impl<From: Frame, To: Frame> Pose<From, To> {
         Pose::new_unchecked(rt, -(rt * self.translation))
     }
 
+    /// The inverse transform with the frames as labelled: what a pose stored the other
+    /// way round (a `TrackerToTool` transform read as `ToolToTracker`) means once the
+    /// mistake is undone. `R^T`, `-R^T t`, like [`Pose::inverse`].
+    pub fn inverted(&self) -> Self {
+        let rt = self.rotation.transpose();
+        Pose::new_unchecked(rt, -(rt * self.translation))
+    }
+
     /// True when rotation and translation are bit-for-bit equal (a tracker resending
     /// its last frame).
     pub fn is_exact_repeat_of(&self, other: &Self) -> bool {

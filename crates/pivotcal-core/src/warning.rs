@@ -64,6 +64,35 @@ impl fmt::Display for RejectionRule {
     }
 }
 
+/// The order a recording's quaternions turned out to be in, when it is not the order
+/// they were read in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
+pub enum QuaternionOrder {
+    /// The data hold `w, x, y, z` (scalar first) where `x, y, z, w` was read.
+    ScalarFirst,
+    /// The data hold `x, y, z, w` (scalar last) where `w, x, y, z` was read.
+    ScalarLast,
+}
+
+impl QuaternionOrder {
+    /// The order in words: `w, x, y, z (scalar first)`.
+    pub fn words(self) -> &'static str {
+        match self {
+            QuaternionOrder::ScalarFirst => "w, x, y, z (scalar first)",
+            QuaternionOrder::ScalarLast => "x, y, z, w (scalar last)",
+        }
+    }
+
+    /// The order they were read in, in words.
+    pub fn read_as(self) -> &'static str {
+        match self {
+            QuaternionOrder::ScalarFirst => "x, y, z, w",
+            QuaternionOrder::ScalarLast => "w, x, y, z",
+        }
+    }
+}
+
 /// Something about a calibration its user should know.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[non_exhaustive]
@@ -143,6 +172,33 @@ pub enum Warning {
         /// The spin about it (degrees).
         spin_deg: f64,
     },
+    /// The answer is implausible as read and would be plausible with every pose
+    /// inverted: the poses look like `TrackerToTool` transforms read as `ToolToTracker`
+    /// (that fits exactly as well, with tip and pivot swapped).
+    Inverted {
+        /// Distance of the tip from the tool origin as read (input units).
+        tip_length: f64,
+        /// Distance of the pivot from the tracker origin as read (input units).
+        pivot_distance: f64,
+        /// The largest tip offset of a hand-held tool, in input units, when the unit is
+        /// known and the tip is beyond it.
+        beyond: Option<f64>,
+    },
+    /// The residuals are large as read, and far smaller with the rotations read in
+    /// another convention: the quaternion components in another order, the poses
+    /// inverted, or both.
+    Convention {
+        /// The quaternion order that fits, when it is not the one read.
+        order: Option<QuaternionOrder>,
+        /// Whether the poses fit inverted (`TrackerToTool`).
+        inverted: bool,
+        /// `rms_distance` as read, on the poses tried (input units).
+        rms_as_read: f64,
+        /// `rms_distance` in the convention that fits, on the same poses.
+        rms: f64,
+        /// Poses tried (the first ones of the recording).
+        poses: usize,
+    },
     /// A live session ended before the tip's uncertainty reached the target asked for.
     Unconverged {
         /// The tip's 95% radius reached (largest semi-axis, input units).
@@ -159,6 +215,7 @@ impl Warning {
         match self {
             Warning::LargeResiduals { .. } => Some(Remedy::Reference),
             Warning::RotationBias { .. } => Some(Remedy::CorrectedMethod),
+            Warning::Inverted { .. } => Some(Remedy::Invert),
             _ => None,
         }
     }
@@ -174,6 +231,8 @@ pub enum Remedy {
     CorrectedMethod,
     /// Solve with one pivot per divot.
     MultiPivot,
+    /// Read every pose inverted.
+    Invert,
 }
 
 impl fmt::Display for Warning {
@@ -242,6 +301,48 @@ impl fmt::Display for Warning {
                 f,
                 "little tilt: the tool's axis (tool origin to tip) tilted at most {tilt_max_deg:.1} deg from its mean direction (spin about it {spin_deg:.1} deg); spin alone does not fix the tip along that axis. Tilt the tool in a cone of 20-40 deg about its tip"
             ),
+            Warning::Inverted {
+                tip_length,
+                pivot_distance,
+                beyond,
+            } => {
+                write!(
+                    f,
+                    "the poses look inverted (TrackerToTool): the tip came out {tip_length:.4} from the tool origin, farther than the pivot from the tracker ({pivot_distance:.4})"
+                )?;
+                if let Some(limit) = beyond {
+                    write!(f, " and beyond any hand-held tool ({limit:.4})")?;
+                }
+                write!(
+                    f,
+                    ". Read as ToolToTracker, TrackerToTool poses fit exactly as well with tip and pivot swapped; read inverted, the tip would be {pivot_distance:.4} from the tool origin"
+                )
+            }
+            Warning::Convention {
+                order,
+                inverted,
+                rms_as_read,
+                rms,
+                poses,
+            } => {
+                let how = match (order, inverted) {
+                    (Some(o), false) => format!(
+                        "the quaternions hold {}, not {} as read",
+                        o.words(),
+                        o.read_as()
+                    ),
+                    (Some(o), true) => format!(
+                        "the quaternions hold {}, not {} as read, and the poses are inverted (TrackerToTool)",
+                        o.words(),
+                        o.read_as()
+                    ),
+                    (None, _) => "the poses are inverted (TrackerToTool)".to_string(),
+                };
+                write!(
+                    f,
+                    "the rotations look read in the wrong convention: {how}. Read that way the first {poses} poses fit with rms_distance {rms:.4} instead of {rms_as_read:.4}"
+                )
+            }
             Warning::Unconverged { radius, target } => write!(
                 f,
                 "stopped before the tip's 95% radius went below the target {target} with sufficient coverage: the tip is {radius:.4} by its 95% radius"

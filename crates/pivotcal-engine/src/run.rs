@@ -124,6 +124,21 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
     let mut cal = cal;
     cal.warnings
         .extend(checks::tilt_warning(&cal, orientation.as_ref()));
+    if W::NAME == Tracker::NAME {
+        cal.warnings.extend(checks::inverted_warning(
+            &cal.tip.coords,
+            &cal.pivot.coords,
+            source.units(),
+        ));
+    }
+    if cal
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::LargeResiduals { .. }))
+    {
+        cal.warnings
+            .extend(checks::convention_warning::<W>(source, scan.dedupe)?);
+    }
     let mut report = report(source, &scan, cal, found, shaft, options);
     if let Some(f) = orientation {
         report.tilt_deg = Some(f.tilt_deg);

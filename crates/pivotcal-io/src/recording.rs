@@ -55,6 +55,9 @@ pub struct ReadOptions {
     /// A second tool read from the same frames as a moving reference; its pose goes to
     /// [`PoseRecord::reference`].
     pub reference: Option<String>,
+    /// The file holds every transform the other way round (`TrackerToTool`, a common
+    /// export mistake): each pose, the tool's and the reference's, is inverted as read.
+    pub invert: bool,
 }
 
 /// What was found when opening a recording.
@@ -80,6 +83,7 @@ pub struct Recording {
     input: Input,
     info: SourceInfo,
     plan: Box<dyn Plan>,
+    invert: bool,
 }
 
 impl fmt::Debug for Recording {
@@ -169,7 +173,12 @@ impl Recording {
             description,
             has_time,
         };
-        Ok(Recording { input, info, plan })
+        Ok(Recording {
+            input,
+            info,
+            plan,
+            invert: opts.invert,
+        })
     }
 
     /// What the header said: format, units, description, whether there is time.
@@ -184,7 +193,21 @@ impl Recording {
 
     /// Every record in input order. Can be called again for a second pass.
     pub fn records(&self) -> Result<RecordIter, ReadError> {
-        self.plan.records(self.input.source())
+        Ok(self.inverting(self.plan.records(self.input.source())?))
+    }
+
+    /// The records as [`ReadOptions::invert`] says.
+    fn inverting(&self, it: RecordIter) -> RecordIter {
+        if !self.invert {
+            return it;
+        }
+        Box::new(it.map(|r| {
+            r.map(|mut rec| {
+                rec.pose = rec.pose.map(|p| p.inverted());
+                rec.reference = rec.reference.map(|r| r.map(|p| p.inverted()));
+                rec
+            })
+        }))
     }
 
     /// Up to `n` disjoint consecutive parts whose concatenation equals
@@ -195,7 +218,12 @@ impl Recording {
     /// names the absolute line. Text is split at line boundaries; formats
     /// that cannot split (PLUS) return a single part, and so do small files.
     pub fn chunks(&self, n: usize) -> Result<Vec<RecordIter>, ReadError> {
-        self.plan.chunks(self.input.source(), n)
+        Ok(self
+            .plan
+            .chunks(self.input.source(), n)?
+            .into_iter()
+            .map(|it| self.inverting(it))
+            .collect())
     }
 }
 

@@ -144,14 +144,140 @@ fn option_advice(e: &pivotcal_engine::OptionError) -> String {
     }
 }
 
+/// How the poses were read, for advice that rewrites the options given.
+#[derive(Clone, Debug, Default)]
+pub struct ReadContext {
+    /// `--columns` as given.
+    pub columns: Option<Vec<String>>,
+    /// `--invert` given.
+    pub invert: bool,
+}
+
+static READ_CONTEXT: std::sync::OnceLock<ReadContext> = std::sync::OnceLock::new();
+
+/// Records how this run reads its poses (once, before any warning is worded).
+pub fn set_read_context(args: &crate::input::InputArgs) {
+    let _ = READ_CONTEXT.set(ReadContext {
+        columns: args.columns.clone(),
+        invert: args.invert,
+    });
+}
+
+fn read_context() -> ReadContext {
+    READ_CONTEXT.get().cloned().unwrap_or_default()
+}
+
+/// The quaternion role of a column name (`Some(0)` for w, 1-3 for x, y, z), as the
+/// table reader's aliases name them.
+fn quaternion_role(name: &str) -> Option<usize> {
+    let n: String = name
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .map(|c| c.to_ascii_lowercase())
+        .collect();
+    let strip = ["quaternion", "orientation", "rotation", "quat", "rot", "q"];
+    let tail = strip.iter().find_map(|p| n.strip_prefix(p)).unwrap_or("");
+    match (n.as_str(), tail) {
+        ("q0" | "qs" | "qr", _) | (_, "w") => Some(0),
+        ("q1" | "qi", _) | (_, "x") => Some(1),
+        ("q2" | "qj", _) | (_, "y") => Some(2),
+        ("q3" | "qk", _) | (_, "z") => Some(3),
+        _ => None,
+    }
+    .filter(|_| n.starts_with('q') || n.starts_with("rot") || n.starts_with("orientation"))
+}
+
+/// `--columns` with the quaternion columns renamed to hold `order`.
+fn columns_for(columns: &[String], order: pivotcal_core::QuaternionOrder) -> Option<String> {
+    use pivotcal_core::QuaternionOrder as Q;
+    const NAMES: [&str; 4] = ["qw", "qx", "qy", "qz"];
+    let mut out = Vec::with_capacity(columns.len());
+    let mut seen = 0;
+    for c in columns {
+        match quaternion_role(c) {
+            Some(read) => {
+                seen += 1;
+                // The column read as component `read` holds component `actual`.
+                let actual = match order {
+                    // (w, x, y, z) = (x', y', z', w'): x' holds w, y' x, z' y, w' z.
+                    Q::ScalarFirst => [3, 0, 1, 2][read],
+                    // (w, x, y, z) = (z', w', x', y'): w' holds x, x' y, y' z, z' w.
+                    Q::ScalarLast => [1, 2, 3, 0][read],
+                    _ => return None,
+                };
+                out.push(NAMES[actual].to_string());
+            }
+            None => out.push(c.clone()),
+        }
+    }
+    (seen == 4).then(|| out.join(","))
+}
+
 /// A warning's sentence with the CLI's advice for it, naming the flag that addresses it.
 pub fn warning_text(w: &pivotcal_core::Warning) -> String {
-    use pivotcal_core::Remedy;
+    use pivotcal_core::{Remedy, Warning};
+    let context = read_context();
+    if let Warning::Convention {
+        order, inverted, ..
+    } = w
+    {
+        let mut fixes = Vec::new();
+        if let Some(o) = order {
+            fixes.push(match context.columns.as_deref().and_then(|c| columns_for(c, *o)) {
+                Some(c) => format!("--columns {c}"),
+                None => format!(
+                    "name the quaternion columns in the order the file holds them, {} (in its header, or with --columns)",
+                    o.words()
+                ),
+            });
+        }
+        if *inverted {
+            fixes.push(if context.invert {
+                "leave out --invert".into()
+            } else {
+                "--invert".into()
+            });
+        }
+        return format!("{w} ({})", fixes.join(" and "));
+    }
     let advice = match w.remedy() {
         Some(Remedy::Reference) => " (calibrate in the reference's frame with --reference NAME)",
         Some(Remedy::CorrectedMethod) => " (--method corrected)",
         Some(Remedy::MultiPivot) => " (--multi-pivot)",
+        Some(Remedy::Invert) if context.invert => " (they were read with --invert: leave it out)",
+        Some(Remedy::Invert) => " (read them inverted with --invert)",
         _ => "",
     };
     format!("{w}{advice}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pivotcal_core::QuaternionOrder as Q;
+
+    fn cols(s: &str) -> Vec<String> {
+        s.split(',').map(str::to_string).collect()
+    }
+
+    #[test]
+    fn columns_are_renamed_to_the_order_the_data_hold() {
+        assert_eq!(
+            columns_for(&cols("time,x,y,z,qx,qy,qz,qw"), Q::ScalarFirst).as_deref(),
+            Some("time,x,y,z,qw,qx,qy,qz")
+        );
+        assert_eq!(
+            columns_for(&cols("x,y,z,qw,qx,qy,qz"), Q::ScalarLast).as_deref(),
+            Some("x,y,z,qx,qy,qz,qw")
+        );
+        assert_eq!(
+            columns_for(
+                &cols("Pos_X,Pos_Y,Pos_Z,Quat_X,Quat_Y,Quat_Z,Quat_W"),
+                Q::ScalarFirst
+            )
+            .as_deref(),
+            Some("Pos_X,Pos_Y,Pos_Z,qw,qx,qy,qz")
+        );
+        assert_eq!(columns_for(&cols("x,y,z,m00"), Q::ScalarFirst), None);
+    }
 }

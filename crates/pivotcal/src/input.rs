@@ -19,6 +19,10 @@ pub struct InputArgs {
     /// reference): work in its frame, frame by frame `inverse(Reference) * Tool`.
     #[arg(long, value_name = "NAME")]
     pub reference: Option<String>,
+    /// The poses are stored the other way round (TrackerToTool, a common export
+    /// mistake): invert every pose as it is read (live poses too).
+    #[arg(long)]
+    pub invert: bool,
 }
 
 /// `--format` values: the names of the reader's formats (aliases accepted, not listed),
@@ -40,6 +44,7 @@ impl InputArgs {
             columns: self.columns.clone(),
             tool: self.tool.clone(),
             reference: self.reference.clone(),
+            invert: self.invert,
         }
     }
 }

@@ -189,6 +189,7 @@ impl LiveCalibrate {
 
 /// Runs the subcommand on a file, or live with `--live`.
 pub fn run(args: Args) -> CliResult<ExitCode> {
+    crate::error::set_read_context(&args.read);
     if args.live.live.is_none() {
         if let Some(name) = args.live.first_given() {
             return Err(CliError::input(format!(

@@ -61,6 +61,7 @@ pub struct LiveSession {
     gave_up: bool,
     started: Instant,
     last_status: Instant,
+    invert: bool,
 }
 
 impl LiveSession {
@@ -144,6 +145,7 @@ impl LiveSession {
             gave_up: false,
             started: Instant::now(),
             last_status: Instant::now() - Duration::from_secs(2),
+            invert: false,
         })
     }
 
@@ -195,10 +197,22 @@ impl LiveSession {
         self.last_problem.as_deref()
     }
 
+    /// Inverts every pose as it arrives (the tool's and the reference's): for a source
+    /// that sends its transforms the other way round (TrackerToTool).
+    pub fn set_invert(&mut self, invert: bool) {
+        self.invert = invert;
+    }
+
     /// The next event; connection news is printed, skipped messages counted.
     #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> Option<LiveEvent> {
-        let event = self.source.next_event()?;
+        let mut event = self.source.next_event()?;
+        if let (true, LiveEvent::Pose(p)) = (self.invert, &mut event) {
+            p.pose = p.pose.inverted();
+            if let Some(r) = &mut p.reference {
+                r.pose = r.pose.inverted();
+            }
+        }
         match &event {
             LiveEvent::Connected { peer } => {
                 self.connections += 1;
@@ -336,13 +350,14 @@ pub fn calibrate(
             )));
         }
     }
-    let session = LiveSession::open(
+    let mut session = LiveSession::open(
         source,
         &live.conn,
         live.seconds,
         live.poses,
         args.read.reference.as_deref(),
     )?;
+    session.set_invert(args.read.invert);
     if let Some(name) = session.spec().reference() {
         options.reference = Some(name.to_string());
     }
@@ -535,6 +550,7 @@ pub fn digitize(
         args.live.poses,
         args.read.reference.as_deref(),
     )?;
+    session.set_invert(args.read.invert);
     let want = pivotcal_engine::frame_name(session.has_reference());
     if let Some(frame) = cal.frame.as_deref().filter(|f| *f != want) {
         session.say(&format!(
