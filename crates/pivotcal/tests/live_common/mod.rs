@@ -9,12 +9,27 @@ use std::time::{Duration, Instant};
 pub const TIP: [f64; 3] = [12.5, -3.0, 160.0];
 pub const PIVOT: [f64; 3] = [100.0, 50.0, -1200.0];
 
-/// True when the peer is missing and the test should return; a failure on CI.
+/// Whether this run is on CI: `CI` set to `true` or `1`, in any case (what CI
+/// services set).
+pub fn on_ci() -> bool {
+    std::env::var("CI")
+        .map(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"))
+        .unwrap_or(false)
+}
+
+/// True when the peer is missing and the test should return: on CI a missing peer is
+/// a failure, never a skip. Elsewhere the skip is announced on the terminal itself
+/// (written to stderr directly, which the test harness does not capture, so plain
+/// `cargo test` shows it beside the test that passed without running).
 pub fn peer_missing(what: &str) -> bool {
-    if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
+    use std::io::Write;
+    if on_ci() {
         panic!("peer missing on CI: {what} (run .ci/setup-live.sh)");
     }
-    eprintln!("NOTICE: skipping, peer missing: {what} (run .ci/setup-live.sh)");
+    let _ = writeln!(
+        std::io::stderr(),
+        "NOTICE: test skipped, peer missing: {what} (run .ci/setup-live.sh; on CI this fails)"
+    );
     true
 }
 
