@@ -51,6 +51,7 @@ mod solution;
 pub mod sphere;
 pub mod spin;
 pub mod tilt;
+pub mod verify;
 mod warning;
 mod weighted;
 

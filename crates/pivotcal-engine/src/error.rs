@@ -62,6 +62,15 @@ pub enum Error {
         #[source]
         source: CalibrationError,
     },
+    /// The recording cannot be checked against the stored calibration.
+    #[error("{input}: cannot check the calibration: {source}")]
+    NoCheck {
+        /// The recording as named.
+        input: String,
+        /// Why.
+        #[source]
+        source: pivotcal_core::verify::VerifyError,
+    },
     /// The spin recording cannot give a shaft direction.
     #[error("{input}: cannot find the shaft: {source}")]
     NoShaft {

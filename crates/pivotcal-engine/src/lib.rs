@@ -36,6 +36,7 @@ mod report;
 mod residuals;
 mod run;
 mod source;
+mod verify;
 
 pub use error::{Error, OptionError};
 pub use options::{Duplicates, Limits, Method, Options, Robust};
@@ -48,3 +49,4 @@ pub use run::calibrate;
 pub use source::{
     FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
 };
+pub use verify::{reason_text, stored, verify, ObservedReport, UnobservedReport, VerifyReport};

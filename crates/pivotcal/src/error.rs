@@ -123,6 +123,12 @@ impl From<pivotcal_engine::Error> for CliError {
                 };
                 CliError::no_calibration(format!("{e}{advice}"))
             }
+            E::NoCheck { ref source, .. } => match source {
+                pivotcal_core::verify::VerifyError::NoStoredPivot => CliError::input(format!(
+                    "{e}; --same-divot needs the .json calibration, which holds the pivot"
+                )),
+                _ => CliError::no_calibration(e.to_string()),
+            },
             E::NoShaft { .. } => CliError::no_calibration(format!(
                 "{e}. Spin the tool about its shaft, tip in the divot, shaft held still"
             )),

@@ -32,6 +32,9 @@ enum Command {
     Simulate(cmd::simulate::Args),
     /// Before recording: how many poses (or what cone) reach a target tip uncertainty.
     Plan(cmd::plan::Args),
+    /// Is the calibration still good? A short recording in a divot against the stored
+    /// tip: how far the tip moved, with its 95% interval and a verdict.
+    Verify(cmd::verify::Args),
     /// Record a live OpenIGTLink or VRPN stream to a CSV, flushed pose by pose.
     /// (`calibrate --live SOURCE` and `digitize --live SOURCE` calibrate and measure
     /// live.)
@@ -55,5 +58,6 @@ fn run(cli: Cli) -> error::CliResult<ExitCode> {
         Command::Simulate(args) => cmd::simulate::run(args),
         Command::Plan(args) => cmd::plan::run(args),
         Command::Record(args) => cmd::record::run(args),
+        Command::Verify(args) => cmd::verify::run(args),
     }
 }

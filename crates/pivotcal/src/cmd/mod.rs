@@ -6,3 +6,4 @@ pub mod live;
 pub mod plan;
 pub mod record;
 pub mod simulate;
+pub mod verify;

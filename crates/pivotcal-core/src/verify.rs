@@ -1,0 +1,511 @@
+//! Is a stored calibration still good? A short recording in a divot (a few seconds of
+//! pivoting, or a hold) against the stored tip: how far the tip has moved, with its
+//! confidence interval, and a verdict against a tolerance.
+//!
+//! With the stored tip `t0`, each pose's measured point is `p_i = R_i t0 + t_i`. If the
+//! tip is now `t0 + d` and the divot at `c`, then `p_i = c - R_i d` up to the tracker's
+//! noise. Two ways to read `d` off a recording:
+//!
+//! - **By rotation** (any recording): centring removes the unknown divot,
+//!   `p_i - mean(p) = -(R_i - mean(R)) d`, the one-step system with the stored tip as
+//!   origin. Its information about `d` is `S_RR / sigma^2`: a direction of the tool frame
+//!   is *observed* when the poses turned it (by at least [`OBSERVED_DEG`] RMS), and `d`
+//!   is estimated in the span of the observed directions only. A pivoting recording
+//!   observes all three; a hold with the hand wobbling about one axis observes the two
+//!   across it; a still hold observes none (a moved tip and a moved divot look alike).
+//! - **Against the stored divot** ([`Stored::pivot`], when the recording is made in the
+//!   divot the calibration was made in and that divot has not moved in the pivot's
+//!   frame): `p_i - c = -R_i d` observes every direction from a single pose, so a still
+//!   hold tells the whole change.
+//!
+//! The covariance of the estimate is the recording's, `sigma^2 (S_RR)^+` (sigma from
+//! its residuals) or `sigma^2 / n I`, plus the stored calibration's, where it is known.
+//! The confidence region of `d` at `level` is the ellipsoid `(x - d)^T C^+ (x - d) <=
+//! k F(k, dof)` in the `k` observed directions; the interval of `|d|` is the nearest and
+//! farthest point of that ellipsoid from the origin, so it covers the true change at
+//! least `level` of the time, and "changed" (the nearest point beyond the tolerance)
+//! is said of an unchanged tip at most `1 - level` of the time.
+
+use crate::accumulator::Accumulator;
+use crate::frame::Frame;
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use statrs::distribution::{ContinuousCDF, FisherSnedecor};
+
+/// A tool-frame direction counts as observed by a recording's rotation when the poses
+/// turned it by at least this RMS angle (degrees): the angle below which a calibration
+/// is refused as rotation about a single axis.
+pub const OBSERVED_DEG: f64 = crate::motion::REFUSE_AXIS_DEG;
+
+/// The stored calibration, as far as it is known.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stored {
+    /// The stored tip, tool frame.
+    pub tip: Vector3<f64>,
+    /// Its covariance, when the stored file holds one (`None`: taken as exact).
+    pub tip_covariance: Option<Matrix3<f64>>,
+    /// The stored divot and its covariance, for a check against the same divot.
+    pub pivot: Option<(Vector3<f64>, Option<Matrix3<f64>>)>,
+}
+
+/// What the check is asked.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Request {
+    /// The largest change that still counts as unchanged (input units), if any.
+    pub tolerance: Option<f64>,
+    /// Confidence level of the interval and the verdict (0.95).
+    pub level: f64,
+    /// Read the change against the stored divot ([`Stored::pivot`]).
+    pub same_divot: bool,
+}
+
+impl Default for Request {
+    fn default() -> Self {
+        Request {
+            tolerance: None,
+            level: 0.95,
+            same_divot: false,
+        }
+    }
+}
+
+/// How the change was read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Mode {
+    /// From the rotation of the poses (the divot unknown).
+    Rotation,
+    /// Against the stored divot.
+    SameDivot,
+}
+
+/// The verdict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Verdict {
+    /// The whole confidence interval is within the tolerance, every direction observed.
+    Unchanged,
+    /// The nearest point of the confidence region is beyond the tolerance (or, with no
+    /// tolerance, away from zero): the tip has moved, with confidence.
+    Changed,
+    /// No tolerance was given and the region includes no change.
+    NoChangeDetected,
+    /// Neither can be said; [`Check::reasons`] says why.
+    CannotTell,
+}
+
+/// Why a verdict cannot be given.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Reason {
+    /// The recording did not turn these tool-frame directions: a change along them
+    /// moves the measured point as a moved divot would.
+    Unobserved {
+        /// Unit tool-frame directions.
+        directions: Vec<[f64; 3]>,
+        /// The RMS rotation each saw (degrees).
+        rotation_deg: Vec<f64>,
+    },
+    /// The confidence interval reaches across the tolerance.
+    Straddles {
+        /// Lower end of the interval.
+        lower: f64,
+        /// Upper end.
+        upper: f64,
+        /// The tolerance.
+        tolerance: f64,
+    },
+}
+
+/// A direction the recording observes, with the change's standard deviation along it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observed {
+    /// Unit tool-frame direction.
+    pub direction: [f64; 3],
+    /// The RMS rotation it saw (degrees; for the same-divot check, that of the
+    /// rotation estimate).
+    pub rotation_deg: f64,
+    /// Standard deviation of the change along it (input units).
+    pub sd: f64,
+}
+
+/// The answer.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Check {
+    /// How the change was read.
+    pub mode: Mode,
+    /// The estimated change of the tip, tool frame (its component in the observed
+    /// directions).
+    pub change: Vector3<f64>,
+    /// `|change|`.
+    pub distance: f64,
+    /// The confidence interval of the true change's length (in the observed
+    /// directions), at [`Request::level`].
+    pub interval: (f64, f64),
+    /// Covariance of `change` (observed directions only; zero across the others).
+    pub covariance: Matrix3<f64>,
+    /// The observed directions.
+    pub observed: Vec<Observed>,
+    /// The verdict.
+    pub verdict: Verdict,
+    /// Why a verdict could not be given, or what limits it (an unobserved direction
+    /// under a "changed" verdict).
+    pub reasons: Vec<Reason>,
+    /// The tracker's noise from the residuals: standard deviation per coordinate.
+    pub noise_sd: f64,
+    /// Degrees of freedom of that noise estimate.
+    pub dof: usize,
+    /// Poses used.
+    pub poses: usize,
+    /// Whether the stored tip's covariance was known (and included).
+    pub stored_covariance: bool,
+    /// The tolerance and level asked for.
+    pub tolerance: Option<f64>,
+    /// The confidence level.
+    pub level: f64,
+}
+
+/// Why the check cannot run.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum VerifyError {
+    /// Too few poses for a noise estimate.
+    #[error("{poses} pose(s): at least 3 are needed to tell a change from the noise")]
+    TooFewPoses {
+        /// Poses found.
+        poses: usize,
+    },
+    /// The same-divot check needs the stored divot.
+    #[error("the stored calibration holds no pivot, so the divot cannot be compared")]
+    NoStoredPivot,
+    /// No residual degrees of freedom, or no noise at all.
+    #[error("the residuals leave no degrees of freedom to estimate the noise")]
+    NoNoiseEstimate,
+}
+
+/// `k F(k, dof)` at `level`: the squared radius of a `k`-dimensional confidence
+/// ellipsoid with an estimated variance.
+fn radius_squared(k: usize, dof: usize, level: f64) -> f64 {
+    match FisherSnedecor::new(k as f64, dof as f64) {
+        Ok(f) => k as f64 * f.inverse_cdf(level),
+        Err(_) => f64::INFINITY,
+    }
+}
+
+/// The nearest and farthest distance from the origin of the ellipsoid
+/// `sum_j (x_j - c_j)^2 / s_j <= r2` (coordinates along its axes, `s_j` the variances).
+pub fn interval_of_length(c: &[f64], s: &[f64], r2: f64) -> (f64, f64) {
+    let g = |mu: f64| -> f64 {
+        c.iter()
+            .zip(s)
+            .map(|(c, s)| s * c * c / ((s + mu) * (s + mu)))
+            .sum()
+    };
+    let point = |mu: f64| -> f64 {
+        c.iter()
+            .zip(s)
+            .map(|(c, s)| (mu * c / (s + mu)).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let centre_q: f64 = c.iter().zip(s).map(|(c, s)| c * c / s).sum();
+    let norm_c = c.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let s_max = s.iter().cloned().fold(0.0, f64::max);
+    if !(r2.is_finite() && s_max > 0.0) {
+        return (0.0, f64::INFINITY);
+    }
+    let bisect = |mut lo: f64, mut hi: f64, increasing: bool| -> f64 {
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if (g(mid) > r2) == increasing {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    };
+    // Nearest: 0 inside, else mu > 0 with g(mu) = r2 (g falls from centre_q to 0).
+    let lower = if centre_q <= r2 {
+        0.0
+    } else {
+        let mut hi = s_max;
+        while g(hi) > r2 {
+            hi *= 2.0;
+        }
+        point(bisect(0.0, hi, false))
+    };
+    // Farthest: mu < -s_max with g(mu) = r2 (g rises from 0 at -inf towards the pole
+    // at -s_max). When the centre has no component along the longest axis there is no
+    // pole: if g stays below r2 up to -s_max, the farthest point has mu = -s_max and
+    // leaves the centre along that axis by what the constraint allows.
+    let longest = |s: f64| s >= s_max * (1.0 - 1e-12);
+    let along_longest: f64 = c
+        .iter()
+        .zip(s)
+        .filter(|(_, s)| longest(**s))
+        .map(|(c, _)| c * c)
+        .sum();
+    let bound = norm_c + (r2 * s_max).sqrt();
+    let at_pole: f64 = c
+        .iter()
+        .zip(s)
+        .filter(|(_, s)| !longest(**s))
+        .map(|(c, s)| s * c * c / ((s_max - s) * (s_max - s)))
+        .sum();
+    let upper = if along_longest <= 1e-24 * (1.0 + norm_c * norm_c) && at_pole <= r2 {
+        let others: f64 = c
+            .iter()
+            .zip(s)
+            .filter(|(_, s)| !longest(**s))
+            .map(|(c, s)| (c * s_max / (s_max - s)).powi(2))
+            .sum();
+        (others + s_max * (r2 - at_pole)).sqrt()
+    } else {
+        let mut lo = -2.0 * s_max - 1.0;
+        while g(lo) > r2 {
+            lo *= 2.0;
+        }
+        point(bisect(lo, -s_max * (1.0 + 1e-9), true)).min(bound)
+    };
+    (lower, upper.max(lower))
+}
+
+/// Checks the stored tip against the poses summed in `acc` (tool poses in the frame of
+/// the stored pivot when `request.same_divot`).
+pub fn check<W: Frame>(
+    acc: &Accumulator<W>,
+    stored: &Stored,
+    request: &Request,
+) -> Result<Check, VerifyError> {
+    let n = acc.len() as usize;
+    if n < 3 {
+        return Err(VerifyError::TooFewPoses { poses: n });
+    }
+    let nf = n as f64;
+    let s_rr = acc.s_rr();
+    let s_rr = (s_rr + s_rr.transpose()) * 0.5;
+    let s_rt = *acc.s_rt();
+    let s_tt = acc.s_tt();
+    let rbar = *acc.mean_rotation();
+    let tbar = *acc.mean_translation();
+    let t0 = stored.tip;
+    let eig = SymmetricEigen::new(s_rr);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let rotation_deg: Vec<f64> = order
+        .iter()
+        .map(|&i| (eig.eigenvalues[i].max(0.0) / nf).sqrt().to_degrees())
+        .collect();
+    let min_lambda = nf * OBSERVED_DEG.to_radians().powi(2);
+    let observed_idx: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&i| eig.eigenvalues[i] >= min_lambda)
+        .collect();
+    let (mode, change, unscaled, ssr, dof, dirs) = if request.same_divot {
+        let (c, _) = stored.pivot.as_ref().ok_or(VerifyError::NoStoredPivot)?;
+        // Minimise sum |R_i x + t_i - c|^2 over x (= t0 + d): n x + sum R_i^T (t_i - c)
+        // = 0, with sum R_i^T t_i = s_rt + n Rbar^T tbar.
+        let sum_rt_t = s_rt + rbar.transpose() * tbar * nf;
+        let x = -(sum_rt_t - rbar.transpose() * c * nf) / nf;
+        let sum_tt = s_tt + nf * tbar.norm_squared();
+        let ssr = nf * x.norm_squared() + 2.0 * x.dot(&sum_rt_t) + sum_tt
+            - 2.0 * c.dot(&(rbar * x * nf + tbar * nf))
+            + nf * c.norm_squared();
+        let dirs: Vec<(Vector3<f64>, f64)> = order
+            .iter()
+            .zip(&rotation_deg)
+            .map(|(&i, &deg)| (eig.eigenvectors.column(i).into_owned(), deg))
+            .collect();
+        (
+            Mode::SameDivot,
+            x - t0,
+            Matrix3::identity() / nf,
+            ssr.max(0.0),
+            (3 * n).saturating_sub(3),
+            dirs,
+        )
+    } else {
+        // S_RR d = g with g = -s_rt - S_RR t0, solved in the observed directions.
+        let g = -s_rt - s_rr * t0;
+        let mut d = Vector3::zeros();
+        let mut p = Matrix3::zeros();
+        let mut dirs = Vec::new();
+        for (&i, &deg) in order.iter().zip(&rotation_deg) {
+            if !observed_idx.contains(&i) {
+                continue;
+            }
+            let v = eig.eigenvectors.column(i).into_owned();
+            let l = eig.eigenvalues[i];
+            d += v * (v.dot(&g) / l);
+            p += v * v.transpose() / l;
+            dirs.push((v, deg));
+        }
+        let x = t0 + d;
+        let ssr = x.dot(&(s_rr * x)) + 2.0 * x.dot(&s_rt) + s_tt;
+        (
+            Mode::Rotation,
+            d,
+            p,
+            ssr.max(0.0),
+            (3 * n).saturating_sub(3 + dirs.len()),
+            dirs,
+        )
+    };
+    if dof == 0 || ssr <= 0.0 {
+        return Err(VerifyError::NoNoiseEstimate);
+    }
+    let sigma2 = ssr / dof as f64;
+    // The observed subspace's projector.
+    let projector: Matrix3<f64> = dirs.iter().map(|(v, _)| v * v.transpose()).sum();
+    let mut cov = unscaled * sigma2;
+    if let Some(c0) = stored.tip_covariance {
+        let c0 = projector * c0 * projector.transpose();
+        cov += match (mode, &stored.pivot) {
+            // Against the stored divot: the stored tip's and divot's errors both enter,
+            // correlated in a way the stored file does not hold; 2 (C_tip + Rbar^T C_pivot
+            // Rbar) bounds their sum whatever the correlation.
+            (Mode::SameDivot, Some((_, Some(cp)))) => (c0 + rbar.transpose() * cp * rbar) * 2.0,
+            _ => c0,
+        };
+    } else if let (Mode::SameDivot, Some((_, Some(cp)))) = (mode, &stored.pivot) {
+        cov += rbar.transpose() * cp * rbar;
+    }
+    let cov = (cov + cov.transpose()) * 0.5;
+    // The region in the observed directions, along the covariance's own axes there.
+    let k = dirs.len();
+    let mut c_axes = Vec::with_capacity(k);
+    let mut s_axes = Vec::with_capacity(k);
+    let mut observed = Vec::with_capacity(k);
+    if k > 0 {
+        let ce = SymmetricEigen::new(cov);
+        let mut idx: Vec<usize> = (0..3).collect();
+        idx.sort_by(|&a, &b| ce.eigenvalues[b].total_cmp(&ce.eigenvalues[a]));
+        for &j in idx.iter().take(k) {
+            let v = ce.eigenvectors.column(j).into_owned();
+            c_axes.push(v.dot(&change));
+            s_axes.push(ce.eigenvalues[j].max(1e-300));
+        }
+    }
+    for (v, deg) in &dirs {
+        observed.push(Observed {
+            direction: [v.x, v.y, v.z],
+            rotation_deg: *deg,
+            sd: v.dot(&(cov * v)).max(0.0).sqrt(),
+        });
+    }
+    let r2 = radius_squared(k.max(1), dof, request.level);
+    let interval = if k == 0 {
+        (0.0, f64::INFINITY)
+    } else {
+        interval_of_length(&c_axes, &s_axes, r2)
+    };
+    let mut reasons = Vec::new();
+    if k < 3 {
+        let unobserved: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|i| !observed_idx.contains(i))
+            .collect();
+        if mode == Mode::Rotation && !unobserved.is_empty() {
+            reasons.push(Reason::Unobserved {
+                directions: unobserved
+                    .iter()
+                    .map(|&i| {
+                        let v =
+                            crate::motion::canonical_sign(eig.eigenvectors.column(i).into_owned());
+                        [v.x, v.y, v.z]
+                    })
+                    .collect(),
+                rotation_deg: unobserved
+                    .iter()
+                    .map(|&i| (eig.eigenvalues[i].max(0.0) / nf).sqrt().to_degrees())
+                    .collect(),
+            });
+        }
+    }
+    let all_observed = k == 3;
+    let verdict = match request.tolerance {
+        _ if k == 0 => Verdict::CannotTell,
+        Some(tol) if interval.0 > tol => Verdict::Changed,
+        Some(tol) if all_observed && interval.1 <= tol => Verdict::Unchanged,
+        Some(tol) => {
+            if interval.1 > tol {
+                reasons.push(Reason::Straddles {
+                    lower: interval.0,
+                    upper: interval.1,
+                    tolerance: tol,
+                });
+            }
+            Verdict::CannotTell
+        }
+        None if interval.0 > 0.0 => Verdict::Changed,
+        None if all_observed => Verdict::NoChangeDetected,
+        None => Verdict::CannotTell,
+    };
+    Ok(Check {
+        mode,
+        distance: change.norm(),
+        change,
+        interval,
+        covariance: cov,
+        observed,
+        verdict,
+        reasons,
+        noise_sd: sigma2.sqrt(),
+        dof,
+        poses: n,
+        stored_covariance: stored.tip_covariance.is_some(),
+        tolerance: request.tolerance,
+        level: request.level,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The interval against brute force: the distances of many points of the
+    /// ellipsoid's surface.
+    #[test]
+    fn interval_is_the_nearest_and_farthest_point() {
+        let cases: [(&[f64], &[f64], f64); 5] = [
+            (&[3.0, 0.5, -0.2], &[0.04, 0.01, 0.0025], 7.8),
+            (&[0.1, 0.0, 0.0], &[0.04, 0.01, 0.0025], 7.8),
+            (&[0.0, 2.0, 0.0], &[1.0, 0.25, 0.01], 3.0),
+            (&[1.0, 1.0], &[0.5, 0.1], 6.0),
+            (&[2.0], &[0.09], 3.84),
+        ];
+        for (c, s, r2) in cases {
+            let (lo, hi) = interval_of_length(c, s, r2);
+            let k = c.len();
+            let mut best = (f64::INFINITY, 0.0f64);
+            let steps = 400;
+            for a in 0..=steps {
+                for b in 0..(if k == 3 { 2 * steps } else { 1 }) {
+                    let th = std::f64::consts::PI * a as f64 / steps as f64;
+                    let ph = std::f64::consts::PI * b as f64 / steps as f64;
+                    let u: Vec<f64> = match k {
+                        3 => vec![th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()],
+                        2 => vec![(2.0 * th).cos(), (2.0 * th).sin()],
+                        _ => vec![if a % 2 == 0 { 1.0 } else { -1.0 }],
+                    };
+                    let x: Vec<f64> = (0..k).map(|j| c[j] + (r2 * s[j]).sqrt() * u[j]).collect();
+                    let d = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    best = (best.0.min(d), best.1.max(d));
+                }
+            }
+            let inside = c.iter().zip(s).map(|(c, s)| c * c / s).sum::<f64>() <= r2;
+            let want_lo = if inside { 0.0 } else { best.0 };
+            assert!(
+                (lo - want_lo).abs() < 2e-3 * (1.0 + hi),
+                "{c:?}: {lo} vs {want_lo}"
+            );
+            assert!(
+                (hi - best.1).abs() < 2e-3 * (1.0 + hi),
+                "{c:?}: {hi} vs {}",
+                best.1
+            );
+        }
+    }
+}

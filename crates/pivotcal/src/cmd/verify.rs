@@ -1,0 +1,239 @@
+//! `pivotcal verify --calibration cal.json REC`: is the stored calibration still good?
+//! A short pivoting recording (or a hold in one divot) against the stored tip: how far
+//! the tip has moved, its 95% interval, and a verdict against `--tolerance`. The check
+//! is the engine's (`pivotcal_engine::verify`); this module words it.
+
+use crate::cmd::digitize::{load_calibration, units_warning};
+use crate::error::{CliError, CliResult};
+use crate::input::InputArgs;
+use crate::output::sig;
+use pivotcal_core::verify::{Request, Verdict};
+use pivotcal_engine::{frame_name, Duplicates, FileSource, VerifyReport};
+use std::fmt::Write as _;
+use std::io::Write;
+use std::process::ExitCode;
+
+/// Arguments of `pivotcal verify`.
+#[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Examples:\n  pivotcal verify --calibration cal.json check.csv --tolerance 0.5\n  pivotcal verify --calibration StylusTipToStylus.xml check.mha --tool Stylus --tolerance 0.5\n  pivotcal verify --calibration cal.json hold.csv --same-divot --tolerance 0.5 --json\n\nRecord a few seconds pivoting in a divot (tilt the tool 20-40 degrees about its tip), or hold the tip in the divot the calibration was made in (--same-divot). The verdict: unchanged (the whole 95% interval is within the tolerance), changed (the whole interval is beyond it: exit 4), or cannot tell (and why). Without --same-divot a recording can only see a change along the directions it turned: a still hold sees none, a hold wobbling about one axis the two across it.\n\nExit codes: 0 ok (unchanged, cannot tell, no tolerance given), 2 bad input, 3 the recording cannot be checked, 4 changed beyond --tolerance."
+)]
+pub struct Args {
+    /// The stored calibration: what `pivotcal calibrate --out` wrote (.json, .xml,
+    /// .txt, .tfm; only the .json holds the tip's uncertainty and the pivot).
+    #[arg(long, value_name = "FILE")]
+    pub calibration: String,
+    /// The check recording (`-` for stdin).
+    pub input: String,
+    #[command(flatten)]
+    pub read: InputArgs,
+    /// The largest change of the tip that still counts as unchanged (input units).
+    #[arg(long, value_name = "MM")]
+    pub tolerance: Option<f64>,
+    /// The recording is in the divot the calibration was made in, which has not moved
+    /// in the pivot's frame (a divot on the tracked reference, with --reference; or a
+    /// fixed divot and tracker): the measured point is compared with the stored pivot,
+    /// so even a still hold tells the whole change. Needs a .json calibration.
+    #[arg(long)]
+    pub same_divot: bool,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the subcommand.
+pub fn run(args: Args) -> CliResult<ExitCode> {
+    if let Some(t) = args.tolerance {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(CliError::input(format!(
+                "--tolerance {t}: must be a non-negative number"
+            )));
+        }
+    }
+    let cal = load_calibration(&args.calibration)?;
+    let in_reference = args.read.reference.is_some();
+    let frame = frame_name(in_reference);
+    if args.same_divot {
+        if cal.pivot.is_none() {
+            return Err(CliError::input(format!(
+                "--same-divot compares with the stored pivot, which {} does not hold; use the .json calibration",
+                args.calibration
+            )));
+        }
+        if let Some(f) = cal.frame.as_deref().filter(|f| *f != frame) {
+            return Err(CliError::input(format!(
+                "--same-divot: the stored pivot is in the {f} frame, the recording is read in the {frame} frame{}",
+                if in_reference {
+                    "; leave out --reference"
+                } else {
+                    "; give --reference NAME"
+                }
+            )));
+        }
+    }
+    let source = FileSource::open(&args.input, &args.read.read_options())?;
+    let units = source.recording().info().units.clone();
+    if let Some(w) = units_warning(&cal, units.as_deref()) {
+        eprintln!("pivotcal: warning: {w}");
+    }
+    let stored =
+        pivotcal_engine::stored(cal.tip, cal.tip_covariance, cal.pivot, cal.pivot_covariance);
+    let request = Request {
+        tolerance: args.tolerance,
+        same_divot: args.same_divot,
+        ..Request::default()
+    };
+    let report =
+        pivotcal_engine::verify(&source, &stored, &request, in_reference, Duplicates::Drop)?;
+    let text = if args.json {
+        report.to_json() + "\n"
+    } else {
+        human(&report, &args, units.as_deref().or(cal.units.as_deref()))
+    };
+    std::io::stdout()
+        .write_all(text.as_bytes())
+        .map_err(|e| crate::error::write_error("stdout", e))?;
+    if report.check.verdict == Verdict::Changed {
+        if let Some(t) = args.tolerance {
+            return Err(CliError::limit(format!(
+                "the tip has moved by {} (95% interval {} to {}), more than --tolerance {t}: recalibrate",
+                sig(report.distance),
+                sig(report.check.interval.0),
+                sig(report.check.interval.1)
+            )));
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
+    let u = units.map(|u| format!(" {u}")).unwrap_or_default();
+    let d = crate::output::decimals(r.stored_tip.iter().fold(0.0f64, |m, v| m.max(v.abs())), 7);
+    let mut s = String::new();
+    let _ = writeln!(s, "input            {}", r.input);
+    let _ = writeln!(
+        s,
+        "calibration      {} (tip {:.d$} {:.d$} {:.d$}{u}; {})",
+        args.calibration,
+        r.stored_tip[0],
+        r.stored_tip[1],
+        r.stored_tip[2],
+        if r.stored_uncertainty {
+            "its uncertainty included"
+        } else {
+            "the file holds no uncertainty: taken as exact"
+        }
+    );
+    let _ = writeln!(
+        s,
+        "poses            {} used of {} read",
+        r.poses_used, r.poses_total
+    );
+    if r.mode == "same-divot" {
+        let _ = writeln!(
+            s,
+            "read against     the stored pivot (the same divot, not moved since the calibration)"
+        );
+    } else {
+        match r.observed.len() {
+            3 => {
+                let turns: Vec<String> = r
+                    .observed
+                    .iter()
+                    .map(|o| format!("{:.1}", o.rotation_deg))
+                    .collect();
+                let _ = writeln!(
+                    s,
+                    "observed         every tool-frame direction (turned {} deg RMS)",
+                    turns.join("/")
+                );
+            }
+            0 => {
+                let _ = writeln!(
+                    s,
+                    "observed         no direction: the tool did not turn enough to see a change"
+                );
+            }
+            _ => {
+                for o in &r.observed {
+                    let _ = writeln!(
+                        s,
+                        "observed         [{:.3} {:.3} {:.3}] (turned {:.1} deg RMS; sd of the change along it {}{u})",
+                        o.direction[0],
+                        o.direction[1],
+                        o.direction[2],
+                        o.rotation_deg,
+                        sig(o.sd)
+                    );
+                }
+                for o in &r.unobserved {
+                    let _ = writeln!(
+                        s,
+                        "not observed     [{:.3} {:.3} {:.3}] (turned {:.2} deg RMS): a change along it cannot be seen",
+                        o.direction[0], o.direction[1], o.direction[2], o.rotation_deg
+                    );
+                }
+            }
+        }
+    }
+    if !r.observed.is_empty() {
+        let _ = writeln!(
+            s,
+            "tip moved        {}{u}, by [{} {} {}] (tool frame){}",
+            sig(r.distance),
+            sig(r.change[0]),
+            sig(r.change[1]),
+            sig(r.change[2]),
+            if r.observed.len() < 3 && r.mode != "same-divot" {
+                " in the observed directions"
+            } else {
+                ""
+            }
+        );
+        if let [Some(lo), Some(hi)] = r.interval {
+            let _ = writeln!(
+                s,
+                "{:.0}% interval     {} to {}{u}",
+                r.level * 100.0,
+                sig(lo),
+                sig(hi)
+            );
+        }
+    }
+    if let Some(t) = r.tolerance {
+        let _ = writeln!(s, "tolerance        {t}{u}");
+    }
+    let level = format!("{:.0}%", r.level * 100.0);
+    let verdict = match r.check.verdict {
+        Verdict::Unchanged => format!(
+            "unchanged: the tip is within the tolerance in every direction, with {level} confidence"
+        ),
+        Verdict::Changed if r.tolerance.is_some() => format!(
+            "changed: the tip has moved more than the tolerance, with {level} confidence; recalibrate"
+        ),
+        Verdict::Changed => {
+            format!("changed: the tip has moved, with {level} confidence (give --tolerance to judge it)")
+        }
+        Verdict::NoChangeDetected => format!(
+            "no change detected: the tip is within {}{u} of the calibration ({level}); give --tolerance to judge that",
+            r.interval[1].map(sig).unwrap_or_else(|| "?".into())
+        ),
+        _ => "cannot tell".to_string(),
+    };
+    let _ = writeln!(s, "verdict          {verdict}");
+    let label = if r.check.verdict == Verdict::CannotTell {
+        "because"
+    } else {
+        "note   "
+    };
+    for reason in &r.reasons {
+        let _ = writeln!(s, "  {label}        {reason}");
+    }
+    if r.check.verdict == Verdict::CannotTell && !r.unobserved.is_empty() && !args.same_divot {
+        let _ = writeln!(
+            s,
+            "  to tell        pivot the tool 20-40 deg about its tip in the divot, or, in the divot the calibration was made in, use --same-divot"
+        );
+    }
+    s
+}
