@@ -56,6 +56,13 @@ pub enum SkipReason {
     },
     /// An exact repeat of the previous pose (trackers resend their last frame).
     Duplicate,
+    /// The recording's last line (or frame, or file) was cut short: it ends without
+    /// its end of line and does not read, as when the recorder is killed mid-write or
+    /// the disk fills. `line` is its line (or frame, or file) number.
+    CutShort {
+        /// The 1-based line of the file (frame, file of a directory).
+        line: usize,
+    },
 }
 
 impl SkipReason {
@@ -113,6 +120,9 @@ impl fmt::Display for SkipReason {
                 write!(f, "no {reference:?} pose within the time limit")
             }
             SkipReason::Duplicate => f.write_str("duplicate of the previous pose"),
+            SkipReason::CutShort { .. } => {
+                f.write_str("last line cut short (the recording stopped mid-write)")
+            }
         }
     }
 }

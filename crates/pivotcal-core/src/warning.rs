@@ -199,6 +199,12 @@ pub enum Warning {
         /// Poses tried (the first ones of the recording).
         poses: usize,
     },
+    /// The recording's last line was cut short (the recorder stopped mid-write) and was
+    /// not used.
+    CutShort {
+        /// Its line (frame, or file of a directory) number.
+        line: usize,
+    },
     /// A live session ended before the tip's uncertainty reached the target asked for.
     Unconverged {
         /// The tip's 95% radius reached (largest semi-axis, input units).
@@ -343,6 +349,10 @@ impl fmt::Display for Warning {
                     "the rotations look read in the wrong convention: {how}. Read that way the first {poses} poses fit with rms_distance {rms:.4} instead of {rms_as_read:.4}"
                 )
             }
+            Warning::CutShort { line } => write!(
+                f,
+                "the last line ({line}) was cut short, as when the recorder is killed mid-write or the disk fills; it was left out and the rest of the recording used"
+            ),
             Warning::Unconverged { radius, target } => write!(
                 f,
                 "stopped before the tip's 95% radius went below the target {target} with sufficient coverage: the tip is {radius:.4} by its 95% radius"

@@ -101,6 +101,16 @@ pub(crate) fn tilt_warning<W: pivotcal_core::Frame>(
     )
 }
 
+/// The warning for a recording whose last line was cut short (left out by the reader).
+pub(crate) fn cut_warning(
+    skipped: &std::collections::BTreeMap<pivotcal_core::SkipReason, usize>,
+) -> Option<Warning> {
+    skipped.keys().find_map(|k| match k {
+        pivotcal_core::SkipReason::CutShort { line } => Some(Warning::CutShort { line: *line }),
+        _ => None,
+    })
+}
+
 /// The largest tip offset of a hand-held tool, metres: a tip farther from the tool's
 /// origin is no tool's.
 const MAX_TOOL_TIP_M: f64 = 0.6;

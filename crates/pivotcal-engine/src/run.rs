@@ -122,6 +122,7 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options) -> Result<Report, 
         }
     };
     let mut cal = cal;
+    cal.warnings.extend(checks::cut_warning(&scan.skipped));
     cal.warnings
         .extend(checks::tilt_warning(&cal, orientation.as_ref()));
     if W::NAME == Tracker::NAME {

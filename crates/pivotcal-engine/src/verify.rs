@@ -72,6 +72,8 @@ pub struct VerifyReport {
     pub stored_uncertainty: bool,
     /// The length unit, where the recording states it.
     pub units: Option<String>,
+    /// What the user should know about the recording (a last line cut short).
+    pub warnings: Vec<String>,
     /// The typed check.
     #[serde(skip)]
     pub check: Check,
@@ -193,6 +195,10 @@ fn run<W: Select>(
         poses_total: scan.total,
         stored_uncertainty: check.stored_covariance,
         units,
+        warnings: crate::checks::cut_warning(&scan.skipped)
+            .iter()
+            .map(|w| w.to_string())
+            .collect(),
         check,
     })
 }

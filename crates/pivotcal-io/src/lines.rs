@@ -41,6 +41,8 @@ pub(crate) struct LineReader {
     remaining: u64,
     /// 1-based number of the line most recently returned (0 before the first).
     line_no: usize,
+    /// The line most recently returned ended the file without an end of line.
+    unterminated: bool,
 }
 
 impl LineReader {
@@ -63,12 +65,19 @@ impl LineReader {
             base: start,
             remaining: end.saturating_sub(start),
             line_no: first_line.saturating_sub(1),
+            unterminated: false,
         })
     }
 
     /// The 1-based number of the line last returned by [`Self::next_line`].
     pub(crate) fn line_no(&self) -> usize {
         self.line_no
+    }
+
+    /// Whether the line last returned is the file's last and has no end of line (a
+    /// recording cut mid-write ends so).
+    pub(crate) fn last_line_unterminated(&self) -> bool {
+        self.unterminated
     }
 
     /// File offset of the first byte not yet returned (the start of the next line).
@@ -97,6 +106,7 @@ impl LineReader {
                 let at_file_start = self.base + start as u64 == 0;
                 self.head = self.tail;
                 self.line_no += 1;
+                self.unterminated = true;
                 return Ok(Some(clean_line(&self.buf[start..self.tail], at_file_start)));
             }
             // Make room: move the partial line to the front, grow if it fills the buffer.
@@ -326,8 +336,22 @@ impl<P: RowParser> Iterator for LineRecords<P> {
                 }
                 Row::Error(problem) => {
                     let local = reader.line_no();
+                    let cut = reader.last_line_unterminated();
                     self.reader = None;
                     let line = self.absolute_line(local);
+                    if cut {
+                        // The file's last line, without its end of line: the recorder
+                        // stopped mid-write. Left out, and said so by the caller.
+                        let index = self.index;
+                        self.index += 1;
+                        return Some(Ok(PoseRecord {
+                            index,
+                            line: local,
+                            time: None,
+                            pose: Err(SkipReason::CutShort { line }),
+                            reference: None,
+                        }));
+                    }
                     return Some(Err(problem.at(&self.file, line)));
                 }
             }

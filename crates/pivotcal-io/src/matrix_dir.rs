@@ -194,6 +194,18 @@ impl Iterator for DirRecords {
                 pose: Ok(p),
                 reference: None,
             })),
+            // The directory's last file, cut short (no end of line) while the
+            // recorder wrote it: left out, and said so by the caller.
+            Err(_) if i + 1 == self.files.len() && !text.ends_with('\n') => {
+                self.done = true;
+                Some(Ok(PoseRecord {
+                    index: i - self.first,
+                    line: i + 1,
+                    time: None,
+                    pose: Err(pivotcal_core::SkipReason::CutShort { line: i + 1 }),
+                    reference: None,
+                }))
+            }
             Err(problem) => {
                 self.done = true;
                 Some(Err(problem.at(&file(), i + 1)))

@@ -166,6 +166,36 @@ impl PlusRecords {
         self.fail(e)
     }
 
+    /// The frame being read ends a recording cut mid-write (its last line has no end of
+    /// line): left out as a record that says so, and reading ends.
+    fn cut(&mut self, line: usize) -> Option<Result<PoseRecord, ReadError>> {
+        self.reader = None;
+        self.current = None;
+        let index = self.index;
+        self.index += 1;
+        Some(Ok(PoseRecord {
+            index,
+            line,
+            time: None,
+            pose: Err(SkipReason::CutShort { line }),
+            reference: None,
+        }))
+    }
+
+    /// [`Self::error`], or [`Self::cut`] for a problem on the unterminated last line.
+    fn error_or_cut(
+        &mut self,
+        line: usize,
+        problem: Problem,
+        cut: bool,
+    ) -> Option<Result<PoseRecord, ReadError>> {
+        if cut {
+            self.cut(line)
+        } else {
+            self.error(line, problem)
+        }
+    }
+
     fn pose_of<F: Frame>(
         name: &str,
         frame: usize,
@@ -240,8 +270,12 @@ impl Iterator for PlusRecords {
             match reader.next_line() {
                 Ok(Some(l)) => buf.extend_from_slice(l),
                 Ok(None) => {
+                    let cut = reader.last_line_unterminated();
                     self.reader = None;
                     let f = self.current.take()?;
+                    if cut {
+                        return self.cut(no - 1);
+                    }
                     return self.emit(f);
                 }
                 Err(e) => {
@@ -249,6 +283,7 @@ impl Iterator for PlusRecords {
                     return self.fail(e);
                 }
             };
+            let cut = reader.last_line_unterminated();
             let line = buf;
             let t = trim(&line);
             if t.is_empty() {
@@ -276,7 +311,7 @@ impl Iterator for PlusRecords {
             if self.current.as_ref().is_none_or(|c| c.number != frame) {
                 let latest = self.current.as_ref().map(|c| c.number).or(self.last_frame);
                 if let Some(latest) = latest.filter(|&l| frame < l) {
-                    return self.error(no, Problem::syntax(format!("frame {frame} appears after frame {latest}: frame fields must be in frame order")));
+                    return self.error_or_cut(no, Problem::syntax(format!("frame {frame} appears after frame {latest}: frame fields must be in frame order")), cut);
                 }
                 if let Some(prev) = self.current.take() {
                     self.last_frame = Some(prev.number);
@@ -304,7 +339,7 @@ impl Iterator for PlusRecords {
                     Err(text) => {
                         let name = String::from_utf8_lossy(field);
                         let field = format!("{name} of frame {frame}");
-                        return self.error(no, Problem::NotANumber { field, text });
+                        return self.error_or_cut(no, Problem::NotANumber { field, text }, cut);
                     }
                 }
             } else if field == self.tool_status_key.as_slice() {
@@ -319,7 +354,7 @@ impl Iterator for PlusRecords {
                     None => {
                         let field = format!("Timestamp of frame {frame}");
                         let text = show(value);
-                        return self.error(no, Problem::NotANumber { field, text });
+                        return self.error_or_cut(no, Problem::NotANumber { field, text }, cut);
                     }
                 }
             }

@@ -142,7 +142,14 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     let tip = Vector3::from(cal.tip);
     pivotcal_engine::tip_positions::<CliError>(&source, &tip, in_reference, |rec, p| {
         let Some(p) = p else {
-            skipped += 1;
+            if let Err(pivotcal_core::SkipReason::CutShort { line }) = &rec.pose {
+                eprintln!(
+                    "pivotcal: warning: {}",
+                    pivotcal_core::Warning::CutShort { line: *line }
+                );
+            } else {
+                skipped += 1;
+            }
             return Ok(());
         };
         if args.mean {

@@ -221,6 +221,9 @@ fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
         _ => "cannot tell".to_string(),
     };
     let _ = writeln!(s, "verdict          {verdict}");
+    for w in &r.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
     let label = if r.check.verdict == Verdict::CannotTell {
         "because"
     } else {
