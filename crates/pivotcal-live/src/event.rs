@@ -77,6 +77,27 @@ pub enum LiveEvent {
         /// Why.
         reason: String,
     },
+    /// Waiting for a server that has not answered yet (the policy waits for one).
+    Waiting {
+        /// The server, `host:port`.
+        server: String,
+        /// 1-based attempt number.
+        attempt: u32,
+        /// Seconds until the next attempt.
+        delay_seconds: f64,
+        /// Why the last attempt failed.
+        reason: String,
+    },
+    /// The server never answered: no connection was ever made, and (unless the policy
+    /// waits for one) none is tried again; no more events follow.
+    Unreachable {
+        /// The server, `host:port`.
+        server: String,
+        /// What to ask the user ([`crate::SourceSpec::server_hint`]).
+        hint: &'static str,
+        /// Why the last attempt failed.
+        reason: String,
+    },
 }
 
 /// Now, in Unix seconds.

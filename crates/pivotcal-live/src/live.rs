@@ -1,5 +1,7 @@
 //! [`LiveSource`]: poses of one tool from a source of any protocol, reconnecting when
-//! the server goes away, until a stop flag is raised.
+//! the server goes away, until a stop flag is raised. A server that never answered is
+//! not retried (unless the policy waits for it): that is a wrong address or a server not
+//! started, and the source says so ([`LiveEvent::Unreachable`]).
 //!
 //! The source is a blocking iterator of [`LiveEvent`]s. No call blocks for long
 //! (each poll of the connection waits at most about 50 ms), so a Ctrl-C handler
@@ -30,6 +32,11 @@ pub struct ReconnectPolicy {
     /// Time allowed for one connection attempt (TCP connect, VRPN connect-back,
     /// cookie).
     pub connect_timeout: Duration,
+    /// How long to keep trying while the server has never answered (a server not up
+    /// yet): `None` gives up after the first failed attempt, with
+    /// [`LiveEvent::Unreachable`]. Reconnecting (`max_attempts`) is for connections
+    /// that were made and then lost.
+    pub wait_for_server: Option<Duration>,
 }
 
 impl Default for ReconnectPolicy {
@@ -39,6 +46,7 @@ impl Default for ReconnectPolicy {
             initial_delay: Duration::from_millis(250),
             max_delay: Duration::from_secs(2),
             connect_timeout: Duration::from_secs(3),
+            wait_for_server: None,
         }
     }
 }
@@ -53,6 +61,10 @@ pub struct LiveSource {
     failures: u32,
     next_attempt: Instant,
     done: bool,
+    /// Whether a connection was ever made.
+    connected_once: bool,
+    /// When the first connection attempt was made.
+    first_attempt: Option<Instant>,
 }
 
 impl LiveSource {
@@ -67,6 +79,8 @@ impl LiveSource {
             failures: 0,
             next_attempt: Instant::now(),
             done: false,
+            connected_once: false,
+            first_attempt: None,
         }
     }
 
@@ -160,14 +174,46 @@ impl LiveSource {
             return;
         }
         let timeout = self.policy.connect_timeout.max(Duration::from_millis(1));
+        let first = *self.first_attempt.get_or_insert(now);
         match self.spec.connect(timeout) {
             Ok(conn) => {
+                self.connected_once = true;
                 self.failures = 0;
                 self.sink.connected();
                 self.sink.push(LiveEvent::Connected {
                     peer: conn.peer().to_string(),
                 });
                 self.conn = Some(conn);
+            }
+            Err(reason) if !self.connected_once => {
+                // Never connected: a server that is not there, not one that went away.
+                let waited = first.elapsed();
+                match self.policy.wait_for_server {
+                    Some(wait) if waited < wait => {
+                        self.failures += 1;
+                        let factor = 1u32 << (self.failures - 1).min(16);
+                        let delay = (self.policy.initial_delay)
+                            .checked_mul(factor)
+                            .unwrap_or(Duration::MAX)
+                            .min(self.policy.max_delay)
+                            .min(wait - waited);
+                        self.next_attempt = Instant::now() + delay;
+                        self.sink.push(LiveEvent::Waiting {
+                            server: self.spec.address(),
+                            attempt: self.failures,
+                            delay_seconds: delay.as_secs_f64(),
+                            reason,
+                        });
+                    }
+                    _ => {
+                        self.sink.push(LiveEvent::Unreachable {
+                            server: self.spec.address(),
+                            hint: self.spec.server_hint(),
+                            reason,
+                        });
+                        self.done = true;
+                    }
+                }
             }
             Err(reason) => {
                 if self.failures == 0 {

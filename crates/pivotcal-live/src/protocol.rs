@@ -51,6 +51,15 @@ pub trait Protocol: Sized + Send + 'static {
         })
     }
 
+    /// What to ask a user whose server never answered, naming the servers that speak
+    /// the protocol (a question ending in `?`).
+    const SERVER_HINT: &'static str = "is the server running, on that port?";
+
+    /// The server's address as people write it, `host:port`.
+    fn address(source: &Self::Source) -> String {
+        source.to_string()
+    }
+
     /// Connects to the source's server, giving up after about `timeout`.
     fn connect(source: &Self::Source, timeout: Duration) -> Result<Self, Self::Error>;
 
@@ -156,6 +165,8 @@ pub(crate) trait AnySource: fmt::Debug + fmt::Display + Send + Sync {
     fn reference(&self) -> Option<(&str, f64)>;
     fn set_reference(&mut self, name: &str) -> Result<(), SourceError>;
     fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String>;
+    fn address(&self) -> String;
+    fn server_hint(&self) -> &'static str;
     fn boxed_clone(&self) -> Box<dyn AnySource>;
     /// The protocol's own source type, to downcast.
     fn as_any(&self) -> &dyn Any;
@@ -187,6 +198,14 @@ impl<P: Protocol> AnySource for Typed<P> {
             Ok(c) => Ok(Box::new(c)),
             Err(e) => Err(e.to_string()),
         }
+    }
+
+    fn address(&self) -> String {
+        P::address(&self.0)
+    }
+
+    fn server_hint(&self) -> &'static str {
+        P::SERVER_HINT
     }
 
     fn boxed_clone(&self) -> Box<dyn AnySource> {

@@ -63,6 +63,17 @@ impl SourceSpec {
         self.0.as_any().downcast_ref::<P::Source>()
     }
 
+    /// The server's address, `host:port` (an IPv6 address in brackets).
+    pub fn address(&self) -> String {
+        self.0.address()
+    }
+
+    /// What to ask a user whose server never answered: whether the servers that speak
+    /// this protocol are running, on that port.
+    pub fn server_hint(&self) -> &'static str {
+        self.0.server_hint()
+    }
+
     /// Connects to the source's server within `timeout`.
     pub(crate) fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String> {
         self.0.connect(timeout)
@@ -414,6 +425,15 @@ pub(crate) fn percent_encode(s: &str) -> String {
         }
     }
     out
+}
+
+/// `host:port`, with an IPv6 address in brackets.
+pub(crate) fn host_port(host: &str, port: u16) -> String {
+    if host.contains(':') {
+        format!("[{host}]:{port}")
+    } else {
+        format!("{host}:{port}")
+    }
 }
 
 /// Writes `host:port`, with an IPv6 address in brackets.

@@ -105,6 +105,29 @@ pub fn serve_tcp_scripts(scripts: Vec<Vec<Step>>) -> (u16, ScriptResult) {
     (port, handle)
 }
 
+/// [`serve_tcp_scripts`] on a given loopback port, listening only once `delay` has
+/// passed (a server that is not up yet when its client starts).
+pub fn serve_tcp_scripts_at(port: u16, delay: Duration, scripts: Vec<Vec<Step>>) -> ScriptResult {
+    std::thread::spawn(move || {
+        std::thread::sleep(delay);
+        let listener =
+            TcpListener::bind(("127.0.0.1", port)).map_err(|e| format!("bind {port}: {e}"))?;
+        let mut received = Vec::new();
+        for script in scripts {
+            let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;
+            let _ = s.set_nodelay(true);
+            for step in script {
+                match step {
+                    Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
+                    Step::Sleep(d) => std::thread::sleep(d),
+                }
+            }
+            received.push(close(s));
+        }
+        Ok(received)
+    })
+}
+
 /// What a fake VRPN server sends.
 #[derive(Clone, Debug)]
 pub struct VrpnScript {

@@ -233,26 +233,94 @@ fn invalid_matrix_is_skipped_not_fatal() {
 }
 
 #[test]
-fn nothing_listening_gives_up_with_the_reason() {
+fn nothing_listening_is_unreachable_at_once_without_retries() {
     let port = free_port();
+    let start = std::time::Instant::now();
     let got = collect(
         &format!("igtl://127.0.0.1:{port}"),
-        test_policy(2),
+        test_policy(5),
         1,
         Duration::from_secs(20),
+    );
+    assert!(
+        start.elapsed() < Duration::from_secs(2),
+        "{:?}",
+        start.elapsed()
     );
     assert!(got.poses.is_empty());
     assert_eq!(
         got.count(|e| matches!(e, LiveEvent::Reconnecting { .. })),
-        2
+        0,
+        "a server that never answered is not reconnected to: {:?}",
+        got.events
     );
-    match got.events.last() {
-        Some(LiveEvent::GaveUp { reason }) => assert!(
-            reason.contains("Connection refused") && reason.contains("gave up after 2"),
-            "{reason}"
-        ),
+    match &got.events[..] {
+        [LiveEvent::Unreachable {
+            server,
+            hint,
+            reason,
+        }] => {
+            assert_eq!(server, &format!("127.0.0.1:{port}"));
+            assert!(
+                hint.contains("PLUS Server") && hint.contains("OpenIGTLink"),
+                "{hint}"
+            );
+            assert!(reason.contains("Connection refused"), "{reason}");
+        }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn a_server_not_up_yet_is_waited_for_with_a_policy_that_says_so() {
+    use pivotcal_live::igtl::IgtlClient;
+    use pivotcal_live::testing::{serve_tcp_scripts_at, FakeServer};
+    let port = free_port();
+    // Nothing for the whole wait: waiting, then unreachable.
+    let mut policy = test_policy(5);
+    policy.wait_for_server = Some(Duration::from_millis(600));
+    let start = std::time::Instant::now();
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}"),
+        policy.clone(),
+        1,
+        Duration::from_secs(20),
+    );
+    let took = start.elapsed();
+    assert!(
+        took >= Duration::from_millis(550) && took < Duration::from_secs(3),
+        "{took:?}"
+    );
+    assert!(
+        got.count(|e| matches!(e, LiveEvent::Waiting { .. })) >= 2,
+        "{:?}",
+        got.events
+    );
+    assert!(matches!(
+        got.events.last(),
+        Some(LiveEvent::Unreachable { .. })
+    ));
+    // A server that comes up during the wait is connected to.
+    let poses: Vec<_> = pivoting_poses(20, [0.0, 0.0, 150.0], [10.0, 20.0, -900.0])
+        .into_iter()
+        .enumerate()
+        .map(|(i, p)| (i as f64 * 0.01, p))
+        .collect();
+    let server = serve_tcp_scripts_at(
+        port,
+        Duration::from_millis(500),
+        IgtlClient::poses_script(&poses),
+    );
+    policy.wait_for_server = Some(Duration::from_secs(10));
+    let got = collect(
+        &format!("igtl://127.0.0.1:{port}/Stylus"),
+        policy,
+        20,
+        Duration::from_secs(20),
+    );
+    server.join().unwrap().unwrap();
+    assert_eq!(got.poses.len(), 20, "{:?}", got.events);
+    assert!(got.count(|e| matches!(e, LiveEvent::Waiting { .. })) >= 1);
 }
 
 #[test]

@@ -78,7 +78,7 @@ fn trackerserver_transforms_and_its_disconnects() {
     // source must say so, reconnect, and go on where the server's counter left off.
     let got = collect(
         &format!("igtl://127.0.0.1:{port}/Tracker"),
-        test_policy(40),
+        waiting_policy(40),
         150,
         Duration::from_secs(20),
     );
@@ -112,7 +112,7 @@ fn trackingdataserver_tdata_after_stt_and_stp() {
     let mut peer = Peer::spawn(&exe, &[port.to_string()], log.reopen().unwrap().into());
     let got = collect(
         &format!("igtl://127.0.0.1:{port}/Channel%201?resolution=5"),
-        test_policy(40),
+        waiting_policy(40),
         60,
         Duration::from_secs(20),
     );

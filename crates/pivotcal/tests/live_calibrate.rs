@@ -258,7 +258,8 @@ fn no_server_is_a_clear_error() {
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("no pose received") && stderr.contains("Connection refused"),
+        stderr.contains(&format!("could not connect to 127.0.0.1:{port} — is PLUS Server / Slicer's OpenIGTLink connector running, on that port?"))
+            && stderr.contains("Connection refused"),
         "{stderr}"
     );
     let mut bad = pivotcal();

@@ -95,6 +95,8 @@ fn record_reconnects_to_trackerserver_saying_so() {
         &format!("igtl://127.0.0.1:{port}/Tracker"),
         "--poses",
         "150",
+        // The server was just started: wait for it to listen.
+        "--wait=10",
         "--out",
     ])
     .arg(&rec);

@@ -141,8 +141,14 @@ fn offer(header: &Header, body: Body, sink: &mut EventSink) {
 impl Protocol for IgtlClient {
     const NAME: &'static str = "OpenIGTLink";
     const SCHEMES: &'static [&'static str] = &["igtl"];
+    const SERVER_HINT: &'static str =
+        "is PLUS Server / Slicer's OpenIGTLink connector running, on that port?";
     type Source = IgtlSource;
     type Error = IgtlError;
+
+    fn address(source: &IgtlSource) -> String {
+        crate::source::host_port(source.host(), source.port())
+    }
 
     fn parse(url: &mut SourceUrl<'_>) -> Result<IgtlSource, SourceError> {
         IgtlSource::parse(url)

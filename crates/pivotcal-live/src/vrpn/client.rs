@@ -325,8 +325,14 @@ impl VrpnClient {
 impl Protocol for VrpnClient {
     const NAME: &'static str = "VRPN";
     const SCHEMES: &'static [&'static str] = &["vrpn", "vrpn+tcp"];
+    const SERVER_HINT: &'static str =
+        "is the VRPN server (vrpn_server, or the streaming of OptiTrack Motive or Vicon) running, on that port?";
     type Source = VrpnSource;
     type Error = VrpnError;
+
+    fn address(source: &VrpnSource) -> String {
+        crate::source::host_port(source.host(), source.port())
+    }
 
     fn parse(url: &mut SourceUrl<'_>) -> Result<VrpnSource, SourceError> {
         VrpnSource::parse(url)

@@ -130,6 +130,15 @@ pub fn test_policy(max_attempts: u32) -> ReconnectPolicy {
         initial_delay: Duration::from_millis(100),
         max_delay: Duration::from_millis(300),
         connect_timeout: Duration::from_secs(3),
+        wait_for_server: None,
+    }
+}
+
+/// [`test_policy`] that also waits up to 10 s for a server just started to listen.
+pub fn waiting_policy(max_attempts: u32) -> ReconnectPolicy {
+    ReconnectPolicy {
+        wait_for_server: Some(Duration::from_secs(10)),
+        ..test_policy(max_attempts)
     }
 }
 
@@ -149,7 +158,9 @@ impl Collected {
             .iter()
             .filter_map(|e| match e {
                 LiveEvent::Notice(n) => Some(n.clone()),
-                LiveEvent::Disconnected { reason } => Some(reason.clone()),
+                LiveEvent::Disconnected { reason }
+                | LiveEvent::Waiting { reason, .. }
+                | LiveEvent::Unreachable { reason, .. } => Some(reason.clone()),
                 _ => None,
             })
             .collect()

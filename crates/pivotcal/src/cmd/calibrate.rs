@@ -181,6 +181,7 @@ impl LiveCalibrate {
             (self.record.is_some(), "--record"),
             (self.conn.max_reconnects.is_some(), "--max-reconnects"),
             (self.conn.connect_timeout.is_some(), "--connect-timeout"),
+            (self.conn.wait.is_some(), "--wait"),
         ]
         .into_iter()
         .find_map(|(given, name)| given.then_some(name))

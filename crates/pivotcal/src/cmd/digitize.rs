@@ -106,7 +106,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         && (args.live.seconds.is_some() || args.live.poses.is_some() || args.live.conn.any())
     {
         return Err(CliError::input(
-            "--seconds, --poses, --max-reconnects and --connect-timeout apply to a live source (--live SOURCE), not to a file",
+            "--seconds, --poses, --max-reconnects, --connect-timeout and --wait apply to a live source (--live SOURCE), not to a file",
         ));
     }
     let cal = load_calibration(&args.calibration)?;

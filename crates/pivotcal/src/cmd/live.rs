@@ -27,19 +27,26 @@ use std::time::{Duration, Instant};
 /// Connection options shared by the live subcommands.
 #[derive(clap::Args, Debug, Clone)]
 pub struct LiveArgs {
-    /// Give up after this many failed reconnection attempts in a row (0: never
-    /// reconnect) [default: 15, about 25 s without a server].
+    /// After a connection is lost, give up after this many failed reconnection
+    /// attempts in a row (0: never reconnect) [default: 15, about 25 s without the
+    /// server]. A server that never answered is not retried (see --wait).
     #[arg(long, value_name = "N")]
     pub max_reconnects: Option<u32>,
     /// Seconds allowed for one connection attempt [default: 3].
     #[arg(long, value_name = "S")]
     pub connect_timeout: Option<f64>,
+    /// Wait for a server that is not up yet: keep trying for S seconds, or without a
+    /// value until Ctrl-C (or --seconds). Without it, a server that does not answer the
+    /// first attempt ends the run (exit 2); reconnecting (--max-reconnects) is for
+    /// connections that were made and then lost.
+    #[arg(long, value_name = "S", num_args = 0..=1, require_equals = true, default_missing_value = "inf")]
+    pub wait: Option<f64>,
 }
 
 impl LiveArgs {
     /// Whether any was given (they apply to live sources only).
     pub fn any(&self) -> bool {
-        self.max_reconnects.is_some() || self.connect_timeout.is_some()
+        self.max_reconnects.is_some() || self.connect_timeout.is_some() || self.wait.is_some()
     }
 }
 
@@ -59,6 +66,8 @@ pub struct LiveSession {
     /// Arrival indices of skipped messages.
     pub skipped_indices: Vec<usize>,
     gave_up: bool,
+    unreachable: Option<String>,
+    wait: Option<f64>,
     started: Instant,
     last_status: Instant,
     invert: bool,
@@ -95,9 +104,20 @@ impl LiveSession {
             }
         }
         let has_reference = spec.reference().is_some();
+        let wait_for_server = match args.wait {
+            None => None,
+            Some(w) if w.is_infinite() && w > 0.0 => Some(Duration::MAX),
+            Some(w) if w.is_finite() && w > 0.0 => Some(Duration::from_secs_f64(w)),
+            Some(w) => {
+                return Err(CliError::input(format!(
+                    "--wait={w}: must be a positive number of seconds (or --wait alone to wait until stopped)"
+                )))
+            }
+        };
         let policy = ReconnectPolicy {
             max_attempts: Some(args.max_reconnects.unwrap_or(15)),
             connect_timeout: Duration::from_secs_f64(connect_timeout),
+            wait_for_server,
             ..ReconnectPolicy::default()
         };
         let source = LiveSource::new(spec, policy);
@@ -143,6 +163,8 @@ impl LiveSession {
             index: 0,
             skipped_indices: Vec::new(),
             gave_up: false,
+            unreachable: None,
+            wait: args.wait,
             started: Instant::now(),
             last_status: Instant::now() - Duration::from_secs(2),
             invert: false,
@@ -236,6 +258,35 @@ impl LiveSession {
                 self.last_problem = Some(reason.clone());
                 self.say(&format!("giving up: {reason}"));
             }
+            LiveEvent::Waiting {
+                server,
+                attempt,
+                delay_seconds,
+                reason,
+            } => {
+                self.last_problem = Some(reason.clone());
+                if *attempt == 1 {
+                    self.say(&format!("waiting for {server} to answer ({reason})"));
+                }
+                self.set_message(format!(
+                    "waiting for {server} (attempt {attempt}, next in {delay_seconds:.1} s)"
+                ));
+            }
+            LiveEvent::Unreachable {
+                server,
+                hint,
+                reason,
+            } => {
+                self.last_problem = Some(reason.clone());
+                self.unreachable = Some(match self.wait {
+                    Some(w) if w.is_finite() => format!(
+                        "could not connect to {server} in the --wait of {w} s — {hint} ({reason})"
+                    ),
+                    _ => format!(
+                        "could not connect to {server} — {hint} ({reason}; --wait waits for a server that is not up yet)"
+                    ),
+                });
+            }
             LiveEvent::Notice(n) => self.say(&format!("note: {n}")),
             LiveEvent::Skipped { reason, .. } => {
                 *self.skipped.entry(reason.to_string()).or_default() += 1;
@@ -245,6 +296,24 @@ impl LiveSession {
             LiveEvent::Pose(_) => self.index += 1,
         }
         Some(event)
+    }
+
+    /// The run's failure, when the source did not deliver what was asked: the server
+    /// never answered, or the source gave up before the run's end (`target` describes
+    /// what was asked, `got` what arrived).
+    pub fn failure(&self, got: u64, target: Option<String>) -> Option<CliError> {
+        if let Some(u) = &self.unreachable {
+            return Some(CliError::input(u.clone()));
+        }
+        if self.gave_up && !self.interrupted() {
+            let asked = target.map(|t| format!(" of {t}")).unwrap_or_default();
+            return Some(CliError::input(format!(
+                "{}: the source gave up after {got} pose(s){asked}: {}",
+                self.spec(),
+                self.last_problem().unwrap_or("connection lost")
+            )));
+        }
+        None
     }
 
     /// Ends the progress line; returns a summary suffix for the final message.
@@ -505,6 +574,30 @@ fn calibrate_in<W: Frame>(
         eprintln!("pivotcal: while pivoting: {used} poses {}", display(&acc).0);
     }
     eprintln!("pivotcal: {used} pose(s) received{summary}");
+    let target = match (live.poses, live.until_ci, live.seconds) {
+        (Some(n), _, _) => Some(format!("the {n} asked for (--poses)")),
+        (None, Some(ci), _) => Some(format!("what --until-ci {ci} needs")),
+        (None, None, Some(s)) => Some(format!("{s} s (--seconds)")),
+        _ => None,
+    };
+    if let Some(e) = session.failure(used, target).filter(|_| !reached) {
+        if used >= 3 {
+            // What arrived is worth seeing, but not saving as the calibration asked for.
+            match pivotcal_engine::calibrate(&poses, options) {
+                Ok(report) => print!("{}", crate::output::human(&report)),
+                Err(e) => eprintln!("pivotcal: {}", CliError::from(e)),
+            }
+            let kept = live
+                .record
+                .as_deref()
+                .map(|r| format!("; every pose received is in {r}"))
+                .unwrap_or_default();
+            return Err(CliError::input(format!(
+                "{e}; the calibration above is of the poses received and was not saved{kept}"
+            )));
+        }
+        return Err(e);
+    }
     if used == 0 {
         return Err(CliError::input(format!(
             "{name}: no pose received{}",
@@ -588,6 +681,14 @@ pub fn digitize(
     }
     let summary = session.finish();
     eprintln!("pivotcal: {n} pose(s) received{summary}");
+    let target = match (args.live.poses, args.live.seconds) {
+        (Some(k), _) => Some(format!("the {k} asked for (--poses)")),
+        (None, Some(s)) => Some(format!("{s} s (--seconds)")),
+        _ => None,
+    };
+    if let Some(e) = session.failure(n, target) {
+        return Err(e);
+    }
     if n == 0 {
         return Err(CliError::input(format!(
             "{source}: no pose received{}",

@@ -66,6 +66,18 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         "pivotcal: recorded {written} pose(s) to {}{}",
         args.out, summary
     );
+    let target = match (args.poses, args.seconds) {
+        (Some(n), _) => Some(format!("the {n} asked for (--poses)")),
+        (None, Some(s)) => Some(format!("{s} s (--seconds)")),
+        _ => None,
+    };
+    if let Some(e) = session.failure(written, target) {
+        return Err(if written > 0 {
+            CliError::input(format!("{e}; the {written} received are in {}", args.out))
+        } else {
+            e
+        });
+    }
     if written == 0 {
         return Err(CliError::input(format!(
             "{}: no pose received{}",
