@@ -28,6 +28,7 @@
 //! own advice from the variant.
 #![deny(missing_docs)]
 
+mod checks;
 mod error;
 mod options;
 mod pipeline;
@@ -36,6 +37,7 @@ pub mod report_data;
 mod residuals;
 mod run;
 mod source;
+mod verify;
 
 pub use error::{Error, OptionError};
 pub use options::{Duplicates, Limits, Method, Options, Robust};
@@ -49,3 +51,4 @@ pub use run::{calibrate, calibrate_with_data, Outcome};
 pub use source::{
     FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
 };
+pub use verify::{reason_text, stored, verify, ObservedReport, UnobservedReport, VerifyReport};

@@ -627,6 +627,8 @@ fn calibrate(
         seed,
         noise,
         limits: Limits::default(),
+        // The table's and the JSON's TipToTool: identity axes, as the command line.
+        ..Options::default()
     };
     let report = run(py, &given, read, options)?;
     Ok(Calibration { report })

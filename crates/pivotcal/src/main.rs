@@ -33,6 +33,9 @@ enum Command {
     Simulate(cmd::simulate::Args),
     /// Before recording: how many poses (or what cone) reach a target tip uncertainty.
     Plan(cmd::plan::Args),
+    /// Is the calibration still good? A short recording in a divot against the stored
+    /// tip: how far the tip moved, with its 95% interval and a verdict.
+    Verify(cmd::verify::Args),
     /// Record a live OpenIGTLink or VRPN stream to a CSV, flushed pose by pose.
     /// (`calibrate --live SOURCE` and `digitize --live SOURCE` calibrate and measure
     /// live.)
@@ -59,5 +62,6 @@ fn run(cli: Cli) -> error::CliResult<ExitCode> {
         Command::Plan(args) => cmd::plan::run(args),
         Command::Record(args) => cmd::record::run(args),
         Command::Send(args) => cmd::send::run(args),
+        Command::Verify(args) => cmd::verify::run(args),
     }
 }

@@ -7,3 +7,4 @@ pub mod plan;
 pub mod record;
 pub mod send;
 pub mod simulate;
+pub mod verify;

@@ -237,9 +237,9 @@ mod tests {
         let tip = [12.5, -3.25, 160.125];
         let dir = tempfile::tempdir().unwrap();
         for (name, text) in [
-            ("a.xml", plus_xml(tip, 0.3, "now")),
-            ("a.tfm", itk_tfm(tip, 0.3, "now")),
-            ("a.txt", matrix_txt(tip, 0.3, "now")),
+            ("a.xml", plus_xml(&tip_to_tool(tip), 0.3, "now", None)),
+            ("a.tfm", itk_tfm(&tip_to_tool(tip), 0.3, "now", None)),
+            ("a.txt", matrix_txt(&tip_to_tool(tip), 0.3, "now", None)),
         ] {
             let p = dir.path().join(name);
             std::fs::write(&p, text).unwrap();
