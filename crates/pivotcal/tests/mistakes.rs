@@ -375,6 +375,20 @@ fn metre_scale_output_keeps_its_digits_and_states_its_units() {
         assert!((v - w).abs() / w < 1e-3, "{l} vs {w}");
         assert!(l.trim_end().ends_with(" m"), "{l}");
     }
+    // digitize states them too, and keeps the digits of a metre-scale point.
+    let cal = dir.path().join("cal.json");
+    ok(&run(&["calibrate", s(&ros), "--out", s(&cal)]));
+    let o = run(&["digitize", "--calibration", s(&cal), "--mean", s(&ros)]);
+    let text = ok(&o);
+    assert!(stderr(&o).contains("Tracker frame, m"), "{}", stderr(&o));
+    let first = text.lines().next().unwrap();
+    assert!(first.ends_with(" m"), "{first}");
+    let p = numbers(first);
+    let pivot = vec3(&j["pivot"]);
+    for k in 0..3 {
+        assert!((p[k] - pivot[k]).abs() < 2e-5, "{first} vs {pivot:?}");
+    }
+    assert!(!text.contains(" 0.0000 "), "{text}");
 }
 
 #[test]

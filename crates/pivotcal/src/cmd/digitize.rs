@@ -121,7 +121,10 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         eprintln!("pivotcal: warning: {w}");
     }
     let frame = frame_name(in_reference);
-    eprintln!("pivotcal: tip positions in the {frame} frame");
+    match units.as_deref().or(cal.units.as_deref()) {
+        Some(u) => eprintln!("pivotcal: tip positions in the {frame} frame, {u}"),
+        None => eprintln!("pivotcal: tip positions in the {frame} frame"),
+    }
     let has_time = source.recording().info().has_time;
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let sink: Box<dyn Write> = match &args.out {
