@@ -457,3 +457,71 @@ fn verify_refuses_what_it_cannot_check() {
         "{v}"
     );
 }
+
+/// The clinic's daily check: the divot on a tracked phantom (a moving reference), the
+/// calibration made in it, and a still hold in it the next day.
+#[test]
+fn a_hold_in_the_divot_of_a_moving_reference_tells_the_whole_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = |name: &str, extra: &[&str]| {
+        let csv = dir.path().join(format!("{name}.csv"));
+        let mut args = vec!["simulate", "--reference-motion", "100,20", "--out", s(&csv)];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        csv
+    };
+    let long = sim("long", &["--poses", "1500", "--seed", "31"]);
+    let cal = dir.path().join("cal.json");
+    let o = run(&[
+        "calibrate",
+        s(&long),
+        "--reference",
+        "reference",
+        "--out",
+        s(&cal),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bent_tip = format!("{},{},{}", TIP[0] + 1.5, TIP[1], TIP[2]);
+    for (name, tip, want, code) in [
+        ("straight", None, "unchanged", 0),
+        ("bent", Some(bent_tip.as_str()), "changed", 4),
+    ] {
+        let mut extra = vec![
+            "--poses", "120", "--cone", "0", "--spin", "0", "--seed", "32",
+        ];
+        if let Some(t) = tip {
+            extra.extend(["--tip", t]);
+        }
+        let hold = sim(name, &extra);
+        let (v, c) = verify_json(&[
+            "--calibration",
+            s(&cal),
+            s(&hold),
+            "--reference",
+            "reference",
+            "--same-divot",
+            "--tolerance",
+            "0.5",
+        ]);
+        assert_eq!(
+            (v["verdict"].as_str(), c),
+            (Some(want), Some(code)),
+            "{name}: {v}"
+        );
+        assert_eq!(v["mode"], "same-divot");
+        if tip.is_some() {
+            let d = vec3(&v["change"]);
+            assert!((d - Vector3::new(1.5, 0.0, 0.0)).norm() < 0.2, "{d}");
+        }
+    }
+    // The stored pivot is in the reference's frame: without --reference, refused.
+    let hold = dir.path().join("straight.csv");
+    let o = run(&["verify", "--calibration", s(&cal), s(&hold), "--same-divot"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("give --reference NAME"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
