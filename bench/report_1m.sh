@@ -22,7 +22,7 @@ echo "file: $csv ($(du -h "$csv" | cut -f1), $poses poses), $(nproc) cores, $run
 
 : > "$work/times.txt"
 for _ in $(seq "$runs"); do
-  /usr/bin/time -f "plain %e %U %S" -a -o "$work/times.txt" "$bin" calibrate "$csv" --json > /dev/null
+  /usr/bin/time -f "plain %e %U %S" -a -o "$work/times.txt" "$bin" calibrate "$csv" --json > /dev/null 2>&1
   /usr/bin/time -f "report %e %U %S" -a -o "$work/times.txt" "$bin" calibrate "$csv" --json \
     --report "$work/report.html" > /dev/null 2>&1
 done
