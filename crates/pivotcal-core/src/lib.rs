@@ -50,6 +50,8 @@ mod skip;
 mod solution;
 pub mod sphere;
 pub mod spin;
+pub mod tilt;
+pub mod verify;
 mod warning;
 mod weighted;
 
@@ -69,5 +71,5 @@ pub use solution::{
     check_motion, confidence_radius_squared, ellipsoid, one_step_stacked, Calibration, Ellipsoid,
     Solution, LARGE_RESIDUAL_RATIO,
 };
-pub use warning::{RejectionRule, Remedy, Warning};
+pub use warning::{QuaternionOrder, RejectionRule, Remedy, Warning};
 pub use weighted::{corrected, weighted, WeightedFit};

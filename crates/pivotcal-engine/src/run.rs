@@ -1,6 +1,7 @@
 //! The calibration: pass 1 over the source, the chosen estimator, pass 2 for the
 //! figures, and the result. The only place where the options decide what runs.
 
+use crate::checks;
 use crate::options::{Duplicates, Method, Options, Robust};
 use crate::pipeline::{self, Scan, Select};
 use crate::report::{
@@ -22,6 +23,7 @@ use pivotcal_core::{
     Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference, ResidualStats,
     Solution, Tool, Tracker, Warning,
 };
+use pivotcal_io::export::TipAxes;
 
 /// Calibrates the tip from `source` as `options` say.
 ///
@@ -90,6 +92,8 @@ struct Found {
     robust: Robust,
     /// The report's bins, filled during pass 2 where it measured the final answer.
     bins: Option<State>,
+    /// Tilt and spin sums of the streaming pass 2, when it ran over the poses solved.
+    tilt: Option<pivotcal_core::tilt::TiltSpin>,
 }
 
 fn config(options: &Options) -> RobustConfig {
@@ -169,9 +173,11 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     } else if options.trim {
         trim(source, &scan, options, &mut found, &mut loaded)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
-        pipeline::for_each_used(
+        let tip = solution.tip.coords;
+        checks::for_each_used_with_tilt(
             source,
             &scan,
+            &tip,
             || (ResidualStats::new(), bins.map(|g| g.state())),
             |s, i, p| {
                 s.0.add(&solution.residual(p));
@@ -180,7 +186,8 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
                 }
             },
         )
-        .map(|parts| {
+        .map(|(parts, tilt)| {
+            found.tilt = tilt;
             let mut stats = ResidualStats::new();
             let mut states = Vec::new();
             for (p, st) in parts {
@@ -230,9 +237,51 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         },
         None => (None, None),
     };
+    let orientation = match found.tilt.take() {
+        // Summed in the streaming pass 2 over exactly the poses of the solve.
+        Some(t) if found.rejected.is_empty() && found.trimmed.is_empty() => t.figures(),
+        _ => {
+            let mut skip: Vec<usize> = found
+                .rejected
+                .iter()
+                .chain(&found.trimmed)
+                .copied()
+                .collect();
+            skip.sort_unstable();
+            match checks::orientation(source, &scan, &cal, &skip) {
+                Ok(o) => o,
+                Err(e) => return fail(e),
+            }
+        }
+    };
+    cal.warnings.extend(checks::cut_warning(&scan.skipped));
+    cal.warnings
+        .extend(checks::tilt_warning(&cal, orientation.as_ref()));
+    if W::NAME == Tracker::NAME {
+        cal.warnings.extend(checks::inverted_warning(
+            &cal.tip.coords,
+            &cal.pivot.coords,
+            source.units(),
+        ));
+    }
+    if cal
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::LargeResiduals { .. }))
+    {
+        match checks::convention_warning::<W>(source, scan.dedupe) {
+            Ok(w) => cal.warnings.extend(w),
+            Err(e) => return fail(e),
+        }
+    }
     let fit = layout.map(|_| calibrated_fit(&cal, &found));
     let early_bins = found.bins.take();
-    let report = report(source, &scan, cal, found, shaft, options);
+    let mut report = report(source, &scan, cal, found, shaft, options);
+    if let Some(f) = orientation {
+        report.tilt_deg = Some(f.tilt_deg);
+        report.tilt_max_deg = Some(f.tilt_max_deg);
+        report.spin_deg = f.spin_deg.is_finite().then_some(f.spin_deg);
+    }
     let data = match (layout, &fit, early_bins, &early) {
         (Some(_), Some(fit), Some(state), Some((_, binner))) => {
             Some(Ok(binner.finish(state, &scan, Some(fit))))
@@ -395,9 +444,10 @@ fn estimate<W: Select>(
     loaded: &mut Option<Loaded<W>>,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
-        let parts = pipeline::for_each_used(
+        let (parts, tilt) = checks::for_each_used_with_tilt(
             source,
             scan,
+            &solution.tip.coords,
             || (AutoPass::new(solution.clone()), bins.map(|g| g.state())),
             |s, i, p| {
                 s.0.add(p);
@@ -417,6 +467,7 @@ fn estimate<W: Select>(
             found.noise = Some(fit.noise);
             found.bins =
                 bins.map(|g| report_data::merge_states(states.into_iter().flatten().collect(), g));
+            found.tilt = tilt;
             return Ok(fit.calibration);
         }
         let (index, poses) = load(source, scan)?;
@@ -662,15 +713,20 @@ fn report<W: Select>(
     outliers.sort_unstable();
     outliers.dedup();
     let tip = cal.tip.coords;
-    let tip_transform = spin::tip_transform(&tip, shaft.as_ref().map(|s| &s.direction)).map(|t| {
-        let r = t.rotation();
-        let o = t.translation();
-        let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
-        for (i, row) in m.iter_mut().take(3).enumerate() {
-            *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
+    let tip_transform = match options.tip_axes {
+        TipAxes::Identity => Some(pivotcal_io::export::tip_to_tool([tip.x, tip.y, tip.z])),
+        TipAxes::Shaft => {
+            spin::tip_transform(&tip, shaft.as_ref().map(|s| &s.direction)).map(|t| {
+                let r = t.rotation();
+                let o = t.translation();
+                let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
+                for (i, row) in m.iter_mut().take(3).enumerate() {
+                    *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
+                }
+                m
+            })
         }
-        m
-    });
+    };
     let frame = if W::NAME == Reference::NAME {
         FrameName::Reference
     } else {
@@ -716,6 +772,9 @@ fn report<W: Select>(
         residual_variance: finite(cal.residual_variance),
         dof: cal.dof,
         orientation_spread_deg: Some(cal.motion.spread_deg),
+        tilt_deg: None,
+        tilt_max_deg: None,
+        spin_deg: None,
         weakest_direction: Some([weak.x, weak.y, weak.z]),
         weakest_sd: finite(weak_sd),
         skipped: scan.skipped.clone(),
@@ -728,6 +787,7 @@ fn report<W: Select>(
         trimmed: found.trim,
         shaft,
         tip_transform,
+        tip_axes: options.tip_axes,
         reference_pairing: if frame == FrameName::Reference {
             source.pairing()
         } else {

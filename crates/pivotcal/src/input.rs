@@ -22,6 +22,10 @@ pub struct InputArgs {
     /// The MATLAB variable holding the poses, in a MAT-file with several.
     #[arg(long, value_name = "NAME")]
     pub variable: Option<String>,
+    /// The poses are stored the other way round (TrackerToTool, a common export
+    /// mistake): invert every pose as it is read (live poses too).
+    #[arg(long)]
+    pub invert: bool,
 }
 
 /// `--format` values: the names of the reader's formats (aliases accepted, not listed),
@@ -44,6 +48,7 @@ impl InputArgs {
             tool: self.tool.clone(),
             reference: self.reference.clone(),
             variable: self.variable.clone(),
+            invert: self.invert,
         }
     }
 }
