@@ -21,10 +21,16 @@ fn chromium() -> Option<PathBuf> {
             .find(|p| p.is_file())
     });
     if found.is_none() {
-        if std::env::var("CI").map(|v| v == "true").unwrap_or(false) {
-            panic!("chromium missing on CI (run .ci/setup-report.sh)");
+        use std::io::Write;
+        if live_common::on_ci() {
+            panic!("peer missing on CI: chromium (run .ci/setup-report.sh)");
         }
-        eprintln!("NOTICE: skipping, chromium missing (run .ci/setup-report.sh)");
+        // Straight to stderr, which the harness does not capture: plain `cargo test`
+        // shows the skip.
+        let _ = writeln!(
+            std::io::stderr(),
+            "NOTICE: test skipped, peer missing: chromium (run .ci/setup-report.sh; on CI this fails)"
+        );
     }
     found
 }
