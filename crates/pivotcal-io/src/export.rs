@@ -737,19 +737,10 @@ mod tests {
     /// Whether a missing peer fails the test: on CI (CI set to true or 1, in any case)
     /// it does; elsewhere the test is skipped with a notice written straight to the
     /// terminal (not captured by the test harness, so `cargo test` shows it).
+    use pivotcal_testkit::{have_python, peer_missing_with, run_bounded};
+
     fn peer_missing(what: &str) -> bool {
-        use std::io::Write;
-        let ci = std::env::var("CI")
-            .map(|v| matches!(v.trim().to_ascii_lowercase().as_str(), "true" | "1"))
-            .unwrap_or(false);
-        if ci {
-            panic!("peer missing on CI: {what}");
-        }
-        let _ = writeln!(
-            std::io::stderr(),
-            "NOTICE: test skipped, peer missing: {what}"
-        );
-        true
+        peer_missing_with(what, ".ci/run")
     }
 
     /// A real peer reads the .tfm: SimpleITK (the ITK reader Slicer uses). The file's
@@ -759,10 +750,7 @@ mod tests {
     /// notice when SimpleITK is not installed (`pip install SimpleITK`), a failure on CI.
     #[test]
     fn simpleitk_reads_the_tfm() {
-        let probe = std::process::Command::new("python3")
-            .args(["-c", "import SimpleITK"])
-            .output();
-        if !probe.map(|o| o.status.success()).unwrap_or(false)
+        if !have_python("SimpleITK")
             && peer_missing("SimpleITK for python3 (pip install SimpleITK)")
         {
             return;
@@ -781,13 +769,12 @@ b = t.GetInverse().TransformPoint((0.0, 0.0, 0.0))
 c = t.GetInverse().TransformPoint((0.0, 0.0, 1.0))
 print(t.GetName(), *a, *b, *c)
 "#;
-        let out = std::process::Command::new("python3")
-            .arg("-c")
+        let mut cmd = std::process::Command::new("python3");
+        cmd.arg("-c")
             .arg(script)
             .arg(&path)
-            .args(TIP.iter().map(|v| v.to_string()))
-            .output()
-            .unwrap();
+            .args(TIP.iter().map(|v| v.to_string()));
+        let out = run_bounded(cmd, std::time::Duration::from_secs(120));
         assert!(
             out.status.success(),
             "{}",

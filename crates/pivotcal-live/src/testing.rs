@@ -108,10 +108,24 @@ pub fn serve_tcp_scripts(scripts: Vec<Vec<Step>>) -> (u16, ScriptResult) {
 /// [`serve_tcp_scripts`] on a given loopback port, listening only once `delay` has
 /// passed (a server that is not up yet when its client starts).
 pub fn serve_tcp_scripts_at(port: u16, delay: Duration, scripts: Vec<Vec<Step>>) -> ScriptResult {
+    serve_tcp_scripts_later(
+        move || TcpListener::bind(("127.0.0.1", port)),
+        delay,
+        scripts,
+    )
+}
+
+/// [`serve_tcp_scripts`] on the listener `listen` gives once `delay` has passed (a
+/// server that is not up yet when its client starts). Handing over a socket bound
+/// beforehand keeps the port from being taken in the meantime.
+pub fn serve_tcp_scripts_later(
+    listen: impl FnOnce() -> std::io::Result<TcpListener> + Send + 'static,
+    delay: Duration,
+    scripts: Vec<Vec<Step>>,
+) -> ScriptResult {
     std::thread::spawn(move || {
         std::thread::sleep(delay);
-        let listener =
-            TcpListener::bind(("127.0.0.1", port)).map_err(|e| format!("bind {port}: {e}"))?;
+        let listener = listen().map_err(|e| format!("listen: {e}"))?;
         let mut received = Vec::new();
         for script in scripts {
             let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;

@@ -234,7 +234,9 @@ fn invalid_matrix_is_skipped_not_fatal() {
 
 #[test]
 fn nothing_listening_is_unreachable_at_once_without_retries() {
-    let port = free_port();
+    // Bound but not listening: refused, and no other test can take the port.
+    let reserved = ReservedPort::new();
+    let port = reserved.port();
     let start = std::time::Instant::now();
     let got = collect(
         &format!("igtl://127.0.0.1:{port}"),
@@ -274,8 +276,10 @@ fn nothing_listening_is_unreachable_at_once_without_retries() {
 #[test]
 fn a_server_not_up_yet_is_waited_for_with_a_policy_that_says_so() {
     use pivotcal_live::igtl::IgtlClient;
-    use pivotcal_live::testing::{serve_tcp_scripts_at, FakeServer};
-    let port = free_port();
+    use pivotcal_live::testing::{serve_tcp_scripts_later, FakeServer};
+    // Refused until the server listens on the very socket held since the start.
+    let reserved = ReservedPort::new();
+    let port = reserved.port();
     // Nothing for the whole wait: waiting, then unreachable.
     let mut policy = test_policy(5);
     policy.wait_for_server = Some(Duration::from_millis(600));
@@ -306,8 +310,8 @@ fn a_server_not_up_yet_is_waited_for_with_a_policy_that_says_so() {
         .enumerate()
         .map(|(i, p)| (i as f64 * 0.01, p))
         .collect();
-    let server = serve_tcp_scripts_at(
-        port,
+    let server = serve_tcp_scripts_later(
+        move || reserved.listen(),
         Duration::from_millis(500),
         IgtlClient::poses_script(&poses),
     );

@@ -72,8 +72,13 @@ fn trackerserver_transforms_and_its_disconnects() {
         assert!(peer_missing("TrackerServer (openigtlink-examples)"));
         return;
     };
-    let port = free_port();
-    let _peer = Peer::spawn(&exe, &[port.to_string(), "100".into()], Stdio::null());
+    let (_peer, port) = spawn_peer_on_port(|port| {
+        let mut c = std::process::Command::new(&exe);
+        c.args([port.to_string(), "100".into()])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        c
+    });
     // TrackerServer sends 100 TRANSFORMs per connection and then drops the client: the
     // source must say so, reconnect, and go on where the server's counter left off.
     let got = collect(
@@ -107,9 +112,14 @@ fn trackingdataserver_tdata_after_stt_and_stp() {
         assert!(peer_missing("TrackingDataServer (openigtlink-examples)"));
         return;
     };
-    let port = free_port();
     let log = tempfile::NamedTempFile::new().unwrap();
-    let mut peer = Peer::spawn(&exe, &[port.to_string()], log.reopen().unwrap().into());
+    let (mut peer, port) = spawn_peer_on_port(|port| {
+        let mut c = std::process::Command::new(&exe);
+        c.arg(port.to_string())
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(log.reopen().unwrap()));
+        c
+    });
     let got = collect(
         &format!("igtl://127.0.0.1:{port}/Channel%201?resolution=5"),
         waiting_policy(40),
@@ -128,8 +138,8 @@ fn trackingdataserver_tdata_after_stt_and_stp() {
     // The reference implementation decoded our STT_TDATA (it checks the CRC before
     // starting the stream), its 5 ms resolution, and our STP_TDATA on stopping.
     std::thread::sleep(Duration::from_millis(300));
-    let _ = peer.child.kill();
-    let _ = peer.child.wait();
+    let _ = peer.0.kill();
+    let _ = peer.0.wait();
     let text = std::fs::read_to_string(log.path()).unwrap();
     assert!(text.contains("Received a STT_TDATA message."), "{text}");
     assert!(text.contains("Interval = 5 (ms)"), "{text}");

@@ -2,10 +2,10 @@
 //! input) or 3 (no calibration possible), with a message naming the file (and the line
 //! where there is one); never a panic (exit 101), never a hang (every run has a deadline).
 
-use std::io::Write;
+mod live_common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Generous: a debug build on a loaded 2-core CI machine. A hang is far beyond it.
 const DEADLINE: Duration = Duration::from_secs(60);
@@ -15,43 +15,14 @@ struct Run {
     stderr: String,
 }
 
-/// Spawn pivotcal, feed `stdin` (closed at once when None), wait with a deadline.
+/// Runs pivotcal with `stdin` fed (closed at once when None), under the deadline.
 fn run_with_deadline(args: &[&str], stdin: Option<&[u8]>) -> Run {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pivotcal"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn pivotcal");
-    {
-        let mut sin = child.stdin.take().unwrap();
-        if let Some(bytes) = stdin {
-            // The program may stop reading early (error on line 1): ignore EPIPE.
-            let _ = sin.write_all(bytes);
-        }
-    } // dropped: stdin closed
-    let mut err = child.stderr.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut s = Vec::new();
-        let _ = std::io::Read::read_to_end(&mut err, &mut s);
-        s
-    });
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().expect("wait") {
-            let stderr = String::from_utf8_lossy(&reader.join().unwrap()).into_owned();
-            return Run {
-                code: status.code(),
-                stderr,
-            };
-        }
-        if start.elapsed() > DEADLINE {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("pivotcal {args:?} did not finish within {DEADLINE:?} (hang)");
-        }
-        std::thread::sleep(Duration::from_millis(20));
+    let mut cmd = live_common::pivotcal();
+    cmd.args(args);
+    let o = live_common::run_bounded_stdin(cmd, stdin, DEADLINE);
+    Run {
+        code: o.status.code(),
+        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
     }
 }
 

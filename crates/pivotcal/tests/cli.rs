@@ -1,29 +1,11 @@
 //! The `pivotcal` binary end to end: simulate -> calibrate -> digitize, the JSON schema,
 //! and every error path with its exit code and message.
 
-use std::io::Write;
+mod live_common;
+
+use live_common::{run, run_stdin};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_pivotcal"))
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run pivotcal")
-}
-
-fn run_stdin(args: &[&str], input: &[u8]) -> Output {
-    let mut child = bin()
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn");
-    child.stdin.take().unwrap().write_all(input).unwrap();
-    child.wait_with_output().unwrap()
-}
+use std::process::Output;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -39,21 +21,7 @@ fn json(o: &Output) -> serde_json::Value {
 }
 
 fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
-    let csv = dir.join(format!("{name}.csv"));
-    let truth = dir.join(format!("{name}.truth.json"));
-    let mut args = vec![
-        "simulate",
-        "--out",
-        csv.to_str().unwrap(),
-        "--truth",
-        truth.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let o = run(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let t: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
-    (csv, t)
+    live_common::simulate(dir, name, extra)
 }
 
 fn vec3(v: &serde_json::Value) -> [f64; 3] {

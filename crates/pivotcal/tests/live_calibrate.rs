@@ -245,7 +245,9 @@ fn calibrate_live_vrpn_udp() {
 
 #[test]
 fn no_server_is_a_clear_error() {
-    let port = free_port();
+    // Bound but not listening: refused, and no other test can take the port.
+    let reserved = ReservedPort::new();
+    let port = reserved.port();
     let mut cmd = pivotcal();
     cmd.args([
         "calibrate",
@@ -495,7 +497,7 @@ fn options_that_cannot_apply_to_the_source_are_refused() {
 #[test]
 fn live_options_are_in_the_help() {
     for sub in ["calibrate", "digitize"] {
-        let out = pivotcal().args([sub, "--help"]).output().unwrap();
+        let out = run(&[sub, "--help"]);
         let help = String::from_utf8_lossy(&out.stdout);
         for opt in [
             "--live <SOURCE>",
@@ -508,7 +510,7 @@ fn live_options_are_in_the_help() {
             assert!(help.contains(opt), "{sub} --help lacks {opt}:\n{help}");
         }
     }
-    let out = pivotcal().args(["calibrate", "--help"]).output().unwrap();
+    let out = run(&["calibrate", "--help"]);
     let help = String::from_utf8_lossy(&out.stdout);
     for opt in [
         "--until-ci",

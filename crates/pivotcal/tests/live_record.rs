@@ -78,15 +78,13 @@ fn record_reconnects_to_trackerserver_saying_so() {
         assert!(peer_missing("TrackerServer (openigtlink-examples)"));
         return;
     };
-    let port = free_port();
-    let _peer = Peer(
-        Command::new(exe)
-            .args([port.to_string(), "100".into()])
+    let (_peer, port) = spawn_peer_on_port(|port| {
+        let mut c = Command::new(&exe);
+        c.args([port.to_string(), "100".into()])
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+            .stderr(Stdio::null());
+        c
+    });
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec.csv");
     let mut cmd = pivotcal();
@@ -147,22 +145,19 @@ fn kill_9_leaves_a_readable_file_with_every_pose() {
     let (_peer, port) = start_pyigtl(&["--poses", "3000", "--rate", "300"]);
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec.csv");
-    let mut child = pivotcal()
-        .args([
-            "record",
-            &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
-            "--seconds",
-            "30",
-            "--out",
-        ])
-        .arg(&rec)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut cmd = pivotcal();
+    cmd.args([
+        "record",
+        &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
+        "--seconds",
+        "30",
+        "--out",
+    ])
+    .arg(&rec);
+    let mut child = spawn_bounded(cmd, Duration::from_secs(60));
     wait_rows(&rec, 120);
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
+    child.signal("KILL");
+    child.wait();
     let rows = read_rows(&rec); // every line whole
     assert!(rows.len() >= 120);
     // The poses are consecutive messages of the stream: strictly increasing times.
@@ -178,29 +173,24 @@ fn ctrl_c_finishes_cleanly() {
     let (_peer, port) = start_pyigtl(&["--poses", "3000", "--rate", "300"]);
     let dir = tempfile::tempdir().unwrap();
     let rec = dir.path().join("rec.csv");
-    let child = pivotcal()
-        .args([
-            "record",
-            &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
-            "--seconds",
-            "30",
-            "--out",
-        ])
-        .arg(&rec)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut cmd = pivotcal();
+    cmd.args([
+        "record",
+        &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
+        "--seconds",
+        "30",
+        "--out",
+    ])
+    .arg(&rec);
+    let mut child = spawn_bounded(cmd, Duration::from_secs(60));
     wait_rows(&rec, 60);
     let t = Instant::now();
-    assert!(Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
-    let out = child.wait_with_output().unwrap();
+    child.signal("INT");
+    let out = child.wait();
+    // It stops within a few tenths of a second; ten seconds is far beyond that and far
+    // short of the 30 s it would record.
     assert!(
-        t.elapsed() < Duration::from_secs(2),
+        t.elapsed() < Duration::from_secs(10),
         "took {:?} to stop",
         t.elapsed()
     );

@@ -40,13 +40,7 @@ fn s(p: &Path) -> &str {
 
 /// A simulated recording (CSV `time,x,y,z,qw,qx,qy,qz`, mm) and its truth.
 fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, Value) {
-    let csv = dir.join(format!("{name}.csv"));
-    let truth = dir.join(format!("{name}.truth.json"));
-    let mut args = vec!["simulate", "--out", s(&csv), "--truth", s(&truth)];
-    args.extend_from_slice(extra);
-    ok(&run(&args));
-    let t = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
-    (csv, t)
+    live_common::simulate(dir, name, extra)
 }
 
 /// The rows of a simulated CSV: `[time, x, y, z, qw, qx, qy, qz]`.
@@ -1089,7 +1083,9 @@ fn a_recording_whose_last_line_was_cut_is_read_without_it_in_every_text_format()
 
 #[test]
 fn a_tracker_that_never_answered_ends_at_once_and_says_where_to_look() {
-    let port = live_common::free_port();
+    // Bound but not listening: refused, and no other test can take the port.
+    let reserved = live_common::ReservedPort::new();
+    let port = reserved.port();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rec.csv");
     let igtl = format!("igtl://127.0.0.1:{port}/StylusToTracker");
@@ -1138,15 +1134,17 @@ fn a_tracker_that_never_answered_ends_at_once_and_says_where_to_look() {
 #[test]
 fn wait_waits_for_a_server_that_is_not_up_yet() {
     use pivotcal_live::igtl::IgtlClient;
-    use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts_at, FakeServer};
-    let port = live_common::free_port();
+    use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts_later, FakeServer};
+    // Refused until the server listens on the very socket held since the start.
+    let reserved = live_common::ReservedPort::new();
+    let port = reserved.port();
     let poses: Vec<_> = pivoting_poses(80, [0.0, 0.0, 150.0], [10.0, 20.0, -900.0])
         .into_iter()
         .enumerate()
         .map(|(i, p)| (i as f64 * 0.01, p))
         .collect();
-    let server = serve_tcp_scripts_at(
-        port,
+    let server = serve_tcp_scripts_later(
+        move || reserved.listen(),
         Duration::from_millis(1500),
         IgtlClient::poses_script(&poses),
     );

@@ -14,17 +14,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Duration;
 
-fn on_ci() -> bool {
-    std::env::var("CI").map(|v| v == "true").unwrap_or(false)
-}
-
-/// True when the test should return: a notice locally, a failure on CI.
+/// True when the test should return: a notice on the terminal locally, a failure on CI.
 fn missing(what: &str) -> bool {
-    if on_ci() {
-        panic!("missing on CI: {what} (run .ci/setup-python.sh)");
-    }
-    eprintln!("NOTICE: skipping the Python package's tests: {what} (run .ci/setup-python.sh)");
-    true
+    live_common::peer_missing_with(what, ".ci/setup-python.sh")
 }
 
 fn python() -> String {

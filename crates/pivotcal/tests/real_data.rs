@@ -5,21 +5,16 @@
 //! values below are those published numbers (independent truth), never pivotcal's own
 //! earlier output.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod live_common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_pivotcal"))
-}
+use live_common::run;
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 fn real(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/real")
         .join(rel)
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("run pivotcal")
 }
 
 fn stderr(o: &Output) -> String {

@@ -2,15 +2,11 @@
 //! binary, on simulated recordings whose reference drifts 100 mm and 20 degrees while the
 //! stylus pivots on a divot fixed to it.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod live_common;
 
-fn run(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pivotcal"))
-        .args(args)
-        .output()
-        .expect("run pivotcal")
-}
+use live_common::run;
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 fn json_of(o: &Output) -> serde_json::Value {
     assert!(

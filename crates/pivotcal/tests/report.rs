@@ -203,14 +203,7 @@ fn assert_tip(dom: &str, j: &serde_json::Value, truth: &[f64], tol: f64) {
 
 /// Simulates a recording; returns it with its truth.
 fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
-    let csv = dir.join(format!("{name}.csv"));
-    let truth = dir.join(format!("{name}.truth.json"));
-    let mut args = vec!["simulate", "--out", s(&csv), "--truth", s(&truth)];
-    args.extend_from_slice(extra);
-    let o = run(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let t = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
-    (csv, t)
+    live_common::simulate(dir, name, extra)
 }
 
 fn truth_tip(t: &serde_json::Value) -> Vec<f64> {

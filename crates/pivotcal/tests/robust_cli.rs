@@ -1,11 +1,8 @@
 //! `--robust` and `--method` through the binary, against simulations with a known tip.
-use std::process::Command;
+mod live_common;
 
 fn pivotcal(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pivotcal"))
-        .args(args)
-        .output()
-        .expect("runs")
+    live_common::run(args)
 }
 
 fn simulate(dir: &std::path::Path, name: &str, extra: &[&str]) -> (String, serde_json::Value) {

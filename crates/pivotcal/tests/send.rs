@@ -203,17 +203,16 @@ fn libopenigtlink_receive_server_gets_the_matrix() {
     };
     let dir = tempfile::tempdir().unwrap();
     let (tip, _) = calibrations(dir.path());
-    let port = free_port();
-    let mut child = Command::new(exe)
-        .arg(port.to_string())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdout = child.stdout.take().unwrap();
-    let mut stderr = child.stderr.take().unwrap();
-    let _peer = Peer(child);
-    // The server listens a moment after it starts: refused until then.
+    let (mut peer, port) = spawn_peer_on_port(|port| {
+        let mut c = Command::new(&exe);
+        c.arg(port.to_string())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        c
+    });
+    let mut stdout = peer.0.stdout.take().unwrap();
+    let mut stderr = peer.0.stderr.take().unwrap();
+    // The server listens (checked without connecting: it serves one connection).
     let start = Instant::now();
     let out = loop {
         let mut cmd = pivotcal();
@@ -278,7 +277,8 @@ fn failures_are_clear_and_send_nothing() {
     std::fs::write(&good, "1 0 0 1\n0 1 0 2\n0 0 1 3\n0 0 0 1\n").unwrap();
 
     // No server listening: refused, exit 2, the port named.
-    let port = free_port();
+    let reserved = ReservedPort::new();
+    let port = reserved.port();
     let mut cmd = pivotcal();
     cmd.arg("send")
         .arg(&good)
