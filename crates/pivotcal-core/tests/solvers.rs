@@ -110,34 +110,7 @@ fn noise_free_recovers_truth_exactly() {
     assert!(cal.figures.max_distance < 1e-9);
 }
 
-/// The reported 95% ellipsoid must contain the true tip in about 95% of recordings: a
-/// real coverage test of the covariance (position noise only, where the plain formula is
-/// exact), over 300 independent simulated recordings.
-#[test]
-fn tip_ellipsoid_covers_truth_95_percent() {
-    let trials = 300;
-    let mut inside = 0;
-    for seed in 0..trials {
-        let sim = Simulation {
-            poses: 60,
-            cone_deg: 25.0,
-            noise: 0.3,
-            rot_noise_deg: 0.0,
-            seed: 1000 + seed,
-            ..Simulation::default()
-        };
-        let rec = sim.generate::<Tracker>();
-        let cal = Calibration::from_poses(&rec.poses).unwrap();
-        let e = cal.tip_ellipsoid(0.95);
-        let d = cal.tip.coords - rec.tip.coords;
-        let m2 = d.dot(&(cal.tip_covariance.try_inverse().unwrap() * d));
-        if m2 <= e.radius_squared {
-            inside += 1;
-        }
-    }
-    let frac = inside as f64 / trials as f64;
-    assert!((0.90..=0.99).contains(&frac), "coverage {frac}");
-}
+// The coverage of the plain ellipsoid is tested over 1000 recordings in oracles.rs.
 
 /// Residual figures follow their definitions, checked on a hand-made case.
 #[test]

@@ -542,3 +542,194 @@ pub fn read_rows(path: &Path) -> Vec<[f64; 8]> {
         })
         .collect()
 }
+
+/// A second implementation of the one-step least squares and its figures, written
+/// plainly on arrays (no nalgebra, nothing of pivotcal-core): the oracle the library's
+/// and the command's answers are compared with.
+// Matrix code by index reads as the formulas do.
+#[allow(clippy::needless_range_loop)]
+pub mod oracle {
+    /// A pose as plain arrays: the rotation's rows and the translation.
+    #[derive(Clone, Copy, Debug)]
+    pub struct PlainPose {
+        /// Rotation, `r[row][col]`.
+        pub r: [[f64; 3]; 3],
+        /// Translation.
+        pub t: [f64; 3],
+    }
+
+    impl PlainPose {
+        /// The pose of a unit quaternion `(w, x, y, z)` (normalised here) and a translation.
+        pub fn from_quaternion(q: [f64; 4], t: [f64; 3]) -> PlainPose {
+            let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+            let [w, x, y, z] = q.map(|v| v / n);
+            let r = [
+                [
+                    1.0 - 2.0 * (y * y + z * z),
+                    2.0 * (x * y - w * z),
+                    2.0 * (x * z + w * y),
+                ],
+                [
+                    2.0 * (x * y + w * z),
+                    1.0 - 2.0 * (x * x + z * z),
+                    2.0 * (y * z - w * x),
+                ],
+                [
+                    2.0 * (x * z - w * y),
+                    2.0 * (y * z + w * x),
+                    1.0 - 2.0 * (x * x + y * y),
+                ],
+            ];
+            PlainPose { r, t }
+        }
+
+        /// `R * p + t`.
+        pub fn apply(&self, p: [f64; 3]) -> [f64; 3] {
+            let mut o = self.t;
+            for (i, oi) in o.iter_mut().enumerate() {
+                for (j, pj) in p.iter().enumerate() {
+                    *oi += self.r[i][j] * pj;
+                }
+            }
+            o
+        }
+    }
+
+    /// The one-step answer and everything derived from it.
+    #[derive(Clone, Debug)]
+    pub struct Plain {
+        /// Tip, tool frame.
+        pub tip: [f64; 3],
+        /// Pivot, tracker frame.
+        pub pivot: [f64; 3],
+        /// `sqrt(sum |r|^2 / 3n)`.
+        pub rms_component: f64,
+        /// `sqrt(sum |r|^2 / n)`.
+        pub rms_distance: f64,
+        /// `sum |r| / n`.
+        pub mean_distance: f64,
+        /// `max |r|`.
+        pub max_distance: f64,
+        /// `sum |r|^2 / (3n - 6)`.
+        pub residual_variance: f64,
+        /// `residual_variance * (A^T A)^-1` of the stacked system `[R_i, -I] x = -t_i`:
+        /// rows and columns 0..3 the tip, 3..6 the pivot.
+        pub covariance: [[f64; 6]; 6],
+    }
+
+    impl Plain {
+        /// The tip's 3x3 covariance.
+        pub fn tip_covariance(&self) -> [[f64; 3]; 3] {
+            let c = &self.covariance;
+            [0, 1, 2].map(|i| [0, 1, 2].map(|j| c[i][j]))
+        }
+        /// The pivot's 3x3 covariance.
+        pub fn pivot_covariance(&self) -> [[f64; 3]; 3] {
+            let c = &self.covariance;
+            [3, 4, 5].map(|i| [3, 4, 5].map(|j| c[i][j]))
+        }
+    }
+
+    /// Inverts a symmetric positive definite matrix by Gauss-Jordan elimination with
+    /// partial pivoting.
+    pub fn invert<const N: usize>(m: [[f64; N]; N]) -> [[f64; N]; N] {
+        let mut a = m;
+        let mut inv = [[0.0; N]; N];
+        for (i, row) in inv.iter_mut().enumerate() {
+            row[i] = 1.0;
+        }
+        for col in 0..N {
+            let p = (col..N)
+                .max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))
+                .unwrap();
+            a.swap(col, p);
+            inv.swap(col, p);
+            let d = a[col][col];
+            assert!(d.abs() > 1e-300, "singular matrix");
+            for j in 0..N {
+                a[col][j] /= d;
+                inv[col][j] /= d;
+            }
+            for r in 0..N {
+                if r != col {
+                    let f = a[r][col];
+                    for j in 0..N {
+                        a[r][j] -= f * a[col][j];
+                        inv[r][j] -= f * inv[col][j];
+                    }
+                }
+            }
+        }
+        inv
+    }
+
+    /// Solves `R_i * tip + t_i = pivot` by least squares through the normal equations
+    /// of the stacked 3n x 6 system, and computes the figures of its residuals.
+    pub fn one_step(poses: &[PlainPose]) -> Plain {
+        let mut ata = [[0.0; 6]; 6];
+        let mut atb = [0.0; 6];
+        for p in poses {
+            // Rows k of A: [R[k][0..3], -e_k]; b_k = -t_k.
+            for k in 0..3 {
+                let mut row = [0.0; 6];
+                row[..3].copy_from_slice(&p.r[k]);
+                row[3 + k] = -1.0;
+                let b = -p.t[k];
+                for i in 0..6 {
+                    atb[i] += row[i] * b;
+                    for j in 0..6 {
+                        ata[i][j] += row[i] * row[j];
+                    }
+                }
+            }
+        }
+        let inv = invert(ata);
+        let mut x = [0.0; 6];
+        for i in 0..6 {
+            for j in 0..6 {
+                x[i] += inv[i][j] * atb[j];
+            }
+        }
+        let tip = [x[0], x[1], x[2]];
+        let pivot = [x[3], x[4], x[5]];
+        let (mut sq, mut sum, mut max) = (0.0f64, 0.0f64, 0.0f64);
+        for p in poses {
+            let q = p.apply(tip);
+            let d2: f64 = (0..3).map(|k| (q[k] - pivot[k]).powi(2)).sum();
+            sq += d2;
+            sum += d2.sqrt();
+            max = max.max(d2.sqrt());
+        }
+        let n = poses.len() as f64;
+        let var = sq / (3.0 * n - 6.0);
+        let covariance = inv.map(|row| row.map(|v| v * var));
+        Plain {
+            tip,
+            pivot,
+            rms_component: (sq / (3.0 * n)).sqrt(),
+            rms_distance: (sq / n).sqrt(),
+            mean_distance: sum / n,
+            max_distance: max,
+            residual_variance: var,
+            covariance,
+        }
+    }
+
+    /// Poses of a `time,x,y,z,qw,qx,qy,qz` CSV (the header skipped).
+    pub fn read_csv(path: &std::path::Path) -> Vec<PlainPose> {
+        std::fs::read_to_string(path)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                PlainPose::from_quaternion([v[4], v[5], v[6], v[7]], [v[1], v[2], v[3]])
+            })
+            .collect()
+    }
+
+    /// The relative difference `|a - b| / max(|b|, floor)`.
+    pub fn rel(a: f64, b: f64, floor: f64) -> f64 {
+        (a - b).abs() / b.abs().max(floor)
+    }
+}
