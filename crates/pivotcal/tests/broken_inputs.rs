@@ -1,5 +1,6 @@
 //! QA through the binary: broken or odd inputs. Each must end with exit 2 (unusable
-//! input) or 3 (no calibration possible), with a message naming the file (and the line
+//! input) or 3 (no calibration possible: a file that reads but holds too few usable
+//! poses), exactly as the README says for that case, with a message naming the file (and the line
 //! where there is one); never a panic (exit 101), never a hang (every run has a deadline).
 
 mod live_common;
@@ -26,12 +27,16 @@ fn run_with_deadline(args: &[&str], stdin: Option<&[u8]>) -> Run {
     }
 }
 
-/// The contract for every broken input: exit 2 or 3, no panic, the file named.
-fn assert_refused(what: &str, r: &Run, names: &str) {
+/// The contract for every broken input: exactly the exit code the README gives (2:
+/// unusable input; 3: read, but too few usable poses to calibrate), no panic, the file
+/// named.
+#[track_caller]
+fn assert_refused(what: &str, r: &Run, code: i32, names: &str) {
     assert_ne!(r.code, Some(101), "{what}: panicked: {}", r.stderr);
-    assert!(
-        matches!(r.code, Some(2) | Some(3)),
-        "{what}: exit {:?} (want 2 or 3): {}",
+    assert_eq!(
+        r.code,
+        Some(code),
+        "{what}: exit {:?} (want {code}): {}",
         r.code,
         r.stderr
     );
@@ -60,7 +65,7 @@ fn empty_file() {
     let d = tempfile::tempdir().unwrap();
     let p = write(d.path(), "empty.csv", b"");
     let r = calibrate(&p, &[]);
-    assert_refused("empty", &r, "empty.csv");
+    assert_refused("empty", &r, 2, "empty.csv");
     assert_eq!(r.code, Some(2));
 }
 
@@ -68,9 +73,9 @@ fn empty_file() {
 fn header_only() {
     let d = tempfile::tempdir().unwrap();
     let p = write(d.path(), "header_only.csv", b"time,x,y,z,qw,qx,qy,qz\n");
-    assert_refused("header only", &calibrate(&p, &[]), "header_only.csv");
+    assert_refused("header only", &calibrate(&p, &[]), 3, "header_only.csv");
     let p = write(d.path(), "header_crlf.csv", b"x,y,z,qw,qx,qy,qz\r\n\r\n");
-    assert_refused("header + blank", &calibrate(&p, &[]), "header_crlf.csv");
+    assert_refused("header + blank", &calibrate(&p, &[]), 3, "header_crlf.csv");
 }
 
 #[test]
@@ -87,10 +92,10 @@ fn binary_garbage() {
         })
         .collect();
     let p = write(d.path(), "garbage.bin", &bytes);
-    assert_refused("garbage", &calibrate(&p, &[]), "garbage.bin");
+    assert_refused("garbage", &calibrate(&p, &[]), 2, "garbage.bin");
     for fmt in ["table", "plus", "ndi", "motive", "ros", "jsonl", "mat"] {
         let r = calibrate(&p, &["--format", fmt]);
-        assert_refused(&format!("garbage as {fmt}"), &r, "garbage.bin");
+        assert_refused(&format!("garbage as {fmt}"), &r, 2, "garbage.bin");
     }
 }
 
@@ -102,7 +107,7 @@ fn very_long_line() {
     s.push(b'\n');
     let p = write(d.path(), "longline.csv", &s);
     let r = calibrate(&p, &[]);
-    assert_refused("long line", &r, "longline.csv");
+    assert_refused("long line", &r, 2, "longline.csv");
     assert!(r.stderr.contains("longline.csv:3"), "{}", r.stderr);
     // A message must not echo megabytes of input.
     assert!(
@@ -114,7 +119,7 @@ fn very_long_line() {
     // The same without any newline at all (a "line" that never ends).
     let p = write(d.path(), "noeol.csv", &vec![b'1'; 4 * 1024 * 1024]);
     let r = calibrate(&p, &[]);
-    assert_refused("no newline", &r, "noeol.csv");
+    assert_refused("no newline", &r, 2, "noeol.csv");
     assert!(
         r.stderr.len() < 10_000,
         "{} bytes of stderr",
@@ -131,16 +136,16 @@ fn nul_bytes() {
         b"x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n4,5,\x006,1,0,0,0\n",
     );
     let r = calibrate(&p, &[]);
-    assert_refused("NUL in a row", &r, "nul.csv");
+    assert_refused("NUL in a row", &r, 2, "nul.csv");
     assert!(r.stderr.contains("nul.csv:3"), "{}", r.stderr);
     let p = write(
         d.path(),
         "nulhdr.csv",
         b"x,y\x00,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n",
     );
-    assert_refused("NUL in the header", &calibrate(&p, &[]), "nulhdr.csv");
+    assert_refused("NUL in the header", &calibrate(&p, &[]), 3, "nulhdr.csv");
     let p = write(d.path(), "allnul.csv", &[0u8; 4096]);
-    assert_refused("only NULs", &calibrate(&p, &[]), "allnul.csv");
+    assert_refused("only NULs", &calibrate(&p, &[]), 2, "allnul.csv");
 }
 
 #[test]
@@ -161,18 +166,18 @@ fn truncated_plus_header() {
         - 10];
     let p = write(d.path(), "trunc.igs.mha", cut_matrix.as_bytes());
     let r = calibrate(&p, &[]);
-    assert_refused("truncated matrix", &r, "trunc.igs.mha");
+    assert_refused("truncated matrix", &r, 3, "trunc.igs.mha");
     assert!(r.stderr.contains("trunc.igs.mha:"), "{}", r.stderr);
 
     let cut_key = &full[..full.find("Seq_Frame0000_Stylus").unwrap() + 14];
     let p = write(d.path(), "cutkey.mha", cut_key.as_bytes());
-    assert_refused("truncated key", &calibrate(&p, &[]), "cutkey.mha");
+    assert_refused("truncated key", &calibrate(&p, &[]), 2, "cutkey.mha");
 
     // Header only up to the first frame: a valid file with too few poses: exit 3.
     let one = &full[..full.find("Seq_Frame0001").unwrap()];
     let p = write(d.path(), "oneframe.mha", one.as_bytes());
     let r = calibrate(&p, &[]);
-    assert_refused("one frame", &r, "oneframe.mha");
+    assert_refused("one frame", &r, 3, "oneframe.mha");
     assert_eq!(r.code, Some(3), "{}", r.stderr);
 }
 
@@ -193,11 +198,11 @@ fn ndi_file_with_a_missing_tool() {
     }
     let p = write(d.path(), "ndi_missing.csv", s.as_bytes());
     let r = calibrate(&p, &["--tool", "Port:1"]);
-    assert_refused("all-missing tool", &r, "ndi_missing.csv");
+    assert_refused("all-missing tool", &r, 3, "ndi_missing.csv");
     assert_eq!(r.code, Some(3), "{}", r.stderr);
     // Asking for a tool that is not in the file: exit 2, and the tools present listed.
     let r = calibrate(&p, &["--tool", "Port:7"]);
-    assert_refused("absent tool", &r, "ndi_missing.csv");
+    assert_refused("absent tool", &r, 2, "ndi_missing.csv");
     assert_eq!(r.code, Some(2), "{}", r.stderr);
     // Without --tool: the tools listed, and the flag that picks one.
     let r = calibrate(&p, &[]);
@@ -211,7 +216,7 @@ fn ndi_file_with_a_missing_tool() {
     s.push_str("2,8700340 s/n:3A0C1C00,20,Port:1,0,OK,1,0,0\n");
     let p = write(d.path(), "ndi_cut.csv", s.as_bytes());
     let r = calibrate(&p, &["--tool", "Port:2"]);
-    assert_refused("cut row", &r, "ndi_cut.csv");
+    assert_refused("cut row", &r, 2, "ndi_cut.csv");
 }
 
 #[test]
@@ -230,10 +235,10 @@ fn motive_file_with_only_occluded_frames() {
     }
     let p = write(d.path(), "motive_occluded.csv", s.as_bytes());
     let r = calibrate(&p, &[]);
-    assert_refused("all occluded", &r, "motive_occluded.csv");
+    assert_refused("all occluded", &r, 3, "motive_occluded.csv");
     assert_eq!(r.code, Some(3), "{}", r.stderr);
     let r = calibrate(&p, &["--tool", "NoSuchBody"]);
-    assert_refused("absent rigid body", &r, "motive_occluded.csv");
+    assert_refused("absent rigid body", &r, 2, "motive_occluded.csv");
 }
 
 #[test]
@@ -245,29 +250,29 @@ fn directory_with_non_matrix_files() {
     write(&dir, "0002.txt", b"hello world\n");
     write(&dir, "0003.txt", b"1 2 3\n");
     let r = calibrate(&dir, &[]);
-    assert_refused("non-matrix file in a directory", &r, "0002.txt");
+    assert_refused("non-matrix file in a directory", &r, 2, "0002.txt");
 
     let empty = d.path().join("emptydir");
     std::fs::create_dir(&empty).unwrap();
-    assert_refused("empty directory", &calibrate(&empty, &[]), "emptydir");
+    assert_refused("empty directory", &calibrate(&empty, &[]), 2, "emptydir");
 
     let odd = d.path().join("odd");
     std::fs::create_dir(&odd).unwrap();
     write(&odd, "a.png", b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR");
     write(&odd, "b.json", b"{\"not\": \"a matrix\"}");
-    assert_refused("directory of other files", &calibrate(&odd, &[]), "odd");
+    assert_refused("directory of other files", &calibrate(&odd, &[]), 2, "odd");
 }
 
 #[test]
 fn file_that_cannot_be_read() {
     let d = tempfile::tempdir().unwrap();
     let r = calibrate(&d.path().join("missing.csv"), &[]);
-    assert_refused("missing file", &r, "missing.csv");
+    assert_refused("missing file", &r, 2, "missing.csv");
     assert_eq!(r.code, Some(2));
     // A path through a regular file (ENOTDIR), readable even by root.
     let f = write(d.path(), "plain.csv", b"x,y,z,qw,qx,qy,qz\n");
     let r = calibrate(&f.join("inner.csv"), &[]);
-    assert_refused("path through a file", &r, "inner.csv");
+    assert_refused("path through a file", &r, 2, "inner.csv");
     assert_eq!(r.code, Some(2));
     // Permission denied, where the test does not run as root (root reads anyway).
     #[cfg(unix)]
@@ -281,7 +286,7 @@ fn file_that_cannot_be_read() {
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o000)).unwrap();
         if std::fs::read(&p).is_err() {
             let r = calibrate(&p, &[]);
-            assert_refused("permission denied", &r, "noperm.csv");
+            assert_refused("permission denied", &r, 2, "noperm.csv");
             assert_eq!(r.code, Some(2));
         }
     }
@@ -290,14 +295,14 @@ fn file_that_cannot_be_read() {
 #[test]
 fn empty_and_broken_stdin() {
     let r = run_with_deadline(&["calibrate", "-"], None);
-    assert_refused("empty stdin", &r, "-");
+    assert_refused("empty stdin", &r, 2, "-");
     let r = run_with_deadline(&["calibrate", "-"], Some(b"\n\n\n"));
-    assert_refused("blank stdin", &r, "-");
+    assert_refused("blank stdin", &r, 2, "-");
     let r = run_with_deadline(
         &["calibrate", "-"],
         Some(b"x,y,z,qw,qx,qy,qz\n1,2,3,nan,0,0,0\n"),
     );
-    assert_refused("NaN on stdin", &r, "-");
+    assert_refused("NaN on stdin", &r, 2, "-");
 }
 
 #[test]
@@ -317,7 +322,7 @@ fn numbers_that_are_not_finite_or_not_rotations() {
             format!("x,y,z,qw,qx,qy,qz\n{row}\n").as_bytes(),
         );
         let r = calibrate(&p, &[]);
-        assert_refused(name, &r, &format!("{name}:2"));
+        assert_refused(name, &r, 2, &format!("{name}:2"));
     }
     // A 4x4 matrix that is not a rotation (scaled), headerless.
     let p = write(
@@ -325,7 +330,7 @@ fn numbers_that_are_not_finite_or_not_rotations() {
         "scaled.txt",
         b"2 0 0 1 0 2 0 2 0 0 2 3 0 0 0 1\n1 0 0 1 0 1 0 2 0 0 1 3 0 0 0 1\n",
     );
-    assert_refused("scaled matrix", &calibrate(&p, &[]), "scaled.txt:1");
+    assert_refused("scaled matrix", &calibrate(&p, &[]), 2, "scaled.txt:1");
 }
 
 #[test]
@@ -334,7 +339,7 @@ fn wrong_options_name_the_problem() {
     let p = write(d.path(), "seven.txt", b"1 2 3 0 0 0 1\n4 5 6 0 0 0 1\n");
     // Seven headerless numbers: refused with both quaternion orders shown.
     let r = calibrate(&p, &[]);
-    assert_refused("seven columns", &r, "seven.txt");
+    assert_refused("seven columns", &r, 2, "seven.txt");
     assert_eq!(r.code, Some(2));
     assert!(
         r.stderr.contains("--columns x,y,z,qw,qx,qy,qz"),
@@ -343,7 +348,7 @@ fn wrong_options_name_the_problem() {
     );
     // --columns naming too many columns for the rows.
     let r = calibrate(&p, &["--columns", "t,x,y,z,qx,qy,qz,qw"]);
-    assert_refused("too many --columns", &r, "seven.txt");
+    assert_refused("too many --columns", &r, 2, "seven.txt");
     // An unknown --format.
     let r = calibrate(&p, &["--format", "nope"]);
     assert_eq!(r.code, Some(2), "{}", r.stderr);
