@@ -59,6 +59,9 @@ def main():
     ap.add_argument("--reference", default=None)
     ap.add_argument("--noise", type=float, default=0.1)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--dump", default=None,
+                    help="append each stylus pose sent to this file, one line per message: "
+                         "index,timestamp and the 12 numbers of the 3x4 matrix (flushed as sent)")
     ap.add_argument("--slip-fraction", type=float, default=0.0,
                     help="this fraction of stylus poses (status OK) has the tip slipped 2-20 mm out of the divot")
     a = ap.parse_args()
@@ -78,6 +81,7 @@ def main():
     tip = np.array(a.tip)
     pivot = np.array(a.pivot)
     t0 = time.time()
+    dump = open(a.dump, "w") if a.dump else None
     for i in range(a.poses):
         now = t0 + i / a.rate
         stylus_in_ref = pivot_pose(i, a.poses, tip, pivot, rng, a.noise)
@@ -108,6 +112,9 @@ def main():
         m.header_version = a.header_version
         if a.header_version > 1:
             m.metadata = meta
+        if dump:
+            dump.write(",".join([str(i), repr(now)] + [repr(float(v)) for v in stylus[:3, :].flatten()]) + "\n")
+            dump.flush()
         server.send_message(m, wait=False)
         while len(server.outgoing_messages) > 50:
             time.sleep(0.001)
