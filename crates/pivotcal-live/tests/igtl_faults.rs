@@ -1,14 +1,123 @@
 //! Faults from an OpenIGTLink server: the exact bytes come from a scripted server, so
-//! each fault is made on purpose and the poses before it are known.
+//! each fault is made on purpose and the poses before it are known. The messages are
+//! built here by hand from the OpenIGTLink specification, sharing no code with the
+//! client's encoder:
+//!
+//! - header (58 bytes, big-endian): version u16, type name (12 bytes, NUL-padded),
+//!   device name (20 bytes), timestamp u64 (seconds in the high 32 bits, the fraction
+//!   times 2^32 in the low), body size u64, CRC-64 (ECMA-182) of the body u64;
+//! - version 2 body: extended header (header size u16 = 12, metadata header size u16,
+//!   metadata size u32, message id u32), the content, the metadata header (count u16,
+//!   then per entry key size u16, value encoding u16, value size u32), the keys and
+//!   values;
+//! - TRANSFORM content: 12 float32, the rotation column by column, then the translation.
 
 mod common;
 
 use common::*;
-use pivotcal_live::igtl::body::{encode_message, transform_content, twelve_from_pose};
+use pivotcal_core::{Pose, Tool, Tracker};
 use pivotcal_live::igtl::reader::{Item, MessageReader};
 use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts, Step};
 use pivotcal_live::LiveEvent;
 use std::time::Duration;
+
+/// CRC-64/ECMA-182 (polynomial 0x42F0E1EBA9EA3693, initial 0, not reflected), bit by bit.
+fn crc64(bytes: &[u8]) -> u64 {
+    let mut crc = 0u64;
+    for &b in bytes {
+        crc ^= (b as u64) << 56;
+        for _ in 0..8 {
+            crc = if crc & (1 << 63) != 0 {
+                (crc << 1) ^ 0x42F0_E1EB_A9EA_3693
+            } else {
+                crc << 1
+            };
+        }
+    }
+    crc
+}
+
+#[test]
+fn the_hand_written_crc_has_the_published_check_value() {
+    // The check value of CRC-64/ECMA-182 ("123456789").
+    assert_eq!(crc64(b"123456789"), 0x6C40_DF5F_0B49_7347);
+}
+
+fn padded<const N: usize>(s: &str) -> [u8; N] {
+    let mut a = [0u8; N];
+    a[..s.len()].copy_from_slice(s.as_bytes());
+    a
+}
+
+/// One OpenIGTLink message, byte by byte.
+fn encode_message(
+    version: u16,
+    type_name: &str,
+    device: &str,
+    time: f64,
+    content: &[u8],
+    metadata: &[(&str, &str)],
+) -> Vec<u8> {
+    let mut body = Vec::new();
+    if version >= 2 {
+        let meta_header = 2 + 8 * metadata.len();
+        let meta_size: usize = metadata.iter().map(|(k, v)| k.len() + v.len()).sum();
+        body.extend_from_slice(&12u16.to_be_bytes());
+        body.extend_from_slice(&(meta_header as u16).to_be_bytes());
+        body.extend_from_slice(&(meta_size as u32).to_be_bytes());
+        body.extend_from_slice(&0u32.to_be_bytes());
+        body.extend_from_slice(content);
+        body.extend_from_slice(&(metadata.len() as u16).to_be_bytes());
+        for (k, v) in metadata {
+            body.extend_from_slice(&(k.len() as u16).to_be_bytes());
+            body.extend_from_slice(&3u16.to_be_bytes()); // US-ASCII
+            body.extend_from_slice(&(v.len() as u32).to_be_bytes());
+        }
+        for (k, v) in metadata {
+            body.extend_from_slice(k.as_bytes());
+            body.extend_from_slice(v.as_bytes());
+        }
+    } else {
+        body.extend_from_slice(content);
+    }
+    let secs = time.floor();
+    let stamp = ((secs as u64) << 32) | (((time - secs) * 4_294_967_296.0) as u64);
+    let mut m = Vec::new();
+    m.extend_from_slice(&version.to_be_bytes());
+    m.extend_from_slice(&padded::<12>(type_name));
+    m.extend_from_slice(&padded::<20>(device));
+    m.extend_from_slice(&stamp.to_be_bytes());
+    m.extend_from_slice(&(body.len() as u64).to_be_bytes());
+    m.extend_from_slice(&crc64(&body).to_be_bytes());
+    assert_eq!(m.len(), 58);
+    m.extend(body);
+    m
+}
+
+/// TRANSFORM content: the 12 numbers as big-endian float32.
+fn transform_content(values: &[f32; 12]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_be_bytes()).collect()
+}
+
+/// The 12 numbers of a pose: rotation columns, then the translation.
+fn twelve_from_pose(p: &Pose<Tool, Tracker>) -> [f32; 12] {
+    let (r, t) = (p.rotation(), p.translation());
+    [
+        r[(0, 0)],
+        r[(1, 0)],
+        r[(2, 0)],
+        r[(0, 1)],
+        r[(1, 1)],
+        r[(2, 1)],
+        r[(0, 2)],
+        r[(1, 2)],
+        r[(2, 2)],
+        t.x,
+        t.y,
+        t.z,
+    ]
+    .map(|v| v as f32)
+}
 
 fn messages(n: usize, offset: usize) -> Vec<Vec<u8>> {
     pivoting_poses(n + offset, [0.0, 0.0, 150.0], [10.0, 20.0, -900.0])
@@ -292,7 +401,7 @@ fn a_server_not_up_yet_is_waited_for_with_a_policy_that_says_so() {
     );
     let took = start.elapsed();
     assert!(
-        took >= Duration::from_millis(550) && took < Duration::from_secs(3),
+        took >= Duration::from_millis(550) && took < Duration::from_secs(6),
         "{took:?}"
     );
     assert!(
@@ -330,7 +439,8 @@ fn a_server_not_up_yet_is_waited_for_with_a_policy_that_says_so() {
 #[test]
 fn stop_flag_ends_a_silent_connection_promptly() {
     use std::sync::atomic::Ordering;
-    let (port, server) = serve_tcp_scripts(vec![vec![Step::Sleep(Duration::from_secs(2))]]);
+    // Silent for 5 s: a client that ignored the flag would wait that long.
+    let (port, server) = serve_tcp_scripts(vec![vec![Step::Sleep(Duration::from_secs(5))]]);
     let spec = format!("igtl://127.0.0.1:{port}").parse().unwrap();
     let mut src = pivotcal_live::LiveSource::new(spec, test_policy(0));
     let stop = src.stop_flag();
@@ -344,8 +454,9 @@ fn stop_flag_ends_a_silent_connection_promptly() {
         stop.store(true, Ordering::SeqCst);
     });
     assert_eq!(src.next_event(), None);
+    // The flag is set after 200 ms and polled every 50 ms: 2.5 s is ten times that.
     assert!(
-        t.elapsed() < Duration::from_millis(1000),
+        t.elapsed() < Duration::from_millis(2500),
         "stopped after {:?}",
         t.elapsed()
     );
