@@ -190,9 +190,9 @@ fn clean_small_recordings_keep_every_pose() {
 
 #[test]
 fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
-    // Coverage of the reported 95% ellipsoid over 200 clean recordings (binomial sd
-    // 0.015); the weighted normal matrix as the bread gave about 0.86.
-    let trials = 200;
+    // Coverage of the reported 95% ellipsoid over 1000 clean recordings: binomial, sd
+    // 0.0069, so 0.95 +- 3 sd; the weighted normal matrix as the bread gave about 0.86.
+    let trials = 1000;
     let mut covered = 0;
     for seed in 0..trials {
         let rec = Simulation {
@@ -218,7 +218,11 @@ fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
         }
     }
     let rate = covered as f64 / trials as f64;
-    assert!((0.915..=0.985).contains(&rate), "coverage {rate}");
+    let band = 3.0 * (0.95 * 0.05 / trials as f64).sqrt();
+    assert!(
+        (rate - 0.95).abs() <= band,
+        "coverage {rate}, want 0.95 +- {band:.4}"
+    );
 }
 
 #[test]
