@@ -308,6 +308,33 @@ impl ReservedPort {
         self.socket.listen(128)?;
         Ok(self.socket.into())
     }
+
+    /// A port whose connection attempts are never answered: it listens with a backlog
+    /// of one that one connection (held here) fills and nothing accepts, so the kernel
+    /// drops every further handshake and a client's connect waits for its timeout.
+    pub fn unanswered(self) -> Unanswered {
+        self.socket.listen(0).expect("listen");
+        let filler = TcpStream::connect(("127.0.0.1", self.port)).expect("fill the backlog");
+        Unanswered {
+            port: self.port,
+            _listener: self.socket,
+            _filler: filler,
+        }
+    }
+}
+
+/// A port that never answers a connection attempt ([`ReservedPort::unanswered`]).
+pub struct Unanswered {
+    port: u16,
+    _listener: socket2::Socket,
+    _filler: TcpStream,
+}
+
+impl Unanswered {
+    /// The port.
+    pub fn port(&self) -> u16 {
+        self.port
+    }
 }
 
 impl Default for ReservedPort {

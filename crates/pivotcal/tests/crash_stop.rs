@@ -202,11 +202,10 @@ fn seconds_stops_after_that_long_and_the_answer_is_of_the_poses_recorded() {
         let took = t.elapsed();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(0), "{stderr}");
-        // The stream lasts 10 s: a run that ignored --seconds would take that long.
-        assert!(
-            took >= Duration::from_secs(2) && took < Duration::from_secs(8),
-            "{took:?}"
-        );
+        // Not before the time asked for. A run that ignored --seconds would outlast the
+        // 10 s stream, which then ends before the run's target: exit 2, not 0 (above),
+        // so no upper wall-clock bound is needed here.
+        assert!(took >= Duration::from_secs(2), "{took:?}");
         let rows = read_rows(&rec);
         assert!(
             rows.len() >= 100 && rows.len() < 3000,

@@ -255,3 +255,251 @@ fn phantom_simulation_follows_its_parameters() {
     let j = json(&["calibrate", s(&csv), "--json", "--multi-pivot"]);
     assert_eq!(j["pivots"].as_array().unwrap().len(), 4);
 }
+
+/// `digitize` from stdin (`-`) with `--out`: row k is `R_k * tip + t_k` of the
+/// calibration's tip, computed here; `--mean` prints the mean of those points, their
+/// standard deviation per axis (n - 1), the RMS distance from the mean, and the
+/// standard error of the mean (the RMS over the axes of sd / sqrt(n)).
+#[test]
+fn digitize_from_stdin_to_a_file_and_its_mean_and_spread() {
+    use pivotcal_testkit::oracle::read_csv;
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = simulate(dir.path(), "rec", &["--poses", "200", "--seed", "12"]);
+    let cal = dir.path().join("cal.json");
+    let j = json(&["calibrate", s(&csv), "--json", "--out", s(&cal)]);
+    let tip = [0, 1, 2].map(|k| j["tip"][k].as_f64().unwrap());
+    let poses = read_csv(&csv);
+    let points: Vec<[f64; 3]> = poses.iter().map(|p| p.apply(tip)).collect();
+
+    let out = dir.path().join("tips.csv");
+    let input = std::fs::read(&csv).unwrap();
+    let o = live_common::run_stdin(
+        &["digitize", "--calibration", s(&cal), "--out", s(&out), "-"],
+        &input,
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(o.stdout.is_empty(), "--out: nothing on stdout");
+    let text = std::fs::read_to_string(&out).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("time,x,y,z"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), points.len());
+    for (k, (r, p)) in rows.iter().zip(&points).enumerate() {
+        for a in 0..3 {
+            assert!((r[1 + a] - p[a]).abs() < 1e-9, "row {k}: {r:?} vs {p:?}");
+        }
+    }
+
+    let o = live_common::run_stdin(
+        &["digitize", "--calibration", s(&cal), "--mean", "-"],
+        &input,
+    );
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let nums = |prefix: &str| -> Vec<f64> {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(prefix))
+            .unwrap_or_else(|| panic!("{text}"));
+        line[prefix.len()..]
+            .split(|c: char| c.is_whitespace() || c == ';' || c == ',')
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    };
+    let n = points.len() as f64;
+    let mean = [0, 1, 2].map(|a| points.iter().map(|p| p[a]).sum::<f64>() / n);
+    let sd = [0, 1, 2]
+        .map(|a| (points.iter().map(|p| (p[a] - mean[a]).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+    let rms = (points
+        .iter()
+        .map(|p| (0..3).map(|a| (p[a] - mean[a]).powi(2)).sum::<f64>())
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let sem = (sd.iter().map(|v| v * v).sum::<f64>() / n).sqrt();
+    let shown_mean = nums("mean point (Tracker)");
+    let shown_sd = nums("sd per axis");
+    let shown = nums("rms distance from mean");
+    for a in 0..3 {
+        assert!((shown_mean[a] - mean[a]).abs() <= 0.0005 + 1e-9, "{text}");
+        assert!(
+            (shown_sd[a] - sd[a]).abs() <= 0.00005 + 1e-9,
+            "sd {a}: {text}"
+        );
+    }
+    assert!(
+        (shown[0] - rms).abs() <= 0.00005 + 1e-9,
+        "rms {rms}: {text}"
+    );
+    assert!(
+        (shown[1] - sem).abs() <= 0.000005 + 1e-9,
+        "sem {sem}: {text}"
+    );
+    assert_eq!(shown[2], n, "{text}");
+}
+
+/// The poses of `pivotcal_live::testing::pivoting_poses` as a fake VRPN server's script.
+fn vrpn_stream(n: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
+    use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
+    use pivotcal_live::vrpn::wire::PosQuat;
+    let reports = pivoting_poses(n, [5.0, 3.0, 150.0], [100.0, 20.0, -900.0])
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = p.quaternion();
+            let t = p.translation();
+            (
+                1.0e9 + i as f64 * 0.01,
+                PosQuat {
+                    sensor: 0,
+                    position: [t.x, t.y, t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect();
+    serve_vrpn(
+        pivotcal_live::vrpn::Mode::TcpOnly,
+        VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 1,
+            decoys: false,
+            cut_after: None,
+        },
+    )
+}
+
+/// `--min-coverage`: with a confidence target met at once, the live run stops as soon
+/// as the coverage asked for is seen (long before the stream ends); a coverage no
+/// motion can give (170 degrees) is never met, so the run reaches the end of the stream
+/// short of its target: exit 2.
+#[test]
+fn min_coverage_decides_when_a_live_run_stops() {
+    let run_live = |coverage: &str| {
+        let (port, server) = vrpn_stream(400);
+        let o = run(&[
+            "calibrate",
+            "--live",
+            &format!("vrpn+tcp://Tracker0@127.0.0.1:{port}"),
+            "--until-ci",
+            "1000",
+            "--min-coverage",
+            coverage,
+            "--max-reconnects",
+            "0",
+            "--json",
+        ]);
+        let _ = server.join();
+        o
+    };
+    let o = run_live("3");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = j["poses_total"].as_u64().unwrap();
+    assert!(n < 400, "stopped at the coverage, after {n} poses");
+    let o = run_live("170");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+}
+
+/// `--connect-timeout S`: a server that never answers the handshake ends the run after
+/// S seconds (exit 2), not after the default 3 s or a longer timeout.
+#[test]
+fn connect_timeout_bounds_one_connection_attempt() {
+    let dir = tempfile::tempdir().unwrap();
+    let silent = live_common::ReservedPort::new().unanswered();
+    let attempt = |timeout: &str| {
+        let t = std::time::Instant::now();
+        let o = run(&[
+            "record",
+            &format!("igtl://127.0.0.1:{}/X", silent.port()),
+            "--connect-timeout",
+            timeout,
+            "--out",
+            s(&dir.path().join("rec.csv")),
+        ]);
+        (o, t.elapsed())
+    };
+    let (o, quick) = attempt("0.5");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Ten times the timeout asked for, and below the 8 s of the second run.
+    assert!(quick < std::time::Duration::from_secs(5), "{quick:?}");
+    let (o, slow) = attempt("8");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(slow >= std::time::Duration::from_secs(8), "{slow:?}");
+}
+
+/// Rows whose status is not OK are counted in `outliers` by their input index (and in
+/// `skipped`), and `poses_total = poses_used + len(outliers)`.
+#[test]
+fn status_rows_are_listed_in_outliers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = simulate(dir.path(), "rec", &["--poses", "120", "--seed", "2"]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let bad = [0usize, 7, 8, 50, 119];
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        if i == 0 {
+            out += &format!("{line},status\n");
+        } else {
+            let st = if bad.contains(&(i - 1)) {
+                "MISSING"
+            } else {
+                "OK"
+            };
+            out += &format!("{line},{st}\n");
+        }
+    }
+    let f = dir.path().join("status.csv");
+    std::fs::write(&f, out).unwrap();
+    let j = json(&["calibrate", s(&f), "--json"]);
+    assert_eq!(
+        indices(&j["outliers"]),
+        bad.iter().map(|&b| b as u64).collect::<Vec<_>>()
+    );
+    assert_eq!(j["poses_total"], 120);
+    assert_eq!(j["poses_used"], 115);
+    let skipped: u64 = j["skipped"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(skipped, 5, "{}", j["skipped"]);
+}
+
+/// A recording of 60,000 poses (beyond any buffer of the readers) through the binary,
+/// from a file and from stdin: every pose used, the known tip.
+#[test]
+fn a_long_recording_through_the_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = simulate(dir.path(), "long", &["--poses", "60000", "--seed", "9"]);
+    let j = json(&["calibrate", s(&csv), "--json"]);
+    assert_eq!(j["poses_used"], 60000);
+    let err = (0..3)
+        .map(|k| (j["tip"][k].as_f64().unwrap() - truth["tip"][k].as_f64().unwrap()).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(err < 0.05, "tip off by {err}");
+    let o = live_common::run_stdin(&["calibrate", "-", "--json"], &std::fs::read(&csv).unwrap());
+    let k: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(k["tip"], j["tip"], "stdin reads the same");
+}
