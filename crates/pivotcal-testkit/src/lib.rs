@@ -500,8 +500,16 @@ pub fn igtl_example(name: &str) -> Option<PathBuf> {
 
 /// Whether `python3 -c "import MODULES"` works (`modules` comma-separated).
 pub fn have_python(modules: &str) -> bool {
-    let Ok(mut child) = Command::new("python3")
-        .args(["-c", &format!("import {modules}")])
+    let mut cmd = Command::new("python3");
+    cmd.args(["-c", &format!("import {modules}")]);
+    succeeds_within(cmd, Duration::from_secs(60))
+}
+
+/// Whether `cmd` starts and exits 0 within `limit` (output discarded; a command that
+/// cannot start, or is still running then, is killed and counts as a failure): for
+/// probing whether a tool is installed.
+pub fn succeeds_within(mut cmd: Command, limit: Duration) -> bool {
+    let Ok(mut child) = cmd
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -509,7 +517,7 @@ pub fn have_python(modules: &str) -> bool {
     else {
         return false;
     };
-    match wait_until(&mut child, Instant::now() + Duration::from_secs(60)) {
+    match wait_until(&mut child, Instant::now() + limit) {
         Some(status) => status.success(),
         None => {
             let _ = child.kill();

@@ -25,7 +25,7 @@ fn probe(ci: Option<&str>) -> std::process::Output {
     if let Some(v) = ci {
         c.env("CI", v);
     }
-    c.output().unwrap()
+    pivotcal_testkit::run_bounded(c, std::time::Duration::from_secs(120))
 }
 
 #[test]

@@ -9,7 +9,7 @@ use live_common::{peer_missing, pivotcal, run_bounded};
 use nalgebra::Vector3;
 use pivotcal_core::{Simulation, Tracker};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 use std::time::Duration;
 
 fn run(args: &[&str]) -> Output {
@@ -19,13 +19,7 @@ fn run(args: &[&str]) -> Output {
 }
 
 fn have_scipy() -> bool {
-    Command::new("python3")
-        .args(["-c", "import numpy, scipy.io, scipy.spatial"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false)
+    live_common::have_python("numpy, scipy.io, scipy.spatial")
 }
 
 /// Simulates 200 poses and writes the MAT-files into `dir`; returns the true tip.

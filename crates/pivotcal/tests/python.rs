@@ -24,7 +24,9 @@ fn python() -> String {
 }
 
 fn succeeds(cmd: &mut Command) -> bool {
-    cmd.output().map(|o| o.status.success()).unwrap_or(false)
+    let mut c = Command::new(cmd.get_program());
+    c.args(cmd.get_args());
+    live_common::succeeds_within(c, Duration::from_secs(120))
 }
 
 /// The maturin command: the executable, or the module of the Python that has it.

@@ -21,16 +21,7 @@ fn chromium() -> Option<PathBuf> {
             .find(|p| p.is_file())
     });
     if found.is_none() {
-        use std::io::Write;
-        if live_common::on_ci() {
-            panic!("peer missing on CI: chromium (run .ci/setup-report.sh)");
-        }
-        // Straight to stderr, which the harness does not capture: plain `cargo test`
-        // shows the skip.
-        let _ = writeln!(
-            std::io::stderr(),
-            "NOTICE: test skipped, peer missing: chromium (run .ci/setup-report.sh; on CI this fails)"
-        );
+        live_common::peer_missing_with("chromium", ".ci/setup-report.sh");
     }
     found
 }

@@ -5,8 +5,8 @@
 
 pub use pivotcal_testkit::{
     have_pyigtl, have_python, igtl_example, on_ci, peer_missing, peer_missing_with, read_rows,
-    run_bounded, run_bounded_stdin, spawn_bounded, spawn_peer_on_port, wait_listening, Bounded,
-    Peer, ReservedPort, Unanswered, DEADLINE,
+    run_bounded, run_bounded_stdin, spawn_bounded, spawn_peer_on_port, succeeds_within,
+    wait_listening, Bounded, Peer, ReservedPort, Unanswered, DEADLINE,
 };
 
 use std::io::{BufRead, BufReader};
