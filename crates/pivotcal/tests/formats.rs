@@ -192,8 +192,64 @@ fn toolbox(
 
 #[test]
 fn ndi_toolbox_csv_and_tsv_calibrate_with_and_without_the_reference() {
+    use nalgebra::{Rotation3, Unit};
+    use pivotcal_core::Reference;
     let dir = tempfile::tempdir().unwrap();
-    let rec = sim(300, 12).generate_with_reference(&ReferenceMotion::default());
+    let mut rec = sim(300, 12).generate_with_reference(&ReferenceMotion::default());
+    // A generic reference rotation (123 deg about a skew axis on top of the drift), so
+    // that a transposed or inverted reference cannot give the same answer.
+    let offset = Rotation3::from_axis_angle(
+        &Unit::new_normalize(Vector3::new(0.48, -0.6, 0.64)),
+        123f64.to_radians(),
+    );
+    let d = Vector3::new(15.0, -25.0, 40.0);
+    let offset_pose = Pose::<Reference, Reference>::from_rotation(&offset, d).unwrap();
+    rec.reference = rec.reference.iter().map(|r| *r * offset_pose).collect();
+    let moved = offset.inverse() * (rec.pivot.coords - d);
+    rec.pivot = pivotcal_core::Point::new(moved.x, moved.y, moved.z);
+    let transposed: Vec<Pose<Reference, Tracker>> = rec
+        .reference
+        .iter()
+        .map(|r| {
+            Pose::from_rotation(
+                &Rotation3::from_matrix_unchecked(r.rotation().transpose()),
+                *r.translation(),
+            )
+            .unwrap()
+        })
+        .collect();
+    // Read with the reference transposed, the file does not give the tip.
+    let bad = write(
+        dir.path(),
+        "transposed.csv",
+        &toolbox(&rec.tool, &transposed),
+    );
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        &bad,
+        "--tool",
+        "8700339",
+        "--reference",
+        "8700449",
+    ])
+    .args(["--json", "--robust", "none"]);
+    let o = run_bounded(cmd, Duration::from_secs(60));
+    if o.status.code() == Some(0) {
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let err = (vec3(&j["tip"]) - rec.tip.coords).norm();
+        assert!(
+            err > 5.0,
+            "a transposed reference gave the tip within {err}"
+        );
+    } else {
+        assert_eq!(
+            o.status.code(),
+            Some(3),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
     let text = toolbox(&rec.tool, &rec.reference);
     for (name, text) in [
         ("track.csv", text.clone()),
