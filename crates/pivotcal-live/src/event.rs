@@ -1,6 +1,8 @@
 //! What a live source reports: poses, and plain-words news about the connection.
 
 use pivotcal_core::{Pose, Reference, SkipReason, Tool, Tracker};
+use std::fmt;
+use std::net::IpAddr;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// One pose of the selected tool as it arrived.
@@ -60,6 +62,11 @@ pub enum LiveEvent {
     /// Something the user should know (other devices seen, a message dropped for a CRC
     /// mismatch, an unusable layout).
     Notice(String),
+    /// A datagram or report dropped before it could be used, one event each: from
+    /// another host than the server, or older than the tool's report delivered before
+    /// it. Not a pose and not a skipped message: the poses delivered are exactly those
+    /// of the server, in time order.
+    Dropped(DropReason),
     /// The connection was lost; the source will try again unless told to stop.
     Disconnected {
         /// Why, in plain words.
@@ -98,6 +105,60 @@ pub enum LiveEvent {
         /// Why the last attempt failed.
         reason: String,
     },
+}
+
+/// Why a datagram or report was dropped ([`LiveEvent::Dropped`]).
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum DropReason {
+    /// A UDP datagram that did not come from the server's address (the TCP peer's):
+    /// anyone who can reach the client's UDP port could otherwise steer the poses.
+    ForeignDatagram {
+        /// Where it came from.
+        from: IpAddr,
+        /// The server's address.
+        server: IpAddr,
+    },
+    /// A report of the tool whose time is older than that of the report delivered
+    /// before it on this connection (in UDP mode the first report after a connect may
+    /// come over TCP ahead of an older one over UDP): dropped, so that the poses'
+    /// times never go backwards.
+    OutOfOrder {
+        /// How much older, seconds.
+        behind_seconds: f64,
+    },
+}
+
+impl DropReason {
+    /// What was dropped, for a count: `UDP datagram(s) from another host than the
+    /// server` reads after a number.
+    pub fn summary(&self) -> &'static str {
+        match self {
+            DropReason::ForeignDatagram { .. } => {
+                "UDP datagram(s) from another host than the server"
+            }
+            DropReason::OutOfOrder { .. } => {
+                "report(s) older than the one before (time order kept)"
+            }
+        }
+    }
+}
+
+/// The sentence: what was dropped and why.
+impl fmt::Display for DropReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DropReason::ForeignDatagram { from, server } => write!(
+                f,
+                "dropped a UDP datagram from {from}, which is not the server ({server}); only the server's datagrams are used"
+            ),
+            DropReason::OutOfOrder { behind_seconds } => write!(
+                f,
+                "dropped a report {:.1} ms older than the one before it, so that the times never go backwards",
+                behind_seconds * 1e3
+            ),
+        }
+    }
 }
 
 /// Now, in Unix seconds.

@@ -67,7 +67,7 @@ mod source;
 pub mod testing;
 pub mod vrpn;
 
-pub use event::{LiveEvent, LivePose, PairedReference};
+pub use event::{DropReason, LiveEvent, LivePose, PairedReference};
 pub use live::{LiveSource, ReconnectPolicy};
 pub use net::ConnectError;
 pub use protocol::{EventSink, Protocol};

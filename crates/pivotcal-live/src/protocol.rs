@@ -2,7 +2,7 @@
 //! source string's scheme to its protocol, and the [`EventSink`] a protocol reads
 //! into. How to add a protocol is in the crate documentation.
 
-use crate::event::LiveEvent;
+use crate::event::{DropReason, LiveEvent};
 use crate::igtl::IgtlClient;
 use crate::select::Selector;
 use crate::source::{SourceError, SourceSpec, SourceUrl};
@@ -115,6 +115,11 @@ impl EventSink {
     /// Something the user should know.
     pub fn notice(&mut self, message: String) {
         self.events.push_back(LiveEvent::Notice(message));
+    }
+
+    /// A datagram or report dropped before it could be used.
+    pub fn dropped(&mut self, reason: DropReason) {
+        self.events.push_back(LiveEvent::Dropped(reason));
     }
 
     /// The oldest event not yet taken.

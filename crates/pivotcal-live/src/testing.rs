@@ -32,6 +32,24 @@ pub enum Step {
     Write(Vec<u8>),
     /// Pause.
     Sleep(Duration),
+    /// Write these bytes this many times (a long stream without holding it all).
+    Repeat(Vec<u8>, usize),
+}
+
+/// Plays one script on a connection; an error names the step's write.
+fn play(s: &mut TcpStream, script: Vec<Step>) -> Result<(), String> {
+    for step in script {
+        match step {
+            Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
+            Step::Sleep(d) => std::thread::sleep(d),
+            Step::Repeat(b, n) => {
+                for _ in 0..n {
+                    s.write_all(&b).map_err(|e| format!("write: {e}"))?;
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 fn accept_within(listener: &TcpListener, timeout: Duration) -> Result<TcpStream, String> {
@@ -92,12 +110,7 @@ pub fn serve_tcp_scripts(scripts: Vec<Vec<Step>>) -> (u16, ScriptResult) {
         for script in scripts {
             let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;
             let _ = s.set_nodelay(true);
-            for step in script {
-                match step {
-                    Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
-                    Step::Sleep(d) => std::thread::sleep(d),
-                }
-            }
+            play(&mut s, script)?;
             received.push(close(s));
         }
         Ok(received)
@@ -116,12 +129,7 @@ pub fn serve_tcp_scripts_at(port: u16, delay: Duration, scripts: Vec<Vec<Step>>)
         for script in scripts {
             let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;
             let _ = s.set_nodelay(true);
-            for step in script {
-                match step {
-                    Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
-                    Step::Sleep(d) => std::thread::sleep(d),
-                }
-            }
+            play(&mut s, script)?;
             received.push(close(s));
         }
         Ok(received)
@@ -271,49 +279,139 @@ pub fn serve_vrpn(mode: Mode, script: VrpnScript) -> (u16, JoinHandle<Result<usi
             (port, h)
         }
         Mode::Udp => {
-            let udp = UdpSocket::bind("127.0.0.1:0").expect("bind loopback");
-            let port = udp.local_addr().expect("addr").port();
+            let (port, h) = serve_vrpn_udp(script, Hostile::default());
             let h = std::thread::spawn(move || {
-                udp.set_read_timeout(Some(ACCEPT_TIMEOUT))
-                    .map_err(|e| e.to_string())?;
-                let mut req = [0u8; 256];
-                let n = udp
-                    .recv(&mut req)
-                    .map_err(|e| format!("no connect-back request: {e}"))?;
-                let text = &req[..n];
-                if text.last() != Some(&0) {
-                    return Err(format!(
-                        "connect-back request {text:?} is not NUL-terminated"
-                    ));
-                }
-                let text = std::str::from_utf8(&text[..n - 1]).map_err(|e| e.to_string())?;
-                let (ip, tcp_port) = text
-                    .split_once(' ')
-                    .ok_or_else(|| format!("bad request {text:?}"))?;
-                let tcp_port: u16 = tcp_port
-                    .parse()
-                    .map_err(|_| format!("bad port in {text:?}"))?;
-                if ip != "127.0.0.1" {
-                    return Err(format!("request names {ip}, expected the loopback address"));
-                }
-                let mut s =
-                    TcpStream::connect((ip, tcp_port)).map_err(|e| format!("connect back: {e}"))?;
-                cookie_exchange(&mut s)?;
-                s.write_all(&descriptions(&script.tracker))
-                    .map_err(|e| e.to_string())?;
-                let (uip, uport) = read_udp_description(&mut s)?;
-                let out = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
-                out.connect((uip.as_str(), uport))
-                    .map_err(|e| format!("UDP to {uip}:{uport}: {e}"))?;
-                send_batches(
-                    &script,
-                    |b| out.send(b).map(|_| ()).map_err(|e| e.to_string()),
-                    &mut s,
-                )
+                h.join()
+                    .map_err(|_| "panicked".to_string())?
+                    .map(|r| r.sent)
             });
             (port, h)
         }
     }
+}
+
+/// What a fake VRPN server in UDP mode does besides serving its script.
+#[derive(Clone, Debug, Default)]
+pub struct Hostile {
+    /// A forger on this address (e.g. `127.0.0.2`) sends well-formed Pos_Quat reports
+    /// of the tool (the server's ids, sensor 0, the script's times, the position 1000
+    /// units off in x) to the client's UDP port: `forged_before` datagrams before the
+    /// server's first report, then one after each of the server's datagrams.
+    pub forge_from: Option<std::net::IpAddr>,
+    /// Forged datagrams sent before the server's first report.
+    pub forged_before: usize,
+    /// Send the script's second report over TCP before its first goes over UDP (the
+    /// others follow over UDP): a report newer than the one after it, as a real
+    /// server's first report after a connect can be.
+    pub tcp_report_first: bool,
+}
+
+/// What [`serve_vrpn_udp`]'s thread returns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct HostileReport {
+    /// The server's reports sent (over UDP and TCP).
+    pub sent: usize,
+    /// Forged datagrams sent.
+    pub forged: usize,
+}
+
+/// A fake VRPN server in UDP mode for one client, with the [`Hostile`] extras; returns
+/// its UDP port.
+pub fn serve_vrpn_udp(
+    script: VrpnScript,
+    hostile: Hostile,
+) -> (u16, JoinHandle<Result<HostileReport, String>>) {
+    let udp = UdpSocket::bind("127.0.0.1:0").expect("bind loopback");
+    let port = udp.local_addr().expect("addr").port();
+    let h = std::thread::spawn(move || {
+        udp.set_read_timeout(Some(ACCEPT_TIMEOUT))
+            .map_err(|e| e.to_string())?;
+        let mut req = [0u8; 256];
+        let n = udp
+            .recv(&mut req)
+            .map_err(|e| format!("no connect-back request: {e}"))?;
+        let text = &req[..n];
+        if text.last() != Some(&0) {
+            return Err(format!(
+                "connect-back request {text:?} is not NUL-terminated"
+            ));
+        }
+        let text = std::str::from_utf8(&text[..n - 1]).map_err(|e| e.to_string())?;
+        let (ip, tcp_port) = text
+            .split_once(' ')
+            .ok_or_else(|| format!("bad request {text:?}"))?;
+        let tcp_port: u16 = tcp_port
+            .parse()
+            .map_err(|_| format!("bad port in {text:?}"))?;
+        if ip != "127.0.0.1" {
+            return Err(format!("request names {ip}, expected the loopback address"));
+        }
+        let mut s = TcpStream::connect((ip, tcp_port)).map_err(|e| format!("connect back: {e}"))?;
+        cookie_exchange(&mut s)?;
+        s.write_all(&descriptions(&script.tracker))
+            .map_err(|e| e.to_string())?;
+        let (uip, uport) = read_udp_description(&mut s)?;
+        let out = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+        out.connect((uip.as_str(), uport))
+            .map_err(|e| format!("UDP to {uip}:{uport}: {e}"))?;
+        let forger = match hostile.forge_from {
+            Some(from) => {
+                let f = UdpSocket::bind((from, 0)).map_err(|e| format!("bind {from}: {e}"))?;
+                f.connect((uip.as_str(), uport))
+                    .map_err(|e| format!("forger UDP to {uip}:{uport}: {e}"))?;
+                Some(f)
+            }
+            None => None,
+        };
+        let forged_reports: Vec<Vec<u8>> = script
+            .reports
+            .iter()
+            .map(|(t, pq)| {
+                let mut moved = *pq;
+                moved.position[0] += 1000.0;
+                moved.sensor = 0;
+                wire::encode_message(*t, SENDER_ID, POS_QUAT_ID, 0, &moved.encode())
+            })
+            .collect();
+        let mut forged = 0usize;
+        let forge = |forged: &mut usize| -> Result<(), String> {
+            if let (Some(f), false) = (&forger, forged_reports.is_empty()) {
+                let m = &forged_reports[*forged % forged_reports.len()];
+                f.send(m).map_err(|e| format!("forger: {e}"))?;
+                *forged += 1;
+            }
+            Ok(())
+        };
+        for _ in 0..hostile.forged_before {
+            forge(&mut forged)?;
+        }
+        let mut script = script;
+        let mut sent = 0;
+        if hostile.tcp_report_first && script.reports.len() >= 2 {
+            let (t, pq) = script.reports.remove(1);
+            s.write_all(&wire::encode_message(
+                t,
+                SENDER_ID,
+                POS_QUAT_ID,
+                1,
+                &pq.encode(),
+            ))
+            .map_err(|e| e.to_string())?;
+            sent += 1;
+            // The TCP report is read before the UDP ones that follow.
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        sent += send_batches(
+            &script,
+            |b| {
+                out.send(b).map_err(|e| e.to_string())?;
+                forge(&mut forged)
+            },
+            &mut s,
+        )?;
+        Ok(HostileReport { sent, forged })
+    });
+    (port, h)
 }
 
 fn send_batches(

@@ -7,13 +7,22 @@
 //! UDP port in a UDP_DESCRIPTION message. Reports then arrive as UDP datagrams holding
 //! several messages each. In TCP-only mode (`vrpn+tcp://`) the client connects to the
 //! server's TCP port and everything flows over it.
+//!
+//! Only the server's datagrams are read: one from any other address (the server's is
+//! the one asked to connect back, and the TCP peer's) is dropped and reported
+//! ([`DropReason::ForeignDatagram`]), so nobody else who reaches the UDP port can
+//! steer the poses. The tool's reports are delivered in time order: one older than
+//! the report delivered before it on the connection (the first report after a connect
+//! can come over TCP ahead of an older one still on its way over UDP) is dropped and
+//! reported ([`DropReason::OutOfOrder`]), not reordered, so a pose is never held back
+//! waiting for an older one. A new connection starts the order afresh.
 
 use super::source::{label, VrpnSource};
 use super::wire::{
     self, check_cookie, cookie, decode_description, MessageHeader, PosQuat, WireError, COOKIE_SIZE,
     POS_QUAT_TYPE, SENDER_DESCRIPTION, TYPE_DESCRIPTION, UDP_DESCRIPTION,
 };
-use crate::event::unix_now;
+use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, Fill, ReadBuffer, ReadTimeout, CHUNK_SIZE};
 use crate::protocol::{EventSink, Protocol};
 use crate::source::{SourceError, SourceUrl};
@@ -88,6 +97,9 @@ const TCP_WAIT_IN_UDP_MODE: Duration = Duration::from_millis(5);
 pub struct VrpnClient {
     tcp: TcpStream,
     udp: Option<UdpSocket>,
+    /// The server's addresses: the one asked to connect back, and the TCP peer's.
+    /// UDP datagrams from any other are dropped.
+    server_ips: [IpAddr; 2],
     peer: String,
     buffer: ReadBuffer,
     datagram: Box<[u8]>,
@@ -95,6 +107,11 @@ pub struct VrpnClient {
     tcp_wait: ReadTimeout,
     udp_wait: ReadTimeout,
 }
+
+/// Most ids of senders and types remembered by name, and most (sender, sensor) pairs
+/// named in notices: a server describes a handful, and a hostile one that describes
+/// millions must not grow memory. The tracker's and Pos_Quat's ids are always kept.
+const MAX_NAMED: usize = 256;
 
 /// What the server's ids mean, and which reports are the tool's.
 struct Decoder {
@@ -105,6 +122,37 @@ struct Decoder {
     types: HashMap<i32, String>,
     /// (sender id, sensor) already named in a notice; no sensor for undecodable reports.
     told: HashSet<(i32, Option<i32>)>,
+    /// The time of the tool's last report delivered on this connection.
+    last_time: Option<f64>,
+}
+
+/// Remembers `id` as `name` when it is a name the client needs, an id already known,
+/// or there is room.
+fn remember(map: &mut HashMap<i32, String>, id: i32, name: String, needed: bool) {
+    if needed || map.contains_key(&id) || map.len() < MAX_NAMED {
+        map.insert(id, name);
+    }
+}
+
+/// Whether to name `key` in a notice: the first time it is seen, while there is room
+/// in `told`; one last notice says that no more are named.
+fn tell(
+    told: &mut HashSet<(i32, Option<i32>)>,
+    key: (i32, Option<i32>),
+    using: &str,
+    sink: &mut EventSink,
+) -> bool {
+    if told.len() > MAX_NAMED || told.contains(&key) {
+        return false;
+    }
+    if told.len() == MAX_NAMED {
+        told.insert((i32::MIN, Some(i32::MIN)));
+        sink.notice(format!(
+            "more than {MAX_NAMED} other senders or sensors; no more are named (using {using:?})"
+        ));
+        return false;
+    }
+    told.insert(key)
 }
 
 impl Decoder {
@@ -112,12 +160,14 @@ impl Decoder {
         match h.type_id {
             SENDER_DESCRIPTION => {
                 if let Ok(name) = decode_description(payload) {
-                    self.senders.insert(h.sender, name);
+                    let needed = name == self.tracker;
+                    remember(&mut self.senders, h.sender, name, needed);
                 }
             }
             TYPE_DESCRIPTION => {
                 if let Ok(name) = decode_description(payload) {
-                    self.types.insert(h.sender, name);
+                    let needed = name == POS_QUAT_TYPE;
+                    remember(&mut self.types, h.sender, name, needed);
                 }
             }
             t if t < 0 => {}
@@ -129,7 +179,7 @@ impl Decoder {
                 let pq = match PosQuat::decode(payload) {
                     Ok(pq) => pq,
                     Err(e) => {
-                        if self.told.insert((h.sender, None)) {
+                        if tell(&mut self.told, (h.sender, None), &self.label, sink) {
                             sink.notice(format!(
                                 "cannot decode a report of {:?}: {e}",
                                 sender_name(sender, h.sender)
@@ -139,7 +189,12 @@ impl Decoder {
                     }
                 };
                 if sender != Some(self.tracker.as_str()) || pq.sensor != self.sensor {
-                    if self.told.insert((h.sender, Some(pq.sensor))) {
+                    if tell(
+                        &mut self.told,
+                        (h.sender, Some(pq.sensor)),
+                        &self.label,
+                        sink,
+                    ) {
                         let other = label(&sender_name(sender, h.sender), pq.sensor);
                         sink.notice(format!(
                             "also receiving {other:?}, ignored (using {:?})",
@@ -161,6 +216,13 @@ impl Decoder {
                 } else {
                     h.time_seconds()
                 };
+                if let Some(last) = self.last_time.filter(|&last| time < last) {
+                    sink.dropped(DropReason::OutOfOrder {
+                        behind_seconds: last - time,
+                    });
+                    return;
+                }
+                self.last_time = Some(time);
                 sink.pose(&self.label, time, received, pose);
             }
         }
@@ -294,8 +356,15 @@ impl VrpnClient {
     fn poll_udp(&mut self, udp: &UdpSocket, sink: &mut EventSink) -> Result<(), VrpnError> {
         udp.set_nonblocking(false)?;
         for _ in 0..4096 {
-            match udp.recv(&mut self.datagram) {
-                Ok(n) => {
+            match udp.recv_from(&mut self.datagram) {
+                Ok((_, from)) if !self.server_ips.contains(&from.ip()) => {
+                    sink.dropped(DropReason::ForeignDatagram {
+                        from: from.ip(),
+                        server: self.server_ips[1],
+                    });
+                    udp.set_nonblocking(true)?;
+                }
+                Ok((n, _)) => {
                     for m in wire::messages(&self.datagram[..n]) {
                         match m {
                             Ok((h, p)) => self.decoder.handle(h, p, sink),
@@ -390,6 +459,7 @@ impl Protocol for VrpnClient {
             ));
         }
         tcp.write_all(&hello).map_err(setup)?;
+        let peer_ip = tcp.peer_addr().map_err(setup)?.ip();
         let transport = match source.mode() {
             Mode::Udp => "UDP",
             Mode::TcpOnly => "TCP only",
@@ -397,6 +467,7 @@ impl Protocol for VrpnClient {
         Ok(VrpnClient {
             tcp,
             udp,
+            server_ips: [server.ip(), peer_ip],
             peer: format!("VRPN server {server} ({transport})"),
             buffer,
             datagram: vec![0u8; 65_536].into_boxed_slice(),
@@ -407,6 +478,7 @@ impl Protocol for VrpnClient {
                 senders: HashMap::new(),
                 types: HashMap::new(),
                 told: HashSet::new(),
+                last_time: None,
             },
             tcp_wait: ReadTimeout::default(),
             udp_wait: ReadTimeout::default(),

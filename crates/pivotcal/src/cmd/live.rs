@@ -28,8 +28,9 @@ use std::time::{Duration, Instant};
 #[derive(clap::Args, Debug, Clone)]
 pub struct LiveArgs {
     /// After a connection is lost, give up after this many failed reconnection
-    /// attempts in a row (0: never reconnect) [default: 15, about 25 s without the
-    /// server]. A server that never answered is not retried (see --wait).
+    /// attempts in a row (0: never reconnect) [default: keep reconnecting, showing
+    /// that it waits, until the run is stopped by --seconds, --poses, --until-ci or
+    /// Ctrl-C]. A server that never answered is not retried (see --wait).
     #[arg(long, value_name = "N")]
     pub max_reconnects: Option<u32>,
     /// Seconds allowed for one connection attempt [default: 3].
@@ -65,6 +66,11 @@ pub struct LiveSession {
     pub index: usize,
     /// Arrival indices of skipped messages.
     pub skipped_indices: Vec<usize>,
+    /// Datagrams and reports dropped before use (another host, out of time order), by
+    /// what they are.
+    dropped: BTreeMap<&'static str, u64>,
+    /// When the connection was lost, while reconnecting.
+    lost_at: Option<Instant>,
     gave_up: bool,
     unreachable: Option<String>,
     wait: Option<f64>,
@@ -115,7 +121,7 @@ impl LiveSession {
             }
         };
         let policy = ReconnectPolicy {
-            max_attempts: Some(args.max_reconnects.unwrap_or(15)),
+            max_attempts: args.max_reconnects,
             connect_timeout: Duration::from_secs_f64(connect_timeout),
             wait_for_server,
             ..ReconnectPolicy::default()
@@ -162,6 +168,8 @@ impl LiveSession {
             skipped: BTreeMap::new(),
             index: 0,
             skipped_indices: Vec::new(),
+            dropped: BTreeMap::new(),
+            lost_at: None,
             gave_up: false,
             unreachable: None,
             wait: args.wait,
@@ -240,18 +248,41 @@ impl LiveSession {
                 self.connections += 1;
                 let again = if self.connections > 1 { "re" } else { "" };
                 self.say(&format!("{again}connected to {peer}"));
+                if self.lost_at.take().is_some() {
+                    self.set_message(String::new());
+                }
             }
             LiveEvent::Disconnected { reason } => {
                 self.last_problem = Some(reason.clone());
+                self.lost_at.get_or_insert_with(Instant::now);
                 self.say(&format!("connection lost: {reason}"));
             }
             LiveEvent::Reconnecting {
                 attempt,
                 delay_seconds,
             } => {
-                self.say(&format!(
-                    "reconnecting in {delay_seconds:.2} s (attempt {attempt})"
+                let lost = self
+                    .lost_at
+                    .get_or_insert_with(Instant::now)
+                    .elapsed()
+                    .as_secs_f64();
+                // Every attempt on the progress line; the first few and then one in ten
+                // as lines, so a long wait shows without flooding the terminal.
+                if *attempt <= 3 || attempt.is_multiple_of(10) {
+                    self.say(&format!(
+                        "reconnecting in {delay_seconds:.2} s (attempt {attempt}); waiting for the server to come back for {lost:.0} s so far"
+                    ));
+                }
+                self.set_message(format!(
+                    "waiting for the server to come back ({lost:.0} s, attempt {attempt}, next in {delay_seconds:.1} s)"
                 ));
+            }
+            LiveEvent::Dropped(reason) => {
+                let n = self.dropped.entry(reason.summary()).or_default();
+                *n += 1;
+                if *n == 1 {
+                    self.say(&format!("note: {reason} (counted; said once)"));
+                }
             }
             LiveEvent::GaveUp { reason } => {
                 self.gave_up = true;
@@ -325,6 +356,9 @@ impl LiveSession {
         }
         for (reason, n) in &self.skipped {
             s += &format!("; {n} message(s) skipped ({reason})");
+        }
+        for (what, n) in &self.dropped {
+            s += &format!("; {n} {what} dropped");
         }
         if self.interrupted() {
             s += "; stopped by Ctrl-C";
