@@ -22,9 +22,11 @@ use std::sync::Mutex;
 /// enough to stay in L2 cache.
 pub(crate) const BLOCK: usize = 256 * 1024;
 
-/// Longest line accepted. A longer one is almost certainly binary data, and refusing
-/// it keeps memory bounded whatever the input.
-pub(crate) const MAX_LINE: usize = 64 * 1024 * 1024;
+/// Longest line accepted (a pose row or a header field takes well under a kB). A
+/// longer one is almost certainly binary data, and refusing it keeps
+/// memory bounded whatever the input: a file of one endless line is read no further
+/// than this, in a buffer that grows to this size.
+pub(crate) const MAX_LINE: usize = 16 * 1024 * 1024;
 
 /// Reads lines from `start..end` of a file. Line terminators (`\n`, `\r\n`) are
 /// stripped.

@@ -14,6 +14,10 @@ use std::collections::{BTreeSet, VecDeque};
 /// with, in seconds: two frames of a 20 Hz tracker.
 pub const DEFAULT_MAX_REFERENCE_GAP: f64 = 0.1;
 
+/// Most other devices named in notices: a stream carries a handful, and one that
+/// carries millions of names must neither grow memory nor flood the terminal.
+pub(crate) const MAX_NAMED_DEVICES: usize = 256;
+
 /// Chooses the tool's poses among the devices of a stream.
 #[derive(Clone, Debug)]
 pub(crate) struct Selector {
@@ -79,11 +83,20 @@ impl Selector {
             }
         };
         if !is_tool {
-            if self.seen.insert(device.to_string()) {
+            if self.seen.len() <= MAX_NAMED_DEVICES && !self.seen.contains(device) {
                 let using = self.tool().unwrap_or("?").to_string();
-                out.push_back(LiveEvent::Notice(format!(
-                    "also receiving device {device:?}, ignored (using {using:?})"
-                )));
+                if self.seen.len() == MAX_NAMED_DEVICES {
+                    // Full: one empty name marks that the last notice was given.
+                    self.seen.insert(String::new());
+                    out.push_back(LiveEvent::Notice(format!(
+                        "also receiving more than {MAX_NAMED_DEVICES} other devices; no more are named (using {using:?})"
+                    )));
+                } else {
+                    self.seen.insert(device.to_string());
+                    out.push_back(LiveEvent::Notice(format!(
+                        "also receiving device {device:?}, ignored (using {using:?})"
+                    )));
+                }
             }
             return;
         }

@@ -32,24 +32,6 @@ pub enum Step {
     Write(Vec<u8>),
     /// Pause.
     Sleep(Duration),
-    /// Write these bytes this many times (a long stream without holding it all).
-    Repeat(Vec<u8>, usize),
-}
-
-/// Plays one script on a connection; an error names the step's write.
-fn play(s: &mut TcpStream, script: Vec<Step>) -> Result<(), String> {
-    for step in script {
-        match step {
-            Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
-            Step::Sleep(d) => std::thread::sleep(d),
-            Step::Repeat(b, n) => {
-                for _ in 0..n {
-                    s.write_all(&b).map_err(|e| format!("write: {e}"))?;
-                }
-            }
-        }
-    }
-    Ok(())
 }
 
 fn accept_within(listener: &TcpListener, timeout: Duration) -> Result<TcpStream, String> {
@@ -110,7 +92,12 @@ pub fn serve_tcp_scripts(scripts: Vec<Vec<Step>>) -> (u16, ScriptResult) {
         for script in scripts {
             let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;
             let _ = s.set_nodelay(true);
-            play(&mut s, script)?;
+            for step in script {
+                match step {
+                    Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
+                    Step::Sleep(d) => std::thread::sleep(d),
+                }
+            }
             received.push(close(s));
         }
         Ok(received)
@@ -129,7 +116,12 @@ pub fn serve_tcp_scripts_at(port: u16, delay: Duration, scripts: Vec<Vec<Step>>)
         for script in scripts {
             let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;
             let _ = s.set_nodelay(true);
-            play(&mut s, script)?;
+            for step in script {
+                match step {
+                    Step::Write(b) => s.write_all(&b).map_err(|e| format!("write: {e}"))?,
+                    Step::Sleep(d) => std::thread::sleep(d),
+                }
+            }
             received.push(close(s));
         }
         Ok(received)

@@ -41,6 +41,9 @@ pub enum IgtlError {
     Stream(#[from] StreamError),
 }
 
+/// Most kinds of skipped or undecodable messages named in notices.
+const MAX_TOLD: usize = 256;
+
 /// One connection to an OpenIGTLink server.
 pub struct IgtlClient {
     reader: MessageReader<TcpStream>,
@@ -55,14 +58,31 @@ impl IgtlClient {
         self.reader.stats()
     }
 
+    /// Whether to give the notice keyed `key`: the first time, while there is room
+    /// (a peer that sends endless distinct types must not grow memory); one last
+    /// notice says that no more are given.
+    fn tell(&mut self, key: &str, sink: &mut EventSink) -> bool {
+        if self.told.len() > MAX_TOLD || self.told.contains(key) {
+            return false;
+        }
+        if self.told.len() == MAX_TOLD {
+            // Full: the empty key marks that the last notice was given.
+            self.told.insert(String::new());
+            sink.notice(format!(
+                "more than {MAX_TOLD} kinds of messages skipped; no more are named"
+            ));
+            return false;
+        }
+        self.told.insert(key.to_string())
+    }
+
     fn handle(&mut self, item: Item, sink: &mut EventSink) {
         match item {
             Item::Message { header, body } => offer(&header, body, sink),
             Item::Skipped { header } => {
                 let t = header.type_name;
-                if !self.told.contains(&t) {
+                if self.tell(&t, sink) {
                     sink.notice(format!("skipping {t} messages (not tracking data)"));
-                    self.told.insert(t);
                 }
             }
             Item::CrcMismatch { header, computed } => {
@@ -76,7 +96,7 @@ impl IgtlClient {
             }
             Item::Undecodable { header, error } => {
                 let (t, d) = (&header.type_name, &header.device_name);
-                if self.told.insert(format!("{t}\0{d}")) {
+                if self.tell(&format!("{t}\0{d}"), sink) {
                     sink.notice(format!(
                         "cannot decode {t} messages from {d:?}: {error}; they are skipped"
                     ));

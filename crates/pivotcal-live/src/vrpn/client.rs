@@ -515,3 +515,106 @@ impl Protocol for VrpnClient {
         &self.peer
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::event::LiveEvent;
+    use crate::source::SourceSpec;
+
+    fn decoder() -> Decoder {
+        Decoder {
+            tracker: "Tracker0".into(),
+            sensor: 0,
+            label: label("Tracker0", 0),
+            senders: HashMap::new(),
+            types: HashMap::new(),
+            told: HashSet::new(),
+            last_time: None,
+        }
+    }
+
+    fn header(sender: i32, type_id: i32, time: f64) -> MessageHeader {
+        let m = wire::encode_message(time, sender, type_id, 0, &[]);
+        MessageHeader::decode(m[..24].try_into().unwrap()).unwrap()
+    }
+
+    #[test]
+    fn a_million_sender_names_and_sensors_stay_bounded_and_the_tool_still_reads() {
+        let spec: SourceSpec = "vrpn://Tracker0@localhost".parse().unwrap();
+        let mut sink = EventSink::new(&spec);
+        let mut d = decoder();
+        for id in 0..1_000_000 {
+            let name = wire::description_payload(&format!("Sender{id}"));
+            d.handle(header(id, SENDER_DESCRIPTION, 0.0), &name, &mut sink);
+        }
+        // Described last, after the flood: still known.
+        let tracker = wire::description_payload("Tracker0");
+        d.handle(
+            header(2_000_000, SENDER_DESCRIPTION, 0.0),
+            &tracker,
+            &mut sink,
+        );
+        let pos_quat = wire::description_payload(POS_QUAT_TYPE);
+        d.handle(header(77, TYPE_DESCRIPTION, 0.0), &pos_quat, &mut sink);
+        assert!(d.senders.len() <= MAX_NAMED + 1, "{}", d.senders.len());
+        // Reports of a million other sensors: a bounded number of notices.
+        let pose = Pose::from_quaternion([1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
+        for sensor in 1..1_000_000 {
+            let pq = PosQuat::from_pose(sensor, &pose).encode();
+            d.handle(header(2_000_000, 77, 5.0), &pq, &mut sink);
+        }
+        let pq = PosQuat::from_pose(0, &pose).encode();
+        d.handle(header(2_000_000, 77, 5.0), &pq, &mut sink);
+        assert!(d.told.len() <= MAX_NAMED + 1, "{}", d.told.len());
+        let mut notices = 0;
+        let mut poses = Vec::new();
+        while let Some(e) = sink.pop() {
+            match e {
+                LiveEvent::Notice(_) => notices += 1,
+                LiveEvent::Pose(p) => poses.push(p),
+                other => panic!("{other:?}"),
+            }
+        }
+        assert_eq!(notices, MAX_NAMED + 1);
+        assert_eq!(poses.len(), 1);
+        assert_eq!(poses[0].pose.translation().x, 1.0);
+        assert_eq!(poses[0].time, 5.0);
+    }
+
+    #[test]
+    fn a_report_older_than_the_last_is_dropped_and_equal_times_pass() {
+        let spec: SourceSpec = "vrpn://Tracker0@localhost".parse().unwrap();
+        let mut sink = EventSink::new(&spec);
+        let mut d = decoder();
+        d.handle(
+            header(3, SENDER_DESCRIPTION, 0.0),
+            &wire::description_payload("Tracker0"),
+            &mut sink,
+        );
+        d.handle(
+            header(7, TYPE_DESCRIPTION, 0.0),
+            &wire::description_payload(POS_QUAT_TYPE),
+            &mut sink,
+        );
+        let pose = Pose::from_quaternion([1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
+        let pq = PosQuat::from_pose(0, &pose).encode();
+        for t in [10.005, 10.0, 10.005, 10.01] {
+            d.handle(header(3, 7, t), &pq, &mut sink);
+        }
+        let mut got = Vec::new();
+        while let Some(e) = sink.pop() {
+            got.push(match e {
+                LiveEvent::Pose(p) => format!("pose {}", p.time),
+                LiveEvent::Dropped(DropReason::OutOfOrder { behind_seconds }) => {
+                    format!("dropped {:.4}", behind_seconds)
+                }
+                other => panic!("{other:?}"),
+            });
+        }
+        assert_eq!(
+            got,
+            ["pose 10.005", "dropped 0.0050", "pose 10.005", "pose 10.01"]
+        );
+    }
+}
