@@ -15,7 +15,9 @@
 //! the report delivered before it on the connection (the first report after a connect
 //! can come over TCP ahead of an older one still on its way over UDP) is dropped and
 //! reported ([`DropReason::OutOfOrder`]), not reordered, so a pose is never held back
-//! waiting for an older one. A new connection starts the order afresh.
+//! waiting for an older one. A new connection starts the order afresh. A report
+//! without a timestamp (zero) takes its time of arrival and is not compared with the
+//! server's times.
 
 use super::source::{label, VrpnSource};
 use super::wire::{
@@ -122,7 +124,7 @@ struct Decoder {
     types: HashMap<i32, String>,
     /// (sender id, sensor) already named in a notice; no sensor for undecodable reports.
     told: HashSet<(i32, Option<i32>)>,
-    /// The time of the tool's last report delivered on this connection.
+    /// The server's timestamp of the tool's last report delivered on this connection.
     last_time: Option<f64>,
 }
 
@@ -212,17 +214,19 @@ impl Decoder {
                 });
                 let received = unix_now();
                 let time = if h.seconds == 0 && h.microseconds == 0 {
+                    // No timestamp: the time of arrival, not compared with the server's.
                     received
                 } else {
-                    h.time_seconds()
+                    let time = h.time_seconds();
+                    if let Some(last) = self.last_time.filter(|&last| time < last) {
+                        sink.dropped(DropReason::OutOfOrder {
+                            behind_seconds: last - time,
+                        });
+                        return;
+                    }
+                    self.last_time = Some(time);
+                    time
                 };
-                if let Some(last) = self.last_time.filter(|&last| time < last) {
-                    sink.dropped(DropReason::OutOfOrder {
-                        behind_seconds: last - time,
-                    });
-                    return;
-                }
-                self.last_time = Some(time);
                 sink.pose(&self.label, time, received, pose);
             }
         }
@@ -615,6 +619,21 @@ mod tests {
         assert_eq!(
             got,
             ["pose 10.005", "dropped 0.0050", "pose 10.005", "pose 10.01"]
+        );
+        // A report without a timestamp takes its arrival time, and the server's
+        // times after it are compared with the server's before it, not with that.
+        for t in [0.0, 10.02] {
+            d.handle(header(3, 7, t), &pq, &mut sink);
+        }
+        let times: Vec<f64> = std::iter::from_fn(|| sink.pop())
+            .map(|e| match e {
+                LiveEvent::Pose(p) => p.time,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert!(
+            times.len() == 2 && times[0] > 1e9 && times[1] == 10.02,
+            "{times:?}"
         );
     }
 }
