@@ -7,13 +7,24 @@
 //! UDP port in a UDP_DESCRIPTION message. Reports then arrive as UDP datagrams holding
 //! several messages each. In TCP-only mode (`vrpn+tcp://`) the client connects to the
 //! server's TCP port and everything flows over it.
+//!
+//! Only the server's datagrams are read: one from any other address (the server's is
+//! the one asked to connect back, and the TCP peer's) is dropped and reported
+//! ([`DropReason::ForeignDatagram`]), so nobody else who reaches the UDP port can
+//! steer the poses. The tool's reports are delivered in time order: one older than
+//! the report delivered before it on the connection (the first report after a connect
+//! can come over TCP ahead of an older one still on its way over UDP) is dropped and
+//! reported ([`DropReason::OutOfOrder`]), not reordered, so a pose is never held back
+//! waiting for an older one. A new connection starts the order afresh. A report
+//! without a timestamp (zero) takes its time of arrival and is not compared with the
+//! server's times.
 
 use super::source::{label, VrpnSource};
 use super::wire::{
     self, check_cookie, cookie, decode_description, MessageHeader, PosQuat, WireError, COOKIE_SIZE,
     POS_QUAT_TYPE, SENDER_DESCRIPTION, TYPE_DESCRIPTION, UDP_DESCRIPTION,
 };
-use crate::event::unix_now;
+use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, Fill, ReadBuffer, ReadTimeout, CHUNK_SIZE};
 use crate::protocol::{EventSink, Protocol};
 use crate::source::{SourceError, SourceUrl};
@@ -88,6 +99,9 @@ const TCP_WAIT_IN_UDP_MODE: Duration = Duration::from_millis(5);
 pub struct VrpnClient {
     tcp: TcpStream,
     udp: Option<UdpSocket>,
+    /// The server's addresses: the one asked to connect back, and the TCP peer's.
+    /// UDP datagrams from any other are dropped.
+    server_ips: [IpAddr; 2],
     peer: String,
     buffer: ReadBuffer,
     datagram: Box<[u8]>,
@@ -95,6 +109,11 @@ pub struct VrpnClient {
     tcp_wait: ReadTimeout,
     udp_wait: ReadTimeout,
 }
+
+/// Most ids of senders and types remembered by name, and most (sender, sensor) pairs
+/// named in notices: a server describes a handful, and a hostile one that describes
+/// millions must not grow memory. The tracker's and Pos_Quat's ids are always kept.
+const MAX_NAMED: usize = 256;
 
 /// What the server's ids mean, and which reports are the tool's.
 struct Decoder {
@@ -105,6 +124,37 @@ struct Decoder {
     types: HashMap<i32, String>,
     /// (sender id, sensor) already named in a notice; no sensor for undecodable reports.
     told: HashSet<(i32, Option<i32>)>,
+    /// The server's timestamp of the tool's last report delivered on this connection.
+    last_time: Option<f64>,
+}
+
+/// Remembers `id` as `name` when it is a name the client needs, an id already known,
+/// or there is room.
+fn remember(map: &mut HashMap<i32, String>, id: i32, name: String, needed: bool) {
+    if needed || map.contains_key(&id) || map.len() < MAX_NAMED {
+        map.insert(id, name);
+    }
+}
+
+/// Whether to name `key` in a notice: the first time it is seen, while there is room
+/// in `told`; one last notice says that no more are named.
+fn tell(
+    told: &mut HashSet<(i32, Option<i32>)>,
+    key: (i32, Option<i32>),
+    using: &str,
+    sink: &mut EventSink,
+) -> bool {
+    if told.len() > MAX_NAMED || told.contains(&key) {
+        return false;
+    }
+    if told.len() == MAX_NAMED {
+        told.insert((i32::MIN, Some(i32::MIN)));
+        sink.notice(format!(
+            "more than {MAX_NAMED} other senders or sensors; no more are named (using {using:?})"
+        ));
+        return false;
+    }
+    told.insert(key)
 }
 
 impl Decoder {
@@ -112,12 +162,14 @@ impl Decoder {
         match h.type_id {
             SENDER_DESCRIPTION => {
                 if let Ok(name) = decode_description(payload) {
-                    self.senders.insert(h.sender, name);
+                    let needed = name == self.tracker;
+                    remember(&mut self.senders, h.sender, name, needed);
                 }
             }
             TYPE_DESCRIPTION => {
                 if let Ok(name) = decode_description(payload) {
-                    self.types.insert(h.sender, name);
+                    let needed = name == POS_QUAT_TYPE;
+                    remember(&mut self.types, h.sender, name, needed);
                 }
             }
             t if t < 0 => {}
@@ -129,7 +181,7 @@ impl Decoder {
                 let pq = match PosQuat::decode(payload) {
                     Ok(pq) => pq,
                     Err(e) => {
-                        if self.told.insert((h.sender, None)) {
+                        if tell(&mut self.told, (h.sender, None), &self.label, sink) {
                             sink.notice(format!(
                                 "cannot decode a report of {:?}: {e}",
                                 sender_name(sender, h.sender)
@@ -139,7 +191,12 @@ impl Decoder {
                     }
                 };
                 if sender != Some(self.tracker.as_str()) || pq.sensor != self.sensor {
-                    if self.told.insert((h.sender, Some(pq.sensor))) {
+                    if tell(
+                        &mut self.told,
+                        (h.sender, Some(pq.sensor)),
+                        &self.label,
+                        sink,
+                    ) {
                         let other = label(&sender_name(sender, h.sender), pq.sensor);
                         sink.notice(format!(
                             "also receiving {other:?}, ignored (using {:?})",
@@ -157,9 +214,18 @@ impl Decoder {
                 });
                 let received = unix_now();
                 let time = if h.seconds == 0 && h.microseconds == 0 {
+                    // No timestamp: the time of arrival, not compared with the server's.
                     received
                 } else {
-                    h.time_seconds()
+                    let time = h.time_seconds();
+                    if let Some(last) = self.last_time.filter(|&last| time < last) {
+                        sink.dropped(DropReason::OutOfOrder {
+                            behind_seconds: last - time,
+                        });
+                        return;
+                    }
+                    self.last_time = Some(time);
+                    time
                 };
                 sink.pose(&self.label, time, received, pose);
             }
@@ -294,8 +360,15 @@ impl VrpnClient {
     fn poll_udp(&mut self, udp: &UdpSocket, sink: &mut EventSink) -> Result<(), VrpnError> {
         udp.set_nonblocking(false)?;
         for _ in 0..4096 {
-            match udp.recv(&mut self.datagram) {
-                Ok(n) => {
+            match udp.recv_from(&mut self.datagram) {
+                Ok((_, from)) if !self.server_ips.contains(&from.ip()) => {
+                    sink.dropped(DropReason::ForeignDatagram {
+                        from: from.ip(),
+                        server: self.server_ips[1],
+                    });
+                    udp.set_nonblocking(true)?;
+                }
+                Ok((n, _)) => {
                     for m in wire::messages(&self.datagram[..n]) {
                         match m {
                             Ok((h, p)) => self.decoder.handle(h, p, sink),
@@ -390,6 +463,7 @@ impl Protocol for VrpnClient {
             ));
         }
         tcp.write_all(&hello).map_err(setup)?;
+        let peer_ip = tcp.peer_addr().map_err(setup)?.ip();
         let transport = match source.mode() {
             Mode::Udp => "UDP",
             Mode::TcpOnly => "TCP only",
@@ -397,6 +471,7 @@ impl Protocol for VrpnClient {
         Ok(VrpnClient {
             tcp,
             udp,
+            server_ips: [server.ip(), peer_ip],
             peer: format!("VRPN server {server} ({transport})"),
             buffer,
             datagram: vec![0u8; 65_536].into_boxed_slice(),
@@ -407,6 +482,7 @@ impl Protocol for VrpnClient {
                 senders: HashMap::new(),
                 types: HashMap::new(),
                 told: HashSet::new(),
+                last_time: None,
             },
             tcp_wait: ReadTimeout::default(),
             udp_wait: ReadTimeout::default(),
@@ -441,5 +517,123 @@ impl Protocol for VrpnClient {
 
     fn peer(&self) -> &str {
         &self.peer
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::event::LiveEvent;
+    use crate::source::SourceSpec;
+
+    fn decoder() -> Decoder {
+        Decoder {
+            tracker: "Tracker0".into(),
+            sensor: 0,
+            label: label("Tracker0", 0),
+            senders: HashMap::new(),
+            types: HashMap::new(),
+            told: HashSet::new(),
+            last_time: None,
+        }
+    }
+
+    fn header(sender: i32, type_id: i32, time: f64) -> MessageHeader {
+        let m = wire::encode_message(time, sender, type_id, 0, &[]);
+        MessageHeader::decode(m[..24].try_into().unwrap()).unwrap()
+    }
+
+    #[test]
+    fn a_million_sender_names_and_sensors_stay_bounded_and_the_tool_still_reads() {
+        let spec: SourceSpec = "vrpn://Tracker0@localhost".parse().unwrap();
+        let mut sink = EventSink::new(&spec);
+        let mut d = decoder();
+        for id in 0..1_000_000 {
+            let name = wire::description_payload(&format!("Sender{id}"));
+            d.handle(header(id, SENDER_DESCRIPTION, 0.0), &name, &mut sink);
+        }
+        // Described last, after the flood: still known.
+        let tracker = wire::description_payload("Tracker0");
+        d.handle(
+            header(2_000_000, SENDER_DESCRIPTION, 0.0),
+            &tracker,
+            &mut sink,
+        );
+        let pos_quat = wire::description_payload(POS_QUAT_TYPE);
+        d.handle(header(77, TYPE_DESCRIPTION, 0.0), &pos_quat, &mut sink);
+        assert!(d.senders.len() <= MAX_NAMED + 1, "{}", d.senders.len());
+        // Reports of a million other sensors: a bounded number of notices.
+        let pose = Pose::from_quaternion([1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
+        for sensor in 1..1_000_000 {
+            let pq = PosQuat::from_pose(sensor, &pose).encode();
+            d.handle(header(2_000_000, 77, 5.0), &pq, &mut sink);
+        }
+        let pq = PosQuat::from_pose(0, &pose).encode();
+        d.handle(header(2_000_000, 77, 5.0), &pq, &mut sink);
+        assert!(d.told.len() <= MAX_NAMED + 1, "{}", d.told.len());
+        let mut notices = 0;
+        let mut poses = Vec::new();
+        while let Some(e) = sink.pop() {
+            match e {
+                LiveEvent::Notice(_) => notices += 1,
+                LiveEvent::Pose(p) => poses.push(p),
+                other => panic!("{other:?}"),
+            }
+        }
+        assert_eq!(notices, MAX_NAMED + 1);
+        assert_eq!(poses.len(), 1);
+        assert_eq!(poses[0].pose.translation().x, 1.0);
+        assert_eq!(poses[0].time, 5.0);
+    }
+
+    #[test]
+    fn a_report_older_than_the_last_is_dropped_and_equal_times_pass() {
+        let spec: SourceSpec = "vrpn://Tracker0@localhost".parse().unwrap();
+        let mut sink = EventSink::new(&spec);
+        let mut d = decoder();
+        d.handle(
+            header(3, SENDER_DESCRIPTION, 0.0),
+            &wire::description_payload("Tracker0"),
+            &mut sink,
+        );
+        d.handle(
+            header(7, TYPE_DESCRIPTION, 0.0),
+            &wire::description_payload(POS_QUAT_TYPE),
+            &mut sink,
+        );
+        let pose = Pose::from_quaternion([1.0, 2.0, 3.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
+        let pq = PosQuat::from_pose(0, &pose).encode();
+        for t in [10.005, 10.0, 10.005, 10.01] {
+            d.handle(header(3, 7, t), &pq, &mut sink);
+        }
+        let mut got = Vec::new();
+        while let Some(e) = sink.pop() {
+            got.push(match e {
+                LiveEvent::Pose(p) => format!("pose {}", p.time),
+                LiveEvent::Dropped(DropReason::OutOfOrder { behind_seconds }) => {
+                    format!("dropped {:.4}", behind_seconds)
+                }
+                other => panic!("{other:?}"),
+            });
+        }
+        assert_eq!(
+            got,
+            ["pose 10.005", "dropped 0.0050", "pose 10.005", "pose 10.01"]
+        );
+        // A report without a timestamp takes its arrival time, and the server's
+        // times after it are compared with the server's before it, not with that.
+        for t in [0.0, 10.02] {
+            d.handle(header(3, 7, t), &pq, &mut sink);
+        }
+        let times: Vec<f64> = std::iter::from_fn(|| sink.pop())
+            .map(|e| match e {
+                LiveEvent::Pose(p) => p.time,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert!(
+            times.len() == 2 && times[0] > 1e9 && times[1] == 10.02,
+            "{times:?}"
+        );
     }
 }
