@@ -253,11 +253,11 @@ fn corrected_removes_the_rotation_noise_bias_of_narrow_cones() {
 /// The default's ellipsoid stays honest where rotation noise biases least squares
 /// (10 deg cone, 0.1 deg, 1000 poses): it reports the plain answer, with an uncertainty
 /// that includes the expected bias, so it still covers the truth about 95% of the time
-/// (the noise-model scatter alone covered about 90%). These 120 fixed seeds give 0.933
-/// with the bias in the covariance and 0.908 without it.
+/// (the noise-model scatter alone covered about 90%). Over 1000 recordings the count
+/// inside must be within three binomial standard deviations of 950.
 #[test]
 fn auto_ellipsoid_covers_the_truth_under_rotation_noise_bias() {
-    let trials = 120;
+    let trials = 1000;
     let mut inside = 0;
     for seed in 0..trials {
         let rec = Simulation {
@@ -282,6 +282,10 @@ fn auto_ellipsoid_covers_the_truth_under_rotation_noise_bias() {
             inside += 1;
         }
     }
-    let coverage = inside as f64 / trials as f64;
-    assert!((0.92..=0.99).contains(&coverage), "coverage {coverage}");
+    let n = trials as f64;
+    let band = 3.0 * (0.95 * 0.05 * n).sqrt();
+    assert!(
+        (inside as f64 - 0.95 * n).abs() <= band,
+        "{inside} of {trials} inside, expected 950 +- {band:.0}"
+    );
 }
