@@ -81,10 +81,9 @@ pub(crate) fn jt_m_j(r: &Matrix3<f64>, m: &Matrix3<f64>) -> Matrix6<f64> {
     out
 }
 
-/// `sum_i J_i^T M_i J_i` for `M_i = a_i I + b_i v_i v_i^T` and `J_i = [-I | R_i]`,
-/// accumulated as three 3x3 block sums (`M`, `M R`, `R^T M R`) instead of a 6x6 per
-/// pose: with `w = R^T v`, `M R = a R + b v w^T` and `R^T M R = a R^T R + b w w^T`. The
-/// second pass of every default calibration runs this once per pose, twice.
+/// `sum_i J_i^T M_i J_i` for `M_i = a_i I + b_i v_i v_i^T` and `J_i = [-I | R_i]`, as
+/// three 3x3 blocks (`M`, `M R`, `R^T M R`) instead of a 6x6: with `w = R^T v`,
+/// `M R = a R + b v w^T` and `R^T M R = a R^T R + b w w^T`. Built once, from [`Moments`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct BlockSums {
     m: Matrix3<f64>,
@@ -93,44 +92,6 @@ struct BlockSums {
 }
 
 impl BlockSums {
-    fn zeros() -> Self {
-        BlockSums {
-            m: Matrix3::zeros(),
-            mr: Matrix3::zeros(),
-            rtmr: Matrix3::zeros(),
-        }
-    }
-
-    /// Adds `b v v^T` to `M` (so `b v w^T` to `M R` and `b w w^T` to `R^T M R`).
-    #[inline]
-    fn add_outer(&mut self, v: &Vector3<f64>, w: &Vector3<f64>, b: f64) {
-        let bv = v * b;
-        let bw = w * b;
-        for c in 0..3 {
-            for r in 0..3 {
-                self.m[(r, c)] += bv[r] * v[c];
-                self.mr[(r, c)] += bv[r] * w[c];
-                self.rtmr[(r, c)] += bw[r] * w[c];
-            }
-        }
-    }
-
-    /// Adds `a I` to `M` (so `a R` to `M R` and `a R^T R` to `R^T M R`).
-    #[inline]
-    fn add_identity(&mut self, r: &Matrix3<f64>, a: f64) {
-        for i in 0..3 {
-            self.m[(i, i)] += a;
-        }
-        self.mr += r * a;
-        self.rtmr += r.tr_mul(r) * a;
-    }
-
-    fn merge(&mut self, other: &Self) {
-        self.m += other.m;
-        self.mr += other.mr;
-        self.rtmr += other.rtmr;
-    }
-
     fn matrix(&self) -> Matrix6<f64> {
         let mut out = Matrix6::zeros();
         out.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.m);
@@ -139,6 +100,117 @@ impl BlockSums {
             .copy_from(&(-self.mr.transpose()));
         out.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.rtmr);
         out
+    }
+}
+
+/// The per-pose sums behind `G = sum J^T B B^T J` and `K = sum J^T u u^T J`, with
+/// `v = R tip`, `w = R^T v`, `B B^T = |v|^2 I - v v^T` and `u u^T = v v^T / |v|^2`.
+///
+/// Both are linear in a few products of each pose, so the residual pass adds those
+/// products (the symmetric ones once: under a hundred floating-point operations a pose) and the blocks are
+/// assembled once at the end. This pass runs for every pose of every default
+/// calibration, so it is kept to straight-line array code the compiler vectorises.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Moments {
+    /// `sum |v|^2`.
+    len2: f64,
+    /// `sum |v|^2 R` (column-major).
+    r: [f64; 9],
+    /// `sum |v|^2 R^T R`, upper triangle (`00 01 02 11 12 22`).
+    rtr: [f64; 6],
+    /// `sum` of the products of [`products`]: `v v^T` (upper triangle), `v w^T`
+    /// (column-major), `w w^T` (upper triangle).
+    outer: [f64; 21],
+    /// The same products, each divided by its pose's `|v|^2`.
+    outer_u: [f64; 21],
+}
+
+/// Index pairs of a symmetric 3x3 matrix's upper triangle, in [`Moments`]' order.
+const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
+
+/// `v v^T` (upper), `v w^T` (column-major), `w w^T` (upper), in [`Moments`]' order.
+#[inline(always)]
+fn products(v: &Vector3<f64>, w: &Vector3<f64>) -> [f64; 21] {
+    let mut o = [0.0; 21];
+    for (k, &(i, j)) in UPPER.iter().enumerate() {
+        o[k] = v[i] * v[j];
+        o[15 + k] = w[i] * w[j];
+    }
+    for c in 0..3 {
+        for r in 0..3 {
+            o[6 + 3 * c + r] = v[r] * w[c];
+        }
+    }
+    o
+}
+
+/// The symmetric matrix of an upper triangle in [`UPPER`] order.
+fn symmetric(a: &[f64]) -> Matrix3<f64> {
+    let mut m = Matrix3::zeros();
+    for (k, &(i, j)) in UPPER.iter().enumerate() {
+        m[(i, j)] = a[k];
+        m[(j, i)] = a[k];
+    }
+    m
+}
+
+impl Moments {
+    fn zeros() -> Self {
+        Moments {
+            len2: 0.0,
+            r: [0.0; 9],
+            rtr: [0.0; 6],
+            outer: [0.0; 21],
+            outer_u: [0.0; 21],
+        }
+    }
+
+    /// Adds one pose with rotation `r`, `v = r tip`, `w = r^T v` and `len2 = |v|^2 > 0`.
+    #[inline]
+    fn add(&mut self, r: &Matrix3<f64>, v: &Vector3<f64>, w: &Vector3<f64>, len2: f64) {
+        let inv = 1.0 / len2;
+        self.len2 += len2;
+        for (s, x) in self.r.iter_mut().zip(r.as_slice()) {
+            *s += len2 * x;
+        }
+        for (k, &(i, j)) in UPPER.iter().enumerate() {
+            self.rtr[k] += len2 * r.column(i).dot(&r.column(j));
+        }
+        let o = products(v, w);
+        for ((s, su), x) in self.outer.iter_mut().zip(&mut self.outer_u).zip(o) {
+            *s += x;
+            *su += x * inv;
+        }
+    }
+
+    fn merge(&mut self, other: &Self) {
+        self.len2 += other.len2;
+        let pairs = self.r.iter_mut().zip(&other.r);
+        let pairs = pairs.chain(self.rtr.iter_mut().zip(&other.rtr));
+        let pairs = pairs.chain(self.outer.iter_mut().zip(&other.outer));
+        let pairs = pairs.chain(self.outer_u.iter_mut().zip(&other.outer_u));
+        for (a, b) in pairs {
+            *a += b;
+        }
+    }
+
+    /// `G`: `M_i = |v_i|^2 I - v_i v_i^T`.
+    fn g(&self) -> BlockSums {
+        let vw = Matrix3::from_column_slice(&self.outer[6..15]);
+        BlockSums {
+            m: Matrix3::identity() * self.len2 - symmetric(&self.outer[..6]),
+            mr: Matrix3::from_column_slice(&self.r) - vw,
+            rtmr: symmetric(&self.rtr) - symmetric(&self.outer[15..]),
+        }
+    }
+
+    /// `K`: `M_i = v_i v_i^T / |v_i|^2`.
+    fn k(&self) -> BlockSums {
+        BlockSums {
+            m: symmetric(&self.outer_u[..6]),
+            mr: Matrix3::from_column_slice(&self.outer_u[6..15]),
+            rtmr: symmetric(&self.outer_u[15..]),
+        }
     }
 }
 
@@ -174,8 +246,7 @@ pub struct NoiseEstimator<W: Frame> {
     s_tot: f64,
     s_par: f64,
     trace_b: f64,
-    g: BlockSums,
-    k: BlockSums,
+    sums: Moments,
     frame: PhantomData<W>,
 }
 
@@ -199,8 +270,7 @@ impl<W: Frame> NoiseEstimator<W> {
             s_tot: 0.0,
             s_par: 0.0,
             trace_b: 0.0,
-            g: BlockSums::zeros(),
-            k: BlockSums::zeros(),
+            sums: Moments::zeros(),
             frame: PhantomData,
         }
     }
@@ -220,9 +290,7 @@ impl<W: Frame> NoiseEstimator<W> {
             // B B^T = |v|^2 I - v v^T (cross_outer) and u u^T = v v^T / |v|^2.
             self.trace_b += 2.0 * len2;
             let w = r.tr_mul(&v);
-            self.g.add_identity(r, len2);
-            self.g.add_outer(&v, &w, -1.0);
-            self.k.add_outer(&v, &w, 1.0 / len2);
+            self.sums.add(r, &v, &w, len2);
         }
         res
     }
@@ -233,8 +301,7 @@ impl<W: Frame> NoiseEstimator<W> {
         self.s_tot += other.s_tot;
         self.s_par += other.s_par;
         self.trace_b += other.trace_b;
-        self.g.merge(&other.g);
-        self.k.merge(&other.k);
+        self.sums.merge(&other.sums);
     }
 
     /// Poses seen.
@@ -253,9 +320,9 @@ impl<W: Frame> NoiseEstimator<W> {
         let n = self.n as f64;
         let p = &self.p;
         let dof = (3.0 * n - 6.0).max(1.0);
-        let g = self.g.matrix();
+        let g = self.sums.g().matrix();
         let pg = p * g;
-        let pk = p * self.k.matrix();
+        let pk = p * self.sums.k().matrix();
         let a11 = dof;
         let a12 = self.trace_b - pg.trace();
         let a21 = n - pk.trace();
@@ -352,13 +419,12 @@ mod block_sum_tests {
     use super::*;
     use nalgebra::Rotation3;
 
-    /// The block sums equal the direct `sum J^T M J` (the algebraic identity they rest
-    /// on), for matrices as read (not exactly orthonormal) too.
+    /// The moment sums give the direct `sum J^T M J` (the algebraic identity they rest
+    /// on), for matrices as read (not exactly orthonormal) too, split across a merge.
     #[test]
     fn block_sums_equal_the_direct_products() {
         let tip = Vector3::new(3.0, -2.0, 150.0);
-        let mut g = BlockSums::zeros();
-        let mut k = BlockSums::zeros();
+        let mut sums = [Moments::zeros(), Moments::zeros()];
         let mut g_direct = Matrix6::zeros();
         let mut k_direct = Matrix6::zeros();
         for i in 0..20 {
@@ -371,11 +437,11 @@ mod block_sum_tests {
             g_direct += jt_m_j(&r, &cross_outer(&v));
             k_direct += jt_m_j(&r, &(u * u.transpose()));
             let w = r.transpose() * v;
-            g.add_identity(&r, len2);
-            g.add_outer(&v, &w, -1.0);
-            k.add_outer(&v, &w, 1.0 / len2);
+            sums[i % 2].add(&r, &v, &w, len2);
         }
-        assert!((g.matrix() - g_direct).amax() < 1e-9 * g_direct.amax());
-        assert!((k.matrix() - k_direct).amax() < 1e-12 * k_direct.amax().max(1.0));
+        let [mut all, odd] = sums;
+        all.merge(&odd);
+        assert!((all.g().matrix() - g_direct).amax() < 1e-9 * g_direct.amax());
+        assert!((all.k().matrix() - k_direct).amax() < 1e-12 * k_direct.amax().max(1.0));
     }
 }
