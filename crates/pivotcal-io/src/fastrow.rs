@@ -7,6 +7,11 @@
 //! ordinary case (plain or exponent decimals, no quotes, no empty needed cells); anything
 //! else returns `None` and the general path in `table.rs` reads the line, so messages
 //! and skip reasons are produced in one place only.
+//!
+//! Both separators of `table.rs` have the fast path: one byte (`,` `;`, fields trimmed of
+//! spaces) and runs of blanks (spaces and tabs, the layout of whitespace tables and of
+//! TUM/ORB-SLAM trajectory files). The tests of `table.rs` hold each to the general path
+//! bit for bit on random rows.
 
 use crate::lines::parse_f64;
 
@@ -19,17 +24,37 @@ const POW10: [f64; 16] = [
     1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
 ];
 
+/// How the fields of a row are separated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Sep {
+    /// One byte between fields; spaces around a number are allowed.
+    Byte(u8),
+    /// Runs of spaces and tabs; blanks before the first field are skipped.
+    Blanks,
+}
+
+impl Sep {
+    /// Whether `c` ends a field.
+    #[inline(always)]
+    fn ends(self, c: u8) -> bool {
+        match self {
+            Sep::Byte(d) => c == d,
+            Sep::Blanks => c == b' ' || c == b'\t',
+        }
+    }
+}
+
 /// What each column of a row is, for one file.
 #[derive(Clone, Debug)]
 pub(crate) struct FastRow {
-    delim: u8,
+    sep: Sep,
     kinds: Vec<u8>,
 }
 
 impl FastRow {
-    /// A plan for rows separated by `delim` whose columns `num` hold numbers and `text`
+    /// A plan for rows separated by `sep` whose columns `num` hold numbers and `text`
     /// hold text (statuses) to be returned as ranges.
-    pub(crate) fn new(delim: u8, num: &[usize], text: &[usize]) -> FastRow {
+    pub(crate) fn new(sep: Sep, num: &[usize], text: &[usize]) -> FastRow {
         let need = num.iter().chain(text).max().map_or(0, |m| m + 1);
         let mut kinds = vec![SKIP; need];
         for &i in num {
@@ -38,7 +63,7 @@ impl FastRow {
         for &i in text {
             kinds[i] = TEXT;
         }
-        FastRow { delim, kinds }
+        FastRow { sep, kinds }
     }
 
     /// Parses `line`, writing `values[col]` for number columns and `ranges[col]` for
@@ -51,26 +76,40 @@ impl FastRow {
         values: &mut [f64],
         ranges: &mut [(usize, usize)],
     ) -> Option<()> {
-        let d = self.delim;
+        let sep = self.sep;
         let n = line.len();
         let mut i = 0;
+        if sep == Sep::Blanks {
+            i = skip_blanks(line, 0);
+        }
+        // A comment line is the general path's to ignore (even when its first column is
+        // one this file does not use).
+        if line.get(skip_blanks(line, i)) == Some(&b'#') {
+            return None;
+        }
         for (col, &kind) in self.kinds.iter().enumerate() {
             if col > 0 {
-                // `i` is at a delimiter (checked below); step over it.
+                // `i` is at a separator (checked below); step over it.
                 if i >= n {
                     return None;
                 }
                 i += 1;
+                if sep == Sep::Blanks {
+                    i = skip_blanks(line, i);
+                    if i >= n {
+                        return None;
+                    }
+                }
             }
             match kind {
                 NUM => {
-                    let (v, end) = number(line, i, d)?;
+                    let (v, end) = number(line, i, sep)?;
                     values[col] = v;
                     i = end;
                 }
                 _ => {
                     let start = i;
-                    while i < n && line[i] != d {
+                    while i < n && !sep.ends(line[i]) {
                         if line[i] == b'"' {
                             return None;
                         }
@@ -86,10 +125,19 @@ impl FastRow {
     }
 }
 
-/// Parses the number starting at `line[i]` and ending at the next delimiter (or the end
-/// of the line), returning it and the index of that delimiter.
+/// The index of the first byte at or after `i` that is not a space or a tab.
+#[inline(always)]
+fn skip_blanks(line: &[u8], mut i: usize) -> usize {
+    while i < line.len() && (line[i] == b' ' || line[i] == b'\t') {
+        i += 1;
+    }
+    i
+}
+
+/// Parses the number starting at `line[i]` and ending at the next separator (or the end
+/// of the line), returning it and the index of that separator.
 #[inline]
-fn number(line: &[u8], mut i: usize, d: u8) -> Option<(f64, usize)> {
+fn number(line: &[u8], mut i: usize, sep: Sep) -> Option<(f64, usize)> {
     let n = line.len();
     let field_start = i;
     while i < n && line[i] == b' ' {
@@ -112,10 +160,12 @@ fn number(line: &[u8], mut i: usize, d: u8) -> Option<(f64, usize)> {
         digits_n += frac;
     }
     let mut j = i;
-    while j < n && line[j] == b' ' {
-        j += 1;
+    if let Sep::Byte(_) = sep {
+        while j < n && line[j] == b' ' {
+            j += 1;
+        }
     }
-    if (j == n || line[j] == d) && digits_n > 0 && digits_n <= 15 {
+    if (j == n || sep.ends(line[j])) && digits_n > 0 && digits_n <= 15 {
         // Clinger's fast path: mantissa and power of ten are exact, one rounding.
         // `m < 10^15 < 2^53`: the signed conversion is exact and is one instruction
         // (the unsigned one is several on x86-64).
@@ -124,7 +174,10 @@ fn number(line: &[u8], mut i: usize, d: u8) -> Option<(f64, usize)> {
     }
     // Exponent, long mantissa, or junk: find the field end and use the general parser,
     // which also rejects what is not a number.
-    let end = j + memchr::memchr(d, &line[j..]).unwrap_or(n - j);
+    let end = match sep {
+        Sep::Byte(d) => j + memchr::memchr(d, &line[j..]).unwrap_or(n - j),
+        Sep::Blanks => j + line[j..].iter().position(|&c| sep.ends(c)).unwrap_or(n - j),
+    };
     let field = &line[field_start..end];
     if memchr::memchr(b'"', field).is_some() {
         return None;
@@ -202,7 +255,7 @@ mod tests {
 
     #[test]
     fn columns_numbers_and_text() {
-        let plan = FastRow::new(b',', &[0, 2, 3], &[4]);
+        let plan = FastRow::new(Sep::Byte(b','), &[0, 2, 3], &[4]);
         let mut v = [0.0; 5];
         let mut r = [(0, 0); 5];
         let line = b"1.5,skip me, -2 ,1.149e-001,OK,extra,cols";
@@ -245,7 +298,7 @@ mod tests {
     /// Random decimals through the fused path, bit-identical to `f64::from_str`.
     #[test]
     fn random_decimals_match_std() {
-        let plan = FastRow::new(b',', &[0, 1], &[]);
+        let plan = FastRow::new(Sep::Byte(b','), &[0, 1], &[]);
         let mut v = [0.0; 2];
         let mut r = [(0, 0); 2];
         for text in random_decimals(100_000, 17) {

@@ -6,7 +6,7 @@
 
 use crate::columns::{GroupCols, Header, PoseCols};
 use crate::error::Problem;
-use crate::fastrow::FastRow;
+use crate::fastrow::{FastRow, Sep};
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{parse_f64, show, trim, FileLines, LinePlan, Row, RowParser, Span};
 use crate::tools::Tools;
@@ -164,7 +164,7 @@ pub(crate) struct RowLayout {
     /// Number of fields a row needs (largest used column + 1).
     need: usize,
     fields: Vec<(usize, usize)>,
-    /// The fused one-pass parser for the ordinary row (byte delimiters only).
+    /// The fused one-pass parser for the ordinary row.
     fast: Option<FastRow>,
     /// Its outputs, by column.
     values: Vec<f64>,
@@ -201,10 +201,11 @@ impl RowLayout {
         let mut text: Vec<usize> = tool.status.into_iter().collect();
         text.extend(reference.as_ref().and_then(|r| r.status));
         let num: Vec<usize> = cols.iter().copied().filter(|c| !text.contains(c)).collect();
-        let fast = match delim {
-            Delim::Byte(d) if !num.is_empty() => Some(FastRow::new(d, &num, &text)),
-            _ => None,
+        let sep = match delim {
+            Delim::Byte(d) => Sep::Byte(d),
+            Delim::Whitespace => Sep::Blanks,
         };
+        let fast = (!num.is_empty()).then(|| FastRow::new(sep, &num, &text));
         RowLayout {
             fast,
             values: vec![0.0; need],
@@ -740,4 +741,225 @@ impl PoseFormat for Table {
 
 fn trimmed(names: &[String]) -> Vec<String> {
     names.iter().map(|c| c.trim().to_string()).collect()
+}
+
+#[cfg(test)]
+mod fast_path_tests {
+    //! The fused fast path and the general path read every row alike, bit for bit: rows
+    //! the fast path takes give the general path's record, and it hands on the others.
+    use super::*;
+    use crate::lines::{Row, RowParser};
+    use proptest::prelude::*;
+
+    /// A layout (time in the first column, unless the pose starts there or after the
+    /// second) and the same layout without its fast path.
+    fn layouts(delim: Delim, pose: PoseCols, status: Option<usize>) -> (RowLayout, RowLayout) {
+        let first = *pose.columns().iter().min().unwrap_or(&0);
+        let time = (first == 1).then_some(TimeCol {
+            index: 0,
+            fallback: None,
+            scale: 1.0,
+        });
+        let tool = GroupCols { pose, status };
+        let fast = RowLayout::new(
+            delim,
+            tool,
+            None,
+            time,
+            Vec::new(),
+            String::new(),
+            "r".into(),
+        );
+        assert!(fast.fast.is_some());
+        let mut general = fast.clone();
+        general.fast = None;
+        (fast, general)
+    }
+
+    /// Everything a row reads as, with the numbers' exact bits.
+    fn key(row: Row) -> String {
+        match row {
+            Row::Ignore => "ignore".into(),
+            Row::Error(p) => format!("error {p:?}"),
+            Row::Pose {
+                time,
+                pose,
+                reference,
+            } => {
+                let pose = pose.map(|p| {
+                    let bits: Vec<u64> = p
+                        .rotation()
+                        .iter()
+                        .chain(p.translation().iter())
+                        .map(|x| x.to_bits())
+                        .collect();
+                    bits
+                });
+                format!("pose {:?} {pose:?} {reference:?}", time.map(f64::to_bits))
+            }
+        }
+    }
+
+    /// Both paths read `line`, and the line made a comment, alike.
+    fn same(layouts: &mut (RowLayout, RowLayout), line: &str) -> Result<(), TestCaseError> {
+        for line in [line.to_string(), format!("#{line}")] {
+            let fast = key(layouts.0.parse(line.as_bytes()));
+            let general = key(layouts.1.parse(line.as_bytes()));
+            prop_assert_eq!(fast, general, "line {:?}", line);
+        }
+        Ok(())
+    }
+
+    /// A cell: mostly a number as trackers write it, sometimes something else.
+    fn cell() -> impl Strategy<Value = String> {
+        prop_oneof![
+            6 => (-1e4f64..1e4, 0usize..12).prop_map(|(x, d)| format!("{x:.d$}")),
+            1 => (-1f64..1.0).prop_map(|x| format!("{x:e}")),
+            1 => prop::sample::select(vec![
+                "", "abc", "\"1.5\"", "nan", "1,5", "#", "OK", "-", ".", "1e", "+.5", "007",
+                "1.2.3", "12345678901234567890", "0.100000000000000005551",
+            ])
+            .prop_map(str::to_string),
+        ]
+    }
+
+    /// A row of a unit quaternion's pose (time, x, y, z, qw, qx, qy, qz) at `digits`
+    /// decimals, so that most rows are valid and take the fast path.
+    fn pose_row() -> impl Strategy<Value = Vec<String>> {
+        (
+            prop::array::uniform3(-2e3f64..2e3),
+            prop::array::uniform4(-1f64..1.0),
+            3usize..12,
+        )
+            .prop_map(|(t, q, digits)| {
+                let n = q.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-3);
+                let mut v = vec![format!("{:.3}", t[0].abs())];
+                v.extend(t.iter().map(|x| format!("{x:.digits$}")));
+                v.extend(q.iter().map(|x| format!("{:.digits$}", x / n)));
+                v
+            })
+    }
+
+    /// Joins cells with runs of blanks (and blanks before and after).
+    fn blank_join(cells: &[String], gaps: &[u8]) -> String {
+        let gap = |k: usize| match gaps.get(k).copied().unwrap_or(0) % 4 {
+            0 => " ",
+            1 => "\t",
+            2 => "  ",
+            _ => " \t ",
+        };
+        let mut s = String::new();
+        if gaps.first().is_some_and(|g| g % 5 == 0) {
+            s.push(' ');
+        }
+        for (k, c) in cells.iter().enumerate() {
+            if k > 0 {
+                s.push_str(gap(k));
+            }
+            s.push_str(c);
+        }
+        if gaps.last().is_some_and(|g| g % 3 == 0) {
+            s.push('\t');
+        }
+        s
+    }
+
+    /// Joins cells with `d`, some with spaces around.
+    fn byte_join(cells: &[String], gaps: &[u8], d: char) -> String {
+        let mut s = String::new();
+        for (k, c) in cells.iter().enumerate() {
+            if k > 0 {
+                s.push(d);
+            }
+            let pad = gaps.get(k).copied().unwrap_or(0) % 6;
+            if pad == 1 {
+                s.push(' ');
+            }
+            s.push_str(c);
+            if pad == 2 {
+                s.push(' ');
+            }
+        }
+        s
+    }
+
+    /// A row: a valid pose with some cells replaced, or cells at random; as many cells
+    /// as needed, more, or fewer.
+    fn row() -> impl Strategy<Value = Vec<String>> {
+        prop_oneof![
+            (
+                pose_row(),
+                prop::collection::vec((0usize..10, cell()), 0..3)
+            )
+                .prop_map(|(mut v, swaps)| {
+                    for (k, c) in swaps {
+                        match v.get_mut(k) {
+                            Some(x) => *x = c,
+                            None => v.push(c),
+                        }
+                    }
+                    v
+                }),
+            prop::collection::vec(cell(), 0..18),
+        ]
+    }
+
+    fn quat() -> PoseCols {
+        PoseCols::Quat {
+            t: [1, 2, 3],
+            q: [4, 5, 6, 7],
+        }
+    }
+
+    /// A pose from the third column on, after two columns not read.
+    fn later_quat() -> PoseCols {
+        PoseCols::Quat {
+            t: [2, 3, 4],
+            q: [5, 6, 7, 8],
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 2000, .. ProptestConfig::default() })]
+
+        #[test]
+        fn blank_separated_rows(cells in row(), gaps in prop::collection::vec(any::<u8>(), 0..20)) {
+            let line = blank_join(&cells, &gaps);
+            same(&mut layouts(Delim::Whitespace, quat(), None), &line)?;
+            // The same cells as a 3x4 matrix (12 numbers), and with a status column.
+            same(&mut layouts(Delim::Whitespace, PoseCols::Matrix((0..12).collect()), None), &line)?;
+            same(&mut layouts(Delim::Whitespace, quat(), Some(8)), &line)?;
+            // A first column that is not read (a frame name): a comment is still one.
+            same(&mut layouts(Delim::Whitespace, later_quat(), None), &line)?;
+        }
+
+        #[test]
+        fn byte_separated_rows(cells in row(), gaps in prop::collection::vec(any::<u8>(), 0..20)) {
+            same(&mut layouts(Delim::Byte(b','), quat(), None), &byte_join(&cells, &gaps, ','))?;
+            same(&mut layouts(Delim::Byte(b','), quat(), Some(8)), &byte_join(&cells, &gaps, ','))?;
+            same(&mut layouts(Delim::Byte(b';'), quat(), None), &byte_join(&cells, &gaps, ';'))?;
+            same(&mut layouts(Delim::Byte(b','), later_quat(), None), &byte_join(&cells, &gaps, ','))?;
+        }
+    }
+
+    /// Rows both paths must read: the fast path takes the plain ones.
+    #[test]
+    fn the_fast_path_takes_plain_rows() {
+        let (mut fast, _) = layouts(Delim::Whitespace, quat(), None);
+        for line in [
+            "0.01 1.5 -2.25 3 1 0 0 0",
+            "  0.01\t1.5  -2.25 3 1 0 0 0 extra cells\t",
+            "1e-2 1.5 -2.25 3 1.0e0 0 0 0",
+        ] {
+            assert!(fast.parse_fast(line.as_bytes()).is_some(), "{line}");
+        }
+        for line in [
+            "# 0.01 1.5 -2.25 3 1 0 0 0",
+            "",
+            "   ",
+            "0.01 1.5 -2.25 3 1 0 0",
+        ] {
+            assert!(fast.parse_fast(line.as_bytes()).is_none(), "{line}");
+        }
+    }
 }
