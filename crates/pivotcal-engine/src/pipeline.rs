@@ -106,20 +106,28 @@ fn threads() -> usize {
         .min(8)
 }
 
+/// Writes a pose's index, rotation (column-major) and translation as little-endian bits.
+/// From the matrices' contiguous slices: a strided element iterator here cost more than
+/// the rest of the spool write (callgrind, 1M poses).
+#[inline]
 fn encode<W: Frame>(index: usize, pose: &Pose<Tool, W>, out: &mut [u8; SPOOL_RECORD]) {
     out[..8].copy_from_slice(&(index as u64).to_le_bytes());
-    let r = pose.rotation();
-    let t = pose.translation();
-    for (k, v) in r.iter().chain(t.iter()).enumerate() {
-        out[8 + 8 * k..16 + 8 * k].copy_from_slice(&v.to_le_bytes());
+    let values = pose.rotation().as_slice().iter();
+    let values = values.chain(pose.translation().as_slice());
+    for (slot, v) in out[8..].chunks_exact_mut(8).zip(values) {
+        slot.copy_from_slice(&v.to_le_bytes());
     }
 }
 
+#[inline]
 fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> Option<(usize, Pose<Tool, W>)> {
-    let f = |k: usize| f64::from_le_bytes(buf[8 + 8 * k..16 + 8 * k].try_into().expect("8 bytes"));
     let index = u64::from_le_bytes(buf[..8].try_into().expect("8 bytes")) as usize;
-    let r = Matrix3::from_column_slice(&[f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8)]);
-    let t = Vector3::new(f(9), f(10), f(11));
+    let mut v = [0.0f64; 12];
+    for (x, bytes) in v.iter_mut().zip(buf[8..].chunks_exact(8)) {
+        *x = f64::from_le_bytes(bytes.try_into().expect("8 bytes"));
+    }
+    let r = Matrix3::from_column_slice(&v[..9]);
+    let t = Vector3::new(v[9], v[10], v[11]);
     // The exact bits of a pose validated when it was read in pass 1, validated again
     // (a spool is a file, and the type promises a rotation).
     Pose::new(r, t).ok().map(|pose| (index, pose))
@@ -340,4 +348,29 @@ pub fn for_each_record<W: Select, E: From<Error>>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pivotcal_core::Simulation;
+
+    /// A spooled pose reads back with its index and the exact bits it was written with.
+    #[test]
+    fn the_spool_keeps_every_bit() {
+        let rec = Simulation::default().generate::<Tracker>();
+        let mut buf = [0u8; SPOOL_RECORD];
+        for (i, pose) in rec.poses.iter().enumerate() {
+            encode(i * 7919, pose, &mut buf);
+            let (index, back) = decode::<Tracker>(&buf).expect("a valid pose");
+            assert_eq!(index, i * 7919);
+            let bits = |p: &Pose<Tool, Tracker>| -> Vec<u64> {
+                let r = p.rotation().as_slice().iter();
+                r.chain(p.translation().as_slice())
+                    .map(|x| x.to_bits())
+                    .collect()
+            };
+            assert_eq!(bits(&back), bits(pose));
+        }
+    }
 }
