@@ -206,16 +206,11 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
     // (the accuracy validation runs a million small calibrations).
     let spool = !source.cheap_to_reread();
     let parts = source.parts(if spool { threads() } else { 1 })?;
-    let results: Vec<Result<ChunkScan<W>, Error>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = parts
-            .into_iter()
-            .map(|it| scope.spawn(move || scan_chunk::<W>(it, dedupe, spool)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("reader thread panicked"))
-            .collect()
-    });
+    let results = on_threads(
+        parts,
+        |it| scan_chunk::<W>(it, dedupe, spool),
+        "reader thread panicked",
+    );
     let mut out = Scan {
         acc: Accumulator::new(),
         total: 0,
@@ -284,42 +279,48 @@ pub fn for_each_used<S: Send, W: Select>(
         })?;
         return Ok(vec![state]);
     }
-    let make = &make;
-    let visit = &visit;
-    let results: Vec<Result<S, Error>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = scan
-            .chunks
-            .iter()
-            .map(|chunk| {
-                scope.spawn(move || {
-                    let mut state = make();
-                    let file = chunk.file.as_ref().expect("checked above");
-                    let mut reader = BufReader::with_capacity(1 << 20, file);
-                    reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
-                    let mut buf = [0u8; SPOOL_RECORD];
-                    for k in 0..chunk.count {
-                        reader.read_exact(&mut buf).map_err(spool_error)?;
-                        if k == 0 && chunk.skip_first {
-                            continue;
-                        }
-                        let (local, pose) = decode(&buf).ok_or_else(|| {
-                            spool_error(std::io::Error::new(
-                                std::io::ErrorKind::InvalidData,
-                                "a spooled pose no longer validates",
-                            ))
-                        })?;
-                        visit(&mut state, chunk.offset + local, &pose);
-                    }
-                    Ok(state)
-                })
-            })
-            .collect();
-        handles
+    let read_chunk = |chunk: &ChunkSpool| -> Result<S, Error> {
+        let mut state = make();
+        let file = chunk.file.as_ref().expect("checked above");
+        let mut reader = BufReader::with_capacity(1 << 20, file);
+        reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
+        let mut buf = [0u8; SPOOL_RECORD];
+        for k in 0..chunk.count {
+            reader.read_exact(&mut buf).map_err(spool_error)?;
+            if k == 0 && chunk.skip_first {
+                continue;
+            }
+            let (local, pose) = decode(&buf).ok_or_else(|| {
+                spool_error(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    "a spooled pose no longer validates",
+                ))
+            })?;
+            visit(&mut state, chunk.offset + local, &pose);
+        }
+        Ok(state)
+    };
+    let chunks: Vec<&ChunkSpool> = scan.chunks.iter().collect();
+    on_threads(chunks, read_chunk, "spool reader thread panicked")
+        .into_iter()
+        .collect()
+}
+
+/// `work` on each item, on a thread of its own when there are several. A single item
+/// (a small file, poses in memory) runs on the calling thread: a new thread waits for a
+/// core, milliseconds on a loaded machine, which dwarfs a small file's microseconds.
+fn on_threads<I: Send, T: Send>(items: Vec<I>, work: impl Fn(I) -> T + Sync, what: &str) -> Vec<T> {
+    if items.len() <= 1 {
+        return items.into_iter().map(work).collect();
+    }
+    let work = &work;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
             .into_iter()
-            .map(|h| h.join().expect("spool reader thread panicked"))
-            .collect()
-    });
-    results.into_iter().collect()
+            .map(|it| scope.spawn(move || work(it)))
+            .collect();
+        handles.into_iter().map(|h| h.join().expect(what)).collect()
+    })
 }
 
 /// Sequential pass over every record in input order: `visit(global_index, record,
