@@ -76,7 +76,23 @@ impl FastRow {
         values: &mut [f64],
         ranges: &mut [(usize, usize)],
     ) -> Option<()> {
-        let sep = self.sep;
+        // One copy of the scan per kind of separator, so that the test of every byte is
+        // a constant one rather than a match on the separator.
+        match self.sep {
+            Sep::Byte(d) => self.scan(line, values, ranges, Sep::Byte(d)),
+            Sep::Blanks => self.scan(line, values, ranges, Sep::Blanks),
+        }
+    }
+
+    /// [`Self::parse`] with the separator `sep`.
+    #[inline(always)]
+    fn scan(
+        &self,
+        line: &[u8],
+        values: &mut [f64],
+        ranges: &mut [(usize, usize)],
+        sep: Sep,
+    ) -> Option<()> {
         let n = line.len();
         let mut i = 0;
         if sep == Sep::Blanks {
@@ -136,7 +152,7 @@ fn skip_blanks(line: &[u8], mut i: usize) -> usize {
 
 /// Parses the number starting at `line[i]` and ending at the next separator (or the end
 /// of the line), returning it and the index of that separator.
-#[inline]
+#[inline(always)]
 fn number(line: &[u8], mut i: usize, sep: Sep) -> Option<(f64, usize)> {
     let n = line.len();
     let field_start = i;
