@@ -1,0 +1,68 @@
+#!/usr/bin/env python3
+"""Sorts a callgrind profile of `pivotcal calibrate` into the stages of a calibration
+(docs/performance.md): instructions (self cost, inlined code included) by stage.
+
+Usage: bench/stages.py callgrind.out [POSES]
+"""
+import re
+import subprocess
+import sys
+
+# (stage, test on "source file:function") in order; the first match wins. Inlined code
+# is attributed to its source file inside the function it was inlined into.
+STAGES = [
+    ("newline scan (memchr)", lambda f, fn: "memchr" in f or "memchr" in fn),
+    ("number parsing", lambda f, fn: "Records" in fn and (
+        f.endswith("fastrow.rs") or "uint_macros" in f or "num/f64.rs" in f or "fast_float" in f)),
+    ("pose from the numbers (quaternion, checks)", lambda f, fn: "Records" in fn and (
+        f.endswith("pose.rs") or "nalgebra" in f)),
+    ("lines, rows, records (reader plumbing)", lambda f, fn: "Records" in fn or "LineReader" in fn),
+    ("accumulation (pass 1)", lambda f, fn: f.endswith("accumulator.rs") or "Accumulator" in fn),
+    ("robust check (noise model, histogram)", lambda f, fn: any(k in fn for k in (
+        "AutoPass", "NoiseEstimator", "Moments", "BlockSums", "LogHistogram", "fast_ln"))
+        or f.endswith("noise.rs") or f.endswith("robust.rs")),
+    ("pass 2: decode, residual figures, tilt", lambda f, fn: "decode" in fn or "ResidualStats" in fn
+        or any(f.endswith(k) for k in ("figures.rs", "checks.rs", "run.rs", "tilt.rs"))),
+    ("pass loops: spool write and read, dedupe (inlined)", lambda f, fn:
+        "__rust_begin_short_backtrace" in fn or f.endswith("pipeline.rs") or "encode" in fn
+        or "BufWriter" in fn or "BufReader" in fn),
+    ("memcpy, allocation", lambda f, fn: any(k in fn for k in ("memcpy", "memmove", "malloc", "free"))),
+]
+
+
+def main():
+    path = sys.argv[1]
+    poses = int(sys.argv[2]) if len(sys.argv) > 2 else 0
+    out = subprocess.run(["callgrind_annotate", "--inclusive=no", "--auto=no", "--threshold=100", path],
+                         capture_output=True, text=True, check=True).stdout
+    total = 0
+    sums = {name: 0 for name, _ in STAGES}
+    sums["other (start-up, solve, output)"] = 0
+    for line in out.splitlines():
+        m = re.match(r"^\s*([\d,]+) \([^)]*\)\s+(.*)$", line)
+        if not m:
+            continue
+        count = int(m.group(1).replace(",", ""))
+        where = m.group(2)
+        if "PROGRAM TOTALS" in where:
+            total = count
+            continue
+        where = re.sub(r"\s*\[[^\]]*\]$", "", where)
+        f, _, fn = where.partition(":")
+        for name, test in STAGES:
+            if test(f, fn):
+                sums[name] += count
+                break
+        else:
+            sums["other (start-up, solve, output)"] += count
+    print(f"| stage | instructions | share |{' per pose |' if poses else ''}")
+    print(f"| --- | ---: | ---: |{' ---: |' if poses else ''}")
+    for name, v in sums.items():
+        per = f" {v / poses:.0f} |" if poses else ""
+        print(f"| {name} | {v / 1e6:,.0f} M | {100 * v / total:.1f}% |{per}")
+    per = f" {total / poses:.0f} |" if poses else ""
+    print(f"| total | {total / 1e6:,.0f} M | 100% |{per}")
+
+
+if __name__ == "__main__":
+    main()
