@@ -2,7 +2,8 @@
 """Sorts a callgrind profile of `pivotcal calibrate` into the stages of a calibration
 (docs/performance.md): instructions (self cost, inlined code included) by stage.
 
-Usage: bench/stages.py callgrind.out [POSES]
+Usage: bench/stages.py POSES LABEL=callgrind.out [LABEL=callgrind.out ...]
+(one column per profile, e.g. before=callgrind.out.1 after=callgrind.out.2)
 """
 import re
 import subprocess
@@ -24,15 +25,14 @@ STAGES = [
     ("pass 2: decode, residual figures, tilt", lambda f, fn: "decode" in fn or "ResidualStats" in fn
         or any(f.endswith(k) for k in ("figures.rs", "checks.rs", "run.rs", "tilt.rs"))),
     ("pass loops: spool write and read, dedupe (inlined)", lambda f, fn:
-        "__rust_begin_short_backtrace" in fn or f.endswith("pipeline.rs") or "encode" in fn
+        "__rust_begin_short_backtrace" in fn or "pipeline::" in fn or f.endswith("pipeline.rs") or "encode" in fn
         or "BufWriter" in fn or "BufReader" in fn),
     ("memcpy, allocation", lambda f, fn: any(k in fn for k in ("memcpy", "memmove", "malloc", "free"))),
 ]
 
 
-def main():
-    path = sys.argv[1]
-    poses = int(sys.argv[2]) if len(sys.argv) > 2 else 0
+def stages(path):
+    """Instructions by stage of one profile, and the total."""
     out = subprocess.run(["callgrind_annotate", "--inclusive=no", "--auto=no", "--threshold=100", path],
                          capture_output=True, text=True, check=True).stdout
     total = 0
@@ -55,13 +55,19 @@ def main():
                 break
         else:
             sums["other (start-up, solve, output)"] += count
-    print(f"| stage | instructions | share |{' per pose |' if poses else ''}")
-    print(f"| --- | ---: | ---: |{' ---: |' if poses else ''}")
-    for name, v in sums.items():
-        per = f" {v / poses:.0f} |" if poses else ""
-        print(f"| {name} | {v / 1e6:,.0f} M | {100 * v / total:.1f}% |{per}")
-    per = f" {total / poses:.0f} |" if poses else ""
-    print(f"| total | {total / 1e6:,.0f} M | 100% |{per}")
+    return sums, total
+
+
+def main():
+    poses = int(sys.argv[1])
+    runs = [arg.partition("=")[::2] for arg in sys.argv[2:]]
+    results = [(label, *stages(path)) for label, path in runs]
+    print("| stage | " + " | ".join(f"{label} (per pose)" for label, _, _ in results) + " |")
+    print("| --- |" + " ---: |" * len(results))
+    for name in results[0][1]:
+        cells = [f"{sums[name] / poses:,.0f} ({100 * sums[name] / total:.0f}%)" for _, sums, total in results]
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    print("| **total** | " + " | ".join(f"**{total / poses:,.0f}**" for _, _, total in results) + " |")
 
 
 if __name__ == "__main__":
