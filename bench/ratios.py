@@ -45,7 +45,7 @@ def main():
     def ratio(a, b, key):
         return r[a][key] / r[b][key]
 
-    sk = sksurgery(csv, runs=2)
+    sk = sksurgery(csv, runs=1)
     print("\nratio                                        wall     CPU   target")
     if sk:
         x, xc = sk["wall"] / r["auto"]["wall"], sk["cpu"] / r["auto"]["cpu"]

@@ -33,14 +33,15 @@ def main():
             "cores": os.cpu_count(),
         }
         rows.append(row)
+        # Written after every n, so that a long run stopped at 10^7 keeps the rest.
+        with open(out, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
         ok = "met" if r["rss_kib"] <= 64 * 1024 else "NOT MET"
         sk_text = f"sksurgery {sk['wall']:.3f} s ({sk['wall'] / r['wall']:.0f}x), {sk['rss_kib'] / 1024:.0f} MiB" if sk else "sksurgery not installed"
         print(f"n={n:>8}: pivotcal {r['wall'] * 1e3:9.1f} ms wall {r['cpu'] * 1e3:9.1f} ms CPU, "
               f"peak {r['rss_kib'] / 1024:5.1f} MiB (<= 64 MiB: {ok}); {sk_text}; {load()}")
-    with open(out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
     print(f"wrote {out}")
 
 

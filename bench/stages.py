@@ -14,10 +14,12 @@ import sys
 STAGES = [
     ("newline scan (memchr)", lambda f, fn: "memchr" in f or "memchr" in fn),
     ("number parsing", lambda f, fn: "Records" in fn and (
-        f.endswith("fastrow.rs") or "uint_macros" in f or "num/f64.rs" in f or "fast_float" in f)),
+        f.endswith("fastrow.rs") or "uint_macros" in f or "num/f64.rs" in f or "fast_float" in f)
+        or any(k in fn for k in ("parse_f64", "RowLayout::cell", "fast_float"))),
     ("pose from the numbers (quaternion, checks)", lambda f, fn: "Records" in fn and (
-        f.endswith("pose.rs") or "nalgebra" in f)),
-    ("lines, rows, records (reader plumbing)", lambda f, fn: "Records" in fn or "LineReader" in fn),
+        f.endswith("pose.rs") or "nalgebra" in f) or "from_quaternion" in fn),
+    ("lines, fields, rows, records (reader plumbing)", lambda f, fn: any(
+        k in fn for k in ("Records", "LineReader", "RowLayout", "table::split"))),
     ("accumulation (pass 1)", lambda f, fn: f.endswith("accumulator.rs") or "Accumulator" in fn),
     ("robust check (noise model, histogram)", lambda f, fn: any(k in fn for k in (
         "AutoPass", "NoiseEstimator", "Moments", "BlockSums", "LogHistogram", "fast_ln"))
