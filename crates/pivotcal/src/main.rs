@@ -9,6 +9,7 @@
 mod cmd;
 mod error;
 mod input;
+mod outfile;
 mod output;
 mod report;
 

@@ -1,6 +1,7 @@
 //! Printing results: the human table and the JSON object (the engine's report).
 
 use crate::error::{warning_text, write_error, CliError, CliResult};
+use crate::outfile::OutFile;
 use pivotcal_engine::{LimitFailure, MeanPoint, Report};
 use pivotcal_io::export::{self, OutFormat};
 use std::fmt::Write as _;
@@ -183,16 +184,20 @@ pub fn mean_report(m: &MeanPoint, frame: &str, units: Option<&str>) -> String {
 
 /// The end of every calibration, from a file or live: save it (`--out`), print it
 /// (table, or JSON with `--json`), then check the user's limits (`--max-rms-distance`,
-/// exit 4 after printing, so the result is still seen).
+/// exit 4 after printing, so the result is still seen). The files (`--out`, and the
+/// caller's `written`, e.g. `--residuals`) are written in full to temporary files
+/// first and put in place only when every limit holds: a failed limit leaves existing
+/// files untouched.
 pub fn emit(
     report: &Report,
     out: Option<&str>,
     out_format: Option<OutFormat>,
     json: bool,
+    mut written: Vec<OutFile>,
 ) -> CliResult<std::process::ExitCode> {
     use std::io::Write;
     if let Some(path) = out {
-        save(path, out_format, report)?;
+        written.push(save(path, out_format, report)?);
     }
     let text = if json {
         // The JSON holds the library's sentences, which name no flags: stderr repeats
@@ -208,12 +213,21 @@ pub fn emit(
         .write_all(text.as_bytes())
         .map_err(|e| write_error("stdout", e))?;
     if let Some(f) = report.limit_failures.first() {
+        let kept: Vec<&str> = written.iter().map(OutFile::path).collect();
+        let kept = if kept.is_empty() {
+            String::new()
+        } else {
+            format!(" ({} not written)", kept.join(", "))
+        };
         return Err(match f {
             LimitFailure::RmsDistance { value, limit } => CliError::limit(format!(
-                "rms_distance {value:.4} exceeds --max-rms-distance {limit}"
+                "rms_distance {value:.4} exceeds --max-rms-distance {limit}{kept}"
             )),
-            _ => CliError::limit("a limit failed".to_string()),
+            _ => CliError::limit(format!("a limit failed{kept}")),
         });
+    }
+    for f in written {
+        f.commit()?;
     }
     Ok(std::process::ExitCode::SUCCESS)
 }
@@ -238,9 +252,10 @@ pub fn out_format(path: &str, format: Option<OutFormat>) -> CliResult<OutFormat>
     })
 }
 
-/// Saves a calibration to `path` in the format of [`out_format`]: the JSON object, or
-/// the report's TipToTool transform (`tip_transform`) for the other formats.
-pub fn save(path: &str, format: Option<OutFormat>, report: &Report) -> CliResult<()> {
+/// Writes a calibration for `path` in the format of [`out_format`]: the JSON object, or
+/// the report's TipToTool transform (`tip_transform`) for the other formats; it is put
+/// in place by [`OutFile::commit`].
+pub fn save(path: &str, format: Option<OutFormat>, report: &Report) -> CliResult<OutFile> {
     let format = out_format(path, format)?;
     let tip = [report.tip.x, report.tip.y, report.tip.z];
     let m = report
@@ -254,7 +269,9 @@ pub fn save(path: &str, format: Option<OutFormat>, report: &Report) -> CliResult
         report.units.as_deref(),
     )
     .unwrap_or_else(|| report.to_json() + "\n");
-    std::fs::write(path, text).map_err(|e| write_error(path, e))
+    let mut f = OutFile::create(path)?;
+    std::io::Write::write_all(&mut f, text.as_bytes()).map_err(|e| write_error(path, e))?;
+    Ok(f)
 }
 
 /// The current UTC time as PLUS writes calibration dates (`%m%d%y_%H%M%S`).

@@ -6,7 +6,7 @@
 //! ([`pivotcal_engine::ReportData`]), so the page is the same size for any number of
 //! poses.
 
-use crate::error::{warning_text, write_error, CliResult};
+use crate::error::{warning_text, CliResult};
 use nalgebra::{Matrix2, Matrix3, Vector3};
 use pivotcal_engine::report_data::{
     AxisKind, Basis, Coverage, ReportData, Residuals, LIMIT_LEVEL, SECTORS, SPIN_BINS,
@@ -92,12 +92,12 @@ fn fail<E: std::fmt::Display>(e: E) -> String {
     e.to_string()
 }
 
-/// Writes the page to `path`.
+/// Writes the page to `path` (whole, or not at all: see [`crate::outfile`]).
 pub fn write(path: &str, ctx: &Context, shown: Shown, data: &ReportData) -> CliResult<()> {
     let html = render(ctx, &shown, data).map_err(|e| {
         crate::error::CliError::input(format!("{path}: cannot draw the report: {e}"))
     })?;
-    std::fs::write(path, html).map_err(|e| write_error(path, e))
+    crate::outfile::write_whole(path, html.as_bytes())
 }
 
 /// The page.

@@ -5,6 +5,7 @@
 use crate::cmd::live::{self, LiveArgs};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
+use crate::outfile::OutFile;
 use crate::output::emit;
 use pivotcal_core::NoiseModel;
 use pivotcal_engine::{
@@ -330,26 +331,33 @@ pub fn finish(
             ),
         }
     }
+    let mut written = Vec::new();
     if let Some(path) = &args.residuals {
-        write_residuals(path, source, report, options.duplicates)?;
+        written.push(write_residuals(path, source, report, options.duplicates)?);
     }
-    let code = emit(report, args.out.as_deref(), args.out_format, args.json)?;
+    let code = emit(
+        report,
+        args.out.as_deref(),
+        args.out_format,
+        args.json,
+        written,
+    )?;
     if let Some(send) = &args.live.send {
         crate::cmd::send::after_calibration(args.live.live.as_deref(), send, report)?;
     }
     Ok(code)
 }
 
-/// Writes the `--residuals` CSV: `used` is 0 for records not used (skipped, rejected,
-/// trimmed); the distance and vector are given for every record holding a pose.
+/// Writes the `--residuals` CSV (put in place by [`OutFile::commit`]): `used` is 0 for
+/// records not used (skipped, rejected, trimmed); the distance and vector are given for
+/// every record holding a pose.
 fn write_residuals(
     path: &str,
     source: &dyn PoseSource,
     report: &Report,
     duplicates: Duplicates,
-) -> CliResult<()> {
-    let f = std::fs::File::create(path).map_err(|e| write_error(path, e))?;
-    let mut w = std::io::BufWriter::new(f);
+) -> CliResult<OutFile> {
+    let mut w = std::io::BufWriter::new(OutFile::create(path)?);
     writeln!(w, "index,used,distance,rx,ry,rz").map_err(|e| write_error(path, e))?;
     pivotcal_engine::residuals::<CliError>(source, report, duplicates, |r| {
         let used = u8::from(r.used);
@@ -359,5 +367,6 @@ fn write_residuals(
         };
         writeln!(w, "{line}").map_err(|e| write_error(path, e))
     })?;
-    w.flush().map_err(|e| write_error(path, e))
+    w.into_inner()
+        .map_err(|e| write_error(path, e.into_error()))
 }

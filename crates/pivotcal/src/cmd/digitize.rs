@@ -3,6 +3,7 @@
 use crate::cmd::live::{self, LiveArgs};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
+use crate::outfile::OutFile;
 use crate::output::mean_report;
 use nalgebra::Vector3;
 use pivotcal_engine::{frame_name, FileSource, MeanPoint};
@@ -127,8 +128,10 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     }
     let has_time = source.recording().info().has_time;
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
-    let sink: Box<dyn Write> = match &args.out {
-        Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
+    // `--out` is put in place only when every point is written.
+    let mut file = args.out.as_deref().map(OutFile::create).transpose()?;
+    let sink: Box<dyn Write + '_> = match &mut file {
+        Some(f) => Box::new(f),
         None => Box::new(std::io::stdout().lock()),
     };
     let mut w = std::io::BufWriter::new(sink);
@@ -184,5 +187,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     }
     w.flush().map_err(werr)?;
+    drop(w);
+    if let Some(f) = file {
+        f.commit()?;
+    }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,7 @@
 //! `pivotcal simulate`: a recording with a known answer.
 
 use crate::error::{write_error, CliError, CliResult};
+use crate::outfile::OutFile;
 use pivotcal_core::{PhantomRegistration, ReferenceMotion, Simulation, Tracker};
 use std::io::Write;
 use std::process::ExitCode;
@@ -207,8 +208,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     };
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let werr = |e| write_error(&out_name, e);
-    let sink: Box<dyn Write> = match &args.out {
-        Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
+    let mut file = args.out.as_deref().map(OutFile::create).transpose()?;
+    let sink: Box<dyn Write + '_> = match &mut file {
+        Some(f) => Box::new(f),
         None => Box::new(std::io::stdout().lock()),
     };
     let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
@@ -254,6 +256,8 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     };
     w.flush().map_err(werr)?;
+    drop(w);
+    let mut truth_file = None;
     if let Some(path) = &args.truth {
         let slipped: Vec<usize> = slipped_flags
             .iter()
@@ -272,11 +276,19 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 "outlier_fraction": sim.outlier_fraction, "seed": sim.seed
             }
         });
-        std::fs::write(
-            path,
-            serde_json::to_string_pretty(&truth).expect("json") + "\n",
-        )
-        .map_err(|e| write_error(path, e))?;
+        truth_file = Some(OutFile::create(path)?);
+        if let Some(f) = &mut truth_file {
+            let text = serde_json::to_string_pretty(&truth).expect("json") + "\n";
+            f.write_all(text.as_bytes())
+                .map_err(|e| write_error(path, e))?;
+        }
+    }
+    // Both files are put in place once both are written.
+    if let Some(f) = file {
+        f.commit()?;
+    }
+    if let Some(f) = truth_file {
+        f.commit()?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -326,8 +338,9 @@ fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
     let rec = sim.generate(motion.as_ref());
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let werr = |e| write_error(&out_name, e);
-    let sink: Box<dyn Write> = match &args.out {
-        Some(p) => Box::new(std::fs::File::create(p).map_err(|e| write_error(p, e))?),
+    let mut file = args.out.as_deref().map(OutFile::create).transpose()?;
+    let sink: Box<dyn Write + '_> = match &mut file {
+        Some(f) => Box::new(f),
         None => Box::new(std::io::stdout().lock()),
     };
     let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
@@ -357,6 +370,8 @@ fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
         }
     }
     w.flush().map_err(werr)?;
+    drop(w);
+    let mut truth_file = None;
     if let Some(path) = &args.truth {
         let pivots: Vec<[f64; 3]> = rec.pivots.iter().map(|p| [p.x, p.y, p.z]).collect();
         let mut distances = Vec::new();
@@ -394,11 +409,19 @@ fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
                 }))
             }
         });
-        std::fs::write(
-            path,
-            serde_json::to_string_pretty(&truth).expect("json") + "\n",
-        )
-        .map_err(|e| write_error(path, e))?;
+        truth_file = Some(OutFile::create(path)?);
+        if let Some(f) = &mut truth_file {
+            let text = serde_json::to_string_pretty(&truth).expect("json") + "\n";
+            f.write_all(text.as_bytes())
+                .map_err(|e| write_error(path, e))?;
+        }
+    }
+    // Both files are put in place once both are written.
+    if let Some(f) = file {
+        f.commit()?;
+    }
+    if let Some(f) = truth_file {
+        f.commit()?;
     }
     Ok(ExitCode::SUCCESS)
 }
