@@ -9,6 +9,7 @@
 //! `pivotcal calibrate` gives on the `--record` file of the same run.
 
 use crate::error::{write_error, CliError, CliResult};
+use crate::outfile::OutFile;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use pivotcal_core::{
     motion, Accumulator, Calibration, Frame, Pose, Reference, ResidualStats, SkipReason, Solution,
@@ -337,20 +338,40 @@ impl LiveSession {
 
 /// A canonical pose CSV (`time,x,y,z,qw,qx,qy,qz`), written line by line straight to
 /// the file (no user-space buffer), so every pose written survives a crash.
+///
+/// The file takes its name at the first pose (until then it is a temporary file beside
+/// it): a run that records nothing leaves an existing file as it was. A write that fails
+/// (a full disk) is cut back to the last whole row before the error is returned, so the
+/// file always ends on a whole row and reads back.
 pub struct PoseCsv {
-    file: File,
+    file: CsvFile,
     path: String,
+    /// Bytes of the header and of the whole rows written.
+    whole: u64,
+    /// Rows written.
+    rows: u64,
+}
+
+enum CsvFile {
+    /// Before the first pose: a temporary file.
+    Pending(OutFile),
+    /// The file under its name.
+    Named(File),
+    /// After a failed write.
+    Failed,
 }
 
 impl PoseCsv {
-    /// Creates the file and writes the header.
+    /// Creates the file (under a temporary name) and writes the header.
     pub fn create(path: &str) -> CliResult<Self> {
-        let mut file = File::create(path).map_err(|e| write_error(path, e))?;
-        file.write_all(b"time,x,y,z,qw,qx,qy,qz\n")
-            .map_err(|e| write_error(path, e))?;
+        let mut file = OutFile::create(path)?;
+        let header = b"time,x,y,z,qw,qx,qy,qz\n";
+        file.write_all(header).map_err(|e| write_error(path, e))?;
         Ok(PoseCsv {
-            file,
+            file: CsvFile::Pending(file),
             path: path.to_string(),
+            whole: header.len() as u64,
+            rows: 0,
         })
     }
 
@@ -362,9 +383,48 @@ impl PoseCsv {
             "{time},{},{},{},{},{},{},{}\n",
             t.x, t.y, t.z, q.w, q.i, q.j, q.k
         );
-        self.file
-            .write_all(line.as_bytes())
-            .map_err(|e| write_error(&self.path, e))
+        self.write_row(line.as_bytes())
+    }
+
+    fn write_row(&mut self, row: &[u8]) -> CliResult<()> {
+        let file = match &mut self.file {
+            CsvFile::Pending(f) => f.file(),
+            CsvFile::Named(f) => f,
+            CsvFile::Failed => {
+                return Err(CliError::input(format!(
+                    "{}: cannot write after a failed write",
+                    self.path
+                )))
+            }
+        };
+        if let Err(e) = file.write_all(row) {
+            let cut = file.set_len(self.whole);
+            let named = matches!(self.file, CsvFile::Named(_));
+            self.file = CsvFile::Failed;
+            let kept = match (named, cut) {
+                (true, Ok(())) => format!(
+                    "; the recording ends at its last whole row ({} pose(s))",
+                    self.rows
+                ),
+                (true, Err(c)) => format!(
+                    "; {} pose(s) were written, and the last row may be cut short (could not cut it away: {c})",
+                    self.rows
+                ),
+                (false, _) => format!("; nothing was recorded, and {} is as it was", self.path),
+            };
+            return Err(CliError::input(format!(
+                "{}: cannot write: {e}{kept}",
+                self.path
+            )));
+        }
+        self.whole += row.len() as u64;
+        self.rows += 1;
+        if let CsvFile::Pending(_) = self.file {
+            if let CsvFile::Pending(f) = std::mem::replace(&mut self.file, CsvFile::Failed) {
+                self.file = CsvFile::Named(f.commit()?);
+            }
+        }
+        Ok(())
     }
 }
 
