@@ -83,10 +83,11 @@ fn blocks(line: &[u8], f: &[(usize, usize)]) -> Result<Vec<BlockRef>, String> {
                 show(cell(0))
             )
         })?;
-    let mut out = Vec::with_capacity(n);
-    let mut at = 1;
+    // The count is the file's: a block takes at least BLOCK cells of this row.
+    let mut out = Vec::with_capacity(n.min(f.len() / BLOCK + 1));
+    let mut at: usize = 1;
     for k in 0..n {
-        if at + BLOCK > f.len() {
+        if at.saturating_add(BLOCK) > f.len() {
             return Err(format!(
                 "the row says {n} tool(s) but ends inside tool block {} (after {} cells): is the line truncated?",
                 k + 1,
@@ -109,7 +110,9 @@ fn blocks(line: &[u8], f: &[(usize, usize)]) -> Result<Vec<BlockRef>, String> {
                 })?
         };
         out.push(BlockRef { start: at });
-        at += BLOCK + 4 * markers;
+        at = at
+            .saturating_add(BLOCK)
+            .saturating_add(markers.saturating_mul(4));
         if at > f.len() {
             // Trailing marker cells may be cut by writers that drop empty cells; accept
             // only for the last block.
