@@ -234,7 +234,76 @@ fn check_elements(bytes: &[u8]) -> Result<(), String> {
                 bytes.len()
             ));
         }
+        check_dimensions(&bytes[at + 8..end], kind == 15, little)
+            .map_err(|problem| format!("variable {k} (at byte {at}): {problem}"))?;
         at = if kind == 14 { end.div_ceil(8) * 8 } else { end };
+    }
+    Ok(())
+}
+
+/// Bytes of a compressed variable decompressed to look at its dimensions: its tag, the
+/// array flags and the dimensions of up to 1000 axes.
+const DIMENSIONS_PREFIX: u64 = 4096;
+
+/// Checks the dimensions of a variable (`data`: the bytes after its tag, zlib data when
+/// `compressed`): none may be negative and their product (the element count, a 32-bit
+/// number in the format) must not overflow, which the MAT-file parser does not check.
+/// Anything else that is wrong is left for the parser to report.
+fn check_dimensions(data: &[u8], compressed: bool, little: bool) -> Result<(), String> {
+    let inflated;
+    let body = if compressed {
+        use std::io::Read;
+        let mut prefix = Vec::new();
+        let Ok(decoder) = libflate::zlib::Decoder::new(data) else {
+            return Ok(());
+        };
+        // A stream that does not inflate is the parser's to report.
+        let _ = decoder.take(DIMENSIONS_PREFIX).read_to_end(&mut prefix);
+        // The inflated variable is a whole miMATRIX element: its tag first.
+        inflated = prefix;
+        match inflated.get(8..) {
+            Some(b) => b,
+            None => return Ok(()),
+        }
+    } else {
+        data
+    };
+    let word = |at: usize| -> Option<u32> {
+        let b: [u8; 4] = body.get(at..at + 4)?.try_into().ok()?;
+        Some(if little {
+            u32::from_le_bytes(b)
+        } else {
+            u32::from_be_bytes(b)
+        })
+    };
+    // The array flags (a tag and 8 bytes), then the dimensions: a tag of miINT32 (5)
+    // and their bytes, or the small format (size in the upper half of the first word,
+    // the data in the second).
+    let (Some(first), Some(second)) = (word(16), word(20)) else {
+        return Ok(());
+    };
+    let (kind, size, start) = if first >> 16 != 0 {
+        (first & 0xffff, (first >> 16) as usize, 20)
+    } else {
+        (first, second as usize, 24)
+    };
+    if kind != 5 || size % 4 != 0 {
+        return Ok(());
+    }
+    let dims: Vec<i32> = (0..size / 4)
+        .map_while(|i| word(start + 4 * i).map(|w| w as i32))
+        .collect();
+    if dims.iter().any(|&d| d < 0) {
+        return Err(format!("its dimensions {dims:?} include a negative one"));
+    }
+    if dims
+        .iter()
+        .try_fold(1i32, |n, &d| n.checked_mul(d))
+        .is_none()
+    {
+        return Err(format!(
+            "its dimensions {dims:?} make more than 2^31 elements, more than a MAT-file holds"
+        ));
     }
     Ok(())
 }
