@@ -58,6 +58,9 @@ mod ros;
 mod table;
 mod tools;
 
+#[doc(hidden)]
+pub mod fuzzing;
+
 pub use error::{ReadError, ToolRole};
 pub use format::{Format, UnknownFormat};
 pub use recording::{list_tools, PoseRecord, ReadOptions, RecordIter, Recording, SourceInfo};

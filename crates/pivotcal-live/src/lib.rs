@@ -57,6 +57,8 @@
 #![deny(missing_docs)]
 
 mod event;
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod igtl;
 mod live;
 mod net;

@@ -1,0 +1,4 @@
+#![no_main]
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    pivotcal_io::fuzzing::target("table").expect("a target")(data)
+});
