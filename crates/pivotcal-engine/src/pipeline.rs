@@ -70,7 +70,49 @@ pub struct Scan<W: Frame = Tracker> {
     pub dedupe: bool,
     /// The times of the first and the last record that carry one (seconds).
     pub time_span: Option<(f64, f64)>,
+    /// Records that carry a time.
+    pub timed: usize,
+    /// `(global index, time)` of some of the records that carry one, in input order:
+    /// every one in a short recording, every `2^k`-th of each chunk in a long one (at
+    /// most [`TIME_SAMPLES`] per chunk), with each chunk's last. Enough to place the
+    /// columns of a plot over time.
+    pub times: Vec<(usize, f64)>,
     chunks: Vec<ChunkSpool>,
+}
+
+/// The most time samples a chunk keeps (see [`Scan::times`]).
+pub const TIME_SAMPLES: usize = 4096;
+
+/// A chunk's time samples: records whose local index is a multiple of `stride` (a power
+/// of two, doubled, and every other sample dropped, whenever [`TIME_SAMPLES`] are held).
+#[derive(Debug)]
+pub(crate) struct TimeSamples {
+    mask: usize,
+    samples: Vec<(usize, f64)>,
+    last: Option<(usize, f64)>,
+}
+
+impl TimeSamples {
+    fn new() -> Self {
+        TimeSamples {
+            mask: 0,
+            samples: Vec::new(),
+            last: None,
+        }
+    }
+
+    #[inline]
+    pub(crate) fn add(&mut self, index: usize, time: f64) {
+        self.last = Some((index, time));
+        if index & self.mask == 0 {
+            self.samples.push((index, time));
+            if self.samples.len() >= TIME_SAMPLES {
+                let stride = 2 * (self.mask + 1);
+                self.samples.retain(|(i, _)| i % stride == 0);
+                self.mask = stride - 1;
+            }
+        }
+    }
 }
 
 /// The binary copy of one chunk's used poses.
@@ -97,6 +139,8 @@ struct ChunkScan<W: Frame> {
     spooled: usize,
     first_time: Option<f64>,
     last_time: Option<f64>,
+    timed: usize,
+    times: TimeSamples,
 }
 
 fn threads() -> usize {
@@ -149,16 +193,20 @@ fn scan_chunk<W: Select>(
         spooled: 0,
         first_time: None,
         last_time: None,
+        timed: 0,
+        times: TimeSamples::new(),
     };
     let mut buf = [0u8; SPOOL_RECORD];
     for rec in iter {
         let rec = rec?;
         s.records += 1;
-        if rec.time.is_some() {
+        let index = rec.index;
+        if let Some(t) = rec.time {
             s.first_time = s.first_time.or(rec.time);
             s.last_time = rec.time;
+            s.timed += 1;
+            s.times.add(index, t);
         }
-        let index = rec.index;
         match W::take(rec) {
             Err(skip) => {
                 s.unused.push(index);
@@ -192,6 +240,30 @@ fn scan_chunk<W: Select>(
     Ok(s)
 }
 
+/// A chunk's empty time samples (for the report data's tests).
+#[cfg(test)]
+pub(crate) fn tests_time_samples() -> TimeSamples {
+    TimeSamples::new()
+}
+
+/// A chunk's time samples as pass 1 keeps them, at global indices.
+#[cfg(test)]
+pub(crate) fn tests_finish_samples(t: TimeSamples, offset: usize) -> Vec<(usize, f64)> {
+    let mut out = Vec::new();
+    finish_samples(&t, offset, &mut out);
+    out
+}
+
+/// Appends a chunk's samples (and its last timed record) at global indices.
+fn finish_samples(t: &TimeSamples, offset: usize, out: &mut Vec<(usize, f64)>) {
+    out.extend(t.samples.iter().map(|&(i, time)| (i + offset, time)));
+    if let Some((i, time)) = t.last {
+        if t.samples.last().map(|s| s.0) != Some(i) {
+            out.push((i + offset, time));
+        }
+    }
+}
+
 /// Pass 1 in frame `W`: reads the whole recording.
 pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>, Error> {
     // Poses in memory are read in one part: threads cost more than they save there
@@ -215,6 +287,8 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
         skipped: BTreeMap::new(),
         dedupe,
         time_span: None,
+        timed: 0,
+        times: Vec::new(),
         chunks: Vec::new(),
     };
     let mut prev_valid: Option<Pose<Tool, W>> = None;
@@ -243,6 +317,8 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
             count: c.spooled,
             skip_first,
         });
+        finish_samples(&c.times, out.total, &mut out.times);
+        out.timed += c.timed;
         out.total += c.records;
         if let (Some(first), Some(last)) = (c.first_time, c.last_time) {
             out.time_span = Some(match out.time_span {

@@ -267,6 +267,8 @@ pub enum Basis {
     /// The plain least-squares fit of every pose, which the chosen estimator then
     /// refused (no consensus, two divots).
     RefusedLeastSquares,
+    /// A stored calibration's tip, which a check recording is measured against.
+    StoredTip,
 }
 
 /// The residuals of every used pose, binned.
@@ -366,6 +368,10 @@ pub struct ReportData {
     pub skipped: BTreeMap<SkipReason, usize>,
     /// Time of the first and the last record that carry one (seconds).
     pub time_span: Option<(f64, f64)>,
+    /// The time of the first and the last record of each column of the plots over time
+    /// (seconds, on the recording's clock), when every record carries a time and the
+    /// times do not run backwards; else the plots are drawn against the input index.
+    pub column_times: Option<Vec<(f64, f64)>>,
     /// The residuals, when there is a fit to measure them against.
     pub residuals: Option<Residuals>,
     /// The orientations.
@@ -383,6 +389,86 @@ impl ReportData {
             .or_else(|| self.reference.as_ref().map(|r| r.len()))
             .unwrap_or_else(|| self.total.clamp(1, Layout::default().columns))
     }
+
+    /// The time of the record of input index `index` (seconds), when the columns have
+    /// times: linear between the first and the last record of its column.
+    pub fn time_of(&self, index: usize) -> Option<f64> {
+        let times = self.column_times.as_ref()?;
+        let columns = times.len();
+        let c = column_of(index, columns, self.total);
+        let (first, last) = column_bounds(c, columns, self.total);
+        let (t0, t1) = times[c];
+        if last <= first {
+            return Some(t0);
+        }
+        let f = (index.clamp(first, last) - first) as f64 / (last - first) as f64;
+        Some(t0 + (t1 - t0) * f)
+    }
+}
+
+/// The input indices of the first and the last record of column `c` (of `columns` over
+/// `total` records, `columns <= total`: every column holds one at least).
+pub fn column_bounds(c: usize, columns: usize, total: usize) -> (usize, usize) {
+    let first_of = |c: usize| -> usize {
+        if c == 0 {
+            return 0;
+        }
+        // The first index whose column is at least c.
+        let mut i = ((c as f64 * total as f64 / columns.max(1) as f64).floor() as usize)
+            .saturating_sub(2)
+            .min(total);
+        while i < total && column_of(i, columns, total) < c {
+            i += 1;
+        }
+        i
+    };
+    let first = first_of(c);
+    let end = if c + 1 >= columns {
+        total
+    } else {
+        first_of(c + 1)
+    };
+    (first, end.saturating_sub(1).max(first))
+}
+
+/// The time of each column's first and last record from the samples of pass 1 (linear
+/// between samples), or `None` unless every record has a time and they never decrease.
+fn column_times(
+    times: &[(usize, f64)],
+    timed: usize,
+    columns: usize,
+    total: usize,
+) -> Option<Vec<(f64, f64)>> {
+    if total == 0 || timed < total || times.is_empty() {
+        return None;
+    }
+    if !times.iter().all(|(_, t)| t.is_finite())
+        || times
+            .windows(2)
+            .any(|w| w[1].1 < w[0].1 || w[1].0 <= w[0].0)
+    {
+        return None;
+    }
+    let at = |i: usize| -> f64 {
+        let k = times.partition_point(|&(j, _)| j <= i);
+        if k == 0 {
+            return times[0].1;
+        }
+        if k == times.len() {
+            return times[k - 1].1;
+        }
+        let (i0, t0) = times[k - 1];
+        let (i1, t1) = times[k];
+        t0 + (t1 - t0) * (i - i0) as f64 / (i1 - i0) as f64
+    };
+    Some(
+        (0..columns)
+            .map(|c| {
+                let (first, last) = column_bounds(c, columns, total);
+                (at(first), at(last.max(first)))
+            })
+            .collect(),
+    )
 }
 
 /// What the residuals are measured against, as the run knows it.
@@ -791,6 +877,7 @@ impl Binner {
             usable: scan.acc.len() as usize,
             skipped: scan.skipped.clone(),
             time_span: scan.time_span,
+            column_times: column_times(&scan.times, scan.timed, self.columns, self.total),
             residuals,
             coverage: Coverage {
                 axis: [s.x, s.y, s.z],
@@ -942,6 +1029,96 @@ mod tests {
         for &s in &cov.spin {
             assert!((400..=720).contains(&s), "{:?}", cov.spin);
         }
+    }
+
+    /// The columns partition the input indices, in order.
+    #[test]
+    fn column_bounds_partition_the_records() {
+        for (columns, total) in [
+            (1, 1),
+            (3, 7),
+            (820, 820),
+            (820, 1000),
+            (820, 1_000_003),
+            (7, 100),
+        ] {
+            let mut next = 0;
+            for c in 0..columns {
+                let (first, last) = column_bounds(c, columns, total);
+                assert_eq!(first, next, "{columns} over {total}: column {c}");
+                assert!(last >= first);
+                for i in [first, last] {
+                    assert_eq!(column_of(i, columns, total), c);
+                }
+                next = last + 1;
+            }
+            assert_eq!(next, total);
+        }
+    }
+
+    /// The columns' times, from the samples of pass 1 over a long recording split into
+    /// chunks, are the records' own times: a clock of 100 Hz with a pause of 5 s.
+    #[test]
+    fn column_times_are_the_records_times() {
+        let total = 300_000;
+        let time = |i: usize| i as f64 * 0.01 + if i >= 120_000 { 5.0 } else { 0.0 } + 17.0;
+        // What pass 1 keeps, over four chunks.
+        let mut times = Vec::new();
+        let mut timed = 0;
+        for chunk in 0..4 {
+            let offset = chunk * total / 4;
+            let mut samples = crate::pipeline::tests_time_samples();
+            for local in 0..total / 4 {
+                samples.add(local, time(offset + local));
+                timed += 1;
+            }
+            times.extend(crate::pipeline::tests_finish_samples(samples, offset));
+        }
+        assert!(times.len() <= 4 * (crate::pipeline::TIME_SAMPLES + 1));
+        let cols = column_times(&times, timed, 820, total).unwrap();
+        let mut worst = 0.0f64;
+        for (c, &(t0, t1)) in cols.iter().enumerate() {
+            let (first, last) = column_bounds(c, 820, total);
+            // Interpolation across the pause puts at most a column's first or last
+            // record off by the pause's share of a sample's stride.
+            if (first..=last).contains(&120_000) || (first..=last).contains(&119_999) {
+                continue;
+            }
+            worst = worst
+                .max((t0 - time(first)).abs())
+                .max((t1 - time(last)).abs());
+        }
+        assert!(worst < 1e-6, "{worst}");
+        let data = ReportData {
+            total,
+            usable: total,
+            skipped: BTreeMap::new(),
+            time_span: Some((time(0), time(total - 1))),
+            column_times: Some(cols),
+            residuals: None,
+            coverage: Coverage {
+                axis: [0.0, 0.0, 1.0],
+                axis_kind: AxisKind::Tip,
+                grid: 1,
+                cells: vec![0],
+                beyond_horizon: 0,
+                spin: vec![],
+                sectors: [0; SECTORS],
+                poses: 0,
+                max_tilt_deg: 0.0,
+                motion: Motion::from_s_rr(&Matrix3::zeros(), 0),
+                azimuth_zero: [1.0, 0.0, 0.0],
+            },
+            reference: None,
+        };
+        for i in [0, 1, 777, 100_000, 250_001, total - 1] {
+            assert!((data.time_of(i).unwrap() - time(i)).abs() < 1e-6, "{i}");
+        }
+        // A record without a time, or a clock running backwards: no times.
+        assert!(column_times(&times, timed - 1, 820, total).is_none());
+        let mut back = times.clone();
+        back[10].1 = back[9].1 - 1.0;
+        assert!(column_times(&back, timed, 820, total).is_none());
     }
 
     /// The sector by comparisons is the sector of the angle.
