@@ -51,4 +51,7 @@ pub use run::{calibrate, calibrate_with_data, Outcome};
 pub use source::{
     FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
 };
-pub use verify::{reason_text, stored, verify, ObservedReport, UnobservedReport, VerifyReport};
+pub use verify::{
+    reason_text, stored, verify, verify_with_data, ObservedReport, UnobservedReport, VerifyOutcome,
+    VerifyReport,
+};

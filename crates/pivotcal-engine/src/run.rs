@@ -350,10 +350,10 @@ fn least_squares_fit<W: Frame>(solution: &Solution<W>, basis: Basis) -> Fit {
 
 /// The histogram's range in RMS distances: the 99.9% limit of clean residuals is 2.3 to
 /// 2.6 of them (isotropic noise to rotation noise dominating).
-const HISTOGRAM_RMS: f64 = 4.0;
+pub(crate) const HISTOGRAM_RMS: f64 = 4.0;
 
 /// A positive histogram range, even for residuals that are all zero.
-fn histogram_range(range: f64, fallback: f64) -> f64 {
+pub(crate) fn histogram_range(range: f64, fallback: f64) -> f64 {
     if range.is_finite() && range > 0.0 {
         range
     } else if fallback.is_finite() && fallback > 0.0 {

@@ -2,13 +2,16 @@
 //! the check of `pivotcal_core::verify` against the stored tip.
 
 use crate::options::Duplicates;
-use crate::pipeline::{self, Select};
+use crate::pipeline::{self, Scan, Select};
+use crate::report::EllipsoidReport;
+use crate::report_data::{self, AxisKind, Basis, DistanceModel, Fit, Layout, ReportData};
 use crate::source::PoseSource;
 use crate::Error;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use pivotcal_core::verify::{self, Check, Mode, Reason, Request, Stored, Verdict};
-use pivotcal_core::{Reference, Tracker};
+use pivotcal_core::{Frame, Reference, Tracker};
 use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 /// A direction the recording observes.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -77,6 +80,21 @@ pub struct VerifyReport {
     /// The typed check.
     #[serde(skip)]
     pub check: Check,
+    /// The confidence region of the change at `level`, tool frame, centred on `change`,
+    /// when the recording observes every direction (else the region is flat or empty).
+    #[serde(skip)]
+    pub region: Option<EllipsoidReport>,
+}
+
+/// A check with the data of its report's figures.
+#[derive(Debug)]
+pub struct VerifyOutcome {
+    /// The check, or why there is none.
+    pub result: Result<VerifyReport, Error>,
+    /// The figures' data (residuals against the stored tip, the coverage, a moving
+    /// reference's motion): `None` when no pose could be looked at; present when the
+    /// check is refused, with what the poses show.
+    pub data: Option<Result<ReportData, Error>>,
 }
 
 impl VerifyReport {
@@ -130,10 +148,43 @@ pub fn verify(
     in_reference: bool,
     duplicates: Duplicates,
 ) -> Result<VerifyReport, Error> {
+    run_in(source, stored, request, in_reference, duplicates, None).result
+}
+
+/// [`verify`], then one more pass over the poses that bins what a report draws: each
+/// pose's residual against the stored tip (from the point that tip fits best, or the
+/// stored pivot for `request.same_divot`), with the recording's own noise level, and
+/// the orientations. The check is the same as [`verify`]'s.
+pub fn verify_with_data(
+    source: &dyn PoseSource,
+    stored: &Stored,
+    request: &Request,
+    in_reference: bool,
+    duplicates: Duplicates,
+    layout: &Layout,
+) -> VerifyOutcome {
+    run_in(
+        source,
+        stored,
+        request,
+        in_reference,
+        duplicates,
+        Some(layout),
+    )
+}
+
+fn run_in(
+    source: &dyn PoseSource,
+    stored: &Stored,
+    request: &Request,
+    in_reference: bool,
+    duplicates: Duplicates,
+    layout: Option<&Layout>,
+) -> VerifyOutcome {
     if in_reference {
-        run::<Reference>(source, stored, request, duplicates)
+        run::<Reference>(source, stored, request, duplicates, layout)
     } else {
-        run::<Tracker>(source, stored, request, duplicates)
+        run::<Tracker>(source, stored, request, duplicates, layout)
     }
 }
 
@@ -142,17 +193,107 @@ fn run<W: Select>(
     stored: &Stored,
     request: &Request,
     duplicates: Duplicates,
-) -> Result<VerifyReport, Error> {
-    let scan = pipeline::scan::<W>(source, duplicates == Duplicates::Drop)?;
-    let check = verify::check(&scan.acc, stored, request).map_err(|e| Error::NoCheck {
-        input: source.name().to_string(),
-        source: e,
-    })?;
+    layout: Option<&Layout>,
+) -> VerifyOutcome {
+    let scan = match pipeline::scan::<W>(source, duplicates == Duplicates::Drop) {
+        Ok(scan) => scan,
+        Err(e) => {
+            return VerifyOutcome {
+                result: Err(e),
+                data: None,
+            }
+        }
+    };
+    let checked = verify::check(&scan.acc, stored, request);
+    let data = layout.filter(|_| !scan.acc.is_empty()).map(|l| {
+        let noise = checked.as_ref().ok().map(|c| c.noise_sd);
+        let fit = stored_fit(&scan, stored, request, noise);
+        let axis = (stored.tip, AxisKind::Tip);
+        report_data::gather(source, &scan, Some(&fit), axis, l)
+    });
+    let result = checked
+        .map_err(|e| Error::NoCheck {
+            input: source.name().to_string(),
+            source: e,
+        })
+        .map(|check| report(source, &scan, stored, check));
+    VerifyOutcome { result, data }
+}
+
+/// The residuals' basis of a check: the stored tip, and the point it fits best (the
+/// mean of `R_i tip + t_i`) or, against the same divot, the stored pivot; the noise
+/// model is the recording's own noise level, isotropic.
+fn stored_fit<W: Frame>(
+    scan: &Scan<W>,
+    stored: &Stored,
+    request: &Request,
+    noise_sd: Option<f64>,
+) -> Fit {
+    let acc = &scan.acc;
+    let n = acc.len() as f64;
+    let t0 = stored.tip;
+    let mean_point = acc.mean_rotation() * t0 + acc.mean_translation();
+    let centre = match (&stored.pivot, request.same_divot) {
+        (Some((c, _)), true) => *c,
+        _ => mean_point,
+    };
+    // sum |R_i t0 + t_i - c|^2 from the centred sums, and the offset of the mean point.
+    let s_rr = acc.s_rr();
+    let ssr = t0.dot(&(s_rr * t0))
+        + 2.0 * t0.dot(acc.s_rt())
+        + acc.s_tt()
+        + n * (mean_point - centre).norm_squared();
+    let rms = (ssr.max(0.0) / n.max(1.0)).sqrt();
+    Fit {
+        basis: Basis::StoredTip,
+        tip: t0,
+        centres: vec![centre],
+        rejected: Vec::new(),
+        trimmed: Vec::new(),
+        model: noise_sd
+            .filter(|s| s.is_finite() && *s > 0.0)
+            .map(|s| DistanceModel::isotropic(s * s)),
+        range: crate::run::histogram_range(crate::run::HISTOGRAM_RMS * rms, rms),
+    }
+}
+
+/// The confidence region of the change when every direction is observed: the
+/// ellipsoid `x^T C^-1 x <= 3 F(3, dof)` about the change.
+fn region(check: &Check) -> Option<EllipsoidReport> {
+    if check.observed.len() < 3 || check.dof == 0 {
+        return None;
+    }
+    let f = FisherSnedecor::new(3.0, check.dof as f64).ok()?;
+    let r2 = 3.0 * f.inverse_cdf(check.level);
+    let e = SymmetricEigen::new(check.covariance);
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
+    let semi_axes = idx.map(|i| (e.eigenvalues[i].max(0.0) * r2).sqrt());
+    let axes = idx.map(|i| {
+        let v = pivotcal_core::motion::canonical_sign(e.eigenvectors.column(i).into_owned());
+        [v.x, v.y, v.z]
+    });
+    semi_axes
+        .iter()
+        .all(|s| s.is_finite())
+        .then_some(EllipsoidReport {
+            level: check.level,
+            semi_axes,
+            axes,
+        })
+}
+
+fn report<W: Frame>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    stored: &Stored,
+    check: Check,
+) -> VerifyReport {
     let arr = |v: &Vector3<f64>| [v.x, v.y, v.z];
     let tip = stored.tip + check.change;
     let unobserved = unobserved(&check);
     let units = source.units().map(str::to_string);
-    Ok(VerifyReport {
+    VerifyReport {
         input: format!("{} ({})", source.name(), source.description()),
         mode: match check.mode {
             Mode::SameDivot => "same-divot",
@@ -199,8 +340,9 @@ fn run<W: Select>(
             .iter()
             .map(|w| w.to_string())
             .collect(),
+        region: region(&check),
         check,
-    })
+    }
 }
 
 fn unobserved(check: &Check) -> Vec<UnobservedReport> {

@@ -17,6 +17,9 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::fmt::Write as _;
 
+mod verify;
+pub use verify::{write_verify, Checked, VerifyContext};
+
 /// How the figures' data are binned: one column per pixel column of the plots over time.
 pub fn layout() -> Layout {
     Layout {
@@ -127,17 +130,28 @@ pub fn render(ctx: &Context, shown: &Shown, data: &ReportData) -> Draw<String> {
     if let Some(reference) = &data.reference {
         figures.push(reference_figure(reference, data, u, ctx.reference)?);
     }
+    let mut h = String::new();
+    summary(&mut h, ctx, shown, data);
+    Ok(page(
+        &format!("pivotcal report: {}", ctx.input),
+        "Pivot calibration report",
+        &h,
+        &figures,
+    ))
+}
+
+/// The whole page: the heading, the summary block (HTML) and the figures.
+fn page(title: &str, heading: &str, summary: &str, figures: &[Figure]) -> String {
     let mut h = String::with_capacity(1 << 20);
-    let title = format!("pivotcal report: {}", ctx.input);
     let _ = write!(
         h,
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n<title>{}</title>\n<style>{}</style>\n</head>\n<body>\n",
-        esc(&title),
+        esc(title),
         STYLE
     );
-    let _ = writeln!(h, "<h1>Pivot calibration report</h1>");
-    summary(&mut h, ctx, shown, data);
-    for f in &figures {
+    let _ = writeln!(h, "<h1>{}</h1>", esc(heading));
+    h += summary;
+    for f in figures {
         let _ = write!(
             h,
             "<figure id=\"{}\">\n<h2>{}</h2>\n{}\n<figcaption>{}</figcaption>\n</figure>\n",
@@ -153,14 +167,14 @@ pub fn render(ctx: &Context, shown: &Shown, data: &ReportData) -> Draw<String> {
         esc(env!("CARGO_PKG_VERSION")),
         utc_now()
     );
-    Ok(h)
+    h
 }
 
 const STYLE: &str = "body{font-family:sans-serif;margin:1.5em auto;max-width:1000px;padding:0 1em;color:#222;line-height:1.4}\
 h1{font-size:1.5em;margin:0 0 .4em}h2{font-size:1.15em;margin:0 0 .3em}\
 .verdict{font-size:1.15em;font-weight:bold;padding:.5em .8em;border-radius:4px;margin:.5em 0 1em}\
 .good{background:#e3f4e1;border-left:6px solid #2ca02c}.check{background:#fff3d6;border-left:6px solid #e69500}\
-.refused{background:#fde2e2;border-left:6px solid #d62728}\
+.refused,.changed{background:#fde2e2;border-left:6px solid #d62728}\
 table.summary{border-collapse:collapse;width:100%;margin-bottom:1em}\
 table.summary th{text-align:left;vertical-align:top;padding:.25em 1em .25em 0;white-space:nowrap;font-weight:600;width:13em}\
 table.summary td{padding:.25em 0;vertical-align:top}table.summary tr{border-bottom:1px solid #eee}\
@@ -360,15 +374,7 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
         }
     }
     row(h, "Poses", &esc(&poses));
-    row(
-        h,
-        "Duration",
-        &match data.time_span {
-            Some((a, b)) if a.abs() < 1e5 => format!("{:.2} s (time {a:.3} s to {b:.3} s)", b - a),
-            Some((a, b)) => format!("{:.2} s", b - a),
-            None => "unknown (no time column)".to_string(),
-        },
-    );
+    row(h, "Duration", &duration(data));
     let method = match shown {
         Shown::Calibrated(r) => format!("{} (robust step: {})", r.method.name(), r.robust.name()),
         Shown::Refused { .. } => ctx.method.clone(),
@@ -380,6 +386,15 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
         esc(env!("CARGO_PKG_VERSION")).as_str(),
     );
     let _ = writeln!(h, "</table>");
+}
+
+/// The recording's duration, from its time column.
+fn duration(data: &ReportData) -> String {
+    match data.time_span {
+        Some((a, b)) if a.abs() < 1e5 => format!("{:.2} s (time {a:.3} s to {b:.3} s)", b - a),
+        Some((a, b)) => format!("{:.2} s", b - a),
+        None => "unknown (no time column)".to_string(),
+    }
 }
 
 /// The one-line verdict and its class.
@@ -473,21 +488,104 @@ fn text_style(size: u32) -> TextStyle<'static> {
     (FONT, size).into_font().into()
 }
 
-/// The x position of column `c` (its middle, in input index).
-fn column_x(c: usize, columns: usize, total: usize) -> f64 {
-    (c as f64 + 0.5) * total as f64 / columns as f64
+/// The x axis of the plots over time: seconds from the first record when every record
+/// carries a time (the columns placed at their records' times), else the input index.
+struct TimeAxis<'a> {
+    total: usize,
+    columns: usize,
+    /// The first record's time and each column's first and last time.
+    times: Option<(f64, &'a [(f64, f64)])>,
+    /// Whether the recording has a time column at all.
+    has_time: bool,
+    data: &'a ReportData,
 }
 
-fn axis_index_desc(data: &ReportData) -> String {
-    match data.time_span {
-        Some((a, b)) => format!("pose (input index; the recording spans {:.1} s)", b - a),
-        None => "pose (input index)".to_string(),
+impl<'a> TimeAxis<'a> {
+    /// The axis of `columns` columns over the records of `data`.
+    fn new(data: &'a ReportData, columns: usize) -> Self {
+        let times = match (&data.column_times, data.time_span) {
+            (Some(t), Some((start, end))) if t.len() == columns && end > start => {
+                Some((start, t.as_slice()))
+            }
+            _ => None,
+        };
+        TimeAxis {
+            total: data.total.max(1),
+            columns: columns.max(1),
+            times,
+            has_time: data.time_span.is_some(),
+            data,
+        }
+    }
+
+    /// Whether the axis is time.
+    fn is_time(&self) -> bool {
+        self.times.is_some()
+    }
+
+    /// The end of the axis.
+    fn end(&self) -> f64 {
+        match self.times {
+            Some((start, t)) => {
+                let last = t.last().map_or(start, |c| c.1) - start;
+                // Half a record's interval past the last one, as the index axis has.
+                last + 0.5 * last / (self.total.max(2) - 1) as f64
+            }
+            None => self.total as f64,
+        }
+    }
+
+    /// The middle of column `c` and its half-width (at least half a column's share).
+    fn column(&self, c: usize) -> (f64, f64) {
+        let share = 0.5 * self.end() / self.columns as f64;
+        match self.times {
+            Some((start, t)) => {
+                let (a, b) = t[c.min(t.len() - 1)];
+                (0.5 * (a + b) - start, (0.5 * (b - a)).max(share))
+            }
+            None => (
+                (c as f64 + 0.5) * self.total as f64 / self.columns as f64,
+                share,
+            ),
+        }
+    }
+
+    /// Where the record of input index `index` lies (an index past the last is the
+    /// axis's end).
+    fn index(&self, index: usize) -> f64 {
+        match self.times {
+            Some((start, _)) if index < self.total => {
+                self.data.time_of(index).map_or(0.0, |t| t - start)
+            }
+            Some(_) => self.end(),
+            None => index as f64,
+        }
+    }
+
+    /// The axis label, saying which it is.
+    fn desc(&self) -> String {
+        match (self.times, self.has_time) {
+            (Some(_), _) => "time from the first record (s)".to_string(),
+            (None, true) => {
+                "pose (input index: the recording's times do not increase throughout)".to_string()
+            }
+            (None, false) => "pose (input index: the recording has no time column)".to_string(),
+        }
+    }
+
+    /// A tick label.
+    fn tick(&self, v: f64) -> String {
+        if self.is_time() {
+            tick(v, self.end())
+        } else {
+            format!("{v:.0}")
+        }
     }
 }
 
 fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> {
+    let axis = TimeAxis::new(data, res.columns.len());
     let columns = res.columns.len().max(1);
-    let total = data.total.max(1);
     let max_of = |f: &dyn Fn(&pivotcal_engine::report_data::Column) -> f64| {
         res.columns.iter().map(f).fold(0.0f64, f64::max)
     };
@@ -519,32 +617,31 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
             .margin_right(20)
             .x_label_area_size(48)
             .y_label_area_size(72)
-            .build_cartesian_2d(0f64..total as f64, 0f64..top)
+            .build_cartesian_2d(0f64..axis.end(), 0f64..top)
             .map_err(fail)?;
         chart
             .configure_mesh()
-            .x_desc(axis_index_desc(data))
+            .x_desc(axis.desc())
             .y_desc(format!("tip-to-pivot distance |r| ({u})"))
             .label_style(text_style(14))
             .axis_desc_style(text_style(15))
             .light_line_style(WHITE)
             .bold_line_style(LIGHT)
-            .x_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| axis.tick(*v))
             .y_label_formatter(&|v| tick(*v, top))
             .draw()
             .map_err(fail)?;
         let clamp = |y: f64| y.min(top);
         // Skipped records: grey ticks along the bottom.
         let tick = top * 0.025;
-        let w = total as f64 / columns as f64;
         let skipped: Vec<usize> = (0..res.columns.len())
             .filter(|&c| res.columns[c].skipped > 0)
             .collect();
         if !skipped.is_empty() {
             chart
                 .draw_series(skipped.iter().map(|&c| {
-                    let x = column_x(c, columns, total);
-                    Rectangle::new([(x - w * 0.5, 0.0), (x + w * 0.5, tick)], GREY.filled())
+                    let (x, w) = axis.column(c);
+                    Rectangle::new([(x - w, 0.0), (x + w, tick)], GREY.filled())
                 }))
                 .map_err(fail)?
                 .label("records skipped (invalid status or repeats)")
@@ -556,7 +653,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
             .iter()
             .enumerate()
             .filter(|(_, c)| !c.used.is_empty())
-            .map(|(k, c)| (column_x(k, columns, total), c.used.min, clamp(c.used.max)))
+            .map(|(k, c)| (axis.column(k).0, c.used.min, clamp(c.used.max)))
             .collect();
         let band_label = if dense {
             "poses used: lowest to highest in each pixel column"
@@ -578,7 +675,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
                 .iter()
                 .enumerate()
                 .filter(|(_, c)| !c.used.is_empty())
-                .map(|(k, c)| (column_x(k, columns, total), clamp(c.used.rms())))
+                .map(|(k, c)| (axis.column(k).0, clamp(c.used.rms())))
                 .collect();
             chart
                 .draw_series(LineSeries::new(rms, DARK_BLUE.stroke_width(1)))
@@ -610,7 +707,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
                 .iter()
                 .enumerate()
                 .filter(|(_, c)| !pick(c).is_empty())
-                .map(|(k, c)| (column_x(k, columns, total), pick(c)))
+                .map(|(k, c)| (axis.column(k).0, pick(c)))
                 .collect::<Vec<_>>()
         };
         for (spans, colour, label) in [
@@ -654,7 +751,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
         if let Some(l) = limit.filter(|&l| l < top) {
             chart
                 .draw_series(DashedLineSeries::new(
-                    vec![(0.0, l), (total as f64, l)],
+                    vec![(0.0, l), (axis.end(), l)],
                     8,
                     5,
                     RED_.stroke_width(2),
@@ -693,6 +790,15 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
             }
             c
         }
+        Basis::StoredTip => {
+            let mut c = "Each pose's distance, with the stored tip, from the divot (the point the stored tip fits best, or the stored pivot when checked in the same divot).".to_string();
+            if limit.is_some() {
+                c += " An unchanged tip stays below the red dashed line (this recording's own noise puts 99.9% of distances below it); a moved tip lifts the distances where the tool tilted most.";
+            } else {
+                c += " The recording gives no noise level to compare them with.";
+            }
+            c
+        }
         _ => "Each pose's distance under the plain least-squares fit of every pose, which the robust step then refused: distances far above the tracker's noise, or in groups, mean the poses do not share one pivot (a second divot, or slips).".to_string(),
     };
     if clipped {
@@ -703,6 +809,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
     }
     let title = match res.basis {
         Basis::Calibration => "Residual per pose over time".to_string(),
+        Basis::StoredTip => "Residual per pose over time against the stored tip".to_string(),
         _ => "Residual per pose over time (plain least squares; refused)".to_string(),
     };
     Ok(Figure {
@@ -751,6 +858,7 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
             .x_desc(format!("tip-to-pivot distance |r| ({u})"))
             .x_label_formatter(&|v| tick(*v, range))
             .y_desc("poses per bin")
+            .y_labels((top.floor() as usize + 1).min(10))
             .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style(text_style(14))
             .axis_desc_style(text_style(15))
@@ -796,6 +904,8 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
         if let Some(m) = &res.model {
             let label = if m.fitted {
                 "expected from the fitted noise model"
+            } else if res.basis == Basis::StoredTip {
+                "expected from this recording's noise (unchanged tip)"
             } else {
                 "expected from the residual variance (isotropic noise)"
             };
@@ -829,7 +939,13 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
             .map_err(fail)?;
         Ok(())
     })?;
-    let mut caption = if res.model.is_some() {
+    let mut caption = if res.basis == Basis::StoredTip {
+        if res.model.is_some() {
+            "With an unchanged tip the bars follow the black curve (the distances this recording's noise alone gives); bars beyond it mean the stored tip no longer fits the pivoting.".to_string()
+        } else {
+            "The distances with the stored tip; the recording gives no noise level to compare them with.".to_string()
+        }
+    } else if res.model.is_some() {
         "The bars should follow the black curve (the distances the fitted noise would give); a long tail or a second hump means slips or a moving divot.".to_string()
     } else {
         "The distances under the refused plain least-squares fit: one hump is noise, a second hump or a long tail means slips or a second divot.".to_string()
@@ -843,7 +959,9 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
     }
     Ok(Figure {
         id: "fig-histogram",
-        title: if res.model.is_some() {
+        title: if res.basis == Basis::StoredTip {
+            "Residual histogram against the stored tip".to_string()
+        } else if res.model.is_some() {
             "Residual histogram against the noise model".to_string()
         } else {
             "Residual histogram (plain least squares; refused)".to_string()
@@ -1168,7 +1286,20 @@ fn short(what: &str) -> String {
         .to_string()
 }
 
-fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figure> {
+/// What the three projections of an ellipsoid mark besides its outline.
+struct Marks<'a> {
+    /// The ellipsoid's centre (tool frame, relative to the plots' origin).
+    centre: Vector3<f64>,
+    /// What the axes measure ("offset", "change of the tip").
+    quantity: &'a str,
+    /// A radius about the origin to draw (a tolerance).
+    circle: Option<f64>,
+}
+
+/// An ellipsoid (semi-axes and their tool-frame directions) seen along each tool axis:
+/// three panels, each the ellipse of its shadow, the origin marked with a cross and
+/// the centre with a dot when it is elsewhere.
+fn projections(e: &pivotcal_engine::EllipsoidReport, marks: &Marks, u: &str) -> Draw<String> {
     // P = A diag(s^2) A^T; the shadow on a coordinate plane is the ellipse of P's 2x2
     // block.
     let a = Matrix3::from_columns(&[
@@ -1178,7 +1309,13 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
     ]);
     let s2 = Matrix3::from_diagonal(&Vector3::from(e.semi_axes).map(|s| s * s));
     let p = a * s2 * a.transpose();
-    let extent = e.semi_axes.iter().copied().fold(0.0, f64::max) * 1.25;
+    let c = marks.centre;
+    let largest = e.semi_axes.iter().copied().fold(0.0, f64::max);
+    let extent = (0..3)
+        .map(|k| c[k].abs() + largest)
+        .fold(largest, f64::max)
+        .max(marks.circle.unwrap_or(0.0))
+        * 1.25;
     let extent = if extent > 0.0 && extent.is_finite() {
         extent
     } else {
@@ -1186,7 +1323,7 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
     };
     let names = ["X", "Y", "Z"];
     let planes = [(0usize, 1usize, 2usize), (0, 2, 1), (1, 2, 0)];
-    let svg = svg((WIDTH, 350), |root| {
+    svg((WIDTH, 350), |root| {
         let panels = root.split_evenly((1, 3));
         for (panel, &(i, j, k)) in panels.iter().zip(&planes) {
             let block = Matrix2::new(p[(i, i)], p[(i, j)], p[(j, i)], p[(j, j)]);
@@ -1198,7 +1335,7 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
                 .map(|s| {
                     let t = s as f64 / 120.0 * std::f64::consts::TAU;
                     let v = l * nalgebra::Vector2::new(t.cos(), t.sin());
-                    (v.x, v.y)
+                    (c[i] + v.x, c[j] + v.y)
                 })
                 .collect();
             let mut chart = ChartBuilder::on(panel)
@@ -1213,8 +1350,8 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
                 .map_err(fail)?;
             chart
                 .configure_mesh()
-                .x_desc(format!("tool {} offset ({u})", names[i]))
-                .y_desc(format!("tool {} offset ({u})", names[j]))
+                .x_desc(format!("tool {} {} ({u})", names[i], marks.quantity))
+                .y_desc(format!("tool {} {} ({u})", names[j], marks.quantity))
                 .label_style(text_style(11))
                 .axis_desc_style(text_style(13))
                 .light_line_style(WHITE)
@@ -1225,6 +1362,17 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
                 .y_label_formatter(&|v| tick(*v, extent))
                 .draw()
                 .map_err(fail)?;
+            if let Some(r) = marks.circle {
+                let ring: Vec<(f64, f64)> = (0..=120)
+                    .map(|s| {
+                        let t = s as f64 / 120.0 * std::f64::consts::TAU;
+                        (r * t.cos(), r * t.sin())
+                    })
+                    .collect();
+                chart
+                    .draw_series(DashedLineSeries::new(ring, 6, 4, RED_.stroke_width(2)))
+                    .map_err(fail)?;
+            }
             chart
                 .draw_series(std::iter::once(Polygon::new(
                     outline.clone(),
@@ -1244,9 +1392,23 @@ fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figur
                     BLACK.stroke_width(2),
                 )))
                 .map_err(fail)?;
+            if c.norm() > 0.0 {
+                chart
+                    .draw_series(std::iter::once(Circle::new((c[i], c[j]), 4, BLUE.filled())))
+                    .map_err(fail)?;
+            }
         }
         Ok(())
-    })?;
+    })
+}
+
+fn ellipsoid_figure(e: &pivotcal_engine::EllipsoidReport, u: &str) -> Draw<Figure> {
+    let marks = Marks {
+        centre: Vector3::zeros(),
+        quantity: "offset",
+        circle: None,
+    };
+    let svg = projections(e, &marks, u)?;
     let caption = format!(
         "The tip's 95% confidence ellipsoid (semi-axes {:.4}, {:.4}, {:.4} {u}) seen along each tool axis, centred on the tip (+). A long thin shape means the tool was not rotated enough across that direction.",
         e.semi_axes[0], e.semi_axes[1], e.semi_axes[2]
@@ -1282,7 +1444,7 @@ fn num(v: f64) -> String {
 }
 
 fn segments_figure(mp: &pivotcal_engine::MultiPivotReport, data: &ReportData) -> Draw<Figure> {
-    let total = data.total.max(1) as f64;
+    let axis = TimeAxis::new(data, data.columns());
     let k = mp.pivots.len().max(1);
     let svg = svg((WIDTH, 120 + 40 * k as u32), |root| {
         let mut chart = ChartBuilder::on(&root)
@@ -1290,11 +1452,11 @@ fn segments_figure(mp: &pivotcal_engine::MultiPivotReport, data: &ReportData) ->
             .margin_right(20)
             .x_label_area_size(48)
             .y_label_area_size(72)
-            .build_cartesian_2d(0f64..total, -0.5f64..(k as f64 - 0.5))
+            .build_cartesian_2d(0f64..axis.end(), -0.5f64..(k as f64 - 0.5))
             .map_err(fail)?;
         chart
             .configure_mesh()
-            .x_desc(axis_index_desc(data))
+            .x_desc(axis.desc())
             .y_desc("divot (pivot index)")
             .y_labels(k)
             .y_label_formatter(&|v| {
@@ -1305,7 +1467,7 @@ fn segments_figure(mp: &pivotcal_engine::MultiPivotReport, data: &ReportData) ->
                     String::new()
                 }
             })
-            .x_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| axis.tick(*v))
             .label_style(text_style(13))
             .axis_desc_style(text_style(14))
             .light_line_style(WHITE)
@@ -1316,7 +1478,10 @@ fn segments_figure(mp: &pivotcal_engine::MultiPivotReport, data: &ReportData) ->
             .draw_series(mp.segments.iter().map(|s| {
                 let y = s.pivot as f64;
                 Rectangle::new(
-                    [(s.first as f64, y - 0.32), (s.last as f64 + 1.0, y + 0.32)],
+                    [
+                        (axis.index(s.first), y - 0.32),
+                        (axis.index(s.last + 1), y + 0.32),
+                    ],
                     DIVOT_COLOURS[s.pivot % DIVOT_COLOURS.len()].filled(),
                 )
             }))
@@ -1441,8 +1606,7 @@ fn reference_figure(
     u: &str,
     name: Option<&str>,
 ) -> Draw<Figure> {
-    let n = columns.len().max(1);
-    let total = data.total.max(1);
+    let axis = TimeAxis::new(data, columns.len());
     let top_d = columns
         .iter()
         .filter(|c| !c.displacement.is_empty())
@@ -1475,25 +1639,25 @@ fn reference_figure(
                 .margin_right(20)
                 .x_label_area_size(44)
                 .y_label_area_size(72)
-                .build_cartesian_2d(0f64..total as f64, 0f64..top)
+                .build_cartesian_2d(0f64..axis.end(), 0f64..top)
                 .map_err(fail)?;
             chart
                 .configure_mesh()
-                .x_desc(axis_index_desc(data))
+                .x_desc(axis.desc())
                 .y_desc(desc)
                 .y_label_formatter(&|v| tick(*v, top))
                 .label_style(text_style(13))
                 .axis_desc_style(text_style(14))
                 .light_line_style(WHITE)
                 .bold_line_style(LIGHT)
-                .x_label_formatter(&|v| format!("{v:.0}"))
+                .x_label_formatter(&|v| axis.tick(*v))
                 .draw()
                 .map_err(fail)?;
             let spans: Vec<(f64, pivotcal_engine::report_data::Span)> = columns
                 .iter()
                 .enumerate()
                 .filter(|(_, c)| !pick(c).is_empty())
-                .map(|(k, c)| (column_x(k, n, total), pick(c)))
+                .map(|(k, c)| (axis.column(k).0, pick(c)))
                 .collect();
             chart
                 .draw_series(spans.iter().filter(|(_, s)| s.max > s.min).map(|(x, s)| {
@@ -1538,6 +1702,5 @@ mod tests {
     fn columns_cover_the_input() {
         assert_eq!(column_of(0, 820, 1_000_000), 0);
         assert_eq!(column_of(999_999, 820, 1_000_000), 819);
-        assert!((column_x(0, 10, 100) - 5.0).abs() < 1e-12);
     }
 }

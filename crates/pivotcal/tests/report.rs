@@ -1,7 +1,8 @@
-//! `calibrate --report FILE.html` through the binary, rendered by headless Chromium
-//! (Debian's `chromium`, installed by `.ci/setup-report.sh`): a clean recording, one
-//! with slips, a multi-pivot recording on a moving reference, a refused one and a live
-//! run. Each page must render with no console message, fetch nothing, show the tip's
+//! `calibrate --report FILE.html` and `verify --report FILE.html` through the binary,
+//! rendered by headless Chromium (Debian's `chromium`, installed by
+//! `.ci/setup-report.sh`): a clean recording, one with slips, a multi-pivot recording on
+//! a moving reference, a refused one and a live run; checks of an unchanged and a bent
+//! tip, and a refused check. Each page must render with no console message, fetch nothing, show the tip's
 //! numbers and every figure with its title; each is screenshotted (to
 //! `PIVOTCAL_REPORT_SHOTS` when set, to look at). The page's size does not grow with
 //! the number of poses.
@@ -141,6 +142,23 @@ fn assert_figures_complete(dom: &str) {
     }
 }
 
+/// The texts of the SVG drawings (axis labels, ticks, legends), trimmed.
+fn svg_texts(dom: &str) -> Vec<String> {
+    dom.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let start = t.find('>')? + 1;
+            let end = t[start..].find("</text>")? + start;
+            Some(t[start..end].trim().to_string())
+        })
+        .collect()
+}
+
+/// How many SVG texts are exactly `text`.
+fn count_text(dom: &str, text: &str) -> usize {
+    svg_texts(dom).iter().filter(|t| *t == text).count()
+}
+
 /// The numbers in the element with `id`.
 fn numbers_of(dom: &str, id: &str) -> Vec<f64> {
     let key = format!("id=\"{id}\">");
@@ -249,6 +267,34 @@ fn clean_recording_report() {
         .dom
         .contains("2000 read, 2000 used, 0 skipped, 0 rejected"));
     assert!(r.dom.contains("19.99 s"), "duration missing");
+    // The recording has a time column: the residuals are drawn against time, and the
+    // last tick is at the recording's end (2000 poses at 100 Hz).
+    assert_eq!(count_text(&r.dom, "time from the first record (s)"), 1);
+    assert!(!r.dom.contains("input index"));
+    assert_eq!(count_text(&r.dom, "18.0"), 1);
+    assert_eq!(count_text(&r.dom, "22.0"), 0);
+
+    // Without the time column the same poses are drawn against their index, and the
+    // axis says why.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let untimed: String = text
+        .lines()
+        .map(|l| format!("{}\n", &l[l.find(',').unwrap() + 1..]))
+        .collect();
+    let untimed_csv = dir.path().join("untimed.csv");
+    std::fs::write(&untimed_csv, untimed).unwrap();
+    let page = dir.path().join("untimed.html");
+    let o = run(&["calibrate", s(&untimed_csv), "--report", s(&page)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert_eq!(
+        count_text(
+            &html,
+            "pose (input index: the recording has no time column)"
+        ),
+        1
+    );
+    assert!(!html.contains("time from the first record"));
 }
 
 #[test]
@@ -375,6 +421,10 @@ fn multi_pivot_recording_with_a_moving_reference() {
     );
     assert!(r.dom.contains("Pivots (Reference frame)"));
     assert!(r.dom.contains(">ref<"), "reference not named");
+    // The residuals, the divots' segments and the reference's two plots are all drawn
+    // against time (840 records at 100 Hz).
+    assert_eq!(count_text(&r.dom, "time from the first record (s)"), 4);
+    assert!(!r.dom.contains("input index"));
 }
 
 /// A tool spun about one axis only: exit 3, and the page still says why and shows the
@@ -547,4 +597,169 @@ fn report_size_does_not_grow_with_the_poses() {
         sizes[0],
         sizes[1]
     );
+}
+
+/// Calibrates a simulated recording of tip `TIP` and writes the calibration to
+/// `cal.json`.
+fn stored_calibration(dir: &Path) -> PathBuf {
+    let (csv, _) = simulate(
+        dir,
+        "calibration",
+        &["--poses", "2000", "--seed", "3", "--tip", "10,5,180"],
+    );
+    let cal = dir.join("cal.json");
+    let o = run(&["calibrate", s(&csv), "--out", s(&cal)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cal
+}
+
+const TIP: [f64; 3] = [10.0, 5.0, 180.0];
+
+const VERIFY_FIGURES: [&str; 4] = [
+    "Residual per pose over time against the stored tip",
+    "Residual histogram against the stored tip",
+    "Orientation coverage",
+    "The change's 95% confidence region",
+];
+
+/// The page's numbers are the JSON's, to the digits shown.
+fn assert_numbers(dom: &str, id: &str, want: &[f64]) {
+    let shown = numbers_of(dom, id);
+    assert_eq!(shown.len(), want.len(), "#{id}");
+    for (a, b) in shown.iter().zip(want) {
+        assert!(
+            (a - b).abs() <= 0.00005 + 1e-12,
+            "#{id}: page {shown:?}, JSON {want:?}"
+        );
+    }
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+/// `verify --report`: an unchanged tip and a tip bent by 1.44 mm (exit 4, the page
+/// written all the same) against a stored calibration, each page with the stored tip,
+/// the change and its interval as the JSON gives them, near the simulated truth.
+#[test]
+fn verify_report_shows_the_change() {
+    let Some(chromium) = chromium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let cal = stored_calibration(dir.path());
+    let stored: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    let bent = [10.0, 5.8, 181.2];
+    for (name, tip, seed, code, verdict_start) in [
+        ("unchanged", TIP, "4", 0, "Unchanged: the tip moved "),
+        ("bent", bent, "5", 4, "Changed: the tip moved "),
+    ] {
+        let tip_arg = format!("{},{},{}", tip[0], tip[1], tip[2]);
+        let (csv, _) = simulate(
+            dir.path(),
+            name,
+            &["--poses", "400", "--seed", seed, "--tip", &tip_arg],
+        );
+        let page = dir.path().join(format!("verify_{name}.html"));
+        let o = run(&[
+            "verify",
+            "--calibration",
+            s(&cal),
+            s(&csv),
+            "--tolerance",
+            "0.5",
+            "--json",
+            "--report",
+            s(&page),
+        ]);
+        assert_eq!(
+            o.status.code(),
+            Some(code),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let j = json(&o);
+        let html = std::fs::read_to_string(&page).unwrap();
+        assert_self_contained(&html);
+        let r = render(
+            &chromium,
+            &page,
+            &dir.path().join(format!("verify_{name}.png")),
+            3600,
+        );
+        assert_eq!(figure_titles(&r.dom), VERIFY_FIGURES, "{name}");
+        assert_figures_complete(&r.dom);
+        let v = verdict(&r.dom);
+        assert!(v.starts_with(verdict_start), "{name}: {v}");
+        assert!(v.contains("tolerance 0.5"), "{v}");
+        assert_numbers(&r.dom, "stored-tip", &numbers(&stored["tip"]));
+        assert_numbers(&r.dom, "distance", &[j["distance"].as_f64().unwrap()]);
+        assert_numbers(&r.dom, "interval", &numbers(&j["interval"]));
+        assert_numbers(&r.dom, "change", &numbers(&j["change"]));
+        assert_numbers(&r.dom, "tip-now", &numbers(&j["tip"]));
+        // The truth: the change of the simulated tip lies in the interval.
+        let truth = dist(tip, &numbers(&stored["tip"]));
+        let interval = numbers(&j["interval"]);
+        assert!(
+            interval[0] <= truth && truth <= interval[1],
+            "{name}: true change {truth}, interval {interval:?}"
+        );
+        assert!(
+            r.dom.contains(s(&cal)),
+            "the stored calibration is not named"
+        );
+        assert!(r.dom.contains(&format!("{} (", csv.display())) || r.dom.contains(s(&csv)));
+        assert!(r.dom.contains("400 read, 400 used, 0 skipped"));
+        assert_eq!(count_text(&r.dom, "time from the first record (s)"), 1);
+        // The residuals against the stored tip: within the recording's noise for the
+        // unchanged tip, far beyond it (most of them) for the bent one.
+        assert!(r.dom.contains("noise model's 99.9% limit"));
+    }
+}
+
+/// A check that cannot run (two poses: no noise estimate) exits 3 and still writes its
+/// page, saying why and showing the poses it had.
+#[test]
+fn refused_verify_still_writes_the_report() {
+    let Some(chromium) = chromium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let cal = stored_calibration(dir.path());
+    let (csv, _) = simulate(dir.path(), "short", &["--poses", "2", "--seed", "6"]);
+    let page = dir.path().join("verify_refused.html");
+    let o = run(&[
+        "verify",
+        "--calibration",
+        s(&cal),
+        s(&csv),
+        "--report",
+        s(&page),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let r = render(
+        &chromium,
+        &page,
+        &dir.path().join("verify_refused.png"),
+        2400,
+    );
+    assert_self_contained(&std::fs::read_to_string(&page).unwrap());
+    assert_eq!(
+        figure_titles(&r.dom),
+        &VERIFY_FIGURES[..3],
+        "the refused check's figures"
+    );
+    assert_figures_complete(&r.dom);
+    assert_eq!(
+        verdict(&r.dom),
+        "Refused: 2 pose(s): at least 3 are needed to tell a change from the noise"
+    );
+    assert!(r.dom.contains("2 read, 2 usable"));
+    assert!(r.dom.contains("none: the check was refused"));
 }

@@ -8,7 +8,7 @@ use crate::error::{CliError, CliResult};
 use crate::input::InputArgs;
 use crate::output::sig;
 use pivotcal_core::verify::{Request, Verdict};
-use pivotcal_engine::{frame_name, Duplicates, FileSource, VerifyReport};
+use pivotcal_engine::{frame_name, Duplicates, FileSource, PoseSource, VerifyReport};
 use std::fmt::Write as _;
 use std::io::Write;
 use std::process::ExitCode;
@@ -16,7 +16,7 @@ use std::process::ExitCode;
 /// Arguments of `pivotcal verify`.
 #[derive(clap::Args, Debug)]
 #[command(
-    after_help = "Examples:\n  pivotcal verify --calibration cal.json check.csv --tolerance 0.5\n  pivotcal verify --calibration StylusTipToStylus.xml check.mha --tool Stylus --tolerance 0.5\n  pivotcal verify --calibration cal.json hold.csv --same-divot --tolerance 0.5 --json\n\nRecord a few seconds pivoting in a divot (tilt the tool 20-40 degrees about its tip), or hold the tip in the divot the calibration was made in (--same-divot). The verdict: unchanged (the whole 95% interval is within the tolerance), changed (the whole interval is beyond it: exit 4), or cannot tell (and why). Without --same-divot a recording can only see a change along the directions it turned: a still hold sees none, a hold wobbling about one axis the two across it.\n\nExit codes: 0 ok (unchanged, cannot tell, no tolerance given), 2 bad input, 3 the recording cannot be checked, 4 changed beyond --tolerance."
+    after_help = "Examples:\n  pivotcal verify --calibration cal.json check.csv --tolerance 0.5\n  pivotcal verify --calibration StylusTipToStylus.xml check.mha --tool Stylus --tolerance 0.5\n  pivotcal verify --calibration cal.json hold.csv --same-divot --tolerance 0.5 --json\n  pivotcal verify --calibration cal.json check.csv --tolerance 0.5 --report check.html\n\nRecord a few seconds pivoting in a divot (tilt the tool 20-40 degrees about its tip), or hold the tip in the divot the calibration was made in (--same-divot). The verdict: unchanged (the whole 95% interval is within the tolerance), changed (the whole interval is beyond it: exit 4), or cannot tell (and why). Without --same-divot a recording can only see a change along the directions it turned: a still hold sees none, a hold wobbling about one axis the two across it.\n\nExit codes: 0 ok (unchanged, cannot tell, no tolerance given), 2 bad input, 3 the recording cannot be checked, 4 changed beyond --tolerance."
 )]
 pub struct Args {
     /// The stored calibration: what `pivotcal calibrate --out` wrote (.json, .xml,
@@ -39,6 +39,11 @@ pub struct Args {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Also write a self-contained HTML page: the verdict, the stored tip, the change
+    /// and its interval, and figures of the recording against the stored tip. Written
+    /// when the tip changed (exit 4) and when the check is refused (exit 3) too.
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<String>,
 }
 
 /// Runs the subcommand.
@@ -83,8 +88,34 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         same_divot: args.same_divot,
         ..Request::default()
     };
-    let report =
-        pivotcal_engine::verify(&source, &stored, &request, in_reference, Duplicates::Drop)?;
+    let report = match &args.report {
+        None => {
+            pivotcal_engine::verify(&source, &stored, &request, in_reference, Duplicates::Drop)?
+        }
+        Some(path) => {
+            let out = pivotcal_engine::verify_with_data(
+                &source,
+                &stored,
+                &request,
+                in_reference,
+                Duplicates::Drop,
+                &crate::report::layout(),
+            );
+            let ctx = crate::report::VerifyContext {
+                calibration: &args.calibration,
+                stored_tip: cal.tip,
+                stored_uncertainty: cal.tip_covariance.is_some(),
+                input: source.name(),
+                description: source.description(),
+                tool: args.read.tool.as_deref(),
+                reference: args.read.reference.as_deref(),
+                units: units.as_deref().or(cal.units.as_deref()),
+                same_divot: args.same_divot,
+                tolerance: args.tolerance,
+            };
+            write_page(path, &ctx, out)?
+        }
+    };
     let text = if args.json {
         report.to_json() + "\n"
     } else {
@@ -104,6 +135,47 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes the page of a check (also of a refused one, showing why) and passes the
+/// check on.
+fn write_page(
+    path: &str,
+    ctx: &crate::report::VerifyContext,
+    out: pivotcal_engine::VerifyOutcome,
+) -> CliResult<VerifyReport> {
+    use crate::report::{write_verify, Checked};
+    match out.result {
+        Ok(report) => {
+            let data = out
+                .data
+                .transpose()?
+                .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
+            write_verify(path, ctx, Checked::Done(&report), &data)?;
+            eprintln!("pivotcal: report written to {path}");
+            Ok(report)
+        }
+        Err(e) => {
+            let reason = match &e {
+                pivotcal_engine::Error::NoCheck { source, .. } => source.to_string(),
+                _ => String::new(),
+            };
+            let err = CliError::from(e);
+            match out.data {
+                Some(Ok(data)) if err.code == 3 => {
+                    let shown = Checked::Refused {
+                        reason,
+                        message: &err.message,
+                    };
+                    write_verify(path, ctx, shown, &data)?;
+                    eprintln!("pivotcal: report written to {path} (the check was refused)");
+                }
+                Some(Err(e)) => eprintln!("pivotcal: no report written: {e}"),
+                _ => eprintln!("pivotcal: no report written (no pose could be looked at)"),
+            }
+            Err(err)
+        }
+    }
 }
 
 fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {

@@ -1,0 +1,376 @@
+//! The page of `verify --report FILE.html`: what a person checking a stored calibration
+//! needs. The summary (the stored tip, the verdict with the change, its interval and
+//! the tolerance, the directions the recording saw, the stored calibration file, the
+//! recording and its counts), then the calibration page's own figures drawn against the
+//! stored tip: the residual of each pose over time and their histogram against the
+//! recording's noise, the orientation coverage, the change's confidence region where
+//! every direction was observed, and a moving reference's motion.
+
+use super::{
+    coverage_figure, esc, histogram_figure, n3, num, page, projections, reference_figure,
+    residual_figure, row, Draw, Figure, Marks,
+};
+use crate::error::{write_error, CliError, CliResult};
+use nalgebra::Vector3;
+use pivotcal_core::verify::Verdict;
+use pivotcal_engine::{EllipsoidReport, ReportData, VerifyReport};
+use std::fmt::Write as _;
+
+/// What the page says about the stored calibration and the recording.
+pub struct VerifyContext<'a> {
+    /// The stored calibration file as named.
+    pub calibration: &'a str,
+    /// Its tip (tool frame).
+    pub stored_tip: [f64; 3],
+    /// Whether it holds the tip's uncertainty.
+    pub stored_uncertainty: bool,
+    /// The check recording as named.
+    pub input: &'a str,
+    /// How it was read (format, layout, tool picked).
+    pub description: String,
+    /// The tool asked for, if any.
+    pub tool: Option<&'a str>,
+    /// The moving reference, if any.
+    pub reference: Option<&'a str>,
+    /// Length unit where the recording or the calibration states it.
+    pub units: Option<&'a str>,
+    /// Whether the check is against the stored pivot.
+    pub same_divot: bool,
+    /// The tolerance asked for.
+    pub tolerance: Option<f64>,
+}
+
+/// The outcome the page shows.
+pub enum Checked<'a> {
+    /// A check.
+    Done(&'a VerifyReport),
+    /// A refusal: its reason in a few words, and the message the command prints.
+    Refused {
+        /// The reason, short.
+        reason: String,
+        /// The whole message.
+        message: &'a str,
+    },
+}
+
+/// Writes the page to `path`.
+pub fn write_verify(
+    path: &str,
+    ctx: &VerifyContext,
+    shown: Checked,
+    data: &ReportData,
+) -> CliResult<()> {
+    let html = render_verify(ctx, &shown, data)
+        .map_err(|e| CliError::input(format!("{path}: cannot draw the report: {e}")))?;
+    std::fs::write(path, html).map_err(|e| write_error(path, e))
+}
+
+/// The page.
+pub fn render_verify(ctx: &VerifyContext, shown: &Checked, data: &ReportData) -> Draw<String> {
+    let u = ctx.units.unwrap_or("input units");
+    let mut figures = Vec::new();
+    if let Some(res) = &data.residuals {
+        figures.push(residual_figure(res, data, u)?);
+        figures.push(histogram_figure(res, u)?);
+    }
+    figures.push(coverage_figure(&data.coverage, false)?);
+    if let Checked::Done(r) = shown {
+        if let Some(e) = &r.region {
+            figures.push(region_figure(e, r, u)?);
+        }
+    }
+    if let Some(reference) = &data.reference {
+        figures.push(reference_figure(reference, data, u, ctx.reference)?);
+    }
+    let mut h = String::new();
+    summary(&mut h, ctx, shown, data);
+    Ok(page(
+        &format!("pivotcal verify: {}", ctx.input),
+        "Calibration check report",
+        &h,
+        &figures,
+    ))
+}
+
+/// A length with the unit.
+fn len(v: f64, unit: &str) -> String {
+    format!("{}{unit}", num(v))
+}
+
+/// A number of the verdict line: four significant digits, a plain 0.
+fn short(v: f64) -> String {
+    if v == 0.0 {
+        "0".to_string()
+    } else {
+        crate::output::sig(v)
+    }
+}
+
+/// The one-line verdict and its class; `unit` is empty when the unit is not known.
+fn verdict(shown: &Checked, unit: &str) -> (&'static str, String) {
+    let r = match shown {
+        Checked::Refused { reason, .. } => return ("refused", format!("Refused: {reason}")),
+        Checked::Done(r) => r,
+    };
+    let moved = match r.interval {
+        [Some(lo), Some(hi)] => format!(
+            "the tip moved {}{unit} ({:.0}% interval {} to {}{unit})",
+            short(r.distance),
+            r.level * 100.0,
+            short(lo),
+            short(hi)
+        ),
+        _ => format!("the tip moved {}{unit}", short(r.distance)),
+    };
+    let tol = r.tolerance.map(|t| format!("{}{unit}", short(t)));
+    match (r.check.verdict, tol) {
+        (Verdict::Unchanged, Some(t)) => (
+            "good",
+            format!("Unchanged: {moved}, within the tolerance {t}"),
+        ),
+        (Verdict::Changed, Some(t)) => (
+            "changed",
+            format!("Changed: {moved}, beyond the tolerance {t}: recalibrate"),
+        ),
+        (Verdict::Changed, None) => (
+            "changed",
+            format!("Changed: {moved}; give --tolerance to judge it"),
+        ),
+        (Verdict::NoChangeDetected, _) => (
+            "good",
+            format!("No change detected: {moved}; no tolerance was given to judge it"),
+        ),
+        _ => {
+            let why = r
+                .reasons
+                .first()
+                .cloned()
+                .unwrap_or_else(|| "the recording cannot tell".to_string());
+            ("check", format!("Cannot tell: {why}"))
+        }
+    }
+}
+
+fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportData) {
+    let unit = ctx
+        .units
+        .map(|u| format!(" {u}"))
+        .unwrap_or_else(|| " (input units)".to_string());
+    let (class, line) = verdict(
+        shown,
+        &ctx.units.map(|u| format!(" {u}")).unwrap_or_default(),
+    );
+    let _ = writeln!(
+        h,
+        "<p class=\"verdict {class}\" id=\"verdict\">{}</p>",
+        esc(&line)
+    );
+    let _ = writeln!(h, "<table class=\"summary\">");
+    row(
+        h,
+        "Stored calibration",
+        &format!("<span id=\"calibration\">{}</span>", esc(ctx.calibration)),
+    );
+    row(
+        h,
+        "Stored tip (tool frame)",
+        &format!(
+            "<span class=\"num\" id=\"stored-tip\">{}</span>{} ({})",
+            n3(&ctx.stored_tip),
+            esc(&unit),
+            if ctx.stored_uncertainty {
+                "its uncertainty is included in the interval"
+            } else {
+                "the file holds no uncertainty: taken as exact"
+            }
+        ),
+    );
+    match shown {
+        Checked::Done(r) => {
+            let mut change = format!(
+                "<span class=\"num\" id=\"distance\">{}</span>{}, by <span class=\"num\" id=\"change\">{}</span> (tool frame",
+                num(r.distance),
+                esc(&unit),
+                n3(&r.change)
+            );
+            if r.observed.len() < 3 && r.mode != "same-divot" {
+                change += ", in the observed directions only";
+            }
+            change += ")";
+            if let [Some(lo), Some(hi)] = r.interval {
+                let _ = write!(
+                    change,
+                    "; {:.0}% interval <span class=\"num\" id=\"interval\">{} {}</span>{}",
+                    r.level * 100.0,
+                    num(lo),
+                    num(hi),
+                    esc(&unit)
+                );
+            }
+            row(h, "Change of the tip", &change);
+            row(
+                h,
+                "Tip now (tool frame)",
+                &format!(
+                    "<span class=\"num\" id=\"tip-now\">{}</span>{}",
+                    n3(&r.tip),
+                    esc(&unit)
+                ),
+            );
+            let mut seen = String::new();
+            if r.mode == "same-divot" {
+                seen += "every direction: the measured point is compared with the stored pivot (the same divot, not moved since the calibration)";
+            } else if r.observed.is_empty() {
+                seen += "none: the tool did not turn enough to see a change";
+            }
+            if r.mode != "same-divot" {
+                for o in &r.observed {
+                    let _ = write!(
+                        seen,
+                        "[{}] turned {:.1} deg RMS; sd of the change along it {}<br>",
+                        super::v3(&o.direction, 3),
+                        o.rotation_deg,
+                        esc(&len(o.sd, &unit))
+                    );
+                }
+            }
+            row(h, "Observed directions", &seen);
+            if !r.unobserved.is_empty() {
+                let list: String = r
+                    .unobserved
+                    .iter()
+                    .map(|o| {
+                        format!(
+                            "[{}] turned {:.2} deg RMS: a change along it cannot be seen<br>",
+                            super::v3(&o.direction, 3),
+                            o.rotation_deg
+                        )
+                    })
+                    .collect();
+                row(h, "Not observed", &list);
+            }
+            let reasons = if r.reasons.is_empty() {
+                "none".to_string()
+            } else {
+                let items: String = r
+                    .reasons
+                    .iter()
+                    .map(|w| format!("<li>{}</li>", esc(w)))
+                    .collect();
+                format!("<ul class=\"warnings\">{items}</ul>")
+            };
+            row(
+                h,
+                if r.check.verdict == Verdict::CannotTell {
+                    "Why it cannot tell"
+                } else {
+                    "Notes"
+                },
+                &reasons,
+            );
+            row(
+                h,
+                "Recording's noise",
+                &format!(
+                    "sd {} per coordinate ({} degrees of freedom)",
+                    esc(&len(r.noise_sd, &unit)),
+                    r.dof
+                ),
+            );
+            let warnings = if r.warnings.is_empty() {
+                "none".to_string()
+            } else {
+                let items: String = r
+                    .warnings
+                    .iter()
+                    .map(|w| format!("<li>{}</li>", esc(w)))
+                    .collect();
+                format!("<ul class=\"warnings\">{items}</ul>")
+            };
+            row(h, "Warnings", &warnings);
+        }
+        Checked::Refused { message, .. } => {
+            row(h, "Change of the tip", "none: the check was refused");
+            row(h, "Why", &esc(message));
+        }
+    }
+    row(
+        h,
+        "Tolerance",
+        &match ctx.tolerance {
+            Some(t) => esc(&len(t, &unit)),
+            None => "none given".to_string(),
+        },
+    );
+    row(h, "Recording", &esc(ctx.input));
+    row(h, "Format", &esc(&ctx.description));
+    row(
+        h,
+        "Tool",
+        &esc(ctx.tool.unwrap_or("not named (the file's one tool)")),
+    );
+    row(h, "Reference", &esc(ctx.reference.unwrap_or("none")));
+    let mut poses = format!("{} read", data.total);
+    match shown {
+        Checked::Done(r) => {
+            let _ = write!(poses, ", {} used", r.poses_used);
+        }
+        Checked::Refused { .. } => {
+            let _ = write!(poses, ", {} usable", data.usable);
+        }
+    }
+    let skipped: usize = data.skipped.values().sum();
+    let _ = write!(poses, ", {skipped} skipped");
+    for (reason, n) in &data.skipped {
+        let _ = write!(poses, " ({n} {reason})");
+    }
+    row(h, "Poses", &esc(&poses));
+    row(h, "Duration", &super::duration(data));
+    row(
+        h,
+        "Check",
+        &esc(&format!(
+            "{}, at 95% confidence",
+            if ctx.same_divot {
+                "against the stored pivot (the same divot)"
+            } else {
+                "by the rotation of the poses (the divot unknown)"
+            }
+        )),
+    );
+    row(
+        h,
+        "pivotcal version",
+        esc(env!("CARGO_PKG_VERSION")).as_str(),
+    );
+    let _ = writeln!(h, "</table>");
+}
+
+/// The change's confidence region in three projections, about the measured change,
+/// with no change (+) and the tolerance (a circle about it).
+fn region_figure(e: &EllipsoidReport, r: &VerifyReport, u: &str) -> Draw<Figure> {
+    let marks = Marks {
+        centre: Vector3::from(r.change),
+        quantity: "change of the tip",
+        circle: r.tolerance.filter(|t| *t > 0.0),
+    };
+    let svg = projections(e, &marks, u)?;
+    let mut caption = format!(
+        "The {:.0}% confidence region of the tip's change (semi-axes {}, {}, {} {u}) seen along each tool axis, about the measured change (dot); + is no change.",
+        e.level * 100.0,
+        num(e.semi_axes[0]),
+        num(e.semi_axes[1]),
+        num(e.semi_axes[2])
+    );
+    if r.tolerance.is_some() {
+        caption += " Unchanged needs the whole region inside the red dashed circle (the tolerance) in every view; changed, the whole region outside it.";
+    } else {
+        caption += " A region that holds the + is a tip that may not have moved.";
+    }
+    Ok(Figure {
+        id: "fig-region",
+        title: "The change's 95% confidence region".to_string(),
+        svg,
+        caption,
+    })
+}
