@@ -70,7 +70,7 @@ pub struct Scan<W: Frame = Tracker> {
     pub dedupe: bool,
     /// The times of the first and the last record that carry one (seconds).
     pub time_span: Option<(f64, f64)>,
-    /// Records that carry a time.
+    /// Records that carry a time (counted by [`scan_timed`] only).
     pub timed: usize,
     /// `(global index, time)` of some of the records that carry one, in input order:
     /// every one in a short recording, every `2^k`-th of each chunk in a long one (at
@@ -90,6 +90,7 @@ pub(crate) struct TimeSamples {
     mask: usize,
     samples: Vec<(usize, f64)>,
     last: Option<(usize, f64)>,
+    timed: usize,
 }
 
 impl TimeSamples {
@@ -98,11 +99,13 @@ impl TimeSamples {
             mask: 0,
             samples: Vec::new(),
             last: None,
+            timed: 0,
         }
     }
 
     #[inline]
     pub(crate) fn add(&mut self, index: usize, time: f64) {
+        self.timed += 1;
         self.last = Some((index, time));
         if index & self.mask == 0 {
             self.samples.push((index, time));
@@ -139,8 +142,6 @@ struct ChunkScan<W: Frame> {
     spooled: usize,
     first_time: Option<f64>,
     last_time: Option<f64>,
-    timed: usize,
-    times: TimeSamples,
 }
 
 fn threads() -> usize {
@@ -173,6 +174,9 @@ fn spool_error(e: std::io::Error) -> Error {
     Error::Spool(e)
 }
 
+// Inlined into each of its two callers, as it was into the one it had: the pass's
+// loop is the hot path of a plain calibration.
+#[inline(always)]
 fn scan_chunk<W: Select>(
     iter: Records<'_>,
     dedupe: bool,
@@ -193,20 +197,16 @@ fn scan_chunk<W: Select>(
         spooled: 0,
         first_time: None,
         last_time: None,
-        timed: 0,
-        times: TimeSamples::new(),
     };
     let mut buf = [0u8; SPOOL_RECORD];
     for rec in iter {
         let rec = rec?;
         s.records += 1;
-        let index = rec.index;
-        if let Some(t) = rec.time {
+        if rec.time.is_some() {
             s.first_time = s.first_time.or(rec.time);
             s.last_time = rec.time;
-            s.timed += 1;
-            s.times.add(index, t);
         }
+        let index = rec.index;
         match W::take(rec) {
             Err(skip) => {
                 s.unused.push(index);
@@ -266,14 +266,51 @@ fn finish_samples(t: &TimeSamples, offset: usize, out: &mut Vec<(usize, f64)>) {
 
 /// Pass 1 in frame `W`: reads the whole recording.
 pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>, Error> {
+    scan_in::<W, false>(source, dedupe)
+}
+
+/// Pass 1, also keeping the samples of the records' times a report's plots over time
+/// need ([`Scan::times`], [`Scan::timed`]; left empty by [`scan`], whose loop stays as
+/// it was).
+pub fn scan_timed<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>, Error> {
+    scan_in::<W, true>(source, dedupe)
+}
+
+fn scan_in<W: Select, const TIMES: bool>(
+    source: &dyn PoseSource,
+    dedupe: bool,
+) -> Result<Scan<W>, Error> {
     // Poses in memory are read in one part: threads cost more than they save there
     // (the accuracy validation runs a million small calibrations).
     let spool = !source.cheap_to_reread();
     let parts = source.parts(if spool { threads() } else { 1 })?;
-    let results: Vec<Result<ChunkScan<W>, Error>> = std::thread::scope(|scope| {
+    type Part<W> = (Result<ChunkScan<W>, Error>, TimeSamples);
+    let results: Vec<Part<W>> = std::thread::scope(|scope| {
         let handles: Vec<_> = parts
             .into_iter()
-            .map(|it| scope.spawn(move || scan_chunk::<W>(it, dedupe, spool)))
+            .map(|it| {
+                scope.spawn(move || {
+                    let mut samples = TimeSamples::new();
+                    if !TIMES {
+                        return (scan_chunk::<W>(it, dedupe, spool), samples);
+                    }
+                    // The times seen on the way, outside the plain pass's loop.
+                    let scanned = {
+                        let it: Records<'_> = Box::new(it.inspect(|r| {
+                            if let Ok(PoseRecord {
+                                time: Some(t),
+                                index,
+                                ..
+                            }) = r
+                            {
+                                samples.add(*index, *t);
+                            }
+                        }));
+                        scan_chunk::<W>(it, dedupe, spool)
+                    };
+                    (scanned, samples)
+                })
+            })
             .collect();
         handles
             .into_iter()
@@ -292,7 +329,7 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
         chunks: Vec::new(),
     };
     let mut prev_valid: Option<Pose<Tool, W>> = None;
-    for r in results {
+    for (r, samples) in results {
         let c = r?;
         let mut unused = c.unused;
         let mut skip_first = false;
@@ -317,8 +354,8 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
             count: c.spooled,
             skip_first,
         });
-        finish_samples(&c.times, out.total, &mut out.times);
-        out.timed += c.timed;
+        finish_samples(&samples, out.total, &mut out.times);
+        out.timed += samples.timed;
         out.total += c.records;
         if let (Some(first), Some(last)) = (c.first_time, c.last_time) {
             out.time_span = Some(match out.time_span {

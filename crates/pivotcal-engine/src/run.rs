@@ -109,7 +109,12 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         result: Err(e),
         data: None,
     };
-    let scan = match pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop) {
+    let dedupe = options.duplicates == Duplicates::Drop;
+    let scanned = match layout {
+        Some(_) => pipeline::scan_timed::<W>(source, dedupe),
+        None => pipeline::scan::<W>(source, dedupe),
+    };
+    let scan = match scanned {
         Ok(scan) => scan,
         Err(e) => return fail(e),
     };

@@ -195,7 +195,12 @@ fn run<W: Select>(
     duplicates: Duplicates,
     layout: Option<&Layout>,
 ) -> VerifyOutcome {
-    let scan = match pipeline::scan::<W>(source, duplicates == Duplicates::Drop) {
+    let dedupe = duplicates == Duplicates::Drop;
+    let scanned = match layout {
+        Some(_) => pipeline::scan_timed::<W>(source, dedupe),
+        None => pipeline::scan::<W>(source, dedupe),
+    };
+    let scan = match scanned {
         Ok(scan) => scan,
         Err(e) => {
             return VerifyOutcome {

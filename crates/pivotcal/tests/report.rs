@@ -763,3 +763,94 @@ fn refused_verify_still_writes_the_report() {
     assert!(r.dom.contains("2 read, 2 usable"));
     assert!(r.dom.contains("none: the check was refused"));
 }
+
+/// The daily check on a tracked phantom: a still hold in the divot the calibration was
+/// made in, with the tip bent 1.5 mm, against the stored pivot (exit 4). The page adds
+/// the reference's motion, and the change it shows is the simulated bend.
+#[test]
+fn verify_report_in_the_same_divot_of_a_moving_reference() {
+    let Some(chromium) = chromium() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let tip = "10,5,180";
+    let (long, _) = simulate(
+        dir.path(),
+        "phantom",
+        &[
+            "--poses",
+            "1500",
+            "--seed",
+            "31",
+            "--tip",
+            tip,
+            "--reference-motion",
+            "100,20",
+        ],
+    );
+    let cal = dir.path().join("cal.json");
+    let o = run(&[
+        "calibrate",
+        s(&long),
+        "--reference",
+        "reference",
+        "--out",
+        s(&cal),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (hold, _) = simulate(
+        dir.path(),
+        "hold",
+        &[
+            "--poses",
+            "120",
+            "--cone",
+            "0",
+            "--spin",
+            "0",
+            "--seed",
+            "32",
+            "--tip",
+            "11.5,5,180",
+            "--reference-motion",
+            "100,20",
+        ],
+    );
+    let page = dir.path().join("verify_reference.html");
+    let o = run(&[
+        "verify",
+        "--calibration",
+        s(&cal),
+        s(&hold),
+        "--reference",
+        "reference",
+        "--same-divot",
+        "--tolerance",
+        "0.5",
+        "--json",
+        "--report",
+        s(&page),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(4),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j = json(&o);
+    let r = render(
+        &chromium,
+        &page,
+        &dir.path().join("verify_reference.png"),
+        4200,
+    );
+    assert_self_contained(&std::fs::read_to_string(&page).unwrap());
+    let mut want = VERIFY_FIGURES.to_vec();
+    want.push("Reference motion over time");
+    assert_eq!(figure_titles(&r.dom), want);
+    assert_figures_complete(&r.dom);
+    assert!(verdict(&r.dom).starts_with("Changed: the tip moved "));
+    let shown = numbers_of(&r.dom, "change");
+    assert_numbers(&r.dom, "change", &numbers(&j["change"]));
+    assert!(dist([1.5, 0.0, 0.0], &shown) < 0.2, "{shown:?}");
+    assert!(r.dom.contains("against the stored pivot (the same divot)"));
+    assert!(r.dom.contains(">reference<"), "reference not named");
+}
