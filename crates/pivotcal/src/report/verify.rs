@@ -122,7 +122,8 @@ fn verdict(shown: &Checked, unit: &str) -> (&'static str, String) {
         ),
         _ => format!("the tip moved {}{unit}", short(r.distance)),
     };
-    let tol = r.tolerance.map(|t| format!("{}{unit}", short(t)));
+    // The tolerance as it was given.
+    let tol = r.tolerance.map(|t| format!("{t}{unit}"));
     match (r.check.verdict, tol) {
         (Verdict::Unchanged, Some(t)) => (
             "good",
@@ -298,7 +299,7 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
         h,
         "Tolerance",
         &match ctx.tolerance {
-            Some(t) => esc(&len(t, &unit)),
+            Some(t) => esc(&format!("{t}{unit}")),
             None => "none given".to_string(),
         },
     );
