@@ -190,9 +190,9 @@ fn clean_small_recordings_keep_every_pose() {
 
 #[test]
 fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
-    // Coverage of the reported 95% ellipsoid over 200 clean recordings (binomial sd
-    // 0.015); the weighted normal matrix as the bread gave about 0.86.
-    let trials = 200;
+    // Coverage of the reported 95% ellipsoid over 1000 clean recordings: binomial, sd
+    // 0.0069, so 0.95 +- 3 sd; the weighted normal matrix as the bread gave about 0.86.
+    let trials = 1000;
     let mut covered = 0;
     for seed in 0..trials {
         let rec = Simulation {
@@ -218,7 +218,11 @@ fn irls_covariance_covers_the_truth_95_percent_of_the_time() {
         }
     }
     let rate = covered as f64 / trials as f64;
-    assert!((0.915..=0.985).contains(&rate), "coverage {rate}");
+    let band = 3.0 * (0.95 * 0.05 / trials as f64).sqrt();
+    assert!(
+        (rate - 0.95).abs() <= band,
+        "coverage {rate}, want 0.95 +- {band:.4}"
+    );
 }
 
 #[test]
@@ -249,11 +253,11 @@ fn corrected_removes_the_rotation_noise_bias_of_narrow_cones() {
 /// The default's ellipsoid stays honest where rotation noise biases least squares
 /// (10 deg cone, 0.1 deg, 1000 poses): it reports the plain answer, with an uncertainty
 /// that includes the expected bias, so it still covers the truth about 95% of the time
-/// (the noise-model scatter alone covered about 90%). These 120 fixed seeds give 0.933
-/// with the bias in the covariance and 0.908 without it.
+/// (the noise-model scatter alone covered about 90%). Over 1000 recordings the count
+/// inside must be within three binomial standard deviations of 950.
 #[test]
 fn auto_ellipsoid_covers_the_truth_under_rotation_noise_bias() {
-    let trials = 120;
+    let trials = 1000;
     let mut inside = 0;
     for seed in 0..trials {
         let rec = Simulation {
@@ -278,6 +282,10 @@ fn auto_ellipsoid_covers_the_truth_under_rotation_noise_bias() {
             inside += 1;
         }
     }
-    let coverage = inside as f64 / trials as f64;
-    assert!((0.92..=0.99).contains(&coverage), "coverage {coverage}");
+    let n = trials as f64;
+    let band = 3.0 * (0.95 * 0.05 * n).sqrt();
+    assert!(
+        (inside as f64 - 0.95 * n).abs() <= band,
+        "{inside} of {trials} inside, expected 950 +- {band:.0}"
+    );
 }

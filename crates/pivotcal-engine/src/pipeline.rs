@@ -151,20 +151,28 @@ fn threads() -> usize {
         .min(8)
 }
 
+/// Writes a pose's index, rotation (column-major) and translation as little-endian bits.
+/// From the matrices' contiguous slices: a strided element iterator here cost more than
+/// the rest of the spool write (callgrind, 1M poses).
+#[inline]
 fn encode<W: Frame>(index: usize, pose: &Pose<Tool, W>, out: &mut [u8; SPOOL_RECORD]) {
     out[..8].copy_from_slice(&(index as u64).to_le_bytes());
-    let r = pose.rotation();
-    let t = pose.translation();
-    for (k, v) in r.iter().chain(t.iter()).enumerate() {
-        out[8 + 8 * k..16 + 8 * k].copy_from_slice(&v.to_le_bytes());
+    let values = pose.rotation().as_slice().iter();
+    let values = values.chain(pose.translation().as_slice());
+    for (slot, v) in out[8..].chunks_exact_mut(8).zip(values) {
+        slot.copy_from_slice(&v.to_le_bytes());
     }
 }
 
+#[inline]
 fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> Option<(usize, Pose<Tool, W>)> {
-    let f = |k: usize| f64::from_le_bytes(buf[8 + 8 * k..16 + 8 * k].try_into().expect("8 bytes"));
     let index = u64::from_le_bytes(buf[..8].try_into().expect("8 bytes")) as usize;
-    let r = Matrix3::from_column_slice(&[f(0), f(1), f(2), f(3), f(4), f(5), f(6), f(7), f(8)]);
-    let t = Vector3::new(f(9), f(10), f(11));
+    let mut v = [0.0f64; 12];
+    for (x, bytes) in v.iter_mut().zip(buf[8..].chunks_exact(8)) {
+        *x = f64::from_le_bytes(bytes.try_into().expect("8 bytes"));
+    }
+    let r = Matrix3::from_column_slice(&v[..9]);
+    let t = Vector3::new(v[9], v[10], v[11]);
     // The exact bits of a pose validated when it was read in pass 1, validated again
     // (a spool is a file, and the type promises a rotation).
     Pose::new(r, t).ok().map(|pose| (index, pose))
@@ -285,38 +293,31 @@ fn scan_in<W: Select, const TIMES: bool>(
     let spool = !source.cheap_to_reread();
     let parts = source.parts(if spool { threads() } else { 1 })?;
     type Part<W> = (Result<ChunkScan<W>, Error>, TimeSamples);
-    let results: Vec<Part<W>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = parts
-            .into_iter()
-            .map(|it| {
-                scope.spawn(move || {
-                    let mut samples = TimeSamples::new();
-                    if !TIMES {
-                        return (scan_chunk::<W>(it, dedupe, spool), samples);
+    let results: Vec<Part<W>> = on_threads(
+        parts,
+        |it| {
+            let mut samples = TimeSamples::new();
+            if !TIMES {
+                return (scan_chunk::<W>(it, dedupe, spool), samples);
+            }
+            // The times seen on the way, outside the plain pass's loop.
+            let scanned = {
+                let it: Records<'_> = Box::new(it.inspect(|r| {
+                    if let Ok(PoseRecord {
+                        time: Some(t),
+                        index,
+                        ..
+                    }) = r
+                    {
+                        samples.add(*index, *t);
                     }
-                    // The times seen on the way, outside the plain pass's loop.
-                    let scanned = {
-                        let it: Records<'_> = Box::new(it.inspect(|r| {
-                            if let Ok(PoseRecord {
-                                time: Some(t),
-                                index,
-                                ..
-                            }) = r
-                            {
-                                samples.add(*index, *t);
-                            }
-                        }));
-                        scan_chunk::<W>(it, dedupe, spool)
-                    };
-                    (scanned, samples)
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().expect("reader thread panicked"))
-            .collect()
-    });
+                }));
+                scan_chunk::<W>(it, dedupe, spool)
+            };
+            (scanned, samples)
+        },
+        "reader thread panicked",
+    );
     let mut out = Scan {
         acc: Accumulator::new(),
         total: 0,
@@ -389,42 +390,48 @@ pub fn for_each_used<S: Send, W: Select>(
         })?;
         return Ok(vec![state]);
     }
-    let make = &make;
-    let visit = &visit;
-    let results: Vec<Result<S, Error>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = scan
-            .chunks
-            .iter()
-            .map(|chunk| {
-                scope.spawn(move || {
-                    let mut state = make();
-                    let file = chunk.file.as_ref().expect("checked above");
-                    let mut reader = BufReader::with_capacity(1 << 20, file);
-                    reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
-                    let mut buf = [0u8; SPOOL_RECORD];
-                    for k in 0..chunk.count {
-                        reader.read_exact(&mut buf).map_err(spool_error)?;
-                        if k == 0 && chunk.skip_first {
-                            continue;
-                        }
-                        let (local, pose) = decode(&buf).ok_or_else(|| {
-                            spool_error(std::io::Error::new(
-                                std::io::ErrorKind::InvalidData,
-                                "a spooled pose no longer validates",
-                            ))
-                        })?;
-                        visit(&mut state, chunk.offset + local, &pose);
-                    }
-                    Ok(state)
-                })
-            })
-            .collect();
-        handles
+    let read_chunk = |chunk: &ChunkSpool| -> Result<S, Error> {
+        let mut state = make();
+        let file = chunk.file.as_ref().expect("checked above");
+        let mut reader = BufReader::with_capacity(1 << 20, file);
+        reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
+        let mut buf = [0u8; SPOOL_RECORD];
+        for k in 0..chunk.count {
+            reader.read_exact(&mut buf).map_err(spool_error)?;
+            if k == 0 && chunk.skip_first {
+                continue;
+            }
+            let (local, pose) = decode(&buf).ok_or_else(|| {
+                spool_error(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    "a spooled pose no longer validates",
+                ))
+            })?;
+            visit(&mut state, chunk.offset + local, &pose);
+        }
+        Ok(state)
+    };
+    let chunks: Vec<&ChunkSpool> = scan.chunks.iter().collect();
+    on_threads(chunks, read_chunk, "spool reader thread panicked")
+        .into_iter()
+        .collect()
+}
+
+/// `work` on each item, on a thread of its own when there are several. A single item
+/// (a small file, poses in memory) runs on the calling thread: a new thread waits for a
+/// core, milliseconds on a loaded machine, which dwarfs a small file's microseconds.
+fn on_threads<I: Send, T: Send>(items: Vec<I>, work: impl Fn(I) -> T + Sync, what: &str) -> Vec<T> {
+    if items.len() <= 1 {
+        return items.into_iter().map(work).collect();
+    }
+    let work = &work;
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
             .into_iter()
-            .map(|h| h.join().expect("spool reader thread panicked"))
-            .collect()
-    });
-    results.into_iter().collect()
+            .map(|it| scope.spawn(move || work(it)))
+            .collect();
+        handles.into_iter().map(|h| h.join().expect(what)).collect()
+    })
 }
 
 /// Sequential pass over every record in input order: `visit(global_index, record,
@@ -453,4 +460,29 @@ pub fn for_each_record<W: Select, E: From<Error>>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pivotcal_core::Simulation;
+
+    /// A spooled pose reads back with its index and the exact bits it was written with.
+    #[test]
+    fn the_spool_keeps_every_bit() {
+        let rec = Simulation::default().generate::<Tracker>();
+        let mut buf = [0u8; SPOOL_RECORD];
+        for (i, pose) in rec.poses.iter().enumerate() {
+            encode(i * 7919, pose, &mut buf);
+            let (index, back) = decode::<Tracker>(&buf).expect("a valid pose");
+            assert_eq!(index, i * 7919);
+            let bits = |p: &Pose<Tool, Tracker>| -> Vec<u64> {
+                let r = p.rotation().as_slice().iter();
+                r.chain(p.translation().as_slice())
+                    .map(|x| x.to_bits())
+                    .collect()
+            };
+            assert_eq!(bits(&back), bits(pose));
+        }
+    }
 }

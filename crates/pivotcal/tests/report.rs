@@ -22,16 +22,7 @@ fn chromium() -> Option<PathBuf> {
             .find(|p| p.is_file())
     });
     if found.is_none() {
-        use std::io::Write;
-        if live_common::on_ci() {
-            panic!("peer missing on CI: chromium (run .ci/setup-report.sh)");
-        }
-        // Straight to stderr, which the harness does not capture: plain `cargo test`
-        // shows the skip.
-        let _ = writeln!(
-            std::io::stderr(),
-            "NOTICE: test skipped, peer missing: chromium (run .ci/setup-report.sh; on CI this fails)"
-        );
+        live_common::peer_missing_with("chromium", ".ci/setup-report.sh");
     }
     found
 }
@@ -221,14 +212,7 @@ fn assert_tip(dom: &str, j: &serde_json::Value, truth: &[f64], tol: f64) {
 
 /// Simulates a recording; returns it with its truth.
 fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
-    let csv = dir.join(format!("{name}.csv"));
-    let truth = dir.join(format!("{name}.truth.json"));
-    let mut args = vec!["simulate", "--out", s(&csv), "--truth", s(&truth)];
-    args.extend_from_slice(extra);
-    let o = run(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let t = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
-    (csv, t)
+    live_common::simulate(dir, name, extra)
 }
 
 fn truth_tip(t: &serde_json::Value) -> Vec<f64> {
