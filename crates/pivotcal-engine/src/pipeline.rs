@@ -70,7 +70,52 @@ pub struct Scan<W: Frame = Tracker> {
     pub dedupe: bool,
     /// The times of the first and the last record that carry one (seconds).
     pub time_span: Option<(f64, f64)>,
+    /// Records that carry a time (counted by [`scan_timed`] only).
+    pub timed: usize,
+    /// `(global index, time)` of some of the records that carry one, in input order:
+    /// every one in a short recording, every `2^k`-th of each chunk in a long one (at
+    /// most [`TIME_SAMPLES`] per chunk), with each chunk's last. Enough to place the
+    /// columns of a plot over time.
+    pub times: Vec<(usize, f64)>,
     chunks: Vec<ChunkSpool>,
+}
+
+/// The most time samples a chunk keeps (see [`Scan::times`]).
+pub const TIME_SAMPLES: usize = 4096;
+
+/// A chunk's time samples: records whose local index is a multiple of `stride` (a power
+/// of two, doubled, and every other sample dropped, whenever [`TIME_SAMPLES`] are held).
+#[derive(Debug)]
+pub(crate) struct TimeSamples {
+    mask: usize,
+    samples: Vec<(usize, f64)>,
+    last: Option<(usize, f64)>,
+    timed: usize,
+}
+
+impl TimeSamples {
+    fn new() -> Self {
+        TimeSamples {
+            mask: 0,
+            samples: Vec::new(),
+            last: None,
+            timed: 0,
+        }
+    }
+
+    #[inline]
+    pub(crate) fn add(&mut self, index: usize, time: f64) {
+        self.timed += 1;
+        self.last = Some((index, time));
+        if index & self.mask == 0 {
+            self.samples.push((index, time));
+            if self.samples.len() >= TIME_SAMPLES {
+                let stride = 2 * (self.mask + 1);
+                self.samples.retain(|(i, _)| i % stride == 0);
+                self.mask = stride - 1;
+            }
+        }
+    }
 }
 
 /// The binary copy of one chunk's used poses.
@@ -137,6 +182,9 @@ fn spool_error(e: std::io::Error) -> Error {
     Error::Spool(e)
 }
 
+// Inlined into each of its two callers, as it was into the one it had: the pass's
+// loop is the hot path of a plain calibration.
+#[inline(always)]
 fn scan_chunk<W: Select>(
     iter: Records<'_>,
     dedupe: bool,
@@ -200,15 +248,74 @@ fn scan_chunk<W: Select>(
     Ok(s)
 }
 
+/// A chunk's empty time samples (for the report data's tests).
+#[cfg(test)]
+pub(crate) fn tests_time_samples() -> TimeSamples {
+    TimeSamples::new()
+}
+
+/// A chunk's time samples as pass 1 keeps them, at global indices.
+#[cfg(test)]
+pub(crate) fn tests_finish_samples(t: TimeSamples, offset: usize) -> Vec<(usize, f64)> {
+    let mut out = Vec::new();
+    finish_samples(&t, offset, &mut out);
+    out
+}
+
+/// Appends a chunk's samples (and its last timed record) at global indices.
+fn finish_samples(t: &TimeSamples, offset: usize, out: &mut Vec<(usize, f64)>) {
+    out.extend(t.samples.iter().map(|&(i, time)| (i + offset, time)));
+    if let Some((i, time)) = t.last {
+        if t.samples.last().map(|s| s.0) != Some(i) {
+            out.push((i + offset, time));
+        }
+    }
+}
+
 /// Pass 1 in frame `W`: reads the whole recording.
 pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>, Error> {
+    scan_in::<W, false>(source, dedupe)
+}
+
+/// Pass 1, also keeping the samples of the records' times a report's plots over time
+/// need ([`Scan::times`], [`Scan::timed`]; left empty by [`scan`], whose loop stays as
+/// it was).
+pub fn scan_timed<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>, Error> {
+    scan_in::<W, true>(source, dedupe)
+}
+
+fn scan_in<W: Select, const TIMES: bool>(
+    source: &dyn PoseSource,
+    dedupe: bool,
+) -> Result<Scan<W>, Error> {
     // Poses in memory are read in one part: threads cost more than they save there
     // (the accuracy validation runs a million small calibrations).
     let spool = !source.cheap_to_reread();
     let parts = source.parts(if spool { threads() } else { 1 })?;
-    let results = on_threads(
+    type Part<W> = (Result<ChunkScan<W>, Error>, TimeSamples);
+    let results: Vec<Part<W>> = on_threads(
         parts,
-        |it| scan_chunk::<W>(it, dedupe, spool),
+        |it| {
+            let mut samples = TimeSamples::new();
+            if !TIMES {
+                return (scan_chunk::<W>(it, dedupe, spool), samples);
+            }
+            // The times seen on the way, outside the plain pass's loop.
+            let scanned = {
+                let it: Records<'_> = Box::new(it.inspect(|r| {
+                    if let Ok(PoseRecord {
+                        time: Some(t),
+                        index,
+                        ..
+                    }) = r
+                    {
+                        samples.add(*index, *t);
+                    }
+                }));
+                scan_chunk::<W>(it, dedupe, spool)
+            };
+            (scanned, samples)
+        },
         "reader thread panicked",
     );
     let mut out = Scan {
@@ -218,10 +325,12 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
         skipped: BTreeMap::new(),
         dedupe,
         time_span: None,
+        timed: 0,
+        times: Vec::new(),
         chunks: Vec::new(),
     };
     let mut prev_valid: Option<Pose<Tool, W>> = None;
-    for r in results {
+    for (r, samples) in results {
         let c = r?;
         let mut unused = c.unused;
         let mut skip_first = false;
@@ -246,6 +355,8 @@ pub fn scan<W: Select>(source: &dyn PoseSource, dedupe: bool) -> Result<Scan<W>,
             count: c.spooled,
             skip_first,
         });
+        finish_samples(&samples, out.total, &mut out.times);
+        out.timed += samples.timed;
         out.total += c.records;
         if let (Some(first), Some(last)) = (c.first_time, c.last_time) {
             out.time_span = Some(match out.time_span {

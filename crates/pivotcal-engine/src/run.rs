@@ -109,7 +109,12 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         result: Err(e),
         data: None,
     };
-    let scan = match pipeline::scan::<W>(source, options.duplicates == Duplicates::Drop) {
+    let dedupe = options.duplicates == Duplicates::Drop;
+    let scanned = match layout {
+        Some(_) => pipeline::scan_timed::<W>(source, dedupe),
+        None => pipeline::scan::<W>(source, dedupe),
+    };
+    let scan = match scanned {
         Ok(scan) => scan,
         Err(e) => return fail(e),
     };
@@ -350,10 +355,10 @@ fn least_squares_fit<W: Frame>(solution: &Solution<W>, basis: Basis) -> Fit {
 
 /// The histogram's range in RMS distances: the 99.9% limit of clean residuals is 2.3 to
 /// 2.6 of them (isotropic noise to rotation noise dominating).
-const HISTOGRAM_RMS: f64 = 4.0;
+pub(crate) const HISTOGRAM_RMS: f64 = 4.0;
 
 /// A positive histogram range, even for residuals that are all zero.
-fn histogram_range(range: f64, fallback: f64) -> f64 {
+pub(crate) fn histogram_range(range: f64, fallback: f64) -> f64 {
     if range.is_finite() && range > 0.0 {
         range
     } else if fallback.is_finite() && fallback > 0.0 {
