@@ -1,0 +1,149 @@
+//! The noise model fitted to the residuals against the noise the simulation put in, and
+//! the estimators' merge (the parallel pass 1) against the same poses added in one go.
+
+use pivotcal_core::robust::AutoPass;
+use pivotcal_core::{
+    fit_noise, Accumulator, NoiseEstimator, Pose, Simulation, Solution, Tool, Tracker,
+};
+
+fn solve(poses: &[Pose<Tool, Tracker>]) -> Solution<Tracker> {
+    let mut acc = Accumulator::new();
+    for p in poses {
+        acc.add(p);
+    }
+    Solution::from_accumulator(&acc).unwrap()
+}
+
+fn recording(n: usize, noise: f64, rot_deg: f64, seed: u64) -> Vec<Pose<Tool, Tracker>> {
+    Simulation {
+        poses: n,
+        noise,
+        rot_noise_deg: rot_deg,
+        seed,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>()
+    .poses
+}
+
+/// Both parts of the model are recovered when both are present: the rotation noise
+/// (0.1 deg at a 200 mm tip, about 0.35 mm) dominates the 0.05 mm translation noise, so a
+/// fit that ignored the rotation part would put all of it into `trans_sd`. With 6000
+/// residual components the estimates' relative standard deviation is a few percent, so
+/// 15% bands are far outside chance.
+#[test]
+fn rotation_and_translation_noise_are_both_recovered() {
+    let poses = recording(6000, 0.05, 0.1, 41);
+    let sol = solve(&poses);
+    let fit = fit_noise(&sol, &poses);
+    let rot = fit.model.rot_sd_deg();
+    assert!((rot - 0.1).abs() < 0.015, "rot_sd {rot} deg, put in 0.1");
+    let t = fit.model.trans_sd;
+    assert!((t - 0.05).abs() < 0.0075 * 2.0, "trans_sd {t}, put in 0.05");
+    // Translation noise alone: no rotation part is invented.
+    let poses = recording(6000, 0.2, 0.0, 42);
+    let sol = solve(&poses);
+    let fit = fit_noise(&sol, &poses);
+    assert!((fit.model.trans_sd - 0.2).abs() < 0.01, "{:?}", fit.model);
+    assert!(fit.model.rot_sd_deg() < 0.01, "{:?}", fit.model);
+}
+
+/// The covariance under the fitted model predicts the scatter of the tip over
+/// independent recordings (rotation noise dominating, where a translation-only model
+/// would be wrong by the lever arm).
+#[test]
+fn covariance_under_the_fitted_model_matches_the_scatter() {
+    let trials = 200;
+    let mut sq = 0.0;
+    let mut predicted = 0.0;
+    for seed in 0..trials {
+        let poses = recording(400, 0.05, 0.1, 1000 + seed);
+        let sol = solve(&poses);
+        let fit = fit_noise(&sol, &poses);
+        let truth = nalgebra::Vector3::from(Simulation::default().tip);
+        sq += (sol.tip.coords - truth).norm_squared();
+        // Trace of the tip block ([pivot; tip] order).
+        predicted += fit.covariance.fixed_view::<3, 3>(3, 3).trace();
+    }
+    let ratio = sq / predicted;
+    // The mean of 200 squared errors (3 dof each) has a relative sd of about
+    // sqrt(2/600) = 6%; rotation noise adds a small bias. 0.7-1.4 is over 5 sd.
+    assert!((0.7..1.4).contains(&ratio), "observed/predicted {ratio}");
+}
+
+/// Merging per-chunk estimators equals adding every pose to one (pass 1 runs on chunks
+/// in parallel).
+#[test]
+fn merged_estimators_equal_one_estimator_over_all_poses() {
+    let poses = recording(900, 0.1, 0.05, 7);
+    let sol = solve(&poses);
+    let mut whole = NoiseEstimator::new(&sol);
+    let mut a = NoiseEstimator::new(&sol);
+    let mut b = NoiseEstimator::new(&sol);
+    for (i, p) in poses.iter().enumerate() {
+        whole.add(p);
+        if i < 300 {
+            a.add(p);
+        } else {
+            b.add(p);
+        }
+    }
+    a.merge(&b);
+    let (w, m) = (whole.finish(), a.finish());
+    assert_eq!(w.poses, m.poses);
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(1e-12);
+    assert!(close(w.sum_squares, m.sum_squares));
+    assert!(
+        close(w.model.trans_sd, m.model.trans_sd),
+        "{:?} {:?}",
+        w.model,
+        m.model
+    );
+    assert!(
+        close(w.model.rot_sd, m.model.rot_sd),
+        "{:?} {:?}",
+        w.model,
+        m.model
+    );
+    for (x, y) in w.covariance.iter().zip(m.covariance.iter()) {
+        assert!((x - y).abs() <= 1e-9 * w.covariance.amax());
+    }
+}
+
+/// The streaming slip test: a clean recording is not suspected, one with a single
+/// 15 mm slip is, and merging chunk passes gives the same verdict.
+#[test]
+fn the_streaming_slip_test_tells_a_slip_from_noise() {
+    let clean = recording(6000, 0.2, 0.02, 11);
+    let sol = solve(&clean);
+    let mut pass = AutoPass::new(sol.clone());
+    for p in &clean {
+        pass.add(p);
+    }
+    assert!(!pass.suspects_slips(), "clean recording suspected of slips");
+    assert!(!pass.needs_poses());
+
+    let mut slipped = clean.clone();
+    let p = &slipped[3000];
+    let moved = Pose::new(
+        *p.rotation(),
+        p.translation() + nalgebra::Vector3::new(15.0, 0.0, 0.0),
+    )
+    .unwrap();
+    slipped[3000] = moved;
+    let sol = solve(&slipped);
+    let mut a = AutoPass::new(sol.clone());
+    let mut b = AutoPass::new(sol);
+    for (i, p) in slipped.iter().enumerate() {
+        if i < 2000 {
+            a.add(p);
+        } else {
+            b.add(p);
+        }
+    }
+    a.merge(&b);
+    assert!(
+        a.suspects_slips(),
+        "a 15 mm slip among 0.2 mm noise went unnoticed"
+    );
+}

@@ -1,0 +1,132 @@
+//! The robust estimators' rules, each against an answer known from the simulation or a
+//! second, plain implementation written here.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use pivotcal_core::robust::{self, RobustConfig, SHORT_RECORDING};
+use pivotcal_core::{Pose, Simulation, Tool, Tracker};
+
+fn sim(n: usize, slips: f64, noise: f64, seed: u64) -> pivotcal_core::SimulatedRecording<Tracker> {
+    Simulation {
+        poses: n,
+        outlier_fraction: slips,
+        noise,
+        rot_noise_deg: 0.0,
+        seed,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>()
+}
+
+fn truth_tip() -> Vector3<f64> {
+    Vector3::from(Simulation::default().tip)
+}
+
+/// A short clean recording keeps every pose: no pose is called discordant.
+#[test]
+fn short_clean_recordings_keep_every_pose() {
+    for seed in 0..20 {
+        let rec = sim(SHORT_RECORDING - 2, 0.0, 0.2, seed);
+        let fit = robust::auto(&rec.poses, &RobustConfig::default()).unwrap();
+        assert!(
+            fit.outliers.is_empty(),
+            "seed {seed}: rejected {:?}",
+            fit.outliers
+        );
+        assert_eq!(fit.calibration.poses_used, rec.poses.len());
+    }
+}
+
+/// In a short recording, one slipped pose is the one set aside, and the tip comes from
+/// the others.
+#[test]
+fn a_short_recording_sets_its_one_slip_aside() {
+    for seed in 0..10u64 {
+        let mut rec = sim(SHORT_RECORDING - 2, 0.0, 0.1, 100 + seed);
+        let k = (seed as usize * 3) % rec.poses.len();
+        let p = &rec.poses[k];
+        rec.poses[k] = Pose::new(
+            *p.rotation(),
+            p.translation() + Vector3::new(0.0, 8.0, -6.0),
+        )
+        .unwrap();
+        let fit = robust::auto(&rec.poses, &RobustConfig::default()).unwrap();
+        assert_eq!(fit.outliers, vec![k], "seed {seed}");
+        assert_eq!(fit.calibration.poses_used, rec.poses.len() - 1);
+        let err = (fit.calibration.tip.coords - truth_tip()).norm();
+        assert!(err < 2.0, "seed {seed}: tip off by {err}");
+    }
+}
+
+/// With a distance threshold, RANSAC's consensus is exactly the poses within it: the
+/// slips (2-20 units from the pivot) are out, the poses in the divot (0.1 noise) in.
+#[test]
+fn ransac_with_a_threshold_rejects_exactly_the_slips() {
+    for seed in 0..20 {
+        let rec = sim(300, 0.4, 0.1, 200 + seed);
+        let fit = robust::ransac(
+            &rec.poses,
+            &RobustConfig {
+                seed,
+                threshold: Some(1.0),
+                ..RobustConfig::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let slipped: Vec<usize> = (0..rec.poses.len()).filter(|&i| rec.slipped[i]).collect();
+        assert_eq!(fit.outliers, slipped, "seed {seed}");
+        assert_eq!(fit.threshold, Some(1.0));
+        let err = (fit.calibration.tip.coords - truth_tip()).norm();
+        assert!(err < 0.5, "seed {seed}: tip off by {err}");
+    }
+}
+
+/// PLUS's iterative 3-sigma row rejection, written plainly from its description: rows
+/// `[R_i | -I] [tip; pivot] = -t_i`, solve, drop rows with `|d - mean| >= 3 sd`
+/// (population sd), until none is dropped.
+fn plus_sigma3(poses: &[Pose<Tool, Tracker>]) -> (Vector3<f64>, Vec<usize>) {
+    let mut rows: Vec<usize> = (0..3 * poses.len()).collect();
+    loop {
+        let mut a = DMatrix::zeros(rows.len(), 6);
+        let mut b = DVector::zeros(rows.len());
+        for (i, &k) in rows.iter().enumerate() {
+            let p = &poses[k / 3];
+            let c = k % 3;
+            for j in 0..3 {
+                a[(i, j)] = p.rotation()[(c, j)];
+            }
+            a[(i, 3 + c)] = -1.0;
+            b[i] = -p.translation()[c];
+        }
+        let x = a.clone().svd(true, true).solve(&b, 1e-12).unwrap();
+        let d = &a * &x - &b;
+        let m = d.len() as f64;
+        let mean = d.mean();
+        let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / m).sqrt();
+        let keep: Vec<usize> = rows
+            .iter()
+            .zip(d.iter())
+            .filter(|(_, v)| (*v - mean).abs() < 3.0 * sd)
+            .map(|(k, _)| *k)
+            .collect();
+        if keep.len() == rows.len() {
+            let mut outliers: Vec<usize> = (0..poses.len())
+                .filter(|i| (0..3).any(|c| !rows.contains(&(3 * i + c))))
+                .collect();
+            outliers.dedup();
+            return (Vector3::new(x[0], x[1], x[2]), outliers);
+        }
+        rows = keep;
+    }
+}
+
+#[test]
+fn sigma3_is_plus_three_sigma_row_rejection() {
+    for (seed, slips) in [(1u64, 0.0), (2, 0.1), (3, 0.25)] {
+        let rec = sim(400, slips, 0.2, 300 + seed);
+        let fit = robust::sigma3(&rec.poses).unwrap();
+        let (tip, outliers) = plus_sigma3(&rec.poses);
+        assert_eq!(fit.outliers, outliers, "seed {seed}");
+        let d = (fit.calibration.tip.coords - tip).norm();
+        assert!(d < 1e-6, "seed {seed}: tips differ by {d}");
+    }
+}

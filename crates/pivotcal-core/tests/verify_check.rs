@@ -1,0 +1,66 @@
+//! The stored-tip check against recordings with a known tip and known noise.
+
+use nalgebra::Vector3;
+use pivotcal_core::verify::{self, Request, Stored, Verdict};
+use pivotcal_core::{Accumulator, Simulation, Tracker};
+
+fn sum(sim: &Simulation) -> Accumulator<Tracker> {
+    let mut acc = Accumulator::new();
+    for p in &sim.generate::<Tracker>().poses {
+        acc.add(p);
+    }
+    acc
+}
+
+fn stored(tip: Vector3<f64>) -> Stored {
+    Stored {
+        tip,
+        tip_covariance: None,
+        pivot: None,
+    }
+}
+
+/// With the true tip stored, the noise estimate is the noise put in, every direction
+/// the full-cone recording turned is observed, and no change is found.
+#[test]
+fn the_true_tip_is_unchanged_and_the_noise_is_measured() {
+    let sim = Simulation {
+        poses: 3000,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 3,
+        ..Simulation::default()
+    };
+    let truth = Vector3::from(sim.tip);
+    let c = verify::check(&sum(&sim), &stored(truth), &Request::default()).unwrap();
+    // 9000 residual components: the sd's relative sd is under 1%.
+    assert!((c.noise_sd - 0.2).abs() < 0.01, "noise_sd {}", c.noise_sd);
+    assert_eq!(c.observed.len(), 3, "{:?}", c.observed);
+    assert_eq!(c.verdict, Verdict::NoChangeDetected);
+    assert!(c.interval.0 <= 1e-9, "{:?}", c.interval);
+    assert_eq!(c.poses, 3000);
+}
+
+/// A tip moved by 2 mm across the shaft is found, with the interval around 2.
+#[test]
+fn a_moved_tip_is_found_with_its_distance() {
+    let sim = Simulation {
+        poses: 1000,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 4,
+        ..Simulation::default()
+    };
+    let truth = Vector3::from(sim.tip);
+    let shaft = truth.normalize();
+    let across = shaft.cross(&Vector3::x()).normalize();
+    let c = verify::check(
+        &sum(&sim),
+        &stored(truth + across * 2.0),
+        &Request::default(),
+    )
+    .unwrap();
+    assert_eq!(c.verdict, Verdict::Changed);
+    assert!(c.interval.0 < 2.0 && c.interval.1 > 2.0, "{:?}", c.interval);
+    assert!((c.noise_sd - 0.2).abs() < 0.02, "noise_sd {}", c.noise_sd);
+}
