@@ -66,6 +66,8 @@ pub use tools::ToolName;
 #[cfg(test)]
 mod tests;
 #[cfg(test)]
+mod tests_edges;
+#[cfg(test)]
 mod tests_formats;
 #[cfg(test)]
 mod tests_layouts;
