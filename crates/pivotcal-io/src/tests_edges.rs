@@ -38,7 +38,7 @@ fn mat_file(name: &str, dims: &[usize], column_major: &[f64]) -> Vec<u8> {
         out.extend_from_slice(&kind.to_le_bytes());
         out.extend_from_slice(&(data.len() as u32).to_le_bytes());
         out.extend_from_slice(data);
-        while out.len() % 8 != 0 {
+        while !out.len().is_multiple_of(8) {
             out.push(0);
         }
     }
