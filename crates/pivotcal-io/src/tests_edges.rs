@@ -235,9 +235,9 @@ fn a_reflection_is_not_a_stored_transform() {
         .iter()
         .map(|r| format!("{} {} {} {}\n", r[0], r[1], r[2], r[3]))
         .collect();
-    let e = export::read_matrix_txt(&txt)
-        .err()
-        .expect("a reflection is refused");
+    let Err(e) = export::read_matrix_txt(&txt) else {
+        panic!("a reflection is refused");
+    };
     assert!(e.contains("reflection"), "{e}");
     // The same with a proper rotation reads.
     m[2][2] = 1.0;
