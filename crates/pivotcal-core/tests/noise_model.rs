@@ -147,3 +147,35 @@ fn the_streaming_slip_test_tells_a_slip_from_noise() {
         "a 15 mm slip among 0.2 mm noise went unnoticed"
     );
 }
+
+/// Rotation noise alone (a tracker whose position is exact but whose orientation
+/// jitters): the moment equations may then give a slightly negative translation
+/// variance, which is clamped to zero with all of the residual put into rotation.
+#[test]
+fn rotation_noise_alone_is_all_rotation() {
+    for seed in 0..12 {
+        let poses = recording(3000, 0.0, 0.1, 60 + seed);
+        let fit = fit_noise(&solve(&poses), &poses);
+        let rot = fit.model.rot_sd_deg();
+        assert!(
+            (rot - 0.1).abs() < 0.015,
+            "seed {seed}: rot_sd {rot} deg, put in 0.1"
+        );
+        assert!(fit.model.trans_sd < 0.05, "seed {seed}: {:?}", fit.model);
+    }
+}
+
+/// The convention warning says which order was read and which fits.
+#[test]
+fn the_convention_warning_names_both_orders() {
+    let w = pivotcal_core::Warning::Convention {
+        order: Some(pivotcal_core::QuaternionOrder::ScalarLast),
+        inverted: false,
+        rms_as_read: 40.0,
+        rms: 0.2,
+        poses: 100,
+    };
+    let text = w.to_string();
+    assert!(text.contains("x, y, z, w (scalar last)"), "{text}");
+    assert!(text.contains("not w, x, y, z as read"), "{text}");
+}

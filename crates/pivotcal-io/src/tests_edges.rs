@@ -239,6 +239,19 @@ fn a_reflection_is_not_a_stored_transform() {
         panic!("a reflection is refused");
     };
     assert!(e.contains("reflection"), "{e}");
+    // A generic rotation with one axis reversed is a reflection too.
+    let mut g = m44(R, [1.0, 2.0, 150.0]);
+    for row in g.iter_mut().take(3) {
+        row[0] = -row[0];
+    }
+    let txt: String = g
+        .iter()
+        .map(|r| format!("{} {} {} {}\n", r[0], r[1], r[2], r[3]))
+        .collect();
+    let Err(e) = export::read_matrix_txt(&txt) else {
+        panic!("a generic reflection is refused");
+    };
+    assert!(e.contains("reflection"), "{e}");
     // The same with a proper rotation reads.
     m[2][2] = 1.0;
     let txt: String = m
