@@ -155,15 +155,25 @@ fn a_tcp_report_newer_than_the_udp_one_after_it_never_puts_time_backwards() {
         "time goes backwards: {:?}",
         &times[..4]
     );
-    // The older report is the one dropped: every other report, in order.
-    let expected: Vec<f64> = reports[1..].iter().map(|(t, _)| *t).collect();
+    // Exactly one of the first two is dropped, whichever the client read second: the
+    // UDP one when the TCP report was read first (the usual order), the TCP one when a
+    // loaded machine let the client read the UDP socket first and the next UDP report
+    // too. Every other report is kept, in order.
+    let dropped = if times[0] == reports[0].0 { 1 } else { 0 };
+    let kept: Vec<_> = reports
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != dropped)
+        .map(|(_, r)| r)
+        .collect();
+    let expected: Vec<f64> = kept.iter().map(|(t, _)| *t).collect();
     assert_eq!(times, expected);
-    for (row, (_, pq)) in rows.iter().zip(&reports[1..]) {
+    for (row, (_, pq)) in rows.iter().zip(&kept) {
         assert_eq!([row[1], row[2], row[3]], pq.position);
     }
     let err = stderr(&out);
     assert!(
-        err.contains("dropped a report 5.0 ms older than the one before it"),
+        err.contains("dropped a report ") && err.contains(" ms older than the one before it"),
         "{err}"
     );
     assert_eq!(
