@@ -126,8 +126,21 @@ fn tcp_only_client_reads_every_pose_of_a_hand_encoded_server() {
             seq += 4;
         }
         // Written in pieces that cut messages anywhere.
+        // The client may hang up as soon as it has its n poses, before the messages
+        // that follow the last one are written: that ends the stream, not the test.
         for chunk in out.chunks(37) {
-            s.write_all(chunk).map_err(|e| e.to_string())?;
+            match s.write_all(chunk) {
+                Ok(()) => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset
+                    ) =>
+                {
+                    break
+                }
+                Err(e) => return Err(e.to_string()),
+            }
         }
         std::thread::sleep(Duration::from_millis(200));
         let _ = s.shutdown(std::net::Shutdown::Both);

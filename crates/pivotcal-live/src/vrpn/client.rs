@@ -326,7 +326,7 @@ fn exchange_cookies(
 impl VrpnClient {
     /// Frames and handles the whole messages received on TCP so far.
     fn frame_tcp(&mut self, sink: &mut EventSink) -> Result<(), VrpnError> {
-        let mut messages = wire::messages(self.buffer.pending());
+        let mut messages = wire::stream_messages(self.buffer.pending());
         for m in &mut messages {
             let (h, p) = m?;
             self.decoder.handle(h, p, sink);

@@ -262,6 +262,18 @@ pub fn messages(buf: &[u8]) -> Messages<'_> {
         buf,
         at: 0,
         failed: false,
+        stream: false,
+    }
+}
+
+/// Like [`messages`], for a TCP stream: a message is whole only with its padding, which
+/// may arrive in a later read (a datagram's last message may come without it).
+pub fn stream_messages(buf: &[u8]) -> Messages<'_> {
+    Messages {
+        buf,
+        at: 0,
+        failed: false,
+        stream: true,
     }
 }
 
@@ -271,6 +283,7 @@ pub struct Messages<'a> {
     buf: &'a [u8],
     at: usize,
     failed: bool,
+    stream: bool,
 }
 
 impl Messages<'_> {
@@ -297,6 +310,9 @@ impl<'a> Iterator for Messages<'a> {
             }
         };
         let payload = rest.get(MESSAGE_HEADER_SIZE..MESSAGE_HEADER_SIZE + h.payload_len())?;
+        if self.stream && rest.len() < h.wire_len() {
+            return None;
+        }
         // The last message of a datagram may come without its padding.
         self.at += h.wire_len().min(rest.len());
         Some(Ok((h, payload)))
