@@ -104,45 +104,37 @@ impl BlockSums {
 }
 
 /// The per-pose sums behind `G = sum J^T B B^T J` and `K = sum J^T u u^T J`, with
-/// `v = R tip`, `w = R^T v`, `B B^T = |v|^2 I - v v^T` and `u u^T = v v^T / |v|^2`.
+/// `v = R tip`, `B B^T = |v|^2 I - v v^T` and `u u^T = v v^T / |v|^2`.
 ///
-/// Both are linear in a few products of each pose, so the residual pass adds those
-/// products (the symmetric ones once: under a hundred floating-point operations a pose) and the blocks are
-/// assembled once at the end. This pass runs for every pose of every default
-/// calibration, so it is kept to straight-line array code the compiler vectorises.
+/// For a rotation, `|v| = |tip|` and `R^T v = tip`, so every block of `G` and `K` is
+/// made of `sum R`, `sum v v^T` and constants of the tip:
+///
+/// ```text
+/// G:  M = n L I - S,     M R = L sum R - (sum R) t t^T,     R^T M R = n (L I - t t^T)
+/// K:  M = S / L,         M R = (sum R) t t^T / L,           R^T M R = n t t^T / L
+/// ```
+///
+/// with `t = tip`, `L = |t|^2` and `S = sum v v^T`. So the residual pass adds 15 numbers a
+/// pose (9 sums and 6 products) instead of the 57 of the general `sum J^T M J`. This pass
+/// runs for every pose of every default calibration, which is why it is worth it.
+///
+/// A pose's matrix is accepted when `R^T R` is within [`crate::pose::ORTHONORMALITY_TOLERANCE`]
+/// of `I`, not exactly; the identities then hold to that deviation, relative. It is
+/// about 1e-16 for poses from quaternions and 1e-6 for matrices as trackers print them,
+/// far below the statistical error of a noise estimate (a few percent for a thousand
+/// poses); a test holds the two to 1e-3 relative for matrices 1e-4 off.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Moments {
-    /// `sum |v|^2`.
-    len2: f64,
-    /// `sum |v|^2 R` (column-major).
+    /// Poses added.
+    n: f64,
+    /// `sum R` (column-major).
     r: [f64; 9],
-    /// `sum |v|^2 R^T R`, upper triangle (`00 01 02 11 12 22`).
-    rtr: [f64; 6],
-    /// `sum` of the products of [`products`]: `v v^T` (upper triangle), `v w^T`
-    /// (column-major), `w w^T` (upper triangle).
-    outer: [f64; 21],
-    /// The same products, each divided by its pose's `|v|^2`.
-    outer_u: [f64; 21],
+    /// `sum v v^T`, upper triangle (`00 01 02 11 12 22`).
+    vv: [f64; 6],
 }
 
 /// Index pairs of a symmetric 3x3 matrix's upper triangle, in [`Moments`]' order.
 const UPPER: [(usize, usize); 6] = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)];
-
-/// `v v^T` (upper), `v w^T` (column-major), `w w^T` (upper), in [`Moments`]' order.
-#[inline(always)]
-fn products(v: &Vector3<f64>, w: &Vector3<f64>) -> [f64; 21] {
-    let mut o = [0.0; 21];
-    for (k, &(i, j)) in UPPER.iter().enumerate() {
-        o[k] = v[i] * v[j];
-        o[15 + k] = w[i] * w[j];
-    }
-    for c in 0..3 {
-        for r in 0..3 {
-            o[6 + 3 * c + r] = v[r] * w[c];
-        }
-    }
-    o
-}
 
 /// The symmetric matrix of an upper triangle in [`UPPER`] order.
 fn symmetric(a: &[f64]) -> Matrix3<f64> {
@@ -157,59 +149,60 @@ fn symmetric(a: &[f64]) -> Matrix3<f64> {
 impl Moments {
     fn zeros() -> Self {
         Moments {
-            len2: 0.0,
+            n: 0.0,
             r: [0.0; 9],
-            rtr: [0.0; 6],
-            outer: [0.0; 21],
-            outer_u: [0.0; 21],
+            vv: [0.0; 6],
         }
     }
 
-    /// Adds one pose with rotation `r`, `v = r tip`, `w = r^T v` and `len2 = |v|^2 > 0`.
-    #[inline]
-    fn add(&mut self, r: &Matrix3<f64>, v: &Vector3<f64>, w: &Vector3<f64>, len2: f64) {
-        let inv = 1.0 / len2;
-        self.len2 += len2;
+    /// Adds one pose with rotation `r` and `v = r tip`.
+    #[inline(always)]
+    fn add(&mut self, r: &Matrix3<f64>, v: &Vector3<f64>) {
+        self.n += 1.0;
         for (s, x) in self.r.iter_mut().zip(r.as_slice()) {
-            *s += len2 * x;
-        }
-        for (k, &(i, j)) in UPPER.iter().enumerate() {
-            self.rtr[k] += len2 * r.column(i).dot(&r.column(j));
-        }
-        let o = products(v, w);
-        for ((s, su), x) in self.outer.iter_mut().zip(&mut self.outer_u).zip(o) {
             *s += x;
-            *su += x * inv;
+        }
+        for (s, &(i, j)) in self.vv.iter_mut().zip(&UPPER) {
+            *s += v[i] * v[j];
         }
     }
 
     fn merge(&mut self, other: &Self) {
-        self.len2 += other.len2;
+        self.n += other.n;
         let pairs = self.r.iter_mut().zip(&other.r);
-        let pairs = pairs.chain(self.rtr.iter_mut().zip(&other.rtr));
-        let pairs = pairs.chain(self.outer.iter_mut().zip(&other.outer));
-        let pairs = pairs.chain(self.outer_u.iter_mut().zip(&other.outer_u));
-        for (a, b) in pairs {
+        for (a, b) in pairs.chain(self.vv.iter_mut().zip(&other.vv)) {
             *a += b;
         }
     }
 
-    /// `G`: `M_i = |v_i|^2 I - v_i v_i^T`.
-    fn g(&self) -> BlockSums {
-        let vw = Matrix3::from_column_slice(&self.outer[6..15]);
+    /// `G`: `M_i = |v_i|^2 I - v_i v_i^T`, for the tip `t`.
+    fn g(&self, t: &Vector3<f64>) -> BlockSums {
+        let l = t.norm_squared();
+        let sum_r = Matrix3::from_column_slice(&self.r);
+        let tt = t * t.transpose();
         BlockSums {
-            m: Matrix3::identity() * self.len2 - symmetric(&self.outer[..6]),
-            mr: Matrix3::from_column_slice(&self.r) - vw,
-            rtmr: symmetric(&self.rtr) - symmetric(&self.outer[15..]),
+            m: Matrix3::identity() * (self.n * l) - symmetric(&self.vv),
+            mr: sum_r * l - sum_r * tt,
+            rtmr: (Matrix3::identity() * l - tt) * self.n,
         }
     }
 
-    /// `K`: `M_i = v_i v_i^T / |v_i|^2`.
-    fn k(&self) -> BlockSums {
+    /// `K`: `M_i = u_i u_i^T` (zero for a tip at the origin, where `u` is undefined).
+    fn k(&self, t: &Vector3<f64>) -> BlockSums {
+        let l = t.norm_squared();
+        if l <= 0.0 {
+            return BlockSums {
+                m: Matrix3::zeros(),
+                mr: Matrix3::zeros(),
+                rtmr: Matrix3::zeros(),
+            };
+        }
+        let sum_r = Matrix3::from_column_slice(&self.r);
+        let tt = t * t.transpose();
         BlockSums {
-            m: symmetric(&self.outer_u[..6]),
-            mr: Matrix3::from_column_slice(&self.outer_u[6..15]),
-            rtmr: symmetric(&self.outer_u[15..]),
+            m: symmetric(&self.vv) / l,
+            mr: sum_r * tt / l,
+            rtmr: tt * (self.n / l),
         }
     }
 }
@@ -244,8 +237,8 @@ pub struct NoiseEstimator<W: Frame> {
     p: Matrix6<f64>,
     n: u64,
     s_tot: f64,
+    /// `sum (v . e)^2`; divided by `|tip|^2` it is `sum (u . e)^2`.
     s_par: f64,
-    trace_b: f64,
     sums: Moments,
     frame: PhantomData<W>,
 }
@@ -269,7 +262,6 @@ impl<W: Frame> NoiseEstimator<W> {
             n: 0,
             s_tot: 0.0,
             s_par: 0.0,
-            trace_b: 0.0,
             sums: Moments::zeros(),
             frame: PhantomData,
         }
@@ -283,15 +275,8 @@ impl<W: Frame> NoiseEstimator<W> {
         let res = v + pose.translation() - self.pivot;
         self.n += 1;
         self.s_tot += res.norm_squared();
-        let len2 = v.norm_squared();
-        if len2 > 0.0 {
-            let u = v / len2.sqrt();
-            self.s_par += u.dot(&res).powi(2);
-            // B B^T = |v|^2 I - v v^T (cross_outer) and u u^T = v v^T / |v|^2.
-            self.trace_b += 2.0 * len2;
-            let w = r.tr_mul(&v);
-            self.sums.add(r, &v, &w, len2);
-        }
+        self.s_par += v.dot(&res).powi(2);
+        self.sums.add(r, &v);
         res
     }
 
@@ -300,7 +285,6 @@ impl<W: Frame> NoiseEstimator<W> {
         self.n += other.n;
         self.s_tot += other.s_tot;
         self.s_par += other.s_par;
-        self.trace_b += other.trace_b;
         self.sums.merge(&other.sums);
     }
 
@@ -320,19 +304,23 @@ impl<W: Frame> NoiseEstimator<W> {
         let n = self.n as f64;
         let p = &self.p;
         let dof = (3.0 * n - 6.0).max(1.0);
-        let g = self.sums.g().matrix();
+        let l = self.tip.norm_squared();
+        // `sum tr(B_i B_i^T) = sum 2 |v_i|^2 = 2 n |tip|^2`.
+        let trace_b = 2.0 * n * l;
+        let s_par = if l > 0.0 { self.s_par / l } else { 0.0 };
+        let g = self.sums.g(&self.tip).matrix();
         let pg = p * g;
-        let pk = p * self.sums.k().matrix();
+        let pk = p * self.sums.k(&self.tip).matrix();
         let a11 = dof;
-        let a12 = self.trace_b - pg.trace();
+        let a12 = trace_b - pg.trace();
         let a21 = n - pk.trace();
         let a22 = (pk * pg).trace();
         let det = a11 * a22 - a12 * a21;
         let mut st2 = self.s_tot / dof;
         let mut sr2 = 0.0;
-        if self.trace_b > 0.0 && det.abs() > 1e-12 * (a11 * a22).abs().max(1e-300) {
-            let x = (self.s_tot * a22 - a12 * self.s_par) / det;
-            let y = (a11 * self.s_par - a21 * self.s_tot) / det;
+        if trace_b > 0.0 && det.abs() > 1e-12 * (a11 * a22).abs().max(1e-300) {
+            let x = (self.s_tot * a22 - a12 * s_par) / det;
+            let y = (a11 * s_par - a21 * self.s_tot) / det;
             if x >= 0.0 && y >= 0.0 {
                 st2 = x;
                 sr2 = y;
@@ -419,29 +407,83 @@ mod block_sum_tests {
     use super::*;
     use nalgebra::Rotation3;
 
-    /// The moment sums give the direct `sum J^T M J` (the algebraic identity they rest
-    /// on), for matrices as read (not exactly orthonormal) too, split across a merge.
-    #[test]
-    fn block_sums_equal_the_direct_products() {
-        let tip = Vector3::new(3.0, -2.0, 150.0);
+    /// The direct `G = sum J^T B B^T J` and `K = sum J^T u u^T J` of the poses `rs`,
+    /// and the moment sums of the same poses split across a merge.
+    fn both(rs: &[Matrix3<f64>], tip: &Vector3<f64>) -> (Matrix6<f64>, Matrix6<f64>, Moments) {
         let mut sums = [Moments::zeros(), Moments::zeros()];
-        let mut g_direct = Matrix6::zeros();
-        let mut k_direct = Matrix6::zeros();
-        for i in 0..20 {
-            let a = i as f64 * 0.37;
-            let mut r = *Rotation3::from_euler_angles(a, 0.5 - a * 0.1, 0.2 * a).matrix();
-            r[(0, 1)] += 1e-4 * (i % 3) as f64;
+        let mut g = Matrix6::zeros();
+        let mut k = Matrix6::zeros();
+        for (i, r) in rs.iter().enumerate() {
             let v = r * tip;
-            let len2 = v.norm_squared();
-            let u = v / len2.sqrt();
-            g_direct += jt_m_j(&r, &cross_outer(&v));
-            k_direct += jt_m_j(&r, &(u * u.transpose()));
-            let w = r.transpose() * v;
-            sums[i % 2].add(&r, &v, &w, len2);
+            let u = v / v.norm();
+            g += jt_m_j(r, &cross_outer(&v));
+            k += jt_m_j(r, &(u * u.transpose()));
+            sums[i % 2].add(r, &v);
         }
         let [mut all, odd] = sums;
         all.merge(&odd);
-        assert!((all.g().matrix() - g_direct).amax() < 1e-9 * g_direct.amax());
-        assert!((all.k().matrix() - k_direct).amax() < 1e-12 * k_direct.amax().max(1.0));
+        (g, k, all)
+    }
+
+    fn rotations(n: usize) -> Vec<Matrix3<f64>> {
+        (0..n)
+            .map(|i| {
+                let a = i as f64 * 0.37;
+                *Rotation3::from_euler_angles(a, 0.5 - a * 0.1, 0.2 * a).matrix()
+            })
+            .collect()
+    }
+
+    /// For rotations the moment sums give the direct `sum J^T M J` (the identities they
+    /// rest on) to rounding.
+    #[test]
+    fn block_sums_equal_the_direct_products_for_rotations() {
+        let tip = Vector3::new(3.0, -2.0, 150.0);
+        let (g, k, sums) = both(&rotations(20), &tip);
+        assert!((sums.g(&tip).matrix() - g).amax() < 1e-12 * g.amax());
+        assert!((sums.k(&tip).matrix() - k).amax() < 1e-12 * k.amax());
+    }
+
+    /// For matrices as read, off a rotation by `eps` (1e-4 here, a hundred times a
+    /// tracker's printed precision), they are off by a few `eps` relative, no more.
+    #[test]
+    fn block_sums_of_matrices_near_rotations_are_off_by_their_deviation() {
+        let tip = Vector3::new(3.0, -2.0, 150.0);
+        let eps = 1e-4;
+        let rs: Vec<_> = rotations(20)
+            .into_iter()
+            .enumerate()
+            .map(|(i, mut r)| {
+                r[(0, 1)] += eps * (i % 3) as f64;
+                r[(2, 0)] -= eps * (i % 2) as f64;
+                r
+            })
+            .collect();
+        let (g, k, sums) = both(&rs, &tip);
+        let dg = (sums.g(&tip).matrix() - g).amax() / g.amax();
+        let dk = (sums.k(&tip).matrix() - k).amax() / k.amax();
+        assert!(dg < 10.0 * eps && dk < 10.0 * eps, "{dg:e} {dk:e}");
+        // And the test can tell: the deviation shows at that size, not at rounding.
+        assert!(dg > 1e-3 * eps, "{dg:e}");
+    }
+
+    /// A tip at the tool origin has no direction along the tool: `K` is zero and the
+    /// fit is the translation-only one, with no division by zero.
+    #[test]
+    fn a_tip_at_the_origin_gives_a_finite_translation_only_fit() {
+        let tip = Vector3::zeros();
+        let mut est = NoiseEstimator::<crate::Tracker>::from_parts(
+            tip,
+            Vector3::zeros(),
+            Matrix6::identity(),
+        );
+        for (i, r) in rotations(30).into_iter().enumerate() {
+            let t = Vector3::new(0.1 * (i % 3) as f64, -0.05 * (i % 2) as f64, 0.02);
+            est.add(&Pose::new(r, t).unwrap());
+        }
+        let f = est.finish();
+        assert_eq!(f.model.rot_sd, 0.0);
+        assert!(f.model.trans_sd.is_finite() && f.model.trans_sd > 0.0);
+        assert!(f.covariance.iter().all(|x| x.is_finite()));
     }
 }
