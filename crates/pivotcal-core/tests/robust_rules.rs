@@ -130,3 +130,65 @@ fn sigma3_is_plus_three_sigma_row_rejection() {
         assert!(d < 1e-6, "seed {seed}: tips differ by {d}");
     }
 }
+
+/// A slip of ten noise levels (0.5 mm at 0.05 mm, in ten poses) sits near the
+/// consensus's gross-outlier limit (six median distances): where the consensus lets it
+/// through, the deleted-residual test of a short recording, whose limit is set by the
+/// F distribution, still sets it aside. Over 20 recordings it is set aside in most
+/// (18 when this was written; half is asked), by that test in some, and a clean pose
+/// never instead.
+#[test]
+fn a_short_recording_sets_aside_a_slip_near_the_consensus_limit() {
+    let (mut set_aside, mut by_deleted_residuals) = (0, 0);
+    for seed in 0..20u64 {
+        let mut rec = sim(SHORT_RECORDING - 2, 0.0, 0.05, 300 + seed);
+        let k = (seed as usize * 7) % rec.poses.len();
+        let p = &rec.poses[k];
+        let slip = Vector3::new(1.0, -1.0, 1.0) * (0.5 / 3f64.sqrt());
+        rec.poses[k] = Pose::new(*p.rotation(), p.translation() + slip).unwrap();
+        let fit = robust::auto(&rec.poses, &RobustConfig::default()).unwrap();
+        if fit.outliers.is_empty() {
+            continue;
+        }
+        assert_eq!(fit.outliers, vec![k], "seed {seed}");
+        set_aside += 1;
+        if let Some(pivotcal_core::RejectionRule::Discordant { distance, p_value }) = fit.rule {
+            assert!((0.2..1.0).contains(&distance), "seed {seed}: {distance}");
+            assert!(
+                p_value < robust::DISCORDANCE_LEVEL,
+                "seed {seed}: {p_value}"
+            );
+            by_deleted_residuals += 1;
+        }
+    }
+    assert!(set_aside >= 10, "set aside in {set_aside} of 20");
+    assert!(
+        by_deleted_residuals >= 1,
+        "never by the deleted-residual test"
+    );
+}
+
+/// Five poses are too few for a consensus: one slip among them is refused, naming the
+/// slip, and five clean poses are calibrated with all of them.
+#[test]
+fn five_poses_with_a_slip_are_refused_and_five_clean_ones_kept() {
+    for seed in 0..10u64 {
+        let mut rec = sim(5, 0.0, 0.05, 400 + seed);
+        let clean = robust::auto(&rec.poses, &RobustConfig::default()).unwrap();
+        assert!(
+            clean.outliers.is_empty(),
+            "seed {seed}: {:?}",
+            clean.outliers
+        );
+        assert_eq!(clean.calibration.poses_used, 5);
+        let p = &rec.poses[2];
+        rec.poses[2] =
+            Pose::new(*p.rotation(), p.translation() + Vector3::new(0.0, 6.0, 0.0)).unwrap();
+        match robust::auto(&rec.poses, &RobustConfig::default()) {
+            Err(pivotcal_core::CalibrationError::NoConsensus(why)) => {
+                assert!(why.contains("one of the 5 poses"), "seed {seed}: {why}")
+            }
+            other => panic!("seed {seed}: {:?}", other.map(|f| f.outliers)),
+        }
+    }
+}
