@@ -161,6 +161,14 @@ impl Options {
             if !(t.is_finite() && t > 0.0) {
                 return bad(E::Threshold(t));
             }
+            // A threshold that would be ignored is refused rather than left to look
+            // as if it had been applied.
+            if self.multi_pivot {
+                return bad(E::ThresholdUnused("multi-pivot"));
+            }
+            if !matches!(self.robust, Robust::Auto | Robust::Ransac | Robust::Irls) {
+                return bad(E::ThresholdUnused(self.robust.name()));
+            }
         }
         if let Some(n) = &self.noise {
             if !(n.trans_sd.is_finite()

@@ -153,6 +153,8 @@ fn option_advice(e: &pivotcal_engine::OptionError) -> String {
         O::TrimWithMultiPivot => "--trim and --multi-pivot cannot be combined (--multi-pivot already cuts the motion between divots)".into(),
         O::Threshold(t) => format!("--threshold {t}: must be a positive number"),
         O::Noise { trans_sd, rot_sd_deg } => format!("--trans-noise {trans_sd} --rot-noise {rot_sd_deg}: must be positive numbers"),
+        O::ThresholdUnused(what) if *what == "multi-pivot" => "--threshold does not apply to --multi-pivot (no outliers are rejected there)".into(),
+        O::ThresholdUnused(what) => format!("--threshold applies to --robust auto, ransac and irls only; --robust {what} does not use it"),
         O::Limit(l) => format!("--max-rms-distance {l}: must be a non-negative number"),
         O::MultiPivotMethod(m) => format!("--multi-pivot solves by one-step least squares; --method {} does not apply", m.name()),
         other => other.to_string(),

@@ -83,6 +83,30 @@ fn threshold_rejects_exactly_the_poses_beyond_it() {
     }
 }
 
+/// `--threshold` with an outlier handling that has no use for it is refused (exit 2,
+/// naming both options) rather than ignored, so no one believes a limit was applied.
+#[test]
+fn threshold_is_refused_where_it_would_be_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = simulate(dir.path(), "t", &["--poses", "100", "--seed", "2"]);
+    for (extra, named) in [
+        (&["--robust", "sigma3"][..], "--robust sigma3"),
+        (&["--robust", "none"][..], "--robust none"),
+        (&["--multi-pivot"][..], "--multi-pivot"),
+    ] {
+        let mut args = vec!["calibrate", s(&csv), "--json", "--threshold", "2"];
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{named}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--threshold") && err.contains(named),
+            "{named}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{named}: an answer was printed");
+    }
+}
+
 /// `--robust sigma3` (PLUS's rule) through the command: it finds the slips without a
 /// threshold, and says which rule it used.
 #[test]

@@ -146,7 +146,8 @@ def calibrate(
     :param trim: cut the motion before and after the pivoting.
     :param multi_pivot: the tip visits several divots (``pivots``, ``segments``).
     :param keep_duplicates: keep exact consecutive repeats of a pose.
-    :param threshold: tip-to-pivot distance beyond which a pose is an outlier.
+    :param threshold: tip-to-pivot distance beyond which a pose is an outlier, for
+        robust="auto", "ransac" and "irls" (refused with the others).
     :param seed: seed of the robust methods' random pose sets.
     :param trans_noise: with ``rot_noise_deg``, the tracker noise for the weighted and
         corrected methods (estimated when not given).

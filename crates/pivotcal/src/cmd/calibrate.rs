@@ -72,8 +72,8 @@ pub struct Args {
     /// Seed of the robust methods' random pose sets (same seed, same answer).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Tip-to-pivot distance beyond which a pose is an outlier (input units); derived
-    /// from the data when not given.
+    /// Tip-to-pivot distance beyond which a pose is an outlier (input units), for
+    /// --robust auto, ransac and irls; derived from the data when not given.
     #[arg(long, value_name = "X")]
     pub threshold: Option<f64>,
     /// Rotation noise (degrees) for --method weighted or corrected; estimated when not
