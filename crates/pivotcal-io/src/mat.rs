@@ -152,7 +152,25 @@ impl Variable {
 }
 
 /// The MAT-file's numeric variables.
+/// The most a MAT-file may hold, as stored and as inflated: the parser keeps the whole
+/// file and every inflated variable in memory, so this bounds what a file, hostile or
+/// not, can make pivotcal allocate. A gibibyte holds about 8 million poses as 4x4
+/// matrices; longer recordings belong in a streamed format (CSV, PLUS).
+pub(crate) const MAX_MAT_BYTES: u64 = 1 << 30;
+
 fn variables(src: Source<'_>) -> Result<Vec<Variable>, ReadError> {
+    let size = std::fs::metadata(src.path)
+        .map_err(|e| ReadError::read(src.file, None, &e))?
+        .len();
+    if size > MAX_MAT_BYTES {
+        return Err(ReadError::header(
+            src.file,
+            None,
+            format!(
+                "the MAT-file is {size} bytes, more than the {MAX_MAT_BYTES} a MAT-file may have here (it is read into memory whole); save the poses as CSV for a recording this long"
+            ),
+        ));
+    }
     let bytes = std::fs::read(src.path).map_err(|e| ReadError::read(src.file, None, &e))?;
     if bytes.is_empty() {
         return Err(ReadError::Empty {
@@ -213,6 +231,7 @@ fn check_elements(bytes: &[u8]) -> Result<(), String> {
     };
     let mut at = 128;
     let mut k = 0;
+    let mut inflated = 0u64;
     while at < bytes.len() {
         k += 1;
         if bytes.len() - at < 8 {
@@ -236,9 +255,37 @@ fn check_elements(bytes: &[u8]) -> Result<(), String> {
         }
         check_dimensions(&bytes[at + 8..end], kind == 15, little)
             .map_err(|problem| format!("variable {k} (at byte {at}): {problem}"))?;
+        if kind == 15 {
+            inflated += inflated_size(&bytes[at + 8..end], MAX_MAT_BYTES + 1 - inflated);
+            if inflated > MAX_MAT_BYTES {
+                return Err(format!(
+                    "variable {k} (at byte {at}) inflates past {MAX_MAT_BYTES} bytes (the file's variables together may hold at most that, since they are read into memory whole): a damaged or hostile file, or a recording too long for a MAT-file here (save it as CSV)"
+                ));
+            }
+        }
         at = if kind == 14 { end.div_ceil(8) * 8 } else { end };
     }
     Ok(())
+}
+
+/// How many bytes the zlib stream `data` inflates to, counted without keeping them, up to
+/// `cap` (a stream that stops inflating early, damaged, is counted to where it stops:
+/// the parser reports the damage).
+fn inflated_size(data: &[u8], cap: u64) -> u64 {
+    use std::io::Read;
+    let Ok(decoder) = libflate::zlib::Decoder::new(data) else {
+        return 0;
+    };
+    let mut counted = 0u64;
+    let mut buf = vec![0u8; 64 * 1024];
+    let mut limited = decoder.take(cap);
+    while let Ok(got) = limited.read(&mut buf) {
+        if got == 0 {
+            break;
+        }
+        counted += got as u64;
+    }
+    counted
 }
 
 /// Bytes of a compressed variable decompressed to look at its dimensions: its tag, the

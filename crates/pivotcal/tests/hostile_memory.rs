@@ -369,3 +369,101 @@ fn a_plus_header_line_of_1_gb() {
     let m = run_measured(cmd, Duration::from_secs(120));
     check(&m, 2, &["huge.mha", "line 4 is longer than 16 MiB"]);
 }
+
+/// A level-5 MAT-file header (116 bytes of text, subsystem offset, version, "IM").
+fn mat_header() -> Vec<u8> {
+    let mut out = vec![b' '; 116];
+    out[..19].copy_from_slice(b"MATLAB 5.0 MAT-file");
+    out.extend_from_slice(&[0; 8]);
+    out.extend_from_slice(&0x0100u16.to_le_bytes());
+    out.extend_from_slice(b"IM");
+    out
+}
+
+/// A zlib stream that inflates to `n` zero bytes (rounded up to 258), written by hand
+/// from RFC 1950/1951: one final block of fixed Huffman codes, a literal 0 and then
+/// back-references of length 258 at distance 1 (13 bits each), so a few MB inflate to
+/// more than a GiB. The stream ends early (no end-of-block, no Adler-32): a reader that
+/// inflates it all never gets there.
+fn zlib_bomb(n: u64) -> Vec<u8> {
+    struct Bits {
+        out: Vec<u8>,
+        acc: u64,
+        len: u32,
+    }
+    impl Bits {
+        /// `count` bits of `v`, least significant first (deflate's header fields).
+        fn lsb(&mut self, v: u64, count: u32) {
+            self.acc |= v << self.len;
+            self.len += count;
+            while self.len >= 8 {
+                self.out.push(self.acc as u8);
+                self.acc >>= 8;
+                self.len -= 8;
+            }
+        }
+        /// A Huffman code of `count` bits, most significant first.
+        fn code(&mut self, v: u64, count: u32) {
+            for i in (0..count).rev() {
+                self.lsb((v >> i) & 1, 1);
+            }
+        }
+    }
+    let mut b = Bits {
+        out: vec![0x78, 0x01],
+        acc: 0,
+        len: 0,
+    };
+    b.lsb(1, 1); // BFINAL
+    b.lsb(1, 2); // BTYPE 01: fixed codes
+    b.code(0x30, 8); // literal 0
+    for _ in 0..n.div_ceil(258) {
+        b.code(0b1100_0101, 8); // length symbol 285: 258 bytes
+        b.code(0, 5); // distance code 0: distance 1
+    }
+    b.lsb(0, 7);
+    b.out
+}
+
+/// A MAT-file too large to be read into memory whole (2 GiB, sparse) is refused before
+/// it is read.
+#[test]
+fn a_mat_file_of_2_gib() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.mat");
+    let mut f = std::fs::File::create(&path).unwrap();
+    f.write_all(&mat_header()).unwrap();
+    f.set_len(2 << 30).unwrap();
+    drop(f);
+    let mut cmd = pivotcal();
+    cmd.arg("calibrate").arg(&path);
+    let m = run_measured(cmd, Duration::from_secs(120));
+    check(
+        &m,
+        2,
+        &["huge.mat", "2147483648 bytes", "save the poses as CSV"],
+    );
+}
+
+/// A compressed variable of a few MB that inflates past a GiB (a zlib bomb) is refused
+/// while it is inflated and counted, not after it is held in memory.
+#[test]
+fn a_mat_variable_that_inflates_past_a_gib() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bomb.mat");
+    let stream = zlib_bomb((1 << 30) + (64 << 20));
+    assert!(stream.len() < 8 << 20, "{} bytes", stream.len());
+    let mut bytes = mat_header();
+    bytes.extend_from_slice(&15u32.to_le_bytes()); // miCOMPRESSED
+    bytes.extend_from_slice(&(stream.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(&stream);
+    std::fs::write(&path, bytes).unwrap();
+    let mut cmd = pivotcal();
+    cmd.arg("calibrate").arg(&path);
+    let m = run_measured(cmd, Duration::from_secs(120));
+    check(
+        &m,
+        2,
+        &["bomb.mat", "variable 1", "inflates past 1073741824 bytes"],
+    );
+}
