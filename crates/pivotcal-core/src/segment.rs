@@ -750,4 +750,54 @@ mod tests {
             other => panic!("{other:?}"),
         }
     }
+    /// A window as long as the recording is a candidate: in these 32 noise-free poses
+    /// (8 turning about x, 16 still, 8 turning about y) every half-length window turns
+    /// about one axis at most and is refused, so the whole recording is the only window
+    /// that determines the tip, and its candidate is the true tip.
+    #[test]
+    fn a_window_of_the_whole_recording_is_a_candidate() {
+        let tip = Vector3::new(10.0, -5.0, 180.0);
+        let pivot = Vector3::new(400.0, -150.0, 1000.0);
+        let turn = |axis: Vector3<f64>, deg: f64| {
+            nalgebra::Rotation3::from_axis_angle(
+                &nalgebra::Unit::new_normalize(axis),
+                deg.to_radians(),
+            )
+        };
+        let poses: Vec<Pose<Tool, Tracker>> = (0..32)
+            .map(|i| {
+                let r = match i {
+                    0..8 => turn(Vector3::x(), 5.0 * (i + 1) as f64),
+                    8..24 => nalgebra::Rotation3::identity(),
+                    _ => turn(Vector3::y(), 5.0 * (i - 23) as f64),
+                };
+                Pose::from_rotation(&r, pivot - r * tip).unwrap()
+            })
+            .collect();
+        let c = candidates(&poses);
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert!((c[0] - tip).norm() < 1e-6, "{:?}", c[0]);
+    }
+
+    /// The first tip's concentration steps set slips aside: with a fifth of the poses
+    /// slipped by 10-40 mm, the short windows and the fit to all pairs are mostly pulled
+    /// off by the slips, while the least-trimmed-squares tip (the better half of the pairs,
+    /// about two thirds of which join two clean poses) is within 0.5 mm of the truth, a
+    /// generous bound (ten times the one-step tip's noise at 0.2 mm and 300 poses).
+    #[test]
+    fn the_first_tip_sets_slips_aside() {
+        for seed in 0..10 {
+            let rec = Simulation {
+                poses: 300,
+                outlier_fraction: 0.2,
+                slip_range: (10.0, 40.0),
+                seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let (tip, _) = first_tip(&rec.poses).unwrap();
+            let err = (tip - rec.tip.coords).norm();
+            assert!(err < 0.5, "seed {seed}: first tip off by {err}");
+        }
+    }
 }

@@ -204,3 +204,47 @@ fn refuses_too_few_poses() {
         CalibrationError::SingleAxis { .. }
     ));
 }
+
+/// The orientation spread by hand: two poses `theta` apart about x are each `theta / 2`
+/// from their mean. With `Rbar = (I + R) / 2`, `S_RR = (R - I)^T (R - I) / 2`, whose
+/// trace over `n = 2` is `1 - cos(theta)`, so the spread is `sqrt(trace / 2) =
+/// sin(theta / 2)` (radians): 9.95 deg for 20 deg. The x axis is not turned; y and z
+/// are, each by the same amount.
+#[test]
+fn two_poses_twenty_degrees_apart_spread_ten_degrees() {
+    let theta = 20f64.to_radians();
+    let r = Rotation3::from_axis_angle(&Vector3::x_axis(), theta).into_inner();
+    let d = r - nalgebra::Matrix3::identity();
+    let s_rr = d.transpose() * d / 2.0;
+    let m = pivotcal_core::motion::Motion::from_s_rr(&s_rr, 2);
+    let want = (theta / 2.0).sin().to_degrees();
+    assert!((m.spread_deg - want).abs() < 1e-9, "{m:?}, want {want}");
+    assert!((m.spread_deg - 10.0).abs() < 0.1, "{m:?}");
+    for k in 0..2 {
+        assert!((m.direction_spread_deg[k] - want).abs() < 1e-9, "{m:?}");
+    }
+    assert!(m.direction_spread_deg[2].abs() < 1e-6, "{m:?}");
+    assert!(m.weakest_direction().x > 1.0 - 1e-9, "{m:?}");
+}
+
+/// The large-residual warning says what its ratio says: 0.2 mm noise on a 200 mm tool
+/// gives an RMS distance of about 0.35 mm (0.17% of the tool, under the 1.5% limit):
+/// no warning; 5 mm noise gives about 8.7 mm (4.3%): a warning.
+#[test]
+fn large_residuals_are_warned_of_only_above_the_ratio() {
+    let warned = |noise: f64| {
+        let rec = Simulation {
+            poses: 200,
+            noise,
+            seed: 11,
+            ..Simulation::default()
+        }
+        .generate::<Tracker>();
+        let cal = Calibration::from_poses(&rec.poses).unwrap();
+        cal.warnings
+            .iter()
+            .any(|w| matches!(w, pivotcal_core::Warning::LargeResiduals { .. }))
+    };
+    assert!(!warned(0.2), "warned at 0.2 mm noise");
+    assert!(warned(5.0), "not warned at 5 mm noise");
+}
