@@ -289,3 +289,45 @@ fn auto_ellipsoid_covers_the_truth_under_rotation_noise_bias() {
         "{inside} of {trials} inside, expected 950 +- {band:.0}"
     );
 }
+
+/// Tukey IRLS sets slips aside by their distance in units of the noise scale: with a
+/// fifth of the poses slipped by 5-20 mm (at least 25 noise scales of 0.2 mm, far past
+/// Tukey's 4.685), every slip gets zero weight and the tip is that of the clean poses,
+/// inside its 99.9% ellipsoid (chi-square(3) 16.3) and within 0.5 mm. A fit that let
+/// the slips keep their weight is pulled off by them.
+#[test]
+fn irls_gives_slips_no_weight() {
+    for seed in 0..10 {
+        let rec = Simulation {
+            poses: 150,
+            outlier_fraction: 0.2,
+            slip_range: (5.0, 20.0),
+            rot_noise_deg: 0.0,
+            seed: 60_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let fit = robust::irls(
+            &rec.poses,
+            robust::MEstimator::Tukey,
+            &RobustConfig {
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for (i, &s) in rec.slipped.iter().enumerate() {
+            assert!(
+                !s || fit.outliers.contains(&i),
+                "seed {seed}: slip {i} kept"
+            );
+        }
+        let e = fit.calibration.tip.coords - rec.tip.coords;
+        let m2 = e.dot(&(fit.calibration.tip_covariance.try_inverse().unwrap() * e));
+        assert!(
+            m2 < 16.3 && e.norm() < 0.5,
+            "seed {seed}: error {} (m2 {m2})",
+            e.norm()
+        );
+    }
+}

@@ -131,6 +131,25 @@ fn sigma3_is_plus_three_sigma_row_rejection() {
     }
 }
 
+/// The 3-sigma rejection's noise estimate is the simulated noise: on a clean recording
+/// (0.2 mm, no rotation noise) the residual variance of the rows kept estimates 0.04.
+/// With 1200 rows its sd has a relative sd of 2%, and cutting a Gaussian at 3 sd (again
+/// and again) lowers it by under 2%, so 10% is far outside both; the tip covariance
+/// scaled by it puts the truth inside the 99.9% ellipsoid (chi-square(3) 16.3).
+#[test]
+fn sigma3_measures_the_noise_of_a_clean_recording() {
+    for seed in 0..3u64 {
+        let rec = sim(400, 0.0, 0.2, 400 + seed);
+        let fit = robust::sigma3(&rec.poses).unwrap();
+        let sd = fit.noise.trans_sd;
+        assert!((sd - 0.2).abs() < 0.02, "seed {seed}: noise sd {sd}");
+        // The covariance scaled by it puts the truth inside the 99.9% ellipsoid.
+        let e = fit.calibration.tip.coords - rec.tip.coords;
+        let m2 = e.dot(&(fit.calibration.tip_covariance.try_inverse().unwrap() * e));
+        assert!(m2 < 16.3, "seed {seed}: truth at m2 {m2}");
+    }
+}
+
 /// A slip of ten noise levels (0.5 mm at 0.05 mm, in ten poses) sits near the
 /// consensus's gross-outlier limit (six median distances): where the consensus lets it
 /// through, the deleted-residual test of a short recording, whose limit is set by the
