@@ -164,4 +164,42 @@ mod tests {
             assert!((cal.tip.coords - rec.tip.coords).norm() < 1e-6, "{m:?}");
         }
     }
+    /// The geometric fit is the minimum of `sum (|t_i - p| - rho)^2`: at its pivot,
+    /// with `rho` the mean distance (the best radius for that centre), the gradient
+    /// `sum (d_i - rho) u_i` over the unit vectors `u_i` from the pivot vanishes, to
+    /// rounding (1e-6 of `sum |d_i - rho|`). On a 15 degree cap with 1 mm noise the
+    /// algebraic fit weights each residual by `d_i + rho`, so it is off that minimum by
+    /// the order of noise / radius (5e-3 at 200 mm; asked: over 1e-4).
+    #[test]
+    fn the_geometric_pivot_is_where_the_distance_residuals_balance() {
+        let rec = Simulation {
+            poses: 300,
+            cone_deg: 15.0,
+            noise: 1.0,
+            rot_noise_deg: 0.0,
+            seed: 4,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let imbalance = |m: SphereMethod| {
+            let c = sphere_fit(&rec.poses, m).unwrap().pivot.coords;
+            let d: Vec<f64> = rec
+                .poses
+                .iter()
+                .map(|p| (p.translation() - c).norm())
+                .collect();
+            let rho = d.iter().sum::<f64>() / d.len() as f64;
+            let mut g = Vector3::zeros();
+            let mut total = 0.0;
+            for (p, &di) in rec.poses.iter().zip(&d) {
+                g += (p.translation() - c) / di * (di - rho);
+                total += (di - rho).abs();
+            }
+            g.norm() / total
+        };
+        let geometric = imbalance(SphereMethod::Geometric);
+        assert!(geometric < 1e-6, "geometric: {geometric}");
+        let algebraic = imbalance(SphereMethod::TwoStep);
+        assert!(algebraic > 1e-4, "algebraic: {algebraic}");
+    }
 }

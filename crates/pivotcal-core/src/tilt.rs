@@ -230,4 +230,28 @@ mod tests {
         assert!(f.spin_deg < 0.5, "{f:?}");
         assert!((f.tilt_max_deg - 30.0).abs() < 0.5, "{f:?}");
     }
+    /// A tool whose axis is its frame's y axis (the helper direction of the other
+    /// cases), spun about it evenly within +-20 degrees and not tilted: tilt 0 and spin
+    /// `acos(sin s / s)`, as for any other axis.
+    #[test]
+    fn an_axis_along_y_reads_its_spin() {
+        let a = Vector3::y();
+        let n = 720;
+        let rs: Vec<Matrix3<f64>> = (0..n)
+            .map(|i| {
+                let spin = (-20.0 + 40.0 * (i as f64 + 0.5) / n as f64).to_radians();
+                Rotation3::from_axis_angle(&Unit::new_normalize(a), spin).into_inner()
+            })
+            .collect();
+        let mean = rs.iter().sum::<Matrix3<f64>>() / n as f64;
+        let mut t = TiltSpin::new(&a, &mean).unwrap();
+        for r in &rs {
+            t.add(r);
+        }
+        let f = t.figures().unwrap();
+        assert!(f.tilt_deg < 1e-6 && f.tilt_max_deg < 1e-6, "{f:?}");
+        let s = 20f64.to_radians();
+        let want = (s.sin() / s).acos().to_degrees();
+        assert!((f.spin_deg - want).abs() < 0.01, "{f:?} vs {want}");
+    }
 }

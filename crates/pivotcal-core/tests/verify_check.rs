@@ -64,3 +64,34 @@ fn a_moved_tip_is_found_with_its_distance() {
     assert!(c.interval.0 < 2.0 && c.interval.1 > 2.0, "{:?}", c.interval);
     assert!((c.noise_sd - 0.2).abs() < 0.02, "noise_sd {}", c.noise_sd);
 }
+
+/// Against the stored divot, with the true tip and the true divot stored, the noise
+/// estimate is the noise put in (6000 residual components: the sd's relative sd is
+/// about 1%, so 5% is far outside chance).
+#[test]
+fn against_the_true_divot_the_noise_is_measured() {
+    let sim = Simulation {
+        poses: 2000,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 5,
+        ..Simulation::default()
+    };
+    let s = Stored {
+        tip: Vector3::from(sim.tip),
+        tip_covariance: None,
+        pivot: Some((Vector3::from(sim.pivot), None)),
+    };
+    let c = verify::check(
+        &sum(&sim),
+        &s,
+        &Request {
+            same_divot: true,
+            ..Request::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(c.mode, verify::Mode::SameDivot);
+    assert!((c.noise_sd - 0.2).abs() < 0.01, "noise_sd {}", c.noise_sd);
+    assert_eq!(c.dof, 3 * 2000 - 3);
+}
