@@ -278,4 +278,82 @@ mod tests {
         // 60 trials: the RMS of a 3D error is known to about +-10%.
         assert!(ratio < 1.15, "RMS / sqrt(trace CRB) = {ratio}");
     }
+    /// With the noise given and translation noise only, the weights are `I / s_t^2`
+    /// and the reported covariance is the exact one of least squares, `s_t^2 (A^T
+    /// A)^-1` (factor 1): the tip's squared Mahalanobis error is chi-square(3). Over 300
+    /// recordings its mean is 3 within three standard deviations (`3 sqrt(6 / 300)`).
+    #[test]
+    fn a_given_noise_model_gives_the_exact_covariance() {
+        let trials = 300;
+        let model = NoiseModel::from_degrees(0.2, 0.0);
+        let mut sum = 0.0;
+        for seed in 0..trials {
+            let rec = Simulation {
+                poses: 100,
+                rot_noise_deg: 0.0,
+                seed: 500 + seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let fit = weighted(&rec.poses, Some(model)).unwrap();
+            let e = fit.calibration.tip.coords - rec.tip.coords;
+            sum += e.dot(&(fit.calibration.tip_covariance.try_inverse().unwrap() * e));
+        }
+        let mean = sum / trials as f64;
+        let band = 3.0 * (6.0 / trials as f64).sqrt();
+        assert!(
+            (mean - 3.0).abs() < band,
+            "mean m2 {mean}, want 3 +- {band:.2}"
+        );
+    }
+
+    /// The corrected estimate written plainly: `tip = -(S_RR - 2 (n - 1) s_r^2 I)^-1
+    /// S_Rt` from the centred sums, `pivot = Rbar tip + tbar`, on eight noise-free poses
+    /// with a (given) rotation noise of 3 degrees, large enough that the correction,
+    /// and any error in its count of degrees of freedom, moves the tip by millimetres.
+    #[test]
+    fn corrected_is_the_plain_formula() {
+        let rec = Simulation {
+            poses: 8,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            seed: 21,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let s_r = 3f64.to_radians();
+        let c = corrected(&rec.poses, Some(NoiseModel::from_degrees(0.2, 3.0))).unwrap();
+        let n = rec.poses.len() as f64;
+        let rbar = rec
+            .poses
+            .iter()
+            .map(|p| *p.rotation())
+            .sum::<Matrix3<f64>>()
+            / n;
+        let tbar = rec
+            .poses
+            .iter()
+            .map(|p| *p.translation())
+            .sum::<Vector3<f64>>()
+            / n;
+        let mut s_rr = Matrix3::zeros();
+        let mut s_rt = Vector3::zeros();
+        for p in &rec.poses {
+            let d = p.rotation() - rbar;
+            s_rr += d.transpose() * d;
+            s_rt += d.transpose() * (p.translation() - tbar);
+        }
+        let m = s_rr - Matrix3::identity() * (2.0 * (n - 1.0) * s_r * s_r);
+        let tip = -(m.try_inverse().unwrap() * s_rt);
+        let pivot = rbar * tip + tbar;
+        assert!(
+            (c.tip.coords - tip).norm() < 1e-9 * tip.norm(),
+            "{:?} vs {tip:?}",
+            c.tip
+        );
+        assert!((c.pivot.coords - pivot).norm() < 1e-9 * pivot.norm());
+        // The correction matters here: it moves the tip by millimetres from the plain
+        // answer, which on noise-free poses is the truth.
+        assert!((tip - rec.tip.coords).norm() > 1.0);
+    }
 }
