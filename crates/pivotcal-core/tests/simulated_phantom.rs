@@ -1,10 +1,10 @@
-//! The phantom simulation keeps the layout and the motion it promises (the multi-pivot
-//! tests' truth rests on it), and the multi-pivot fit's noise accounting against a
+//! The simulations keep the layout, the motion and the slips they promise (the other
+//! tests' truth rests on them), and the multi-pivot fit's noise accounting against a
 //! plain recomputation from its own segments.
 
 use nalgebra::Vector3;
 use pivotcal_core::segment;
-use pivotcal_core::PhantomRegistration;
+use pivotcal_core::{PhantomRegistration, ReferenceMotion, Simulation, Tracker};
 
 /// Each divot lies within `spacing` of the one before, and the steps spread over the
 /// range rather than bunching at one end.
@@ -119,4 +119,89 @@ fn multi_pivot_counts_its_degrees_of_freedom() {
         (v / expected - 1.0).abs() < 0.1,
         "variance {v}, noise put in {expected}"
     );
+}
+
+/// The slips are the fraction asked for and of the size asked for: of 4000 poses with
+/// `outlier_fraction` 0.25 the count slipped is binomial, 1000 +- 82 (three sd); without
+/// noise each slipped pose's tip is 2-20 units from the pivot and every other one's is
+/// on it.
+#[test]
+fn slips_come_in_the_fraction_and_size_asked_for() {
+    let rec = Simulation {
+        poses: 4000,
+        outlier_fraction: 0.25,
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        seed: 9,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    let slipped = rec.slipped.iter().filter(|&&s| s).count();
+    let band = 3.0 * (4000.0f64 * 0.25 * 0.75).sqrt();
+    assert!(
+        (slipped as f64 - 1000.0).abs() <= band,
+        "{slipped} slipped, want 1000 +- {band:.0}"
+    );
+    for (p, &s) in rec.poses.iter().zip(&rec.slipped) {
+        let off = (p.rotation() * rec.tip.coords + p.translation() - rec.pivot.coords).norm();
+        if s {
+            assert!((2.0 - 1e-9..=20.0 + 1e-9).contains(&off), "slip of {off}");
+        } else {
+            assert!(off < 1e-9, "clean pose {off} off the pivot");
+        }
+    }
+}
+
+/// A phantom carrying a moving reference, without noise or jitter: the stylus held
+/// still before the first divot and after the last does not move in the tracker's
+/// frame while the reference drifts under it; the reference drifts by `translation`
+/// and turns by `rotation_deg` from the first frame to the last, along the path of
+/// [`Simulation::generate_with_reference`] (frame by frame the same reference poses).
+#[test]
+fn a_moving_phantom_drifts_under_a_still_stylus() {
+    let motion = ReferenceMotion {
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        ..ReferenceMotion::default()
+    };
+    let ph = PhantomRegistration {
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        seed: 3,
+        ..PhantomRegistration::default()
+    };
+    let rec = ph.generate(Some(&motion));
+    let reference = rec.reference.as_ref().unwrap();
+    let n = rec.tool.len();
+    let k = ph.stationary;
+    for held in [&rec.tool[..k], &rec.tool[n - k..]] {
+        for p in held {
+            assert!((p.translation() - held[0].translation()).norm() < 1e-9);
+            assert!((p.rotation() - held[0].rotation()).amax() < 1e-12);
+        }
+    }
+    let (a, b) = (&reference[0], &reference[n - 1]);
+    let moved = (b.translation() - a.translation()).norm();
+    assert!((moved - motion.translation).abs() < 1e-9, "drift {moved}");
+    let turned = (((a.rotation().transpose() * b.rotation()).trace() - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees();
+    assert!((turned - motion.rotation_deg).abs() < 1e-6, "turn {turned}");
+    // Steadily: by the held frames' share of it while the stylus is held.
+    let early = (reference[k - 1].translation() - a.translation()).norm();
+    let share = motion.translation * (k - 1) as f64 / (n - 1) as f64;
+    assert!((early - share).abs() < 1e-9, "{early} vs {share}");
+    let same = Simulation {
+        poses: n,
+        ..Simulation::default()
+    }
+    .generate_with_reference(&motion);
+    for (i, (p, q)) in reference.iter().zip(&same.reference).enumerate() {
+        assert!(
+            (p.translation() - q.translation()).norm() < 1e-9
+                && (p.rotation() - q.rotation()).amax() < 1e-12,
+            "frame {i}: the phantom's reference is off the path"
+        );
+    }
 }
