@@ -197,16 +197,12 @@ impl Simulation {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x0005_EED0_F2EF);
         let t_noise = Normal::new(0.0, motion.noise).expect("finite noise");
         let r_noise = Normal::new(0.0, motion.rot_noise_deg.to_radians()).expect("finite noise");
-        let axis = Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
-        let direction = Vector3::new(0.6, 0.64, -0.48).normalize();
-        let start = Vector3::new(-120.0, 35.0, -80.0);
         let n = rel.poses.len().max(2) as f64 - 1.0;
         let mut tool = Vec::with_capacity(rel.poses.len());
         let mut reference = Vec::with_capacity(rel.poses.len());
         for (i, stylus_in_ref) in rel.poses.iter().enumerate() {
             let s = i as f64 / n;
-            let r_true = Rotation3::from_axis_angle(&axis, motion.rotation_deg.to_radians() * s);
-            let t_true = start + direction * motion.translation * s;
+            let (r_true, t_true) = reference_truth(motion, s);
             let ref_true = Pose::<crate::Reference, crate::Tracker>::from_rotation(&r_true, t_true)
                 .expect("finite");
             tool.push(ref_true * *stylus_in_ref);
@@ -235,11 +231,19 @@ impl Simulation {
 /// The true pose of a reference drifting as `motion` says, at `s` in `[0, 1]` of the
 /// recording (the path of [`Simulation::generate_with_reference`]).
 fn reference_path(motion: &ReferenceMotion, s: f64) -> Pose<crate::Reference, crate::Tracker> {
+    let (r, t) = reference_truth(motion, s);
+    Pose::from_rotation(&r, t).expect("finite")
+}
+
+/// The rotation and translation of [`reference_path`]: a steady turn about a fixed
+/// axis and a steady slide along a fixed direction from a fixed start, each growing
+/// linearly with `s` to the motion's full amount.
+fn reference_truth(motion: &ReferenceMotion, s: f64) -> (Rotation3<f64>, Vector3<f64>) {
     let axis = Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
     let direction = Vector3::new(0.6, 0.64, -0.48).normalize();
     let start = Vector3::new(-120.0, 35.0, -80.0);
     let r = Rotation3::from_axis_angle(&axis, motion.rotation_deg.to_radians() * s);
-    Pose::from_rotation(&r, start + direction * motion.translation * s).expect("finite")
+    (r, start + direction * motion.translation * s)
 }
 
 /// A phantom registration: a stylus visits several divots on a phantom in turn, is swept
