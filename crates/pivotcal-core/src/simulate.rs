@@ -271,7 +271,8 @@ pub struct PhantomRegistration {
     pub stationary: usize,
     /// True tip in the tool frame.
     pub tip: [f64; 3],
-    /// The first divot in the phantom's frame.
+    /// The first divot in the phantom's frame (the tracker's, when the phantom carries
+    /// no reference).
     pub first_divot: [f64; 3],
     /// Translation noise of the stylus poses, per coordinate (input units).
     pub noise: f64,
@@ -284,7 +285,9 @@ pub struct PhantomRegistration {
 impl Default for PhantomRegistration {
     /// Eight divots 40-50 mm apart, 80-100 frames swept through 35-45 degrees in each,
     /// 10-20 frames of transit, 50 still frames at each end; the stylus of
-    /// [`Simulation::default`].
+    /// [`Simulation::default`]; the first divot about a metre in front of the tracker, as
+    /// an optical tracker sees a phantom (and as the single divot of
+    /// [`Simulation::default`] is).
     fn default() -> Self {
         let s = Simulation::default();
         PhantomRegistration {
@@ -295,7 +298,7 @@ impl Default for PhantomRegistration {
             transit: (10, 20),
             stationary: 50,
             tip: s.tip,
-            first_divot: [60.0, 40.0, -20.0],
+            first_divot: [60.0, 40.0, 980.0],
             noise: s.noise,
             rot_noise_deg: s.rot_noise_deg,
             seed: s.seed,

@@ -281,3 +281,52 @@ fn a_drifting_divot_is_not_called_several_divots() {
     assert!(w.iter().any(|w| w.starts_with("large residuals")), "{w:?}");
     assert!(!w.iter().any(|w| w.contains("several divots")), "{w:?}");
 }
+
+/// A phantom without a reference (its frame is the tracker's) sits about a metre in
+/// front of the tracker, as a real one does: its registration is found with every
+/// divot and no warning that the poses look inverted (which a phantom at the tracker's
+/// origin drew, the tip then being farther from the tool origin than the pivots from
+/// the tracker's).
+#[test]
+fn a_phantom_without_a_reference_is_not_taken_for_inverted_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("plain.csv");
+    let truth = dir.path().join("plain.json");
+    let o = run(&[
+        "simulate",
+        "--divots",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        csv.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+    for p in t["pivots"].as_array().unwrap() {
+        let d = dist(vec3(p), [0.0; 3]);
+        assert!((500.0..2000.0).contains(&d), "a divot {d} from the tracker");
+    }
+    let j = json_of(&run(&[
+        "calibrate",
+        csv.to_str().unwrap(),
+        "--multi-pivot",
+        "--json",
+    ]));
+    assert_eq!(
+        j["pivots"].as_array().unwrap().len(),
+        4,
+        "{}",
+        j["segments"]
+    );
+    let warnings = j["warnings"].as_array().unwrap();
+    assert!(
+        warnings
+            .iter()
+            .all(|w| !w.as_str().unwrap().contains("inverted")),
+        "{}",
+        j["warnings"]
+    );
+}
