@@ -768,3 +768,51 @@ pub mod oracle {
         (a - b).abs() / b.abs().max(floor)
     }
 }
+
+/// How long a peer just started may take to say its port.
+pub const PEER_START: Duration = Duration::from_secs(30);
+
+/// Starts the pyigtl pivot server of `pivotcal-live/tests/peers` with `args` (stderr
+/// discarded unless `show_stderr`); returns it and the port it printed on its first
+/// line (`PORT n`). A server that prints nothing within [`PEER_START`] (stuck importing,
+/// or waiting on a port) fails the test instead of hanging it: the line is read on a
+/// thread and waited for with a deadline.
+pub fn start_pyigtl(args: &[&str], show_stderr: bool) -> (Peer, u16) {
+    use std::io::{BufRead, BufReader};
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../pivotcal-live/tests/peers/pyigtl_pivot_server.py"
+    );
+    let mut child = Command::new("python3")
+        .arg(script)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(if show_stderr {
+            Stdio::inherit()
+        } else {
+            Stdio::null()
+        })
+        .spawn()
+        .expect("python3");
+    let stdout = child.stdout.take().expect("piped stdout");
+    // Dropping the peer (on a panic below) kills the server, which ends the reader.
+    let peer = Peer(child);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        let got = BufReader::new(stdout).read_line(&mut line).map(|_| line);
+        let _ = tx.send(got);
+    });
+    let line = match rx.recv_timeout(PEER_START) {
+        Ok(Ok(line)) => line,
+        Ok(Err(e)) => panic!("reading the pyigtl server's port: {e}"),
+        Err(_) => panic!("the pyigtl server said nothing within {PEER_START:?}"),
+    };
+    let port = line
+        .trim()
+        .strip_prefix("PORT ")
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("the pyigtl server said {line:?}, not its port"));
+    (peer, port)
+}

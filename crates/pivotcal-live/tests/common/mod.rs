@@ -8,34 +8,12 @@ pub use pivotcal_testkit::{
 };
 
 use pivotcal_live::{LiveEvent, LivePose, LiveSource, ReconnectPolicy, SourceSpec};
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Starts the pyigtl pivot server with `args`; returns it and its port.
 pub fn start_pyigtl(args: &[&str]) -> (Peer, u16) {
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/peers/pyigtl_pivot_server.py"
-    );
-    let mut child = Command::new("python3")
-        .arg(script)
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("python3");
-    let stdout = child.stdout.take().unwrap();
-    let peer = Peer(child);
-    let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).unwrap();
-    let port = line
-        .trim()
-        .strip_prefix("PORT ")
-        .and_then(|p| p.parse().ok())
-        .unwrap_or_else(|| panic!("pyigtl server said {line:?}"));
-    (peer, port)
+    pivotcal_testkit::start_pyigtl(args, true)
 }
 
 /// A policy for tests: quick retries, bounded.

@@ -9,9 +9,8 @@ pub use pivotcal_testkit::{
     wait_listening, Bounded, Peer, ReservedPort, Unanswered, DEADLINE,
 };
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 pub const TIP: [f64; 3] = [12.5, -3.0, 160.0];
 pub const PIVOT: [f64; 3] = [100.0, 50.0, -1200.0];
@@ -41,31 +40,12 @@ pub fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json:
     pivotcal_testkit::simulate(Path::new(env!("CARGO_BIN_EXE_pivotcal")), dir, name, extra)
 }
 
-/// Starts the pyigtl pivot server (tests/peers of pivotcal-live); returns it and its port.
+/// Starts the pyigtl pivot server (tests/peers of pivotcal-live) serving [`TIP`] and
+/// [`PIVOT`], with `extra` arguments; returns it and its port.
 pub fn start_pyigtl(extra: &[&str]) -> (Peer, u16) {
-    let script = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../pivotcal-live/tests/peers/pyigtl_pivot_server.py"
-    );
-    let mut child = Command::new("python3")
-        .arg(script)
-        .args([
-            "--tip", "12.5", "-3.0", "160.0", "--pivot", "100", "50", "-1200",
-        ])
-        .args(extra)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("python3");
-    let stdout = child.stdout.take().unwrap();
-    let peer = Peer(child);
-    let mut line = String::new();
-    BufReader::new(stdout).read_line(&mut line).unwrap();
-    let port = line
-        .trim()
-        .strip_prefix("PORT ")
-        .and_then(|p| p.parse().ok())
-        .unwrap_or_else(|| panic!("pyigtl said {line:?}"));
-    (peer, port)
+    let mut args = vec![
+        "--tip", "12.5", "-3.0", "160.0", "--pivot", "100", "50", "-1200",
+    ];
+    args.extend_from_slice(extra);
+    pivotcal_testkit::start_pyigtl(&args, false)
 }
