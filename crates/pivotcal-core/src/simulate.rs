@@ -385,8 +385,13 @@ impl PhantomRegistration {
         let up = Vector3::z();
         // Phantom-frame poses of the stylus (true): rotation and tip position.
         let mut path: Vec<(UnitQuaternion<f64>, Vector3<f64>)> = Vec::new();
-        // Where the stylus is held still: 60 units above the first (last) divot.
-        let lifted = |k: usize, r: &UnitQuaternion<f64>| (*r, pivots[k] + up * 60.0);
+        // Where the stylus is held still: 60 units above the first divot, and 60 above
+        // and 40 aside of the last. Not twice at one point: two holds with the tip at
+        // one point and the tool turned between them are, to any fit, a divot visited
+        // twice (which a single-divot phantom then seemed to have a second of).
+        let lifted = |k: usize, r: &UnitQuaternion<f64>, aside: f64| {
+            (*r, pivots[k] + up * 60.0 + Vector3::x() * aside)
+        };
         let mut visits = Vec::with_capacity(self.divots);
         let mut previous: Option<(UnitQuaternion<f64>, Vector3<f64>)> = None;
         for (k, pivot) in pivots.iter().enumerate() {
@@ -420,7 +425,7 @@ impl PhantomRegistration {
             let first = pose_at(0.0);
             let from = match previous {
                 None => {
-                    let hold = lifted(k, &first.0);
+                    let hold = lifted(k, &first.0, 0.0);
                     for _ in 0..self.stationary {
                         path.push(hold);
                     }
@@ -446,7 +451,7 @@ impl PhantomRegistration {
             visits.push((begin, path.len() - 1));
             previous = path.last().copied();
         }
-        let end_hold = previous.map(|p| lifted(pivots.len() - 1, &p.0));
+        let end_hold = previous.map(|p| lifted(pivots.len() - 1, &p.0, 40.0));
         if let (Some(from), Some(hold)) = (previous, end_hold) {
             let transit = uniform_count(&mut rng, self.transit);
             for j in 0..transit {

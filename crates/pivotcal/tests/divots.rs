@@ -330,3 +330,46 @@ fn a_phantom_without_a_reference_is_not_taken_for_inverted_poses() {
         j["warnings"]
     );
 }
+
+/// A one-divot phantom recording (still holds at both ends, out of the divot) is one
+/// divot: `--trim` cuts the holds and transits and finds the tip, and no warning speaks
+/// of several divots (two holds with the tip at one point, the tool turned between
+/// them, would look like a second divot to any fit; the simulation holds at two points).
+#[test]
+fn one_divot_with_still_ends_is_one_divot() {
+    let dir = tempfile::tempdir().unwrap();
+    for seed in 1..=4 {
+        let csv = dir.path().join(format!("one{seed}.csv"));
+        let truth = dir.path().join(format!("one{seed}.json"));
+        let seed = seed.to_string();
+        let o = run(&[
+            "simulate",
+            "--divots",
+            "1",
+            "--seed",
+            &seed,
+            "--out",
+            csv.to_str().unwrap(),
+            "--truth",
+            truth.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
+        let j = json_of(&run(&[
+            "calibrate",
+            csv.to_str().unwrap(),
+            "--trim",
+            "--json",
+        ]));
+        let e = dist(vec3(&j["tip"]), vec3(&t["tip"]));
+        assert!(e < 1.0, "seed {seed}: tip {e} off");
+        let warnings = j["warnings"].as_array().unwrap();
+        assert!(
+            warnings
+                .iter()
+                .all(|w| !w.as_str().unwrap().contains("several divots")),
+            "seed {seed}: {}",
+            j["warnings"]
+        );
+    }
+}
