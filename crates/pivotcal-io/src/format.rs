@@ -417,6 +417,31 @@ mod tests {
         );
     }
 
+    /// The names that select each format (the CLI's `--format` values, in its help and
+    /// in messages), as the documentation spells them, in the registry's order.
+    #[test]
+    fn each_format_has_its_documented_name() {
+        let names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
+        assert_eq!(
+            names,
+            [
+                "table",
+                "matrix-dir",
+                "plus",
+                "ndi",
+                "motive",
+                "ros",
+                "jsonl",
+                "mat"
+            ]
+        );
+        assert_eq!("table".parse::<Format>().unwrap(), Format::TABLE);
+        assert_eq!(
+            "xls".parse::<Format>().unwrap_err().to_string(),
+            "unknown format \"xls\"; expected one of: table, matrix-dir, plus, ndi, motive, ros, jsonl, mat"
+        );
+    }
+
     /// Names and aliases are unique across the registry.
     #[test]
     fn no_name_is_taken_twice() {

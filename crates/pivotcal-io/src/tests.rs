@@ -351,6 +351,11 @@ fn broken_tables_name_file_line_and_problem() {
         ("", None, &["empty"]),
         ("# only a comment\n", None, &["empty"]),
         ("1 2 3 4 5\n", Some(1), &["5 numbers", "need names"]),
+        (
+            "0.5 1 2 3 1 0 0 0\n",
+            Some(1),
+            &["8 numbers per row and no header: the columns need names (time,x,y,z then the quaternion; its order is taken from names, never guessed)"],
+        ),
         ("time 1 2 3 4 5 6 7\n", Some(1), &["does not name a pose"]),
         ("x,x,y,z,qw,qx,qy,qz\n", Some(1), &["both name x"]),
     ];
@@ -374,6 +379,22 @@ fn broken_tables_name_file_line_and_problem() {
         assert!(shown.starts_with(&place), "{shown}");
         assert!(!shown.contains("--"), "{shown}");
     }
+}
+
+/// A byte that is no digit right after a number's digits makes the cell no number, even
+/// where it has the high bit set: here a Latin-1 degree sign (B0) after `3`, with enough
+/// of the row after it for the eight-bytes-at-a-time digit scan.
+#[test]
+fn a_latin1_degree_sign_after_digits_is_not_a_number() {
+    let f = fixture("deg.csv", b"x,y,z,qw,qx,qy,qz\n1,2,3\xb0,1,0,0,0\n");
+    let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}:2: \"3\u{fffd}\" in column 3 (\"z\") is not a number",
+            f.path
+        )
+    );
 }
 
 #[test]

@@ -154,6 +154,8 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
     assert!(matches!(r[1].reference, Some(Err(_))));
 }
 
+/// The NRRD variant (`key:=value` fields) reads the same frames; its header ends at the
+/// blank line, and the raw data after it is never read as fields, even where it holds one.
 #[test]
 fn plus_nrrd_variant() {
     let s = m16(RZ90, [10.5, -3.0, -1500.0]);
@@ -166,8 +168,15 @@ fn plus_nrrd_variant() {
     )
     .into_bytes();
     text.extend_from_slice(b"\x00\x01Seq_Frame0002_StylusToTrackerTransform:=1 2 3\n");
+    // Raw data that happens to hold a field at the start of a line is not read either.
+    text.extend_from_slice(b"\x02\nSeq_Frame0002_StylusToTrackerTransform:=1 2 3\n");
     let f = fixture("rec.igs.nrrd", &text);
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    let rec = open(&f, &opts()).unwrap();
+    assert_eq!(
+        rec.info().description,
+        "PLUS sequence NRRD, StylusToTracker"
+    );
+    let r = all(&rec).unwrap();
     assert_eq!(r.len(), 2);
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_eq!(skip(&r[1]), "StylusToTracker: status \"OUT_OF_VIEW\"");

@@ -233,6 +233,26 @@ fn ndi_toolbox_broken_rows_name_the_line() {
     );
 }
 
+/// A ToolBox block with a `Time [sec]` column (after `Frame`) gives each row its time,
+/// that of the tool's block; the other columns are found by name as without it.
+#[test]
+fn ndi_toolbox_time_column() {
+    let port = "Port 1: NDI 8700339  s/n:34801403";
+    let text = format!(
+        "Tools,{port},Frame,Time [sec],Face,State,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,Markers,\n\
+         1,{port},1042,0.25,1,OK,{S},0,0,{S},10.5,-3,-1500,0.1134,0,\n\
+         1,{port},1043,0.5,1,OK,0,1,0,0,1,2,3,0.1134,0,\n"
+    );
+    let f = fixture("time.csv", text.as_bytes());
+    let rec = open(&f, &ReadOptions::default()).unwrap();
+    assert!(rec.info().has_time);
+    let r = all(&rec).unwrap();
+    assert_eq!(r.len(), 2);
+    assert_eq!((r[0].time, r[1].time), (Some(0.25), Some(0.5)));
+    assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
+    assert_pose(&r[1], RX180, [1.0, 2.0, 3.0]);
+}
+
 // ---------------------------------------------------------------- units in names
 
 #[test]
@@ -260,6 +280,17 @@ fn units_are_read_from_column_names() {
         all(&open(&f, &ReadOptions::default()).unwrap()).unwrap()[0].time,
         Some(1.5)
     );
+    // `m` is metres, not a time unit: `time_m` (minutes, perhaps) is not read as a time
+    // in seconds, and the row has none.
+    let f = fixture(
+        "minutes.csv",
+        format!("time_m,x,y,z,qw,qx,qy,qz\n{rows}").as_bytes(),
+    );
+    let rec = open(&f, &ReadOptions::default()).unwrap();
+    assert!(!rec.info().has_time);
+    let r = all(&rec).unwrap();
+    assert_eq!(r[0].time, None);
+    assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     let f = fixture(
         "mixed.csv",
         format!("x_mm,y_m,z_mm,qw,qx,qy,qz\n{rows}").as_bytes(),
