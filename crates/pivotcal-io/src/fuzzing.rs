@@ -121,23 +121,34 @@ pub fn read_matrix_dir(data: &[u8]) {
         if std::fs::create_dir(&sub).is_err() {
             return;
         }
-        let mut rest = data;
-        for i in 0..8 {
-            let (file, next) = match find(rest, FILE_SEPARATOR) {
-                Some(at) if i < 7 => (&rest[..at], Some(&rest[at + FILE_SEPARATOR.len()..])),
-                _ => (rest, None),
-            };
+        for (i, file) in split_files(data).into_iter().enumerate() {
             if std::fs::write(sub.join(format!("{i:03}.txt")), file).is_err() {
                 return;
-            }
-            match next {
-                Some(n) => rest = n,
-                None => break,
             }
         }
         drain(&sub.to_string_lossy(), Some(Format::MATRIX_DIR));
         let _ = std::fs::remove_dir_all(&sub);
     })
+}
+
+/// The files of a matrix-directory fuzz input: `data` split at [`FILE_SEPARATOR`] into
+/// at most 8, the last holding the rest (separators included).
+fn split_files(data: &[u8]) -> Vec<&[u8]> {
+    let mut files = Vec::new();
+    let mut rest = data;
+    for i in 0..8 {
+        match find(rest, FILE_SEPARATOR) {
+            Some(at) if i < 7 => {
+                files.push(&rest[..at]);
+                rest = &rest[at + FILE_SEPARATOR.len()..];
+            }
+            _ => {
+                files.push(rest);
+                break;
+            }
+        }
+    }
+    files
 }
 
 fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
@@ -184,4 +195,22 @@ pub const TARGETS: &[(&str, Entry)] = &[
 /// The entry point of the fuzz target named `name` (one of [`TARGETS`]).
 pub fn target(name: &str) -> Option<Entry> {
     TARGETS.iter().find(|(n, _)| *n == name).map(|(_, f)| *f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A matrix-directory input is split at each separator, into eight files at most: a
+    /// ninth part stays in the eighth file, separator and all; no separator, one file.
+    #[test]
+    fn matrix_dir_inputs_split_into_at_most_eight_files() {
+        assert_eq!(split_files(b"1 0\n----\n2 0\n"), [&b"1 0"[..], b"2 0\n"]);
+        assert_eq!(split_files(b"no separator"), [&b"no separator"[..]]);
+        let nine = b"a\n----\nb\n----\nc\n----\nd\n----\ne\n----\nf\n----\ng\n----\nh\n----\ni";
+        assert_eq!(
+            split_files(nine),
+            [&b"a"[..], b"b", b"c", b"d", b"e", b"f", b"g", b"h\n----\ni"]
+        );
+    }
 }
