@@ -816,3 +816,40 @@ pub fn start_pyigtl(args: &[&str], show_stderr: bool) -> (Peer, u16) {
         .unwrap_or_else(|| panic!("the pyigtl server said {line:?}, not its port"));
     (peer, port)
 }
+
+/// A fuzz target's entry point: bytes in, no panic whatever they are.
+pub type FuzzEntry = fn(&[u8]);
+
+/// Replays the fuzz corpora and crash reproducers under `fuzz/` (`fuzz/corpus/NAME`,
+/// `fuzz/reproducers/NAME`) of every target in `targets` through its entry point, on
+/// stable: no input may make one panic. Each target must have a corpus (a target
+/// renamed or added without one fails). `what` names the entry points in the message.
+pub fn replay_fuzz_inputs(targets: &[(&str, FuzzEntry)], what: &str) {
+    let fuzz = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz");
+    let mut failed = Vec::new();
+    for (name, entry) in targets {
+        let mut corpus = 0;
+        let mut files = Vec::new();
+        for kind in ["corpus", "reproducers"] {
+            let Ok(dir) = std::fs::read_dir(fuzz.join(kind).join(name)) else {
+                continue;
+            };
+            for e in dir {
+                let p = e.expect("a directory entry").path();
+                if p.is_file() {
+                    files.push(p);
+                    corpus += usize::from(kind == "corpus");
+                }
+            }
+        }
+        assert!(corpus > 0, "no corpus for the fuzz target {name}");
+        files.sort();
+        for f in files {
+            let data = std::fs::read(&f).expect("a corpus file");
+            if std::panic::catch_unwind(|| entry(&data)).is_err() {
+                failed.push(f.display().to_string());
+            }
+        }
+    }
+    assert!(failed.is_empty(), "{what} panicked on: {failed:#?}");
+}

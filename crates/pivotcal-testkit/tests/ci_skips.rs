@@ -1,9 +1,8 @@
 //! A test whose peer is missing never passes in silence: on CI (`CI` = `true` or `1`,
 //! any case) it fails; elsewhere it is skipped with a notice that plain `cargo test`
 //! shows (the harness captures a passing test's `print!` output, not this notice).
-//! Checked by running this test binary's own probe test in a child process.
-
-mod live_common;
+//! Checked by running this test binary's own probe test in a child process. Every
+//! test binary of the workspace calls the same `peer_missing`, so one check holds for all.
 
 use std::process::Command;
 
@@ -12,7 +11,7 @@ use std::process::Command;
 fn probe_missing_peer() {
     if std::env::var_os("PIVOTCAL_PROBE_MISSING_PEER").is_some() {
         // What a peer test does: skip (return) or, on CI, fail.
-        let skipped = live_common::peer_missing("the probe's peer");
+        let skipped = pivotcal_testkit::peer_missing("the probe's peer");
         assert!(skipped);
     }
 }
