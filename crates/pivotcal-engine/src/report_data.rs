@@ -267,8 +267,13 @@ pub enum Basis {
     /// The plain least-squares fit of every pose, which the chosen estimator then
     /// refused (no consensus, two divots).
     RefusedLeastSquares,
-    /// A stored calibration's tip, which a check recording is measured against.
-    StoredTip,
+    /// A stored calibration's tip, which a check recording is measured against: from
+    /// the stored pivot (a check in the same divot) or from the point the stored tip
+    /// fits best.
+    StoredTip {
+        /// Measured from the stored pivot.
+        from_stored_pivot: bool,
+    },
 }
 
 /// The residuals of every used pose, binned.

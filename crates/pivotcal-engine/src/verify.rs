@@ -238,9 +238,9 @@ fn stored_fit<W: Frame>(
     let n = acc.len() as f64;
     let t0 = stored.tip;
     let mean_point = acc.mean_rotation() * t0 + acc.mean_translation();
-    let centre = match (&stored.pivot, request.same_divot) {
-        (Some((c, _)), true) => *c,
-        _ => mean_point,
+    let (centre, from_stored_pivot) = match (&stored.pivot, request.same_divot) {
+        (Some((c, _)), true) => (*c, true),
+        _ => (mean_point, false),
     };
     // sum |R_i t0 + t_i - c|^2 from the centred sums, and the offset of the mean point.
     let s_rr = acc.s_rr();
@@ -250,7 +250,7 @@ fn stored_fit<W: Frame>(
         + n * (mean_point - centre).norm_squared();
     let rms = (ssr.max(0.0) / n.max(1.0)).sqrt();
     Fit {
-        basis: Basis::StoredTip,
+        basis: Basis::StoredTip { from_stored_pivot },
         tip: t0,
         centres: vec![centre],
         rejected: Vec::new(),

@@ -790,8 +790,13 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
             }
             c
         }
-        Basis::StoredTip => {
-            let mut c = "Each pose's distance, with the stored tip, from the divot (the point the stored tip fits best, or the stored pivot when checked in the same divot).".to_string();
+        Basis::StoredTip { from_stored_pivot } => {
+            let mut c = if from_stored_pivot {
+                "Each pose's distance, with the stored tip, from the stored pivot (checked in the same divot, not moved since the calibration)."
+            } else {
+                "Each pose's distance, with the stored tip, from the divot (the point the stored tip fits best)."
+            }
+            .to_string();
             if limit.is_some() {
                 c += " An unchanged tip stays below the red dashed line (this recording's own noise puts 99.9% of distances below it); a moved tip lifts the distances where the tool tilted most.";
             } else {
@@ -809,7 +814,7 @@ fn residual_figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure> 
     }
     let title = match res.basis {
         Basis::Calibration => "Residual per pose over time".to_string(),
-        Basis::StoredTip => "Residual per pose over time against the stored tip".to_string(),
+        Basis::StoredTip { .. } => "Residual per pose over time against the stored tip".to_string(),
         _ => "Residual per pose over time (plain least squares; refused)".to_string(),
     };
     Ok(Figure {
@@ -904,7 +909,7 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
         if let Some(m) = &res.model {
             let label = if m.fitted {
                 "expected from the fitted noise model"
-            } else if res.basis == Basis::StoredTip {
+            } else if matches!(res.basis, Basis::StoredTip { .. }) {
                 "expected from this recording's noise (unchanged tip)"
             } else {
                 "expected from the residual variance (isotropic noise)"
@@ -939,7 +944,7 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
             .map_err(fail)?;
         Ok(())
     })?;
-    let mut caption = if res.basis == Basis::StoredTip {
+    let mut caption = if matches!(res.basis, Basis::StoredTip { .. }) {
         if res.model.is_some() {
             "With an unchanged tip the bars follow the black curve (the distances this recording's noise alone gives); bars beyond it mean the stored tip no longer fits the pivoting.".to_string()
         } else {
@@ -959,7 +964,7 @@ fn histogram_figure(res: &Residuals, u: &str) -> Draw<Figure> {
     }
     Ok(Figure {
         id: "fig-histogram",
-        title: if res.basis == Basis::StoredTip {
+        title: if matches!(res.basis, Basis::StoredTip { .. }) {
             "Residual histogram against the stored tip".to_string()
         } else if res.model.is_some() {
             "Residual histogram against the noise model".to_string()

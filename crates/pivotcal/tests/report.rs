@@ -701,6 +701,12 @@ fn verify_report_shows_the_change() {
         // The residuals against the stored tip: within the recording's noise for the
         // unchanged tip, far beyond it (most of them) for the bent one.
         assert!(r.dom.contains("noise model's 99.9% limit"));
+        assert!(r
+            .dom
+            .contains("from the divot (the point the stored tip fits best)."));
+        assert!(r
+            .dom
+            .contains("its uncertainty is included in the interval"));
     }
 }
 
@@ -746,6 +752,9 @@ fn refused_verify_still_writes_the_report() {
     );
     assert!(r.dom.contains("2 read, 2 usable"));
     assert!(r.dom.contains("none: the check was refused"));
+    // No interval was computed, so the page does not speak of one.
+    assert!(!r.dom.contains("included in the interval"));
+    assert!(r.dom.contains("the file holds its uncertainty"));
 }
 
 /// The daily check on a tracked phantom: a still hold in the divot the calibration was
@@ -837,4 +846,10 @@ fn verify_report_in_the_same_divot_of_a_moving_reference() {
     assert!(dist([1.5, 0.0, 0.0], &shown) < 0.2, "{shown:?}");
     assert!(r.dom.contains("against the stored pivot (the same divot)"));
     assert!(r.dom.contains(">reference<"), "reference not named");
+    // The residuals are measured from the stored pivot, and the caption says which
+    // point it is (not both that it could be).
+    assert!(r
+        .dom
+        .contains("with the stored tip, from the stored pivot (checked in the same divot"));
+    assert!(!r.dom.contains("fits best"));
 }

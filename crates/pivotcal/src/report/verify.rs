@@ -179,10 +179,11 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
             "<span class=\"num\" id=\"stored-tip\">{}</span>{} ({})",
             n3(&ctx.stored_tip),
             esc(&unit),
-            if ctx.stored_uncertainty {
-                "its uncertainty is included in the interval"
-            } else {
-                "the file holds no uncertainty: taken as exact"
+            match (ctx.stored_uncertainty, matches!(shown, Checked::Done(_))) {
+                (true, true) => "its uncertainty is included in the interval",
+                (true, false) => "the file holds its uncertainty",
+                (false, true) => "the file holds no uncertainty: taken as exact",
+                (false, false) => "the file holds no uncertainty",
             }
         ),
     );
