@@ -41,6 +41,7 @@ mod figures;
 mod frame;
 pub mod motion;
 mod noise;
+pub mod plan;
 mod point;
 mod pose;
 pub mod robust;

@@ -8,10 +8,10 @@
 //! NaN is a `ValueError`, never a crash. The solve runs with the GIL released.
 #![deny(missing_docs)]
 
-use nalgebra::{Matrix3, Rotation3, SymmetricEigen, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArrayMethods};
-use pivotcal_core::crb::Design;
+use pivotcal_core::plan as planning;
 use pivotcal_core::{
     Accumulator, NoiseModel, Pose, Reference, ReferenceMotion, ResidualStats, Simulation,
     SkipReason, Solution, Tool, Tracker,
@@ -936,21 +936,6 @@ fn simulate<'py>(
     ))
 }
 
-/// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
-const CHI2_3_95: f64 = 7.814_727_903_251_178;
-/// The widest cone planned (degrees).
-const MAX_CONE_DEG: f64 = 80.0;
-
-/// The 95% radius of the Cramér–Rao bound of `design`, None when the motion does not
-/// determine the tip.
-fn ci95(design: &Design) -> Option<f64> {
-    let b: Matrix3<f64> = design.tip_bound()?;
-    let l = SymmetricEigen::new((b + b.transpose()) * 0.5)
-        .eigenvalues
-        .max();
-    (l.is_finite() && l > 0.0).then(|| (CHI2_3_95 * l).sqrt())
-}
-
 /// `pivotcal plan`: poses, cone or uncertainty from the Cramér–Rao bound, as the
 /// dict `plan --json` prints.
 #[pyfunction]
@@ -987,9 +972,10 @@ fn plan<'py>(
         )));
     }
     if let Some(c) = cone {
-        if !(c.is_finite() && c > 0.0 && c <= MAX_CONE_DEG) {
+        if !(c.is_finite() && c > 0.0 && c <= planning::MAX_CONE_DEG) {
             return Err(bad(format!(
-                "cone {c}: must be above 0 and at most {MAX_CONE_DEG} degrees"
+                "cone {c}: must be above 0 and at most {} degrees",
+                planning::MAX_CONE_DEG
             )));
         }
     }
@@ -999,76 +985,32 @@ fn plan<'py>(
     if poses.is_some_and(|n| n < 3) {
         return Err(bad("poses: at least 3".into()));
     }
-    let design = |poses: usize, cone: f64| Design {
+    let found = planning::plan(&planning::Question {
+        target_ci,
         poses,
         cone_deg: cone,
         spin_deg: spin,
         tool_length: length,
         noise: NoiseModel::from_degrees(noise, rot_noise),
-    };
-    let undetermined = || {
-        DegenerateError::new_err(
-            "this motion cannot determine the tip: tilt the tool (a cone above 0 deg) and spin it about the shaft",
-        )
-    };
-    let (answer, poses, cone) = match (target_ci, poses, cone) {
-        (Some(target), _, Some(cone)) => {
-            let one = ci95(&design(1, cone)).ok_or_else(undetermined)?;
-            let n = (one / target).powi(2).ceil();
-            if !(n.is_finite() && n < 1e9) {
-                return Err(DegenerateError::new_err(format!(
-                    "a 95% tip radius of {target} needs more than 1e9 poses at a {cone} deg cone"
-                )));
-            }
-            ("poses", (n as usize).max(3), cone)
-        }
-        (None, Some(n), Some(cone)) => ("ci", n, cone),
-        (Some(target), Some(n), None) => {
-            let at = |c: f64| ci95(&design(n, c)).unwrap_or(f64::INFINITY);
-            if at(MAX_CONE_DEG) > target {
-                return Err(DegenerateError::new_err(format!(
-                    "{n} poses do not reach a 95% tip radius of {target} even with a {MAX_CONE_DEG} deg cone ({:.4}); record more poses",
-                    at(MAX_CONE_DEG)
-                )));
-            }
-            let (mut lo, mut hi) = (0.1, MAX_CONE_DEG);
-            if at(lo) <= target {
-                hi = lo;
-            }
-            for _ in 0..50 {
-                if hi - lo < 1e-3 {
-                    break;
-                }
-                let mid = 0.5 * (lo + hi);
-                if at(mid) <= target {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            ("cone", n, (hi * 100.0).ceil() / 100.0)
-        }
-        _ => {
-            return Err(bad(
-                "plan needs cone with target_ci (how many poses) or with poses (what uncertainty), or poses with target_ci (what cone)".into(),
-            ))
-        }
-    };
-    let d = design(poses, cone);
-    let r95 = ci95(&d).ok_or_else(undetermined)?;
-    let rms = d.tip_rms_bound().ok_or_else(undetermined)?;
+    })
+    .map_err(|e| match e {
+        planning::PlanError::Incomplete => bad(
+            "plan needs cone with target_ci (how many poses) or with poses (what uncertainty), or poses with target_ci (what cone)".into(),
+        ),
+        other => DegenerateError::new_err(other.to_string()),
+    })?;
     let out = PyDict::new(py);
-    out.set_item("answer", answer)?;
-    out.set_item("poses", poses)?;
-    out.set_item("cone_deg", cone)?;
+    out.set_item("answer", found.answer.name())?;
+    out.set_item("poses", found.poses)?;
+    out.set_item("cone_deg", found.cone_deg)?;
     out.set_item("spin_deg", spin)?;
     out.set_item("tool_length", length)?;
     out.set_item("trans_noise", noise)?;
     out.set_item("rot_noise_deg", rot_noise)?;
     out.set_item("rot_noise_at_tip", rot_noise.to_radians() * length)?;
     out.set_item("target_ci", target_ci)?;
-    out.set_item("tip_ci95", r95)?;
-    out.set_item("tip_rms_bound", rms)?;
+    out.set_item("tip_ci95", found.tip_ci95)?;
+    out.set_item("tip_rms_bound", found.tip_rms_bound)?;
     Ok(out)
 }
 

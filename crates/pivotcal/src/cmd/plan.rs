@@ -9,17 +9,10 @@
 //! poses needed follow exactly; the cone needed is found by bisection.
 
 use crate::error::{write_error, CliError, CliResult};
-use nalgebra::{Matrix3, SymmetricEigen};
-use pivotcal_core::crb::Design;
+use pivotcal_core::plan::{plan, Answer, PlanError, Question, MAX_CONE_DEG};
 use pivotcal_core::NoiseModel;
 use std::io::Write;
 use std::process::ExitCode;
-
-/// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
-const CHI2_3_95: f64 = 7.814_727_903_251_178;
-
-/// The widest cone `plan` considers (degrees): beyond it the tool hits the phantom.
-const MAX_CONE_DEG: f64 = 80.0;
 
 /// Arguments of `pivotcal plan`.
 #[derive(clap::Args, Debug)]
@@ -53,16 +46,6 @@ pub struct Args {
     /// Print one JSON object instead of the text.
     #[arg(long)]
     pub json: bool,
-}
-
-/// The 95% radius of the bound for `design` (None: the motion does not determine the
-/// tip).
-fn ci95(design: &Design) -> Option<f64> {
-    let b: Matrix3<f64> = design.tip_bound()?;
-    let l = SymmetricEigen::new((b + b.transpose()) * 0.5)
-        .eigenvalues
-        .max();
-    (l.is_finite() && l > 0.0).then(|| (CHI2_3_95 * l).sqrt())
 }
 
 fn positive(name: &str, v: f64) -> CliResult<()> {
@@ -104,69 +87,30 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     if args.poses.is_some_and(|n| n < 3) {
         return Err(CliError::input("--poses: at least 3 poses"));
     }
-    let design = |poses: usize, cone: f64| Design {
-        poses,
-        cone_deg: cone,
+    let found = plan(&Question {
+        target_ci: args.target_ci,
+        poses: args.poses,
+        cone_deg: args.cone,
         spin_deg: args.spin,
         tool_length: args.length,
         noise: NoiseModel::from_degrees(args.noise, args.rot_noise),
-    };
-    let undetermined = || {
-        CliError::no_calibration(
-            "this motion cannot determine the tip: tilt the tool (a cone above 0 deg) and spin it about the shaft",
-        )
-    };
-    let (answer, poses, cone) = match (args.target_ci, args.poses, args.cone) {
-        (Some(target), _, Some(cone)) => {
-            // The bound of n poses is that of one over sqrt(n).
-            let one = ci95(&design(1, cone)).ok_or_else(undetermined)?;
-            let n = (one / target).powi(2).ceil();
-            if !(n.is_finite() && n < 1e9) {
-                return Err(CliError::no_calibration(format!(
-                    "a 95% tip radius of {target} needs more than 1e9 poses at a {cone} deg cone"
-                )));
-            }
-            ("poses", (n as usize).max(3), cone)
-        }
-        (None, Some(n), Some(cone)) => ("ci", n, cone),
-        (Some(target), Some(n), None) => {
-            let at = |c: f64| ci95(&design(n, c)).unwrap_or(f64::INFINITY);
-            if at(MAX_CONE_DEG) > target {
-                return Err(CliError::no_calibration(format!(
-                    "{n} poses do not reach a 95% tip radius of {target} even with a {MAX_CONE_DEG} deg cone ({:.4}); record more poses",
-                    at(MAX_CONE_DEG)
-                )));
-            }
-            let (mut lo, mut hi) = (0.1, MAX_CONE_DEG);
-            if at(lo) <= target {
-                hi = lo;
-            }
-            for _ in 0..50 {
-                if hi - lo < 1e-3 {
-                    break;
-                }
-                let mid = 0.5 * (lo + hi);
-                if at(mid) <= target {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            ("cone", n, (hi * 100.0).ceil() / 100.0)
-        }
-        _ => {
-            return Err(CliError::input(
-                "plan needs --cone with --target-ci (how many poses) or with --poses (what uncertainty), or --poses with --target-ci (what cone); see pivotcal plan --help",
-            ))
-        }
-    };
-    let d = design(poses, cone);
-    let r95 = ci95(&d).ok_or_else(undetermined)?;
-    let rms = d.tip_rms_bound().ok_or_else(undetermined)?;
+    })
+    .map_err(|e| match e {
+        PlanError::Incomplete => CliError::input(
+            "plan needs --cone with --target-ci (how many poses) or with --poses (what uncertainty), or --poses with --target-ci (what cone); see pivotcal plan --help",
+        ),
+        other => CliError::no_calibration(other.to_string()),
+    })?;
+    let (poses, cone, r95, rms) = (
+        found.poses,
+        found.cone_deg,
+        found.tip_ci95,
+        found.tip_rms_bound,
+    );
     let rot_at_tip = args.rot_noise.to_radians() * args.length;
     let text = if args.json {
         let j = serde_json::json!({
-            "answer": answer,
+            "answer": found.answer.name(),
             "poses": poses,
             "cone_deg": cone,
             "spin_deg": args.spin,
@@ -181,16 +125,16 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         serde_json::to_string_pretty(&j).expect("plain values") + "\n"
     } else {
         let mut s = String::new();
-        match answer {
-            "poses" => s.push_str(&format!(
+        match found.answer {
+            Answer::Poses => s.push_str(&format!(
                 "record {poses} poses over a {cone} deg cone for a 95% tip radius of {} (bound {r95:.4})\n",
                 args.target_ci.unwrap_or(f64::NAN)
             )),
-            "cone" => s.push_str(&format!(
+            Answer::Cone => s.push_str(&format!(
                 "tilt the tool over a cone of at least {cone} deg for {poses} poses to reach a 95% tip radius of {} (bound {r95:.4})\n",
                 args.target_ci.unwrap_or(f64::NAN)
             )),
-            _ => s.push_str(&format!(
+            Answer::Ci => s.push_str(&format!(
                 "{poses} poses over a {cone} deg cone: 95% tip radius {r95:.4} at best\n"
             )),
         }
