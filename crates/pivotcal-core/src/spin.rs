@@ -7,7 +7,8 @@
 //! pivot recording). With rotation noise, that eigenvalue is the noise energy; by
 //! first-order perturbation of the eigenvector the covariance of `a` is
 //! `sigma^2 sum_k v_k v_k^T / lambda_k` over the two other eigenpairs, with
-//! `sigma^2 = lambda_min / (2 (n - 1))` (noise moves `R_i a` in two directions).
+//! `sigma^2 = lambda_min / (2 (n - 2))`: noise moves `R_i a` in two directions, and
+//! of the `2n` components the mean takes two and the fitted direction two more.
 //!
 //! The tip frame follows PLUS (`vtkIGSIOPivotCalibrationAlgo::DoPivotCalibration`):
 //! origin at the tip, Z along the shaft pointing from the tool towards the tip, Y = Z x
@@ -76,7 +77,7 @@ pub fn shaft<W: Frame>(
     if flip {
         a = -a;
     }
-    let sigma2 = lmin / (2.0 * (n as f64 - 1.0));
+    let sigma2 = lmin / (2.0 * (n as f64 - 2.0));
     let mut cov = Matrix3::zeros();
     for &k in &order[1..] {
         let v = eig.eigenvectors.column(k);
@@ -141,6 +142,39 @@ mod tests {
         assert!(
             (0.8..1.25).contains(&ratio),
             "actual/predicted error {ratio}"
+        );
+    }
+
+    /// With a handful of poses the noise estimate's degrees of freedom matter: of the
+    /// `2n` components of the directions `R_i a` the mean takes two and the fitted shaft
+    /// two more, so the smallest eigenvalue holds `2 (n - 2) s_r^2`. Five poses a
+    /// recording (4 degrees of freedom, where `n - 1` would claim 8 and `n` 10), 4000
+    /// recordings: the predicted scatter's sum has a relative sd of about 1%, the
+    /// observed one's about 1.6% (each squared error is chi-square(2)/2), so 0.9-1.1 is
+    /// over 5 sd, and a divisor off by a pose (ratio 4/3 or 5/3) is far outside.
+    #[test]
+    fn shaft_error_of_five_poses_is_honest() {
+        let trials = 4000;
+        let mut sq = 0.0;
+        let mut predicted = 0.0;
+        for seed in 0..trials {
+            let rec = Simulation {
+                poses: 5,
+                cone_deg: 0.0,
+                rot_noise_deg: 0.1,
+                seed: 10_000 + seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let truth = rec.tip.coords.normalize();
+            let s = shaft(&rec.poses, Some(&rec.tip.coords)).unwrap();
+            sq += (s.direction - truth).norm_squared();
+            predicted += s.covariance.trace();
+        }
+        let ratio = sq / predicted;
+        assert!(
+            (0.9..1.1).contains(&ratio),
+            "actual/predicted squared error {ratio}"
         );
     }
 
