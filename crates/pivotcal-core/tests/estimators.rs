@@ -1,7 +1,7 @@
 //! Reduced versions of the validation table's properties, with fixed seeds, against
 //! simulations with a known answer.
 use pivotcal_core::robust::{self, RobustConfig};
-use pivotcal_core::{CalibrationError, Simulation, Tracker};
+use pivotcal_core::{weighted, CalibrationError, Simulation, Tracker};
 
 #[test]
 fn ransac_recovers_the_truth_with_40_percent_slips() {
@@ -330,4 +330,23 @@ fn irls_gives_slips_no_weight() {
             e.norm()
         );
     }
+}
+
+/// With the noise estimated, the weighted method re-estimates it after the first
+/// weighted solve and solves again under the new model: two solves at least, also when
+/// the first did not move the tip (noise-free poses, where any weighting gives the
+/// exact tip, which it does).
+#[test]
+fn weighted_solves_again_under_the_re_estimated_noise() {
+    let rec = Simulation {
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        seed: 3,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    let fit = weighted(&rec.poses, None).unwrap();
+    assert!(fit.iterations >= 2, "{} solves", fit.iterations);
+    let err = (fit.calibration.tip.coords - rec.tip.coords).norm();
+    assert!(err < 1e-9 * rec.tip.coords.norm(), "tip off by {err}");
 }

@@ -1,6 +1,7 @@
 //! The noise model fitted to the residuals against the noise the simulation put in, and
 //! the estimators' merge (the parallel pass 1) against the same poses added in one go.
 
+use nalgebra::{Matrix6, Rotation3, Vector3};
 use pivotcal_core::robust::AutoPass;
 use pivotcal_core::{
     fit_noise, Accumulator, NoiseEstimator, Pose, Simulation, Solution, Tool, Tracker,
@@ -178,4 +179,34 @@ fn the_convention_warning_names_both_orders() {
     let text = w.to_string();
     assert!(text.contains("x, y, z, w (scalar last)"), "{text}");
     assert!(text.contains("not w, x, y, z as read"), "{text}");
+}
+
+/// A tool whose frame has its origin at the tip (tip zero): rotation noise cannot move
+/// the tip, so the whole residual is translation noise, `s_t^2 = sum |r_i|^2 / (3n - 6)`,
+/// here with residuals put in by hand (and `P` the identity, so the covariance is
+/// `s_t^2 I`).
+#[test]
+fn a_tip_at_the_tool_origin_is_all_translation_noise() {
+    let pivot = Vector3::new(10.0, -20.0, 900.0);
+    let n = 40;
+    let mut est =
+        NoiseEstimator::<Tracker>::from_parts(Vector3::zeros(), pivot, Matrix6::identity());
+    let mut ss = 0.0;
+    for i in 0..n {
+        let f = i as f64;
+        let r = Rotation3::from_euler_angles(0.1 * f, 0.05 * f, -0.03 * f);
+        let e = Vector3::new((0.7 * f).sin(), (1.3 * f).cos(), 0.5 * (0.4 * f).sin()) * 0.3;
+        ss += e.norm_squared();
+        est.add(&Pose::from_rotation(&r, pivot + e).unwrap());
+    }
+    let fit = est.finish();
+    let s2 = ss / (3.0 * n as f64 - 6.0);
+    let sd = fit.model.trans_sd;
+    assert!(
+        (sd - s2.sqrt()).abs() <= 1e-12 * s2.sqrt(),
+        "{sd} vs {}",
+        s2.sqrt()
+    );
+    assert_eq!(fit.model.rot_sd, 0.0);
+    assert!((fit.covariance - Matrix6::identity() * s2).amax() <= 1e-12 * s2);
 }

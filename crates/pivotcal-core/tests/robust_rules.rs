@@ -2,7 +2,7 @@
 //! second, plain implementation written here.
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use pivotcal_core::robust::{self, RobustConfig, SHORT_RECORDING};
+use pivotcal_core::robust::{self, MEstimator, RobustConfig, SHORT_RECORDING};
 use pivotcal_core::{Pose, Simulation, Tool, Tracker};
 
 fn sim(n: usize, slips: f64, noise: f64, seed: u64) -> pivotcal_core::SimulatedRecording<Tracker> {
@@ -208,6 +208,53 @@ fn five_poses_with_a_slip_are_refused_and_five_clean_ones_kept() {
                 assert!(why.contains("one of the 5 poses"), "seed {seed}: {why}")
             }
             other => panic!("seed {seed}: {:?}", other.map(|f| f.outliers)),
+        }
+    }
+}
+
+/// RANSAC's stopping rule: with an inlier fraction `w` it draws until a minimal set of
+/// three inliers has come up with the configured confidence, `ln(1 - confidence) /
+/// ln(1 - w^3)` hypotheses. With 65% slips (2-20 units off the pivot, beyond the 1-unit
+/// threshold) a hypothesis gathers the clean poses at most, and 0.05 of the poses is
+/// allowed for slips passing near one: over a hundred hypotheses at 99.9%, more than
+/// the 50 it always draws.
+#[test]
+fn ransac_draws_the_hypotheses_its_confidence_needs() {
+    for seed in 0..5 {
+        let rec = sim(300, 0.65, 0.1, 500 + seed);
+        let config = RobustConfig {
+            seed,
+            threshold: Some(1.0),
+            ..RobustConfig::default()
+        };
+        let fit =
+            robust::ransac(&rec.poses, &config).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let clean = rec.slipped.iter().filter(|&&s| !s).count();
+        let w = clean as f64 / rec.poses.len() as f64 + 0.05;
+        let needed = ((1.0 - config.confidence).ln() / (1.0 - w.powi(3)).ln()).ceil() as usize;
+        assert!(needed > 50, "seed {seed}: {clean} clean poses");
+        assert!(
+            (needed..=config.max_iterations).contains(&fit.iterations),
+            "seed {seed}: {} hypotheses, {needed} needed",
+            fit.iterations
+        );
+        let err = (fit.calibration.tip.coords - truth_tip()).norm();
+        assert!(err < 0.5, "seed {seed}: tip off by {err}");
+    }
+}
+
+/// Six poses are the smallest consensus ([`robust::MIN_CONSENSUS`]): six clean poses
+/// are calibrated by IRLS, not refused as too few agreeing, and the tip is the
+/// simulation's (0.1 noise: a few hundredths off, 2 is far).
+#[test]
+fn irls_calibrates_six_clean_poses() {
+    for seed in 0..10 {
+        let rec = sim(robust::MIN_CONSENSUS, 0.0, 0.1, 600 + seed);
+        for estimator in [MEstimator::Tukey, MEstimator::Huber] {
+            let fit = robust::irls(&rec.poses, estimator, &RobustConfig::default())
+                .unwrap_or_else(|e| panic!("seed {seed}, {estimator:?}: {e}"));
+            let err = (fit.calibration.tip.coords - truth_tip()).norm();
+            assert!(err < 2.0, "seed {seed}, {estimator:?}: tip off by {err}");
         }
     }
 }

@@ -2,9 +2,9 @@
 //! tests' truth rests on them), and the multi-pivot fit's noise accounting against a
 //! plain recomputation from its own segments.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::segment;
-use pivotcal_core::{PhantomRegistration, ReferenceMotion, Simulation, Tracker};
+use pivotcal_core::{PhantomRegistration, Pose, ReferenceMotion, Simulation, Tracker};
 
 /// Each divot lies within `spacing` of the one before, and the steps spread over the
 /// range rather than bunching at one end.
@@ -202,6 +202,155 @@ fn a_moving_phantom_drifts_under_a_still_stylus() {
             (p.translation() - q.translation()).norm() < 1e-9
                 && (p.rotation() - q.rotation()).amax() < 1e-12,
             "frame {i}: the phantom's reference is off the path"
+        );
+    }
+}
+
+/// The divots rise and fall by up to a tenth of each step: over 210 steps the height
+/// change as a fraction of the step spans -0.1 to 0.1 (uniform: both extremes within
+/// 0.01 of the ends unless something is wrong, probability about 2 * 0.95^210 = 4e-5).
+#[test]
+fn divots_rise_and_fall_within_a_tenth_of_the_step() {
+    let mut slopes = Vec::new();
+    for seed in 0..30 {
+        let rec = PhantomRegistration {
+            seed,
+            ..PhantomRegistration::default()
+        }
+        .generate(None);
+        for w in rec.pivots.windows(2) {
+            let d = w[1] - w[0];
+            let slope = d.z / d.norm();
+            assert!(slope.abs() <= 0.1 + 1e-12, "seed {seed}: slope {slope}");
+            slopes.push(slope);
+        }
+    }
+    let min = slopes.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = slopes.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!(min < -0.09 && max > 0.09, "slopes only {min} to {max}");
+}
+
+/// The sweep in a divot is smooth: from one frame to the next the shaft turns by at
+/// most what two tilt angles of amplitude `sweep/2`, each at most 1.5 cycles a visit of
+/// at least `dwell.0` frames, allow: `sqrt(2) * sweep/2 * 2 pi * 1.5 / (dwell.0 - 1)`
+/// (3.8 degrees for the default).
+#[test]
+fn the_sweep_turns_the_shaft_smoothly_from_frame_to_frame() {
+    for seed in 0..10 {
+        let ph = PhantomRegistration {
+            seed,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            ..PhantomRegistration::default()
+        };
+        let rec = ph.generate(None);
+        let shaft = rec.tip.coords.normalize();
+        let bound = 2f64.sqrt() * ph.sweep_deg.1 / 2.0 * std::f64::consts::TAU * 1.5
+            / (ph.dwell.0 - 1) as f64
+            + 1e-6;
+        for &(first, last) in &rec.visits {
+            for w in rec.tool[first..=last].windows(2) {
+                let (a, b) = (w[0].rotation() * shaft, w[1].rotation() * shaft);
+                let turn = a.dot(&b).clamp(-1.0, 1.0).acos().to_degrees();
+                assert!(
+                    turn <= bound,
+                    "seed {seed}: {turn} deg in a frame > {bound}"
+                );
+            }
+        }
+    }
+}
+
+/// The multi-pivot covariances hold together as the model says: `pivot_k - Rbar_k tip`
+/// is `tbar_k`, the mean of divot k's `n_k` translations, independent of the tip, so
+/// `C_kk - C_kt Rbar_k^T - Rbar_k C_kt^T + Rbar_k C_tt Rbar_k^T = sigma^2 I / n_k`.
+#[test]
+fn multi_pivot_covariances_hold_together() {
+    let rec = PhantomRegistration {
+        seed: 7,
+        ..PhantomRegistration::default()
+    }
+    .generate(None);
+    let mp = segment::multi_pivot(&rec.tool).unwrap();
+    let ctt = mp.tip_covariance();
+    for k in 0..mp.pivots.len() {
+        let rb = mp.mean_rotations[k];
+        let ckt = mp.pivot_tip_covariance(k);
+        let c = mp.pivot_covariance(k, k) - ckt * rb.transpose() - rb * ckt.transpose()
+            + rb * ctt * rb.transpose();
+        let want = mp.residual_variance / mp.pivot_poses[k] as f64;
+        assert!(
+            (c - Matrix3::identity() * want).amax() <= 1e-9 * want,
+            "divot {k}: {c} vs {want} I"
+        );
+    }
+}
+
+/// The tip settling into a divot and lifting off stays within the cut limit of the
+/// stretch for a frame, a few noise levels off: lifted 6 noise levels (0.6 at 0.1) at
+/// the first and last frame of each visit, those frames are not in the divots' segments
+/// (they lie within the 2.5-level edge of the centre in under one case in 4000).
+#[test]
+fn frames_settling_in_and_lifting_off_are_not_in_a_divot() {
+    let ph = PhantomRegistration {
+        seed: 11,
+        noise: 0.1,
+        rot_noise_deg: 0.0,
+        ..PhantomRegistration::default()
+    };
+    let mut rec = ph.generate(None);
+    for &(first, last) in &rec.visits {
+        for i in [first, last] {
+            let p = &rec.tool[i];
+            rec.tool[i] =
+                Pose::new(*p.rotation(), p.translation() + Vector3::new(0.0, 0.0, 0.6)).unwrap();
+        }
+    }
+    let mp = segment::multi_pivot(&rec.tool).unwrap();
+    assert_eq!(mp.pivots.len(), ph.divots);
+    for s in &mp.segments {
+        let v = rec
+            .visits
+            .iter()
+            .find(|v| v.0 <= s.first && s.last <= v.1)
+            .unwrap_or_else(|| panic!("segment {s:?} not within a visit"));
+        assert!(
+            s.first > v.0 && s.last < v.1,
+            "segment {s:?} holds an end of visit {v:?}"
+        );
+    }
+}
+
+/// A stay in a divot broken twice (a frame 30 units off, a tracking glitch) is three
+/// stretches whose centres agree: still one divot, the glitches left out, every divot
+/// where the phantom has it (0.2 noise over 80-100 frames: hundredths off, 1 is far).
+#[test]
+fn a_stay_broken_by_two_glitches_is_still_one_divot() {
+    let ph = PhantomRegistration {
+        seed: 13,
+        ..PhantomRegistration::default()
+    };
+    let mut rec = ph.generate(None);
+    let (first, last) = rec.visits[3];
+    let glitches = [first + (last - first) / 3, first + 2 * (last - first) / 3];
+    for i in glitches {
+        let p = &rec.tool[i];
+        rec.tool[i] = Pose::new(
+            *p.rotation(),
+            p.translation() + Vector3::new(30.0, 0.0, 0.0),
+        )
+        .unwrap();
+    }
+    let mp = segment::multi_pivot(&rec.tool).unwrap();
+    assert_eq!(mp.pivots.len(), ph.divots, "{:?}", mp.segments);
+    for g in glitches {
+        assert!(mp.trimmed.contains(&g), "glitch {g} in a divot");
+    }
+    for (k, (p, truth)) in mp.pivots.iter().zip(&rec.pivots).enumerate() {
+        assert!(
+            (p - truth).norm() < 1.0,
+            "divot {k} off by {}",
+            (p - truth).norm()
         );
     }
 }

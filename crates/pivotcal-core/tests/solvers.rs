@@ -1,10 +1,10 @@
 //! The streaming estimator against the stacked one-step reference, and the reported
 //! uncertainty against ground truth from simulation.
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use pivotcal_core::{
-    one_step_stacked, Accumulator, Calibration, CalibrationError, Pose, Simulation, Solution, Tool,
-    Tracker,
+    ellipsoid, one_step_stacked, Accumulator, Calibration, CalibrationError, Pose, Simulation,
+    Solution, Tool, Tracker,
 };
 
 fn rel(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
@@ -247,4 +247,35 @@ fn large_residuals_are_warned_of_only_above_the_ratio() {
     };
     assert!(!warned(0.2), "warned at 0.2 mm noise");
     assert!(warned(5.0), "not warned at 5 mm noise");
+}
+
+/// The confidence ellipsoid of a covariance worked by hand: variances 1, 4 and 0.25
+/// along x, y and z give semi-axes 2, 1 and 0.5 times the chi-square(3) 95% radius
+/// (7.8147 from tables, the variance known) along y, x and z.
+#[test]
+fn ellipsoid_of_a_covariance_worked_by_hand() {
+    let cov = Matrix3::from_diagonal(&Vector3::new(1.0, 4.0, 0.25));
+    let e = ellipsoid(&cov, 0.95, usize::MAX);
+    let chi2 = 7.814_727_903;
+    assert!(
+        (e.radius_squared - chi2).abs() < 1e-6,
+        "{}",
+        e.radius_squared
+    );
+    let r = f64::sqrt(chi2);
+    for (k, (want, axis)) in [
+        (2.0 * r, Vector3::y()),
+        (r, Vector3::x()),
+        (0.5 * r, Vector3::z()),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        assert!((e.semi_axes[k] - want).abs() < 1e-6, "{:?}", e.semi_axes);
+        assert!(
+            e.axes.column(k).dot(&axis).abs() > 1.0 - 1e-12,
+            "{}",
+            e.axes
+        );
+    }
 }
