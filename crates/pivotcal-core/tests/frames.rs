@@ -121,3 +121,24 @@ fn quaternion_conversion_matches_nalgebra() {
         assert!((pose.rotation() - want.matrix()).amax() < 1e-14, "{unit:?}");
     }
 }
+
+/// A repeat is a resent frame: rotation and translation both bit-for-bit equal. A tool
+/// held still while the tracker reports a new frame keeps its rotation but not its
+/// translation (or the reverse), and one ulp is already a new measurement.
+#[test]
+fn exact_repeat_needs_both_rotation_and_translation_equal() {
+    let r = Rotation3::from_euler_angles(0.1, -0.4, 0.9);
+    let t = Vector3::new(1.0, -2.0, 3.0);
+    let pose = Pose::<Tool, Tracker>::from_rotation(&r, t).unwrap();
+    let same = Pose::<Tool, Tracker>::from_rotation(&r, t).unwrap();
+    assert!(pose.is_exact_repeat_of(&same));
+    let moved = Pose::<Tool, Tracker>::from_rotation(&r, t + Vector3::new(0.0, 0.5, 0.0)).unwrap();
+    assert!(!pose.is_exact_repeat_of(&moved));
+    let one_ulp = Vector3::new(f64::from_bits(1f64.to_bits() + 1), -2.0, 3.0);
+    let nudged = Pose::<Tool, Tracker>::from_rotation(&r, one_ulp).unwrap();
+    assert!(!pose.is_exact_repeat_of(&nudged));
+    let turned =
+        Pose::<Tool, Tracker>::from_rotation(&Rotation3::from_euler_angles(0.1, -0.4, 0.8), t)
+            .unwrap();
+    assert!(!pose.is_exact_repeat_of(&turned));
+}

@@ -179,3 +179,27 @@ fn the_convention_warning_names_both_orders() {
     assert!(text.contains("x, y, z, w (scalar last)"), "{text}");
     assert!(text.contains("not w, x, y, z as read"), "{text}");
 }
+
+/// The estimator counts the poses of its pass: empty before the first, not after, and
+/// two halves merged hold as many as were added.
+#[test]
+fn noise_estimator_counts_its_poses() {
+    let poses = recording(40, 0.2, 0.0, 3);
+    let sol = solve(&poses);
+    let mut a = NoiseEstimator::new(&sol);
+    assert!(a.is_empty());
+    assert_eq!(a.len(), 0);
+    a.add(&poses[0]);
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), 1);
+    let mut b = NoiseEstimator::new(&sol);
+    for p in &poses[1..] {
+        b.add(p);
+    }
+    let mut empty = NoiseEstimator::new(&sol);
+    empty.merge(&NoiseEstimator::new(&sol));
+    assert!(empty.is_empty());
+    a.merge(&b);
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), 40);
+}

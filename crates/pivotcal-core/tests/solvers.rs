@@ -248,3 +248,54 @@ fn large_residuals_are_warned_of_only_above_the_ratio() {
     assert!(!warned(0.2), "warned at 0.2 mm noise");
     assert!(warned(5.0), "not warned at 5 mm noise");
 }
+
+/// A divot on a reference that drifts 100 mm during the recording makes the tracker-frame
+/// fit's residuals large, and the remedy the warning names is to calibrate in that
+/// reference's frame; doing so does remove the cause: there the tip is found to within
+/// 0.5 mm (about 0.2 mm noise over 300 poses) and the residuals are not large.
+#[test]
+fn large_residuals_from_a_moving_divot_name_the_reference_remedy() {
+    use pivotcal_core::{ReferenceMotion, Remedy, Warning};
+    let rec = Simulation {
+        poses: 300,
+        seed: 23,
+        ..Simulation::default()
+    }
+    .generate_with_reference(&ReferenceMotion::default());
+    let large = |w: &&Warning| matches!(w, Warning::LargeResiduals { .. });
+    let in_tracker = Calibration::from_poses(&rec.tool).unwrap();
+    let warning = in_tracker
+        .warnings
+        .iter()
+        .find(large)
+        .expect("a moving divot gives large residuals");
+    assert_eq!(warning.remedy(), Some(Remedy::Reference));
+
+    let in_reference: Vec<Pose<Tool, pivotcal_core::Reference>> = rec
+        .reference
+        .iter()
+        .zip(&rec.tool)
+        .map(|(r, t)| r.inverse() * *t)
+        .collect();
+    let cal = Calibration::from_poses(&in_reference).unwrap();
+    assert!(
+        !cal.warnings.iter().any(|w| large(&w)),
+        "{:?}",
+        cal.warnings
+    );
+    let err = (cal.tip.coords - rec.tip.coords).norm();
+    assert!(err < 0.5, "tip off by {err}");
+}
+
+/// A direction and its opposite name the same axis; messages show the one whose
+/// largest-magnitude component is positive, so either sign an eigen-solver returns
+/// gives the same vector (by hand: `(0.1, -0.9, 0.3)` becomes `(-0.1, 0.9, -0.3)`).
+#[test]
+fn canonical_sign_makes_the_largest_component_positive() {
+    use pivotcal_core::motion::canonical_sign;
+    let v = Vector3::new(0.1, -0.9, 0.3);
+    assert_eq!(canonical_sign(v), Vector3::new(-0.1, 0.9, -0.3));
+    assert_eq!(canonical_sign(-v), Vector3::new(-0.1, 0.9, -0.3));
+    let w = Vector3::new(-0.2, 0.1, 0.7);
+    assert_eq!(canonical_sign(w), w);
+}
