@@ -211,3 +211,73 @@ fn five_poses_with_a_slip_are_refused_and_five_clean_ones_kept() {
         }
     }
 }
+
+/// RANSAC stops by its rule: a hypothesis good enough to be the best so far has at
+/// least `LQS_QUANTILE` of the poses within three times its score (the score is the
+/// distance of that quantile's pose), so the hypotheses needed for a 0.999 chance of an
+/// all-inlier set never exceed `ln(0.001) / ln(1 - 0.3^3)` = 253, far below the
+/// 2000 allowed; and at least 50 are always drawn.
+#[test]
+fn ransac_stops_when_its_rule_says_enough() {
+    let q = robust::LQS_QUANTILE;
+    let bound = ((1.0f64 - 0.999).ln() / (1.0 - q.powi(3)).ln()).ceil() as usize;
+    assert_eq!(bound, 253);
+    for (seed, slips) in [(1u64, 0.0), (2, 0.2), (3, 0.4)] {
+        let rec = sim(200, slips, 0.2, 700 + seed);
+        let config = RobustConfig {
+            seed,
+            ..RobustConfig::default()
+        };
+        assert_eq!(config.max_iterations, 2000);
+        let fit = robust::ransac(&rec.poses, &config).unwrap();
+        assert!(
+            (50..=bound).contains(&fit.iterations),
+            "seed {seed}: {} hypotheses drawn",
+            fit.iterations
+        );
+        let err = (fit.calibration.tip.coords - rec.tip.coords).norm();
+        assert!(err < 0.5, "seed {seed}: tip off by {err}");
+    }
+}
+
+/// Tukey IRLS's rule names the distance beyond which a pose has no weight, 5 noise
+/// scales: the poses it rejects are beyond it from the final fit and the poses it kept
+/// within, and with 0.2 mm noise per coordinate (the scale estimates that) it is about
+/// 1 mm (a generous 0.5-2 mm band), well short of the 5-20 mm slips.
+#[test]
+fn tukey_limit_is_five_noise_scales() {
+    for seed in 0..5u64 {
+        let rec = Simulation {
+            poses: 150,
+            outlier_fraction: 0.2,
+            slip_range: (5.0, 20.0),
+            rot_noise_deg: 0.0,
+            seed: 61_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let fit = robust::irls(
+            &rec.poses,
+            robust::MEstimator::Tukey,
+            &RobustConfig {
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let Some(pivotcal_core::RejectionRule::Tukey { limit }) = fit.rule else {
+            panic!("seed {seed}: rule {:?}", fit.rule);
+        };
+        assert!((0.5..2.0).contains(&limit), "seed {seed}: limit {limit}");
+        let cal = &fit.calibration;
+        for (i, p) in rec.poses.iter().enumerate() {
+            let d = (p.rotation() * cal.tip.coords + p.translation() - cal.pivot.coords).norm();
+            let rejected = fit.outliers.contains(&i);
+            assert_eq!(
+                rejected,
+                d >= limit,
+                "seed {seed}: pose {i} at {d}, limit {limit}"
+            );
+        }
+    }
+}

@@ -205,3 +205,27 @@ fn a_moving_phantom_drifts_under_a_still_stylus() {
         );
     }
 }
+
+/// One divot on a reference drifting 100 mm during the recording, seen in the tracker's
+/// frame, is cut by the multi-pivot fit into a chain of short "divots"; but it is one
+/// divot that moves, not several visited in turn (the simulation has one), and the tip
+/// drifts within each piece, so no several-divots warning is given.
+#[test]
+fn a_drifting_divot_is_not_several_divots() {
+    for seed in 0..3 {
+        let rec = Simulation {
+            poses: 500,
+            seed,
+            ..Simulation::default()
+        }
+        .generate_with_reference(&ReferenceMotion::default());
+        let mp = segment::multi_pivot(&rec.tool).unwrap();
+        assert!(
+            mp.pivots.len() >= 2,
+            "seed {seed}: {} pieces",
+            mp.pivots.len()
+        );
+        let w = segment::several_divots(&rec.tool);
+        assert!(w.is_none(), "seed {seed}: {w:?}");
+    }
+}
