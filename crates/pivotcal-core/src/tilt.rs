@@ -230,6 +230,25 @@ mod tests {
         assert!(f.spin_deg < 0.5, "{f:?}");
         assert!((f.tilt_max_deg - 30.0).abs() < 0.5, "{f:?}");
     }
+    /// Spin is defined for every tilt short of a half-turn: two poses tilted 120
+    /// degrees from the mean direction (a tool turned over), spun +20 and -20 degrees
+    /// about their axis, read tilt 120 and spin `acos(cos 20)` = 20 by hand (the swing
+    /// about x leaves the twist about the axis as it was).
+    #[test]
+    fn poses_tilted_past_a_right_angle_keep_their_spin() {
+        let a = Vector3::z();
+        let mut t = TiltSpin::new(&a, &Matrix3::identity()).unwrap();
+        for spin in [20.0f64, -20.0] {
+            let r = Rotation3::from_axis_angle(&Vector3::x_axis(), 120f64.to_radians())
+                * Rotation3::from_axis_angle(&Vector3::z_axis(), spin.to_radians());
+            t.add(r.matrix());
+        }
+        let f = t.figures().unwrap();
+        assert!((f.tilt_deg - 120.0).abs() < 1e-9, "{f:?}");
+        assert!((f.tilt_max_deg - 120.0).abs() < 1e-9, "{f:?}");
+        assert!((f.spin_deg - 20.0).abs() < 1e-9, "{f:?}");
+    }
+
     /// A tool whose axis is its frame's y axis (the helper direction of the other
     /// cases), spun about it evenly within +-20 degrees and not tilted: tilt 0 and spin
     /// `acos(sin s / s)`, as for any other axis.

@@ -95,3 +95,53 @@ fn against_the_true_divot_the_noise_is_measured() {
     assert!((c.noise_sd - 0.2).abs() < 0.01, "noise_sd {}", c.noise_sd);
     assert_eq!(c.dof, 3 * 2000 - 3);
 }
+
+/// A recording that only spins the tool about its shaft turns the two directions across
+/// it and leaves the shaft itself unturned: a change of the tip along the shaft moves
+/// the measured point as a moved divot would. The check observes two directions, names
+/// the shaft (the true tip's direction) as unobserved with no rotation, and cannot say
+/// the tip is within a tolerance.
+#[test]
+fn spin_about_the_shaft_leaves_the_shaft_unobserved() {
+    let sim = Simulation {
+        poses: 500,
+        cone_deg: 0.0,
+        spin_deg: 180.0,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 6,
+        ..Simulation::default()
+    };
+    let truth = Vector3::from(sim.tip);
+    let shaft = truth.normalize();
+    let c = verify::check(
+        &sum(&sim),
+        &stored(truth),
+        &Request {
+            tolerance: Some(1.0),
+            ..Request::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(c.observed.len(), 2, "{:?}", c.observed);
+    assert_eq!(c.verdict, Verdict::CannotTell);
+    let unobserved: Vec<_> = c
+        .reasons
+        .iter()
+        .filter_map(|r| match r {
+            verify::Reason::Unobserved {
+                directions,
+                rotation_deg,
+            } => Some((directions.clone(), rotation_deg.clone())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(unobserved.len(), 1, "{:?}", c.reasons);
+    let (dirs, deg) = &unobserved[0];
+    assert_eq!(dirs.len(), 1);
+    assert!(
+        (Vector3::from(dirs[0]) - shaft).norm() < 1e-6,
+        "{dirs:?} vs {shaft}"
+    );
+    assert!(deg[0] < 1e-3, "{deg:?}");
+}
