@@ -210,3 +210,27 @@ fn a_tip_at_the_tool_origin_is_all_translation_noise() {
     assert_eq!(fit.model.rot_sd, 0.0);
     assert!((fit.covariance - Matrix6::identity() * s2).amax() <= 1e-12 * s2);
 }
+
+/// The estimator counts the poses of its pass: empty before the first, not after, and
+/// two halves merged hold as many as were added.
+#[test]
+fn noise_estimator_counts_its_poses() {
+    let poses = recording(40, 0.2, 0.0, 3);
+    let sol = solve(&poses);
+    let mut a = NoiseEstimator::new(&sol);
+    assert!(a.is_empty());
+    assert_eq!(a.len(), 0);
+    a.add(&poses[0]);
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), 1);
+    let mut b = NoiseEstimator::new(&sol);
+    for p in &poses[1..] {
+        b.add(p);
+    }
+    let mut empty = NoiseEstimator::new(&sol);
+    empty.merge(&NoiseEstimator::new(&sol));
+    assert!(empty.is_empty());
+    a.merge(&b);
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), 40);
+}
