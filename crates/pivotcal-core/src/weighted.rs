@@ -278,6 +278,53 @@ mod tests {
         // 60 trials: the RMS of a 3D error is known to about +-10%.
         assert!(ratio < 1.15, "RMS / sqrt(trace CRB) = {ratio}");
     }
+    /// Under strong rotation noise (1 deg, 3.5 mm at the 200 mm tip, against 0.2 mm of
+    /// translation noise) plain least squares is far from the bound: the exact
+    /// covariance of its estimate under this model, `P (sum J^T Sigma_i J) P`, puts its
+    /// RMS tip error at 1.57 sqrt(trace CRB) on one of these recordings (and the
+    /// recordings' own errors higher still, 2.7 over all of them). The weighted
+    /// estimate, on the same recordings, must come within 25% of the bound (at this
+    /// noise its weights are estimated from residuals that are no longer small, so it
+    /// does not quite reach it) and beat plain least squares by at least a fifth: a
+    /// weighting that did nothing would give the plain answer, a ratio of exactly 1.
+    /// Over 120 recordings each RMS is known to about 4% (3 sd: 11%).
+    #[test]
+    fn weighted_beats_plain_least_squares_under_strong_rotation_noise() {
+        let trials = 120;
+        let (mut weighted_sq, mut plain_sq, mut bound) = (0.0, 0.0, 0.0);
+        for seed in 0..trials {
+            let rec = Simulation {
+                poses: 200,
+                rot_noise_deg: 1.0,
+                seed: 700 + seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let fit = weighted(&rec.poses, None).unwrap();
+            weighted_sq += (fit.calibration.tip.coords - rec.tip.coords).norm_squared();
+            let plain = crate::one_step_stacked(&rec.poses).unwrap();
+            plain_sq += (plain.tip.coords - rec.tip.coords).norm_squared();
+            bound += crate::crb::tip_bound(
+                &rec.poses,
+                &rec.tip.coords,
+                &NoiseModel::from_degrees(0.2, 1.0),
+            )
+            .unwrap()
+            .trace();
+        }
+        let weighted_ratio = (weighted_sq / bound).sqrt();
+        let gain = (plain_sq / weighted_sq).sqrt();
+        eprintln!(
+            "weighted {weighted_ratio} plain {}",
+            (plain_sq / bound).sqrt()
+        );
+        assert!(
+            weighted_ratio < 1.25,
+            "weighted RMS / sqrt(trace CRB) = {weighted_ratio}"
+        );
+        assert!(gain > 1.2, "plain RMS / weighted RMS = {gain}");
+    }
+
     /// With the noise given and translation noise only, the weights are `I / s_t^2`
     /// and the reported covariance is the exact one of least squares, `s_t^2 (A^T
     /// A)^-1` (factor 1): the tip's squared Mahalanobis error is chi-square(3). Over 300
