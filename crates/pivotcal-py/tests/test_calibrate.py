@@ -87,6 +87,10 @@ def test_methods_and_options_reach_the_engine():
         pivotcal.calibrate(poses, method="best")
     with pytest.raises(ValueError, match="trimming and multi-pivot"):
         pivotcal.calibrate(poses, trim=True, multi_pivot=True)
+    # A threshold that sigma3 would ignore is refused, not ignored.
+    with pytest.raises(ValueError, match="threshold applies to the auto, ransac and irls"):
+        pivotcal.calibrate(poses, robust="sigma3", threshold=1.0)
+    assert pivotcal.calibrate(poses, robust="ransac", threshold=1.0).robust == "ransac"
     cal = pivotcal.calibrate(poses, method="weighted", trans_noise=0.2, rot_noise_deg=0.02)
     assert cal.method == "weighted"
 
