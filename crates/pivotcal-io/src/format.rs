@@ -442,6 +442,40 @@ mod tests {
         );
     }
 
+    /// Two formats are equal only when they are the same entry of the registry, so that
+    /// comparing a detected format with the one expected (as the tests above do) tells
+    /// the formats apart.
+    #[test]
+    fn a_format_equals_itself_and_no_other() {
+        for (i, a) in Format::ALL.iter().enumerate() {
+            for (j, b) in Format::ALL.iter().enumerate() {
+                assert_eq!(a == b, i == j, "{a} == {b}");
+            }
+        }
+    }
+
+    /// The other names `--format` accepts, each selecting its format: the extensions and
+    /// vendor words users type for them (`csv`, `mha`, `ndjson`, `optitrack`, ...).
+    #[test]
+    fn each_alias_selects_its_format() {
+        let expected: [(&str, &[&str]); 8] = [
+            ("table", &["csv", "txt", "tsv"]),
+            ("matrix-dir", &[]),
+            ("plus", &["mha", "igs", "nrrd", "metafile"]),
+            ("ndi", &[]),
+            ("motive", &["optitrack"]),
+            ("ros", &["rostopic"]),
+            ("jsonl", &["json", "ndjson"]),
+            ("mat", &["matlab"]),
+        ];
+        for (f, (name, aliases)) in Format::ALL.iter().zip(expected) {
+            assert_eq!((f.name(), f.aliases()), (name, aliases));
+            for a in aliases {
+                assert_eq!(a.parse::<Format>().unwrap().name(), name, "{a}");
+            }
+        }
+    }
+
     /// Names and aliases are unique across the registry.
     #[test]
     fn no_name_is_taken_twice() {

@@ -201,6 +201,17 @@ pub fn target(name: &str) -> Option<Entry> {
 mod tests {
     use super::*;
 
+    /// A fuzz target (`fuzz/fuzz_targets/NAME.rs` calls `target("NAME")`) is found by
+    /// its name; a name that is no target finds none, rather than another target.
+    #[test]
+    fn targets_are_found_by_their_names_only() {
+        for name in ["table", "plus_nrrd", "mat", "calfile_tfm"] {
+            assert!(target(name).is_some(), "{name}");
+        }
+        assert!(target("no_such_target").is_none());
+        assert!(target("").is_none());
+    }
+
     /// A matrix-directory input is split at each separator, into eight files at most: a
     /// ninth part stays in the eighth file, separator and all; no separator, one file.
     #[test]
