@@ -167,6 +167,32 @@ fn mat_stacked_4n_x_4_and_3n_x_4() {
     check(&recs);
 }
 
+/// A `12 x 4` variable is both `4n x 4` and `3n x 4`: it is four-row blocks only when
+/// every fourth row is `0 0 0 1`; here the fourth row is the second pose's first row, so
+/// it reads as four `[R t]` blocks of three rows.
+#[test]
+fn mat_12_x_4_without_0001_rows_is_four_three_row_blocks() {
+    let mut four = poses();
+    four.push(m44(R, [0.5, 0.25, -0.125]));
+    let rows: Vec<[f64; 4]> = four.iter().flat_map(|m| [m[0], m[1], m[2]]).collect();
+    let data: Vec<f64> = (0..4)
+        .flat_map(|c| rows.iter().map(move |r| r[c]))
+        .collect();
+    let (_, recs) = read_mat(&mat_file("T", &[12, 4], &data)).unwrap();
+    assert_eq!(recs.len(), 4);
+    check(&recs[..3]);
+    assert_pose(&recs[3], R, [0.5, 0.25, -0.125]);
+}
+
+/// Trailing singleton dimensions say nothing (the MAT-file format allows them; MATLAB
+/// drops them, other writers may not): a `4 x 4 x 3 x 1` variable is the three pages
+/// of a `4 x 4 x 3` one.
+#[test]
+fn mat_trailing_singleton_dimensions_are_dropped() {
+    let (_, recs) = read_mat(&mat_file("T", &[4, 4, 3, 1], &pages())).unwrap();
+    check(&recs);
+}
+
 #[test]
 fn mat_rows_of_16_row_major_with_a_missing_pose() {
     let mut rows: Vec<[f64; 16]> = poses()
