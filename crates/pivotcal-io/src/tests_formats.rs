@@ -154,6 +154,23 @@ fn plus_several_tools_need_a_choice_and_give_a_reference() {
     assert!(matches!(r[1].reference, Some(Err(_))));
 }
 
+/// A PLUS file names its transforms in every frame, on no one line: a tool it lacks is
+/// refused naming the file without a line number, and the transforms it holds.
+#[test]
+fn plus_a_missing_tool_names_the_file_and_the_transforms_present() {
+    let s = m16(RZ90, [10.5, -3.0, -1500.0]);
+    let f = fixture("pivot.seq.mha", &plus_mha(&[(&s, "OK", &s, "OK")], false));
+    let e = open(&f, &tool("Probe")).unwrap_err();
+    assert_eq!(e.line(), None);
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}: no tool \"Probe\" in this file; tools present: Reference, Stylus",
+            f.path
+        )
+    );
+}
+
 /// The NRRD variant (`key:=value` fields) reads the same frames; its header ends at the
 /// blank line, and the raw data after it is never read as fields, even where it holds one.
 #[test]

@@ -83,6 +83,24 @@ fn motive_121_unlabelled_rows_and_units_from_the_first_row() {
     assert!(r[0].relative().unwrap().is_ok());
 }
 
+/// A Motive 1.21 export whose `,,Rigid Body,...` type row was lost (a header edited by
+/// hand): no other row is taken for it, so the error names the missing row, at the
+/// `Frame,Time` line (line 6: the first row, a blank, names, ids, components).
+#[test]
+fn motive_121_without_its_type_row_names_the_missing_row() {
+    let text: String = motive_121_csv()
+        .lines()
+        .filter(|l| !l.starts_with(",,Rigid Body,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let f = fixture("Take 121 edited.csv", text.as_bytes());
+    let e = open(&f, &tool("Stylus")).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!("{}:6: the header has no \"Type\" row (,Type,...)", f.path)
+    );
+}
+
 // ---------------------------------------------------------------- NDI ToolBox
 
 /// `State,Tx,Ty,Tz` groups for `n` markers.
@@ -230,6 +248,23 @@ fn ndi_toolbox_broken_rows_name_the_line() {
     assert!(
         matches!(&e, ReadError::Header { line: Some(1), problem, .. } if problem.contains("Q0")),
         "{e:?}"
+    );
+}
+
+/// A cell that is not a number names its column counted from the row's first cell, as a
+/// spreadsheet shows it: Port 3's block starts at column 31 (after the tool count and
+/// Port 2's 13 cells and 4 marker groups of 4), so its Tz is column 41.
+#[test]
+fn ndi_toolbox_a_bad_number_names_its_column_in_the_row() {
+    let text = toolbox(",").replacen("0,0,-1000", "0,0,-1000.0.0", 1);
+    let f = fixture("tz.csv", text.as_bytes());
+    let e = all(&open(&f, &tool("3")).unwrap()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}:2: \"-1000.0.0\" in Tz (column 41) of Port 3 is not a number",
+            f.path
+        )
     );
 }
 
