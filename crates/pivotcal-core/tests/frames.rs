@@ -142,3 +142,38 @@ fn exact_repeat_needs_both_rotation_and_translation_equal() {
             .unwrap();
     assert!(!pose.is_exact_repeat_of(&turned));
 }
+
+/// Each kind of bad pose has its own short summary (the key skipped poses are counted
+/// by), so two kinds never share one and none is empty.
+#[test]
+fn each_pose_error_has_its_own_summary() {
+    use pivotcal_core::PoseError;
+    let errors = [
+        Pose::<Tool, Tracker>::new(Matrix3::identity(), Vector3::new(f64::NAN, 0.0, 0.0))
+            .unwrap_err(),
+        Pose::<Tool, Tracker>::new(Matrix3::identity() * 1.1, Vector3::zeros()).unwrap_err(),
+        Pose::<Tool, Tracker>::new(-Matrix3::identity(), Vector3::zeros()).unwrap_err(),
+        Pose::<Tool, Tracker>::from_quaternion([0.0; 3], [2.0, 0.0, 0.0, 0.0]).unwrap_err(),
+        Pose::<Tool, Tracker>::from_row_major_4x4(&[
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0,
+        ])
+        .unwrap_err(),
+        Pose::<Tool, Tracker>::from_row_major_3x4(&[1.0; 5]).unwrap_err(),
+    ];
+    let kinds: Vec<std::mem::Discriminant<PoseError>> =
+        errors.iter().map(std::mem::discriminant).collect();
+    for i in 0..kinds.len() {
+        for j in 0..i {
+            assert_ne!(kinds[i], kinds[j], "{:?} and {:?}", errors[i], errors[j]);
+        }
+    }
+    let summaries: Vec<&str> = errors.iter().map(PoseError::summary).collect();
+    for (e, s) in errors.iter().zip(&summaries) {
+        assert!(!s.trim().is_empty(), "{e:?} has an empty summary");
+    }
+    for i in 0..summaries.len() {
+        for j in 0..i {
+            assert_ne!(summaries[i], summaries[j]);
+        }
+    }
+}

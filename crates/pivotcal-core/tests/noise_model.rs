@@ -234,3 +234,30 @@ fn noise_estimator_counts_its_poses() {
     assert!(!a.is_empty());
     assert_eq!(a.len(), 40);
 }
+
+/// The slip detection limit is `DETECT_FACTOR` times the median tip-to-pivot distance
+/// of the least-squares fit; the pass keeps the distances in log bins 1% wide, so the
+/// limit is within 1% of that product computed from the sorted distances.
+#[test]
+fn detection_limit_is_a_multiple_of_the_median_distance() {
+    use pivotcal_core::robust::DETECT_FACTOR;
+    for (noise, seed) in [(0.2, 12), (3.0, 13), (0.01, 14)] {
+        let poses = recording(2001, noise, 0.0, seed);
+        let sol = solve(&poses);
+        let mut pass = AutoPass::new(sol.clone());
+        let mut d: Vec<f64> = poses
+            .iter()
+            .map(|p| {
+                pass.add(p);
+                (p.rotation() * sol.tip.coords + p.translation() - sol.pivot.coords).norm()
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len().div_ceil(2) - 1];
+        let ratio = pass.detection_limit() / (DETECT_FACTOR * median);
+        assert!(
+            (0.99..=1.01).contains(&ratio),
+            "noise {noise}: ratio {ratio}"
+        );
+    }
+}

@@ -330,3 +330,60 @@ fn canonical_sign_makes_the_largest_component_positive() {
     let w = Vector3::new(-0.2, 0.1, 0.7);
     assert_eq!(canonical_sign(w), w);
 }
+
+/// Merging two halves gives the whole recording's translation scatter `S_tt`, the
+/// same as the plain sum `sum |t_i - tbar|^2` over all poses: the parallel pass 1
+/// combines the halves' scatter with the spread between their means (Chan's update).
+#[test]
+fn merged_halves_keep_the_translation_scatter() {
+    for (name, poses) in datasets() {
+        let n = poses.len() as f64;
+        let tbar = poses.iter().map(|p| *p.translation()).sum::<Vector3<f64>>() / n;
+        let plain: f64 = poses
+            .iter()
+            .map(|p| (p.translation() - tbar).norm_squared())
+            .sum();
+        for split in [1, poses.len() / 3, poses.len() - 1] {
+            let (a, b) = poses.split_at(split);
+            let mut left = Accumulator::<Tracker>::new();
+            let mut right = Accumulator::new();
+            a.iter().for_each(|p| left.add(p));
+            b.iter().for_each(|p| right.add(p));
+            left.merge(&right);
+            let e = (left.s_tt() - plain).abs() / plain;
+            assert!(e < 1e-9, "{name} split {split}: S_tt rel {e:e}");
+        }
+    }
+}
+
+/// Residual figures of two merged halves are those of all residuals added in one go,
+/// checked against the definitions computed plainly (sum of squares, RMS, mean, max).
+#[test]
+fn merged_residual_stats_keep_the_sum_of_squares() {
+    use pivotcal_core::ResidualStats;
+    let residuals: Vec<Vector3<f64>> = (0..40)
+        .map(|i| {
+            let x = i as f64;
+            Vector3::new((0.7 * x).sin(), (1.3 * x).cos() * 0.5, 0.1 * x - 2.0)
+        })
+        .collect();
+    let plain_ss: f64 = residuals.iter().map(|r| r.norm_squared()).sum();
+    let plain_mean: f64 = residuals.iter().map(|r| r.norm()).sum::<f64>() / 40.0;
+    let plain_max = residuals.iter().map(|r| r.norm()).fold(0.0, f64::max);
+    let (a, b) = residuals.split_at(17);
+    let mut left = ResidualStats::new();
+    let mut right = ResidualStats::new();
+    a.iter().for_each(|r| {
+        left.add(r);
+    });
+    b.iter().for_each(|r| {
+        right.add(r);
+    });
+    left.merge(&right);
+    assert_eq!(left.len(), 40);
+    assert!((left.sum_squares() - plain_ss).abs() <= 1e-12 * plain_ss);
+    let f = left.figures();
+    assert!((f.rms_distance - (plain_ss / 40.0).sqrt()).abs() < 1e-12);
+    assert!((f.mean_distance - plain_mean).abs() < 1e-12);
+    assert!((f.max_distance - plain_max).abs() < 1e-12);
+}
