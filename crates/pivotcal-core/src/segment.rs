@@ -800,4 +800,99 @@ mod tests {
             assert!(err < 0.5, "seed {seed}: first tip off by {err}");
         }
     }
+
+    fn turn(axis: Vector3<f64>, deg: f64) -> nalgebra::Rotation3<f64> {
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), deg.to_radians())
+    }
+
+    /// The candidate windows reach the end of the recording: in these 64 noise-free
+    /// poses only the last 16 turn (about x and y in turn; the 48 before are still), so
+    /// only windows over the end determine the tip, and each candidate is the true tip.
+    #[test]
+    fn candidate_windows_reach_the_end_of_the_recording() {
+        let tip = Vector3::new(10.0, -5.0, 180.0);
+        let pivot = Vector3::new(400.0, -150.0, 1000.0);
+        let poses: Vec<Pose<Tool, Tracker>> = (0..64)
+            .map(|i| {
+                let r = match i {
+                    0..48 => nalgebra::Rotation3::identity(),
+                    _ if i % 2 == 0 => turn(Vector3::x(), 2.0 * (i - 47) as f64),
+                    _ => turn(Vector3::y(), -2.0 * (i - 47) as f64),
+                };
+                Pose::from_rotation(&r, pivot - r * tip).unwrap()
+            })
+            .collect();
+        let c = candidates(&poses);
+        assert!(!c.is_empty(), "no candidate from the turning end");
+        for t in &c {
+            assert!((t - tip).norm() < 1e-6, "{t:?}");
+        }
+    }
+
+    /// At most [`MAX_PAIRS`] pairs are drawn, however long the recording: 5000 poses
+    /// offer about 25 000 nearby pairs at the five lags, so they must be thinned.
+    #[test]
+    fn pairs_are_thinned_to_the_maximum() {
+        let rec = Simulation {
+            poses: 5000,
+            seed: 3,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let p = pairs(&rec.poses);
+        assert!(p.len() <= MAX_PAIRS, "{} pairs", p.len());
+        // Thinning takes every other one of them, not none.
+        assert!(p.len() >= MAX_PAIRS / 4, "{} pairs", p.len());
+    }
+
+    /// Stretches shorter than `MIN_RUN` poses are not part of a divot, even when their
+    /// centre lies within the cut limit of one: here, with the noise scale 1, twenty
+    /// poses rest at `a`, then two at 4.7 and 4.0 from it (the first beyond the cut
+    /// limit of the twenty, the second joining it: a stretch of two centred 4.35 from
+    /// `a`, inside the 4.5 limit that merges stretches), then a pose 2 to the other side
+    /// (beyond the cut limit of the two) and twenty more at `a`.
+    #[test]
+    fn short_stretches_are_not_kept_as_divot_poses() {
+        let tip = Vector3::new(0.0, 0.0, 150.0);
+        let a = Vector3::new(100.0, 50.0, 900.0);
+        let x = Vector3::x();
+        let poses: Vec<Pose<Tool, Tracker>> = (0..43)
+            .map(|i| {
+                let q = match i {
+                    20 => a + x * 4.7,
+                    21 => a + x * 4.0,
+                    22 => a - x * 2.0,
+                    _ => a,
+                };
+                let f = i as f64;
+                let r = turn(Vector3::new((0.7 * f).cos(), (0.7 * f).sin(), 0.2), 15.0);
+                Pose::from_rotation(&r, q - r * tip).unwrap()
+            })
+            .collect();
+        let (segments, accs) = cut(&poses, &tip, 1.0);
+        assert_eq!(accs.len(), 1);
+        for s in &segments {
+            assert!(s.last - s.first + 1 >= MIN_RUN, "{segments:?}");
+        }
+        assert_eq!(accs[0].len(), 41, "{segments:?}");
+    }
+
+    /// Multi-pivot needs two divots' worth of poses and says so.
+    #[test]
+    fn multi_pivot_refuses_fewer_than_two_divots_of_poses() {
+        let rec = Simulation {
+            poses: 2 * MIN_DIVOT_POSES - 1,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        match multi_pivot(&rec.poses) {
+            Err(CalibrationError::TooFewPoses { found, needed }) => {
+                assert_eq!(
+                    (found, needed),
+                    (2 * MIN_DIVOT_POSES - 1, 2 * MIN_DIVOT_POSES)
+                );
+            }
+            other => panic!("{:?}", other.map(|m| m.pivots.len())),
+        }
+    }
 }

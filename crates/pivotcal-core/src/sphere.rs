@@ -202,4 +202,29 @@ mod tests {
         let algebraic = imbalance(SphereMethod::TwoStep);
         assert!(algebraic > 1e-4, "algebraic: {algebraic}");
     }
+
+    /// The algebraic fit is exact for exact points, also on a small cap far from the
+    /// centre (where the points' mean, the working origin, is 48 from the centre): 200
+    /// points within 30 degrees of +z on the sphere of radius 50 about (10, -20, 30).
+    #[test]
+    fn algebraic_fit_of_a_cap_is_exact() {
+        let centre = Vector3::new(10.0, -20.0, 30.0);
+        let points: Vec<Vector3<f64>> = (0..200)
+            .map(|k| {
+                let f = k as f64;
+                let theta = 30f64.to_radians() * ((f + 0.5) / 200.0).sqrt();
+                let phi = 2.399_963 * f;
+                centre
+                    + Vector3::new(
+                        theta.sin() * phi.cos(),
+                        theta.sin() * phi.sin(),
+                        theta.cos(),
+                    ) * 50.0
+            })
+            .collect();
+        let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+        let (c, rho) = algebraic_sphere(&points, &mean).unwrap();
+        assert!((c - centre).norm() < 1e-8, "{c:?}");
+        assert!((rho - 50.0).abs() < 1e-8, "{rho}");
+    }
 }

@@ -188,4 +188,41 @@ mod tests {
         assert!((z - tip.normalize()).norm() < 1e-12);
         assert!((t.rotation().determinant() - 1.0).abs() < 1e-12);
     }
+
+    /// The spin reported is the RMS of the rotation matrices about their mean,
+    /// `sqrt(mean((cos a - mean cos)^2 + (sin a - mean sin)^2))` for a pure spin by the
+    /// angles `a` about the shaft (here 41 angles evenly in +-20 degrees, noise-free):
+    /// the eigenvalue of `S_RR` across the shaft, per pose.
+    #[test]
+    fn spin_is_the_rms_of_the_turn_about_the_shaft() {
+        let base = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 1.1);
+        let angles: Vec<f64> = (0..41).map(|i| (-20.0 + i as f64).to_radians()).collect();
+        let poses: Vec<Pose<Tool, Tracker>> = angles
+            .iter()
+            .map(|&a| {
+                let r = base * nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), a);
+                Pose::from_rotation(&r, Vector3::new(5.0, 6.0, 7.0)).unwrap()
+            })
+            .collect();
+        let n = angles.len() as f64;
+        let mc = angles.iter().map(|a| a.cos()).sum::<f64>() / n;
+        let ms = angles.iter().map(|a| a.sin()).sum::<f64>() / n;
+        let var = angles
+            .iter()
+            .map(|a| (a.cos() - mc).powi(2) + (a.sin() - ms).powi(2))
+            .sum::<f64>()
+            / n;
+        let s = shaft(&poses, None).unwrap();
+        let expect = var.sqrt().to_degrees();
+        assert!(
+            (s.spin_deg - expect).abs() < 1e-9 * expect,
+            "{} vs {expect}",
+            s.spin_deg
+        );
+        assert!(
+            (s.direction - Vector3::z()).norm() < 1e-9,
+            "{:?}",
+            s.direction
+        );
+    }
 }

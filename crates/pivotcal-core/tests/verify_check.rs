@@ -145,3 +145,39 @@ fn spin_about_the_shaft_leaves_the_shaft_unobserved() {
     );
     assert!(deg[0] < 1e-3, "{deg:?}");
 }
+
+/// The nearest and farthest distance from the origin of an ellipsoid well off it
+/// (centre (6, 2, 1), semi-axes 2, 1 and 1/2), against a brute-force search over its
+/// surface on a 0.3 degree grid (which misses the extremes by less than 1e-4 here): the
+/// farthest point is not along the centre's direction, so the quick bound
+/// `|c| + sqrt(r2 s_max)` (8.40) overstates it (8.32).
+#[test]
+fn ellipsoid_interval_matches_a_brute_force_search() {
+    use pivotcal_core::verify::interval_of_length;
+    let c = [6.0, 2.0, 1.0];
+    let s = [4.0, 1.0, 0.25];
+    let (lo, hi) = interval_of_length(&c, &s, 1.0);
+    let n = 600;
+    let (mut near, mut far) = (f64::INFINITY, 0.0f64);
+    for i in 0..=n {
+        let th = std::f64::consts::PI * i as f64 / n as f64;
+        for j in 0..2 * n {
+            let ph = std::f64::consts::PI * j as f64 / n as f64;
+            let u = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
+            let d = (0..3)
+                .map(|k| (c[k] + s[k].sqrt() * u[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            near = near.min(d);
+            far = far.max(d);
+        }
+    }
+    assert!(
+        far <= hi + 1e-9 && hi - far < 1e-3,
+        "farthest {hi} vs {far}"
+    );
+    assert!(
+        near >= lo - 1e-9 && near - lo < 1e-3,
+        "nearest {lo} vs {near}"
+    );
+}
