@@ -328,3 +328,99 @@ fn tukey_limit_is_five_noise_scales() {
         }
     }
 }
+
+/// RANSAC with a threshold far below the noise (a thousandth of the 0.2 mm noise) has
+/// fewer than `MIN_CONSENSUS` poses within it, whatever three poses it draws: it
+/// refuses, naming no consensus, rather than fitting the few poses it has.
+#[test]
+fn ransac_with_a_threshold_below_the_noise_refuses() {
+    for seed in 0..5 {
+        let rec = sim(200, 0.0, 0.2, 700 + seed);
+        let r = robust::ransac(
+            &rec.poses,
+            &RobustConfig {
+                seed,
+                threshold: Some(2e-4),
+                ..RobustConfig::default()
+            },
+        );
+        match r {
+            Err(pivotcal_core::CalibrationError::NoConsensus(_)) => {}
+            Err(e) => panic!("seed {seed}: {e:?}"),
+            Ok(fit) => panic!("seed {seed}: fitted {} outliers", fit.outliers.len()),
+        }
+    }
+}
+
+/// Tukey IRLS iterates to its fixed point: one more reweighted least-squares step,
+/// written plainly here with the biweight `(1 - (d / limit)^2)^2` of each pose's
+/// distance from the final fit (`limit` is the 5 noise scales it reports), moves the
+/// tip by less than 1e-6 mm. The iteration stops once a step moves the tip and pivot
+/// together by at most 1e-10 of the tip's length (2e-8 mm here), and each further
+/// step of a converging iteration moves less.
+#[test]
+fn tukey_irls_ends_at_its_fixed_point() {
+    use nalgebra::Matrix3;
+    for seed in 0..5u64 {
+        let rec = Simulation {
+            poses: 150,
+            outlier_fraction: 0.2,
+            slip_range: (5.0, 20.0),
+            rot_noise_deg: 0.0,
+            seed: 62_000 + seed,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let fit = robust::irls(
+            &rec.poses,
+            robust::MEstimator::Tukey,
+            &RobustConfig {
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let limit = fit.threshold.expect("Tukey names its limit");
+        let (tip, pivot) = (fit.calibration.tip.coords, fit.calibration.pivot.coords);
+        let w: Vec<f64> = rec
+            .poses
+            .iter()
+            .map(|p| {
+                let d = (p.rotation() * tip + p.translation() - pivot).norm();
+                if d < limit {
+                    (1.0 - (d / limit).powi(2)).powi(2)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let sw: f64 = w.iter().sum();
+        let rbar = rec
+            .poses
+            .iter()
+            .zip(&w)
+            .map(|(p, &w)| p.rotation() * w)
+            .sum::<Matrix3<f64>>()
+            / sw;
+        let tbar = rec
+            .poses
+            .iter()
+            .zip(&w)
+            .map(|(p, &w)| p.translation() * w)
+            .sum::<Vector3<f64>>()
+            / sw;
+        let mut a = Matrix3::zeros();
+        let mut b = Vector3::zeros();
+        for (p, &w) in rec.poses.iter().zip(&w) {
+            let dr = p.rotation() - rbar;
+            a += dr.transpose() * dr * w;
+            b += dr.transpose() * (p.translation() - tbar) * w;
+        }
+        let next = -a.try_inverse().unwrap() * b;
+        let moved = (next - tip).norm();
+        assert!(
+            moved < 1e-6,
+            "seed {seed}: one more step moves the tip {moved:e}"
+        );
+    }
+}
