@@ -895,4 +895,92 @@ mod tests {
             other => panic!("{:?}", other.map(|m| m.pivots.len())),
         }
     }
+
+    /// The first tip's concentration steps run until a step no longer lowers the median
+    /// pair residual: one more step from the tip it returns (the better half of the
+    /// pairs refitted, written plainly here) does not lower it beyond rounding.
+    #[test]
+    fn the_first_tip_is_where_concentration_stops_improving() {
+        for seed in 0..10 {
+            let rec = Simulation {
+                poses: 300,
+                outlier_fraction: 0.2,
+                slip_range: (10.0, 40.0),
+                seed: 500 + seed,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let poses = &rec.poses;
+            let (tip, _) = first_tip(poses).unwrap();
+            let p = pairs(poses);
+            let residual = |&(i, j): &(usize, usize), t: &Vector3<f64>| {
+                ((poses[i].rotation() - poses[j].rotation()) * t + poses[i].translation()
+                    - poses[j].translation())
+                .norm()
+            };
+            let median_at = |t: &Vector3<f64>| {
+                let mut r: Vec<f64> = p.iter().map(|q| residual(q, t)).collect();
+                r.sort_by(f64::total_cmp);
+                r[r.len() / 2]
+            };
+            let mut ranked: Vec<(f64, (usize, usize))> =
+                p.iter().map(|q| (residual(q, &tip), *q)).collect();
+            ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let mut a = Matrix3::zeros();
+            let mut b = Vector3::zeros();
+            for (_, (i, j)) in &ranked[..p.len() / 2 + 1] {
+                let d = poses[*i].rotation() - poses[*j].rotation();
+                a += d.transpose() * d;
+                b += d.transpose() * (poses[*i].translation() - poses[*j].translation());
+            }
+            let next = -a.try_inverse().unwrap() * b;
+            let (s, s_next) = (median_at(&tip), median_at(&next));
+            assert!(s_next >= s * (1.0 - 1e-9), "seed {seed}: {s_next} < {s}");
+        }
+    }
+
+    /// A divot is called drifting only when the slope of the tip positions is both
+    /// beyond chance (the chi-square 99.9% point, 16.27 for one stretch's 3 degrees of
+    /// freedom) and [`DRIFT_FACTOR`] times its degrees of freedom (12): a slope between
+    /// the two, computed plainly here from the fit, is not a drift. The 200 noise-free
+    /// poses rest in one divot, their tip positions off it by a fixed pattern even in
+    /// time (no slope of its own) plus a slope along x of 0.0033 per pose.
+    #[test]
+    fn a_slope_within_chance_is_not_a_drift() {
+        let tip = Vector3::new(5.0, -8.0, 160.0);
+        let a = Vector3::new(100.0, 50.0, 900.0);
+        let n = 200;
+        let poses: Vec<Pose<Tool, Tracker>> = (0..n)
+            .map(|i| {
+                let f = i as f64;
+                let x = f - (n - 1) as f64 / 2.0;
+                let e = Vector3::new((0.3 * x).cos(), (0.5 * x).cos(), (0.7 * x).cos());
+                let q = a + e + Vector3::x() * (0.0033 * x);
+                let r = turn(Vector3::new((1.3 * f).cos(), (1.3 * f).sin(), 0.3), 12.0);
+                Pose::from_rotation(&r, q - r * tip).unwrap()
+            })
+            .collect();
+        let mp = multi_pivot(&poses).unwrap();
+        let mut t = 0.0;
+        let mut df = 0;
+        for s in &mp.segments {
+            let centre = (s.first + s.last) as f64 / 2.0;
+            let mut sxx = 0.0;
+            let mut sxq = Vector3::zeros();
+            for (i, p) in poses.iter().enumerate().take(s.last + 1).skip(s.first) {
+                let x = i as f64 - centre;
+                sxx += x * x;
+                sxq += (p.rotation() * mp.tip + p.translation()) * x;
+            }
+            t += sxq.norm_squared() / sxx;
+            df += 3;
+        }
+        let t = t / mp.residual_variance;
+        assert_eq!(df, 3, "{:?}", mp.segments);
+        assert!(
+            t > 12.0 && t < 16.2,
+            "slope statistic {t} outside the window"
+        );
+        assert!(!drifts(&poses, &mp));
+    }
 }
