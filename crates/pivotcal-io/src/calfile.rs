@@ -282,3 +282,78 @@ pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
     }
     Ok(stored)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `to_json` writes the fixed schema's keys with the values given (a covariance
+    /// entry that is not estimable as `null`), the optional keys only when set, and the
+    /// `extra` keys at the top level, as pretty (indented, multi-line) text. The
+    /// expected object is written out by hand.
+    #[test]
+    fn to_json_writes_the_schema_keys_by_hand() {
+        let mut extra = serde_json::Map::new();
+        extra.insert("tip_axes".into(), serde_json::json!("shaft"));
+        let cal = CalibrationFile {
+            tip: [1.25, -3.5, -160.125],
+            pivot: [10.5, 20.0, -30.25],
+            tip_covariance: [
+                [Some(0.25), None, Some(0.0)],
+                [None, Some(0.5), Some(0.0)],
+                [Some(0.0), Some(0.0), Some(1.0)],
+            ],
+            pivot_covariance: [
+                [Some(2.0), Some(0.0), Some(0.0)],
+                [Some(0.0), Some(2.0), Some(0.0)],
+                [Some(0.0), Some(0.0), Some(4.0)],
+            ],
+            poses_total: 120,
+            poses_used: 117,
+            outliers: vec![3, 50, 119],
+            rms_component: 0.125,
+            rms_distance: 0.25,
+            mean_distance: 0.2,
+            max_distance: 0.75,
+            method: "one-step".into(),
+            robust: "none".into(),
+            units: Some("mm".into()),
+            warnings: vec!["few poses".into()],
+            frame: "Reference".into(),
+            tip_ellipsoid: None,
+            residual_variance: Some(0.0625),
+            orientation_spread_deg: None,
+            weakest_direction: None,
+            weakest_sd: None,
+            skipped: [("duplicate".to_string(), 2usize)].into_iter().collect(),
+            input: Some("rec.csv (table)".into()),
+            extra,
+        };
+        let text = cal.to_json();
+        assert!(text.starts_with("{\n  \"tip\": [\n    1.25,\n"), "{text}");
+        let got: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let want = serde_json::json!({
+            "tip": [1.25, -3.5, -160.125],
+            "pivot": [10.5, 20.0, -30.25],
+            "tip_covariance": [[0.25, null, 0.0], [null, 0.5, 0.0], [0.0, 0.0, 1.0]],
+            "pivot_covariance": [[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 4.0]],
+            "poses_total": 120,
+            "poses_used": 117,
+            "outliers": [3, 50, 119],
+            "rms_component": 0.125,
+            "rms_distance": 0.25,
+            "mean_distance": 0.2,
+            "max_distance": 0.75,
+            "method": "one-step",
+            "robust": "none",
+            "units": "mm",
+            "warnings": ["few poses"],
+            "frame": "Reference",
+            "residual_variance": 0.0625,
+            "skipped": {"duplicate": 2},
+            "input": "rec.csv (table)",
+            "tip_axes": "shaft"
+        });
+        assert_eq!(got, want, "{text}");
+    }
+}

@@ -805,4 +805,45 @@ print(t.GetName(), *a, *b, *c)
             );
         }
     }
+
+    /// The `--tip-axes` values the README documents are `identity` and `shaft`: each
+    /// convention is named, displayed, serialised and parsed (case and blanks aside) by
+    /// exactly that word, and any other word is refused naming both.
+    #[test]
+    fn tip_axes_are_named_as_the_readme_documents() {
+        assert_eq!(TipAxes::Identity.name(), "identity");
+        assert_eq!(TipAxes::Shaft.name(), "shaft");
+        assert_eq!(TipAxes::Shaft.to_string(), "shaft");
+        assert_eq!(
+            serde_json::to_string(&TipAxes::Identity).unwrap(),
+            "\"identity\""
+        );
+        assert_eq!("identity".parse::<TipAxes>(), Ok(TipAxes::Identity));
+        assert_eq!(" Shaft ".parse::<TipAxes>(), Ok(TipAxes::Shaft));
+        assert_eq!(
+            "z".parse::<TipAxes>(),
+            Err("unknown tip axes \"z\"; expected identity or shaft".to_string())
+        );
+    }
+
+    /// Rows `0 0 1 / 1 0 0 / 0 -1 0` are orthonormal, and by hand the determinant
+    /// (expanding along row 0, whose only non-zero entry is r02 = 1) is
+    /// `r02 * (r10 r21 - r11 r20) = 1 * (1 * -1 - 0) = -1`: a reflection, refused. The
+    /// cyclic permutation `0 0 1 / 1 0 0 / 0 1 0` (determinant +1) is a rotation and
+    /// reads back.
+    #[test]
+    fn a_reflection_with_its_determinant_in_the_last_cofactor_is_refused() {
+        let e = read_matrix_txt("0 0 1 5\n1 0 0 6\n0 -1 0 7\n0 0 0 1\n").unwrap_err();
+        assert_eq!(e, "the rotation part is a reflection (determinant -1)");
+        let r = read_matrix_txt("0 0 1 5\n1 0 0 6\n0 1 0 7\n0 0 0 1\n").unwrap();
+        assert_eq!(
+            r.matrix,
+            [
+                [0.0, 0.0, 1.0, 5.0],
+                [1.0, 0.0, 0.0, 6.0],
+                [0.0, 1.0, 0.0, 7.0],
+                [0.0, 0.0, 0.0, 1.0]
+            ]
+        );
+    }
 }

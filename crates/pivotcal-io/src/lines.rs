@@ -600,6 +600,36 @@ mod tests {
         assert_eq!(got[1].1, b"short");
     }
 
+    /// The longest line read is 16 MiB: a 3 MiB line (far past the 256 KiB block)
+    /// reads whole, and a line of 17 MiB is refused with the line's number and the
+    /// limit in MiB.
+    #[test]
+    fn lines_up_to_16_mib_read_and_a_longer_one_is_refused() {
+        let long = vec![b'x'; 3 << 20];
+        let mut content = b"short\n".to_vec();
+        content.extend_from_slice(&long);
+        content.push(b'\n');
+        let got = lines_of(&content, 0, None);
+        assert_eq!(got.len(), 2);
+        assert_eq!(got[1].1.len(), 3 << 20);
+
+        let mut content = b"short\n".to_vec();
+        content.resize(content.len() + (17 << 20), b'x');
+        content.push(b'\n');
+        let mut f = tempfile::NamedTempFile::new().unwrap();
+        f.write_all(&content).unwrap();
+        let mut r = LineReader::open(f.path(), 0, None, 1).unwrap();
+        assert_eq!(
+            r.next_line().unwrap().map(<[u8]>::to_vec),
+            Some(b"short".to_vec())
+        );
+        let e = r.next_line().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "line 2 is longer than 16 MiB; is this a binary file?"
+        );
+    }
+
     #[test]
     fn spans_cover_the_file_exactly_and_later_ones_are_uncounted() {
         let mut content = Vec::new();

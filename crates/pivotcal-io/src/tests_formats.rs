@@ -200,6 +200,23 @@ fn plus_nrrd_variant() {
     assert_eq!(r[1].time, Some(0.6));
 }
 
+/// An invalid pose's message names the file, the line and whose pose it is before the
+/// problem: the frame's transform of a PLUS file holding a reflection (diag(1, 1, -1),
+/// determinant -1), written out in full by hand.
+#[test]
+fn plus_invalid_pose_message_names_file_line_and_transform() {
+    let bad = m16([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0], [0.0; 3]);
+    let f = fixture("mirror.mha", &plus_mha(&[(&bad, "OK", "", "")], false));
+    let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}:17: frame 0 StylusToTrackerTransform: the rotation matrix has determinant -1.0000 (a reflection, not a rotation)",
+            f.path
+        )
+    );
+}
+
 #[test]
 fn plus_broken_files() {
     let f = fixture(
