@@ -241,12 +241,21 @@ impl RowLayout {
         if t.is_empty() || t == b"\"\"" {
             return Ok(Cell::Empty);
         }
-        if self.decimal_comma && t.len() < 64 {
-            let mut buf = [0u8; 64];
+        if self.decimal_comma {
+            // On the stack for any number a tracker writes; a longer cell (still a
+            // number) in a buffer of its own.
+            let mut stack = [0u8; 64];
+            let mut heap = Vec::new();
+            let buf: &mut [u8] = if t.len() <= stack.len() {
+                &mut stack[..t.len()]
+            } else {
+                heap.resize(t.len(), 0);
+                &mut heap
+            };
             for (o, &c) in buf.iter_mut().zip(t) {
                 *o = if c == b',' { b'.' } else { c };
             }
-            if let Some(v) = parse_f64(&buf[..t.len()]) {
+            if let Some(v) = parse_f64(buf) {
                 return Ok(Cell::Value(v));
             }
         }

@@ -188,6 +188,17 @@ fn real_file_quirks_all_read() {
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
     assert_pose(&r[0], I3, [1.5, 2.0, 3.0]);
 
+    // Decimal-comma cells of any length are numbers: 1,25 padded with zeros to 63, 64,
+    // 65 and 200 characters (a fixed-size buffer once refused the longer ones).
+    for len in [63, 64, 65, 200] {
+        let cell = format!("1,25{}", "0".repeat(len - 4));
+        assert_eq!(cell.len(), len);
+        let text = format!("x;y;z;qw;qx;qy;qz\n{cell};2;3;1;0;0;0\n");
+        let f = fixture("semi_long.csv", text.as_bytes());
+        let r = all(&open(&f, &opts()).unwrap()).unwrap();
+        assert_pose(&r[0], I3, [1.25, 2.0, 3.0]);
+    }
+
     let text = "x, y, z, qw, qx, qy, qz,\n 1, 2, 3, 1, 0, 0, 0,\n";
     let f = fixture("trailing.csv", text.as_bytes());
     let r = all(&open(&f, &opts()).unwrap()).unwrap();
