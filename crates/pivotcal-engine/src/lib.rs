@@ -42,8 +42,8 @@ mod verify;
 pub use error::{Error, OptionError};
 pub use options::{Duplicates, Limits, Method, Options, Robust};
 pub use report::{
-    EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
-    SegmentReport, ShaftReport, TrimReport,
+    EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,
+    PivotDistance, Report, SegmentReport, ShaftReport, TrimReport,
 };
 pub use report_data::{Layout, ReportData};
 pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};

@@ -29,6 +29,18 @@ pub struct EllipsoidReport {
     pub axes: [[f64; 3]; 3],
 }
 
+/// How a live stream went, beyond the poses it delivered: a calibration from a stream
+/// that dropped messages (damaged, forged, out of time order) or reconnected is worth
+/// knowing about in the saved result, not only on the terminal.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LiveReport {
+    /// Times the source connected (1 without a reconnection).
+    pub connections: u32,
+    /// Messages, datagrams or reports dropped before they could be used, by what they
+    /// were (`"message(s) failing their CRC check"`, ...). Empty when none was.
+    pub dropped: BTreeMap<String, u64>,
+}
+
 /// The fitted tracker noise.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct NoiseReport {
@@ -243,6 +255,9 @@ pub struct Report {
     /// How the reference's poses were paired with the tool's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference_pairing: Option<ReferencePairing>,
+    /// A live run: what the stream lost on the way.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveReport>,
     /// Limits the result fails (checked by the caller's [`crate::Limits`]).
     #[serde(skip)]
     pub limit_failures: Vec<LimitFailure>,

@@ -798,6 +798,7 @@ fn report<W: Select>(
         } else {
             None
         },
+        live: None,
         limit_failures,
         rejected,
     }

@@ -127,6 +127,18 @@ pub enum DropReason {
         /// How much older, seconds.
         behind_seconds: f64,
     },
+    /// An OpenIGTLink message whose body does not match the CRC-64 in its header: a
+    /// damaged message, whose numbers cannot be trusted.
+    CrcMismatch {
+        /// The message type (`TRANSFORM`, `TDATA`, ...).
+        message_type: String,
+        /// The device name in its header.
+        device: String,
+        /// The CRC the header states.
+        stated: u64,
+        /// The CRC of the body as received.
+        computed: u64,
+    },
 }
 
 impl DropReason {
@@ -140,6 +152,7 @@ impl DropReason {
             DropReason::OutOfOrder { .. } => {
                 "report(s) older than the one before (time order kept)"
             }
+            DropReason::CrcMismatch { .. } => "message(s) failing their CRC check",
         }
     }
 }
@@ -156,6 +169,15 @@ impl fmt::Display for DropReason {
                 f,
                 "dropped a report {:.1} ms older than the one before it, so that the times never go backwards",
                 behind_seconds * 1e3
+            ),
+            DropReason::CrcMismatch {
+                message_type,
+                device,
+                stated,
+                computed,
+            } => write!(
+                f,
+                "dropped a {message_type} message from {device:?}: CRC mismatch (header says {stated:016x}, body gives {computed:016x})"
             ),
         }
     }

@@ -18,7 +18,7 @@ use common::*;
 use pivotcal_core::{Pose, Tool, Tracker};
 use pivotcal_live::igtl::reader::{Item, MessageReader};
 use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts, Step};
-use pivotcal_live::LiveEvent;
+use pivotcal_live::{DropReason, LiveEvent};
 use std::time::Duration;
 
 /// CRC-64/ECMA-182 (polynomial 0x42F0E1EBA9EA3693, initial 0, not reflected), bit by bit.
@@ -221,13 +221,22 @@ fn corrupt_crc_is_dropped_and_counted() {
             .filter(|i| ![3, 4, 11].contains(i))
             .collect::<Vec<_>>()
     );
-    let crc: Vec<_> = got
-        .notices()
-        .into_iter()
-        .filter(|n| n.contains("CRC mismatch"))
+    // One drop event per damaged message (the command counts them and says it once),
+    // naming the device of the damaged message's header and the two CRCs.
+    let crc: Vec<String> = got
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            LiveEvent::Dropped(d @ DropReason::CrcMismatch { .. }) => Some(d.to_string()),
+            _ => None,
+        })
         .collect();
-    assert_eq!(crc.len(), 1, "told once: {crc:?}");
-    assert!(crc[0].contains("1 dropped so far"));
+    assert_eq!(crc.len(), 3, "{crc:?}");
+    assert!(
+        crc.iter()
+            .all(|c| c.starts_with("dropped a TRANSFORM message from \"Stylus\": CRC mismatch")),
+        "{crc:?}"
+    );
 }
 
 #[test]

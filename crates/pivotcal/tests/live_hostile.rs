@@ -104,6 +104,21 @@ fn forged_vrpn_datagrams_from_another_host_change_nothing() {
         .map(|k| (tip_got[k] - tip[k]).abs())
         .fold(0.0, f64::max);
     assert!(off < 1e-9, "tip {tip_got:?}, truth {tip:?}");
+    // The clean run lost nothing; the forged one says what it dropped in the JSON too.
+    assert_eq!(
+        clean["live"],
+        serde_json::json!({"connections": 1, "dropped": {}})
+    );
+    let dropped = &forged["live"]["dropped"];
+    assert_eq!(forged["live"]["connections"], 1);
+    let what = "UDP datagram(s) from another host than the server";
+    let in_json = dropped[what]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{dropped}"));
+    assert_eq!(dropped.as_object().unwrap().len(), 1, "{dropped}");
+    let (mut forged, mut clean) = (forged, clean);
+    forged.as_object_mut().unwrap().remove("live");
+    clean.as_object_mut().unwrap().remove("live");
     assert_eq!(forged, clean);
     assert_eq!(forged_rec, clean_rec);
     assert_eq!(forged["poses_total"], 400);
@@ -119,6 +134,75 @@ fn forged_vrpn_datagrams_from_another_host_change_nothing() {
     )
     .unwrap_or_else(|| panic!("no count in {err}"));
     assert!(n >= 50 && n <= sent.forged as u64, "{n} of {sent:?}: {err}");
+    assert_eq!(in_json, n, "the JSON and the terminal count the same drops");
+}
+
+#[test]
+fn damaged_igtl_messages_are_dropped_and_counted_in_the_json() {
+    use pivotcal_live::igtl::body::{encode_message, transform_content, twelve_from_pose};
+    use pivotcal_live::testing::Step;
+    let tip = [0.0, 0.0, 150.0];
+    let pivot = [10.0, 20.0, -1000.0];
+    let poses = pivoting_poses(300, tip, pivot);
+    // Four messages with one byte of the body flipped (the CRC in the header no longer
+    // matches), and a reconnection half way through.
+    let damaged = [10, 11, 97, 250];
+    let message = |i: usize| {
+        let content = transform_content(&twelve_from_pose(&poses[i]));
+        let mut m = encode_message(
+            1,
+            "TRANSFORM",
+            "Stylus",
+            1.0e9 + i as f64 * 0.01,
+            &content,
+            &[],
+        );
+        if damaged.contains(&i) {
+            let last = m.len() - 1;
+            m[last] ^= 0x40;
+        }
+        m
+    };
+    let part = |r: std::ops::Range<usize>| vec![Step::Write(r.flat_map(message).collect())];
+    let (port, server) = serve_tcp_scripts(vec![part(0..150), part(150..300)]);
+    let mut cmd = pivotcal();
+    cmd.args([
+        "calibrate",
+        "--live",
+        &format!("igtl://127.0.0.1:{port}/Stylus"),
+        "--poses",
+        "296",
+        "--json",
+    ]);
+    let out = run_bounded(cmd, Duration::from_secs(120));
+    server.join().unwrap().unwrap();
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Every intact message used, every damaged one dropped and counted.
+    assert_eq!(json["poses_used"], 296, "{err}");
+    assert_eq!(
+        json["live"],
+        serde_json::json!({
+            "connections": 2,
+            "dropped": {"message(s) failing their CRC check": 4}
+        }),
+        "{err}"
+    );
+    assert_eq!(
+        count_before(&err, "message(s) failing their CRC check dropped"),
+        Some(4),
+        "{err}"
+    );
+    assert!(
+        err.contains("dropped a TRANSFORM message from \"Stylus\": CRC mismatch"),
+        "{err}"
+    );
+    // The damaged poses are not in the answer: the tip is the truth's, to the float32
+    // rounding of TRANSFORM's numbers (about 1e-4 mm a metre from the tracker).
+    let got: Vec<f64> = (0..3).map(|k| json["tip"][k].as_f64().unwrap()).collect();
+    let off = (0..3).map(|k| (got[k] - tip[k]).abs()).fold(0.0, f64::max);
+    assert!(off < 1e-3, "tip {got:?}, truth {tip:?}");
 }
 
 #[test]

@@ -458,6 +458,7 @@ fn every_declared_key_is_written_by_some_run() {
         trim_run(d),
         ransac_run(d),
         repeated_run(d),
+        live_vrpn_run(d),
     ];
     let written: BTreeSet<String> = runs.iter().flat_map(keys).collect();
     for key in schema()["properties"].as_object().unwrap().keys() {
@@ -487,10 +488,10 @@ fn vrpn_reports(n: usize) -> Vec<(f64, PosQuat)> {
         .collect()
 }
 
-#[test]
-fn live_vrpn_run_and_its_out_file_validate() {
-    let dir = tempfile::tempdir().unwrap();
-    let cal = dir.path().join("live.json");
+/// `calibrate --live` on a fake VRPN server of 300 poses, with `--out`: the JSON
+/// printed, after checking that the file saved is the same object and validates.
+fn live_vrpn_run(d: &Path) -> Value {
+    let cal = d.join("live.json");
     let script = VrpnScript {
         tracker: "Tracker0".into(),
         reports: vrpn_reports(300),
@@ -520,11 +521,19 @@ fn live_vrpn_run_and_its_out_file_validate() {
         String::from_utf8_lossy(&out.stderr)
     );
     let printed: Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_valid("calibrate --live vrpn://", &printed);
-    assert_eq!(printed["poses_used"], 300);
     let saved = read_json(&cal);
     assert_valid("calibrate --live --out (the file)", &saved);
     assert_eq!(saved, printed);
+    printed
+}
+
+#[test]
+fn live_vrpn_run_and_its_out_file_validate() {
+    let dir = tempfile::tempdir().unwrap();
+    let printed = live_vrpn_run(dir.path());
+    assert_valid("calibrate --live vrpn://", &printed);
+    assert_eq!(printed["poses_used"], 300);
+    assert_eq!(printed["live"]["connections"], 1);
 }
 
 #[test]

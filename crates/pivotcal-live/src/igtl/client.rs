@@ -11,7 +11,7 @@ use super::body::{Body, Content};
 use super::header::Header;
 use super::reader::{Item, MessageReader, Stats, StreamError};
 use super::source::IgtlSource;
-use crate::event::unix_now;
+use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, ReadTimeout};
 use crate::protocol::{EventSink, Protocol};
 use crate::source::{SourceError, SourceUrl};
@@ -85,15 +85,12 @@ impl IgtlClient {
                     sink.notice(format!("skipping {t} messages (not tracking data)"));
                 }
             }
-            Item::CrcMismatch { header, computed } => {
-                let n = self.reader.stats().crc_errors;
-                if n == 1 || n.is_multiple_of(100) {
-                    sink.notice(format!(
-                        "dropped a {} message from {:?}: CRC mismatch (header says {:016x}, body gives {:016x}); {} dropped so far",
-                        header.type_name, header.device_name, header.crc, computed, n
-                    ));
-                }
-            }
+            Item::CrcMismatch { header, computed } => sink.dropped(DropReason::CrcMismatch {
+                message_type: header.type_name,
+                device: header.device_name,
+                stated: header.crc,
+                computed,
+            }),
             Item::Undecodable { header, error } => {
                 let (t, d) = (&header.type_name, &header.device_name);
                 if self.tell(&format!("{t}\0{d}"), sink) {

@@ -348,6 +348,18 @@ impl LiveSession {
         None
     }
 
+    /// What the stream lost on the way, for the calibration's `live` key.
+    pub fn live_report(&self) -> pivotcal_engine::LiveReport {
+        pivotcal_engine::LiveReport {
+            connections: self.connections,
+            dropped: self
+                .dropped
+                .iter()
+                .map(|(what, n)| ((*what).to_string(), *n))
+                .collect(),
+        }
+    }
+
     /// Ends the progress line; returns a summary suffix for the final message.
     pub fn finish(&mut self) -> String {
         self.bar.finish_and_clear();
@@ -712,7 +724,9 @@ fn calibrate_in<W: Frame>(
             largest_gap_s: largest_gap,
         }));
     }
+    let live_report = session.live_report();
     crate::cmd::calibrate::calibrate_source(args, &poses, options, |report| {
+        report.live = Some(live_report);
         if let (Some(target), false) = (live.until_ci, reached) {
             let radius = report
                 .tip_ellipsoid
