@@ -39,9 +39,11 @@ pub enum PairingRule {
     /// Both poses come from the same frame (row) of a file: no time gap is bridged.
     #[serde(rename = "same frame (row) of the file")]
     SameRow,
-    /// The latest reference pose received in the same stream, within a time limit.
-    #[serde(rename = "latest reference pose in the same stream")]
-    Latest,
+    /// The reference's pose at the tool pose's time in the same stream: the one of the
+    /// same time, or the two around it interpolated, each within a time limit (the
+    /// latest within it when the reference stopped).
+    #[serde(rename = "reference pose at the tool pose's time in the same stream")]
+    AtToolTime,
 }
 
 /// How tool poses were paired with a moving reference's poses.
@@ -51,7 +53,7 @@ pub struct ReferencePairing {
     pub reference: String,
     /// The rule.
     pub rule: PairingRule,
-    /// The largest time gap allowed (seconds), for [`PairingRule::Latest`].
+    /// The largest time gap allowed (seconds), for [`PairingRule::AtToolTime`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_gap_s: Option<f64>,
     /// The largest time gap between paired poses actually used (seconds).

@@ -21,13 +21,14 @@ pub struct LivePose {
     pub reference: Option<PairedReference>,
 }
 
-/// The latest reference pose paired with a tool pose (same stream, no older than the
-/// stated limit).
+/// The reference pose paired with a tool pose: the reference's pose at the tool pose's
+/// time (same stream, within the stated limit; see the pairing rule of `select`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairedReference {
     /// The reference's pose in the tracker frame.
     pub pose: Pose<Reference, Tracker>,
-    /// `|tool time - reference time|`, seconds.
+    /// How far in time the nearest reference pose used is from the tool pose, seconds
+    /// (0 for a reference pose of the same time).
     pub gap: f64,
 }
 

@@ -149,8 +149,11 @@ impl LiveSource {
             }
             if self.stopped() {
                 self.close();
+                // Tool poses held for a reference pose come out first (paired with what
+                // is known), so a stop keeps every pose received.
+                self.sink.disconnected();
                 self.done = true;
-                return None;
+                continue;
             }
             let Some(conn) = &mut self.conn else {
                 self.connect();
@@ -158,6 +161,7 @@ impl LiveSource {
             };
             if let Err(reason) = conn.poll(POLL_WAIT, &mut self.sink) {
                 self.close();
+                self.sink.disconnected();
                 self.sink.push(LiveEvent::Disconnected {
                     reason: reason.clone(),
                 });

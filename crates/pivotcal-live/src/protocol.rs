@@ -136,9 +136,16 @@ impl EventSink {
         self.events.push_back(event);
     }
 
-    /// A new connection: a reference pose of the last one must not be paired.
+    /// A new connection: a reference pose of the last one must not be paired (tool
+    /// poses the last one left waiting for a reference pose are pushed first).
     pub(crate) fn connected(&mut self) {
-        self.selector.reset();
+        self.selector.reset(&mut self.events);
+    }
+
+    /// The connection ended: tool poses waiting for a reference pose are pushed with
+    /// what is known.
+    pub(crate) fn disconnected(&mut self) {
+        self.selector.flush(&mut self.events);
     }
 }
 

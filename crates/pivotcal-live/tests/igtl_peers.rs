@@ -242,7 +242,7 @@ fn pyigtl_moving_reference_pairs_by_time() {
         Duration::from_secs(30),
     );
     // The reference comes at half the stylus rate, with the same timestamp as every
-    // other stylus pose; the others are 1/300 s away, within the limit.
+    // other stylus pose; the others are between two reference poses 1/300 s away.
     assert_eq!(got.poses.len(), 300, "{:?}", got.notices());
     let largest_gap = got
         .poses
@@ -259,11 +259,14 @@ fn pyigtl_moving_reference_pairs_by_time() {
         .map(|p| p.in_reference().unwrap())
         .collect();
     let cal = calibrate(&in_ref);
-    // The reference moved while the stylus pivoted: the pairing is exact only where the
-    // times match, so allow for half a frame of reference motion (0.17 mm).
+    // The reference moved (at a constant velocity and turn rate) while the stylus
+    // pivoted; at the stylus's times it is interpolated exactly, so the tip is off by
+    // the peer's noise only (0.1 mm per coordinate): within five standard deviations,
+    // from that noise and the poses' geometry.
+    let sd = (cal.tip_covariance.trace() / cal.residual_variance * 0.1f64.powi(2)).sqrt();
     let err = (cal.tip.coords - Vector3::from(TIP)).norm();
     assert!(
-        err < 0.5,
+        err < 5.0 * sd,
         "tip in reference frame {:?}, {err:.3} mm off",
         cal.tip.to_array()
     );

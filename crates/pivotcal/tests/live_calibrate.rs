@@ -144,52 +144,29 @@ fn calibrate_live_until_ci_then_offline_and_digitize() {
 
 #[test]
 fn calibrate_live_in_a_moving_reference_frame() {
-    if !have_pyigtl() {
-        assert!(peer_missing("pyigtl"));
+    let Some(j) = live_reference_run(300, NamedBy::Url) else {
         return;
-    }
-    let (_peer, port) = start_pyigtl(&[
-        "--poses",
-        "400",
-        "--rate",
-        "300",
-        "--header-version",
-        "2",
-        "--reference",
-        "ReferenceToTracker",
-    ]);
-    let mut cmd = pivotcal();
-    cmd.args([
-        "calibrate",
-        "--live",
-        &format!(
-            "igtl://127.0.0.1:{port}/StylusToTracker?reference=ReferenceToTracker&max_gap=0.02"
-        ),
-        "--poses",
-        "300",
-        "--json",
-        "--max-reconnects",
-        "0",
-        // Every other tool pose is paired with a reference pose half a frame old while
-        // the reference moves, which splits the poses into two groups 0.8 mm apart:
-        // the default refuses that as two pivots; plain least squares averages them.
-        "--robust",
-        "none",
-    ]);
-    let out = run_bounded(cmd, Duration::from_secs(60));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j = json(&out);
+    };
     assert_eq!(j["frame"], "Reference");
     let gap = j["reference_pairing"]["largest_gap_s"].as_f64().unwrap();
     assert!(gap > 0.002 && gap <= 0.02, "largest gap {gap}");
     assert_eq!(j["reference_pairing"]["reference"], "ReferenceToTracker");
-    // The pivot is fixed in the reference, which moved 100 mm and 20 deg; the pairing
-    // is by time (half a reference frame away for every other pose).
-    assert!(dist(arr(&j["tip"]), TIP) < 1.0, "tip {:?}", arr(&j["tip"]));
+    // The pivot is fixed in the reference, which moved 100 mm and 20 deg at a constant
+    // rate while it came at half the stylus's rate: interpolated at every other stylus
+    // pose's time, it is exact, and the default options take every pose. Paired with
+    // the latest reference pose instead, the poses split into two groups 0.8 mm apart
+    // (the default refused them as two pivots). The tip is off by the peer's noise
+    // (0.1 mm per coordinate) only: within five of its reported standard deviations.
+    assert_eq!(j["robust"], "auto");
+    assert_eq!(j["poses_used"], 300, "{}", j["warnings"]);
+    let cov = &j["tip_covariance"];
+    let trace: f64 = (0..3).map(|k| cov[k][k].as_f64().unwrap()).sum();
+    let err = dist(arr(&j["tip"]), TIP);
+    assert!(
+        err < 5.0 * trace.sqrt(),
+        "tip {:?}, {err:.3} mm off",
+        arr(&j["tip"])
+    );
 }
 
 #[test]
@@ -399,48 +376,16 @@ fn live_default_answer_equals_the_file_answer_on_a_stream_with_slips() {
 
 #[test]
 fn reference_option_on_a_live_source_pairs_like_the_url() {
-    if !have_pyigtl() {
-        assert!(peer_missing("pyigtl"));
+    let Some(j) = live_reference_run(300, NamedBy::Option) else {
         return;
-    }
-    let (_peer, port) = start_pyigtl(&[
-        "--poses",
-        "400",
-        "--rate",
-        "300",
-        "--header-version",
-        "2",
-        "--reference",
-        "ReferenceToTracker",
-    ]);
-    let mut cmd = pivotcal();
-    cmd.args([
-        "calibrate",
-        "--live",
-        &format!("igtl://127.0.0.1:{port}/StylusToTracker"),
-        "--reference",
-        "ReferenceToTracker",
-        "--poses",
-        "300",
-        "--json",
-        "--robust",
-        "none",
-        "--max-reconnects",
-        "0",
-    ]);
-    let out = run_bounded(cmd, Duration::from_secs(60));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j = json(&out);
+    };
     assert_eq!(j["frame"], "Reference");
     assert_eq!(j["reference_pairing"]["reference"], "ReferenceToTracker");
     assert_eq!(
         j["reference_pairing"]["rule"],
-        "latest reference pose in the same stream"
+        "reference pose at the tool pose's time in the same stream"
     );
+    assert_eq!(j["reference_pairing"]["max_gap_s"], 0.1, "the default gap");
     assert!(dist(arr(&j["tip"]), TIP) < 1.0, "tip {:?}", arr(&j["tip"]));
 }
 

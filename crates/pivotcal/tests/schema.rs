@@ -7,7 +7,7 @@
 
 mod live_common;
 
-use live_common::{have_pyigtl, peer_missing, pivotcal, run_bounded, start_pyigtl};
+use live_common::{live_reference_run, pivotcal, run_bounded, NamedBy};
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
 use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
@@ -538,45 +538,9 @@ fn live_vrpn_run_and_its_out_file_validate() {
 
 #[test]
 fn live_igtl_reference_run_validates() {
-    if !have_pyigtl() {
-        assert!(peer_missing("pyigtl"));
+    let Some(j) = live_reference_run(200, NamedBy::Url) else {
         return;
-    }
-    let (_peer, port) = start_pyigtl(&[
-        "--poses",
-        "300",
-        "--rate",
-        "300",
-        "--header-version",
-        "2",
-        "--reference",
-        "ReferenceToTracker",
-    ]);
-    let mut cmd = pivotcal();
-    cmd.args([
-        "calibrate",
-        "--live",
-        &format!(
-            "igtl://127.0.0.1:{port}/StylusToTracker?reference=ReferenceToTracker&max_gap=0.02"
-        ),
-        "--poses",
-        "200",
-        "--json",
-        "--max-reconnects",
-        "0",
-        // The peer sends the reference at half rate while it moves: half the poses are
-        // paired with an older reference pose and sit apart, which the default refuses
-        // as two pivots.
-        "--robust",
-        "none",
-    ]);
-    let out = run_bounded(cmd, Duration::from_secs(60));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+    };
     assert_valid("calibrate --live igtl://...?reference=", &j);
     assert_eq!(j["frame"], "Reference");
     assert!(j["reference_pairing"].get("max_gap_s").is_some());

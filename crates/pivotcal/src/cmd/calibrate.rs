@@ -324,7 +324,7 @@ pub fn finish(
                 p.reference
             ),
             _ => eprintln!(
-                "pivotcal: each pose paired with the latest {:?} pose no more than {} s away; largest gap used {:.4} s",
+                "pivotcal: each pose paired with the {:?} pose at its time (the same time's, or the two around it interpolated) no more than {} s away; largest gap used {:.4} s",
                 p.reference,
                 p.max_gap_s.unwrap_or(f64::NAN),
                 p.largest_gap_s

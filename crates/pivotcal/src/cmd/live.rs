@@ -719,7 +719,7 @@ fn calibrate_in<W: Frame>(
     if let (Some(r), Some(max_gap)) = (session.spec().reference(), session.spec().max_gap()) {
         poses.set_pairing(Some(ReferencePairing {
             reference: r.to_string(),
-            rule: PairingRule::Latest,
+            rule: PairingRule::AtToolTime,
             max_gap_s: Some(max_gap),
             largest_gap_s: largest_gap,
         }));

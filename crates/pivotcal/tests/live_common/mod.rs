@@ -49,3 +49,56 @@ pub fn start_pyigtl(extra: &[&str]) -> (Peer, u16) {
     args.extend_from_slice(extra);
     pivotcal_testkit::start_pyigtl(&args, false)
 }
+
+/// How `calibrate --live` is told which device is the reference.
+pub enum NamedBy {
+    /// `?reference=ReferenceToTracker&max_gap=0.02` in the source.
+    Url,
+    /// `--reference ReferenceToTracker` (the default gap).
+    Option,
+}
+
+/// `calibrate --live --json --poses POSES` of the pyigtl peer streaming 400 poses of a
+/// stylus at 300 Hz against a reference that moves (100 mm and 20 deg, at a constant
+/// rate) and is sent at half that rate, the pivot fixed in the reference: the JSON, or
+/// `None` (said, or a failure under CI) where pyigtl is missing.
+pub fn live_reference_run(poses: usize, by: NamedBy) -> Option<serde_json::Value> {
+    if !have_pyigtl() {
+        assert!(peer_missing("pyigtl"));
+        return None;
+    }
+    let (_peer, port) = start_pyigtl(&[
+        "--poses",
+        "400",
+        "--rate",
+        "300",
+        "--header-version",
+        "2",
+        "--reference",
+        "ReferenceToTracker",
+    ]);
+    let mut cmd = pivotcal();
+    cmd.args(["calibrate", "--live"]);
+    match by {
+        NamedBy::Url => cmd.arg(format!(
+            "igtl://127.0.0.1:{port}/StylusToTracker?reference=ReferenceToTracker&max_gap=0.02"
+        )),
+        NamedBy::Option => cmd
+            .arg(format!("igtl://127.0.0.1:{port}/StylusToTracker"))
+            .args(["--reference", "ReferenceToTracker"]),
+    };
+    cmd.args([
+        "--poses",
+        &poses.to_string(),
+        "--json",
+        "--max-reconnects",
+        "0",
+    ]);
+    let out = run_bounded(cmd, std::time::Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(serde_json::from_slice(&out.stdout).expect("JSON on stdout"))
+}
