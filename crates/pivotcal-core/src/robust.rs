@@ -1341,6 +1341,36 @@ mod tests {
         assert!(fit.outliers.contains(&10));
         assert!((fit.calibration.tip.coords - rec.tip.coords).norm() < 0.5);
     }
+
+    /// The rotation-noise bias of three poses, against the formula worked from the
+    /// accumulator's own sums rather than from the solution's covariance: the tip's
+    /// bias `b = tip - (S_RR - 2 (n - 1) s_r^2 I)^-1 S_RR tip`, the pivot's `Rbar b`.
+    #[test]
+    fn rotation_noise_bias_of_three_poses_is_the_formula() {
+        let rec = Simulation {
+            poses: 3,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            seed: 4,
+            ..Default::default()
+        }
+        .generate::<Tracker>();
+        let mut acc = Accumulator::new();
+        rec.poses.iter().for_each(|p| acc.add(p));
+        let sol = Solution::from_accumulator(&acc).unwrap();
+        let rot_sd = 0.01;
+        let v = rotation_noise_bias(&sol, 3, rot_sd).expect("a bias at three poses");
+        let s_rr = acc.s_rr();
+        let tip = sol.tip.coords;
+        let reduced = s_rr - Matrix3::identity() * (2.0 * 2.0 * rot_sd * rot_sd);
+        let b = tip - reduced.try_inverse().unwrap() * (s_rr * tip);
+        let pb = acc.mean_rotation() * b;
+        assert!(b.norm() > 1e-3, "{b}");
+        for i in 0..3 {
+            assert!((v[3 + i] - b[i]).abs() <= 1e-9 * b.norm(), "{v} vs {b}");
+            assert!((v[i] - pb[i]).abs() <= 1e-9 * b.norm(), "{v} vs {pb}");
+        }
+    }
 }
 
 #[cfg(test)]

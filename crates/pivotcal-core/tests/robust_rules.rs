@@ -287,6 +287,25 @@ fn ransac_stops_when_its_rule_says_enough() {
     }
 }
 
+/// With every pose within the threshold of the first hypothesis (noise-free poses, a
+/// threshold of 1), the inlier fraction is 1 and the rule asks for
+/// `ln(0.001) / ln(1 - 1^3) = 0` hypotheses: RANSAC draws the 50 it always draws, and
+/// not one more.
+#[test]
+fn ransac_on_poses_that_all_agree_draws_exactly_the_minimum() {
+    for seed in 0..3 {
+        let rec = sim(100, 0.0, 0.0, 800 + seed);
+        let config = RobustConfig {
+            seed,
+            threshold: Some(1.0),
+            ..RobustConfig::default()
+        };
+        let fit = robust::ransac(&rec.poses, &config).unwrap();
+        assert_eq!(fit.iterations, 50, "seed {seed}");
+        assert!(fit.outliers.is_empty(), "seed {seed}: {:?}", fit.outliers);
+    }
+}
+
 /// Tukey IRLS's rule names the distance beyond which a pose has no weight, 5 noise
 /// scales: the poses it rejects are beyond it from the final fit and the poses it kept
 /// within, and with 0.2 mm noise per coordinate (the scale estimates that) it is about

@@ -378,3 +378,67 @@ fn a_drifting_divot_is_not_several_divots() {
         assert!(w.is_none(), "seed {seed}: {w:?}");
     }
 }
+
+/// The shaft tilts within `cone_deg` of the vertical, the tip pointing down (-Z), for
+/// any tool: without noise, the angle between each pose's shaft and -Z is at most the
+/// cone's half-angle, with tips along the tool's z (the default), x and a slanted one.
+#[test]
+fn the_shaft_points_down_within_the_cone_for_any_tip() {
+    for (k, tip) in [[12.5, -7.25, 198.0], [200.0, 0.0, 0.0], [0.0, -150.0, 40.0]]
+        .into_iter()
+        .enumerate()
+    {
+        let sim = Simulation {
+            poses: 300,
+            cone_deg: 20.0,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            tip,
+            seed: 30 + k as u64,
+            ..Simulation::default()
+        };
+        let shaft = Vector3::from(tip).normalize();
+        let cos_max = 20f64.to_radians().cos();
+        for p in &sim.generate::<Tracker>().poses {
+            let down = -(p.rotation() * shaft).z;
+            assert!(down >= cos_max - 1e-12, "tip {tip:?}: cos {down} to -Z");
+        }
+    }
+}
+
+/// After the last divot the stylus is carried straight to where it is held, 60 above
+/// and 40 aside of that divot: without noise, the tip of every later frame is at most
+/// `sqrt(60^2 + 40^2)` = 72.1 from the last divot, and each frame farther than the one
+/// before (the carry eases in and out along the line, never back).
+#[test]
+fn after_the_last_divot_the_tip_is_carried_to_the_hold() {
+    for seed in 0..5 {
+        let ph = PhantomRegistration {
+            seed,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            ..PhantomRegistration::default()
+        };
+        let rec = ph.generate(None);
+        let last = *rec.pivots.last().unwrap();
+        let (_, end) = *rec.visits.last().unwrap();
+        let hold = (60f64 * 60.0 + 40.0 * 40.0).sqrt();
+        let mut before = 0.0;
+        for (i, p) in rec.tool.iter().enumerate().skip(end + 1) {
+            let d = (p.rotation() * rec.tip.coords + p.translation() - last).norm();
+            assert!(
+                d <= hold + 1e-9,
+                "seed {seed}: frame {i} at {d} from the divot"
+            );
+            assert!(
+                d >= before - 1e-9,
+                "seed {seed}: frame {i} back to {d} from {before}"
+            );
+            before = d;
+        }
+        assert!(
+            (before - hold).abs() < 1e-9,
+            "seed {seed}: held at {before}"
+        );
+    }
+}

@@ -90,6 +90,30 @@ fn merged_halves_equal_whole() {
     }
 }
 
+/// An accumulator is empty until a pose is added, and not after.
+#[test]
+fn an_accumulator_is_empty_until_a_pose_is_added() {
+    let mut acc = Accumulator::<Tracker>::new();
+    assert!(acc.is_empty());
+    assert_eq!(acc.len(), 0);
+    acc.add(&Pose::identity());
+    assert!(!acc.is_empty());
+    assert_eq!(acc.len(), 1);
+}
+
+/// With no poses there is no motion: every spread is zero, and the directions are
+/// still three unit vectors (not the NaN of `0 / 0`).
+#[test]
+fn no_poses_have_no_spread() {
+    let m = pivotcal_core::motion::Motion::from_s_rr(&Matrix3::zeros(), 0);
+    assert_eq!(m.spread_deg, 0.0, "{m:?}");
+    assert_eq!(m.direction_spread_deg, [0.0; 3], "{m:?}");
+    for k in 0..3 {
+        let norm = m.directions.column(k).norm();
+        assert!((norm - 1.0).abs() < 1e-12, "{m:?}");
+    }
+}
+
 #[test]
 fn noise_free_recovers_truth_exactly() {
     let sim = Simulation {

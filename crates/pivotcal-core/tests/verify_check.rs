@@ -1,8 +1,8 @@
 //! The stored-tip check against recordings with a known tip and known noise.
 
-use nalgebra::Vector3;
-use pivotcal_core::verify::{self, Request, Stored, Verdict};
-use pivotcal_core::{Accumulator, Simulation, Tracker};
+use nalgebra::{Matrix3, Vector3};
+use pivotcal_core::verify::{self, Request, Stored, Verdict, VerifyError};
+use pivotcal_core::{Accumulator, Pose, Simulation, Tracker};
 
 fn sum(sim: &Simulation) -> Accumulator<Tracker> {
     let mut acc = Accumulator::new();
@@ -94,6 +94,36 @@ fn against_the_true_divot_the_noise_is_measured() {
     assert_eq!(c.mode, verify::Mode::SameDivot);
     assert!((c.noise_sd - 0.2).abs() < 0.01, "noise_sd {}", c.noise_sd);
     assert_eq!(c.dof, 3 * 2000 - 3);
+}
+
+/// Three identical poses resting on the stored divot, without noise: every residual is
+/// zero (small integers, so exactly), which leaves nothing to estimate the noise from,
+/// in either mode; the check refuses rather than read a zero-width region.
+#[test]
+fn residuals_of_exactly_zero_give_no_noise_estimate() {
+    let tip = Vector3::new(1.0, 2.0, 3.0);
+    let t = Vector3::new(10.0, 20.0, 30.0);
+    let mut acc = Accumulator::<Tracker>::new();
+    for _ in 0..3 {
+        acc.add(&Pose::new(Matrix3::identity(), t).unwrap());
+    }
+    let at_divot = Stored {
+        tip,
+        tip_covariance: None,
+        // R tip + t with R = I.
+        pivot: Some((Vector3::new(11.0, 22.0, 33.0), None)),
+    };
+    for same_divot in [false, true] {
+        let request = Request {
+            same_divot,
+            ..Request::default()
+        };
+        assert_eq!(
+            verify::check(&acc, &at_divot, &request),
+            Err(VerifyError::NoNoiseEstimate),
+            "same_divot {same_divot}"
+        );
+    }
 }
 
 /// A recording that only spins the tool about its shaft turns the two directions across
