@@ -24,9 +24,13 @@ pub(crate) enum Delim {
 }
 
 impl Delim {
-    /// Comma if the line has one, then semicolon, else runs of blanks (tab or space).
+    /// Comma if the line has one, then semicolon, else runs of blanks (tab or space);
+    /// but semicolon for a line of numbers with decimal commas (`1,5;-2,25;3`), whose
+    /// commas are points.
     pub(crate) fn detect(line: &[u8]) -> Delim {
-        if memchr::memchr(b',', line).is_some() {
+        if memchr::memchr(b';', line).is_some() && decimal_comma_numbers(line) {
+            Delim::Byte(b';')
+        } else if memchr::memchr(b',', line).is_some() {
             Delim::Byte(b',')
         } else if memchr::memchr(b';', line).is_some() {
             Delim::Byte(b';')
@@ -467,6 +471,28 @@ impl RowParser for RowLayout {
             reference,
         }
     }
+}
+
+/// True when every `;`-separated field of `line` (trailing empty fields aside) is a
+/// number once its commas are read as points.
+fn decimal_comma_numbers(line: &[u8]) -> bool {
+    let mut ranges = Vec::new();
+    split(line, Delim::Byte(b';'), usize::MAX, &mut ranges);
+    while ranges.len() > 1
+        && ranges
+            .last()
+            .is_some_and(|&(a, b)| trim(&line[a..b]).is_empty())
+    {
+        ranges.pop();
+    }
+    !ranges.is_empty()
+        && ranges.iter().all(|&(a, b)| {
+            let fixed: Vec<u8> = line[a..b]
+                .iter()
+                .map(|&c| if c == b',' { b'.' } else { c })
+                .collect();
+            parse_f64(&fixed).is_some()
+        })
 }
 
 fn numeric_count(line: &[u8], delim: Delim) -> Option<usize> {

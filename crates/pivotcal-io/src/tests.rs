@@ -381,6 +381,41 @@ fn broken_tables_name_file_line_and_problem() {
     }
 }
 
+/// A table's tool errors name the line of its header, here the third (after a comment
+/// and a blank line), as the line the tools are read from.
+#[test]
+fn tool_errors_name_the_header_line() {
+    let text = "# two tools\n\n\
+                Stylus_x,Stylus_y,Stylus_z,Stylus_qw,Stylus_qx,Stylus_qy,Stylus_qz,\
+                Ref_x,Ref_y,Ref_z,Ref_qw,Ref_qx,Ref_qy,Ref_qz\n\
+                1,2,3,1,0,0,0,4,5,6,1,0,0,0\n";
+    let f = fixture("two.csv", text.as_bytes());
+    let e = open(&f, &opts()).unwrap_err();
+    assert_eq!(e.line(), Some(3), "{e}");
+    let e = open(
+        &f,
+        &ReadOptions {
+            tool: Some("Probe".into()),
+            ..opts()
+        },
+    )
+    .unwrap_err();
+    assert_eq!(e.line(), Some(3), "{e}");
+    assert!(e.to_string().starts_with(&format!("{}:3: ", f.path)), "{e}");
+}
+
+/// Named columns over a headerless file with decimal commas (`;`-separated): the first
+/// line is data, not a header, and each value reads with its comma as the point.
+#[test]
+fn named_columns_over_decimal_commas_keep_the_first_row() {
+    let text = "1,5;2;3;1;0;0;0\n-4,25;5;6;0;1;0;0\n";
+    let f = fixture("comma.csv", text.as_bytes());
+    let r = all(&open(&f, &cols("x,y,z,qw,qx,qy,qz")).unwrap()).unwrap();
+    assert_eq!(r.len(), 2);
+    assert_pose(&r[0], I3, [1.5, 2.0, 3.0]);
+    assert_pose(&r[1], RX180, [-4.25, 5.0, 6.0]);
+}
+
 /// A byte that is no digit right after a number's digits makes the cell no number, even
 /// where it has the high bit set: here a Latin-1 degree sign (B0) after `3`, with enough
 /// of the row after it for the eight-bytes-at-a-time digit scan.
