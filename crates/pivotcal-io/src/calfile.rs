@@ -356,4 +356,41 @@ mod tests {
         });
         assert_eq!(got, want, "{text}");
     }
+
+    /// Each kind of file is read by its extension, with the tip written in it by hand:
+    /// an ITK transform file (from-parent, LPS: for an identity rotation the tip is
+    /// `(t_x, t_y, -t_z)` of its translation), a PLUS device set and a 4x4 matrix text.
+    #[test]
+    fn each_kind_of_file_is_read_by_its_extension() {
+        use crate::export::OutFormat;
+        let dir = tempfile::tempdir().unwrap();
+        let tip = [1.25, -3.5, -160.125];
+        for (name, text, format) in [
+            (
+                "tip.tfm",
+                "#Insight Transform File V1.0\n#Transform 0\nTransform: AffineTransform_double_3_3\n\
+                 Parameters: 1 0 0 0 1 0 0 0 1 1.25 -3.5 160.125\nFixedParameters: 0 0 0\n",
+                OutFormat::ItkTfm,
+            ),
+            (
+                "tip.xml",
+                "<PlusConfiguration><CoordinateDefinitions>\n<Transform From=\"StylusTip\" To=\"Stylus\" \
+                 Matrix=\"1 0 0 1.25 0 1 0 -3.5 0 0 1 -160.125 0 0 0 1\"/>\n\
+                 </CoordinateDefinitions></PlusConfiguration>\n",
+                OutFormat::PlusXml,
+            ),
+            (
+                "tip.txt",
+                "1 0 0 1.25\n0 1 0 -3.5\n0 0 1 -160.125\n0 0 0 1\n",
+                OutFormat::MatrixTxt,
+            ),
+        ] {
+            let path = dir.path().join(name);
+            std::fs::write(&path, text).unwrap();
+            let stored = read_calibration(&path.to_string_lossy())
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(stored.tip, tip, "{name}");
+            assert_eq!(stored.format, format, "{name}");
+        }
+    }
 }

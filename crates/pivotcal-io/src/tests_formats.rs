@@ -580,6 +580,46 @@ fn matrix_directory_in_name_order() {
     );
 }
 
+/// A JSON line's `"matrix"` may be the 3x4 top of the transform, 12 numbers row-major.
+#[test]
+fn json_lines_read_a_three_by_four_matrix() {
+    let m: Vec<String> = m16(RZ90, [1.0, 2.0, 3.0])
+        .split(' ')
+        .take(12)
+        .map(str::to_string)
+        .collect();
+    let text = format!("{{\"matrix\": [{}]}}\n", m.join(", "));
+    let f = fixture("m34.jsonl", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
+}
+
+/// A file in a matrix directory too large to be one matrix (over 1 MiB) is refused as
+/// that file's record, the second here (a sparse file: no data is written).
+#[test]
+fn matrix_directory_names_the_file_too_large() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = |r: [f64; 9], t: [f64; 3]| {
+        let v: Vec<String> = m16(r, t).split(' ').map(str::to_string).collect();
+        v.chunks(4).map(|c| c.join(" ") + "\n").collect::<String>()
+    };
+    std::fs::write(dir.path().join("001.txt"), rows(RZ90, [1.0, 2.0, 3.0])).unwrap();
+    let big = std::fs::File::create(dir.path().join("002.txt")).unwrap();
+    big.set_len((1 << 20) + 1).unwrap();
+    drop(big);
+    let p = dir.path().to_str().unwrap();
+    let e = Recording::open(p, &opts())
+        .unwrap()
+        .records()
+        .unwrap()
+        .find_map(Result::err)
+        .unwrap();
+    assert!(
+        matches!(&e, ReadError::Parse { file, line: 2, problem } if file.ends_with("/002.txt") && problem.contains("too large")),
+        "{e:?}"
+    );
+}
+
 // ---------------------------------------------------------------- table with a reference
 
 #[test]

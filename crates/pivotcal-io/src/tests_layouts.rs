@@ -288,6 +288,26 @@ fn ndi_toolbox_time_column() {
     assert_pose(&r[1], RX180, [1.0, 2.0, 3.0]);
 }
 
+/// A ToolBox header whose first block lacks a column is refused naming each column it
+/// lacks, by its name: here `Tx`, then `Tz`.
+#[test]
+fn ndi_toolbox_header_names_the_missing_column() {
+    let port = "Port 1: NDI 8700339  s/n:34801403";
+    for (columns, missing) in [("Ty,Tz", "Tx"), ("Tx,Ty", "Tz")] {
+        let text = format!(
+            "Tools,{port},Frame,Face,State,Q0,Qx,Qy,Qz,{columns},Error,Markers,\n\
+             1,{port},1042,1,OK,1,0,0,0,10.5,-3,0.1134,0,\n"
+        );
+        let f = fixture("lack.csv", text.as_bytes());
+        let e = open(&f, &ReadOptions::default()).unwrap_err();
+        assert!(
+            e.to_string()
+                .ends_with(&format!("lacks the column(s) {missing}")),
+            "{columns}: {e}"
+        );
+    }
+}
+
 // ---------------------------------------------------------------- units in names
 
 #[test]
