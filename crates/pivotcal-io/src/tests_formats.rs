@@ -171,6 +171,23 @@ fn plus_a_missing_tool_names_the_file_and_the_transforms_present() {
     );
 }
 
+/// Frame numbers padded to twelve digits (`Seq_Frame000000000001_...`) are frame
+/// numbers like any other.
+#[test]
+fn plus_frame_numbers_of_twelve_digits() {
+    let s = m16(RZ90, [10.5, -3.0, -1500.0]);
+    let t = m16(RX180, [1.0, 2.0, 3.0]);
+    let text = String::from_utf8(plus_mha(&[(&s, "OK", "", ""), (&t, "OK", "", "")], false))
+        .unwrap()
+        .replace("Seq_Frame0000_", "Seq_Frame000000000000_")
+        .replace("Seq_Frame0001_", "Seq_Frame000000000001_");
+    let f = fixture("padded.seq.mha", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_eq!(r.len(), 2);
+    assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
+    assert_pose(&r[1], RX180, [1.0, 2.0, 3.0]);
+}
+
 /// The NRRD variant (`key:=value` fields) reads the same frames; its header ends at the
 /// blank line, and the raw data after it is never read as fields, even where it holds one.
 #[test]

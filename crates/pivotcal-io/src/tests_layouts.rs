@@ -101,6 +101,26 @@ fn motive_121_without_its_type_row_names_the_missing_row() {
     );
 }
 
+/// An older Motive export of a skeleton and loose markers: its type row names only
+/// `Bone` and `Marker` cells and is still found as the type row, so the export is
+/// refused for what it lacks, a rigid body, not for a missing `Type` row.
+#[test]
+fn motive_121_bones_and_markers_only_lack_a_rigid_body() {
+    let text = format!(
+        "Format Version,1.21,Rotation Type,Quaternion,Length Units,Meters\n\n\
+         ,,{}Marker,Marker,Marker\n,,{}M1,M1,M1\n,,{}9,9,9\n\
+         ,,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Position,Position,Position\n\
+         Frame,Time,X,Y,Z,W,X,Y,Z,X,Y,Z\n\
+         0,0.000000,0,0,{S},{S},0.0105,-0.003,-1.5,0.1,0.2,0.3\n",
+        "Bone,".repeat(7),
+        "Hand,".repeat(7),
+        "1,".repeat(7)
+    );
+    let f = fixture("Skeleton 121.csv", text.as_bytes());
+    let e = open(&f, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("no rigid body"), "{e}");
+}
+
 // ---------------------------------------------------------------- NDI ToolBox
 
 /// `State,Tx,Ty,Tz` groups for `n` markers.
