@@ -801,6 +801,37 @@ mod tests {
         }
     }
 
+    /// The first tip is the one most pairs agree on, wherever in the recording its
+    /// windows lie: 140 poses turned about a point 60 mm up the shaft (the hand's grip,
+    /// held still in the air) before 170 poses pivoting on the tip. The first windows
+    /// give the grip, and it keeps nearly half the pairs, so least trimmed squares
+    /// started there stays there; the divot's windows have the lower median pair
+    /// residual, and the first tip is within 0.5 mm of the true tip (several times its
+    /// noise at 0.2 mm), where the grip is 60 mm off.
+    #[test]
+    fn the_first_tip_is_the_majority_after_a_stretch_about_another_point() {
+        for seed in 0..20 {
+            let tip = Vector3::new(10.0, -5.0, 180.0);
+            let grip = tip - tip.normalize() * 60.0;
+            let about = |point: Vector3<f64>, poses: usize, seed: u64| {
+                Simulation {
+                    poses,
+                    tip: point.into(),
+                    pivot: [400.0, -150.0, 1000.0],
+                    seed,
+                    ..Default::default()
+                }
+                .generate::<Tracker>()
+                .poses
+            };
+            let mut poses = about(grip, 140, 2 * seed);
+            poses.extend(about(tip, 170, 2 * seed + 1));
+            let (first, _) = first_tip(&poses).unwrap();
+            let err = (first - tip).norm();
+            assert!(err < 0.5, "seed {seed}: first tip off by {err}");
+        }
+    }
+
     fn turn(axis: Vector3<f64>, deg: f64) -> nalgebra::Rotation3<f64> {
         nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), deg.to_radians())
     }
