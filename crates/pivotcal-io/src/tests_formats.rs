@@ -171,6 +171,23 @@ fn plus_a_missing_tool_names_the_file_and_the_transforms_present() {
     );
 }
 
+/// Frame numbers padded to twelve digits (`Seq_Frame000000000001_...`) are frame
+/// numbers like any other.
+#[test]
+fn plus_frame_numbers_of_twelve_digits() {
+    let s = m16(RZ90, [10.5, -3.0, -1500.0]);
+    let t = m16(RX180, [1.0, 2.0, 3.0]);
+    let text = String::from_utf8(plus_mha(&[(&s, "OK", "", ""), (&t, "OK", "", "")], false))
+        .unwrap()
+        .replace("Seq_Frame0000_", "Seq_Frame000000000000_")
+        .replace("Seq_Frame0001_", "Seq_Frame000000000001_");
+    let f = fixture("padded.seq.mha", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_eq!(r.len(), 2);
+    assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
+    assert_pose(&r[1], RX180, [1.0, 2.0, 3.0]);
+}
+
 /// The NRRD variant (`key:=value` fields) reads the same frames; its header ends at the
 /// blank line, and the raw data after it is never read as fields, even where it holds one.
 #[test]
@@ -576,6 +593,46 @@ fn matrix_directory_in_name_order() {
         .unwrap();
     assert!(
         matches!(&e, ReadError::Parse { file, line: 3, problem } if file.ends_with("/003.txt") && problem.contains("6 numbers")),
+        "{e:?}"
+    );
+}
+
+/// A JSON line's `"matrix"` may be the 3x4 top of the transform, 12 numbers row-major.
+#[test]
+fn json_lines_read_a_three_by_four_matrix() {
+    let m: Vec<String> = m16(RZ90, [1.0, 2.0, 3.0])
+        .split(' ')
+        .take(12)
+        .map(str::to_string)
+        .collect();
+    let text = format!("{{\"matrix\": [{}]}}\n", m.join(", "));
+    let f = fixture("m34.jsonl", text.as_bytes());
+    let r = all(&open(&f, &opts()).unwrap()).unwrap();
+    assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
+}
+
+/// A file in a matrix directory too large to be one matrix (over 1 MiB) is refused as
+/// that file's record, the second here (a sparse file: no data is written).
+#[test]
+fn matrix_directory_names_the_file_too_large() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = |r: [f64; 9], t: [f64; 3]| {
+        let v: Vec<String> = m16(r, t).split(' ').map(str::to_string).collect();
+        v.chunks(4).map(|c| c.join(" ") + "\n").collect::<String>()
+    };
+    std::fs::write(dir.path().join("001.txt"), rows(RZ90, [1.0, 2.0, 3.0])).unwrap();
+    let big = std::fs::File::create(dir.path().join("002.txt")).unwrap();
+    big.set_len((1 << 20) + 1).unwrap();
+    drop(big);
+    let p = dir.path().to_str().unwrap();
+    let e = Recording::open(p, &opts())
+        .unwrap()
+        .records()
+        .unwrap()
+        .find_map(Result::err)
+        .unwrap();
+    assert!(
+        matches!(&e, ReadError::Parse { file, line: 2, problem } if file.ends_with("/002.txt") && problem.contains("too large")),
         "{e:?}"
     );
 }

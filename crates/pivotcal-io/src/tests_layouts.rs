@@ -101,6 +101,26 @@ fn motive_121_without_its_type_row_names_the_missing_row() {
     );
 }
 
+/// An older Motive export of a skeleton and loose markers: its type row names only
+/// `Bone` and `Marker` cells and is still found as the type row, so the export is
+/// refused for what it lacks, a rigid body, not for a missing `Type` row.
+#[test]
+fn motive_121_bones_and_markers_only_lack_a_rigid_body() {
+    let text = format!(
+        "Format Version,1.21,Rotation Type,Quaternion,Length Units,Meters\n\n\
+         ,,{}Marker,Marker,Marker\n,,{}M1,M1,M1\n,,{}9,9,9\n\
+         ,,Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Position,Position,Position\n\
+         Frame,Time,X,Y,Z,W,X,Y,Z,X,Y,Z\n\
+         0,0.000000,0,0,{S},{S},0.0105,-0.003,-1.5,0.1,0.2,0.3\n",
+        "Bone,".repeat(7),
+        "Hand,".repeat(7),
+        "1,".repeat(7)
+    );
+    let f = fixture("Skeleton 121.csv", text.as_bytes());
+    let e = open(&f, &ReadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("no rigid body"), "{e}");
+}
+
 // ---------------------------------------------------------------- NDI ToolBox
 
 /// `State,Tx,Ty,Tz` groups for `n` markers.
@@ -286,6 +306,26 @@ fn ndi_toolbox_time_column() {
     assert_eq!((r[0].time, r[1].time), (Some(0.25), Some(0.5)));
     assert_pose(&r[0], RZ90, [10.5, -3.0, -1500.0]);
     assert_pose(&r[1], RX180, [1.0, 2.0, 3.0]);
+}
+
+/// A ToolBox header whose first block lacks a column is refused naming each column it
+/// lacks, by its name: here `Tx`, then `Tz`.
+#[test]
+fn ndi_toolbox_header_names_the_missing_column() {
+    let port = "Port 1: NDI 8700339  s/n:34801403";
+    for (columns, missing) in [("Ty,Tz", "Tx"), ("Tx,Ty", "Tz")] {
+        let text = format!(
+            "Tools,{port},Frame,Face,State,Q0,Qx,Qy,Qz,{columns},Error,Markers,\n\
+             1,{port},1042,1,OK,1,0,0,0,10.5,-3,0.1134,0,\n"
+        );
+        let f = fixture("lack.csv", text.as_bytes());
+        let e = open(&f, &ReadOptions::default()).unwrap_err();
+        assert!(
+            e.to_string()
+                .ends_with(&format!("lacks the column(s) {missing}")),
+            "{columns}: {e}"
+        );
+    }
 }
 
 // ---------------------------------------------------------------- units in names
