@@ -1,6 +1,6 @@
 //! The typed pose algebra against hand-computed cases.
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
 use pivotcal_core::{Point, Pose, Reference, Tool, Tracker};
 use std::f64::consts::FRAC_PI_2;
 
@@ -176,4 +176,41 @@ fn each_pose_error_has_its_own_summary() {
             assert_ne!(summaries[i], summaries[j]);
         }
     }
+}
+
+/// `Point::distance` is the Euclidean distance: from (1, 2, 3) to (4, 6, 15) the
+/// differences are 3, 4 and 12, so 13 by hand.
+#[test]
+fn point_distance_by_hand() {
+    let a = Point::<Tool>::new(1.0, 2.0, 3.0);
+    let b = Point::<Tool>::new(4.0, 6.0, 15.0);
+    assert_eq!(a.distance(&b), 13.0);
+    assert_eq!(b.distance(&a), 13.0);
+    assert_eq!(a.distance(&a), 0.0);
+}
+
+/// A homogeneous 4x4 matrix is read row by row: 90 deg about z with the translation
+/// (7, 8, 9) in the last column, written out by hand, is that rotation and
+/// translation; and a matrix whose bottom row is not `0 0 0 1` is refused.
+#[test]
+fn pose_from_a_4x4_matrix_by_hand() {
+    let m = Matrix4::new(
+        0.0, -1.0, 0.0, 7.0, //
+        1.0, 0.0, 0.0, 8.0, //
+        0.0, 0.0, 1.0, 9.0, //
+        0.0, 0.0, 0.0, 1.0,
+    );
+    let p = Pose::<Tool, Tracker>::from_matrix4(&m).unwrap();
+    let expect = Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0);
+    assert_eq!(p.rotation(), &expect);
+    assert_eq!(p.translation(), &Vector3::new(7.0, 8.0, 9.0));
+    // Tool x maps to tracker y: (1, 0, 0) lands at (7, 9, 9).
+    let q = p.transform_point(&Point::<Tool>::new(1.0, 0.0, 0.0));
+    assert_eq!(q.coords, Vector3::new(7.0, 9.0, 9.0));
+    let mut bad = m;
+    bad[(3, 0)] = 0.5;
+    assert!(matches!(
+        Pose::<Tool, Tracker>::from_matrix4(&bad),
+        Err(pivotcal_core::PoseError::BadBottomRow(..))
+    ));
 }

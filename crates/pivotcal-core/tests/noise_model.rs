@@ -1,7 +1,7 @@
 //! The noise model fitted to the residuals against the noise the simulation put in, and
 //! the estimators' merge (the parallel pass 1) against the same poses added in one go.
 
-use nalgebra::{Matrix6, Rotation3, Vector3};
+use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3};
 use pivotcal_core::robust::AutoPass;
 use pivotcal_core::{
     fit_noise, Accumulator, NoiseEstimator, Pose, Simulation, Solution, Tool, Tracker,
@@ -260,4 +260,113 @@ fn detection_limit_is_a_multiple_of_the_median_distance() {
             "noise {noise}: ratio {ratio}"
         );
     }
+}
+
+/// The moment equations as the module documents them, written out here from their
+/// definitions with plain 6x6 sums: `J_i = [-I | R_i]`, `v_i = R_i tip`, `u_i = v_i /
+/// |v_i|`, `B_i B_i^T = |v_i|^2 I - v_i v_i^T`, `G = sum J^T B B^T J`, `K = sum J^T u
+/// u^T J`, `P = (sum J^T J)^-1`, and
+/// `sum |e|^2 = s_t^2 (3n - 6) + s_r^2 (2 n |tip|^2 - tr(P G))`,
+/// `sum (u . e)^2 = s_t^2 (n - tr(P K)) + s_r^2 tr(P K P G)`,
+/// solved by Cramer's rule. On residuals put in by hand (mostly across the shaft, a
+/// little along it, so both variances come out positive) the estimator gives the same
+/// two noise levels and the covariance `s_t^2 P + s_r^2 P G P`.
+#[test]
+fn the_moment_equations_are_the_documented_ones() {
+    let tip = Vector3::new(10.0, -5.0, 180.0);
+    let pivot = Vector3::new(400.0, -150.0, 1000.0);
+    let n = 30;
+    let rotations: Vec<Matrix3<f64>> = (0..n)
+        .map(|i| {
+            let f = i as f64;
+            *Rotation3::from_euler_angles(0.4 * (0.7 * f).sin(), 0.4 * (1.1 * f).cos(), 0.9 * f)
+                .matrix()
+        })
+        .collect();
+    let jac = |r: &Matrix3<f64>| {
+        let mut j = nalgebra::Matrix3x6::zeros();
+        j.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(-Matrix3::identity()));
+        j.fixed_view_mut::<3, 3>(0, 3).copy_from(r);
+        j
+    };
+    let mut ata = Matrix6::zeros();
+    let mut g = Matrix6::zeros();
+    let mut k = Matrix6::zeros();
+    for r in &rotations {
+        let j = jac(r);
+        let v = r * tip;
+        let u = v / v.norm();
+        let bbt = Matrix3::identity() * v.norm_squared() - v * v.transpose();
+        ata += j.transpose() * j;
+        g += j.transpose() * bbt * j;
+        k += j.transpose() * (u * u.transpose()) * j;
+    }
+    let p = ata.try_inverse().unwrap();
+    let mut est = NoiseEstimator::<Tracker>::from_parts(tip, pivot, p);
+    let (mut s_tot, mut s_par) = (0.0, 0.0);
+    for (i, r) in rotations.iter().enumerate() {
+        let f = i as f64;
+        let v = r * tip;
+        let u = v / v.norm();
+        let across = u.cross(&Vector3::new(0.3, 1.0, -0.2)).normalize();
+        let e = across * (0.4 * (1.7 * f).cos()) + u * (0.05 * (0.9 * f).sin());
+        s_tot += e.norm_squared();
+        s_par += u.dot(&e).powi(2);
+        let t = pivot + e - v;
+        est.add(&Pose::from_rotation(&Rotation3::from_matrix_unchecked(*r), t).unwrap());
+    }
+    let nf = n as f64;
+    let a11 = 3.0 * nf - 6.0;
+    let a12 = 2.0 * nf * tip.norm_squared() - (p * g).trace();
+    let a21 = nf - (p * k).trace();
+    let a22 = (p * k * p * g).trace();
+    let det = a11 * a22 - a12 * a21;
+    let st2 = (s_tot * a22 - a12 * s_par) / det;
+    let sr2 = (a11 * s_par - a21 * s_tot) / det;
+    assert!(st2 > 0.0 && sr2 > 0.0, "{st2} {sr2}");
+    let fit = est.finish();
+    let rel = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+    assert!(
+        rel(fit.model.trans_sd, st2.sqrt()),
+        "{:?} vs {}",
+        fit.model,
+        st2.sqrt()
+    );
+    assert!(
+        rel(fit.model.rot_sd, sr2.sqrt()),
+        "{:?} vs {}",
+        fit.model,
+        sr2.sqrt()
+    );
+    let cov = p * st2 + p * g * p * sr2;
+    assert!((fit.covariance - cov).amax() <= 1e-9 * cov.amax());
+}
+
+/// Slips in the majority (60%, 2 to 20 units off the pivot, among 0.2 noise) make up
+/// the median: the largest distance is then within six medians and the max test is
+/// blind, but the RMS distance is far above five times the 10th-percentile distance
+/// (a clean pose's), so the streaming pass still suspects slips.
+#[test]
+fn slips_in_the_majority_are_suspected_by_the_rms_test() {
+    let rec = Simulation {
+        poses: 6000,
+        outlier_fraction: 0.6,
+        seed: 19,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    let sol = solve(&rec.poses);
+    let mut pass = AutoPass::new(sol.clone());
+    let mut max = 0.0f64;
+    for p in &rec.poses {
+        let r = pass.add(p);
+        max = max.max(r.norm());
+    }
+    assert!(
+        max <= pass.detection_limit(),
+        "{max} vs {}",
+        pass.detection_limit()
+    );
+    assert!(pass.suspects_slips());
 }

@@ -424,3 +424,77 @@ fn tukey_irls_ends_at_its_fixed_point() {
         );
     }
 }
+
+/// RANSAC needs six poses, the smallest consensus: five are refused as too few (naming
+/// both counts), and six clean ones are calibrated with all six kept and the
+/// simulation's tip (0.1 noise: a few hundredths off, 2 is far).
+#[test]
+fn ransac_takes_six_poses_and_refuses_five() {
+    for seed in 0..10 {
+        let rec = sim(robust::MIN_CONSENSUS, 0.0, 0.1, 800 + seed);
+        let fit = robust::ransac(&rec.poses, &RobustConfig::default())
+            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        assert!(fit.outliers.is_empty(), "seed {seed}: {:?}", fit.outliers);
+        assert_eq!(fit.calibration.poses_used, 6);
+        let err = (fit.calibration.tip.coords - truth_tip()).norm();
+        assert!(err < 2.0, "seed {seed}: tip off by {err}");
+        match robust::ransac(&rec.poses[..5], &RobustConfig::default()) {
+            Err(pivotcal_core::CalibrationError::TooFewPoses {
+                found: 5,
+                needed: 6,
+            }) => {}
+            other => panic!("seed {seed}: {:?}", other.map(|f| f.outliers)),
+        }
+    }
+}
+
+/// Six poses are long enough for the consensus, so `auto` runs it and a user's
+/// threshold far below the noise (a thousandth of the 0.2 noise) refuses six clean
+/// poses as it refuses longer recordings; only recordings shorter than
+/// `MIN_CONSENSUS` skip the consensus (and its threshold) and are kept whole.
+#[test]
+fn auto_applies_the_consensus_threshold_from_six_poses() {
+    let config = RobustConfig {
+        threshold: Some(2e-4),
+        ..RobustConfig::default()
+    };
+    for seed in 0..5 {
+        let rec = sim(robust::MIN_CONSENSUS, 0.0, 0.2, 900 + seed);
+        match robust::auto(&rec.poses, &config) {
+            Err(pivotcal_core::CalibrationError::NoConsensus(_)) => {}
+            Err(e) => panic!("seed {seed}: {e:?}"),
+            Ok(fit) => panic!("seed {seed}: kept {}", fit.calibration.poses_used),
+        }
+        let short =
+            robust::auto(&rec.poses[..5], &config).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        assert_eq!(short.calibration.poses_used, 5, "seed {seed}");
+    }
+}
+
+/// RANSAC draws its third pose, like the other two, from all the poses: with the 24
+/// slips (8 to 20 units off the pivot, in directions spread by hand) recorded before
+/// the 16 clean poses, a draw confined to the earlier poses would never find three
+/// clean ones. The consensus is exactly the clean poses, and the tip the simulation's.
+#[test]
+fn ransac_finds_clean_poses_recorded_after_the_slips() {
+    for seed in 0..5u64 {
+        let mut poses = sim(40, 0.0, 0.1, 1000 + seed).poses;
+        for (k, p) in poses.iter_mut().take(24).enumerate() {
+            let a = 2.4 * k as f64;
+            let dir = Vector3::new(a.cos(), a.sin(), (0.7 * a).cos()).normalize();
+            let size = 8.0 + 0.5 * k as f64;
+            *p = Pose::new(*p.rotation(), p.translation() + dir * size).unwrap();
+        }
+        let fit = robust::ransac(
+            &poses,
+            &RobustConfig {
+                seed,
+                ..RobustConfig::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        assert_eq!(fit.outliers, (0..24).collect::<Vec<_>>(), "seed {seed}");
+        let err = (fit.calibration.tip.coords - truth_tip()).norm();
+        assert!(err < 2.0, "seed {seed}: tip off by {err}");
+    }
+}

@@ -378,3 +378,89 @@ fn a_drifting_divot_is_not_several_divots() {
         assert!(w.is_none(), "seed {seed}: {w:?}");
     }
 }
+
+/// The standard deviation of each divot-to-divot distance, from the model's own
+/// decomposition: `p_k = tbar_k + Rbar_k tip` with the means `tbar_k` independent of
+/// each other and of the tip, so `p_a - p_b = (tbar_a - tbar_b) + (Rbar_a - Rbar_b) tip`
+/// and along the unit direction `u` between them
+/// `Var = sigma^2 (1/n_a + 1/n_b) + u^T (Rbar_a - Rbar_b) C_tt (Rbar_a - Rbar_b)^T u`.
+/// The tip's error moves the divots together (the cross-covariance), which this sum
+/// takes away where a sum of the two divots' own variances would not.
+#[test]
+fn divot_distance_sd_from_the_shared_tip() {
+    let rec = PhantomRegistration {
+        seed: 17,
+        ..PhantomRegistration::default()
+    }
+    .generate(None);
+    let mp = segment::multi_pivot(&rec.tool).unwrap();
+    assert!(mp.distances.len() >= 20);
+    let ctt = mp.tip_covariance();
+    for d in &mp.distances {
+        let (a, b) = (d.from, d.to);
+        let u = (mp.pivots[a] - mp.pivots[b]).normalize();
+        let dr = mp.mean_rotations[a] - mp.mean_rotations[b];
+        let means = mp.residual_variance
+            * (1.0 / mp.pivot_poses[a] as f64 + 1.0 / mp.pivot_poses[b] as f64);
+        let var = means + u.dot(&(dr * ctt * dr.transpose() * u));
+        assert!(
+            (d.sd - var.sqrt()).abs() <= 1e-9 * var.sqrt(),
+            "{a}-{b}: sd {} vs {}",
+            d.sd,
+            var.sqrt()
+        );
+    }
+}
+
+/// The stylus moves continuously between its holds and the divots: in a noise-free
+/// registration no frame's tip is more than 15 units from the last frame's. By hand:
+/// the longest transit is the last, from the last divot to 60 above and 40 aside
+/// (72 units), in at least 10 frames (11 steps), and a smoothstep's top speed is 1.5
+/// times its mean, so 1.5 x 72 / 11 = 9.8; the lift of up to 15 units over a
+/// transit between divots adds at most 15 pi / 11 = 4.3 a step; a divot's frames keep
+/// the tip still.
+#[test]
+fn the_simulated_stylus_moves_continuously() {
+    for seed in 0..5 {
+        let rec = PhantomRegistration {
+            seed,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            ..PhantomRegistration::default()
+        }
+        .generate(None);
+        let tips: Vec<Vector3<f64>> = rec
+            .tool
+            .iter()
+            .map(|p| p.rotation() * rec.tip.coords + p.translation())
+            .collect();
+        for (i, w) in tips.windows(2).enumerate() {
+            let step = (w[1] - w[0]).norm();
+            assert!(step < 15.0, "seed {seed}: frame {} moves {step}", i + 1);
+        }
+    }
+}
+
+/// A tool whose frame has its origin at the tip (tip zero) is simulated too: every
+/// pose is finite and, in each visit, the tool's origin sits in the divot (no noise,
+/// so to rounding).
+#[test]
+fn a_phantom_registration_with_the_tip_at_the_tool_origin() {
+    let rec = PhantomRegistration {
+        tip: [0.0; 3],
+        noise: 0.0,
+        rot_noise_deg: 0.0,
+        ..PhantomRegistration::default()
+    }
+    .generate(None);
+    assert!(rec.tool.iter().all(|p| p
+        .rotation()
+        .iter()
+        .chain(p.translation().iter())
+        .all(|x| x.is_finite())));
+    for (&(first, last), pivot) in rec.visits.iter().zip(&rec.pivots) {
+        for p in &rec.tool[first..=last] {
+            assert!((p.translation() - pivot).norm() < 1e-9, "{first}-{last}");
+        }
+    }
+}

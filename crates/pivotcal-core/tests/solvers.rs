@@ -387,3 +387,47 @@ fn merged_residual_stats_keep_the_sum_of_squares() {
     assert!((f.mean_distance - plain_mean).abs() < 1e-12);
     assert!((f.max_distance - plain_max).abs() < 1e-12);
 }
+
+/// The weak-direction warning says what its rule says: a direction is weak when the
+/// motion's RMS angle about it is under `WARN_AXIS_DEG` (3 deg) or under a tenth of the
+/// best direction's. A 30 deg cone with full spin about the shaft is strong in every
+/// direction: no warning. Poses turned by up to 15 deg about one tool axis and only 2.5
+/// deg about the other two barely move that axis: its spread is under 3 deg but above a
+/// tenth of the best, so only the first test flags it.
+#[test]
+fn weak_directions_are_warned_of_below_the_limit() {
+    use pivotcal_core::motion::WARN_AXIS_DEG;
+    let weak = |c: &Calibration<Tracker>| {
+        c.warnings
+            .iter()
+            .any(|w| matches!(w, pivotcal_core::Warning::WeakDirection { .. }))
+    };
+    let rec = Simulation {
+        poses: 300,
+        seed: 12,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    let strong = Calibration::from_poses(&rec.poses).unwrap();
+    let s = strong.motion.direction_spread_deg;
+    assert!(s[2] > WARN_AXIS_DEG && s[2] > s[0] / 10.0, "{s:?}");
+    assert!(!weak(&strong), "{:?}", strong.warnings);
+    let tip = Vector3::new(10.0, -5.0, 180.0);
+    let pivot = Vector3::new(400.0, -150.0, 1000.0);
+    let poses: Vec<Pose<Tool, Tracker>> = (0..60)
+        .map(|i| {
+            let f = i as f64;
+            let r = Rotation3::from_euler_angles(
+                15f64.to_radians() * (0.37 * f).sin(),
+                2.5f64.to_radians() * (0.53 * f).cos(),
+                2.5f64.to_radians() * (0.71 * f).sin(),
+            );
+            let wobble = Vector3::new((1.3 * f).sin(), (0.7 * f).cos(), (2.1 * f).sin()) * 0.1;
+            Pose::from_rotation(&r, pivot - r * tip + wobble).unwrap()
+        })
+        .collect();
+    let narrow = Calibration::from_poses(&poses).unwrap();
+    let s = narrow.motion.direction_spread_deg;
+    assert!(s[2] < WARN_AXIS_DEG && s[2] > s[0] / 10.0, "{s:?}");
+    assert!(weak(&narrow), "{:?}", narrow.warnings);
+}
