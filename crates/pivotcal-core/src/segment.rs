@@ -983,4 +983,26 @@ mod tests {
         );
         assert!(!drifts(&poses, &mp));
     }
+
+    /// The first tip's candidate windows are thinned to the documented cap,
+    /// `MAX_CANDIDATES`, however long the recording: windows of each length step by
+    /// half their length times the thinning, not pose by pose.
+    #[test]
+    fn candidate_windows_stay_within_the_cap() {
+        for n in [200, 1000, 3000, 12_000] {
+            let rec = Simulation {
+                poses: n,
+                seed: 21,
+                ..Default::default()
+            }
+            .generate::<Tracker>();
+            let c = candidates(&rec.poses);
+            assert!(!c.is_empty(), "{n} poses");
+            assert!(
+                c.len() <= MAX_CANDIDATES,
+                "{n} poses: {} candidates",
+                c.len()
+            );
+        }
+    }
 }

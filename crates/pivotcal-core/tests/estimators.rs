@@ -350,3 +350,51 @@ fn weighted_solves_again_under_the_re_estimated_noise() {
     let err = (fit.calibration.tip.coords - rec.tip.coords).norm();
     assert!(err < 1e-9 * rec.tip.coords.norm(), "tip off by {err}");
 }
+
+/// The weighted fit ends at its fixed point: one more generalised least-squares step,
+/// written plainly here (the 6x6 normal equations of `[pivot; tip]` with each pose
+/// weighted by the inverse of `s_t^2 I + s_r^2 [R tip]x [R tip]x^T` at the final tip),
+/// moves the tip by under the documented stopping limit, 1e-9 of the tool's length.
+/// Rotation noise dominating (0.5 deg at 200 mm against 0.01 translation noise) on a
+/// 15 deg cone makes the weights depend on the tip, so it takes several steps.
+#[test]
+fn weighted_ends_at_its_fixed_point() {
+    use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector3, Vector6};
+    for seed in 0..3u64 {
+        let rec = Simulation {
+            poses: 300,
+            cone_deg: 15.0,
+            noise: 0.01,
+            rot_noise_deg: 0.5,
+            seed: 70 + seed,
+            ..Simulation::default()
+        }
+        .generate::<Tracker>();
+        let model = pivotcal_core::NoiseModel::from_degrees(0.01, 0.5);
+        let fit = weighted(&rec.poses, Some(model)).unwrap();
+        let tip = fit.calibration.tip.coords;
+        let mut normal = Matrix6::zeros();
+        let mut rhs = Vector6::zeros();
+        for p in &rec.poses {
+            let r = p.rotation();
+            let v = r * tip;
+            let sigma = Matrix3::identity() * model.trans_sd.powi(2)
+                + (Matrix3::identity() * v.norm_squared() - v * v.transpose())
+                    * model.rot_sd.powi(2);
+            let w = sigma.try_inverse().unwrap();
+            let mut j = Matrix3x6::zeros();
+            j.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&(-Matrix3::identity()));
+            j.fixed_view_mut::<3, 3>(0, 3).copy_from(r);
+            normal += j.transpose() * w * j;
+            rhs -= j.transpose() * w * p.translation();
+        }
+        let x = normal.lu().solve(&rhs).unwrap();
+        let next = Vector3::new(x[3], x[4], x[5]);
+        let moved = (next - tip).norm();
+        assert!(
+            moved < 1e-9 * tip.norm(),
+            "seed {seed}: one more step moves the tip {moved:e}"
+        );
+    }
+}

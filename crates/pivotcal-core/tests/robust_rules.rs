@@ -1,7 +1,7 @@
 //! The robust estimators' rules, each against an answer known from the simulation or a
 //! second, plain implementation written here.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use pivotcal_core::robust::{self, MEstimator, RobustConfig, SHORT_RECORDING};
 use pivotcal_core::{Pose, Simulation, Tool, Tracker};
 
@@ -82,8 +82,9 @@ fn ransac_with_a_threshold_rejects_exactly_the_slips() {
 
 /// PLUS's iterative 3-sigma row rejection, written plainly from its description: rows
 /// `[R_i | -I] [tip; pivot] = -t_i`, solve, drop rows with `|d - mean| >= 3 sd`
-/// (population sd), until none is dropped.
-fn plus_sigma3(poses: &[Pose<Tool, Tracker>]) -> (Vector3<f64>, Vec<usize>) {
+/// (population sd), until none is dropped. Also returns the tip's covariance of the
+/// rows kept, `s^2 (A^T A)^-1` with `s^2 = |d|^2 / (rows - 6)`.
+fn plus_sigma3(poses: &[Pose<Tool, Tracker>]) -> (Vector3<f64>, Vec<usize>, Matrix3<f64>) {
     let mut rows: Vec<usize> = (0..3 * poses.len()).collect();
     loop {
         let mut a = DMatrix::zeros(rows.len(), 6);
@@ -113,21 +114,31 @@ fn plus_sigma3(poses: &[Pose<Tool, Tracker>]) -> (Vector3<f64>, Vec<usize>) {
                 .filter(|i| (0..3).any(|c| !rows.contains(&(3 * i + c))))
                 .collect();
             outliers.dedup();
-            return (Vector3::new(x[0], x[1], x[2]), outliers);
+            let s2 = d.norm_squared() / (m - 6.0);
+            let cov = (a.transpose() * &a).try_inverse().unwrap() * s2;
+            let tip_cov = Matrix3::from_fn(|i, j| cov[(i, j)]);
+            return (Vector3::new(x[0], x[1], x[2]), outliers, tip_cov);
         }
         rows = keep;
     }
 }
 
+/// `sigma3` is PLUS's rule as written out above: the same poses rejected, the same tip,
+/// and the same tip covariance from the rows kept.
 #[test]
 fn sigma3_is_plus_three_sigma_row_rejection() {
     for (seed, slips) in [(1u64, 0.0), (2, 0.1), (3, 0.25)] {
         let rec = sim(400, slips, 0.2, 300 + seed);
         let fit = robust::sigma3(&rec.poses).unwrap();
-        let (tip, outliers) = plus_sigma3(&rec.poses);
+        let (tip, outliers, tip_cov) = plus_sigma3(&rec.poses);
         assert_eq!(fit.outliers, outliers, "seed {seed}");
         let d = (fit.calibration.tip.coords - tip).norm();
         assert!(d < 1e-6, "seed {seed}: tips differ by {d}");
+        let dc = (fit.calibration.tip_covariance - tip_cov).amax();
+        assert!(
+            dc <= 1e-6 * tip_cov.amax(),
+            "seed {seed}: covariances differ by {dc}"
+        );
     }
 }
 

@@ -464,3 +464,33 @@ fn a_phantom_registration_with_the_tip_at_the_tool_origin() {
         }
     }
 }
+
+/// The stylus is carried between divots, lifted off the phantom rather than dragged
+/// across it: some frame of each transit from one divot to the next has the tip well
+/// above both (the path arcs 15 units over the straight line at mid-transit, and two
+/// divots differ in height by at most a tenth of their spacing, 5 units, so the top of
+/// the arc is over 12 units above the higher; 5 is asked).
+#[test]
+fn the_stylus_is_lifted_between_divots() {
+    for seed in 0..5 {
+        let rec = PhantomRegistration {
+            seed,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            ..PhantomRegistration::default()
+        }
+        .generate(None);
+        for k in 1..rec.visits.len() {
+            let (from, to) = (rec.visits[k - 1].1, rec.visits[k].0);
+            let floor = rec.pivots[k - 1].z.max(rec.pivots[k].z);
+            let top = rec.tool[from + 1..to]
+                .iter()
+                .map(|p| (p.rotation() * rec.tip.coords + p.translation()).z)
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                top > floor + 5.0,
+                "seed {seed}, transit {k}: top {top}, divots {floor}"
+            );
+        }
+    }
+}

@@ -431,3 +431,42 @@ fn weak_directions_are_warned_of_below_the_limit() {
     assert!(s[2] < WARN_AXIS_DEG && s[2] > s[0] / 10.0, "{s:?}");
     assert!(weak(&narrow), "{:?}", narrow.warnings);
 }
+
+/// The weakest direction is the tip covariance's longest axis, and its standard
+/// deviation the square root of that variance, whatever the confidence level: variances
+/// 1, 4 and 0.25 along x, y and z give y and 2.
+#[test]
+fn weakest_direction_of_a_covariance_by_hand() {
+    let rec = Simulation {
+        poses: 50,
+        seed: 13,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    let mut cal = Calibration::from_poses(&rec.poses).unwrap();
+    cal.tip_covariance = Matrix3::from_diagonal(&Vector3::new(1.0, 4.0, 0.25));
+    let (axis, sd) = cal.weakest_direction();
+    assert!((axis - Vector3::y()).norm() < 1e-12, "{axis}");
+    assert!((sd - 2.0).abs() < 1e-12, "{sd}");
+}
+
+/// The few-poses warning says what it says: fewer than 10 poses (under 24 residual
+/// degrees of freedom, `3n - 6`). Nine poses are warned of; ten and thirty are not.
+#[test]
+fn few_poses_are_warned_of_below_ten() {
+    let few = |n: usize| {
+        let rec = Simulation {
+            poses: n,
+            seed: 14,
+            ..Simulation::default()
+        }
+        .generate::<Tracker>();
+        let cal = Calibration::from_poses(&rec.poses).unwrap();
+        cal.warnings
+            .iter()
+            .any(|w| matches!(w, pivotcal_core::Warning::FewPoses { .. }))
+    };
+    assert!(few(9));
+    assert!(!few(10));
+    assert!(!few(30));
+}

@@ -1,6 +1,6 @@
 //! The stored-tip check against recordings with a known tip and known noise.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::verify::{self, Request, Stored, Verdict};
 use pivotcal_core::{Accumulator, Simulation, Tracker};
 
@@ -180,4 +180,83 @@ fn ellipsoid_interval_matches_a_brute_force_search() {
         near >= lo - 1e-9 && near - lo < 1e-3,
         "nearest {lo} vs {near}"
     );
+}
+
+/// A tolerance inside the confidence interval cannot be decided, and the reason says
+/// the interval straddles it, with both ends and the tolerance: a tip moved 2 mm, its
+/// interval found first with no tolerance, then asked about the interval's midpoint.
+#[test]
+fn a_tolerance_inside_the_interval_is_said_to_be_straddled() {
+    let sim = Simulation {
+        poses: 1000,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 4,
+        ..Simulation::default()
+    };
+    let truth = Vector3::from(sim.tip);
+    let across = truth.normalize().cross(&Vector3::x()).normalize();
+    let s = stored(truth + across * 2.0);
+    let acc = sum(&sim);
+    let (lo, hi) = verify::check(&acc, &s, &Request::default())
+        .unwrap()
+        .interval;
+    assert!(lo < hi, "{lo} {hi}");
+    let tol = 0.5 * (lo + hi);
+    let request = Request {
+        tolerance: Some(tol),
+        ..Request::default()
+    };
+    let c = verify::check(&acc, &s, &request).unwrap();
+    assert_eq!(c.verdict, Verdict::CannotTell);
+    assert!(
+        c.reasons.contains(&verify::Reason::Straddles {
+            lower: lo,
+            upper: hi,
+            tolerance: tol,
+        }),
+        "{:?}",
+        c.reasons
+    );
+}
+
+/// Against the stored divot, a stored divot's covariance `C_p` (and no stored tip
+/// covariance) adds `Rbar^T C_p Rbar` to the change's covariance, the divot's error
+/// seen in the tool frame through the mean rotation `Rbar` (computed here from the
+/// poses): the same check without it differs by exactly that.
+#[test]
+fn a_stored_divot_covariance_enters_through_the_mean_rotation() {
+    let sim = Simulation {
+        poses: 400,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 6,
+        ..Simulation::default()
+    };
+    let rec = sim.generate::<Tracker>();
+    let mut acc = Accumulator::new();
+    for p in &rec.poses {
+        acc.add(p);
+    }
+    let rbar = rec
+        .poses
+        .iter()
+        .map(|p| *p.rotation())
+        .sum::<Matrix3<f64>>()
+        / rec.poses.len() as f64;
+    let cp = Matrix3::new(0.01, 0.002, 0.0, 0.002, 0.04, -0.003, 0.0, -0.003, 0.09);
+    let with = |c: Option<Matrix3<f64>>| Stored {
+        tip: rec.tip.coords,
+        tip_covariance: None,
+        pivot: Some((rec.pivot.coords, c)),
+    };
+    let request = Request {
+        same_divot: true,
+        ..Request::default()
+    };
+    let plain = verify::check(&acc, &with(None), &request).unwrap();
+    let more = verify::check(&acc, &with(Some(cp)), &request).unwrap();
+    let want = rbar.transpose() * cp * rbar;
+    let got = more.covariance - plain.covariance;
+    assert!((got - want).amax() <= 1e-12, "{got} vs {want}");
 }
