@@ -416,9 +416,9 @@ fn divot_distance_sd_from_the_shared_tip() {
 /// registration no frame's tip is more than 15 units from the last frame's. By hand:
 /// the longest transit is the last, from the last divot to 60 above and 40 aside
 /// (72 units), in at least 10 frames (11 steps), and a smoothstep's top speed is 1.5
-/// times its mean, so 1.5 x 72 / 11 = 9.8; the lift of up to 15 units over a
-/// transit between divots adds at most 15 pi / 11 = 4.3 a step; a divot's frames keep
-/// the tip still.
+/// times its mean, so 1.5 x 72 / 11 = 9.8; the arc of up to 15 units over the other
+/// transits (into each divot) adds at most 15 pi / 11 = 4.3 a step, so 14.1 at most;
+/// a divot's frames keep the tip still.
 #[test]
 fn the_simulated_stylus_moves_continuously() {
     for seed in 0..5 {
