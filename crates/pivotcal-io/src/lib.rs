@@ -73,4 +73,6 @@ mod tests_edges;
 #[cfg(test)]
 mod tests_formats;
 #[cfg(test)]
+mod tests_kills_23;
+#[cfg(test)]
 mod tests_layouts;
