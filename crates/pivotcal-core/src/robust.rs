@@ -1389,4 +1389,19 @@ mod fast_ln_tests {
         assert_eq!(super::fast_ln(1.0), 0.0);
         assert!((super::fast_ln(5e-320) - 5e-320f64.ln()).abs() < 1e-9);
     }
+
+    /// Zero and not-a-number distances count towards the streaming median as zeros: three
+    /// of four at zero put the median (and the 75% quantile) at 0, and the largest at the
+    /// bin of the one positive distance (5, within the bin's 0.5%).
+    #[test]
+    fn zero_distances_count_as_zeros_in_the_histogram() {
+        let mut h = super::LogHistogram::new();
+        for d in [0.0, 5.0, f64::NAN, -1.0] {
+            h.add(d);
+        }
+        assert_eq!(h.quantile(0.5), 0.0);
+        assert_eq!(h.quantile(0.75), 0.0);
+        let top = h.quantile(1.0);
+        assert!((top / 5.0 - 1.0).abs() < 0.006, "{top}");
+    }
 }

@@ -273,4 +273,15 @@ mod tests {
         let want = (s.sin() / s).acos().to_degrees();
         assert!((f.spin_deg - want).abs() < 0.01, "{f:?} vs {want}");
     }
+
+    /// A new accumulator is empty, and one pose makes it not.
+    #[test]
+    fn one_pose_makes_it_not_empty() {
+        let a = Vector3::z();
+        let mut t = TiltSpin::new(&a, &Matrix3::identity()).unwrap();
+        assert!(t.is_empty());
+        t.add(&Matrix3::identity());
+        assert!(!t.is_empty());
+        assert_eq!(t.len(), 1);
+    }
 }
