@@ -3,11 +3,12 @@
 //! a published value or a known simulated truth.
 
 use nalgebra::Vector3;
-use pivotcal_core::robust::AutoPass;
+use pivotcal_core::robust::{self, AutoPass, RobustConfig};
+use pivotcal_core::segment;
 use pivotcal_core::spin::tip_transform;
 use pivotcal_core::{
-    confidence_radius_squared, weighted, Accumulator, NoiseModel, Pose, Remedy, Simulation,
-    Solution, Tool, Tracker, Warning,
+    confidence_radius_squared, weighted, Accumulator, CalibrationError, NoiseModel,
+    PhantomRegistration, Pose, Remedy, Simulation, Solution, Tool, Tracker, Warning,
 };
 
 /// A 4x4 bottom row is accepted within 1e-6 of `0 0 0 1`, the limit included, in each
@@ -125,4 +126,111 @@ fn the_rotation_bias_warning_does_not_depend_on_the_unit() {
     };
     assert!(warned(&rec.poses), "millimetres");
     assert!(warned(&metres), "metres");
+}
+
+/// The multi-pivot fit's RMS distance, recomputed from its own segments, tip and
+/// divots: the root of the mean squared tip-to-divot distance over the poses used.
+#[test]
+fn multi_pivot_rms_distance_is_the_rms_over_the_poses_used() {
+    let rec = PhantomRegistration {
+        seed: 9,
+        ..PhantomRegistration::default()
+    }
+    .generate(None);
+    let mp = segment::multi_pivot(&rec.tool).unwrap();
+    let (mut ss, mut used) = (0.0, 0usize);
+    for s in &mp.segments {
+        for p in &rec.tool[s.first..=s.last] {
+            ss += (p.rotation() * mp.tip + p.translation() - mp.pivots[s.pivot]).norm_squared();
+            used += 1;
+        }
+    }
+    let want = (ss / used as f64).sqrt();
+    assert!(
+        (mp.rms_distance - want).abs() <= 1e-9 * want,
+        "{} vs {want}",
+        mp.rms_distance
+    );
+}
+
+/// Huber's weights fall as `k/u` beyond `k` standard units, so slips of centimetres
+/// weigh little: with a fifth of the poses slipped, its tip is far nearer the truth
+/// than the unweighted least-squares tip is.
+#[test]
+fn huber_down_weights_slips_against_least_squares() {
+    for seed in 0..3 {
+        let rec = Simulation {
+            poses: 300,
+            outlier_fraction: 0.2,
+            rot_noise_deg: 0.0,
+            seed: 9_100 + seed,
+            ..Simulation::default()
+        }
+        .generate::<Tracker>();
+        let mut acc = Accumulator::new();
+        for p in &rec.poses {
+            acc.add(p);
+        }
+        let ls = Solution::from_accumulator(&acc).unwrap();
+        let huber = robust::irls(
+            &rec.poses,
+            robust::MEstimator::Huber,
+            &RobustConfig {
+                seed,
+                ..RobustConfig::default()
+            },
+        )
+        .unwrap();
+        let e_ls = (ls.tip.coords - rec.tip.coords).norm();
+        let e_h = (huber.calibration.tip.coords - rec.tip.coords).norm();
+        assert!(
+            e_h < e_ls / 3.0,
+            "seed {seed}: huber {e_h}, least squares {e_ls}"
+        );
+    }
+}
+
+/// Two groups at two divots, the second with a third of its poses slipped: when the
+/// consensus found is too small for `min_inlier_fraction` the refusal searches the
+/// rest for a second pivot as the main path does, with its own bound on the hypotheses
+/// (one draw among slips would often miss), so it names two pivots on exactly the
+/// seeds where the main path does, even when the first search may draw only one
+/// hypothesis (the same seed draws the same first hypothesis on both paths).
+#[test]
+fn the_refusal_names_two_pivots_where_the_main_path_does() {
+    let a = Simulation {
+        poses: 80,
+        seed: 1,
+        ..Default::default()
+    }
+    .generate::<Tracker>();
+    let mut b_sim = Simulation {
+        poses: 80,
+        outlier_fraction: 0.3,
+        seed: 2,
+        ..Default::default()
+    };
+    b_sim.pivot[0] += 30.0;
+    let mut poses = a.poses.clone();
+    poses.extend(&b_sim.generate::<Tracker>().poses);
+    let two = |seed: u64, min_inlier_fraction: f64| {
+        let r = robust::ransac(
+            &poses,
+            &RobustConfig {
+                seed,
+                max_iterations: 1,
+                min_inlier_fraction,
+                ..RobustConfig::default()
+            },
+        );
+        matches!(r, Err(CalibrationError::TwoPivots { .. }))
+    };
+    let mut named = 0;
+    for seed in 0..40 {
+        // 80 of 160 is above a quarter (main path) and below 0.6 (refusal).
+        let main = two(seed, 0.25);
+        assert_eq!(two(seed, 0.6), main, "seed {seed}");
+        named += main as usize;
+    }
+    assert!(named >= 5, "{named} of 40 seeds drew a first group");
 }
