@@ -1404,4 +1404,21 @@ mod fast_ln_tests {
         let top = h.quantile(1.0);
         assert!((top / 5.0 - 1.0).abs() < 0.006, "{top}");
     }
+
+    /// Merging adds the zeros of both halves: two zeros here and one there, with one
+    /// positive distance, put the median and the 75% quantile of the four at 0.
+    #[test]
+    fn merged_histograms_add_their_zeros() {
+        let mut a = super::LogHistogram::new();
+        a.add(0.0);
+        a.add(0.0);
+        let mut b = super::LogHistogram::new();
+        b.add(0.0);
+        b.add(5.0);
+        a.merge(&b);
+        assert_eq!(a.quantile(0.5), 0.0);
+        assert_eq!(a.quantile(0.75), 0.0);
+        let top = a.quantile(1.0);
+        assert!((top / 5.0 - 1.0).abs() < 0.006, "{top}");
+    }
 }
