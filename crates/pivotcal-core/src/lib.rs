@@ -34,11 +34,13 @@
 
 // Modules whose items are all at the crate root are private; the others are the
 // namespaces of their items (one path per item).
+pub mod accuracy;
 mod accumulator;
 pub mod crb;
 mod error;
 mod figures;
 mod frame;
+pub mod jackknife;
 pub mod motion;
 mod noise;
 pub mod plan;

@@ -132,6 +132,14 @@ pub enum Warning {
         /// Length of the tip offset (input units).
         tip_length: f64,
     },
+    /// The poses are so correlated in time that the recording holds fewer independent
+    /// stretches than the uncertainty estimate needs.
+    CorrelatedPoses {
+        /// Poses used.
+        poses: usize,
+        /// Poses one correlation time spans.
+        correlation_poses: f64,
+    },
     /// So few poses that the uncertainty estimate is itself rough.
     FewPoses {
         /// Poses used.
@@ -292,6 +300,14 @@ impl fmt::Display for Warning {
                 f,
                 "large residuals: rms_distance {rms_distance:.4} is {:.1}% of the tip offset ({tip_length:.4}); a tracker's noise gives a few tenths of a percent. The divot may have moved during the recording (if it sits on a tracked phantom or patient, calibrate in that reference's frame), the tip slipped, or the poses are not of one tool",
                 100.0 * rms_distance / tip_length
+            ),
+            Warning::CorrelatedPoses {
+                poses,
+                correlation_poses,
+            } => write!(
+                f,
+                "the poses are correlated in time (errors persist over about {correlation_poses:.0} poses): the {poses} poses hold about {:.1} independent stretches, too few for a trustworthy ellipsoid, which may be too small. Record for longer",
+                *poses as f64 / correlation_poses
             ),
             Warning::FewPoses { poses } => write!(
                 f,

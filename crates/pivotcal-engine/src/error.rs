@@ -28,6 +28,9 @@ pub enum OptionError {
     /// A limit is not a non-negative number.
     #[error("the limit {0} is not a non-negative number")]
     Limit(f64),
+    /// The tracker's accuracy is not a positive number.
+    #[error("the tracker accuracy {0} is not a positive number")]
+    TrackerAccuracy(f64),
     /// An outlier threshold was given to an outlier handling that has no use for one
     /// (the consensus search of ransac, irls and the default takes a distance).
     #[error("the outlier threshold applies to the auto, ransac and irls outlier handling only, not to {0}")]

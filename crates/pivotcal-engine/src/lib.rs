@@ -37,13 +37,14 @@ pub mod report_data;
 mod residuals;
 mod run;
 mod source;
+mod uncertainty;
 mod verify;
 
 pub use error::{Error, OptionError};
 pub use options::{Duplicates, Limits, Method, Options, Robust};
 pub use report::{
     EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,
-    PivotDistance, Report, SegmentReport, ShaftReport, TrimReport,
+    PivotDistance, Report, SegmentReport, ShaftReport, TrimReport, UncertaintyReport,
 };
 pub use report_data::{Layout, ReportData};
 pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};

@@ -140,6 +140,10 @@ pub struct Options {
     pub seed: u64,
     /// The tracker's noise for the weighted and corrected methods; estimated when `None`.
     pub noise: Option<NoiseModel>,
+    /// The tracker's stated accuracy (RMS over its volume, input units, as tracker makers
+    /// state it): its systematic error, which no single recording shows, is added to
+    /// the covariance. `None` leaves it out, and the result says so.
+    pub tracker_accuracy: Option<f64>,
     /// Limits to check.
     pub limits: Limits,
     /// The rotation of the tip frame in the report's TipToTool transform
@@ -180,6 +184,11 @@ impl Options {
                     trans_sd: n.trans_sd,
                     rot_sd_deg: n.rot_sd.to_degrees(),
                 });
+            }
+        }
+        if let Some(a) = self.tracker_accuracy {
+            if !(a.is_finite() && a > 0.0) {
+                return bad(E::TrackerAccuracy(a));
             }
         }
         if let Some(l) = self.limits.max_rms_distance {

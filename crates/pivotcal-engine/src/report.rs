@@ -59,6 +59,25 @@ impl From<&NoiseModel> for NoiseReport {
     }
 }
 
+/// How the covariance was found, and what it covers.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct UncertaintyReport {
+    /// `block-jackknife` (the recording's own scatter, stretches in time left out in
+    /// turn), `noise-model` (the fitted tracker noise), `least-squares` (the textbook
+    /// `s^2 (A^T A)^-1`) or `joint-least-squares` (several divots).
+    pub method: &'static str,
+    /// Stretches of consecutive poses the jackknife left out in turn.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub groups: Option<usize>,
+    /// Poses over which the residuals stay correlated (1 for independent poses).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub correlation_poses: Option<f64>,
+    /// The tracker's stated RMS accuracy included (input units), or `None`.
+    pub tracker_accuracy: Option<f64>,
+    /// What the covariance covers, in words.
+    pub covers: &'static str,
+}
+
 /// The distance between two divots' pivots.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct PivotDistance {
@@ -255,6 +274,9 @@ pub struct Report {
     /// How the reference's poses were paired with the tool's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference_pairing: Option<ReferencePairing>,
+    /// How the covariance was found and what it covers.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintyReport>,
     /// A live run: what the stream lost on the way.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveReport>,

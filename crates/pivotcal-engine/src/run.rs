@@ -6,14 +6,16 @@ use crate::options::{Duplicates, Method, Options, Robust};
 use crate::pipeline::{self, Scan, Select};
 use crate::report::{
     EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
-    SegmentReport, ShaftReport, TrimReport,
+    SegmentReport, ShaftReport, TrimReport, UncertaintyReport,
 };
+use crate::uncertainty::{self, UncertaintyPass};
 use crate::report_data::{
     self, AxisKind, Basis, Binner, DistanceModel, Fit, Gatherer, Layout, ReportData, State,
 };
 use crate::source::PoseSource;
 use crate::Error;
 use nalgebra::{Matrix3, Matrix6, Vector3};
+use pivotcal_core::accuracy::AccuracySums;
 use pivotcal_core::motion::Motion;
 use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
 use pivotcal_core::segment;
@@ -94,6 +96,8 @@ struct Found {
     bins: Option<State>,
     /// Tilt and spin sums of the streaming pass 2, when it ran over the poses solved.
     tilt: Option<pivotcal_core::tilt::TiltSpin>,
+    /// How the covariance was found.
+    uncertainty: Option<UncertaintyReport>,
 }
 
 fn config(options: &Options) -> RobustConfig {
@@ -179,15 +183,25 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         trim(source, &scan, options, &mut found, &mut loaded)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
         let tip = solution.tip.coords;
+        let accuracy = options.tracker_accuracy;
         checks::for_each_used_with_tilt(
             source,
             &scan,
             &tip,
-            || (ResidualStats::new(), bins.map(|g| g.state())),
+            || {
+                (
+                    ResidualStats::new(),
+                    bins.map(|g| g.state()),
+                    accuracy.map(|_| AccuracySums::new(tip)),
+                )
+            },
             |s, i, p| {
                 s.0.add(&solution.residual(p));
                 if let (Some(g), Some(st)) = (bins, &mut s.1) {
                     g.visit(st, i, p.rotation(), p.translation());
+                }
+                if let Some(a) = &mut s.2 {
+                    a.add(p.rotation());
                 }
             },
         )
@@ -195,12 +209,24 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             found.tilt = tilt;
             let mut stats = ResidualStats::new();
             let mut states = Vec::new();
-            for (p, st) in parts {
+            let mut sums: Option<AccuracySums> = None;
+            for (p, st, a) in parts {
                 stats.merge(&p);
                 states.extend(st);
+                match (&mut sums, a) {
+                    (Some(all), Some(a)) => all.merge(&a),
+                    (None, a) => sums = a,
+                    _ => {}
+                }
             }
             found.bins = bins.map(|g| report_data::merge_states(states, g));
-            Calibration::new(solution.clone(), &stats)
+            let mut cal = Calibration::new(solution.clone(), &stats);
+            let p = solution.unscaled_covariance;
+            let sys = sums
+                .zip(accuracy)
+                .map(|(a, acc)| a.covariance(acc, &p));
+            found.uncertainty = Some(uncertainty::model(&mut cal, "least-squares", sys, accuracy));
+            cal
         })
         .map_err(Failure::Source)
     } else {
@@ -449,45 +475,170 @@ fn estimate<W: Select>(
     loaded: &mut Option<Loaded<W>>,
 ) -> Result<Calibration<W>, Failure> {
     if options.method == Method::OneStep && options.robust == Robust::Auto {
+        let p = solution.unscaled_covariance;
+        let tip = solution.tip.coords;
+        let accuracy = options.tracker_accuracy;
         let (parts, tilt) = checks::for_each_used_with_tilt(
             source,
             scan,
             &solution.tip.coords,
-            || (AutoPass::new(solution.clone()), bins.map(|g| g.state())),
-            |s, i, p| {
-                s.0.add(p);
+            || {
+                (
+                    AutoPass::new(solution.clone()),
+                    bins.map(|g| g.state()),
+                    UncertaintyPass::new(scan.total, &p, &tip, accuracy),
+                )
+            },
+            |s, i, pose| {
+                let e = s.0.add(pose);
+                s.2.add(i, pose.rotation(), &e);
                 if let (Some(g), Some(st)) = (bins, &mut s.1) {
-                    g.visit(st, i, p.rotation(), p.translation());
+                    g.visit(st, i, pose.rotation(), pose.translation());
                 }
             },
         )?;
-        let (passes, states): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
+        let mut passes = Vec::with_capacity(parts.len());
+        let mut states = Vec::with_capacity(parts.len());
+        let mut honest: Option<UncertaintyPass> = None;
+        for (a, st, u) in parts {
+            passes.push(a);
+            states.push(st);
+            match &mut honest {
+                Some(h) => h.merge(&u),
+                None => honest = Some(u),
+            }
+        }
         let mut passes = passes.into_iter();
         let mut pass = passes
             .next()
             .unwrap_or_else(|| AutoPass::new(solution.clone()));
         passes.for_each(|p| pass.merge(&p));
         if !pass.needs_poses() {
-            let fit = pass.finish();
+            let mut fit = pass.finish();
             found.noise = Some(fit.noise);
             found.bins =
                 bins.map(|g| report_data::merge_states(states.into_iter().flatten().collect(), g));
             found.tilt = tilt;
+            if let Some(h) = honest {
+                found.uncertainty = Some(h.apply(&mut fit.calibration, &p, accuracy));
+            }
             return Ok(fit.calibration);
         }
         let (index, poses) = load(source, scan)?;
-        let fit = pass.refine(&poses, &config(options))?;
+        let mut fit = pass.refine(&poses, &config(options))?;
         found.rejected = fit.outliers.iter().map(|&k| index[k]).collect();
         found.noise = Some(fit.noise);
+        found.uncertainty = Some(honest_in_memory(
+            &mut fit.calibration,
+            &index,
+            &poses,
+            &fit.outliers,
+            scan.total,
+            None,
+            accuracy,
+        ));
         *loaded = Some((index, poses));
         return Ok(fit.calibration);
     }
     let (index, poses) = load(source, scan)?;
-    let fit = fit_in_memory(&poses, options)?;
+    let mut fit = fit_in_memory(&poses, options)?;
     found.rejected = fit.rejected.iter().map(|&k| index[k]).collect();
     found.noise = fit.noise;
+    found.uncertainty = Some(memory_uncertainty(
+        &mut fit, &index, &poses, scan.total, options,
+    ));
     *loaded = Some((index, poses));
     Ok(fit.calibration)
+}
+
+/// The honest covariance of an estimate on the poses `poses` (input indices `index`)
+/// but those at `rejected` (indices into `poses`, sorted).
+fn honest_in_memory<W: Frame>(
+    cal: &mut Calibration<W>,
+    index: &[usize],
+    poses: &[Pose<Tool, W>],
+    rejected: &[usize],
+    total: usize,
+    noise: Option<&NoiseModel>,
+    accuracy: Option<f64>,
+) -> UncertaintyReport {
+    let kept: Vec<(usize, Pose<Tool, W>)> = (0..poses.len())
+        .filter(|k| rejected.binary_search(k).is_err())
+        .map(|k| (index[k], poses[k]))
+        .collect();
+    uncertainty::in_memory(cal, &kept, total, noise, accuracy)
+}
+
+/// The covariance an in-memory estimate reports: the block jackknife for the
+/// least-squares family (weighted by the fitted noise for the weighted method), the
+/// estimator's own for `--robust none` (the textbook figure) and the sphere fits.
+fn memory_uncertainty<W: Frame>(
+    fit: &mut MemoryFit<W>,
+    index: &[usize],
+    poses: &[Pose<Tool, W>],
+    total: usize,
+    options: &Options,
+) -> UncertaintyReport {
+    let accuracy = options.tracker_accuracy;
+    let own = |cal: &mut Calibration<W>, what| {
+        let sys = accuracy.and_then(|acc| {
+            let kept = (0..poses.len())
+                .filter(|k| fit.rejected.binary_search(k).is_err())
+                .map(|k| *poses[k].rotation());
+            let p = least_squares_inverse(kept.clone())?;
+            Some(pivotcal_core::accuracy::accuracy_covariance(
+                kept,
+                cal.tip.coords,
+                acc,
+                &p,
+            ))
+        });
+        uncertainty::model(cal, what, sys, accuracy)
+    };
+    match (options.method, options.robust) {
+        (Method::TwoStep | Method::Sphere, _) => {
+            let mut cal = fit.calibration.clone();
+            let u = own(&mut cal, "least-squares");
+            fit.calibration = cal;
+            u
+        }
+        (Method::OneStep, Robust::None) => {
+            let mut cal = fit.calibration.clone();
+            let u = own(&mut cal, "least-squares");
+            fit.calibration = cal;
+            u
+        }
+        (Method::Weighted, _) => {
+            let noise = fit.noise;
+            honest_in_memory(
+                &mut fit.calibration,
+                index,
+                poses,
+                &fit.rejected,
+                total,
+                noise.as_ref(),
+                accuracy,
+            )
+        }
+        _ => honest_in_memory(
+            &mut fit.calibration,
+            index,
+            poses,
+            &fit.rejected,
+            total,
+            None,
+            accuracy,
+        ),
+    }
+}
+
+/// `(sum J^T J)^{-1}` of the poses with these rotations.
+fn least_squares_inverse(rotations: impl Iterator<Item = Matrix3<f64>>) -> Option<Matrix6<f64>> {
+    let mut n = Matrix6::zeros();
+    for r in rotations {
+        n += uncertainty::jt_j(&r);
+    }
+    n.try_inverse()
 }
 
 /// An estimate on poses in memory.
@@ -571,7 +722,14 @@ fn trim<W: Select>(
 ) -> Result<Calibration<W>, Failure> {
     let (index, poses) = load(source, scan)?;
     let t = segment::trim(&poses)?;
-    let fit = fit_in_memory(&poses[t.first..=t.last], options)?;
+    let mut fit = fit_in_memory(&poses[t.first..=t.last], options)?;
+    found.uncertainty = Some(memory_uncertainty(
+        &mut fit,
+        &index[t.first..=t.last],
+        &poses[t.first..=t.last],
+        scan.total,
+        options,
+    ));
     found.trimmed = index[..t.first].to_vec();
     found.trimmed.extend(&index[t.last + 1..]);
     found.rejected = fit.rejected.iter().map(|&k| index[t.first + k]).collect();
@@ -639,6 +797,7 @@ fn multi_pivot<W: Select>(
     cal.pivot_tip_covariance = mp.pivot_tip_covariance(0);
     cal.residual_variance = mp.residual_variance;
     cal.dof = mp.dof;
+    found.uncertainty = Some(uncertainty::model(&mut cal, "joint-least-squares", None, None));
     found.trimmed = mp.trimmed.iter().map(|&i| index[i]).collect();
     cal.warnings.push(Warning::Divots {
         divots: k,
@@ -798,6 +957,7 @@ fn report<W: Select>(
         } else {
             None
         },
+        uncertainty: found.uncertainty,
         live: None,
         limit_failures,
         rejected,

@@ -156,6 +156,9 @@ fn option_advice(e: &pivotcal_engine::OptionError) -> String {
         O::ThresholdUnused(what) if *what == "multi-pivot" => "--threshold does not apply to --multi-pivot (no outliers are rejected there)".into(),
         O::ThresholdUnused(what) => format!("--threshold applies to --robust auto, ransac and irls only; --robust {what} does not use it"),
         O::Limit(l) => format!("--max-rms-distance {l}: must be a non-negative number"),
+        O::TrackerAccuracy(a) => format!(
+            "--tracker-accuracy {a}: must be a positive number (the tracker's stated RMS accuracy, in the input's units, e.g. 0.25 for 0.25 mm)"
+        ),
         O::MultiPivotMethod(m) => format!("--multi-pivot solves by one-step least squares; --method {} does not apply", m.name()),
         other => other.to_string(),
     }

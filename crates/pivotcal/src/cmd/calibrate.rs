@@ -54,6 +54,12 @@ pub struct Args {
     /// Exit with code 4 if rms_distance exceeds this (input units).
     #[arg(long, value_name = "X")]
     pub max_rms_distance: Option<f64>,
+    /// The tracker's stated accuracy: RMS position error over its volume, in the
+    /// input's units, as its maker states it (e.g. 0.25 for an optical tracker in mm).
+    /// Its systematic error, which no single recording shows, is added to the tip's and
+    /// the pivot's covariance; without it they cover this recording's noise only.
+    #[arg(long, value_name = "MM")]
+    pub tracker_accuracy: Option<f64>,
     /// Keep exact consecutive repeats of a pose (dropped by default: trackers resend
     /// their last frame).
     #[arg(long)]
@@ -176,6 +182,7 @@ impl Args {
             threshold: self.threshold,
             seed: self.seed,
             noise,
+            tracker_accuracy: self.tracker_accuracy,
             limits: Limits {
                 max_rms_distance: self.max_rms_distance,
             },

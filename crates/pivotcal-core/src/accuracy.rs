@@ -1,0 +1,133 @@
+//! The tracker's stated accuracy, carried to the tip and the pivot: the error that no
+//! single recording can show.
+//!
+//! A tracker's error depends smoothly on where in its volume the markers are (field
+//! distortion, residual lens and registration error). Within one pivot recording the
+//! tool sweeps a small cap of that volume, so the error changes little from pose to
+//! pose, and whatever of it looks like a different tip or pivot is absorbed into the
+//! answer: the residuals never see it, and repeat recordings disagree by more than
+//! their ellipsoids. Tracker makers state the size of this error as an RMS over the
+//! volume (for example 0.25 mm for an optical tracker).
+//!
+//! Model: near the pivot the error field is `d(x) = a + B (x - pivot)`, with `a` of the
+//! stated RMS (3D) and a gradient `B` whose entries have standard deviation
+//! `accuracy / LENGTH` (the field changes over [`LENGTH`]). The constant `a` moves the
+//! pivot and nothing else. Of the gradient, the rigid fit of each pose takes the
+//! antisymmetric part as a rotation of the whole tool, which moves the tip point not at
+//! all; the symmetric part `S` moves the tool's origin, on a lever of `-R_i tip` from
+//! the tip, by `-S R_i tip`, an error that turns with the tool and so reaches the tip.
+//! The least-squares answer's error is linear in `S`, so its covariance is the sum over
+//! the six entries of `S` of their variances times the outer products of their effects.
+//!
+//! It needs two sums over the poses of the solve, `sum R_i tip` and the 27 numbers
+//! `sum R_i[j][a] (R_i tip)[l]`: O(1) memory, one pass.
+
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+
+/// The distance over which a tracker's systematic error changes by its own size (mm):
+/// the scale of the gradient the model takes. Measured on the independent tracker
+/// simulator's smooth distortion fields (components of 300 to 1500 mm wavelength,
+/// markers fitted per frame), where with it the 95% ellipsoid holds the truth 95% of
+/// the time when the field's RMS is given (docs/accuracy.md).
+pub const LENGTH: f64 = 320.0;
+
+/// The sums over the poses of a solve that carry the tracker's accuracy to the answer.
+#[derive(Clone, Debug)]
+pub struct AccuracySums {
+    tip: Vector3<f64>,
+    v: Vector3<f64>,
+    /// `t[a][j][l] = sum R[j][a] v[l]`, flattened `a * 9 + j * 3 + l`.
+    t: [f64; 27],
+    n: u64,
+}
+
+impl AccuracySums {
+    /// Starts the sums for the final tip.
+    pub fn new(tip: Vector3<f64>) -> Self {
+        AccuracySums {
+            tip,
+            v: Vector3::zeros(),
+            t: [0.0; 27],
+            n: 0,
+        }
+    }
+
+    /// Adds a pose of the solve.
+    #[inline]
+    pub fn add(&mut self, r: &Matrix3<f64>) {
+        let v = r * self.tip;
+        self.v += v;
+        for a in 0..3 {
+            for j in 0..3 {
+                let rja = r[(j, a)];
+                for l in 0..3 {
+                    self.t[a * 9 + j * 3 + l] += rja * v[l];
+                }
+            }
+        }
+        self.n += 1;
+    }
+
+    /// Combines the sums over two parts of one solve.
+    pub fn merge(&mut self, other: &Self) {
+        self.v += other.v;
+        for (a, b) in self.t.iter_mut().zip(&other.t) {
+            *a += b;
+        }
+        self.n += other.n;
+    }
+
+    fn column(&self, j: usize, l: usize) -> Vector3<f64> {
+        Vector3::new(
+            self.t[j * 3 + l],
+            self.t[9 + j * 3 + l],
+            self.t[18 + j * 3 + l],
+        )
+    }
+
+    /// The covariance of `[pivot; tip]` that a tracker of RMS accuracy `accuracy` (3D,
+    /// input units) adds to a solve with inverse normal matrix `p`.
+    pub fn covariance(&self, accuracy: f64, p: &Matrix6<f64>) -> Matrix6<f64> {
+        let sd = accuracy / LENGTH;
+        let mut cov = Matrix6::zeros();
+        for j in 0..3 {
+            for l in j..3 {
+                // The effect on sum J_i^T delta_i of a unit S entry (j, l), with
+                // delta_i = -S v_i: [S sum v; -sum R^T S v].
+                let (sv, rtsv, var) = if j == l {
+                    let mut sv = Vector3::zeros();
+                    sv[j] = self.v[l];
+                    (sv, self.column(j, l), sd * sd)
+                } else {
+                    let mut sv = Vector3::zeros();
+                    sv[j] = self.v[l];
+                    sv[l] = self.v[j];
+                    (sv, self.column(j, l) + self.column(l, j), sd * sd / 2.0)
+                };
+                let u = Vector6::new(sv.x, sv.y, sv.z, -rtsv.x, -rtsv.y, -rtsv.z);
+                let dx = p * u;
+                cov += dx * dx.transpose() * var;
+            }
+        }
+        // The constant part moves the pivot alone.
+        let a = accuracy * accuracy / 3.0;
+        for k in 0..3 {
+            cov[(k, k)] += a;
+        }
+        cov
+    }
+}
+
+/// The accuracy term for poses in memory (rotations of the solve's poses).
+pub fn accuracy_covariance(
+    rotations: impl IntoIterator<Item = Matrix3<f64>>,
+    tip: Vector3<f64>,
+    accuracy: f64,
+    p: &Matrix6<f64>,
+) -> Matrix6<f64> {
+    let mut sums = AccuracySums::new(tip);
+    for r in rotations {
+        sums.add(&r);
+    }
+    sums.covariance(accuracy, p)
+}

@@ -1,0 +1,171 @@
+//! The reported covariance: what the recording shows of its own error (the block
+//! jackknife of `pivotcal_core::jackknife`), plus, when the caller states it, the
+//! tracker's systematic error that no recording shows (`pivotcal_core::accuracy`).
+
+use crate::report::UncertaintyReport;
+use nalgebra::{Matrix3, Matrix6, Vector3};
+use pivotcal_core::accuracy::AccuracySums;
+use pivotcal_core::jackknife::{BlockCovariance, TimeBlocks, MIN_GROUPS};
+use pivotcal_core::{Calibration, Frame, NoiseModel, Pose, Tool, Warning};
+
+/// The sums one streaming pass adds for the uncertainty.
+#[derive(Clone, Debug)]
+pub(crate) struct UncertaintyPass {
+    blocks: TimeBlocks,
+    accuracy: Option<AccuracySums>,
+}
+
+impl UncertaintyPass {
+    /// Starts the pass for a solve of inverse normal matrix `p` and tip `tip` over a
+    /// source of `total` records.
+    pub(crate) fn new(
+        total: usize,
+        p: &Matrix6<f64>,
+        tip: &Vector3<f64>,
+        accuracy: Option<f64>,
+    ) -> Self {
+        UncertaintyPass {
+            blocks: TimeBlocks::new(total, p),
+            accuracy: accuracy.map(|_| AccuracySums::new(*tip)),
+        }
+    }
+
+    /// Adds a pose of the solve (input index `i`) with its residual.
+    #[inline]
+    pub(crate) fn add(&mut self, i: usize, r: &Matrix3<f64>, e: &Vector3<f64>) {
+        self.blocks.add(i, r, e);
+        if let Some(a) = &mut self.accuracy {
+            a.add(r);
+        }
+    }
+
+    /// Combines with the pass over the part that follows.
+    pub(crate) fn merge(&mut self, other: &Self) {
+        self.blocks.merge(&other.blocks);
+        if let (Some(a), Some(b)) = (&mut self.accuracy, &other.accuracy) {
+            a.merge(b);
+        }
+    }
+
+    /// Replaces the calibration's covariance (inverse normal matrix `p`) by the honest
+    /// one, with its description.
+    pub(crate) fn apply<W: Frame>(
+        &self,
+        cal: &mut Calibration<W>,
+        p: &Matrix6<f64>,
+        accuracy: Option<f64>,
+    ) -> UncertaintyReport {
+        let jk = p.try_inverse().and_then(|n| self.blocks.finish(&n));
+        let sys = match (&self.accuracy, accuracy) {
+            (Some(a), Some(acc)) => Some(a.covariance(acc, p)),
+            _ => None,
+        };
+        install(cal, jk, sys, accuracy)
+    }
+}
+
+/// The honest covariance of a solve held in memory: the poses in time order with their
+/// input indices, those of the solve marked, weighted by `noise` for a weighted solve.
+pub(crate) fn in_memory<W: Frame>(
+    cal: &mut Calibration<W>,
+    poses: &[(usize, Pose<Tool, W>)],
+    total: usize,
+    noise: Option<&NoiseModel>,
+    accuracy: Option<f64>,
+) -> UncertaintyReport {
+    let tip = cal.tip.coords;
+    let pivot = cal.pivot.coords;
+    let weight = |r: &Matrix3<f64>| {
+        noise.and_then(|m| m.residual_covariance(r, &tip).try_inverse())
+    };
+    let rows = poses.iter().map(|(i, p)| {
+        let r = *p.rotation();
+        (*i, r, r * tip + p.translation() - pivot, weight(&r))
+    });
+    let jk = pivotcal_core::jackknife::block_covariance(rows, total.max(1));
+    let sys = accuracy.and_then(|acc| {
+        let mut normal = Matrix6::zeros();
+        let mut sums = AccuracySums::new(tip);
+        for (_, p) in poses {
+            normal += jt_j(p.rotation());
+            sums.add(p.rotation());
+        }
+        normal.try_inverse().map(|p| sums.covariance(acc, &p))
+    });
+    install(cal, jk, sys, accuracy)
+}
+
+/// `J^T J` of one pose, `J = [-I | R]`.
+pub(crate) fn jt_j(r: &Matrix3<f64>) -> Matrix6<f64> {
+    let mut m = Matrix6::identity();
+    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r));
+    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-r.transpose()));
+    m.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(r.transpose() * r));
+    m
+}
+
+/// The description of a covariance that is the solve's own (least squares or a noise
+/// model), with the tracker's accuracy added when given.
+pub(crate) fn model<W: Frame>(
+    cal: &mut Calibration<W>,
+    method: &'static str,
+    sys: Option<Matrix6<f64>>,
+    accuracy: Option<f64>,
+) -> UncertaintyReport {
+    if let Some(s) = sys {
+        add(cal, &s);
+    }
+    UncertaintyReport {
+        method,
+        groups: None,
+        correlation_poses: None,
+        tracker_accuracy: accuracy,
+        covers: covers(accuracy),
+    }
+}
+
+fn install<W: Frame>(
+    cal: &mut Calibration<W>,
+    jk: Option<BlockCovariance>,
+    sys: Option<Matrix6<f64>>,
+    accuracy: Option<f64>,
+) -> UncertaintyReport {
+    let Some(jk) = jk else {
+        return model(cal, "noise-model", sys, accuracy);
+    };
+    let c = &jk.covariance;
+    cal.pivot_covariance = c.fixed_view::<3, 3>(0, 0).into_owned();
+    cal.pivot_tip_covariance = c.fixed_view::<3, 3>(0, 3).into_owned();
+    cal.tip_covariance = c.fixed_view::<3, 3>(3, 3).into_owned();
+    cal.dof = jk.dof;
+    if let Some(s) = sys {
+        add(cal, &s);
+    }
+    if jk.stretches < MIN_GROUPS as f64 {
+        cal.warnings.push(Warning::CorrelatedPoses {
+            poses: cal.poses_used,
+            correlation_poses: jk.correlation_poses,
+        });
+    }
+    UncertaintyReport {
+        method: "block-jackknife",
+        groups: Some(jk.groups),
+        correlation_poses: Some(jk.correlation_poses),
+        tracker_accuracy: accuracy,
+        covers: covers(accuracy),
+    }
+}
+
+fn add<W: Frame>(cal: &mut Calibration<W>, s: &Matrix6<f64>) {
+    cal.pivot_covariance += s.fixed_view::<3, 3>(0, 0);
+    cal.pivot_tip_covariance += s.fixed_view::<3, 3>(0, 3);
+    cal.tip_covariance += s.fixed_view::<3, 3>(3, 3);
+}
+
+fn covers(accuracy: Option<f64>) -> &'static str {
+    match accuracy {
+        Some(_) => "this recording's noise and the tracker's stated accuracy",
+        None => "this recording's noise only, not the tracker's systematic error (give the tracker's accuracy to include it)",
+    }
+}
