@@ -37,6 +37,7 @@
 
 #![deny(missing_docs)]
 
+mod catalogue;
 mod em;
 pub mod field;
 mod hand;
@@ -48,11 +49,12 @@ mod schedule;
 pub mod tools;
 pub mod write;
 
+pub use catalogue::{interleaved_tools, Interleaved};
 pub use hand::Motion;
 pub use reference::ReferenceSpec;
 pub use rot::kabsch;
 pub use scenario::{Camera, Scenario, Sensor};
-pub use write::write_csv;
+pub use write::{write_csv, write_ndi_tools, write_ndi_tsv, write_plus_mha, NdiTool};
 
 use nalgebra::{Matrix3, Vector3};
 

@@ -481,6 +481,33 @@ impl Scenario {
         }
     }
 
+    /// Poses of a tool that lies still at `pose` (tool -> tracker) during this
+    /// scenario's recording, as the same tracker reports it (same sensor, field and
+    /// float rounding, its own noise stream `stream`), at the tool's frame times: the
+    /// other tools of a multi-tool recording.
+    pub fn still_tool(
+        &self,
+        tool: &Tool,
+        pose: (Matrix3<f64>, Vector3<f64>),
+        stream: u64,
+    ) -> Vec<Option<SimPose>> {
+        let field = self.field();
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(self.seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let markers = (tool.markers.len() >= 3).then_some(tool.markers.as_slice());
+        (0..self.poses)
+            .map(|i| {
+                let time = i as f64 / self.rate_hz;
+                self.sensor
+                    .measure(&mut rng, (&pose.0, &pose.1), markers, field.as_ref())
+                    .map(|(r, t)| {
+                        let (r, t) = if self.float32 { round32(r, t) } else { (r, t) };
+                        SimPose { time, r, t }
+                    })
+            })
+            .collect()
+    }
+
     /// The true pose of the reference (reference -> tracker) at time `t`, when the
     /// scenario has one: the truth behind [`Recording::reference`], without its lag
     /// or noise.

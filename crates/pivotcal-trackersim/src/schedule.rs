@@ -32,7 +32,8 @@ pub(crate) enum Phase {
 
 /// The frames of `n` divided among `divots` visits in turn, `transit_fraction` of them
 /// in the transits between visits, with `hold_frames` still frames at both ends of each
-/// visit (fewer when a visit is short: the holds never take more than half a visit).
+/// visit (fewer when a visit is short: at least a tenth of each visit, and two frames,
+/// are left to sweep).
 pub(crate) fn phases(
     n: usize,
     divots: usize,
@@ -59,7 +60,7 @@ pub(crate) fn phases(
         } else {
             per_visit
         };
-        let hold = hold_frames.min(len / 4);
+        let hold = hold_frames.min(len.saturating_sub((len / 10).max(2)) / 2);
         for j in 0..len {
             out.push(Phase::Visit {
                 divot: d,
