@@ -9,6 +9,18 @@
 //! tracker frame is the camera's: z is depth, the working volume around
 //! `(0, 0, -1500)` mm. Lengths are in mm.
 //!
+//! ```
+//! use pivotcal_trackersim::{write_csv, Scenario};
+//!
+//! let rec = Scenario { poses: 100, ..Scenario::ndi_stylus() }.generate();
+//! let pose = rec.tool[0].unwrap();
+//! // Within the camera's noise, the tip sits in the divot.
+//! assert!((pose.apply(&rec.tip) - rec.pivots[0]).norm() < 5.0);
+//! let mut csv = Vec::new();
+//! write_csv(&rec, &mut csv).unwrap();
+//! assert!(csv.starts_with(b"time,x,y,z,qw,qx,qy,qz\n"));
+//! ```
+//!
 //! # Noise models
 //!
 //! - [`Sensor::Optical`]: each marker is measured with normal noise of `lateral_sd` on
@@ -16,8 +28,9 @@
 //!   NDI Polaris at 1.5 m), sometimes lost (`missing_marker_prob`), and the pose is
 //!   the Kabsch fit of the markers seen (missing below three). The tip error is then
 //!   anisotropic and the lever arm from the markers to the tip (about 160 mm against a
-//!   50-90 mm marker spread) magnifies the rotation error: roughly 0.3-0.6 mm at the
-//!   tip for the default stylus.
+//!   50-90 mm marker spread) magnifies the rotation error: the default stylus's tip
+//!   scatters about 0.9 mm (3D RMS) around the divot, mostly from the depth noise
+//!   tilting the marker plate.
 //! - [`Sensor::Em`]: an electromagnetic sensor's position noise per coordinate (0.5-1 mm
 //!   for [`Scenario::em_sensor`]) and orientation noise per axis (deg).
 //! - [`Sensor::Isotropic`]: independent isotropic translation and rotation noise, the
@@ -32,7 +45,7 @@
 //!
 //! Catalogue constructors ([`Scenario::phantom_registration`],
 //! [`Scenario::several_divots`], [`interleaved_tools`], ...) build the recordings that
-//! one pivot cannot fit, and [`write`] writes recordings as CSV tables, PLUS sequence
+//! one pivot cannot fit, and [`write`](mod@write) writes recordings as CSV tables, PLUS sequence
 //! metafiles and NDI ToolBox exports.
 
 #![deny(missing_docs)]
@@ -112,6 +125,26 @@ impl Recording {
     /// The time of every tool frame, the missing ones included.
     pub fn tool_times(&self) -> Vec<f64> {
         frame_times(&self.tool)
+    }
+
+    /// For every tool frame, the reference pose a tracker pairs with it (as
+    /// [`Recording::reference_at`], in one pass over both streams); empty without a
+    /// reference.
+    pub fn paired_reference(&self) -> Vec<Option<SimPose>> {
+        let Some(frames) = &self.reference else {
+            return Vec::new();
+        };
+        let ref_times = frame_times(frames);
+        let mut k = 0;
+        self.tool_times()
+            .iter()
+            .map(|&t| {
+                while k < ref_times.len() && ref_times[k] <= t + 1e-9 {
+                    k += 1;
+                }
+                k.checked_sub(1).and_then(|j| frames[j])
+            })
+            .collect()
     }
 }
 

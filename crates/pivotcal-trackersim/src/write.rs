@@ -29,9 +29,13 @@ pub fn write_csv(rec: &Recording, out: &mut impl Write) -> io::Result<()> {
         )?;
     }
     out.write_all(b"\n")?;
-    for p in rec.tool.iter().flatten() {
+    let paired = rec.paired_reference();
+    for (i, p) in rec.tool.iter().enumerate() {
+        let Some(p) = p else {
+            continue;
+        };
         if with_ref {
-            let Some(r) = rec.reference_at(p.time) else {
+            let Some(r) = paired[i] else {
                 continue;
             };
             writeln!(
@@ -80,10 +84,11 @@ pub fn write_plus_mha(rec: &Recording, out: &mut impl Write) -> io::Result<()> {
          UltrasoundImageOrientation = MF\nUltrasoundImageType = BRIGHTNESS\n"
     )?;
     let times = rec.tool_times();
+    let paired = rec.paired_reference();
     for (i, (pose, time)) in rec.tool.iter().zip(&times).enumerate() {
         writeln!(out, "Seq_Frame{i:04}_FrameNumber = {i}")?;
         if rec.reference.is_some() {
-            match rec.reference_at(*time) {
+            match paired[i] {
                 Some(r) => {
                     writeln!(
                         out,
@@ -253,9 +258,11 @@ pub fn write_ndi_tsv(rec: &Recording, out: &mut impl Write) -> io::Result<()> {
         None => write_ndi_tools(&[stylus], out),
         Some(_) => {
             let times = rec.tool_times();
-            let reference: Vec<Option<SimPose>> = times
-                .iter()
-                .map(|&t| rec.reference_at(t).map(|p| SimPose { time: t, ..p }))
+            let reference: Vec<Option<SimPose>> = rec
+                .paired_reference()
+                .into_iter()
+                .zip(&times)
+                .map(|(p, &t)| p.map(|p| SimPose { time: t, ..p }))
                 .collect();
             let refr = NdiTool {
                 port: 2,
