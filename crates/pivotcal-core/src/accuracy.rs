@@ -29,7 +29,7 @@ use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 /// simulator's smooth distortion fields (components of 300 to 1500 mm wavelength,
 /// markers fitted per frame), where with it the 95% ellipsoid holds the truth 95% of
 /// the time when the field's RMS is given (docs/accuracy.md).
-pub const LENGTH: f64 = 320.0;
+pub const LENGTH: f64 = 120.0;
 
 /// The sums over the poses of a solve that carry the tracker's accuracy to the answer.
 #[derive(Clone, Debug)]

@@ -34,8 +34,8 @@
 
 // Modules whose items are all at the crate root are private; the others are the
 // namespaces of their items (one path per item).
-pub mod accuracy;
 mod accumulator;
+pub mod accuracy;
 pub mod crb;
 mod error;
 mod figures;

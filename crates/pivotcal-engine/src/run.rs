@@ -8,11 +8,11 @@ use crate::report::{
     EllipsoidReport, FrameName, LimitFailure, MultiPivotReport, NoiseReport, PivotDistance, Report,
     SegmentReport, ShaftReport, TrimReport, UncertaintyReport,
 };
-use crate::uncertainty::{self, UncertaintyPass};
 use crate::report_data::{
     self, AxisKind, Basis, Binner, DistanceModel, Fit, Gatherer, Layout, ReportData, State,
 };
 use crate::source::PoseSource;
+use crate::uncertainty::{self, UncertaintyPass};
 use crate::Error;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use pivotcal_core::accuracy::AccuracySums;
@@ -222,9 +222,7 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             found.bins = bins.map(|g| report_data::merge_states(states, g));
             let mut cal = Calibration::new(solution.clone(), &stats);
             let p = solution.unscaled_covariance;
-            let sys = sums
-                .zip(accuracy)
-                .map(|(a, acc)| a.covariance(acc, &p));
+            let sys = sums.zip(accuracy).map(|(a, acc)| a.covariance(acc, &p));
             found.uncertainty = Some(uncertainty::model(&mut cal, "least-squares", sys, accuracy));
             cal
         })
@@ -797,7 +795,12 @@ fn multi_pivot<W: Select>(
     cal.pivot_tip_covariance = mp.pivot_tip_covariance(0);
     cal.residual_variance = mp.residual_variance;
     cal.dof = mp.dof;
-    found.uncertainty = Some(uncertainty::model(&mut cal, "joint-least-squares", None, None));
+    found.uncertainty = Some(uncertainty::model(
+        &mut cal,
+        "joint-least-squares",
+        None,
+        None,
+    ));
     found.trimmed = mp.trimmed.iter().map(|&i| index[i]).collect();
     cal.warnings.push(Warning::Divots {
         divots: k,

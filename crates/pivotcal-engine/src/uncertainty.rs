@@ -75,9 +75,8 @@ pub(crate) fn in_memory<W: Frame>(
 ) -> UncertaintyReport {
     let tip = cal.tip.coords;
     let pivot = cal.pivot.coords;
-    let weight = |r: &Matrix3<f64>| {
-        noise.and_then(|m| m.residual_covariance(r, &tip).try_inverse())
-    };
+    let weight =
+        |r: &Matrix3<f64>| noise.and_then(|m| m.residual_covariance(r, &tip).try_inverse());
     let rows = poses.iter().map(|(i, p)| {
         let r = *p.rotation();
         (*i, r, r * tip + p.translation() - pivot, weight(&r))

@@ -202,6 +202,11 @@ pub struct Scenario {
     pub free_hand_mm: f64,
     /// A moving reference that the divots are fixed to.
     pub reference: Option<ReferenceSpec>,
+    /// Lag-1 correlation of the tool's pose noise from frame to frame (0: independent
+    /// frames). A tracker that filters its output, or vibration slower than the frame
+    /// rate, makes each frame's random error an AR(1) continuation of the last one's;
+    /// the field distortion is not affected.
+    pub noise_correlation: f64,
 }
 
 impl Default for Scenario {
@@ -227,6 +232,7 @@ impl Default for Scenario {
             hold_frames: 0,
             free_hand_mm: 0.0,
             reference: None,
+            noise_correlation: 0.0,
         }
     }
 }
@@ -255,6 +261,49 @@ impl Streams {
             reference_noise: next(),
             free: next(),
         }
+    }
+}
+
+/// The AR(1) state of a tool's pose noise: the error of the last frame, as a rotation
+/// vector and a translation.
+#[derive(Default)]
+struct Correlated {
+    last: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+impl Correlated {
+    /// The reported pose whose error against the noise-free measurement `clean` is
+    /// `rho` times the last frame's error plus `sqrt(1 - rho^2)` times this frame's
+    /// fresh error (`noisy` against `clean`), so each error keeps its variance.
+    fn carry(
+        &mut self,
+        noisy: (Matrix3<f64>, Vector3<f64>),
+        clean: Option<(Matrix3<f64>, Vector3<f64>)>,
+        rho: f64,
+    ) -> (Matrix3<f64>, Vector3<f64>) {
+        let Some((rc, tc)) = clean else {
+            return noisy;
+        };
+        let d = noisy.0 * rc.transpose();
+        let axial = Vector3::new(
+            d[(2, 1)] - d[(1, 2)],
+            d[(0, 2)] - d[(2, 0)],
+            d[(1, 0)] - d[(0, 1)],
+        ) * 0.5;
+        let sin = axial.norm().min(1.0);
+        let rot = if sin > 0.0 {
+            axial * (sin.asin() / sin)
+        } else {
+            axial
+        };
+        let fresh = (rot, noisy.1 - tc);
+        let keep = (1.0 - rho * rho).sqrt();
+        let err = match self.last {
+            Some((lr, lt)) => (lr * rho + fresh.0 * keep, lt * rho + fresh.1 * keep),
+            None => fresh,
+        };
+        self.last = Some(err);
+        (crate::rot::rotation_vector(&err.0) * rc, tc + err.1)
     }
 }
 
@@ -402,6 +451,8 @@ impl Scenario {
 
         let mut tool = Vec::with_capacity(n);
         let mut divot_of_pose = Vec::with_capacity(n);
+        let quiet = self.sensor.noiseless();
+        let mut correlated = Correlated::default();
         for i in 0..n {
             let time = i as f64 * dt;
             let r = self.orientation(&rest, &basis, &att[tick_of[i]]);
@@ -430,9 +481,18 @@ impl Scenario {
                 _ => to_tracker(time, &local),
             };
             let t = tip_tracker - r * self.tip;
-            let reported = self
+            let mut reported = self
                 .sensor
                 .measure(&mut s.noise, (&r, &t), None, field.as_ref());
+            if self.noise_correlation > 0.0 {
+                reported = reported.map(|noisy| {
+                    correlated.carry(
+                        noisy,
+                        quiet.measure(&mut s.noise, (&r, &t), None, field.as_ref()),
+                        self.noise_correlation,
+                    )
+                });
+            }
             tool.push(reported.map(|(r, t)| {
                 let (r, t) = if self.float32 { round32(r, t) } else { (r, t) };
                 SimPose { time, r, t }

@@ -9,6 +9,8 @@
 //! code's own output.
 #![deny(missing_docs)]
 
+pub mod trackers;
+
 use nalgebra::Vector3;
 use pivotcal_core::confidence_radius_squared;
 use pivotcal_core::crb::tip_bound;
