@@ -1,5 +1,23 @@
 //! Why a recording cannot give a calibration (exit code 3 in the CLI).
 
+/// How a divot moved during a recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum DivotMotion {
+    /// The tip rested at one point, then at another, with no motion between.
+    Jumped {
+        /// How far (input units).
+        distance: f64,
+        /// The first pose (0-based, among the poses calibrated) at the new point.
+        at: usize,
+    },
+    /// The point the tip rests at drifted.
+    Drifted {
+        /// From the first stretch at rest to the last (input units).
+        distance: f64,
+    },
+}
+
 /// The data cannot determine a tip. Each variant says why, in words a user can act on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -51,4 +69,65 @@ pub enum CalibrationError {
     /// catch).
     #[error("the least-squares system is numerically singular: {0}")]
     Singular(String),
+    /// The recording rests in several divots in turn (a phantom registration): one
+    /// pivot cannot fit it.
+    #[error("the tip rests in {divots} different divots in turn ({resting} of {poses} poses, the divots {nearest:.1} to {farthest:.1} apart), which one pivot cannot fit: its answer would not be the tip. Solve with one pivot per divot")]
+    SeveralDivots {
+        /// Divots found.
+        divots: usize,
+        /// Poses resting in them.
+        resting: usize,
+        /// Poses calibrated.
+        poses: usize,
+        /// Distance between the two nearest divots (input units).
+        nearest: f64,
+        /// Distance between the two farthest (input units).
+        farthest: f64,
+        /// Whether the poses were already relative to a tracked reference.
+        in_reference: bool,
+    },
+    /// The point the tip rests at moved during the recording.
+    #[error("the divot moved during the recording: {}{}; one pivot cannot fit it", match motion {
+        DivotMotion::Jumped { distance, at } => format!("the tip rested at one point, then from pose {at} at another {distance:.2} away, with no motion between"),
+        DivotMotion::Drifted { distance } => format!("the point the tip rests at drifted by {distance:.2} over the recording"),
+    }, if *in_reference { " in the reference's frame" } else { "" })]
+    MovedDivot {
+        /// How it moved.
+        motion: DivotMotion,
+        /// Poses calibrated.
+        poses: usize,
+        /// Whether the poses were already relative to a tracked reference.
+        in_reference: bool,
+    },
+    /// The stream holds two tools' poses.
+    #[error("the poses are of two tools: they split into two groups ({} and {} poses) that each fit one tip and pivot within a tracker's noise (tips [{:.1}, {:.1}, {:.1}] and [{:.1}, {:.1}, {:.1}], pivots {pivot_distance:.1} apart), and together fit none", poses[0], poses[1], tips[0][0], tips[0][1], tips[0][2], tips[1][0], tips[1][1], tips[1][2])]
+    TwoTools {
+        /// Poses in each group.
+        poses: [usize; 2],
+        /// Each group's tip (tool frame, input units).
+        tips: [[f64; 3]; 2],
+        /// Distance between the two groups' pivots (input units).
+        pivot_distance: f64,
+    },
+    /// No stretch of the recording holds the tip still (within a tracker's noise) while
+    /// the tool rotates.
+    #[error("no pivot: the tip never stays put while the tool rotates (only {resting} of {poses} poses rest in a divot; one pivot leaves rms_distance {rms_distance:.3}), as in free-hand motion or with the tip slipping off the divot all along. Put the tip in a divot and rotate the tool about it, the tip held in the divot, while recording")]
+    NoPivot {
+        /// Poses calibrated.
+        poses: usize,
+        /// Poses found resting in a divot.
+        resting: usize,
+        /// `rms_distance` of the single-pivot fit (input units).
+        rms_distance: f64,
+    },
+    /// The residuals are far beyond a tracker's noise and no single cause was found.
+    #[error("the residuals are far beyond any tracker's noise (rms_distance {rms_distance:.3} of {poses} poses, where a tracker's noise gives at most {limit:.3}): the tip was off the divot in most poses, or the motion was not about one fixed point. Record again with the tip held in the divot")]
+    BeyondNoise {
+        /// Poses calibrated.
+        poses: usize,
+        /// `rms_distance` of the single-pivot fit (input units).
+        rms_distance: f64,
+        /// The most a tracker's noise gives (input units).
+        limit: f64,
+    },
 }

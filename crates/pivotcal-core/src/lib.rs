@@ -52,12 +52,13 @@ mod solution;
 pub mod sphere;
 pub mod spin;
 pub mod tilt;
+pub mod unfit;
 pub mod verify;
 mod warning;
 mod weighted;
 
 pub use accumulator::Accumulator;
-pub use error::CalibrationError;
+pub use error::{CalibrationError, DivotMotion};
 pub use figures::{ErrorFigures, ResidualStats};
 pub use frame::{Frame, Reference, Tool, Tracker};
 pub use noise::{fit_noise, NoiseEstimator, NoiseFit, NoiseModel};

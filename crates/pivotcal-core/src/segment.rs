@@ -536,7 +536,7 @@ pub fn multi_pivot<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<MultiPivot<W>, C
 /// tip lifting off and settling in at the ends of a stretch gives a little slope too). A
 /// divot that moves (a phantom drifting in the tracker's frame) is cut into a chain of
 /// short "divots", each drifting: a slope explaining several times the noise.
-fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> bool {
+pub(crate) fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> bool {
     let mut t = 0.0;
     let mut df = 0usize;
     for s in &mp.segments {

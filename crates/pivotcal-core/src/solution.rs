@@ -305,6 +305,7 @@ impl<W: Frame> Calibration<W> {
             w.push(Warning::LargeResiduals {
                 rms_distance: self.figures.rms_distance,
                 tip_length,
+                in_reference: W::NAME == crate::frame::Reference::NAME,
             });
         }
         if self.dof < 24 {

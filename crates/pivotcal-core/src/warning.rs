@@ -131,6 +131,9 @@ pub enum Warning {
         rms_distance: f64,
         /// Length of the tip offset (input units).
         tip_length: f64,
+        /// Whether the poses were already relative to a tracked reference (so that
+        /// calibrating in its frame is no remedy).
+        in_reference: bool,
     },
     /// So few poses that the uncertainty estimate is itself rough.
     FewPoses {
@@ -245,7 +248,10 @@ impl Warning {
     /// flags): `Some` where another choice addresses the cause.
     pub fn remedy(&self) -> Option<Remedy> {
         match self {
-            Warning::LargeResiduals { .. } => Some(Remedy::Reference),
+            Warning::LargeResiduals {
+                in_reference: false,
+                ..
+            } => Some(Remedy::Reference),
             Warning::RotationBias { .. } => Some(Remedy::CorrectedMethod),
             Warning::SeveralDivots { .. } => Some(Remedy::MultiPivot),
             Warning::Inverted { .. } => Some(Remedy::Invert),
@@ -288,10 +294,16 @@ impl fmt::Display for Warning {
             Warning::LargeResiduals {
                 rms_distance,
                 tip_length,
+                in_reference,
             } => write!(
                 f,
-                "large residuals: rms_distance {rms_distance:.4} is {:.1}% of the tip offset ({tip_length:.4}); a tracker's noise gives a few tenths of a percent. The divot may have moved during the recording (if it sits on a tracked phantom or patient, calibrate in that reference's frame), the tip slipped, or the poses are not of one tool",
-                100.0 * rms_distance / tip_length
+                "large residuals: rms_distance {rms_distance:.4} is {:.1}% of the tip offset ({tip_length:.4}); a tracker's noise gives a few tenths of a percent. {}, the tip slipped, or the poses are not of one tool",
+                100.0 * rms_distance / tip_length,
+                if *in_reference {
+                    "The divot may have moved in the reference's frame (is the reference fixed to the phantom that carries it?), the reference's poses may be noisy"
+                } else {
+                    "The divot may have moved during the recording (if it sits on a tracked phantom or patient, calibrate in that reference's frame)"
+                }
             ),
             Warning::FewPoses { poses } => write!(
                 f,

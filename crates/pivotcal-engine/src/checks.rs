@@ -116,7 +116,7 @@ pub(crate) fn cut_warning(
 const MAX_TOOL_TIP_M: f64 = 0.6;
 
 /// Metres per unit for the units formats state.
-fn metres_per(units: &str) -> Option<f64> {
+pub(crate) fn metres_per(units: &str) -> Option<f64> {
     Some(match units.trim().to_ascii_lowercase().as_str() {
         "mm" | "millimeter" | "millimeters" | "millimetre" | "millimetres" => 1e-3,
         "cm" | "centimeter" | "centimeters" | "centimetre" | "centimetres" => 1e-2,

@@ -19,6 +19,7 @@ use pivotcal_core::robust::{self, AutoPass, MEstimator, RobustConfig};
 use pivotcal_core::segment;
 use pivotcal_core::sphere::{sphere_fit, SphereMethod};
 use pivotcal_core::spin;
+use pivotcal_core::unfit;
 use pivotcal_core::{
     Calibration, CalibrationError, Frame, NoiseModel, Point, Pose, Reference, ResidualStats,
     Solution, Tool, Tracker, Warning,
@@ -218,6 +219,17 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         Ok(cal) => cal,
         Err(Failure::Source(e)) => return fail(e),
         Err(Failure::Estimate(e)) => {
+            // Two groups agreeing on two pivots: the poses tell which of the causes.
+            let e = match e {
+                CalibrationError::TwoPivots { .. } if is_default(options) => {
+                    match explain_two_pivots(source, &scan, &solution) {
+                        Ok(Some(cause)) => cause,
+                        Ok(None) => e,
+                        Err(err) => return fail(err),
+                    }
+                }
+                e => e,
+            };
             // The plain least-squares fit shows why the estimator found no answer.
             let data = layout.map(|l| {
                 let fit = least_squares_fit(&solution, Basis::RefusedLeastSquares);
@@ -230,9 +242,27 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             };
         }
     };
+    let mut convention = None;
     if !options.multi_pivot {
-        if let Err(e) = check_divots(source, &scan, &mut cal, &found, loaded) {
-            return fail(e);
+        match check_divots(source, &scan, &mut cal, &found, loaded, options) {
+            Ok(Checked::Answer(c)) => convention = c,
+            Ok(Checked::Unfit(e)) => {
+                let data = layout.map(|l| {
+                    let fit = calibrated_fit(&cal, &found);
+                    report_data::gather(
+                        source,
+                        &scan,
+                        Some(&fit),
+                        (cal.tip.coords, AxisKind::Tip),
+                        l,
+                    )
+                });
+                return Outcome {
+                    result: Err(refuse(e)),
+                    data,
+                };
+            }
+            Err(e) => return fail(e),
         }
     }
     let (shaft, shaft_error) = match &options.spin {
@@ -274,7 +304,7 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         .iter()
         .any(|w| matches!(w, Warning::LargeResiduals { .. }))
     {
-        match checks::convention_warning::<W>(source, scan.dedupe) {
+        match convention.map_or_else(|| checks::convention_warning::<W>(source, scan.dedupe), Ok) {
             Ok(w) => cal.warnings.extend(w),
             Err(e) => return fail(e),
         }
@@ -378,18 +408,46 @@ fn coverage_axis(report: &Report) -> (Vector3<f64>, AxisKind) {
     }
 }
 
+/// What [`check_divots`] found.
+enum Checked {
+    /// The answer stands (with any warning added); the convention check's finding when
+    /// it already ran.
+    Answer(Option<Option<Warning>>),
+    /// One pivot cannot fit the recording, and why.
+    Unfit(CalibrationError),
+}
+
+/// The default estimator's choice, the one that refuses what one pivot cannot fit.
+fn is_default(options: &Options) -> bool {
+    !options.multi_pivot
+        && !options.trim
+        && options.method == Method::OneStep
+        && options.robust == Robust::Auto
+}
+
+/// Millimetres per unit of a source that states its unit.
+fn mm_per_unit(source: &dyn PoseSource) -> Option<f64> {
+    source.units().and_then(checks::metres_per).map(|m| m * 1e3)
+}
+
 /// A single-pivot answer on a recording that rests in several divots in turn is not the
-/// tip: says so ([`Warning::SeveralDivots`]). Looked for only where the answer already
-/// shows trouble (residuals too large for a tracker's noise, or a tenth of the poses or
-/// more rejected or cut), on the poses an estimator loaded, else loaded for it; a
-/// clean recording costs nothing.
+/// tip. Looked for only where the answer already shows trouble (residuals too large for
+/// a tracker's noise, or a tenth of the poses or more rejected or cut), on the poses an
+/// estimator loaded, else loaded for it; a clean recording costs nothing.
+///
+/// With the default estimator, an answer whose noise model or residuals are beyond any
+/// tracker's ([`unfit::TrackerBounds`]) is refused with its cause
+/// ([`unfit::diagnose`]), unless the rotations read in another convention fit (that
+/// warning names the fix); with the others, several divots are warned about
+/// ([`Warning::SeveralDivots`]).
 fn check_divots<W: Select>(
     source: &dyn PoseSource,
     scan: &Scan<W>,
     cal: &mut Calibration<W>,
     found: &Found,
     loaded: Option<Loaded<W>>,
-) -> Result<(), Error> {
+    options: &Options,
+) -> Result<Checked, Error> {
     let given = scan.acc.len() as usize;
     let dropped = found.rejected.len() + found.trimmed.len();
     let large = cal
@@ -397,7 +455,29 @@ fn check_divots<W: Select>(
         .iter()
         .any(|w| matches!(w, Warning::LargeResiduals { .. }));
     if !(large || 10 * dropped >= given) {
-        return Ok(());
+        return Ok(Checked::Answer(None));
+    }
+    let tip_length = cal.tip.coords.norm();
+    let bounds = unfit::TrackerBounds::new::<W>(mm_per_unit(source), tip_length);
+    let beyond = is_default(options)
+        && bounds.exceeded(
+            found.noise.as_ref(),
+            cal.figures.rms_distance,
+            tip_length,
+            cal.pivot.coords.norm(),
+        );
+    let mut convention = None;
+    if beyond {
+        let c = checks::convention_warning::<W>(source, scan.dedupe)?;
+        let read_wrong = c.is_some();
+        convention = Some(c);
+        if !read_wrong {
+            let poses = match loaded {
+                Some((_, poses)) => poses,
+                None => load(source, scan)?.1,
+            };
+            return Ok(Checked::Unfit(unfit::diagnose(&poses, &bounds)));
+        }
     }
     let poses = match loaded {
         Some((_, poses)) => poses,
@@ -406,7 +486,25 @@ fn check_divots<W: Select>(
     if let Some(w) = segment::several_divots(&poses) {
         cal.warnings.push(w);
     }
-    Ok(())
+    Ok(Checked::Answer(convention))
+}
+
+/// The cause behind two groups of poses agreeing on two pivots, where the poses tell
+/// it: several divots, a divot that moved, or two tools' poses.
+fn explain_two_pivots<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    solution: &Solution<W>,
+) -> Result<Option<CalibrationError>, Error> {
+    let (_, poses) = load(source, scan)?;
+    let tip_length = solution.tip.coords.norm();
+    let bounds = unfit::TrackerBounds::new::<W>(mm_per_unit(source), tip_length);
+    Ok(match unfit::diagnose(&poses, &bounds) {
+        e @ (CalibrationError::SeveralDivots { .. }
+        | CalibrationError::MovedDivot { .. }
+        | CalibrationError::TwoTools { .. }) => Some(e),
+        _ => None,
+    })
 }
 
 /// An estimator's failure: reading the source again, or the estimate itself.

@@ -127,7 +127,31 @@ impl From<pivotcal_engine::Error> for CliError {
                     C::TwoPivots { .. } => {
                         "; use --multi-pivot for recordings that visit several divots"
                     }
-                    C::SameOrientation { .. } | C::SingleAxis { .. } | C::TooFewPoses { .. } => "",
+                    C::SeveralDivots {
+                        in_reference: true,
+                        ..
+                    } => "; calibrate it with --multi-pivot (one tip, one pivot per divot)",
+                    C::SeveralDivots { .. } => {
+                        "; calibrate it with --multi-pivot (one tip, one pivot per divot; with --reference NAME too if the phantom carries a tracked reference)"
+                    }
+                    C::MovedDivot {
+                        in_reference: true,
+                        ..
+                    } => {
+                        "; the reference did not move with the divot: check that it is fixed to the phantom that carries the divot, and record again"
+                    }
+                    C::MovedDivot {
+                        motion: pivotcal_core::DivotMotion::Jumped { .. },
+                        ..
+                    } => {
+                        "; if the divot sits on a tracked phantom or patient, calibrate in its reference's frame with --reference NAME; else hold it still and record again (--multi-pivot solves one pivot per position)"
+                    }
+                    C::MovedDivot { .. } => {
+                        "; if the divot sits on a tracked phantom or patient, calibrate in its reference's frame with --reference NAME; else hold it still and record again"
+                    }
+                    C::TwoTools { .. } => {
+                        "; record one tool only, or pick one with --tool NAME where the file holds several"
+                    }
                     _ => "",
                 };
                 CliError::no_calibration(format!("{e}{advice}"))
