@@ -232,7 +232,8 @@ fn without_multi_pivot_no_confident_single_answer() {
             );
         }
     }
-    // The table says it too.
+    // The default refuses it, naming the cause and --multi-pivot, and not the
+    // reference that was given.
     let (csv, _) = phantom(dir.path(), 5, "1");
     let o = run(&[
         "calibrate",
@@ -240,15 +241,18 @@ fn without_multi_pivot_no_confident_single_answer() {
         "--reference",
         "reference",
     ]);
-    let table = String::from_utf8_lossy(&o.stdout);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(
-        table.contains("warning: several divots") && table.contains("(--multi-pivot)"),
-        "{table}"
+        err.contains("different divots in turn") && err.contains("--multi-pivot"),
+        "{err}"
     );
+    assert!(!err.contains("--reference"), "{err}");
 }
 
 /// A divot that moves (a phantom drifting in the tracker's frame, calibrated without
-/// its reference) is not several divots: the advice is the reference, not --multi-pivot.
+/// its reference) is not several divots: the default refuses it as a moved divot, and
+/// the advice is the reference, not --multi-pivot.
 #[test]
 fn a_drifting_divot_is_not_called_several_divots() {
     let dir = tempfile::tempdir().unwrap();
@@ -265,11 +269,29 @@ fn a_drifting_divot_is_not_called_several_divots() {
         csv.to_str().unwrap(),
     ]);
     assert!(o.status.success());
+    let o = run(&[
+        "calibrate",
+        csv.to_str().unwrap(),
+        "--tool",
+        "stylus",
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("the divot moved") && err.contains("drifted") && err.contains("--reference"),
+        "{err}"
+    );
+    assert!(!err.contains("several divots") && !err.contains("--multi-pivot"), "{err}");
+    // With --robust none (the report's method as written) it is still answered, with
+    // the large residuals warned about and no several divots.
     let j = json_of(&run(&[
         "calibrate",
         csv.to_str().unwrap(),
         "--tool",
         "stylus",
+        "--robust",
+        "none",
         "--json",
     ]));
     let w: Vec<&str> = j["warnings"]
