@@ -88,7 +88,7 @@ pub enum CalibrationError {
     },
     /// The point the tip rests at moved during the recording.
     #[error("the divot moved during the recording: {}{}; one pivot cannot fit it", match motion {
-        DivotMotion::Jumped { distance, at } => format!("the tip rested at one point, then from pose {at} at another {distance:.2} away, with no motion between"),
+        DivotMotion::Jumped { distance, at } => format!("the tip rested at one point, then from pose {at} at another {distance:.2} away, without travelling between them"),
         DivotMotion::Drifted { distance } => format!("the point the tip rests at drifted by {distance:.2} over the recording"),
     }, if *in_reference { " in the reference's frame" } else { "" })]
     MovedDivot {

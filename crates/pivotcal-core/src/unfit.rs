@@ -11,8 +11,9 @@
 //! - several divots visited in turn (a phantom registration), found by the segmenter
 //!   ([`crate::segment::multi_pivot`]) as stretches at rest about different points, with
 //!   motion between them, that a joint fit explains within a tracker's noise;
-//! - a divot that moved: the same, but with the tip jumping from one point to another
-//!   without any motion between (the phantom bumped), or the points at rest drifting;
+//! - a divot that moved: the same, but with the tip going from one point to the other
+//!   without travelling between them (the phantom bumped: between the two stretches the
+//!   tip stays near one point or the other), or the points at rest drifting;
 //! - the poses of two tools in one stream: the recording splits (alternate poses, or two
 //!   groups by position) into two parts that each fit one pivot within a tracker's noise;
 //! - no pivot at all: no stretch of the recording holds the tip still while the tool
@@ -46,9 +47,24 @@ pub const UNITLESS_TRANS_RATIO: f64 = 0.015;
 /// poses: below it the stretches at rest are incidental (a hand pausing).
 const MIN_RESTING_FRACTION: f64 = 0.2;
 
-/// Fewest poses between two stretches at rest in different points for a move of the
-/// tip from one divot to the other: fewer and the tip jumped (the divot moved under it).
+/// Stretches at rest that drift more coherently than this ([`drift_coherence`]) are a
+/// divot moving; less, a tip wandering with no point to rest at (measured: 0.2 for a
+/// hand wandering, 0.7-1.0 for a phantom drifting 100 mm and turning 10 degrees).
+const MIN_DRIFT_COHERENCE: f64 = 0.45;
+
+/// Fewest poses between two stretches at rest at different points for the tip to have
+/// been carried from one to the other: fewer, and the point moved under it.
 const MIN_TRANSIT_POSES: usize = 3;
+
+/// A frame of the tip this fraction of the distance between two points from both of
+/// them has travelled between them (the plane half-way is half the distance from
+/// both; a transit of ten frames or more puts one within a twentieth of it).
+const MIDWAY: f64 = 0.45;
+
+/// Between two stretches at rest at different points, a tip within this many noise
+/// standard deviations (per coordinate) of one of them has not travelled: beyond the
+/// 99.97% point of a pose at rest (4.5) with room for the tip lifting or settling.
+const JUMP_SIGMAS: f64 = 6.0;
 
 /// The noise a tracker can have, in the units of the poses.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -179,6 +195,42 @@ pub fn diagnose<W: Frame>(poses: &[Pose<Tool, W>], bounds: &TrackerBounds) -> Ca
     }
 }
 
+/// How much the stretches at rest drift the same way: the length of the sum of their
+/// drifts (slope times length) over the sum of their lengths, 1 when all go one way, near
+/// 0 for a tip wandering at random; and the drift over the recording at their mean rate.
+fn drift_coherence<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> (f64, f64) {
+    let mut sum = Vector3::zeros();
+    let mut total = 0.0;
+    for s in &mp.segments {
+        let m = s.last - s.first + 1;
+        if m < 3 {
+            continue;
+        }
+        let centre = (s.first + s.last) as f64 / 2.0;
+        let mut sxx = 0.0;
+        let mut sxq = Vector3::zeros();
+        for (i, p) in poses.iter().enumerate().take(s.last + 1).skip(s.first) {
+            let x = i as f64 - centre;
+            sxx += x * x;
+            sxq += (p.rotation() * mp.tip + p.translation()) * x;
+        }
+        // The drift over the stretch: slope times its length.
+        let drift = sxq / sxx * m as f64;
+        sum += drift;
+        total += drift.norm();
+    }
+    let (Some(first), Some(last)) = (mp.segments.first(), mp.segments.last()) else {
+        return (0.0, 0.0);
+    };
+    let resting: usize = mp.segments.iter().map(|s| s.last - s.first + 1).sum();
+    let span = (last.last - first.first) as f64;
+    if total > 0.0 {
+        (sum.norm() / total, sum.norm() / resting as f64 * span)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
 /// Whether a multi-pivot fit's residuals are a tracker's noise.
 fn within_noise<W: Frame>(mp: &MultiPivot<W>, bounds: &TrackerBounds) -> bool {
     let pivot_distance = mp.pivots.iter().map(|p| p.norm()).fold(0.0, f64::max);
@@ -199,19 +251,25 @@ fn divots<W: Frame>(
     }
     // The stretches' centres apart: the distance the divot moved.
     let centre = |s: &segment::Segment| mp.pivots[s.pivot];
-    let first = mp.segments.first()?;
-    let last = mp.segments.last()?;
+    // Free-hand motion cut into "stretches" loose enough to hold it is no divot.
+    if !within_noise(mp, bounds) {
+        return None;
+    }
     if segment::drifts(poses, mp) {
+        let (coherence, distance) = drift_coherence(poses, mp);
+        // Drifting every way at once: no point the tip rests at.
+        if coherence < MIN_DRIFT_COHERENCE {
+            return Some(CalibrationError::NoPivot {
+                poses: poses.len(),
+                resting: 0,
+                rms_distance: plain_fit(poses.iter()).map_or(f64::NAN, |f| f.0),
+            });
+        }
         return Some(CalibrationError::MovedDivot {
-            motion: DivotMotion::Drifted {
-                distance: (centre(last) - centre(first)).norm(),
-            },
+            motion: DivotMotion::Drifted { distance },
             poses: poses.len(),
             in_reference,
         });
-    }
-    if !within_noise(mp, bounds) {
-        return None;
     }
     // Consecutive stretches in different points with (almost) no pose between: the
     // tip did not travel, the point under it moved.
@@ -220,8 +278,22 @@ fn divots<W: Frame>(
         .windows(2)
         .filter(|w| w[0].pivot != w[1].pivot)
         .collect();
-    let jumped =
-        |w: &&[segment::Segment]| w[1].first.saturating_sub(w[0].last + 1) < MIN_TRANSIT_POSES;
+    let sd = mp.residual_variance.max(0.0).sqrt();
+    let jumped = |w: &&[segment::Segment]| {
+        let (a, b) = (centre(&w[0]), centre(&w[1]));
+        // Carried from one divot to the other, the tip crosses the plane half-way
+        // between them (a frame of a transit of ten or more lands within a twentieth of
+        // their distance of it); when the divot moves under it, it stays at one point
+        // or the other, within the noise.
+        let d = (a - b).norm();
+        let near = (JUMP_SIGMAS * sd).max(0.25 * d).min(MIDWAY * d);
+        let between = &poses[w[0].last + 1..w[1].first];
+        between.len() < MIN_TRANSIT_POSES
+            || between.iter().all(|p| {
+                let q = p.rotation() * mp.tip + p.translation();
+                (q - a).norm().min((q - b).norm()) <= near
+            })
+    };
     // A moved divot only when every change of point is a jump: where the tip travelled
     // between some of them, the recording visits several divots (and a jitter may cut
     // one stretch in two).
