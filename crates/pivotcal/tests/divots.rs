@@ -282,7 +282,10 @@ fn a_drifting_divot_is_not_called_several_divots() {
         err.contains("the divot moved") && err.contains("drifted") && err.contains("--reference"),
         "{err}"
     );
-    assert!(!err.contains("several divots") && !err.contains("--multi-pivot"), "{err}");
+    assert!(
+        !err.contains("several divots") && !err.contains("--multi-pivot"),
+        "{err}"
+    );
     // With --robust none (the report's method as written) it is still answered, with
     // the large residuals warned about and no several divots.
     let j = json_of(&run(&[

@@ -135,9 +135,22 @@ fn each_weakness_gets_its_warning_and_a_good_recording_none() {
         "large residuals",
     );
 
-    // Several divots, and with --multi-pivot the segments instead.
+    // Several divots: the default refuses them naming --multi-pivot, another
+    // estimator warns, and with --multi-pivot the segments instead.
     let (phantom, _) = simulate(d, "phantom", &["--divots", "3", "--seed", "3"]);
-    assert_warned("three divots", &phantom, &[], "several divots");
+    let o = run(&["calibrate", s(&phantom)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("3 different divots in turn") && err.contains("--multi-pivot"),
+        "{err}"
+    );
+    assert_warned(
+        "three divots",
+        &phantom,
+        &["--robust", "none"],
+        "several divots",
+    );
     assert_warned(
         "three divots",
         &phantom,
