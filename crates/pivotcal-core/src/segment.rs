@@ -571,7 +571,34 @@ pub(crate) fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> b
 /// the tip drifts within them (a moving divot, not several).
 pub fn several_divots<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<Warning> {
     let mp = multi_pivot(poses).ok()?;
-    if mp.pivots.len() < 2 || drifts(poses, &mp) {
+    several(poses, &mp)
+}
+
+/// [`several_divots`] for an answer `tip` with covariance `tip_covariance`: `None` too
+/// when the divots' one tip agrees with it (within the 99.9% region of the two
+/// covariances together), as when the robust search kept one divot's poses: that
+/// answer is the tip, whatever else the recording holds.
+pub fn several_divots_against<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    tip: &Vector3<f64>,
+    tip_covariance: &Matrix3<f64>,
+) -> Option<Warning> {
+    let mp = multi_pivot(poses).ok()?;
+    let d = mp.tip - tip;
+    let agrees = (tip_covariance + mp.tip_covariance())
+        .try_inverse()
+        .is_some_and(|inv| d.dot(&(inv * d)) <= CHI2_3_999);
+    if agrees {
+        return None;
+    }
+    several(poses, &mp)
+}
+
+/// The chi-square(3) 99.9% point.
+const CHI2_3_999: f64 = 16.266_236_196;
+
+fn several<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> Option<Warning> {
+    if mp.pivots.len() < 2 || drifts(poses, mp) {
         return None;
     }
     let (nearest, farthest) = mp

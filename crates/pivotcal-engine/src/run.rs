@@ -431,7 +431,8 @@ fn mm_per_unit(source: &dyn PoseSource) -> Option<f64> {
 }
 
 /// A single-pivot answer on a recording that rests in several divots in turn is not the
-/// tip. Looked for only where the answer already shows trouble (residuals too large for
+/// tip (unless it agrees with the divots' one tip: the robust search kept one divot's
+/// poses). Looked for only where the answer already shows trouble (residuals too large for
 /// a tracker's noise, or a tenth of the poses or more rejected or cut), on the poses an
 /// estimator loaded, else loaded for it; a clean recording costs nothing.
 ///
@@ -483,7 +484,7 @@ fn check_divots<W: Select>(
         Some((_, poses)) => poses,
         None => load(source, scan)?.1,
     };
-    if let Some(w) = segment::several_divots(&poses) {
+    if let Some(w) = segment::several_divots_against(&poses, &cal.tip.coords, &cal.tip_covariance) {
         cal.warnings.push(w);
     }
     Ok(Checked::Answer(convention))

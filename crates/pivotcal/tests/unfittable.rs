@@ -344,7 +344,14 @@ fn a_tip_slipping_in_many_poses_is_calibrated_from_the_divot() {
         }
         .generate();
         let name = format!("slipping tip (40%), seed {seed}");
-        check(&name, &rec, Given::Csv, Expect::Calibrates);
+        let o = check(&name, &rec, Given::Csv, Expect::Calibrates);
+        // The slips rest a moment off the divot, but the tip is the divot's: no
+        // warning of several divots against a good answer.
+        assert!(
+            !o.message.contains("several divots"),
+            "{name}: {}",
+            o.message
+        );
     }
 }
 
