@@ -73,6 +73,10 @@ def test_multi_pivot_finds_both_divots():
     assert [s[2] for s in cal.segments] == [0, 1]
     assert abs(cal.pivot_distances[0][2] - 60.0) < 0.5
     assert pivotcal.calibrate(a).pivots is None and pivotcal.calibrate(a).segments is None
+    # Without multi_pivot the default refuses what one pivot cannot fit, with the cause.
+    with pytest.raises(pivotcal.DegenerateError) as e:
+        pivotcal.calibrate(np.concatenate([a, b]))
+    assert "moved" in e.value.reason and "one pivot cannot fit" in e.value.reason
 
 
 def test_methods_and_options_reach_the_engine():
