@@ -461,3 +461,31 @@ fn an_em_sensor_never_answers_wrong() {
         }
     }
 }
+
+/// The large-residuals warning's advice names `--reference` only when no reference was
+/// used: on the phantom registration answered by the report's method as written
+/// (`--robust none`), with its reference and without.
+#[test]
+fn large_residuals_advise_the_reference_only_when_none_was_given() {
+    let rec = Scenario::phantom_registration().generate();
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("phantom.mha");
+    write(&rec, Given::PlusWithReference, &path);
+    let run = |extra: &[&str]| {
+        let mut cmd = pivotcal();
+        cmd.arg("calibrate")
+            .arg(&path)
+            .args(["--tool", "Stylus", "--robust", "none", "--json"])
+            .args(extra);
+        let o = run_bounded(cmd, LIMIT);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(0), "{extra:?}: {err}");
+        err
+    };
+    let with = run(&["--reference", "Reference"]);
+    assert!(with.contains("warning: large residuals"), "{with}");
+    assert!(!with.contains("--reference"), "{with}");
+    let without = run(&[]);
+    assert!(without.contains("warning: large residuals"), "{without}");
+    assert!(without.contains("--reference NAME"), "{without}");
+}
