@@ -536,7 +536,7 @@ pub fn multi_pivot<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<MultiPivot<W>, C
 /// tip lifting off and settling in at the ends of a stretch gives a little slope too). A
 /// divot that moves (a phantom drifting in the tracker's frame) is cut into a chain of
 /// short "divots", each drifting: a slope explaining several times the noise.
-fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> bool {
+pub(crate) fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> bool {
     let mut t = 0.0;
     let mut df = 0usize;
     for s in &mp.segments {
@@ -571,7 +571,34 @@ fn drifts<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> bool {
 /// the tip drifts within them (a moving divot, not several).
 pub fn several_divots<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<Warning> {
     let mp = multi_pivot(poses).ok()?;
-    if mp.pivots.len() < 2 || drifts(poses, &mp) {
+    several(poses, &mp)
+}
+
+/// [`several_divots`] for an answer `tip` with covariance `tip_covariance`: `None` too
+/// when the divots' one tip agrees with it (within the 99.9% region of the two
+/// covariances together), as when the robust search kept one divot's poses: that
+/// answer is the tip, whatever else the recording holds.
+pub fn several_divots_against<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    tip: &Vector3<f64>,
+    tip_covariance: &Matrix3<f64>,
+) -> Option<Warning> {
+    let mp = multi_pivot(poses).ok()?;
+    let d = mp.tip - tip;
+    let agrees = (tip_covariance + mp.tip_covariance())
+        .try_inverse()
+        .is_some_and(|inv| d.dot(&(inv * d)) <= CHI2_3_999);
+    if agrees {
+        return None;
+    }
+    several(poses, &mp)
+}
+
+/// The chi-square(3) 99.9% point.
+const CHI2_3_999: f64 = 16.266_236_196;
+
+fn several<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> Option<Warning> {
+    if mp.pivots.len() < 2 || drifts(poses, mp) {
         return None;
     }
     let (nearest, farthest) = mp
