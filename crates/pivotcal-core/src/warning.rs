@@ -318,7 +318,7 @@ impl fmt::Display for Warning {
                 correlation_poses,
             } => write!(
                 f,
-                "the poses are correlated in time (errors persist over about {correlation_poses:.0} poses): the {poses} poses hold about {:.1} independent stretches, too few for a trustworthy ellipsoid, which may be too small. Record for longer",
+                "the poses are correlated in time (errors persist over about {correlation_poses:.0} poses): the {poses} poses span only about {:.0} such times, too few to measure their own scatter well, and the ellipsoid may be too small. Record for longer",
                 *poses as f64 / correlation_poses
             ),
             Warning::FewPoses { poses } => write!(

@@ -395,3 +395,39 @@ fn lsqr_outliers_default_recovers_the_published_clean_tip() {
     );
     assert_eq!(plain["poses_used"], 480);
 }
+
+/// On the real NDI Vicra recording, whose residuals stay correlated over about a dozen
+/// poses (lag-1 0.90-0.95 per component), the tips fitted to its two halves in time
+/// differ by an amount their own covariances explain: the squared Mahalanobis distance
+/// under the sum of the two covariances is below the chi-square(3) 99.9% point (16.27).
+#[test]
+fn lsqr_halves_in_time_agree_within_their_covariances() {
+    let text = std::fs::read_to_string(real("lsqrrecipes/pivotCalibrationData.txt")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let dir = tempfile::tempdir().unwrap();
+    let mut fits = Vec::new();
+    for (k, part) in [&lines[..240], &lines[240..]].into_iter().enumerate() {
+        let path = dir.path().join(format!("half{k}.txt"));
+        std::fs::write(&path, part.join("\n") + "\n").unwrap();
+        let j = json(&run(&[
+            "calibrate",
+            path.to_str().unwrap(),
+            "--columns",
+            "x,y,z,qx,qy,qz,qw",
+            "--json",
+        ]));
+        assert_eq!(j["uncertainty"]["method"], "block-jackknife");
+        let c = &j["tip_covariance"];
+        let m = nalgebra::Matrix3::from_fn(|r, s| c[r][s].as_f64().unwrap());
+        fits.push((nalgebra::Vector3::from(vec3(&j["tip"])), m));
+    }
+    let d = fits[0].0 - fits[1].0;
+    let s = fits[0].1 + fits[1].1;
+    let m2 = (d.transpose() * s.try_inverse().unwrap() * d)[0];
+    assert!(
+        m2 < 16.27,
+        "halves differ by {d:?}, squared Mahalanobis {m2}"
+    );
+    // And the test can tell: the difference is not negligible against the ellipsoids.
+    assert!(m2 > 0.05, "{m2}");
+}
