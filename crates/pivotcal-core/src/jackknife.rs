@@ -36,7 +36,7 @@
 //! merge. What no recording can show, the tracker's systematic error over its volume, is
 //! [`crate::accuracy`]'s.
 
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 /// The most base blocks a pass keeps: the memory bound (about 1.4 MB), and the most
 /// groups the jackknife can use. Longer recordings put several poses in a base block.
@@ -52,23 +52,25 @@ pub const MIN_GROUPS: usize = 5;
 /// what such groups still miss of the variance is allowed for in the AR(1) form).
 pub const GROUP_PER_TAU: f64 = 4.0;
 
+/// One stretch's share of a solve of `D` unknowns: its poses, its part of the normal
+/// matrix and its score.
 #[derive(Clone, Copy, Debug)]
-struct Block {
+struct Block<const D: usize> {
     n: u32,
-    normal: Matrix6<f64>,
-    score: Vector6<f64>,
+    normal: SMatrix<f64, D, D>,
+    score: SVector<f64, D>,
 }
 
-impl Block {
+impl<const D: usize> Block<D> {
     fn zero() -> Self {
         Block {
             n: 0,
-            normal: Matrix6::zeros(),
-            score: Vector6::zeros(),
+            normal: SMatrix::zeros(),
+            score: SVector::zeros(),
         }
     }
 
-    fn add(&mut self, other: &Block) {
+    fn add(&mut self, other: &Block<D>) {
         self.n += other.n;
         self.normal += other.normal;
         self.score += other.score;
@@ -81,7 +83,7 @@ impl Block {
 pub struct TimeBlocks {
     /// Input indices per base block.
     width: usize,
-    blocks: Vec<Block>,
+    blocks: Vec<Block<6>>,
     /// Tip rows of `N^{-1}`, to form each pose's influence on the tip.
     tip_rows: nalgebra::Matrix3x6<f64>,
     lag: f64,
@@ -130,7 +132,7 @@ impl TimeBlocks {
         }
     }
 
-    fn block(&mut self, index: usize) -> &mut Block {
+    fn block(&mut self, index: usize) -> &mut Block<6> {
         let k = (index / self.width).min(self.blocks.len() - 1);
         &mut self.blocks[k]
     }
@@ -213,50 +215,136 @@ impl TimeBlocks {
     /// given the whole solve's normal matrix. `None` when fewer than [`MIN_GROUPS`]
     /// groups can be formed, or leaving a group out leaves the tip undetermined.
     pub fn finish(&self, normal: &Matrix6<f64>) -> Option<BlockCovariance> {
-        let n = self.n as f64;
-        let lag1 = if self.sq > 0.0 {
-            (self.lag / self.sq).clamp(0.0, 0.999)
-        } else {
-            0.0
-        };
-        let tau = (1.0 + lag1) / (1.0 - lag1);
-        let filled: Vec<&Block> = self.blocks.iter().filter(|b| b.n > 0).collect();
-        let stretches = n / (1.0 + GROUP_PER_TAU * (tau - 1.0));
-        let wanted = stretches.floor() as usize;
-        let groups = wanted.max(MIN_GROUPS).min(filled.len());
-        if groups < MIN_GROUPS {
-            return None;
-        }
-        let mut jack = Matrix6::zeros();
-        let mut group = Block::zero();
-        let mut done = 0usize;
-        let mut taken = 0u64;
-        for b in &filled {
-            group.add(b);
-            taken += u64::from(b.n);
-            // Close group `done` once it holds its share of the poses.
-            if taken as f64 >= (done + 1) as f64 * n / groups as f64 - 1e-9 {
-                let rest = normal - group.normal;
-                let delta = rest.cholesky()?.solve(&group.score);
-                jack += delta * delta.transpose();
-                done += 1;
-                group = Block::zero();
-            }
-        }
-        if done < MIN_GROUPS {
-            return None;
-        }
-        let nu = (done - 1) as f64;
-        let jack = (jack + jack.transpose()) * 0.5 * ar1_shortfall(lag1, n / done as f64);
+        let g = jackknife(&self.blocks, self.n, self.lag, self.sq, normal)?;
         Some(BlockCovariance {
-            covariance: jack * (nu / (nu - 2.0)),
-            jackknife: jack,
-            groups: done,
-            correlation_poses: tau,
-            lag1,
-            dof: done - 3,
-            stretches,
+            covariance: g.jack * g.inflation,
+            jackknife: g.jack,
+            groups: g.groups,
+            correlation_poses: g.tau,
+            lag1: g.lag1,
+            dof: g.groups - 3,
+            stretches: g.stretches,
         })
+    }
+}
+
+/// The grouped jackknife of any solve.
+struct Grouped<const D: usize> {
+    jack: SMatrix<f64, D, D>,
+    inflation: f64,
+    groups: usize,
+    tau: f64,
+    lag1: f64,
+    stretches: f64,
+}
+
+/// Groups the base blocks as the correlation asks and leaves each group out in turn.
+fn jackknife<const D: usize>(
+    blocks: &[Block<D>],
+    n: u64,
+    lag: f64,
+    sq: f64,
+    normal: &SMatrix<f64, D, D>,
+) -> Option<Grouped<D>> {
+    let n = n as f64;
+    let lag1 = if sq > 0.0 {
+        (lag / sq).clamp(0.0, 0.999)
+    } else {
+        0.0
+    };
+    let tau = (1.0 + lag1) / (1.0 - lag1);
+    let filled: Vec<&Block<D>> = blocks.iter().filter(|b| b.n > 0).collect();
+    let stretches = n / (1.0 + GROUP_PER_TAU * (tau - 1.0));
+    let groups = (stretches.floor() as usize)
+        .max(MIN_GROUPS)
+        .min(filled.len());
+    if groups < MIN_GROUPS {
+        return None;
+    }
+    let mut jack = SMatrix::<f64, D, D>::zeros();
+    let mut group = Block::<D>::zero();
+    let mut done = 0usize;
+    let mut taken = 0u64;
+    for b in &filled {
+        group.add(b);
+        taken += u64::from(b.n);
+        // Close group `done` once it holds its share of the poses.
+        if taken as f64 >= (done + 1) as f64 * n / groups as f64 - 1e-9 {
+            let rest = normal - group.normal;
+            let delta = rest.cholesky()?.solve(&group.score);
+            jack += delta * delta.transpose();
+            done += 1;
+            group = Block::zero();
+        }
+    }
+    if done < MIN_GROUPS {
+        return None;
+    }
+    let nu = (done - 1) as f64;
+    let jack = (jack + jack.transpose()) * 0.5 * ar1_shortfall(lag1, n / done as f64);
+    Some(Grouped {
+        jack,
+        inflation: nu / (nu - 2.0),
+        groups: done,
+        tau,
+        lag1,
+        stretches,
+    })
+}
+
+/// The block jackknife of the tip alone, for solves whose other unknowns are profiled
+/// out (several divots: each divot's pivot is its poses' mean, so the tip solves
+/// `sum (R_i - Rbar_k)^T ((R_i - Rbar_k) tip + t_i - tbar_k) = 0`). Feed each pose with
+/// its centred rotation `R_i - Rbar_k` and its residual at the final answer.
+#[derive(Clone, Debug)]
+pub struct TipBlocks {
+    width: usize,
+    blocks: Vec<Block<3>>,
+    p: Matrix3<f64>,
+    lag: f64,
+    sq: f64,
+    prev: Option<Vector3<f64>>,
+    n: u64,
+}
+
+impl TipBlocks {
+    /// Starts a pass over `total` records for a tip whose normal matrix has inverse `p`.
+    pub fn new(total: usize, p: &Matrix3<f64>) -> Self {
+        let width = total.div_ceil(MAX_BLOCKS).max(1);
+        TipBlocks {
+            width,
+            blocks: vec![Block::zero(); total.div_ceil(width).max(1)],
+            p: *p,
+            lag: 0.0,
+            sq: 0.0,
+            prev: None,
+            n: 0,
+        }
+    }
+
+    /// Adds a pose: input index, centred rotation, residual.
+    pub fn add(&mut self, index: usize, centred: &Matrix3<f64>, e: &Vector3<f64>) {
+        let score = centred.transpose() * e;
+        let k = (index / self.width).min(self.blocks.len() - 1);
+        let b = &mut self.blocks[k];
+        b.n += 1;
+        b.normal += centred.transpose() * centred;
+        b.score += score;
+        let z = self.p * score;
+        if let Some(p) = self.prev {
+            self.lag += z.dot(&p);
+        }
+        self.sq += z.norm_squared();
+        self.prev = Some(z);
+        self.n += 1;
+    }
+
+    /// The tip's covariance (inflated for the jackknife's own uncertainty, as
+    /// [`BlockCovariance::covariance`]), its radius degrees of freedom, the groups and
+    /// the correlation time; `None` as for [`TimeBlocks::finish`].
+    pub fn finish(&self, normal: &Matrix3<f64>) -> Option<(Matrix3<f64>, usize, usize, f64)> {
+        let g = jackknife(&self.blocks, self.n, self.lag, self.sq, normal)?;
+        Some((g.jack * g.inflation, g.groups - 3, g.groups, g.tau))
     }
 }
 
@@ -299,4 +387,112 @@ pub fn block_covariance(
         }
     }
     blocks.finish(&normal)
+}
+
+/// The jackknife of a several-divot solve (unknowns `[tip; pivot_0; ...; pivot_{k-1}]`),
+/// in memory. Each divot's visits are cut into the same number of contiguous stretches
+/// and group `j` is the `j`-th stretch of every visit, so that leaving a group out
+/// never leaves a divot without poses. `visits` holds, in time order, each visit's
+/// divot and its poses' rotations and residuals at the final answer.
+pub fn multi_pivot_covariance(
+    visits: &[(usize, Vec<(Matrix3<f64>, Vector3<f64>)>)],
+    divots: usize,
+) -> Option<MultiPivotCovariance> {
+    use nalgebra::{DMatrix, DVector};
+    let d = 3 + 3 * divots;
+    let add_pose = |normal: &mut DMatrix<f64>,
+                    score: &mut DVector<f64>,
+                    k: usize,
+                    r: &Matrix3<f64>,
+                    e: &Vector3<f64>| {
+        let o = 3 + 3 * k;
+        let rte = r.transpose() * e;
+        for a in 0..3 {
+            normal[(a, a)] += 1.0;
+            normal[(o + a, o + a)] += 1.0;
+            for b in 0..3 {
+                // J = [R | -I]: tip-pivot block -R^T.
+                normal[(a, o + b)] -= r[(b, a)];
+                normal[(o + b, a)] -= r[(b, a)];
+            }
+            score[a] += rte[a];
+            score[o + a] -= e[a];
+        }
+    };
+    let mut normal = DMatrix::zeros(d, d);
+    let mut total = DVector::zeros(d);
+    let mut n = 0usize;
+    for (k, poses) in visits {
+        for (r, e) in poses {
+            add_pose(&mut normal, &mut total, *k, r, e);
+            n += 1;
+        }
+    }
+    let p = normal.clone().try_inverse()?;
+    // The tip's per-pose influence, for the correlation time.
+    let (mut lag, mut sq) = (0.0, 0.0);
+    let mut shortest = usize::MAX;
+    for (k, poses) in visits {
+        let o = 3 + 3 * k;
+        let mut prev: Option<Vector3<f64>> = None;
+        shortest = shortest.min(poses.len());
+        for (r, e) in poses {
+            let rte = r.transpose() * e;
+            let z = p.fixed_view::<3, 3>(0, 0) * rte - p.fixed_view::<3, 3>(0, o) * e;
+            if let Some(q) = prev {
+                lag += z.dot(&q);
+            }
+            sq += z.norm_squared();
+            prev = Some(z);
+        }
+    }
+    let lag1 = if sq > 0.0 {
+        (lag / sq).clamp(0.0, 0.999)
+    } else {
+        0.0
+    };
+    let tau = (1.0 + lag1) / (1.0 - lag1);
+    let stretches = shortest as f64 / (1.0 + GROUP_PER_TAU * (tau - 1.0));
+    let groups = (stretches.floor() as usize).max(MIN_GROUPS).min(shortest);
+    if groups < MIN_GROUPS {
+        return None;
+    }
+    let mut parts: Vec<(DMatrix<f64>, DVector<f64>)> =
+        vec![(DMatrix::zeros(d, d), DVector::zeros(d)); groups];
+    for (k, poses) in visits {
+        let m = poses.len();
+        for (i, (r, e)) in poses.iter().enumerate() {
+            let g = (i * groups / m).min(groups - 1);
+            let (nm, sc) = &mut parts[g];
+            add_pose(nm, sc, *k, r, e);
+        }
+    }
+    let mut jack = DMatrix::zeros(d, d);
+    for (ng, sg) in &parts {
+        let rest = &normal - ng;
+        let delta = rest.cholesky()?.solve(sg);
+        jack += &delta * delta.transpose();
+    }
+    let nu = (groups - 1) as f64;
+    let per_group = n as f64 / (groups * visits.len().max(1)) as f64;
+    let jack = (&jack + jack.transpose()) * (0.5 * ar1_shortfall(lag1, per_group));
+    Some(MultiPivotCovariance {
+        covariance: jack * (nu / (nu - 2.0)),
+        groups,
+        correlation_poses: tau,
+        dof: groups - 3,
+    })
+}
+
+/// The jackknife's answer for several divots.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MultiPivotCovariance {
+    /// Covariance of `[tip; pivot_0; ...]`, inflated as [`BlockCovariance::covariance`].
+    pub covariance: nalgebra::DMatrix<f64>,
+    /// Stretches of every visit left out in turn.
+    pub groups: usize,
+    /// Poses the correlation time spans.
+    pub correlation_poses: f64,
+    /// Degrees of freedom for the radius `3 F(3, dof)`.
+    pub dof: usize,
 }

@@ -179,7 +179,7 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
-        multi_pivot(source, &scan, &mut found)
+        multi_pivot(source, &scan, &mut found, options.tracker_accuracy)
     } else if options.trim {
         trim(source, &scan, options, &mut found, &mut loaded)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
@@ -854,6 +854,7 @@ fn multi_pivot<W: Select>(
     source: &dyn PoseSource,
     scan: &Scan<W>,
     found: &mut Found,
+    accuracy: Option<f64>,
 ) -> Result<Calibration<W>, Failure> {
     let (index, poses) = load(source, scan)?;
     let mp = segment::multi_pivot(&poses)?;
@@ -894,12 +895,11 @@ fn multi_pivot<W: Select>(
     cal.pivot_tip_covariance = mp.pivot_tip_covariance(0);
     cal.residual_variance = mp.residual_variance;
     cal.dof = mp.dof;
-    found.uncertainty = Some(uncertainty::model(
-        &mut cal,
-        "joint-least-squares",
-        None,
-        None,
-    ));
+    let (report, cov) = uncertainty::multi_pivot(&mut cal, &mp, &poses, accuracy);
+    found.uncertainty = Some(report);
+    let pivot_cov = |i: usize, j: usize| -> Matrix3<f64> {
+        cov.fixed_view::<3, 3>(3 + 3 * i, 3 + 3 * j).into_owned()
+    };
     found.trimmed = mp.trimmed.iter().map(|&i| index[i]).collect();
     cal.warnings.push(Warning::Divots {
         divots: k,
@@ -909,7 +909,7 @@ fn multi_pivot<W: Select>(
     found.multi_pivot = Some(MultiPivotReport {
         pivots: mp.pivots.clone(),
         pivot_poses: mp.pivot_poses.clone(),
-        pivot_covariances: (0..k).map(|i| mp.pivot_covariance(i, i)).collect(),
+        pivot_covariances: (0..k).map(|i| pivot_cov(i, i)).collect(),
         pivot_distances: mp
             .distances
             .iter()
@@ -917,7 +917,15 @@ fn multi_pivot<W: Select>(
                 from: d.from,
                 to: d.to,
                 distance: d.distance,
-                distance_sd: d.sd.is_finite().then_some(d.sd),
+                distance_sd: {
+                    // The two pivots' joint covariance carried to their distance.
+                    let c = pivot_cov(d.from, d.from) + pivot_cov(d.to, d.to)
+                        - pivot_cov(d.from, d.to)
+                        - pivot_cov(d.to, d.from);
+                    let u = (mp.pivots[d.from] - mp.pivots[d.to]).normalize();
+                    let sd = (u.transpose() * c * u)[0].sqrt();
+                    (d.sd.is_finite() && sd.is_finite()).then_some(sd)
+                },
             })
             .collect(),
         segments: mp

@@ -168,3 +168,118 @@ fn covers(accuracy: Option<f64>) -> &'static str {
         None => "this recording's noise only, not the tracker's systematic error (give the tracker's accuracy to include it)",
     }
 }
+
+/// The honest covariance of a several-divot solve, from the jackknife of the joint
+/// solve (`pivotcal_core::jackknife::multi_pivot_covariance`), with the tracker's
+/// accuracy when given. Returns the description and the covariance of `[tip; pivot_0;
+/// ...]` (the least-squares one when the jackknife cannot be formed).
+pub(crate) fn multi_pivot<W: Frame>(
+    cal: &mut Calibration<W>,
+    mp: &pivotcal_core::segment::MultiPivot<W>,
+    poses: &[Pose<Tool, W>],
+    accuracy: Option<f64>,
+) -> (UncertaintyReport, nalgebra::DMatrix<f64>) {
+    let k = mp.pivots.len();
+    let visits: Vec<(usize, Vec<(Matrix3<f64>, Vector3<f64>)>)> = mp
+        .segments
+        .iter()
+        .map(|seg| {
+            let rows = poses[seg.first..=seg.last]
+                .iter()
+                .map(|p| {
+                    let r = *p.rotation();
+                    (r, r * mp.tip + p.translation() - mp.pivots[seg.pivot])
+                })
+                .collect();
+            (seg.pivot, rows)
+        })
+        .collect();
+    let least_squares = || {
+        let mut c = nalgebra::DMatrix::zeros(3 + 3 * k, 3 + 3 * k);
+        c.view_mut((0, 0), (3, 3)).copy_from(&mp.tip_covariance());
+        for i in 0..k {
+            let t = mp.pivot_tip_covariance(i);
+            c.view_mut((3 + 3 * i, 0), (3, 3)).copy_from(&t);
+            c.view_mut((0, 3 + 3 * i), (3, 3)).copy_from(&t.transpose());
+            for j in 0..k {
+                c.view_mut((3 + 3 * i, 3 + 3 * j), (3, 3))
+                    .copy_from(&mp.pivot_covariance(i, j));
+            }
+        }
+        c
+    };
+    let jk = pivotcal_core::jackknife::multi_pivot_covariance(&visits, k);
+    let (mut cov, report) = match jk {
+        Some(jk) => {
+            cal.dof = jk.dof;
+            (
+                jk.covariance,
+                UncertaintyReport {
+                    method: "block-jackknife",
+                    groups: Some(jk.groups),
+                    correlation_poses: Some(jk.correlation_poses),
+                    tracker_accuracy: accuracy,
+                    covers: covers(accuracy),
+                },
+            )
+        }
+        None => (
+            least_squares(),
+            UncertaintyReport {
+                method: "joint-least-squares",
+                groups: None,
+                correlation_poses: None,
+                tracker_accuracy: accuracy,
+                covers: covers(accuracy),
+            },
+        ),
+    };
+    if let Some(acc) = accuracy {
+        let tip = profiled_accuracy(mp, poses, acc);
+        let mut t = cov.view((0, 0), (3, 3)).into_owned();
+        t += tip;
+        cov.view_mut((0, 0), (3, 3)).copy_from(&t);
+        // A constant error moves every pivot alike.
+        for i in 0..3 * k {
+            for j in 0..3 * k {
+                if i % 3 == j % 3 {
+                    cov[(3 + i, 3 + j)] += acc * acc / 3.0;
+                }
+            }
+        }
+    }
+    cal.tip_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
+    cal.pivot_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
+    cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(3, 0).into_owned();
+    (report, cov)
+}
+
+/// The tip covariance a tracker of RMS accuracy `accuracy` adds to a several-divot
+/// solve (the model of `pivotcal_core::accuracy`, for the profiled tip solve).
+fn profiled_accuracy<W: Frame>(
+    mp: &pivotcal_core::segment::MultiPivot<W>,
+    poses: &[Pose<Tool, W>],
+    accuracy: f64,
+) -> Matrix3<f64> {
+    let sd = accuracy / pivotcal_core::accuracy::LENGTH;
+    let mut cov = Matrix3::zeros();
+    for j in 0..3 {
+        for l in j..3 {
+            let mut e = Matrix3::zeros();
+            e[(j, l)] = 1.0;
+            e[(l, j)] = 1.0;
+            let var = if j == l { sd * sd } else { sd * sd / 2.0 };
+            let mut u = Vector3::zeros();
+            for seg in &mp.segments {
+                let rbar = mp.mean_rotations[seg.pivot];
+                for p in &poses[seg.first..=seg.last] {
+                    let r = p.rotation();
+                    u -= (r - rbar).transpose() * (e * (r * mp.tip));
+                }
+            }
+            let d = mp.tip_unscaled * u;
+            cov += d * d.transpose() * var;
+        }
+    }
+    cov
+}

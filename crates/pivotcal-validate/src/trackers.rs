@@ -26,6 +26,8 @@ pub struct TrackerCondition {
     pub method: Method,
     /// `--tracker-accuracy` given (the simulated field's RMS), or not.
     pub accuracy_given: bool,
+    /// `--multi-pivot`.
+    pub multi_pivot: bool,
 }
 
 /// The scores of one condition.
@@ -66,6 +68,7 @@ pub fn calibrate_one(c: &TrackerCondition, seed: u64) -> Option<(Report, Vector3
         method: c.method,
         tracker_accuracy: (c.accuracy_given && rec.distortion_rms > 0.0)
             .then_some(rec.distortion_rms),
+        multi_pivot: c.multi_pivot,
         ..Options::default()
     };
     let report = pivotcal_engine::calibrate(&Poses::new("sim", &poses(&rec)), &options).ok()?;
@@ -148,6 +151,7 @@ pub fn conditions() -> Vec<TrackerCondition> {
             scenario,
             method,
             accuracy_given,
+            multi_pivot: false,
         })
     };
     let d = Method::OneStep;
@@ -257,6 +261,24 @@ pub fn conditions() -> Vec<TrackerCondition> {
         d,
         true,
     );
+    for (name, rho) in [
+        ("4 divots with transits, --multi-pivot", 0.0),
+        (
+            "4 divots with transits, noise lag-1 0.9, --multi-pivot",
+            0.9,
+        ),
+    ] {
+        out.push(TrackerCondition {
+            name,
+            scenario: Scenario {
+                noise_correlation: rho,
+                ..Scenario::several_divots(4)
+            },
+            method: d,
+            accuracy_given: false,
+            multi_pivot: true,
+        });
+    }
     out
 }
 
@@ -269,7 +291,11 @@ pub fn table(conds: &[TrackerCondition], scores: &[Coverage]) -> String {
         s.push_str(&format!(
             "| {} | {} | {} | {} | {:.3} | {:.3} | {:.3} | {:.2} | {:.3} |\n",
             c.name,
-            c.method.name(),
+            if c.multi_pivot {
+                "multi-pivot"
+            } else {
+                c.method.name()
+            },
             r.recordings,
             r.refused,
             r.covered,
