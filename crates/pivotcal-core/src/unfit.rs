@@ -16,8 +16,9 @@
 //!   tip stays near one point or the other), or the points at rest drifting;
 //! - the poses of two tools in one stream: the recording splits (alternate poses, or two
 //!   groups by position) into two parts that each fit one pivot within a tracker's noise;
-//! - no pivot at all: no stretch of the recording holds the tip still while the tool
-//!   rotates;
+//! - no pivot at all: no stretch of the recording holds the tip still (within a
+//!   tracker's noise) while the tool rotates, or the stretches that seem to drift every
+//!   way at once (a hand wandering);
 //! - otherwise the tip off the divot in most poses (slips beyond the robust search's
 //!   breakdown point), or motion no single pivot explains.
 
@@ -38,9 +39,8 @@ pub const MAX_TRANS_SD_MM: f64 = 2.0;
 pub const MAX_ROT_SD_DEG: f64 = 1.0;
 
 /// Without a known unit, the translation limit as a fraction of the tip's distance from
-/// the tool origin: tools are 100-300 mm long, so this is 1.5-4.5 mm on them (and 2 mm
-/// units of [`MAX_TRANS_SD_MM`] only on the shortest, where 1.5% is still above an
-/// electromagnetic sensor's 1 mm on a 70 mm tool).
+/// the tool origin: tools are 100-300 mm long, so this is 1.5-4.5 mm on them, and on a
+/// 70 mm tool still above an electromagnetic sensor's 1 mm.
 pub const UNITLESS_TRANS_RATIO: f64 = 0.015;
 
 /// Fewest poses in the divots of a recording that has a pivot, as a fraction of the
@@ -391,4 +391,35 @@ fn two_means<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<Vec<bool>> {
         }
     }
     Some(group)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Tracker;
+
+    #[test]
+    fn bounds_allow_every_tracker_and_no_more() {
+        let mm = TrackerBounds::new::<Tracker>(Some(1.0), 200.0);
+        let ok = |t, r| !mm.exceeded(Some(&NoiseModel::from_degrees(t, r)), 0.0, 200.0, 1000.0);
+        // Optical, electromagnetic at its worst: within.
+        assert!(ok(0.25, 0.05) && ok(1.5, 0.5));
+        // The noise a phantom registration fitted with one pivot: no tracker's.
+        assert!(!ok(8.5, 7.4) && !ok(2.5, 0.1) && !ok(0.2, 1.2));
+        // Residuals: 3 * 2^2 + 2 * (200 * 1 deg)^2 under the square root, 6.0.
+        assert!((mm.rms_limit(200.0, 1000.0) - 6.03).abs() < 0.01);
+        assert!(mm.exceeded(None, 6.1, 200.0, 1000.0) && !mm.exceeded(None, 5.9, 200.0, 1000.0));
+        // Metres: the same 2 mm.
+        let m = TrackerBounds::new::<Tracker>(Some(1000.0), 0.2);
+        assert!((m.trans_sd - 0.002).abs() < 1e-12);
+        // No unit: 1.5% of the tool.
+        let unitless = TrackerBounds::new::<Tracker>(None, 160.0);
+        assert!((unitless.trans_sd - 2.4).abs() < 1e-12);
+        // Relative to a reference, two tools' noise, and the reference's turn carried
+        // to the divot.
+        let r = TrackerBounds::new::<Reference>(Some(1.0), 200.0);
+        assert!((r.trans_sd - 2.0 * std::f64::consts::SQRT_2).abs() < 1e-12);
+        assert!(r.rms_limit(200.0, 150.0) > mm.rms_limit(200.0, 150.0));
+        assert!(!r.exceeded(Some(&NoiseModel::from_degrees(2.5, 1.2)), 0.0, 200.0, 150.0));
+    }
 }
