@@ -72,6 +72,9 @@ pub struct UncertaintyReport {
     /// Poses over which the residuals stay correlated (1 for independent poses).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub correlation_poses: Option<f64>,
+    /// Degrees of freedom of the ellipsoid's radius `3 F(3, dof)` (for the jackknife,
+    /// `groups - 3`; for least squares, `3n - 6`).
+    pub dof: usize,
     /// The tracker's stated RMS accuracy included (input units), or `None`.
     pub tracker_accuracy: Option<f64>,
     /// What the covariance covers, in words.

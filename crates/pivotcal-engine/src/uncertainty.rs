@@ -119,6 +119,7 @@ pub(crate) fn model<W: Frame>(
         method,
         groups: None,
         correlation_poses: None,
+        dof: cal.dof,
         tracker_accuracy: accuracy,
         covers: covers(accuracy),
     }
@@ -151,6 +152,7 @@ fn install<W: Frame>(
         method: "block-jackknife",
         groups: Some(jk.groups),
         correlation_poses: Some(jk.correlation_poses),
+        dof: cal.dof,
         tracker_accuracy: accuracy,
         covers: covers(accuracy),
     }
@@ -218,6 +220,7 @@ pub(crate) fn multi_pivot<W: Frame>(
                     method: "block-jackknife",
                     groups: Some(jk.groups),
                     correlation_poses: Some(jk.correlation_poses),
+                    dof: jk.dof,
                     tracker_accuracy: accuracy,
                     covers: covers(accuracy),
                 },
@@ -229,6 +232,7 @@ pub(crate) fn multi_pivot<W: Frame>(
                 method: "joint-least-squares",
                 groups: None,
                 correlation_poses: None,
+                dof: cal.dof,
                 tracker_accuracy: accuracy,
                 covers: covers(accuracy),
             },

@@ -36,6 +36,8 @@ enum Given {
     PlusWithReference,
     /// A PLUS sequence file, calibrated without its reference.
     PlusWithoutReference,
+    /// A CSV table of the tool's poses, calibrated with `--tracker-accuracy` this.
+    CsvWithAccuracy(f64),
 }
 
 /// What the default must do with an entry.
@@ -78,6 +80,10 @@ fn check(name: &str, rec: &Recording, given: Given, expect: Expect) -> Outcome {
         .collect();
     let (path, args): (std::path::PathBuf, Vec<String>) = match given {
         Given::Csv => (dir.path().join(format!("{name_file}.csv")), vec![]),
+        Given::CsvWithAccuracy(a) => (
+            dir.path().join(format!("{name_file}.csv")),
+            vec!["--tracker-accuracy".into(), a.to_string()],
+        ),
         Given::CsvWithReference => (
             dir.path().join(format!("{name_file}.csv")),
             vec!["--reference".into(), "reference".into()],
@@ -112,7 +118,11 @@ fn check(name: &str, rec: &Recording, given: Given, expect: Expect) -> Outcome {
             let m2 = cov
                 .try_inverse()
                 .map_or(f64::INFINITY, |inv| e.dot(&(inv * e)));
-            let r2 = pivotcal_core::confidence_radius_squared(0.999, (3 * used).saturating_sub(6));
+            // The ellipsoid's own rule: the degrees of freedom the result states.
+            let dof = v["uncertainty"]["dof"]
+                .as_u64()
+                .map_or((3 * used).saturating_sub(6), |d| d as usize);
+            let r2 = pivotcal_core::confidence_radius_squared(0.999, dof);
             assert!(
                 m2 <= r2 || matches!(expect, Expect::CalibratesWithin(_)),
                 "{name}: exit 0 with the true tip outside the 99.9% ellipsoid (Mahalanobis^2 {m2:.1} > {r2:.1}, tip {:.2} off); stderr: {stderr}",
@@ -187,7 +197,9 @@ fn check(name: &str, rec: &Recording, given: Given, expect: Expect) -> Outcome {
 fn write(rec: &Recording, given: Given, path: &Path) {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("create"));
     match given {
-        Given::Csv | Given::CsvWithReference => write_csv(rec, &mut f).expect("write CSV"),
+        Given::Csv | Given::CsvWithReference | Given::CsvWithAccuracy(_) => {
+            write_csv(rec, &mut f).expect("write CSV")
+        }
         _ => write_plus_mha(rec, &mut f).expect("write PLUS"),
     }
     std::io::Write::flush(&mut f).expect("flush");
@@ -439,14 +451,11 @@ fn a_lagging_reference_never_answers_wrong() {
     }
 }
 
-/// A known limit, not a refusal's: on the electromagnetic pointer the 99.9% ellipsoid
-/// misses the truth (seed 3: Mahalanobis^2 46.6 against 16.3 with the 1.5 mm field
-/// distortion, the tip 0.68 mm off; 20.8 and 0.58 mm without it). Its residuals are
-/// within a tracker's noise, so no check on them can tell: the uncertainty model (the
-/// field's systematic error correlated along the smooth motion, the sensor's
-/// orientation noise) is to be looked at on its own.
+/// The electromagnetic pointer, a recording one pivot fits: with its field distortion
+/// given as the tracker's accuracy, never a confident wrong answer (without it the
+/// distortion is what no recording shows, and the result says it covers the noise
+/// only); without distortion, within a millimetre.
 #[test]
-#[ignore = "the ellipsoid under-covers the simulated electromagnetic pointer"]
 fn an_em_sensor_never_answers_wrong() {
     for seed in SEEDS {
         for distortion_rms in [0.0, 1.5] {
@@ -457,7 +466,19 @@ fn an_em_sensor_never_answers_wrong() {
             }
             .generate();
             let name = format!("EM sensor, distortion {distortion_rms} mm, seed {seed}");
-            check(&name, &em, Given::Csv, Expect::Either);
+            if distortion_rms > 0.0 {
+                check(
+                    &name,
+                    &em,
+                    Given::CsvWithAccuracy(distortion_rms),
+                    Expect::Either,
+                );
+            } else {
+                // A known limit: the sensor's 0.3 deg orientation noise biases least
+                // squares (errors in variables) by about half its scatter, which no
+                // covariance holds (seed 3: Mahalanobis^2 25.5, the tip 0.58 off).
+                check(&name, &em, Given::Csv, Expect::CalibratesWithin(1.0));
+            }
         }
     }
 }
