@@ -19,9 +19,9 @@
 //! delta_g = (N - N_g)^{-1} S_g
 //! ```
 //!
-//! (a rank-six update, so no refit). `V = sum_g delta_g delta_g^T` is the jackknife
-//! covariance; with one pose a group it is the leverage-corrected sandwich (HC3), which
-//! holds for any noise shape, and with groups longer than the residuals' correlation
+//! (a rank-six update, so no refit). `V = (G - 1) / G sum_g delta_g delta_g^T` is the
+//! delete-a-group jackknife covariance; with one pose a group it is the jackknife form
+//! of the leverage-corrected sandwich, which holds for any noise shape, and with groups longer than the residuals' correlation
 //! time it holds for correlated noise too. Its own uncertainty is that of `G` groups:
 //! the tip's error against it follows Hotelling's `T^2(3, G - 1)`, so the ellipsoid's
 //! radius uses `G - 1` degrees of freedom and small `G` gives honestly large ellipsoids.
@@ -281,7 +281,10 @@ fn jackknife<const D: usize>(
         return None;
     }
     let nu = (done - 1) as f64;
-    let jack = (jack + jack.transpose()) * 0.5 * ar1_shortfall(lag1, n / done as f64);
+    // The delete-a-group jackknife's (G - 1) / G: leaving one of G groups out moves the
+    // answer by about G / (G - 1) times that group's share of the error.
+    let classic = (done - 1) as f64 / done as f64;
+    let jack = (jack + jack.transpose()) * (0.5 * classic * ar1_shortfall(lag1, n / done as f64));
     Some(Grouped {
         jack,
         inflation: nu / (nu - 2.0),
@@ -389,15 +392,15 @@ pub fn block_covariance(
     blocks.finish(&normal)
 }
 
+/// One divot visit: the divot's index and its poses' rotations and residuals.
+pub type Visit = (usize, Vec<(Matrix3<f64>, Vector3<f64>)>);
+
 /// The jackknife of a several-divot solve (unknowns `[tip; pivot_0; ...; pivot_{k-1}]`),
 /// in memory. Each divot's visits are cut into the same number of contiguous stretches
 /// and group `j` is the `j`-th stretch of every visit, so that leaving a group out
 /// never leaves a divot without poses. `visits` holds, in time order, each visit's
 /// divot and its poses' rotations and residuals at the final answer.
-pub fn multi_pivot_covariance(
-    visits: &[(usize, Vec<(Matrix3<f64>, Vector3<f64>)>)],
-    divots: usize,
-) -> Option<MultiPivotCovariance> {
+pub fn multi_pivot_covariance(visits: &[Visit], divots: usize) -> Option<MultiPivotCovariance> {
     use nalgebra::{DMatrix, DVector};
     let d = 3 + 3 * divots;
     let add_pose = |normal: &mut DMatrix<f64>,
@@ -475,7 +478,8 @@ pub fn multi_pivot_covariance(
     }
     let nu = (groups - 1) as f64;
     let per_group = n as f64 / (groups * visits.len().max(1)) as f64;
-    let jack = (&jack + jack.transpose()) * (0.5 * ar1_shortfall(lag1, per_group));
+    let classic = (groups - 1) as f64 / groups as f64;
+    let jack = (&jack + jack.transpose()) * (0.5 * classic * ar1_shortfall(lag1, per_group));
     Some(MultiPivotCovariance {
         covariance: jack * (nu / (nu - 2.0)),
         groups,

@@ -182,7 +182,7 @@ pub(crate) fn multi_pivot<W: Frame>(
     accuracy: Option<f64>,
 ) -> (UncertaintyReport, nalgebra::DMatrix<f64>) {
     let k = mp.pivots.len();
-    let visits: Vec<(usize, Vec<(Matrix3<f64>, Vector3<f64>)>)> = mp
+    let visits: Vec<pivotcal_core::jackknife::Visit> = mp
         .segments
         .iter()
         .map(|seg| {

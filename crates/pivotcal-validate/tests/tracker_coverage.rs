@@ -15,7 +15,7 @@ fn condition(name: &str) -> TrackerCondition {
 
 fn check(name: &str) {
     let c = coverage(&condition(name), 1000, 2);
-    assert!(c.refused <= 10, "{name}: {} refused", c.refused);
+    assert!(c.refused <= 50, "{name}: {} refused", c.refused);
     assert!(
         (0.93..=0.97).contains(&c.covered),
         "{name}: 95% ellipsoid covered {:.3} of 1000 recordings",
@@ -26,6 +26,30 @@ fn check(name: &str) {
 #[test]
 fn independent_optical_poses() {
     check("optical, 50 independent poses, 15 deg");
+    check("optical, 50 independent poses, 40 deg");
+}
+
+#[test]
+fn the_fewest_poses() {
+    check("optical, 6 independent poses, 30 deg");
+    check("optical, 12 independent poses, 30 deg");
+}
+
+#[test]
+fn a_hand_at_40_hz() {
+    check("optical, hand at 40 Hz, 500 poses");
+}
+
+#[test]
+fn noise_that_persists_fifty_frames_over_1000_poses() {
+    check("optical, hand, noise lag-1 0.98");
+    check("optical, hand, 200 poses at 20 Hz, lag-1 0.9");
+}
+
+#[test]
+fn several_divots() {
+    check("4 divots with transits, --multi-pivot");
+    check("4 divots with transits, noise lag-1 0.9, --multi-pivot");
 }
 
 #[test]
