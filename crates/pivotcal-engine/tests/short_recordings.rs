@@ -93,3 +93,31 @@ fn a_slip_in_a_short_recording_is_rejected_or_refused() {
     }
     assert!(!failed, "{table}");
 }
+
+/// Two-sided: over 1000 clean recordings of each short length, the default's 95%
+/// ellipsoid holds the truth 93-97% of the time (its own radius rule, the report's
+/// degrees of freedom), refusals aside.
+#[test]
+fn short_recordings_cover_95_percent_two_sided() {
+    let mut table = String::new();
+    let mut failed = false;
+    for n in [6, 9, 12, 15] {
+        let (mut scored, mut covered, mut refused) = (0u32, 0u32, 0u32);
+        for seed in 1000..2000 {
+            let rec = simulate(n, seed);
+            match calibrate(&Poses::new("sim", &rec.poses), &Options::default()) {
+                Ok(r) => {
+                    let e = r.tip - rec.tip.coords;
+                    let m2 = e.dot(&(r.tip_covariance.try_inverse().expect("invertible") * e));
+                    scored += 1;
+                    covered += u32::from(m2 <= confidence_radius_squared(0.95, r.dof));
+                }
+                Err(_) => refused += 1,
+            }
+        }
+        let c = f64::from(covered) / f64::from(scored);
+        failed |= !(0.93..=0.97).contains(&c) || refused > 50;
+        table += &format!("{n} poses: coverage {c:.3} of {scored}, {refused} refused\n");
+    }
+    assert!(!failed, "{table}");
+}

@@ -48,9 +48,8 @@ fn short_clean_recordings_calibrate_through_the_binary() {
             let t: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(truth).unwrap()).unwrap();
             assert_eq!(j["poses_used"], n, "{n} poses, seed {seed}: {j}");
-            // The default's covariance has 3n - 6 degrees of freedom; the 99.9% radius
-            // takes the F quantile because the noise level is estimated.
-            let dof = 3 * n - 6;
+            // The radius's degrees of freedom as the result states them.
+            let dof = j["uncertainty"]["dof"].as_u64().unwrap() as usize;
             if mahalanobis2(&j, &t) <= pivotcal_core::confidence_radius_squared(0.999, dof) {
                 inside += 1;
             }
@@ -59,10 +58,10 @@ fn short_clean_recordings_calibrate_through_the_binary() {
             refused, 0,
             "{n} poses: {refused} of 5 clean recordings refused"
         );
-        assert!(
-            inside >= 4,
-            "{n} poses: truth inside 99.9% in {inside} of 5"
-        );
+        // Five recordings cannot measure a coverage (the engine's short-recording tests
+        // do, two-sided, over a thousand); each truth outside a 99.9% ellipsoid is a
+        // one-in-a-thousand event, so none may be.
+        assert_eq!(inside, 5, "{n} poses: truth inside 99.9% in {inside} of 5");
     }
 }
 
@@ -97,6 +96,6 @@ fn a_slip_in_a_short_recording_is_rejected_through_the_binary() {
     assert_eq!(j["poses_rejected"], 1);
     let t: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
-    let dof = 3 * 8 - 6;
+    let dof = j["uncertainty"]["dof"].as_u64().unwrap() as usize;
     assert!(mahalanobis2(&j, &t) <= pivotcal_core::confidence_radius_squared(0.999, dof));
 }
