@@ -342,6 +342,19 @@ impl TipBlocks {
         self.n += 1;
     }
 
+    /// Combines the passes over two parts of one recording (`other` follows in time).
+    pub fn merge(&mut self, other: &Self) {
+        for (a, b) in self.blocks.iter_mut().zip(&other.blocks) {
+            a.add(b);
+        }
+        self.lag += other.lag;
+        self.sq += other.sq;
+        self.n += other.n;
+        if other.prev.is_some() {
+            self.prev = other.prev;
+        }
+    }
+
     /// The tip's covariance (inflated for the jackknife's own uncertainty, as
     /// [`BlockCovariance::covariance`]), its radius degrees of freedom, the groups and
     /// the correlation time; `None` as for [`TimeBlocks::finish`].

@@ -277,6 +277,18 @@ pub fn check<W: Frame>(
     stored: &Stored,
     request: &Request,
 ) -> Result<Check, VerifyError> {
+    check_with(acc, stored, request, None)
+}
+
+/// [`check`] with the recording's own covariance of the change and the degrees of
+/// freedom of its radius given (the block jackknife of the recording, where its poses
+/// are not independent) instead of `sigma^2 (S_RR)^-1`.
+pub fn check_with<W: Frame>(
+    acc: &Accumulator<W>,
+    stored: &Stored,
+    request: &Request,
+    recording: Option<(Matrix3<f64>, usize)>,
+) -> Result<Check, VerifyError> {
     let n = acc.len() as usize;
     if n < 3 {
         return Err(VerifyError::TooFewPoses { poses: n });
@@ -358,7 +370,10 @@ pub fn check<W: Frame>(
     let sigma2 = ssr / dof as f64;
     // The observed subspace's projector.
     let projector: Matrix3<f64> = dirs.iter().map(|(v, _)| v * v.transpose()).sum();
-    let mut cov = unscaled * sigma2;
+    let (mut cov, dof) = match recording {
+        Some((c, d)) if d > 0 => (projector * c * projector.transpose(), d),
+        _ => (unscaled * sigma2, dof),
+    };
     if let Some(c0) = stored.tip_covariance {
         let c0 = projector * c0 * projector.transpose();
         cov += match (mode, &stored.pivot) {

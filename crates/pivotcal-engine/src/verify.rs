@@ -209,7 +209,19 @@ fn run<W: Select>(
             }
         }
     };
-    let checked = verify::check(&scan.acc, stored, request);
+    let checked = match verify::check(&scan.acc, stored, request) {
+        Ok(first) => match recording_covariance(source, &scan, stored, &first) {
+            Ok(Some(rec)) => verify::check_with(&scan.acc, stored, request, Some(rec)),
+            Ok(None) => Ok(first),
+            Err(e) => {
+                return VerifyOutcome {
+                    result: Err(e),
+                    data: None,
+                }
+            }
+        },
+        Err(e) => Err(e),
+    };
     let data = layout.filter(|_| !scan.acc.is_empty()).map(|l| {
         let noise = checked.as_ref().ok().map(|c| c.noise_sd);
         let fit = stored_fit(&scan, stored, request, noise);
@@ -223,6 +235,61 @@ fn run<W: Select>(
         })
         .map(|check| report(source, &scan, stored, check));
     VerifyOutcome { result, data }
+}
+
+/// The recording's own covariance of the change, from the block jackknife of its poses
+/// in time (`pivotcal_core::jackknife::TipBlocks`), with the degrees of freedom of its
+/// radius: a hand's smooth motion and a tracker's persistent errors make the poses far
+/// from independent, and `sigma^2 (S_RR)^-1` would then call an unchanged tool changed.
+/// `None` when not every direction is observed or the jackknife cannot be formed (the
+/// textbook covariance stands).
+fn recording_covariance<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    stored: &Stored,
+    first: &verify::Check,
+) -> Result<Option<(Matrix3<f64>, usize)>, Error> {
+    if first.observed.len() < 3 {
+        return Ok(None);
+    }
+    let acc = &scan.acc;
+    let n = acc.len() as f64;
+    let x = stored.tip + first.change;
+    let rbar = *acc.mean_rotation();
+    let tbar = *acc.mean_translation();
+    let (normal, against): (Matrix3<f64>, Option<Vector3<f64>>) = match (first.mode, &stored.pivot)
+    {
+        (verify::Mode::SameDivot, Some((c, _))) => (Matrix3::identity() * n, Some(*c)),
+        _ => {
+            let s = acc.s_rr();
+            ((s + s.transpose()) * 0.5, None)
+        }
+    };
+    let Some(p) = normal.try_inverse() else {
+        return Ok(None);
+    };
+    let parts = pipeline::for_each_used(
+        source,
+        scan,
+        || pivotcal_core::jackknife::TipBlocks::new(scan.total, &p),
+        |b, i, pose| {
+            let r = pose.rotation();
+            match against {
+                Some(c) => b.add(i, r, &(r * x + pose.translation() - c)),
+                None => b.add(
+                    i,
+                    &(r - rbar),
+                    &((r - rbar) * x + pose.translation() - tbar),
+                ),
+            }
+        },
+    )?;
+    let mut parts = parts.into_iter();
+    let Some(mut all) = parts.next() else {
+        return Ok(None);
+    };
+    parts.for_each(|b| all.merge(&b));
+    Ok(all.finish(&normal).map(|(c, dof, _, _)| (c, dof)))
 }
 
 /// The residuals' basis of a check: the stored tip, and the point it fits best (the

@@ -307,3 +307,47 @@ pub fn table(conds: &[TrackerCondition], scores: &[Coverage]) -> String {
     }
     s
 }
+
+/// `verify` of recordings of a condition against the exact true tip (an unchanged tool,
+/// a stored calibration taken as exact): the fraction whose 95% region of the change
+/// holds the true change, zero; and how many were refused.
+pub fn verify_coverage(c: &TrackerCondition, recordings: usize) -> (f64, usize) {
+    use pivotcal_core::verify::{Request, Stored};
+    let (mut inside, mut scored) = (0usize, 0usize);
+    for k in 0..recordings {
+        let rec = Scenario {
+            seed: 7_000_001 * k as u64 + 3,
+            ..c.scenario.clone()
+        }
+        .generate();
+        let stored = Stored {
+            tip: rec.tip,
+            tip_covariance: None,
+            pivot: None,
+        };
+        let request = Request {
+            tolerance: None,
+            level: 0.95,
+            same_divot: false,
+        };
+        let Ok(r) = pivotcal_engine::verify(
+            &Poses::new("sim", &poses(&rec)),
+            &stored,
+            &request,
+            false,
+            pivotcal_engine::Duplicates::Drop,
+        ) else {
+            continue;
+        };
+        let ch = &r.check;
+        if ch.observed.len() < 3 {
+            continue;
+        }
+        let m2 = ch.covariance.try_inverse().map_or(f64::INFINITY, |inv| {
+            (ch.change.transpose() * inv * ch.change)[0]
+        });
+        scored += 1;
+        inside += usize::from(m2 <= confidence_radius_squared(0.95, ch.dof));
+    }
+    (inside as f64 / scored.max(1) as f64, recordings - scored)
+}

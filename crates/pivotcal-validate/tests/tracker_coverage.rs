@@ -85,3 +85,22 @@ fn distortion_without_the_tracker_accuracy_is_not_covered_and_says_so() {
     assert_eq!(u.tracker_accuracy, None);
     assert!(u.covers.contains("noise only"), "{}", u.covers);
 }
+
+/// `verify` of an unchanged tool: the 95% region of the change holds zero 93-97% of the
+/// time, with independent poses and with noise persisting ten frames.
+#[test]
+fn verify_of_an_unchanged_tool() {
+    for name in [
+        "optical, 50 independent poses, 40 deg",
+        "optical, hand, noise lag-1 0.9",
+    ] {
+        let (covered, refused) =
+            pivotcal_validate::trackers::verify_coverage(&condition(name), 1000);
+        eprintln!("verify, {name}: {covered:.3} covered, {refused} refused");
+        assert!(refused <= 50, "{name}: {refused} refused");
+        assert!(
+            (0.93..=0.97).contains(&covered),
+            "{name}: verify's 95% region held the unchanged tip in {covered:.3}"
+        );
+    }
+}
