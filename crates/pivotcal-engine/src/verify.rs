@@ -257,31 +257,46 @@ fn recording_covariance<W: Select>(
     let x = stored.tip + first.change;
     let rbar = *acc.mean_rotation();
     let tbar = *acc.mean_translation();
-    let (normal, against): (Matrix3<f64>, Option<Vector3<f64>>) = match (first.mode, &stored.pivot)
-    {
-        (verify::Mode::SameDivot, Some((c, _))) => (Matrix3::identity() * n, Some(*c)),
-        _ => {
-            let s = acc.s_rr();
-            ((s + s.transpose()) * 0.5, None)
-        }
-    };
+    if let (verify::Mode::SameDivot, Some((c, _))) = (first.mode, &stored.pivot) {
+        // Against the stored divot the change alone is unknown: `R_i x + t_i - c`.
+        let c = *c;
+        let normal = Matrix3::identity() * n;
+        let p = Matrix3::identity() / n;
+        let parts = pipeline::for_each_used(
+            source,
+            scan,
+            || pivotcal_core::jackknife::TipBlocks::new(scan.total, &p),
+            |b, i, pose| {
+                let r = pose.rotation();
+                b.add(i, r, &(r * x + pose.translation() - c));
+            },
+        )?;
+        let mut parts = parts.into_iter();
+        let Some(mut all) = parts.next() else {
+            return Ok(None);
+        };
+        parts.for_each(|b| all.merge(&b));
+        return Ok(all.finish(&normal).map(|(c, dof, _, _)| (c, dof)));
+    }
+    // By rotation the divot is unknown too: the jackknife of the joint solve of
+    // `[divot; tip]`, whose tip block is the change's covariance.
+    let mut normal = nalgebra::Matrix6::identity() * n;
+    let sum_r = rbar * n;
+    normal.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-sum_r));
+    normal
+        .fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(-sum_r.transpose()));
     let Some(p) = normal.try_inverse() else {
         return Ok(None);
     };
+    let centre = rbar * x + tbar;
     let parts = pipeline::for_each_used(
         source,
         scan,
-        || pivotcal_core::jackknife::TipBlocks::new(scan.total, &p),
+        || pivotcal_core::jackknife::TimeBlocks::new(scan.total, &p),
         |b, i, pose| {
             let r = pose.rotation();
-            match against {
-                Some(c) => b.add(i, r, &(r * x + pose.translation() - c)),
-                None => b.add(
-                    i,
-                    &(r - rbar),
-                    &((r - rbar) * x + pose.translation() - tbar),
-                ),
-            }
+            b.add(i, r, &(r * x + pose.translation() - centre));
         },
     )?;
     let mut parts = parts.into_iter();
@@ -289,7 +304,9 @@ fn recording_covariance<W: Select>(
         return Ok(None);
     };
     parts.for_each(|b| all.merge(&b));
-    Ok(all.finish(&normal).map(|(c, dof, _, _)| (c, dof)))
+    Ok(all
+        .finish(&normal)
+        .map(|jk| (jk.covariance.fixed_view::<3, 3>(3, 3).into_owned(), jk.dof)))
 }
 
 /// The residuals' basis of a check: the stored tip, and the point it fits best (the
