@@ -237,6 +237,10 @@ fn run<W: Select>(
     VerifyOutcome { result, data }
 }
 
+/// The correlation time (poses) below which verify takes a recording's poses as
+/// independent: a lag-1 correlation of the tip's influence under 1/3.
+const INDEPENDENT_BELOW: f64 = 2.0;
+
 /// The recording's own covariance of the change, from the block jackknife of its poses
 /// in time (`pivotcal_core::jackknife::TipBlocks`), with the degrees of freedom of its
 /// radius: a hand's smooth motion and a tracker's persistent errors make the poses far
@@ -276,7 +280,10 @@ fn recording_covariance<W: Select>(
             return Ok(None);
         };
         parts.for_each(|b| all.merge(&b));
-        return Ok(all.finish(&normal).map(|(c, dof, _, _)| (c, dof)));
+        return Ok(all
+            .finish(&normal)
+            .filter(|(_, _, _, tau)| *tau >= INDEPENDENT_BELOW)
+            .map(|(c, dof, _, _)| (c, dof)));
     }
     // By rotation the divot is unknown too: the jackknife of the joint solve of
     // `[divot; tip]`, whose tip block is the change's covariance.
@@ -304,8 +311,11 @@ fn recording_covariance<W: Select>(
         return Ok(None);
     };
     parts.for_each(|b| all.merge(&b));
+    // Independent poses keep the textbook region and its 3n - 6 degrees of freedom,
+    // which with few poses tells a change far sooner than a jackknife of as many groups.
     Ok(all
         .finish(&normal)
+        .filter(|jk| jk.correlation_poses >= INDEPENDENT_BELOW)
         .map(|jk| (jk.covariance.fixed_view::<3, 3>(3, 3).into_owned(), jk.dof)))
 }
 
