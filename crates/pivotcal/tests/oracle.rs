@@ -71,14 +71,15 @@ fn one_step(text: &str) -> [f64; 6] {
             .expect("rows");
         a.swap(c, p);
         let d = a[c][c];
-        for j in 0..7 {
-            a[c][j] /= d;
+        for x in a[c].iter_mut() {
+            *x /= d;
         }
-        for i in 0..6 {
+        let pivot_row = a[c];
+        for (i, row) in a.iter_mut().enumerate() {
             if i != c {
-                let f = a[i][c];
-                for j in 0..7 {
-                    a[i][j] -= f * a[c][j];
+                let f = row[c];
+                for (x, p) in row.iter_mut().zip(&pivot_row) {
+                    *x -= f * p;
                 }
             }
         }
