@@ -196,7 +196,7 @@ fn distance<W: Frame>(tip: &Vector3<f64>, pivot: &Vector3<f64>, p: &Pose<Tool, W
 /// inflates `S_RR` by about `2 (n - 1) s_r^2 I`, so the plain tip is `(S_RR)^-1 S_RR' tip'`
 /// where the primes are the noise-free values. `None` when there is no rotation noise or
 /// the correction is not positive definite.
-fn rotation_noise_bias<W: Frame>(
+pub fn rotation_noise_bias<W: Frame>(
     solution: &Solution<W>,
     n: u64,
     rot_sd: f64,

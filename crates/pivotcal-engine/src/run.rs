@@ -617,7 +617,8 @@ fn estimate<W: Select>(
                 bins.map(|g| report_data::merge_states(states.into_iter().flatten().collect(), g));
             found.tilt = tilt;
             if let Some(h) = honest {
-                found.uncertainty = Some(h.apply(&mut fit.calibration, &p, accuracy));
+                let bias = robust::rotation_noise_bias(&solution, h.len(), fit.noise.rot_sd);
+                found.uncertainty = Some(h.apply(&mut fit.calibration, &p, accuracy, bias));
             }
             return Ok(fit.calibration);
         }
@@ -625,6 +626,13 @@ fn estimate<W: Select>(
         let mut fit = pass.refine(&poses, &config(options))?;
         found.rejected = fit.outliers.iter().map(|&k| index[k]).collect();
         found.noise = Some(fit.noise);
+        // The plain answer kept (no pose rejected) carries least squares' bias under
+        // rotation noise.
+        let bias = fit
+            .outliers
+            .is_empty()
+            .then(|| robust::rotation_noise_bias(&solution, poses.len() as u64, fit.noise.rot_sd))
+            .flatten();
         found.uncertainty = Some(honest_in_memory(
             &mut fit.calibration,
             &index,
@@ -633,6 +641,7 @@ fn estimate<W: Select>(
             scan.total,
             None,
             accuracy,
+            bias,
         ));
         *loaded = Some((index, poses));
         return Ok(fit.calibration);
@@ -650,6 +659,7 @@ fn estimate<W: Select>(
 
 /// The honest covariance of an estimate on the poses `poses` (input indices `index`)
 /// but those at `rejected` (indices into `poses`, sorted).
+#[allow(clippy::too_many_arguments)]
 fn honest_in_memory<W: Frame>(
     cal: &mut Calibration<W>,
     index: &[usize],
@@ -658,12 +668,13 @@ fn honest_in_memory<W: Frame>(
     total: usize,
     noise: Option<&NoiseModel>,
     accuracy: Option<f64>,
+    bias: Option<nalgebra::Vector6<f64>>,
 ) -> UncertaintyReport {
     let kept: Vec<(usize, Pose<Tool, W>)> = (0..poses.len())
         .filter(|k| rejected.binary_search(k).is_err())
         .map(|k| (index[k], poses[k]))
         .collect();
-    uncertainty::in_memory(cal, &kept, total, noise, accuracy)
+    uncertainty::in_memory(cal, &kept, total, noise, accuracy, bias)
 }
 
 /// The covariance an in-memory estimate reports: the block jackknife for the
@@ -715,6 +726,7 @@ fn memory_uncertainty<W: Frame>(
                 total,
                 noise.as_ref(),
                 accuracy,
+                None,
             )
         }
         _ => honest_in_memory(
@@ -725,6 +737,7 @@ fn memory_uncertainty<W: Frame>(
             total,
             None,
             accuracy,
+            None,
         ),
     }
 }

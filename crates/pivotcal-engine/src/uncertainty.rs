@@ -39,6 +39,11 @@ impl UncertaintyPass {
         }
     }
 
+    /// Poses added.
+    pub(crate) fn len(&self) -> u64 {
+        self.blocks.len()
+    }
+
     /// Combines with the pass over the part that follows.
     pub(crate) fn merge(&mut self, other: &Self) {
         self.blocks.merge(&other.blocks);
@@ -49,29 +54,51 @@ impl UncertaintyPass {
 
     /// Replaces the calibration's covariance (inverse normal matrix `p`) by the honest
     /// one, with its description.
+    ///
+    /// `bias` is the expected errors-in-variables bias of the least-squares answer
+    /// under the fitted rotation noise: a jackknife measures the answer's scatter, not
+    /// its offset, so the bias's outer product is added (the mean squared error), as
+    /// the noise model's covariance adds it.
     pub(crate) fn apply<W: Frame>(
         &self,
         cal: &mut Calibration<W>,
         p: &Matrix6<f64>,
         accuracy: Option<f64>,
+        bias: Option<nalgebra::Vector6<f64>>,
     ) -> UncertaintyReport {
         let jk = p.try_inverse().and_then(|n| self.blocks.finish(&n));
-        let sys = match (&self.accuracy, accuracy) {
+        let had_jackknife = jk.is_some();
+        let mut sys = match (&self.accuracy, accuracy) {
             (Some(a), Some(acc)) => Some(a.covariance(acc, p)),
             _ => None,
         };
+        with_bias(&mut sys, bias, had_jackknife);
         install(cal, jk, sys, accuracy)
     }
 }
 
+/// Adds the outer product of the expected bias to what is added to the jackknife.
+fn with_bias(
+    sys: &mut Option<Matrix6<f64>>,
+    bias: Option<nalgebra::Vector6<f64>>,
+    jackknife: bool,
+) {
+    if let (Some(b), true) = (bias, jackknife) {
+        let bb = b * b.transpose();
+        *sys = Some(sys.map_or(bb, |s| s + bb));
+    }
+}
+
 /// The honest covariance of a solve held in memory: the poses in time order with their
-/// input indices, those of the solve marked, weighted by `noise` for a weighted solve.
+/// input indices, those of the solve marked, weighted by `noise` for a weighted solve;
+/// `bias` as for [`UncertaintyPass::apply`].
 pub(crate) fn in_memory<W: Frame>(
     cal: &mut Calibration<W>,
     poses: &[(usize, Pose<Tool, W>)],
     total: usize,
     noise: Option<&NoiseModel>,
     accuracy: Option<f64>,
+    bias: Option<nalgebra::Vector6<f64>>,
 ) -> UncertaintyReport {
     let tip = cal.tip.coords;
     let pivot = cal.pivot.coords;
@@ -82,7 +109,7 @@ pub(crate) fn in_memory<W: Frame>(
         (*i, r, r * tip + p.translation() - pivot, weight(&r))
     });
     let jk = pivotcal_core::jackknife::block_covariance(rows, total.max(1));
-    let sys = accuracy.and_then(|acc| {
+    let mut sys = accuracy.and_then(|acc| {
         let mut normal = Matrix6::zeros();
         let mut sums = AccuracySums::new(tip);
         for (_, p) in poses {
@@ -91,6 +118,7 @@ pub(crate) fn in_memory<W: Frame>(
         }
         normal.try_inverse().map(|p| sums.covariance(acc, &p))
     });
+    with_bias(&mut sys, bias, jk.is_some());
     install(cal, jk, sys, accuracy)
 }
 
