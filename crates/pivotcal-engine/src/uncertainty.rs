@@ -67,23 +67,30 @@ impl UncertaintyPass {
         bias: Option<nalgebra::Vector6<f64>>,
     ) -> UncertaintyReport {
         let jk = p.try_inverse().and_then(|n| self.blocks.finish(&n));
-        let had_jackknife = jk.is_some();
         let mut sys = match (&self.accuracy, accuracy) {
             (Some(a), Some(acc)) => Some(a.covariance(acc, p)),
             _ => None,
         };
-        with_bias(&mut sys, bias, had_jackknife);
+        with_bias(&mut sys, bias, jk.as_ref());
         install(cal, jk, sys, accuracy)
     }
 }
 
-/// Adds the outer product of the expected bias to what is added to the jackknife.
+/// Adds the outer product of the expected bias to what is added to the jackknife,
+/// where the bias is a noticeable part of the jackknife's scatter (a quarter of its
+/// tip's RMS or more): below that it changes no ellipsoid that matters, and on the
+/// few-group jackknife of strongly correlated poses it only widens an ellipsoid that
+/// is already wide.
 fn with_bias(
     sys: &mut Option<Matrix6<f64>>,
     bias: Option<nalgebra::Vector6<f64>>,
-    jackknife: bool,
+    jk: Option<&BlockCovariance>,
 ) {
-    if let (Some(b), true) = (bias, jackknife) {
+    let (Some(b), Some(jk)) = (bias, jk) else {
+        return;
+    };
+    let scatter = jk.covariance.fixed_view::<3, 3>(3, 3).trace().sqrt();
+    if b.fixed_rows::<3>(3).norm() >= 0.25 * scatter {
         let bb = b * b.transpose();
         *sys = Some(sys.map_or(bb, |s| s + bb));
     }
@@ -118,7 +125,7 @@ pub(crate) fn in_memory<W: Frame>(
         }
         normal.try_inverse().map(|p| sums.covariance(acc, &p))
     });
-    with_bias(&mut sys, bias, jk.is_some());
+    with_bias(&mut sys, bias, jk.as_ref());
     install(cal, jk, sys, accuracy)
 }
 
