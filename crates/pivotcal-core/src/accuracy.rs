@@ -77,7 +77,24 @@ impl AccuracySums {
         self.n += other.n;
     }
 
-    fn column(&self, j: usize, l: usize) -> Vector3<f64> {
+    /// Poses added.
+    pub fn len(&self) -> u64 {
+        self.n
+    }
+
+    /// Whether no pose was added.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// `sum R_i tip`.
+    pub(crate) fn sum_v(&self) -> Vector3<f64> {
+        self.v
+    }
+
+    /// `sum R_i^T e_j (R_i tip)[l]`: the effect, summed over the poses, of a unit entry
+    /// `(j, l)` of the field's gradient on the tool's origin, seen in the tool frame.
+    pub(crate) fn column(&self, j: usize, l: usize) -> Vector3<f64> {
         Vector3::new(
             self.t[j * 3 + l],
             self.t[9 + j * 3 + l],
@@ -130,4 +147,42 @@ pub fn accuracy_covariance(
         sums.add(&r);
     }
     sums.covariance(accuracy, p)
+}
+
+/// The accuracy covariance of `[pivot; tip]` of a typical pivot recording of the tip
+/// `tip`: the shaft tilted up to 30 degrees evenly about its mean direction and spun 30
+/// degrees each way. It stands in for a stored calibration whose own recording is not
+/// at hand. The model's gradient is as likely in any direction, so the tracker frame's
+/// orientation does not matter.
+pub fn typical_covariance(tip: Vector3<f64>, accuracy: f64) -> Option<Matrix6<f64>> {
+    use nalgebra::{Rotation3, Unit};
+    let u = Unit::try_new(tip, 1e-12)?;
+    let e1 = Unit::new_normalize(u.cross(&if u.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    }));
+    let e2 = Unit::new_normalize(u.cross(&e1));
+    let mut rotations = Vec::new();
+    for k in 0..24 {
+        let az = std::f64::consts::TAU * k as f64 / 24.0;
+        for tilt_deg in [7.5f64, 15.0, 22.5, 30.0] {
+            for spin_deg in [-30.0f64, 0.0, 30.0] {
+                let axis =
+                    Unit::new_normalize(e1.into_inner() * az.cos() + e2.into_inner() * az.sin());
+                let r = Rotation3::from_axis_angle(&axis, tilt_deg.to_radians())
+                    * Rotation3::from_axis_angle(&u, spin_deg.to_radians());
+                rotations.push(*r.matrix());
+            }
+        }
+    }
+    let mut normal = Matrix6::zeros();
+    for r in &rotations {
+        let mut m = Matrix6::identity();
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r));
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-r.transpose()));
+        normal += m;
+    }
+    let p = normal.try_inverse()?;
+    Some(accuracy_covariance(rotations, tip, accuracy, &p))
 }

@@ -56,6 +56,12 @@ pub struct Request {
     pub level: f64,
     /// Read the change against the stored divot ([`Stored::pivot`]).
     pub same_divot: bool,
+    /// The tracker's stated RMS accuracy (input units), to include its systematic error
+    /// in the change's uncertainty ([`Systematic`]); `None` leaves it out.
+    pub tracker_accuracy: Option<f64>,
+    /// Whether the stored calibration's covariance already includes the tracker's
+    /// accuracy (its file says so), so its part is not added again.
+    pub stored_includes_accuracy: bool,
 }
 
 impl Default for Request {
@@ -64,6 +70,8 @@ impl Default for Request {
             tolerance: None,
             level: 0.95,
             same_divot: false,
+            tracker_accuracy: None,
+            stored_includes_accuracy: false,
         }
     }
 }
@@ -158,10 +166,95 @@ pub struct Check {
     pub poses: usize,
     /// Whether the stored tip's covariance was known (and included).
     pub stored_covariance: bool,
+    /// The tracker's accuracy included in the covariance, if any.
+    pub tracker_accuracy: Option<f64>,
     /// The tolerance and level asked for.
     pub tolerance: Option<f64>,
     /// The confidence level.
     pub level: f64,
+}
+
+/// The tracker's systematic error, for a check that includes it: the stated accuracy,
+/// the sums over the check's poses that carry it to the change (those of
+/// [`crate::accuracy`], about the stored tip), and whether the stored calibration's
+/// covariance already holds its own part.
+///
+/// Two recordings of one tool each absorb the tracker's error over the part of its
+/// volume they sweep into their answer, so an unchanged tip measured twice differs by
+/// both errors. The check's part comes from its own poses through the check's own
+/// estimator; the stored calibration's recording is not at hand, so its part is that
+/// of a typical pivot recording of the stored tip
+/// ([`crate::accuracy::typical_covariance`]), unless the stored covariance includes it
+/// already. The two are added as if independent, which is the larger sum when the
+/// recordings sweep different parts of the volume and an upper bound when they share one.
+#[derive(Clone, Debug)]
+pub struct Systematic {
+    /// The tracker's stated RMS accuracy (3D, input units).
+    pub accuracy: f64,
+    /// The check's poses' sums, started at the stored tip, in the check's frame.
+    pub sums: crate::accuracy::AccuracySums,
+    /// Whether the stored tip's (and pivot's) covariance already includes the
+    /// tracker's accuracy (the file says so): then it is not added again.
+    pub stored_included: bool,
+}
+
+impl Systematic {
+    /// The covariance of the change the tracker's accuracy adds, for a check read in
+    /// `mode` with the unscaled covariance `unscaled` of its estimator.
+    fn covariance(
+        &self,
+        mode: Mode,
+        unscaled: &Matrix3<f64>,
+        rbar: &Matrix3<f64>,
+        t0: &Vector3<f64>,
+        stored_pivot: bool,
+    ) -> Matrix3<f64> {
+        let n = self.sums.len() as f64;
+        let sd = self.accuracy / crate::accuracy::LENGTH;
+        let vbar = self.sums.sum_v() / n.max(1.0);
+        // The check's estimate of the change moves with the gradient's symmetric part S
+        // by `unscaled * sum (R_i - c Rbar)^T S (v_i - c vbar)` (c = 1 when the divot is
+        // centred away, 0 against the stored divot); one term per entry of S.
+        let centred = mode == Mode::Rotation;
+        let effect = |j: usize, l: usize| -> Vector3<f64> {
+            let mut u = self.sums.column(j, l);
+            if centred {
+                u -= rbar.transpose().column(j) * vbar[l] * n;
+            }
+            u
+        };
+        let mut cov = Matrix3::zeros();
+        for j in 0..3 {
+            for l in j..3 {
+                let (u, var) = if j == l {
+                    (effect(j, l), sd * sd)
+                } else {
+                    (effect(j, l) + effect(l, j), sd * sd / 2.0)
+                };
+                let dx = unscaled * u;
+                cov += dx * dx.transpose() * var;
+            }
+        }
+        // Against the stored divot the constant part of the error moves the measured
+        // point from it too.
+        if !centred {
+            cov += rbar.transpose() * rbar * (self.accuracy * self.accuracy / 3.0);
+        }
+        if !self.stored_included {
+            if let Some(c) = crate::accuracy::typical_covariance(*t0, self.accuracy) {
+                // The change is `x - t0`, and against the stored divot `x` moves with
+                // the stored pivot by `Rbar^T`.
+                let mut j = nalgebra::Matrix3x6::zeros();
+                j.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&(-Matrix3::identity()));
+                if !centred && stored_pivot {
+                    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&rbar.transpose());
+                }
+                cov += j * c * j.transpose();
+            }
+        }
+        cov
+    }
 }
 
 /// Why the check cannot run.
@@ -277,6 +370,17 @@ pub fn check<W: Frame>(
     stored: &Stored,
     request: &Request,
 ) -> Result<Check, VerifyError> {
+    check_with(acc, stored, request, None)
+}
+
+/// [`check`], with the tracker's systematic error included in the change's covariance
+/// when `systematic` is given.
+pub fn check_with<W: Frame>(
+    acc: &Accumulator<W>,
+    stored: &Stored,
+    request: &Request,
+    systematic: Option<&Systematic>,
+) -> Result<Check, VerifyError> {
     let n = acc.len() as usize;
     if n < 3 {
         return Err(VerifyError::TooFewPoses { poses: n });
@@ -371,6 +475,10 @@ pub fn check<W: Frame>(
     } else if let (Mode::SameDivot, Some((_, Some(cp)))) = (mode, &stored.pivot) {
         cov += rbar.transpose() * cp * rbar;
     }
+    if let Some(sys) = systematic {
+        let c = sys.covariance(mode, &unscaled, &rbar, &t0, stored.pivot.is_some());
+        cov += projector * c * projector.transpose();
+    }
     let cov = (cov + cov.transpose()) * 0.5;
     // The region in the observed directions, along the covariance's own axes there.
     let k = dirs.len();
@@ -456,6 +564,7 @@ pub fn check<W: Frame>(
         dof,
         poses: n,
         stored_covariance: stored.tip_covariance.is_some(),
+        tracker_accuracy: systematic.map(|s| s.accuracy),
         tolerance: request.tolerance,
         level: request.level,
     })

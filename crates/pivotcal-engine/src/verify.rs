@@ -8,6 +8,7 @@ use crate::report_data::{self, AxisKind, Basis, DistanceModel, Fit, Layout, Repo
 use crate::source::PoseSource;
 use crate::Error;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use pivotcal_core::accuracy::AccuracySums;
 use pivotcal_core::verify::{self, Check, Mode, Reason, Request, Stored, Verdict};
 use pivotcal_core::{Frame, Reference, Tracker};
 use serde::Serialize;
@@ -73,6 +74,9 @@ pub struct VerifyReport {
     pub poses_total: usize,
     /// Whether the stored tip's uncertainty was known and included.
     pub stored_uncertainty: bool,
+    /// The tracker's accuracy included in the change's uncertainty (both recordings'
+    /// systematic error), or `None`.
+    pub tracker_accuracy: Option<f64>,
     /// The length unit, where the recording states it.
     pub units: Option<String>,
     /// What the user should know about the recording (a last line cut short).
@@ -209,7 +213,36 @@ fn run<W: Select>(
             }
         }
     };
-    let checked = verify::check(&scan.acc, stored, request);
+    let systematic = match request.tracker_accuracy {
+        Some(accuracy) if !scan.acc.is_empty() => {
+            let t0 = stored.tip;
+            let parts = pipeline::for_each_used(
+                source,
+                &scan,
+                || AccuracySums::new(t0),
+                |s, _, p| s.add(p.rotation()),
+            );
+            match parts {
+                Ok(parts) => {
+                    let mut sums = AccuracySums::new(t0);
+                    parts.iter().for_each(|p| sums.merge(p));
+                    Some(verify::Systematic {
+                        accuracy,
+                        sums,
+                        stored_included: request.stored_includes_accuracy,
+                    })
+                }
+                Err(e) => {
+                    return VerifyOutcome {
+                        result: Err(e),
+                        data: None,
+                    }
+                }
+            }
+        }
+        _ => None,
+    };
+    let checked = verify::check_with(&scan.acc, stored, request, systematic.as_ref());
     let data = layout.filter(|_| !scan.acc.is_empty()).map(|l| {
         let noise = checked.as_ref().ok().map(|c| c.noise_sd);
         let fit = stored_fit(&scan, stored, request, noise);
@@ -340,6 +373,7 @@ fn report<W: Frame>(
         poses_used: check.poses,
         poses_total: scan.total,
         stored_uncertainty: check.stored_covariance,
+        tracker_accuracy: check.tracker_accuracy,
         units,
         warnings: crate::checks::cut_warning(&scan.skipped)
             .iter()

@@ -141,6 +141,9 @@ pub struct StoredCalibration {
     pub mean_distance: Option<f64>,
     /// Poses the calibration used, where the file says (JSON).
     pub poses_used: Option<usize>,
+    /// The tracker accuracy the stored covariance already includes (JSON
+    /// `uncertainty.tracker_accuracy`), so a check does not add it again.
+    pub tracker_accuracy: Option<f64>,
     /// The whole JSON object, for a JSON file.
     pub json: Option<CalibrationFile>,
 }
@@ -247,6 +250,12 @@ pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
                 rms_distance: Some(cal.rms_distance),
                 mean_distance: Some(cal.mean_distance),
                 poses_used: Some(cal.poses_used),
+                tracker_accuracy: cal
+                    .extra
+                    .get("uncertainty")
+                    .and_then(|u| u.get("tracker_accuracy"))
+                    .and_then(serde_json::Value::as_f64)
+                    .filter(|a| a.is_finite() && *a > 0.0),
                 json: Some(cal),
             }
         }
@@ -269,6 +278,7 @@ pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
                 rms_distance: None,
                 mean_distance: back.mean_distance,
                 poses_used: None,
+                tracker_accuracy: None,
                 json: None,
             }
         }

@@ -182,6 +182,9 @@ pub struct Scenario {
     pub motion: Motion,
     /// 3D RMS (mm) over the working volume of the field distortion; 0 for none.
     pub distortion_rms: f64,
+    /// Seed of the distortion field alone (`None`: drawn from `seed`). Recordings made
+    /// in one tracker share its field: give them one `field_seed` and their own `seed`s.
+    pub field_seed: Option<u64>,
     /// Where the tracker looks.
     pub camera: Camera,
     /// Round translations and rotation entries to f32, as trackers with single precision
@@ -224,6 +227,7 @@ impl Default for Scenario {
             sensor: Sensor::polaris(&tool),
             motion: Motion::default(),
             distortion_rms: 0.0,
+            field_seed: None,
             camera: Camera::default(),
             float32: false,
             slip_fraction: 0.0,
@@ -326,7 +330,7 @@ impl Scenario {
     /// The distortion field this scenario's recording uses, when it has one.
     pub fn field(&self) -> Option<Field> {
         (self.distortion_rms > 0.0).then(|| {
-            let mut s = Streams::new(self.seed);
+            let mut s = Streams::new(self.field_seed.unwrap_or(self.seed));
             Field::new(
                 &mut s.field,
                 self.distortion_rms,

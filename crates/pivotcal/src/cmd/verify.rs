@@ -36,6 +36,14 @@ pub struct Args {
     /// so even a still hold tells the whole change. Needs a .json calibration.
     #[arg(long)]
     pub same_divot: bool,
+    /// The tracker's stated accuracy: RMS position error over its volume, in the
+    /// input's units, as its maker states it (e.g. 0.25 for an optical tracker in mm).
+    /// Both recordings' systematic error (the stored calibration's, unless its file
+    /// says it includes it, and the check's) is added to the change's uncertainty, so
+    /// two recordings of an unchanged tool within the tracker's accuracy are not called
+    /// changed; without it only the recordings' noise is.
+    #[arg(long, value_name = "MM")]
+    pub tracker_accuracy: Option<f64>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -52,6 +60,13 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         if !(t.is_finite() && t >= 0.0) {
             return Err(CliError::input(format!(
                 "--tolerance {t}: must be a non-negative number"
+            )));
+        }
+    }
+    if let Some(a) = args.tracker_accuracy {
+        if !(a.is_finite() && a > 0.0) {
+            return Err(CliError::input(format!(
+                "--tracker-accuracy {a}: must be a positive number (the tracker's RMS accuracy, input units)"
             )));
         }
     }
@@ -86,6 +101,8 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     let request = Request {
         tolerance: args.tolerance,
         same_divot: args.same_divot,
+        tracker_accuracy: args.tracker_accuracy,
+        stored_includes_accuracy: cal.tracker_accuracy.is_some(),
         ..Request::default()
     };
     let report = match &args.report {
@@ -272,6 +289,16 @@ fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
             );
         }
     }
+    let _ = writeln!(
+        s,
+        "uncertainty      {}",
+        match r.tracker_accuracy {
+            Some(a) => format!(
+                "includes the tracker's stated accuracy ({a}{u} RMS) for both recordings"
+            ),
+            None => "covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
+        }
+    );
     if let Some(t) = r.tolerance {
         let _ = writeln!(s, "tolerance        {t}{u}");
     }
