@@ -176,13 +176,41 @@ pub fn typical_covariance(tip: Vector3<f64>, accuracy: f64) -> Option<Matrix6<f6
             }
         }
     }
+    let p = normal_matrix(&rotations).try_inverse()?;
+    Some(accuracy_covariance(rotations, tip, accuracy, &p))
+}
+
+/// `sum J_i^T J_i` of the one-step solve over `rotations` (`J_i = [-I | R_i]`).
+fn normal_matrix(rotations: &[Matrix3<f64>]) -> Matrix6<f64> {
     let mut normal = Matrix6::zeros();
-    for r in &rotations {
+    for r in rotations {
         let mut m = Matrix6::identity();
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-r));
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-r.transpose()));
         normal += m;
     }
-    let p = normal.try_inverse()?;
-    Some(accuracy_covariance(rotations, tip, accuracy, &p))
+    normal
+}
+
+/// The tip's covariance from the tracker's accuracy alone, for a solve over
+/// `rotations`: what no number of poses with that motion takes away (more poses of the
+/// same motion leave it as it is). `None` when the motion does not determine the tip.
+pub fn tip_covariance(
+    rotations: &[Matrix3<f64>],
+    tip: Vector3<f64>,
+    accuracy: f64,
+) -> Option<Matrix3<f64>> {
+    let p = normal_matrix(rotations).try_inverse()?;
+    let c = accuracy_covariance(rotations.iter().copied(), tip, accuracy, &p);
+    Some(c.fixed_view::<3, 3>(3, 3).into_owned())
+}
+
+/// The largest semi-axis of the 95% ellipsoid of a tip covariance `c`, with the
+/// covariance known (chi-square, 3 degrees of freedom): the floor a 95% radius cannot
+/// go below when `c` is a part that more poses do not shrink.
+pub fn radius95(c: &Matrix3<f64>) -> f64 {
+    let l = nalgebra::SymmetricEigen::new((c + c.transpose()) * 0.5)
+        .eigenvalues
+        .max();
+    (crate::plan::CHI2_3_95 * l.max(0.0)).sqrt()
 }

@@ -76,9 +76,22 @@ impl Design {
     /// deterministic quadrature (a Fibonacci lattice on the spherical cap times a
     /// uniform grid of spin angles). Deterministic, so `plan` always says the same.
     pub fn information_per_pose(&self) -> Matrix6<f64> {
+        let rotations = self.rotations();
+        fisher_information(rotations.iter(), &self.tip(), &self.noise) / rotations.len() as f64
+    }
+
+    /// The tip of the design in the tool frame: along the shaft, `tool_length` from
+    /// the origin.
+    pub fn tip(&self) -> Vector3<f64> {
+        Vector3::new(0.0, 0.0, self.tool_length)
+    }
+
+    /// The quadrature's rotations of the motion (a Fibonacci lattice on the spherical
+    /// cap times a uniform grid of spin angles), each standing for an equal share of
+    /// the poses.
+    pub fn rotations(&self) -> Vec<Matrix3<f64>> {
         let directions = 600;
         let spins = 12;
-        let tip = Vector3::new(0.0, 0.0, self.tool_length);
         let shaft = Unit::new_normalize(Vector3::z());
         let base = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
         let cos_max = self.cone_deg.to_radians().cos();
@@ -99,7 +112,13 @@ impl Design {
                 rotations.push((tilt * base * spin).into_inner());
             }
         }
-        fisher_information(rotations.iter(), &tip, &self.noise) / rotations.len() as f64
+        rotations
+    }
+
+    /// The tip's covariance from a tracker of RMS accuracy `accuracy` alone
+    /// ([`crate::accuracy`]): the same for any number of poses of this motion.
+    pub fn accuracy_tip_covariance(&self, accuracy: f64) -> Option<Matrix3<f64>> {
+        crate::accuracy::tip_covariance(&self.rotations(), self.tip(), accuracy)
     }
 
     /// The bound on the tip covariance for `poses` poses (expected information).

@@ -14,7 +14,7 @@ use crate::NoiseModel;
 use nalgebra::{Matrix3, SymmetricEigen};
 
 /// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
-const CHI2_3_95: f64 = 7.814_727_903_251_178;
+pub(crate) const CHI2_3_95: f64 = 7.814_727_903_251_178;
 
 /// The widest cone planned (degrees): beyond it the tool hits the phantom.
 pub const MAX_CONE_DEG: f64 = 80.0;
@@ -38,6 +38,10 @@ pub struct Question {
     pub tool_length: f64,
     /// The tracker's noise.
     pub noise: NoiseModel,
+    /// The tracker's stated RMS accuracy, whose systematic error adds a part to the
+    /// tip's covariance that more poses do not shrink ([`crate::accuracy`]); `None`
+    /// plans for the noise alone.
+    pub tracker_accuracy: Option<f64>,
 }
 
 /// Which of the three a plan worked out.
@@ -75,6 +79,9 @@ pub struct Plan {
     pub tip_ci95: f64,
     /// `sqrt(trace CRB)`: the smallest RMS 3D tip error.
     pub tip_rms_bound: f64,
+    /// With the tracker's accuracy: the 95% radius of its part alone at this cone,
+    /// which no number of poses goes below.
+    pub accuracy_ci95: Option<f64>,
 }
 
 /// Why no plan.
@@ -100,6 +107,17 @@ pub enum PlanError {
         target: f64,
         /// The 95% radius at [`MAX_CONE_DEG`].
         at_widest: f64,
+    },
+    /// The target is below what the tracker's accuracy allows at this cone, whatever
+    /// the number of poses.
+    #[error("a 95% tip radius of {target} cannot be reached at a {cone} deg cone with any number of poses: the tracker's accuracy alone gives {floor:.4}, which more poses do not shrink; widen the cone or accept a larger radius")]
+    BelowAccuracy {
+        /// Target asked.
+        target: f64,
+        /// Cone given.
+        cone: f64,
+        /// The 95% radius of the accuracy's part alone.
+        floor: f64,
     },
     /// Not two of the three were given (the caller words which options to give).
     #[error(
@@ -128,11 +146,64 @@ pub fn plan(q: &Question) -> Result<Plan, PlanError> {
         tool_length: q.tool_length,
         noise: q.noise,
     };
+    // The accuracy's part of the tip covariance at a cone: the same for any poses.
+    let systematic = |cone: f64| -> Option<Matrix3<f64>> {
+        q.tracker_accuracy
+            .and_then(|a| design(1, cone).accuracy_tip_covariance(a))
+    };
+    // The 95% radius of n poses at a cone: the bound, plus the accuracy's part.
+    let radius = |n: usize, cone: f64| -> Option<f64> {
+        let b = design(n, cone).tip_bound()?;
+        let c = match systematic(cone) {
+            Some(s) => b + s,
+            None => b,
+        };
+        let l = SymmetricEigen::new((c + c.transpose()) * 0.5)
+            .eigenvalues
+            .max();
+        (l.is_finite() && l > 0.0).then(|| (CHI2_3_95 * l).sqrt())
+    };
     let (answer, poses, cone) = match (q.target_ci, q.poses, q.cone_deg) {
         (Some(target), _, Some(cone)) => {
             // The bound of n poses is that of one over sqrt(n).
             let one = ci95(&design(1, cone)).ok_or(PlanError::Undetermined)?;
-            let n = (one / target).powi(2).ceil();
+            let n = match systematic(cone) {
+                None => (one / target).powi(2).ceil(),
+                Some(s) => {
+                    let floor = crate::accuracy::radius95(&s);
+                    if floor >= target {
+                        return Err(PlanError::BelowAccuracy {
+                            target,
+                            cone,
+                            floor,
+                        });
+                    }
+                    // The radius falls with n towards the floor: the fewest poses below
+                    // the target, by bisection.
+                    let reaches = |n: f64| radius(n as usize, cone).is_some_and(|r| r <= target);
+                    if !reaches(MAX_POSES) {
+                        return Err(PlanError::TooManyPoses { target, cone });
+                    }
+                    let (mut lo, mut hi) = (1.0f64, (one / target).powi(2).ceil().max(1.0));
+                    while !reaches(hi) {
+                        lo = hi;
+                        hi = (hi * 2.0).min(MAX_POSES);
+                    }
+                    while hi - lo > 1.0 {
+                        let mid = ((lo + hi) / 2.0).floor();
+                        if reaches(mid) {
+                            hi = mid;
+                        } else {
+                            lo = mid;
+                        }
+                    }
+                    if reaches(lo) {
+                        lo
+                    } else {
+                        hi
+                    }
+                }
+            };
             if !(n.is_finite() && n < MAX_POSES) {
                 return Err(PlanError::TooManyPoses { target, cone });
             }
@@ -140,7 +211,7 @@ pub fn plan(q: &Question) -> Result<Plan, PlanError> {
         }
         (None, Some(n), Some(cone)) => (Answer::Ci, n, cone),
         (Some(target), Some(n), None) => {
-            let at = |c: f64| ci95(&design(n, c)).unwrap_or(f64::INFINITY);
+            let at = |c: f64| radius(n, c).unwrap_or(f64::INFINITY);
             if at(MAX_CONE_DEG) > target {
                 return Err(PlanError::Unreachable {
                     poses: n,
@@ -168,12 +239,14 @@ pub fn plan(q: &Question) -> Result<Plan, PlanError> {
         _ => return Err(PlanError::Incomplete),
     };
     let d = design(poses, cone);
+    let sys = systematic(cone);
     Ok(Plan {
         answer,
         poses,
         cone_deg: cone,
-        tip_ci95: ci95(&d).ok_or(PlanError::Undetermined)?,
+        tip_ci95: radius(poses, cone).ok_or(PlanError::Undetermined)?,
         tip_rms_bound: d.tip_rms_bound().ok_or(PlanError::Undetermined)?,
+        accuracy_ci95: sys.map(|s| crate::accuracy::radius95(&s)),
     })
 }
 
@@ -189,6 +262,7 @@ mod tests {
             spin_deg: 180.0,
             tool_length: 180.0,
             noise: NoiseModel::from_degrees(0.25, 0.05),
+            tracker_accuracy: None,
         }
     }
 
@@ -217,6 +291,32 @@ mod tests {
         assert_eq!(p.answer, Answer::Cone);
         assert!(p.tip_ci95 <= 0.3 && radius(200, p.cone_deg) <= 0.3, "{p:?}");
         assert!(radius(200, p.cone_deg - 0.02) > 0.3, "{p:?}");
+    }
+
+    /// With the tracker's accuracy the radius falls towards a floor that no number of
+    /// poses passes: a target above it takes more poses than without the accuracy, one
+    /// below it is refused, naming the floor.
+    #[test]
+    fn the_trackers_accuracy_sets_a_floor() {
+        let mut q = question(Some(1.0), None, Some(30.0));
+        let plain = plan(&q).unwrap();
+        q.tracker_accuracy = Some(0.25);
+        let with = plan(&q).unwrap();
+        let floor = with.accuracy_ci95.unwrap();
+        assert!(floor > 0.0 && floor < 1.0, "{with:?}");
+        assert!(
+            with.poses > plain.poses && with.tip_ci95 <= 1.0,
+            "{with:?} {plain:?}"
+        );
+        let mut fewer = q;
+        fewer.target_ci = None;
+        fewer.poses = Some(with.poses - 1);
+        assert!(plan(&fewer).unwrap().tip_ci95 > 1.0);
+        q.target_ci = Some(floor * 0.99);
+        assert!(matches!(
+            plan(&q),
+            Err(PlanError::BelowAccuracy { floor: f, .. }) if (f - floor).abs() < 1e-12
+        ));
     }
 
     /// What cannot be planned is said: no tilt, a target too small for any cone, an

@@ -249,6 +249,17 @@ pub enum Warning {
         /// The target radius.
         target: f64,
     },
+    /// A live run's target 95% radius is below what the tracker's stated accuracy
+    /// allows for the motion recorded: its systematic part does not shrink with more
+    /// poses, so the run stopped rather than record for ever.
+    BelowAccuracy {
+        /// The target radius.
+        target: f64,
+        /// The 95% radius of the tracker's accuracy alone for this motion.
+        floor: f64,
+        /// The tracker's stated accuracy.
+        accuracy: f64,
+    },
 }
 
 impl Warning {
@@ -421,6 +432,14 @@ impl fmt::Display for Warning {
             Warning::Unconverged { radius, target } => write!(
                 f,
                 "stopped before the tip's 95% radius went below the target {target} with sufficient coverage: the tip is {radius:.4} by its 95% radius"
+            ),
+            Warning::BelowAccuracy {
+                target,
+                floor,
+                accuracy,
+            } => write!(
+                f,
+                "the target 95% radius {target} cannot be reached: the tracker's accuracy ({accuracy} RMS) alone gives this motion a 95% radius of {floor:.4}, which more poses do not shrink, so the run stopped (tilt the tool wider to lower it, or ask for a larger radius)"
             ),
         }
     }

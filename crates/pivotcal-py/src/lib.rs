@@ -494,6 +494,16 @@ impl Calibration {
         self.report.to_json()
     }
 
+    /// How the covariances were found and what they cover, as the JSON's
+    /// `uncertainty`: `method`, `groups`, `correlation_poses`, `tracker_accuracy`
+    /// (None when not given) and `covers` (in words); None where not reported.
+    #[getter]
+    fn uncertainty<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(&self.report.uncertainty)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
     /// The JSON object as a dict.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         py.import("json")?
@@ -542,7 +552,7 @@ fn run(py: Python<'_>, given: &Given<'_>, read: ReadOptions, options: Options) -
 /// The engine's calibration; see `pivotcal.calibrate`.
 #[pyfunction]
 #[pyo3(signature = (poses, *, method, robust, reference, trim, multi_pivot, keep_duplicates,
-    threshold, seed, trans_noise, rot_noise_deg, spin, tool, format, columns))]
+    threshold, seed, trans_noise, rot_noise_deg, spin, tool, format, columns, tracker_accuracy))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -561,6 +571,7 @@ fn calibrate(
     tool: Option<String>,
     format: Option<&str>,
     columns: Option<Vec<String>>,
+    tracker_accuracy: Option<f64>,
 ) -> PyResult<Calibration> {
     let method = choice("method", method, &Method::ALL, Method::name)?;
     let robust = choice("robust", robust, &Robust::ALL, Robust::name)?;
@@ -626,6 +637,7 @@ fn calibrate(
         threshold,
         seed,
         noise,
+        tracker_accuracy,
         limits: Limits::default(),
         // The table's and the JSON's TipToTool: identity axes, as the command line.
         ..Options::default()
@@ -939,7 +951,7 @@ fn simulate<'py>(
 /// `pivotcal plan`: poses, cone or uncertainty from the Cramér–Rao bound, as the
 /// dict `plan --json` prints.
 #[pyfunction]
-#[pyo3(signature = (noise, length, *, rot_noise, cone, spin, target_ci, poses))]
+#[pyo3(signature = (noise, length, *, rot_noise, cone, spin, target_ci, poses, tracker_accuracy))]
 #[allow(clippy::too_many_arguments)]
 fn plan<'py>(
     py: Python<'py>,
@@ -950,6 +962,7 @@ fn plan<'py>(
     spin: f64,
     target_ci: Option<f64>,
     poses: Option<usize>,
+    tracker_accuracy: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let bad = |m: String| PyValueError::new_err(m);
     let positive = |name: &str, v: f64| {
@@ -985,6 +998,9 @@ fn plan<'py>(
     if poses.is_some_and(|n| n < 3) {
         return Err(bad("poses: at least 3".into()));
     }
+    if let Some(a) = tracker_accuracy {
+        positive("tracker_accuracy", a)?;
+    }
     let found = planning::plan(&planning::Question {
         target_ci,
         poses,
@@ -992,6 +1008,7 @@ fn plan<'py>(
         spin_deg: spin,
         tool_length: length,
         noise: NoiseModel::from_degrees(noise, rot_noise),
+        tracker_accuracy,
     })
     .map_err(|e| match e {
         planning::PlanError::Incomplete => bad(
@@ -1011,6 +1028,8 @@ fn plan<'py>(
     out.set_item("target_ci", target_ci)?;
     out.set_item("tip_ci95", found.tip_ci95)?;
     out.set_item("tip_rms_bound", found.tip_rms_bound)?;
+    out.set_item("tracker_accuracy", tracker_accuracy)?;
+    out.set_item("accuracy_ci95", found.accuracy_ci95)?;
     Ok(out)
 }
 

@@ -204,3 +204,46 @@ def test_the_solve_releases_the_gil(solve):
     # with the solving threads).
     assert span["solve"] > 0.01, "too fast to tell"
     assert ticks > 0.1 * rate * span["solve"], (ticks, rate, span)
+
+
+def test_tracker_accuracy_widens_the_covariance_and_says_so(cli, tmp_path):
+    poses, _ = pivotcal.simulate(400, noise=0.2, rot_noise=0.02, seed=5)
+    plain = pivotcal.calibrate(poses)
+    with_acc = pivotcal.calibrate(poses, tracker_accuracy=0.25)
+    assert plain.uncertainty["tracker_accuracy"] is None
+    assert "noise only" in plain.uncertainty["covers"]
+    assert with_acc.uncertainty["tracker_accuracy"] == 0.25
+    assert "stated accuracy" in with_acc.uncertainty["covers"]
+    assert with_acc.uncertainty == with_acc.to_dict()["uncertainty"]
+    # The same answer, a larger covariance: the accuracy adds a positive part.
+    np.testing.assert_array_equal(plain.tip, with_acc.tip)
+    extra = with_acc.tip_covariance - plain.tip_covariance
+    assert np.all(np.linalg.eigvalsh((extra + extra.T) / 2) > 0)
+    # The pivot gets at least the constant part, accuracy^2 / 3 per coordinate.
+    d = np.diag(with_acc.pivot_covariance - plain.pivot_covariance)
+    assert np.all(d >= 0.25**2 / 3 * (1 - 1e-9))
+    # The command gives the same covariance for the same poses.
+    rec = tmp_path / "rec.csv"
+    rows = ["time,x,y,z,qw,qx,qy,qz"]
+    from conftest import quaternion
+    for i, m in enumerate(poses):
+        q = quaternion(m[:3, :3])
+        rows.append(",".join(repr(float(v)) for v in [i * 0.02, *m[:3, 3], *q]))
+    rec.write_text("\n".join(rows) + "\n")
+    j = json.loads(cli("calibrate", rec, "--json", "--tracker-accuracy", "0.25").stdout)
+    assert j["uncertainty"] == with_acc.uncertainty
+    np.testing.assert_allclose(j["tip_covariance"], with_acc.tip_covariance, rtol=1e-6, atol=1e-12)
+    with pytest.raises(ValueError, match="accuracy"):
+        pivotcal.calibrate(poses, tracker_accuracy=-1)
+
+
+def test_plan_with_tracker_accuracy_has_a_floor():
+    plain = pivotcal.plan(0.2, 160, cone=30, target_ci=1.0)
+    with_acc = pivotcal.plan(0.2, 160, cone=30, target_ci=1.0, tracker_accuracy=0.25)
+    assert plain["accuracy_ci95"] is None
+    floor = with_acc["accuracy_ci95"]
+    assert 0 < floor < 1.0 and with_acc["poses"] > plain["poses"]
+    with pytest.raises(pivotcal.DegenerateError, match="more poses do not shrink"):
+        pivotcal.plan(0.2, 160, cone=30, target_ci=floor * 0.9, tracker_accuracy=0.25)
+    with pytest.raises(ValueError, match="tracker_accuracy"):
+        pivotcal.plan(0.2, 160, cone=30, target_ci=1.0, tracker_accuracy=0)

@@ -109,6 +109,9 @@ pub fn human(r: &Report) -> String {
             "tip 95% ellipsoid: not estimable (no residual degrees of freedom)"
         );
     }
+    if let Some(line) = covers_line(r) {
+        let _ = writeln!(s, "  the ellipsoid  {line}");
+    }
     let _ = writeln!(s, "rms_component    {:>12}{u}", sig(r.rms_component));
     let _ = writeln!(s, "rms_distance     {:>12}{u}", sig(r.rms_distance));
     let _ = writeln!(s, "mean_distance    {:>12}{u}", sig(r.mean_distance));
@@ -157,6 +160,21 @@ pub fn human(r: &Report) -> String {
         let _ = writeln!(s, "warning: {}", warning_text(w));
     }
     s
+}
+
+/// What the tip's ellipsoid (and the covariances) cover, in words for a table or a
+/// page: with the tracker's stated accuracy, or this recording's noise alone.
+pub fn covers_line(r: &Report) -> Option<String> {
+    let u = r
+        .units
+        .as_ref()
+        .map(|u| format!(" {u}"))
+        .unwrap_or_default();
+    let uncertainty = r.uncertainty.as_ref()?;
+    Some(match uncertainty.tracker_accuracy {
+        Some(a) => format!("includes the tracker's stated accuracy ({a}{u} RMS)"),
+        None => "covers this recording's noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
+    })
 }
 
 /// The three report lines of `digitize --mean`: mean point in `frame`, sd per axis,

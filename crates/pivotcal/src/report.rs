@@ -289,6 +289,13 @@ fn summary(h: &mut String, ctx: &Context, shown: &Shown, data: &ReportData) {
                     "not estimable (no residual degrees of freedom)",
                 ),
             }
+            if let Some(line) = crate::output::covers_line(r) {
+                let _ = writeln!(
+                    h,
+                    "<tr><th>What it covers</th><td id=\"covers\">The ellipsoid {}</td></tr>",
+                    esc(&line)
+                );
+            }
             let figs = format!(
                 "rms_component <span class=\"num\">{}</span>, rms_distance <span class=\"num\">{}</span>, mean_distance <span class=\"num\">{}</span>, max_distance <span class=\"num\">{}</span>{}",
                 num(r.rms_component),

@@ -129,3 +129,271 @@ fn an_unchanged_tool_is_not_called_changed_within_the_trackers_accuracy() {
     );
     assert!(with2 <= without2, "{with2} > {without2}");
 }
+
+/// A fake VRPN server (TCP) streaming a simulated recording (time, pose) once.
+fn serve(sc: &Scenario) -> u16 {
+    use pivotcal_live::testing::{serve_vrpn, VrpnScript};
+    use pivotcal_live::vrpn::wire::PosQuat;
+    use pivotcal_live::vrpn::Mode;
+    let rec = sc.generate();
+    let reports: Vec<_> = rec
+        .tool
+        .iter()
+        .flatten()
+        .map(|p| {
+            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
+            (
+                1.5e9 + p.time,
+                PosQuat {
+                    sensor: 0,
+                    position: [p.t.x, p.t.y, p.t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect();
+    let (port, _server) = serve_vrpn(
+        Mode::TcpOnly,
+        VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 5,
+            decoys: false,
+            cut_after: None,
+        },
+    );
+    port
+}
+
+fn live(sc: &Scenario, extra: &[&str]) -> (Output, Value) {
+    let port = serve(sc);
+    let url = format!("vrpn+tcp://Tracker0@127.0.0.1:{port}");
+    let mut args = vec![
+        "calibrate",
+        "--live",
+        &url,
+        "--json",
+        "--max-reconnects",
+        "0",
+    ];
+    args.extend_from_slice(extra);
+    let out = run(&args);
+    let j = serde_json::from_slice(&out.stdout).unwrap_or(Value::Null);
+    (out, j)
+}
+
+fn radius(j: &Value) -> f64 {
+    j["tip_ellipsoid"]["semi_axes"][0].as_f64().unwrap()
+}
+
+/// `--until-ci` stops on the covariance the result reports, the tracker's accuracy
+/// included: the saved radius is below the target, and reaching it takes more poses
+/// than without the accuracy (whose radius is smaller).
+#[test]
+fn live_until_ci_stops_on_the_reported_covariance_with_the_accuracy() {
+    let sc = Scenario {
+        poses: 6000,
+        ..recording(11, 12, false)
+    };
+    let acc = ACCURACY.to_string();
+    let (out, with) = live(&sc, &["--until-ci", "0.8", "--tracker-accuracy", &acc]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(with["uncertainty"]["tracker_accuracy"], ACCURACY, "{with}");
+    assert!(radius(&with) < 0.8, "{with}");
+    let used_with = with["poses_used"].as_u64().unwrap();
+    assert!(used_with < 6000, "never stopped: {stderr}");
+    let (out, without) = live(&sc, &["--until-ci", "0.8"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(without["uncertainty"]["tracker_accuracy"], Value::Null);
+    assert!(radius(&without) < 0.8);
+    let used_without = without["poses_used"].as_u64().unwrap();
+    eprintln!("until-ci 0.8: {used_with} poses with the accuracy, {used_without} without");
+    assert!(used_with > used_without, "{used_with} vs {used_without}");
+}
+
+/// A target below what the tracker's accuracy allows is said on stderr, and the run
+/// stops by itself long before the source runs out, with the warning in the result.
+#[test]
+fn live_until_ci_below_the_accuracy_stops_and_says_so() {
+    let sc = Scenario {
+        poses: 8000,
+        ..recording(21, 22, false)
+    };
+    let acc = ACCURACY.to_string();
+    let (out, j) = live(&sc, &["--until-ci", "0.05", "--tracker-accuracy", &acc]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("--until-ci 0.05 cannot be reached"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("which more poses do not shrink"),
+        "{stderr}"
+    );
+    let used = j["poses_used"].as_u64().unwrap();
+    assert!(used < 8000, "ran to the end of the source: {stderr}");
+    let warnings = j["warnings"].to_string();
+    assert!(warnings.contains("cannot be reached"), "{warnings}");
+    eprintln!(
+        "until-ci 0.05 with 0.25 accuracy: stopped at {used} poses, radius {}",
+        radius(&j)
+    );
+}
+
+/// The table says what the ellipsoid covers, with and without the accuracy, and so
+/// does the page's summary; a bad accuracy is bad input.
+#[test]
+fn calibrate_says_what_the_ellipsoid_covers() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("rec.csv");
+    write(&csv, &recording(3, 4, false));
+    // The unit named in the header, as the table then says it.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let text = text.replacen("time,x,y,z,", "time,tx_mm,ty_mm,tz_mm,", 1);
+    std::fs::write(&csv, text).unwrap();
+    let out = run(&["calibrate", s(&csv)]);
+    assert!(out.status.success());
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("covers this recording's noise only (not the tracker's systematic error: give --tracker-accuracy MM)"),
+        "{table}"
+    );
+    let page = dir.path().join("r.html");
+    let out = run(&[
+        "calibrate",
+        s(&csv),
+        "--tracker-accuracy",
+        "0.25",
+        "--report",
+        s(&page),
+    ]);
+    assert!(out.status.success());
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("includes the tracker's stated accuracy (0.25 mm RMS)"),
+        "{table}"
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        html.contains("includes the tracker&#39;s stated accuracy (0.25 mm RMS)")
+            || html.contains("includes the tracker's stated accuracy (0.25 mm RMS)"),
+        "the page does not say what the ellipsoid covers"
+    );
+    for bad in ["-1", "0", "abc", "nan"] {
+        for cmd in [
+            vec!["calibrate", s(&csv), "--tracker-accuracy", bad],
+            vec![
+                "calibrate",
+                "--live",
+                "vrpn+tcp://T@127.0.0.1:1",
+                "--tracker-accuracy",
+                bad,
+            ],
+            vec![
+                "verify",
+                "--calibration",
+                "c.json",
+                s(&csv),
+                "--tracker-accuracy",
+                bad,
+            ],
+            vec![
+                "plan",
+                "--noise",
+                "0.1",
+                "--length",
+                "150",
+                "--cone",
+                "30",
+                "--target-ci",
+                "0.5",
+                "--tracker-accuracy",
+                bad,
+            ],
+        ] {
+            let out = run(&cmd);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{cmd:?}: {err}");
+            assert!(err.contains("accuracy"), "{cmd:?}: {err}");
+        }
+    }
+}
+
+/// `plan --tracker-accuracy`: the accuracy's floor is stated, a target above it takes
+/// more poses than without it, and one below it cannot be reached with any number of
+/// poses (exit 3, saying why).
+#[test]
+fn plan_includes_the_accuracy_floor() {
+    let base = [
+        "plan", "--noise", "0.2", "--length", "160", "--cone", "30", "--json",
+    ];
+    let json = |extra: &[&str]| -> Value {
+        let mut a = base.to_vec();
+        a.extend_from_slice(extra);
+        let out = run(&a);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let plain = json(&["--target-ci", "1.0"]);
+    let with = json(&["--target-ci", "1.0", "--tracker-accuracy", "0.25"]);
+    assert_eq!(plain["accuracy_ci95"], Value::Null);
+    let floor = with["accuracy_ci95"].as_f64().unwrap();
+    assert!(floor > 0.0 && floor < 1.0, "{with}");
+    assert!(
+        with["poses"].as_u64() > plain["poses"].as_u64(),
+        "{with} {plain}"
+    );
+    assert!(with["tip_ci95"].as_f64().unwrap() <= 1.0);
+    // The poses planned reach the target with the floor included.
+    let n = with["poses"].as_u64().unwrap().to_string();
+    let at = json(&["--poses", &n, "--tracker-accuracy", "0.25"]);
+    assert!(at["tip_ci95"].as_f64().unwrap() <= 1.0, "{at}");
+    let fewer = (with["poses"].as_u64().unwrap() - 1).to_string();
+    let below = json(&["--poses", &fewer, "--tracker-accuracy", "0.25"]);
+    assert!(below["tip_ci95"].as_f64().unwrap() > 1.0, "{below}");
+    let target = format!("{}", floor * 0.95);
+    let out = run(&[
+        "plan",
+        "--noise",
+        "0.2",
+        "--length",
+        "160",
+        "--cone",
+        "30",
+        "--target-ci",
+        &target,
+        "--tracker-accuracy",
+        "0.25",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("cannot be reached") && err.contains("more poses do not shrink"),
+        "{err}"
+    );
+    let out = run(&[
+        "plan",
+        "--noise",
+        "0.2",
+        "--length",
+        "160",
+        "--cone",
+        "30",
+        "--target-ci",
+        "1.0",
+        "--tracker-accuracy",
+        "0.25",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("tracker accuracy 0.25 RMS"), "{text}");
+}

@@ -130,6 +130,7 @@ def calibrate(
     tool: Optional[str] = None,
     format: Optional[str] = None,
     columns: Union[None, str, Sequence[str]] = None,
+    tracker_accuracy: Optional[float] = None,
 ) -> Calibration:
     """Calibrates the tip, as ``pivotcal calibrate`` does.
 
@@ -156,6 +157,10 @@ def calibrate(
     :param tool: which tool of a file holding several.
     :param format: force a file format (one of ``FORMATS``).
     :param columns: column names of a headerless table (``"x,y,z,qx,qy,qz,qw"``).
+    :param tracker_accuracy: the tracker's stated RMS accuracy (input units, e.g. 0.25
+        for an optical tracker in mm): its systematic error, which no single recording
+        shows, is added to the covariances; without it they cover the recording's noise
+        only (``Calibration.uncertainty["covers"]`` says which).
     :returns: a :class:`Calibration`.
     :raises DegenerateError: the poses cannot give a calibration.
     :raises FormatError: a file cannot be read.
@@ -184,6 +189,7 @@ def calibrate(
         tool=tool,
         format=format,
         columns=_columns(columns),
+        tracker_accuracy=None if tracker_accuracy is None else float(tracker_accuracy),
     )
 
 
@@ -352,6 +358,7 @@ def plan(
     spin: float = 180.0,
     target_ci: Optional[float] = None,
     poses: Optional[int] = None,
+    tracker_accuracy: Optional[float] = None,
 ) -> Dict[str, Any]:
     """Before recording: from the Cramér-Rao bound, how many poses (``cone`` and
     ``target_ci``), what 95% tip radius (``cone`` and ``poses``) or what cone
@@ -360,6 +367,9 @@ def plan(
     :param noise: tracker translation noise, standard deviation per coordinate.
     :param length: distance from the tool's origin (its markers) to the tip.
     :param rot_noise: rotation noise, degrees.
+    :param tracker_accuracy: the tracker's stated RMS accuracy: its systematic error
+        adds a part no number of poses shrinks (``accuracy_ci95``); a target below it
+        raises DegenerateError.
     :returns: the dict of ``pivotcal plan --json``: ``answer``, ``poses``, ``cone_deg``,
         ``tip_ci95`` (the 95% tip radius), ``tip_rms_bound``, ...
     :raises DegenerateError: the target cannot be reached, or the motion cannot
@@ -373,4 +383,5 @@ def plan(
         spin=float(spin),
         target_ci=None if target_ci is None else float(target_ci),
         poses=None if poses is None else int(poses),
+        tracker_accuracy=None if tracker_accuracy is None else float(tracker_accuracy),
     )

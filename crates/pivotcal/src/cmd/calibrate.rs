@@ -57,8 +57,10 @@ pub struct Args {
     /// The tracker's stated accuracy: RMS position error over its volume, in the
     /// input's units, as its maker states it (e.g. 0.25 for an optical tracker in mm).
     /// Its systematic error, which no single recording shows, is added to the tip's and
-    /// the pivot's covariance; without it they cover this recording's noise only.
-    #[arg(long, value_name = "MM")]
+    /// the pivot's covariance; without it they cover this recording's noise only. Live,
+    /// --until-ci stops on that covariance, and a target below what the accuracy allows
+    /// for the motion stops the run with a warning rather than record for ever.
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tracker_accuracy: Option<f64>,
     /// Keep exact consecutive repeats of a pose (dropped by default: trackers resend
     /// their last frame).
@@ -223,6 +225,8 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         crate::output::out_format(out, args.out_format)?;
     }
     let mut options = args.options()?;
+    // Checked before a live run starts, not after the recording.
+    options.check()?;
     if let Some(send) = &args.live.send {
         crate::cmd::send::destination(args.live.live.as_deref(), send)?;
     }

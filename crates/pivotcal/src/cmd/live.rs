@@ -536,6 +536,11 @@ pub fn calibrate(
         args.read.reference.as_deref(),
     )?;
     session.set_invert(args.read.invert);
+    if let (Some(ci), Some(a)) = (live.until_ci, options.tracker_accuracy) {
+        session.say(&format!(
+            "--until-ci {ci} with --tracker-accuracy {a}: the 95% radius includes the tracker's systematic error, which more poses do not shrink; if {ci} is below what it allows for the motion, the run stops and says so"
+        ));
+    }
     if let Some(name) = session.spec().reference() {
         options.reference = Some(name.to_string());
     }
@@ -548,7 +553,11 @@ pub fn calibrate(
 }
 
 /// The live display line: poses, coverage, tip, 95% radius, error figures.
-fn display<W: Frame>(acc: &Accumulator<W>) -> (String, Option<(f64, f64)>) {
+///
+/// `honest` is the 95% radius of the last full calibration of the poses received (the
+/// covariance the result reports, with the tracker's accuracy when given), shown in
+/// place of the quick least-squares one once there is one.
+fn display<W: Frame>(acc: &Accumulator<W>, honest: Option<f64>) -> (String, Option<(f64, f64)>) {
     let m = motion::Motion::from_s_rr(&acc.s_rr(), acc.len());
     let weak = m.weakest_direction();
     let coverage = format!(
@@ -568,7 +577,7 @@ fn display<W: Frame>(acc: &Accumulator<W>) -> (String, Option<(f64, f64)>) {
             let n = sol.poses as f64;
             let ssr = sol.sum_squares;
             let cal = Calibration::new(sol, &ResidualStats::new());
-            let r95 = cal.tip_ellipsoid(0.95).semi_axes[0];
+            let r95 = honest.unwrap_or_else(|| cal.tip_ellipsoid(0.95).semi_axes[0]);
             let t = cal.tip.to_array();
             (
                 format!(
@@ -610,6 +619,12 @@ fn calibrate_in<W: Frame>(
     let mut last_display = Instant::now() - Duration::from_secs(1);
     let mut reached = false;
     let mut largest_gap = 0.0f64;
+    // The stop rule's radius is the full calibration's, run on the poses so far no more
+    // than a tenth of the time; its rotations give the tracker accuracy's floor.
+    let mut rotations: Vec<nalgebra::Matrix3<f64>> = Vec::new();
+    let mut honest: Option<f64> = None;
+    let mut next_full = Instant::now();
+    let mut below_accuracy: Option<Warning> = None;
     while let Some(event) = session.next() {
         let p = match &event {
             LiveEvent::Pose(p) => p,
@@ -653,6 +668,9 @@ fn calibrate_in<W: Frame>(
         };
         let Some(pose) = pose else { continue };
         acc.add(&pose);
+        if live.until_ci.is_some() {
+            rotations.push(*pose.rotation());
+        }
         used += 1;
         session.progress(used);
         if live.poses.is_some_and(|n| used >= n) {
@@ -665,22 +683,58 @@ fn calibrate_in<W: Frame>(
             || live.until_ci.is_some() && used.is_multiple_of(50)
         {
             last_display = Instant::now();
-            let (line, state) = display(&acc);
+            let (line, state) = display(&acc, honest);
             session.set_message(line);
-            if let (Some(limit), Some((r95, coverage))) = (live.until_ci, state) {
+            if let (Some(limit), Some((_, coverage))) = (live.until_ci, state) {
                 if used >= 30
-                    && r95 < limit
                     && coverage >= live.min_coverage.unwrap_or(motion::WARN_AXIS_DEG)
+                    && Instant::now() >= next_full
                 {
-                    reached = true;
-                    session.stop();
+                    let started = Instant::now();
+                    let report = pivotcal_engine::calibrate(&poses, options).ok();
+                    next_full = Instant::now() + started.elapsed() * 10;
+                    honest = report
+                        .as_ref()
+                        .and_then(|r| r.tip_ellipsoid.as_ref())
+                        .map(|e| e.semi_axes[0]);
+                    if honest.is_some_and(|r| r < limit) {
+                        reached = true;
+                        session.stop();
+                    } else if let (Some(accuracy), Some(r95), Some(report)) =
+                        (options.tracker_accuracy, honest, &report)
+                    {
+                        let floor = pivotcal_core::accuracy::tip_covariance(
+                            &rotations, report.tip, accuracy,
+                        )
+                        .map(|c| pivotcal_core::accuracy::radius95(&c));
+                        // Evident once the floor is above the target and the noise's
+                        // part of the radius has shrunk below the floor's, so more of
+                        // the same motion would not get there.
+                        if let Some(floor) = floor.filter(|f| *f >= limit && r95 <= 1.25 * f) {
+                            session.say(&format!(
+                                "--until-ci {limit} cannot be reached: the tracker's accuracy (--tracker-accuracy {accuracy}) alone gives this motion a 95% radius of {}, which more poses do not shrink; stopping at {used} poses with the radius at {} (tilt the tool wider to lower the floor, or ask for --until-ci {} or more)",
+                                crate::output::sig(floor),
+                                crate::output::sig(r95),
+                                crate::output::sig(r95 * 1.05)
+                            ));
+                            below_accuracy = Some(Warning::BelowAccuracy {
+                                target: limit,
+                                floor,
+                                accuracy,
+                            });
+                            session.stop();
+                        }
+                    }
                 }
             }
         }
     }
     let summary = session.finish();
     if used > 0 {
-        eprintln!("pivotcal: while pivoting: {used} poses {}", display(&acc).0);
+        eprintln!(
+            "pivotcal: while pivoting: {used} poses {}",
+            display(&acc, honest).0
+        );
     }
     eprintln!("pivotcal: {used} pose(s) received{summary}");
     let target = match (live.poses, live.until_ci, live.seconds) {
@@ -727,7 +781,9 @@ fn calibrate_in<W: Frame>(
     let live_report = session.live_report();
     crate::cmd::calibrate::calibrate_source(args, &poses, options, |report| {
         report.live = Some(live_report);
-        if let (Some(target), false) = (live.until_ci, reached) {
+        if let Some(w) = below_accuracy {
+            report.warnings.push(w);
+        } else if let (Some(target), false) = (live.until_ci, reached) {
             let radius = report
                 .tip_ellipsoid
                 .as_ref()

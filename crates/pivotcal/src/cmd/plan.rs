@@ -43,6 +43,11 @@ pub struct Args {
     /// Poses planned.
     #[arg(long, value_name = "N")]
     pub poses: Option<usize>,
+    /// The tracker's stated accuracy (RMS position error over its volume, as its maker
+    /// states it): its systematic error adds a part to the tip's uncertainty that more
+    /// poses do not shrink, so a target below it cannot be reached (exit 3).
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
+    pub tracker_accuracy: Option<f64>,
     /// Print one JSON object instead of the text.
     #[arg(long)]
     pub json: bool,
@@ -84,6 +89,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     if let Some(t) = args.target_ci {
         positive("--target-ci", t)?;
     }
+    if let Some(a) = args.tracker_accuracy {
+        positive("--tracker-accuracy", a)?;
+    }
     if args.poses.is_some_and(|n| n < 3) {
         return Err(CliError::input("--poses: at least 3 poses"));
     }
@@ -94,6 +102,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         spin_deg: args.spin,
         tool_length: args.length,
         noise: NoiseModel::from_degrees(args.noise, args.rot_noise),
+        tracker_accuracy: args.tracker_accuracy,
     })
     .map_err(|e| match e {
         PlanError::Incomplete => CliError::input(
@@ -121,6 +130,8 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
             "target_ci": args.target_ci,
             "tip_ci95": r95,
             "tip_rms_bound": rms,
+            "tracker_accuracy": args.tracker_accuracy,
+            "accuracy_ci95": found.accuracy_ci95,
         });
         serde_json::to_string_pretty(&j).expect("plain values") + "\n"
     } else {
@@ -142,6 +153,12 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
             "tip_rms_bound {rms:.4} (sqrt(trace CRB), the smallest RMS 3D tip error)\nnoise: translation {} per coordinate, rotation {} deg ({rot_at_tip:.4} at the tip, {} from the origin)\n",
             args.noise, args.rot_noise, args.length
         ));
+        match (args.tracker_accuracy, found.accuracy_ci95) {
+            (Some(a), Some(f)) => s.push_str(&format!(
+                "tracker accuracy {a} RMS: its systematic error alone gives a 95% tip radius of {f:.4} at this cone, whatever the poses (included above)\n"
+            )),
+            _ => s.push_str("the tracker's systematic error is not included: give --tracker-accuracy MM\n"),
+        }
         s.push_str("this is the Cramer-Rao bound: a recording that slips or moves the divot does worse; calibrate reports the real uncertainty\n");
         s
     };

@@ -42,7 +42,7 @@ pub struct Args {
     /// says it includes it, and the check's) is added to the change's uncertainty, so
     /// two recordings of an unchanged tool within the tracker's accuracy are not called
     /// changed; without it only the recordings' noise is.
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tracker_accuracy: Option<f64>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
