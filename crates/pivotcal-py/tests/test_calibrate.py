@@ -231,7 +231,11 @@ def test_tracker_accuracy_widens_the_covariance_and_says_so(cli, tmp_path):
         rows.append(",".join(repr(float(v)) for v in [i * 0.02, *m[:3, 3], *q]))
     rec.write_text("\n".join(rows) + "\n")
     j = json.loads(cli("calibrate", rec, "--json", "--tracker-accuracy", "0.25").stdout)
-    assert j["uncertainty"] == with_acc.uncertainty
+    u = with_acc.uncertainty
+    for key in ("method", "groups", "tracker_accuracy", "covers"):
+        assert j["uncertainty"][key] == u[key], key
+    # The CSV's quaternions round-trip the rotations to the last digit or so.
+    assert j["uncertainty"]["correlation_poses"] == pytest.approx(u["correlation_poses"], rel=1e-9)
     np.testing.assert_allclose(j["tip_covariance"], with_acc.tip_covariance, rtol=1e-6, atol=1e-12)
     with pytest.raises(ValueError, match="accuracy"):
         pivotcal.calibrate(poses, tracker_accuracy=-1)

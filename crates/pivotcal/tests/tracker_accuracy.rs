@@ -397,3 +397,38 @@ fn plan_includes_the_accuracy_floor() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("tracker accuracy 0.25 RMS"), "{text}");
 }
+
+/// `verify`'s table and page say what the interval covers, with and without the
+/// accuracy.
+#[test]
+fn verify_says_what_the_interval_covers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (cal_csv, check_csv) = (dir.path().join("cal.csv"), dir.path().join("check.csv"));
+    write(&cal_csv, &recording(31, 32, false));
+    write(&check_csv, &recording(33, 32, true));
+    let cal = dir.path().join("cal.json");
+    assert!(run(&["calibrate", s(&cal_csv), "--out", s(&cal)])
+        .status
+        .success());
+    let args = ["verify", "--calibration", s(&cal), s(&check_csv)];
+    let out = run(&args);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)"),
+        "{text}"
+    );
+    let page = dir.path().join("v.html");
+    let mut with = args.to_vec();
+    with.extend(["--tracker-accuracy", "0.25", "--report", s(&page)]);
+    let out = run(&with);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("includes the tracker's stated accuracy (0.25 RMS) for both recordings"),
+        "{text}"
+    );
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        html.contains("includes the tracker's stated accuracy (0.25 RMS)"),
+        "no line on the page"
+    );
+}
