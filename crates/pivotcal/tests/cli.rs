@@ -99,6 +99,9 @@ fn human_output_names_every_figure() {
     ] {
         assert!(s.contains(word), "missing {word:?} in\n{s}");
     }
+    // The line on what the ellipsoid covers names the tracker's systematic error, an
+    // error of the tracker and not one of the four figures.
+    let s = s.replace("the tracker's systematic error", "");
     let bare_rms = s
         .to_lowercase()
         .split(|c: char| !(c.is_alphanumeric() || c == '_'))
