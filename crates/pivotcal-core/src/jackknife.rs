@@ -90,6 +90,8 @@ pub struct TimeBlocks {
     sq: f64,
     prev: Option<Vector3<f64>>,
     n: u64,
+    /// Whether the blocks hold whole weighted normal matrices (else only `-sum R`).
+    weighted: bool,
 }
 
 /// The jackknife's answer.
@@ -129,6 +131,7 @@ impl TimeBlocks {
             sq: 0.0,
             prev: None,
             n: 0,
+            weighted: false,
         }
     }
 
@@ -155,14 +158,10 @@ impl TimeBlocks {
         let score = Vector6::new(-e.x, -e.y, -e.z, rte.x, rte.y, rte.z);
         let b = self.block(index);
         b.n += 1;
-        for k in 0..3 {
-            b.normal[(k, k)] += 1.0;
-            b.normal[(k + 3, k + 3)] += 1.0;
-        }
+        // `J^T J = [I, -R; -R^T, R^T R]` with `R^T R = I`: only `-sum R` is summed here;
+        // [`TimeBlocks::finish`] fills in the rest from it and the count.
         let mut v = b.normal.fixed_view_mut::<3, 3>(0, 3);
         v -= r;
-        let mut v = b.normal.fixed_view_mut::<3, 3>(3, 0);
-        v -= r.transpose();
         b.score += score;
         self.influence(&score);
     }
@@ -180,6 +179,7 @@ impl TimeBlocks {
         let rtwe = r.transpose() * we;
         let score = Vector6::new(-we.x, -we.y, -we.z, rtwe.x, rtwe.y, rtwe.z);
         let jtwj = crate::noise::jt_m_j(r, w);
+        self.weighted = true;
         let b = self.block(index);
         b.n += 1;
         b.normal += jtwj;
@@ -196,6 +196,7 @@ impl TimeBlocks {
         self.lag += other.lag;
         self.sq += other.sq;
         self.n += other.n;
+        self.weighted |= other.weighted;
         if other.prev.is_some() {
             self.prev = other.prev;
         }
@@ -215,7 +216,20 @@ impl TimeBlocks {
     /// given the whole solve's normal matrix. `None` when fewer than [`MIN_GROUPS`]
     /// groups can be formed, or leaving a group out leaves the tip undetermined.
     pub fn finish(&self, normal: &Matrix6<f64>) -> Option<BlockCovariance> {
-        let g = jackknife(&self.blocks, self.n, self.lag, self.sq, normal)?;
+        let mut blocks = self.blocks.clone();
+        if !self.weighted {
+            for b in blocks.iter_mut().filter(|b| b.n > 0) {
+                let n = f64::from(b.n);
+                let minus_sum_r = b.normal.fixed_view::<3, 3>(0, 3).into_owned();
+                b.normal
+                    .fixed_view_mut::<3, 3>(3, 0)
+                    .copy_from(&minus_sum_r.transpose());
+                for k in 0..6 {
+                    b.normal[(k, k)] = n;
+                }
+            }
+        }
+        let g = jackknife(&blocks, self.n, self.lag, self.sq, normal)?;
         Some(BlockCovariance {
             covariance: g.jack * g.inflation,
             jackknife: g.jack,

@@ -329,6 +329,8 @@ pub fn verify_coverage(c: &TrackerCondition, recordings: usize) -> (f64, usize) 
             tolerance: None,
             level: 0.95,
             same_divot: false,
+            tracker_accuracy: None,
+            stored_includes_accuracy: false,
         };
         let Ok(r) = pivotcal_engine::verify(
             &Poses::new("sim", &poses(&rec)),
