@@ -33,8 +33,8 @@ fn options() -> Options {
 }
 
 /// Over many recordings, the distance errors divided by their reported standard
-/// deviations have unit spread (and the tip errors by the tip's): the sd is the
-/// sd of the distances' actual scatter, not too small nor too large.
+/// deviations have unit spread, and the tip's ellipsoids reach the truth at uniform
+/// levels: neither is too small nor too large.
 #[test]
 fn distance_sd_matches_the_scatter_over_recordings() {
     let trials = 40;
@@ -52,11 +52,29 @@ fn distance_sd_matches_the_scatter_over_recordings() {
         }
         let e = r.tip - rec.tip.coords;
         let inv = r.tip_covariance.try_inverse().unwrap();
-        tip_m2.push(e.dot(&(inv * e)));
+        // The truth's distance follows the radius rule 3 F(3, dof): the level at which
+        // the ellipsoid just reaches the truth is then uniform on (0, 1).
+        let m2 = e.dot(&(inv * e));
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if pivotcal_core::confidence_radius_squared(mid, r.dof) < m2 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        tip_m2.push(0.5 * (lo + hi));
     }
     let rms_z = (z2.iter().sum::<f64>() / z2.len() as f64).sqrt();
-    let mean_m2 = tip_m2.iter().sum::<f64>() / tip_m2.len() as f64;
-    eprintln!("rms z of distances {rms_z:.3}, mean tip Mahalanobis^2 {mean_m2:.3} (3 expected)");
+    let mean_level = tip_m2.iter().sum::<f64>() / tip_m2.len() as f64;
+    eprintln!(
+        "rms z of distances {rms_z:.3}, mean level reaching the tip {mean_level:.3} (0.5 expected)"
+    );
     assert!((0.8..1.25).contains(&rms_z), "rms z {rms_z}");
-    assert!((2.0..4.5).contains(&mean_m2), "tip mean m2 {mean_m2}");
+    // Uniform levels: mean 0.5, sd sqrt(1/12/40) = 0.046; three of them either side.
+    assert!(
+        (0.36..0.64).contains(&mean_level),
+        "mean level {mean_level}"
+    );
 }

@@ -453,8 +453,9 @@ fn refused_recording_still_writes_the_report() {
         .contains("tool +Z, the one axis the tool turned about"));
     assert!(r.dom.contains("400 read, 400 usable"));
 
-    // Two divots without --multi-pivot: refused by the robust step; the page shows the
-    // residuals of the plain least-squares fit it refused.
+    // Two divots without --multi-pivot, the tip at the second with no transit: refused
+    // as a divot that moved; the page shows the residuals of the plain least-squares
+    // fit it refused.
     let (a, _) = simulate(dir.path(), "a", &["--poses", "400", "--pivot", "0,0,0"]);
     let (b, _) = simulate(
         dir.path(),
@@ -485,7 +486,7 @@ fn refused_recording_still_writes_the_report() {
     assert_figures_complete(&r.dom);
     assert_eq!(
         verdict(&r.dom),
-        "Refused: two groups of poses agree on different pivots"
+        "Refused: the divot moved during the recording"
     );
 }
 
