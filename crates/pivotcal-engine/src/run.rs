@@ -704,13 +704,7 @@ fn memory_uncertainty<W: Frame>(
         uncertainty::model(cal, what, sys, accuracy)
     };
     match (options.method, options.robust) {
-        (Method::TwoStep | Method::Sphere, _) => {
-            let mut cal = fit.calibration.clone();
-            let u = own(&mut cal, "least-squares");
-            fit.calibration = cal;
-            u
-        }
-        (Method::OneStep, Robust::None) => {
+        (Method::TwoStep | Method::Sphere, _) | (Method::OneStep, Robust::None) => {
             let mut cal = fit.calibration.clone();
             let u = own(&mut cal, "least-squares");
             fit.calibration = cal;
