@@ -11,7 +11,8 @@
 //!
 //! Model: near the pivot the error field is `d(x) = a + B (x - pivot)`, with `a` of the
 //! stated RMS (3D) and a gradient `B` whose entries have standard deviation
-//! `accuracy / LENGTH` (the field changes over [`LENGTH`]). The constant `a` moves the
+//! `accuracy / L`, where `L` is the distance over which the field changes by its own
+//! size ([`TrackerKind::length`]). The constant `a` moves the
 //! pivot and nothing else. Of the gradient, the rigid fit of each pose takes the
 //! antisymmetric part as a rotation of the whole tool, which moves the tip point not at
 //! all; the symmetric part `S` moves the tool's origin, on a lever of `-R_i tip` from
@@ -24,12 +25,101 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-/// The distance over which a tracker's systematic error changes by its own size (mm):
-/// the scale of the gradient the model takes. Measured on the independent tracker
-/// simulator's smooth distortion fields (components of 300 to 1500 mm wavelength,
-/// markers fitted per frame), where with it the 95% ellipsoid holds the truth 95% of
-/// the time when the field's RMS is given (docs/accuracy.md).
-pub const LENGTH: f64 = 120.0;
+/// What kind of tracker made the poses: it sets how fast the tracker's systematic
+/// error changes across the volume as the model sees it.
+///
+/// An electromagnetic sensor reports its own pose, so of the field's gradient only the
+/// symmetric part reaches the tip. An optical tracker fits each pose to markers that the
+/// field displaces one by one, and a stretch of a marker array that is not round turns
+/// the fitted pose as well, so the same field moves the tip about twice as much.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TrackerKind {
+    /// Markers seen by cameras, the pose fitted per frame (NDI Polaris, OptiTrack,
+    /// Vicon, Atracsys).
+    #[default]
+    Optical,
+    /// A sensor in a generated field reporting its own pose (NDI Aurora, Polhemus).
+    Electromagnetic,
+}
+
+impl TrackerKind {
+    /// Every kind, in the order of the help.
+    pub const ALL: [TrackerKind; 2] = [TrackerKind::Optical, TrackerKind::Electromagnetic];
+
+    /// The name on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            TrackerKind::Optical => "optical",
+            TrackerKind::Electromagnetic => "electromagnetic",
+        }
+    }
+
+    /// The distance over which the kind's systematic error changes by its own size
+    /// (mm): the scale of the gradient the model takes. Both are measured on the
+    /// independent tracker simulator's smooth distortion fields (components of 300 to
+    /// 1500 mm wavelength, whose own gradient scale is about 320 mm), where with them
+    /// the 95% ellipsoid holds the truth 95% of the time when the field's RMS is given
+    /// (docs/accuracy.md). Optical tools' fitted rotations make theirs the shorter;
+    /// the electromagnetic one is below the field's own scale because over a sweep the
+    /// field is not linear.
+    pub fn length(self) -> f64 {
+        match self {
+            TrackerKind::Optical => 120.0,
+            TrackerKind::Electromagnetic => 240.0,
+        }
+    }
+}
+
+impl std::fmt::Display for TrackerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for TrackerKind {
+    type Err = String;
+
+    /// `optical`, `electromagnetic` or its short form `em`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "optical" => Ok(TrackerKind::Optical),
+            "electromagnetic" | "em" => Ok(TrackerKind::Electromagnetic),
+            _ => Err(format!(
+                "unknown tracker kind {s:?}: expected optical or electromagnetic (em)"
+            )),
+        }
+    }
+}
+
+/// A tracker's stated accuracy: the RMS of its systematic error over its volume (3D,
+/// input units, as tracker makers state it) and the kind of tracker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Accuracy {
+    /// The stated RMS accuracy (3D, input units).
+    pub rms: f64,
+    /// The kind of tracker.
+    pub kind: TrackerKind,
+}
+
+impl Accuracy {
+    /// An optical tracker's accuracy of `rms`.
+    pub fn optical(rms: f64) -> Self {
+        Accuracy {
+            rms,
+            kind: TrackerKind::Optical,
+        }
+    }
+
+    /// The standard deviation of each diagonal entry of the field's gradient.
+    pub fn gradient_sd(&self) -> f64 {
+        self.rms / self.kind.length()
+    }
+
+    /// The variance of each component of the field's constant part.
+    pub fn constant_variance(&self) -> f64 {
+        self.rms * self.rms / 3.0
+    }
+}
 
 /// The sums over the poses of a solve that carry the tracker's accuracy to the answer.
 #[derive(Clone, Debug)]
@@ -104,8 +194,8 @@ impl AccuracySums {
 
     /// The covariance of `[pivot; tip]` that a tracker of RMS accuracy `accuracy` (3D,
     /// input units) adds to a solve with inverse normal matrix `p`.
-    pub fn covariance(&self, accuracy: f64, p: &Matrix6<f64>) -> Matrix6<f64> {
-        let sd = accuracy / LENGTH;
+    pub fn covariance(&self, accuracy: Accuracy, p: &Matrix6<f64>) -> Matrix6<f64> {
+        let sd = accuracy.gradient_sd();
         let mut cov = Matrix6::zeros();
         for j in 0..3 {
             for l in j..3 {
@@ -127,7 +217,7 @@ impl AccuracySums {
             }
         }
         // The constant part moves the pivot alone.
-        let a = accuracy * accuracy / 3.0;
+        let a = accuracy.constant_variance();
         for k in 0..3 {
             cov[(k, k)] += a;
         }
@@ -139,7 +229,7 @@ impl AccuracySums {
 pub fn accuracy_covariance(
     rotations: impl IntoIterator<Item = Matrix3<f64>>,
     tip: Vector3<f64>,
-    accuracy: f64,
+    accuracy: Accuracy,
     p: &Matrix6<f64>,
 ) -> Matrix6<f64> {
     let mut sums = AccuracySums::new(tip);
@@ -154,7 +244,7 @@ pub fn accuracy_covariance(
 /// degrees each way. It stands in for a stored calibration whose own recording is not
 /// at hand. The model's gradient is as likely in any direction, so the tracker frame's
 /// orientation does not matter.
-pub fn typical_covariance(tip: Vector3<f64>, accuracy: f64) -> Option<Matrix6<f64>> {
+pub fn typical_covariance(tip: Vector3<f64>, accuracy: Accuracy) -> Option<Matrix6<f64>> {
     use nalgebra::{Rotation3, Unit};
     let u = Unit::try_new(tip, 1e-12)?;
     let e1 = Unit::new_normalize(u.cross(&if u.x.abs() < 0.9 {
@@ -198,7 +288,7 @@ fn normal_matrix(rotations: &[Matrix3<f64>]) -> Matrix6<f64> {
 pub fn tip_covariance(
     rotations: &[Matrix3<f64>],
     tip: Vector3<f64>,
-    accuracy: f64,
+    accuracy: Accuracy,
 ) -> Option<Matrix3<f64>> {
     let p = normal_matrix(rotations).try_inverse()?;
     let c = accuracy_covariance(rotations.iter().copied(), tip, accuracy, &p);

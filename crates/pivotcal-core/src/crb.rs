@@ -115,9 +115,12 @@ impl Design {
         rotations
     }
 
-    /// The tip's covariance from a tracker of RMS accuracy `accuracy` alone
+    /// The tip's covariance from a tracker of accuracy `accuracy` alone
     /// ([`crate::accuracy`]): the same for any number of poses of this motion.
-    pub fn accuracy_tip_covariance(&self, accuracy: f64) -> Option<Matrix3<f64>> {
+    pub fn accuracy_tip_covariance(
+        &self,
+        accuracy: crate::accuracy::Accuracy,
+    ) -> Option<Matrix3<f64>> {
         crate::accuracy::tip_covariance(&self.rotations(), self.tip(), accuracy)
     }
 

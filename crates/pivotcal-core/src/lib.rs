@@ -76,4 +76,4 @@ pub use solution::{
     Solution, LARGE_RESIDUAL_RATIO,
 };
 pub use warning::{QuaternionOrder, RejectionRule, Remedy, Warning};
-pub use weighted::{corrected, weighted, WeightedFit};
+pub use weighted::{corrected, weighted, weighted_bias, WeightedFit};

@@ -41,7 +41,7 @@ pub struct Question {
     /// The tracker's stated RMS accuracy, whose systematic error adds a part to the
     /// tip's covariance that more poses do not shrink ([`crate::accuracy`]); `None`
     /// plans for the noise alone.
-    pub tracker_accuracy: Option<f64>,
+    pub tracker_accuracy: Option<crate::accuracy::Accuracy>,
 }
 
 /// Which of the three a plan worked out.
@@ -300,7 +300,7 @@ mod tests {
     fn the_trackers_accuracy_sets_a_floor() {
         let mut q = question(Some(1.0), None, Some(30.0));
         let plain = plan(&q).unwrap();
-        q.tracker_accuracy = Some(0.25);
+        q.tracker_accuracy = Some(crate::accuracy::Accuracy::optical(0.25));
         let with = plan(&q).unwrap();
         let floor = with.accuracy_ci95.unwrap();
         assert!(floor > 0.0 && floor < 1.0, "{with:?}");

@@ -56,9 +56,9 @@ pub struct Request {
     pub level: f64,
     /// Read the change against the stored divot ([`Stored::pivot`]).
     pub same_divot: bool,
-    /// The tracker's stated RMS accuracy (input units), to include its systematic error
-    /// in the change's uncertainty ([`Systematic`]); `None` leaves it out.
-    pub tracker_accuracy: Option<f64>,
+    /// The tracker's stated accuracy, to include its systematic error in the change's
+    /// uncertainty ([`Systematic`]); `None` leaves it out.
+    pub tracker_accuracy: Option<crate::accuracy::Accuracy>,
     /// Whether the stored calibration's covariance already includes the tracker's
     /// accuracy (its file says so), so its part is not added again.
     pub stored_includes_accuracy: bool,
@@ -167,7 +167,7 @@ pub struct Check {
     /// Whether the stored tip's covariance was known (and included).
     pub stored_covariance: bool,
     /// The tracker's accuracy included in the covariance, if any.
-    pub tracker_accuracy: Option<f64>,
+    pub tracker_accuracy: Option<crate::accuracy::Accuracy>,
     /// The tolerance and level asked for.
     pub tolerance: Option<f64>,
     /// The confidence level.
@@ -189,8 +189,8 @@ pub struct Check {
 /// recordings sweep different parts of the volume and an upper bound when they share one.
 #[derive(Clone, Debug)]
 pub struct Systematic {
-    /// The tracker's stated RMS accuracy (3D, input units).
-    pub accuracy: f64,
+    /// The tracker's stated accuracy.
+    pub accuracy: crate::accuracy::Accuracy,
     /// The check's poses' sums, started at the stored tip, in the check's frame.
     pub sums: crate::accuracy::AccuracySums,
     /// Whether the stored tip's (and pivot's) covariance already includes the
@@ -210,7 +210,7 @@ impl Systematic {
         stored_pivot: bool,
     ) -> Matrix3<f64> {
         let n = self.sums.len() as f64;
-        let sd = self.accuracy / crate::accuracy::LENGTH;
+        let sd = self.accuracy.gradient_sd();
         let vbar = self.sums.sum_v() / n.max(1.0);
         // The check's estimate of the change moves with the gradient's symmetric part S
         // by `unscaled * sum (R_i - c Rbar)^T S (v_i - c vbar)` (c = 1 when the divot is
@@ -238,7 +238,7 @@ impl Systematic {
         // Against the stored divot the constant part of the error moves the measured
         // point from it too.
         if !centred {
-            cov += rbar.transpose() * rbar * (self.accuracy * self.accuracy / 3.0);
+            cov += rbar.transpose() * rbar * self.accuracy.constant_variance();
         }
         if !self.stored_included {
             if let Some(c) = crate::accuracy::typical_covariance(*t0, self.accuracy) {

@@ -125,11 +125,13 @@ pub fn weighted<W: Frame>(
     let mut result = None;
     for it in 0..20 {
         iterations = it + 1;
-        let floor = (model.trans_sd.powi(2)).max(1e-24 * scale * scale);
-        let m = NoiseModel {
-            trans_sd: floor.sqrt(),
-            rot_sd: model.rot_sd,
+        // A stated noise model is the tracker's; only a fitted split is bounded.
+        let share = if noise.is_some() {
+            0.0
+        } else {
+            min_share(poses.len())
         };
+        let m = conditioned(&model, &tip, scale, share);
         let (sol, wss) = weighted_solve(poses, |_, p| {
             m.residual_covariance(p.rotation(), &tip).try_inverse()
         })?;
@@ -162,6 +164,36 @@ pub fn weighted<W: Frame>(
         noise: model,
         iterations,
     })
+}
+
+/// The share of the residual variance below which neither the translation part nor
+/// the rotation part of the weights may fall, at 12 poses or fewer: so few poses
+/// cannot split the noise between the two (12 poses often fit all of it to one), and
+/// a part fitted as zero would make every weight singular along the other. The bound
+/// shrinks as `12 / n` of this beyond 12 poses, where the split is measured (at 200
+/// poses a rotation noise of 1 degree on a 200 mm tool is 99.7% of the variance, and
+/// weighting by it brings the error from 2.7 to 1.1 times the Cramer-Rao bound).
+const MIN_SHARE: f64 = 0.01;
+
+/// The bound on a fitted part's share of the variance at `n` poses ([`MIN_SHARE`]).
+fn min_share(n: usize) -> f64 {
+    MIN_SHARE * (12.0 / n.max(1) as f64).min(1.0)
+}
+
+/// `model` with each part raised to at least `share` of the residual variance it
+/// gives at the tip `tip`, and the translation part above a vanishing floor, for
+/// noise-free poses.
+fn conditioned(model: &NoiseModel, tip: &Vector3<f64>, scale: f64, share: f64) -> NoiseModel {
+    let trans = model.trans_sd.powi(2);
+    let lever = tip.norm_squared().max(1e-300);
+    let rot = model.rot_sd.powi(2) * lever;
+    let total = (trans + rot).max(1e-24 * scale * scale);
+    let trans = trans.max(share * total);
+    let rot = rot.max(share * total);
+    NoiseModel {
+        trans_sd: trans.sqrt(),
+        rot_sd: (rot / lever).sqrt(),
+    }
 }
 
 /// A one-step least-squares solution carrying `(A^T A)^{-1}` at the given tip's poses;
@@ -227,6 +259,77 @@ pub(crate) fn set_covariance<W: Frame>(cal: &mut Calibration<W>, cov: &Matrix6<f
     cal.tip_covariance = cov.fixed_view::<3, 3>(3, 3).into_owned();
     cal.pivot_covariance = cov.fixed_view::<3, 3>(0, 0).into_owned();
     cal.pivot_tip_covariance = cov.fixed_view::<3, 3>(0, 3).into_owned();
+}
+
+/// Draws of [`weighted_bias`], in antithetic pairs: each pair's noise is `+e` and `-e`,
+/// so the error that is linear in the noise (the estimate's own scatter) cancels
+/// within the pair and the mean holds the bias, which is of second order, with little
+/// scatter of its own.
+pub const BIAS_DRAWS: usize = 24;
+
+/// The expected errors-in-variables bias of the weighted estimate `calibration` of
+/// `poses` under the noise `model` it weighted by, as `[pivot; tip]`, by a parametric
+/// bootstrap around the fit: noise-free poses are made from the fitted tip and pivot
+/// at the recording's rotations, [`BIAS_DRAWS`] noisy copies are drawn with the fitted
+/// noise (seeded, so the same poses give the same figure), and each is solved with that
+/// noise. Least squares' closed form ([`crate::robust::rotation_noise_bias`]) does not
+/// hold for the weighted solve, whose weights turn with each pose and shrink the bias
+/// where they trust the rotation less. `None` without rotation noise or when a copy
+/// cannot solve.
+pub fn weighted_bias<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    calibration: &Calibration<W>,
+    model: &NoiseModel,
+) -> Option<nalgebra::Vector6<f64>> {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    if model.rot_sd.is_nan() || model.rot_sd <= 0.0 || poses.len() < 3 {
+        return None;
+    }
+    let tip = calibration.tip.coords;
+    let pivot = calibration.pivot.coords;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x00B1_A5ED ^ poses.len() as u64);
+    let mut normal3 = |sd: f64| {
+        Vector3::from_fn(|_, _| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            sd * z
+        })
+    };
+    let solve = |copy: &[Pose<Tool, W>]| {
+        weighted_solve(copy, |_, p| {
+            model.residual_covariance(p.rotation(), &tip).try_inverse()
+        })
+        .ok()
+        .map(|(sol, _)| {
+            let mut d = nalgebra::Vector6::zeros();
+            d.fixed_rows_mut::<3>(0)
+                .copy_from(&(sol.pivot.coords - pivot));
+            d.fixed_rows_mut::<3>(3).copy_from(&(sol.tip.coords - tip));
+            d
+        })
+    };
+    let mut mean = nalgebra::Vector6::zeros();
+    let (mut plus, mut minus) = (
+        Vec::with_capacity(poses.len()),
+        Vec::with_capacity(poses.len()),
+    );
+    for _ in 0..BIAS_DRAWS / 2 {
+        plus.clear();
+        minus.clear();
+        for p in poses {
+            let r = p.rotation();
+            let (turn, shift) = (normal3(model.rot_sd), normal3(model.trans_sd));
+            let exact = pivot - r * tip;
+            let noisy = |sign: f64| {
+                let n = nalgebra::Rotation3::new(turn * sign).into_inner();
+                Pose::<Tool, W>::new(n * r, exact + shift * sign).ok()
+            };
+            plus.push(noisy(1.0)?);
+            minus.push(noisy(-1.0)?);
+        }
+        mean += (solve(&plus)? + solve(&minus)?) / BIAS_DRAWS as f64;
+    }
+    Some(mean)
 }
 
 #[cfg(test)]

@@ -144,6 +144,9 @@ pub struct Options {
     /// state it): its systematic error, which no single recording shows, is added to
     /// the covariance. `None` leaves it out, and the result says so.
     pub tracker_accuracy: Option<f64>,
+    /// The kind of tracker the accuracy belongs to, which sets how fast its error
+    /// changes across the volume ([`pivotcal_core::accuracy::TrackerKind`]).
+    pub tracker_kind: pivotcal_core::accuracy::TrackerKind,
     /// Limits to check.
     pub limits: Limits,
     /// The rotation of the tip frame in the report's TipToTool transform
@@ -153,6 +156,15 @@ pub struct Options {
 }
 
 impl Options {
+    /// The tracker's accuracy with its kind, when one is stated.
+    pub fn accuracy(&self) -> Option<pivotcal_core::accuracy::Accuracy> {
+        self.tracker_accuracy
+            .map(|rms| pivotcal_core::accuracy::Accuracy {
+                rms,
+                kind: self.tracker_kind,
+            })
+    }
+
     /// Checks the options against each other; the error names the options involved in
     /// the library's terms.
     pub fn check(&self) -> Result<(), crate::Error> {

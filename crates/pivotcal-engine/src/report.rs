@@ -77,6 +77,10 @@ pub struct UncertaintyReport {
     pub dof: usize,
     /// The tracker's stated RMS accuracy included (input units), or `None`.
     pub tracker_accuracy: Option<f64>,
+    /// The kind of tracker that accuracy belongs to (`optical`, `electromagnetic`),
+    /// present with it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracker_kind: Option<&'static str>,
     /// What the covariance covers, in words.
     pub covers: &'static str,
 }

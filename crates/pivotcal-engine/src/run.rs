@@ -179,12 +179,12 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
         found.method = Method::MultiPivot;
         found.robust = Robust::None;
-        multi_pivot(source, &scan, &mut found, options.tracker_accuracy)
+        multi_pivot(source, &scan, &mut found, options.accuracy())
     } else if options.trim {
         trim(source, &scan, options, &mut found, &mut loaded)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
         let tip = solution.tip.coords;
-        let accuracy = options.tracker_accuracy;
+        let accuracy = options.accuracy();
         checks::for_each_used_with_tilt(
             source,
             &scan,
@@ -574,7 +574,7 @@ fn estimate<W: Select>(
     if options.method == Method::OneStep && options.robust == Robust::Auto {
         let p = solution.unscaled_covariance;
         let tip = solution.tip.coords;
-        let accuracy = options.tracker_accuracy;
+        let accuracy = options.accuracy();
         let (parts, tilt) = checks::for_each_used_with_tilt(
             source,
             scan,
@@ -667,7 +667,7 @@ fn honest_in_memory<W: Frame>(
     rejected: &[usize],
     total: usize,
     noise: Option<&NoiseModel>,
-    accuracy: Option<f64>,
+    accuracy: Option<pivotcal_core::accuracy::Accuracy>,
     bias: Option<nalgebra::Vector6<f64>>,
 ) -> UncertaintyReport {
     let kept: Vec<(usize, Pose<Tool, W>)> = (0..poses.len())
@@ -687,7 +687,7 @@ fn memory_uncertainty<W: Frame>(
     total: usize,
     options: &Options,
 ) -> UncertaintyReport {
-    let accuracy = options.tracker_accuracy;
+    let accuracy = options.accuracy();
     let own = |cal: &mut Calibration<W>, what| {
         let sys = accuracy.and_then(|acc| {
             let kept = (0..poses.len())
@@ -712,6 +712,18 @@ fn memory_uncertainty<W: Frame>(
         }
         (Method::Weighted, _) => {
             let noise = fit.noise;
+            // Weighting does not take away the bias that rotation noise gives a solve
+            // of the measured rotations. It is found for the weights used, by a
+            // parametric bootstrap around the fit, and taken off the answer: a bias
+            // carried as variance instead widens the ellipsoid along it (coverage
+            // 0.977 at 1000 poses in a 15 deg cone) and leaves the tip as far off.
+            if let Some(b) = noise
+                .as_ref()
+                .and_then(|m| pivotcal_core::weighted_bias(poses, &fit.calibration, m))
+            {
+                fit.calibration.pivot.coords -= b.fixed_rows::<3>(0);
+                fit.calibration.tip.coords -= b.fixed_rows::<3>(3);
+            }
             honest_in_memory(
                 &mut fit.calibration,
                 index,
@@ -861,7 +873,7 @@ fn multi_pivot<W: Select>(
     source: &dyn PoseSource,
     scan: &Scan<W>,
     found: &mut Found,
-    accuracy: Option<f64>,
+    accuracy: Option<pivotcal_core::accuracy::Accuracy>,
 ) -> Result<Calibration<W>, Failure> {
     let (index, poses) = load(source, scan)?;
     let mp = segment::multi_pivot(&poses)?;

@@ -4,7 +4,7 @@
 
 use crate::report::UncertaintyReport;
 use nalgebra::{Matrix3, Matrix6, Vector3};
-use pivotcal_core::accuracy::AccuracySums;
+use pivotcal_core::accuracy::{Accuracy, AccuracySums};
 use pivotcal_core::jackknife::{BlockCovariance, TimeBlocks, MIN_GROUPS};
 use pivotcal_core::{Calibration, Frame, NoiseModel, Pose, Tool, Warning};
 
@@ -22,7 +22,7 @@ impl UncertaintyPass {
         total: usize,
         p: &Matrix6<f64>,
         tip: &Vector3<f64>,
-        accuracy: Option<f64>,
+        accuracy: Option<Accuracy>,
     ) -> Self {
         UncertaintyPass {
             blocks: TimeBlocks::new(total, p),
@@ -63,7 +63,7 @@ impl UncertaintyPass {
         &self,
         cal: &mut Calibration<W>,
         p: &Matrix6<f64>,
-        accuracy: Option<f64>,
+        accuracy: Option<Accuracy>,
         bias: Option<nalgebra::Vector6<f64>>,
     ) -> UncertaintyReport {
         let jk = p.try_inverse().and_then(|n| self.blocks.finish(&n));
@@ -104,7 +104,7 @@ pub(crate) fn in_memory<W: Frame>(
     poses: &[(usize, Pose<Tool, W>)],
     total: usize,
     noise: Option<&NoiseModel>,
-    accuracy: Option<f64>,
+    accuracy: Option<Accuracy>,
     bias: Option<nalgebra::Vector6<f64>>,
 ) -> UncertaintyReport {
     let tip = cal.tip.coords;
@@ -145,7 +145,7 @@ pub(crate) fn model<W: Frame>(
     cal: &mut Calibration<W>,
     method: &'static str,
     sys: Option<Matrix6<f64>>,
-    accuracy: Option<f64>,
+    accuracy: Option<Accuracy>,
 ) -> UncertaintyReport {
     if let Some(s) = sys {
         add(cal, &s);
@@ -155,7 +155,8 @@ pub(crate) fn model<W: Frame>(
         groups: None,
         correlation_poses: None,
         dof: cal.dof,
-        tracker_accuracy: accuracy,
+        tracker_accuracy: accuracy.map(|a| a.rms),
+        tracker_kind: accuracy.map(|a| a.kind.name()),
         covers: covers(accuracy),
     }
 }
@@ -164,7 +165,7 @@ fn install<W: Frame>(
     cal: &mut Calibration<W>,
     jk: Option<BlockCovariance>,
     sys: Option<Matrix6<f64>>,
-    accuracy: Option<f64>,
+    accuracy: Option<Accuracy>,
 ) -> UncertaintyReport {
     let Some(jk) = jk else {
         return model(cal, "noise-model", sys, accuracy);
@@ -188,7 +189,8 @@ fn install<W: Frame>(
         groups: Some(jk.groups),
         correlation_poses: Some(jk.correlation_poses),
         dof: cal.dof,
-        tracker_accuracy: accuracy,
+        tracker_accuracy: accuracy.map(|a| a.rms),
+        tracker_kind: accuracy.map(|a| a.kind.name()),
         covers: covers(accuracy),
     }
 }
@@ -199,7 +201,7 @@ fn add<W: Frame>(cal: &mut Calibration<W>, s: &Matrix6<f64>) {
     cal.tip_covariance += s.fixed_view::<3, 3>(3, 3);
 }
 
-fn covers(accuracy: Option<f64>) -> &'static str {
+fn covers(accuracy: Option<Accuracy>) -> &'static str {
     match accuracy {
         Some(_) => "this recording's noise and the tracker's stated accuracy",
         None => "this recording's noise only, not the tracker's systematic error (give the tracker's accuracy to include it)",
@@ -214,7 +216,7 @@ pub(crate) fn multi_pivot<W: Frame>(
     cal: &mut Calibration<W>,
     mp: &pivotcal_core::segment::MultiPivot<W>,
     poses: &[Pose<Tool, W>],
-    accuracy: Option<f64>,
+    accuracy: Option<Accuracy>,
 ) -> (UncertaintyReport, nalgebra::DMatrix<f64>) {
     let k = mp.pivots.len();
     let visits: Vec<pivotcal_core::jackknife::Visit> = mp
@@ -256,7 +258,8 @@ pub(crate) fn multi_pivot<W: Frame>(
                     groups: Some(jk.groups),
                     correlation_poses: Some(jk.correlation_poses),
                     dof: jk.dof,
-                    tracker_accuracy: accuracy,
+                    tracker_accuracy: accuracy.map(|a| a.rms),
+                    tracker_kind: accuracy.map(|a| a.kind.name()),
                     covers: covers(accuracy),
                 },
             )
@@ -268,7 +271,8 @@ pub(crate) fn multi_pivot<W: Frame>(
                 groups: None,
                 correlation_poses: None,
                 dof: cal.dof,
-                tracker_accuracy: accuracy,
+                tracker_accuracy: accuracy.map(|a| a.rms),
+                tracker_kind: accuracy.map(|a| a.kind.name()),
                 covers: covers(accuracy),
             },
         ),
@@ -282,7 +286,7 @@ pub(crate) fn multi_pivot<W: Frame>(
         for i in 0..3 * k {
             for j in 0..3 * k {
                 if i % 3 == j % 3 {
-                    cov[(3 + i, 3 + j)] += acc * acc / 3.0;
+                    cov[(3 + i, 3 + j)] += acc.constant_variance();
                 }
             }
         }
@@ -293,14 +297,14 @@ pub(crate) fn multi_pivot<W: Frame>(
     (report, cov)
 }
 
-/// The tip covariance a tracker of RMS accuracy `accuracy` adds to a several-divot
+/// The tip covariance a tracker of accuracy `accuracy` adds to a several-divot
 /// solve (the model of `pivotcal_core::accuracy`, for the profiled tip solve).
 fn profiled_accuracy<W: Frame>(
     mp: &pivotcal_core::segment::MultiPivot<W>,
     poses: &[Pose<Tool, W>],
-    accuracy: f64,
+    accuracy: Accuracy,
 ) -> Matrix3<f64> {
-    let sd = accuracy / pivotcal_core::accuracy::LENGTH;
+    let sd = accuracy.gradient_sd();
     let mut cov = Matrix3::zeros();
     for j in 0..3 {
         for l in j..3 {

@@ -77,6 +77,9 @@ pub struct VerifyReport {
     /// The tracker's accuracy included in the change's uncertainty (both recordings'
     /// systematic error), or `None`.
     pub tracker_accuracy: Option<f64>,
+    /// The kind of tracker that accuracy belongs to, present with it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracker_kind: Option<&'static str>,
     /// The length unit, where the recording states it.
     pub units: Option<String>,
     /// What the user should know about the recording (a last line cut short).
@@ -469,7 +472,8 @@ fn report<W: Frame>(
         poses_used: check.poses,
         poses_total: scan.total,
         stored_uncertainty: check.stored_covariance,
-        tracker_accuracy: check.tracker_accuracy,
+        tracker_accuracy: check.tracker_accuracy.map(|a| a.rms),
+        tracker_kind: check.tracker_accuracy.map(|a| a.kind.name()),
         units,
         warnings: crate::checks::cut_warning(&scan.skipped)
             .iter()

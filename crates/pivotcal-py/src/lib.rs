@@ -256,6 +256,12 @@ fn read_options(
     })
 }
 
+/// The tracker kind named by `tracker_kind`, or the error naming the choices.
+fn kind(name: &str) -> PyResult<pivotcal_core::accuracy::TrackerKind> {
+    name.parse()
+        .map_err(|e: String| PyValueError::new_err(format!("tracker_kind: {e}")))
+}
+
 fn choice<T: Copy>(
     what: &str,
     given: &str,
@@ -552,7 +558,7 @@ fn run(py: Python<'_>, given: &Given<'_>, read: ReadOptions, options: Options) -
 /// The engine's calibration; see `pivotcal.calibrate`.
 #[pyfunction]
 #[pyo3(signature = (poses, *, method, robust, reference, trim, multi_pivot, keep_duplicates,
-    threshold, seed, trans_noise, rot_noise_deg, spin, tool, format, columns, tracker_accuracy))]
+    threshold, seed, trans_noise, rot_noise_deg, spin, tool, format, columns, tracker_accuracy, tracker_kind))]
 #[allow(clippy::too_many_arguments)]
 fn calibrate(
     py: Python<'_>,
@@ -572,7 +578,9 @@ fn calibrate(
     format: Option<&str>,
     columns: Option<Vec<String>>,
     tracker_accuracy: Option<f64>,
+    tracker_kind: &str,
 ) -> PyResult<Calibration> {
+    let tracker_kind = kind(tracker_kind)?;
     let method = choice("method", method, &Method::ALL, Method::name)?;
     let robust = choice("robust", robust, &Robust::ALL, Robust::name)?;
     let file_reference = reference.and_then(|r| r.extract::<String>().ok());
@@ -638,6 +646,7 @@ fn calibrate(
         seed,
         noise,
         tracker_accuracy,
+        tracker_kind,
         limits: Limits::default(),
         // The table's and the JSON's TipToTool: identity axes, as the command line.
         ..Options::default()
@@ -951,7 +960,7 @@ fn simulate<'py>(
 /// `pivotcal plan`: poses, cone or uncertainty from the Cramér–Rao bound, as the
 /// dict `plan --json` prints.
 #[pyfunction]
-#[pyo3(signature = (noise, length, *, rot_noise, cone, spin, target_ci, poses, tracker_accuracy))]
+#[pyo3(signature = (noise, length, *, rot_noise, cone, spin, target_ci, poses, tracker_accuracy, tracker_kind))]
 #[allow(clippy::too_many_arguments)]
 fn plan<'py>(
     py: Python<'py>,
@@ -963,7 +972,9 @@ fn plan<'py>(
     target_ci: Option<f64>,
     poses: Option<usize>,
     tracker_accuracy: Option<f64>,
+    tracker_kind: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let tracker_kind = kind(tracker_kind)?;
     let bad = |m: String| PyValueError::new_err(m);
     let positive = |name: &str, v: f64| {
         if v.is_finite() && v > 0.0 {
@@ -1008,7 +1019,10 @@ fn plan<'py>(
         spin_deg: spin,
         tool_length: length,
         noise: NoiseModel::from_degrees(noise, rot_noise),
-        tracker_accuracy,
+        tracker_accuracy: tracker_accuracy.map(|rms| pivotcal_core::accuracy::Accuracy {
+            rms,
+            kind: tracker_kind,
+        }),
     })
     .map_err(|e| match e {
         planning::PlanError::Incomplete => bad(
@@ -1029,6 +1043,10 @@ fn plan<'py>(
     out.set_item("tip_ci95", found.tip_ci95)?;
     out.set_item("tip_rms_bound", found.tip_rms_bound)?;
     out.set_item("tracker_accuracy", tracker_accuracy)?;
+    out.set_item(
+        "tracker_kind",
+        tracker_accuracy.map(|_| tracker_kind.name()),
+    )?;
     out.set_item("accuracy_ci95", found.accuracy_ci95)?;
     Ok(out)
 }

@@ -9,6 +9,7 @@
 //! true tip.
 
 use nalgebra::Vector3;
+use pivotcal_core::accuracy::TrackerKind;
 use pivotcal_core::{confidence_radius_squared, Pose, Tool, Tracker};
 use pivotcal_engine::{Method, Options, Poses, Report};
 use pivotcal_trackersim::{Motion, Scenario};
@@ -19,7 +20,7 @@ use std::sync::Mutex;
 #[derive(Clone, Debug)]
 pub struct TrackerCondition {
     /// A short name for tables.
-    pub name: &'static str,
+    pub name: String,
     /// The recordings' scenario (the seed is set per recording).
     pub scenario: Scenario,
     /// The options of the calibration.
@@ -68,6 +69,10 @@ pub fn calibrate_one(c: &TrackerCondition, seed: u64) -> Option<(Report, Vector3
         method: c.method,
         tracker_accuracy: (c.accuracy_given && rec.distortion_rms > 0.0)
             .then_some(rec.distortion_rms),
+        tracker_kind: match scenario.sensor {
+            pivotcal_trackersim::Sensor::Em { .. } => TrackerKind::Electromagnetic,
+            _ => TrackerKind::Optical,
+        },
         multi_pivot: c.multi_pivot,
         ..Options::default()
     };
@@ -145,9 +150,9 @@ fn optical(poses: usize, cone: f64, motion: Motion, rho: f64, distortion: f64) -
 pub fn conditions() -> Vec<TrackerCondition> {
     let smooth = || Motion::default();
     let mut out = Vec::new();
-    let mut push = |name, scenario, method, accuracy_given| {
+    let mut push = |name: &str, scenario, method, accuracy_given| {
         out.push(TrackerCondition {
-            name,
+            name: name.to_string(),
             scenario,
             method,
             accuracy_given,
@@ -253,6 +258,16 @@ pub fn conditions() -> Vec<TrackerCondition> {
         true,
     );
     push(
+        "EM sensor, distortion 0.75 mm, --tracker-accuracy",
+        Scenario {
+            poses: 500,
+            distortion_rms: 0.75,
+            ..Scenario::em_sensor()
+        },
+        d,
+        true,
+    );
+    push(
         "EM sensor, distortion 1.5 mm, --tracker-accuracy",
         Scenario {
             poses: 500,
@@ -269,7 +284,7 @@ pub fn conditions() -> Vec<TrackerCondition> {
         ),
     ] {
         out.push(TrackerCondition {
-            name,
+            name: name.to_string(),
             scenario: Scenario {
                 noise_correlation: rho,
                 ..Scenario::several_divots(4)
@@ -278,6 +293,41 @@ pub fn conditions() -> Vec<TrackerCondition> {
             accuracy_given: false,
             multi_pivot: true,
         });
+    }
+    out
+}
+
+/// The grid of recording sizes and cones, for the default and `--method weighted`:
+/// 6 to 1000 poses over cones of 15 and 40 degrees, with the optical tracker's
+/// anisotropic marker noise and the pose fitted per frame. Up to 12 poses are taken one
+/// by one at independent tilts, as a person does with few poses; from 50 on a hand
+/// sweeps the cone smoothly at 40 Hz, so the residuals are autocorrelated.
+pub fn grid() -> Vec<TrackerCondition> {
+    let mut out = Vec::new();
+    for method in [Method::OneStep, Method::Weighted] {
+        for poses in [6usize, 12, 50, 200, 1000] {
+            for cone in [15.0, 40.0] {
+                let motion = if poses <= 12 {
+                    Motion::Independent
+                } else {
+                    Motion::default()
+                };
+                let how = if poses <= 12 { "independent" } else { "hand" };
+                // A hand's recording lasts at least 5 s: 50 poses at the tracker's
+                // 40 Hz would be 1.25 s of motion, which turns about a single axis.
+                let rate_hz = (poses as f64 / 5.0).min(40.0);
+                out.push(TrackerCondition {
+                    name: format!("{}, {poses} poses, {how}, {cone} deg", method.name()),
+                    scenario: Scenario {
+                        rate_hz,
+                        ..optical(poses, cone, motion, 0.0, 0.0)
+                    },
+                    method,
+                    accuracy_given: false,
+                    multi_pivot: false,
+                });
+            }
+        }
     }
     out
 }

@@ -73,6 +73,14 @@ fn distortion_with_the_tracker_accuracy_given() {
     check("optical, hand, distortion 0.1 mm, --tracker-accuracy");
 }
 
+/// An electromagnetic sensor's field distortion, its size given with the tracker's
+/// kind: the sensor reports its own pose, so the model's gradient is the field's own.
+#[test]
+fn em_distortion_with_the_tracker_accuracy_given() {
+    check("EM sensor, distortion 0.75 mm, --tracker-accuracy");
+    check("EM sensor, distortion 1.5 mm, --tracker-accuracy");
+}
+
 /// The distortion that the recording cannot show: without the tracker's accuracy the
 /// ellipsoid misses, and the result says what it covers.
 #[test]

@@ -172,7 +172,10 @@ pub fn covers_line(r: &Report) -> Option<String> {
         .unwrap_or_default();
     let uncertainty = r.uncertainty.as_ref()?;
     Some(match uncertainty.tracker_accuracy {
-        Some(a) => format!("includes the tracker's stated accuracy ({a}{u} RMS)"),
+        Some(a) => format!(
+            "includes the tracker's stated accuracy ({a}{u} RMS, {})",
+            uncertainty.tracker_kind.unwrap_or("optical")
+        ),
         None => "covers this recording's noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
     })
 }

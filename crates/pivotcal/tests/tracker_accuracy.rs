@@ -276,13 +276,13 @@ fn calibrate_says_what_the_ellipsoid_covers() {
     assert!(out.status.success());
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(
-        table.contains("includes the tracker's stated accuracy (0.25 mm RMS)"),
+        table.contains("includes the tracker's stated accuracy (0.25 mm RMS, optical)"),
         "{table}"
     );
     let html = std::fs::read_to_string(&page).unwrap();
     assert!(
-        html.contains("includes the tracker&#39;s stated accuracy (0.25 mm RMS)")
-            || html.contains("includes the tracker's stated accuracy (0.25 mm RMS)"),
+        html.contains("includes the tracker&#39;s stated accuracy (0.25 mm RMS, optical)")
+            || html.contains("includes the tracker's stated accuracy (0.25 mm RMS, optical)"),
         "the page does not say what the ellipsoid covers"
     );
     for bad in ["-1", "0", "abc", "nan"] {
@@ -423,12 +423,126 @@ fn verify_says_what_the_interval_covers() {
     let out = run(&with);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
-        text.contains("includes the tracker's stated accuracy (0.25 RMS) for both recordings"),
+        text.contains(
+            "includes the tracker's stated accuracy (0.25 RMS, optical) for both recordings"
+        ),
         "{text}"
     );
     let html = std::fs::read_to_string(&page).unwrap();
     assert!(
-        html.contains("includes the tracker's stated accuracy (0.25 RMS)"),
+        html.contains("includes the tracker's stated accuracy (0.25 RMS, optical)"),
         "no line on the page"
     );
+}
+
+/// `--tracker-kind`: an electromagnetic sensor's error changes more slowly across the
+/// volume than an optical tool's fitted pose (the model's length is longer), so the same
+/// stated accuracy adds less to the tip; the JSON and the table say which kind was
+/// taken; a kind without an accuracy, or an unknown kind, is bad input.
+#[test]
+fn tracker_kind_sets_the_model_and_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("em.csv");
+    write(
+        &csv,
+        &Scenario {
+            seed: 5,
+            poses: 300,
+            ..Scenario::em_sensor()
+        },
+    );
+    let tip_var = |extra: &[&str]| -> (f64, Value) {
+        let mut args = vec!["calibrate", s(&csv), "--json"];
+        args.extend(extra);
+        let out = run(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let c = &j["tip_covariance"];
+        let trace: f64 = (0..3).map(|k| c[k][k].as_f64().unwrap()).sum();
+        (trace, j)
+    };
+    let (none, j0) = tip_var(&[]);
+    assert!(j0["uncertainty"].get("tracker_kind").is_none());
+    let (optical, j1) = tip_var(&["--tracker-accuracy", "1.5"]);
+    assert_eq!(j1["uncertainty"]["tracker_kind"], "optical");
+    let (em, j2) = tip_var(&["--tracker-accuracy", "1.5", "--tracker-kind", "em"]);
+    assert_eq!(j2["uncertainty"]["tracker_kind"], "electromagnetic");
+    assert!(none < em && em < optical, "{none} {em} {optical}");
+    // The gradient's part scales as 1 / length^2: about a quarter with twice the length.
+    let ratio = (em - none) / (optical - none);
+    assert!(ratio > 0.15 && ratio < 0.4, "{ratio}");
+    let out = run(&[
+        "calibrate",
+        s(&csv),
+        "--tracker-accuracy",
+        "1.5",
+        "--tracker-kind",
+        "em",
+    ]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("includes the tracker's stated accuracy (1.5 RMS, electromagnetic)"),
+        "{table}"
+    );
+    for (args, says) in [
+        (
+            vec!["calibrate", s(&csv), "--tracker-kind", "em"],
+            "--tracker-accuracy",
+        ),
+        (
+            vec![
+                "calibrate",
+                s(&csv),
+                "--tracker-accuracy",
+                "1",
+                "--tracker-kind",
+                "sonar",
+            ],
+            "electromagnetic",
+        ),
+    ] {
+        let out = run(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+    let plan = |kind: &str| -> f64 {
+        let out = run(&[
+            "plan",
+            "--noise",
+            "0.7",
+            "--length",
+            "160",
+            "--cone",
+            "30",
+            "--poses",
+            "500",
+            "--tracker-accuracy",
+            "1.5",
+            "--tracker-kind",
+            kind,
+            "--json",
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let j: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(
+            j["tracker_kind"],
+            if kind == "em" {
+                "electromagnetic"
+            } else {
+                kind
+            }
+        );
+        j["accuracy_ci95"].as_f64().unwrap()
+    };
+    let (po, pe) = (plan("optical"), plan("em"));
+    assert!(pe < po, "{pe} {po}");
 }

@@ -131,6 +131,7 @@ def calibrate(
     format: Optional[str] = None,
     columns: Union[None, str, Sequence[str]] = None,
     tracker_accuracy: Optional[float] = None,
+    tracker_kind: str = "optical",
 ) -> Calibration:
     """Calibrates the tip, as ``pivotcal calibrate`` does.
 
@@ -161,6 +162,9 @@ def calibrate(
         for an optical tracker in mm): its systematic error, which no single recording
         shows, is added to the covariances; without it they cover the recording's noise
         only (``Calibration.uncertainty["covers"]`` says which).
+    :param tracker_kind: ``"optical"`` (markers fitted per frame, the default) or
+        ``"electromagnetic"`` (``"em"``: a sensor reporting its own pose), which sets how
+        fast the accuracy's error changes across the volume.
     :returns: a :class:`Calibration`.
     :raises DegenerateError: the poses cannot give a calibration.
     :raises FormatError: a file cannot be read.
@@ -190,6 +194,7 @@ def calibrate(
         format=format,
         columns=_columns(columns),
         tracker_accuracy=None if tracker_accuracy is None else float(tracker_accuracy),
+        tracker_kind=str(tracker_kind),
     )
 
 
@@ -359,6 +364,7 @@ def plan(
     target_ci: Optional[float] = None,
     poses: Optional[int] = None,
     tracker_accuracy: Optional[float] = None,
+    tracker_kind: str = "optical",
 ) -> Dict[str, Any]:
     """Before recording: from the Cramér-Rao bound, how many poses (``cone`` and
     ``target_ci``), what 95% tip radius (``cone`` and ``poses``) or what cone
@@ -370,6 +376,8 @@ def plan(
     :param tracker_accuracy: the tracker's stated RMS accuracy: its systematic error
         adds a part no number of poses shrinks (``accuracy_ci95``); a target below it
         raises DegenerateError.
+    :param tracker_kind: ``"optical"`` or ``"electromagnetic"`` (``"em"``), as for
+        :func:`calibrate`.
     :returns: the dict of ``pivotcal plan --json``: ``answer``, ``poses``, ``cone_deg``,
         ``tip_ci95`` (the 95% tip radius), ``tip_rms_bound``, ...
     :raises DegenerateError: the target cannot be reached, or the motion cannot
@@ -384,4 +392,5 @@ def plan(
         target_ci=None if target_ci is None else float(target_ci),
         poses=None if poses is None else int(poses),
         tracker_accuracy=None if tracker_accuracy is None else float(tracker_accuracy),
+        tracker_kind=str(tracker_kind),
     )

@@ -106,6 +106,7 @@ def calibrate(
     format: Optional[str] = ...,
     columns: Columns = ...,
     tracker_accuracy: Optional[float] = ...,
+    tracker_kind: str = ...,
 ) -> Calibration: ...
 def pivot_calibration(
     tracking_matrices: npt.ArrayLike, configuration: Optional[Dict[str, Any]] = ...
@@ -150,4 +151,5 @@ def plan(
     target_ci: Optional[float] = ...,
     poses: Optional[int] = ...,
     tracker_accuracy: Optional[float] = ...,
+    tracker_kind: str = ...,
 ) -> Dict[str, Any]: ...

@@ -64,7 +64,7 @@ fn main() {
 
 /// The conditions of the independent tracker simulator, with what they show.
 fn trackers_section(recordings: usize, threads: usize) -> String {
-    use pivotcal_validate::trackers::{conditions, coverage, table};
+    use pivotcal_validate::trackers::{conditions, coverage, grid, table};
     let conds = conditions();
     let scores: Vec<_> = conds
         .iter()
@@ -75,7 +75,14 @@ fn trackers_section(recordings: usize, threads: usize) -> String {
         "{recordings} recordings per condition from `pivotcal-trackersim`, a simulator that shares no code with the estimators: an NDI-like 4-marker stylus (tip 160 mm from its markers) seen by a camera with marker noise of 0.09 mm across and 0.27 mm in depth, the pose fitted to the markers per frame; a hand sweeping a 30 degree cone at 40 Hz; a tracker whose noise persists from frame to frame (AR(1) of the given lag-1 correlation); an EM sensor (0.7 mm, 0.3 deg); a smooth field distortion of the given 3D RMS over a 1 m cube (plane waves of 300-1500 mm wavelength). Each recording is calibrated through the engine exactly as `pivotcal calibrate` does, with `--tracker-accuracy` set to the distortion's RMS where the condition says so. `95% coverage` is the fraction of answers whose reported 95% ellipsoid holds the true tip (0.93-0.97 over 1000 recordings for an honest ellipsoid); `mean Mahalanobis²` is 3 for a right covariance of independent errors and larger for the heavy-tailed jackknife of few groups.\n\n"
     ));
     s.push_str(&table(&conds, &scores));
-    s.push_str("\nWhat the table shows. The block jackknife holds under noise the recording shows, independent or persisting for tens of frames, where the noise-model covariance that the default reported before covered 0.06-0.63 of the recordings with persistent noise. A field distortion the recording cannot show: without `--tracker-accuracy` the ellipsoid covers only the noise, and the result says so (`uncertainty.covers`); with the tracker's stated accuracy the optical conditions are covered. The accuracy model is made for optical tools (the marker lever carries the field's strain to the tip); for an EM sensor it is conservative (0.999). `weighted, 12 independent poses` refuses most recordings: the weighted fit needs more poses than 12 to fit its noise model.\n");
+    s.push_str("\nWhat the table shows. The block jackknife holds under noise the recording shows, independent or persisting for tens of frames, where the noise-model covariance that the default reported before covered 0.06-0.63 of the recordings with persistent noise. A field distortion the recording cannot show: without `--tracker-accuracy` the ellipsoid covers only the noise, and the result says so (`uncertainty.covers`); with the tracker's stated accuracy it is covered, for the optical tool and, with `--tracker-kind electromagnetic`, for the EM sensor (whose reported pose takes only the field's own strain, where an optical tool's fitted rotation adds the strain of its marker array).\n");
+    let cells = grid();
+    let scores: Vec<_> = cells
+        .iter()
+        .map(|c| coverage(c, recordings, threads))
+        .collect();
+    s.push_str("\n### Recording sizes and cones\n\nThe optical stylus above, with no distortion, from 6 to 1000 poses over cones of 15 and 40 degrees, for the default and `--method weighted`. Up to 12 poses are taken one by one at independent tilts; from 50 on a hand sweeps the cone at 40 Hz (`cargo run --release -p pivotcal-validate --bin trackers -- --grid`).\n\n");
+    s.push_str(&table(&cells, &scores));
     s
 }
 

@@ -62,6 +62,17 @@ pub struct Args {
     /// for the motion stops the run with a warning rather than record for ever.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tracker_accuracy: Option<f64>,
+    /// The kind of tracker the accuracy belongs to: optical (markers fitted per frame:
+    /// Polaris, OptiTrack, Vicon) or electromagnetic (em: a sensor reporting its own
+    /// pose: Aurora, Polhemus). It sets how fast the model's error changes across the
+    /// volume; used only with --tracker-accuracy.
+    #[arg(
+        long,
+        value_name = "KIND",
+        default_value = "optical",
+        requires = "tracker_accuracy"
+    )]
+    pub tracker_kind: pivotcal_core::accuracy::TrackerKind,
     /// Keep exact consecutive repeats of a pose (dropped by default: trackers resend
     /// their last frame).
     #[arg(long)]
@@ -185,6 +196,7 @@ impl Args {
             seed: self.seed,
             noise,
             tracker_accuracy: self.tracker_accuracy,
+            tracker_kind: self.tracker_kind,
             limits: Limits {
                 max_rms_distance: self.max_rms_distance,
             },

@@ -701,7 +701,7 @@ fn calibrate_in<W: Frame>(
                         reached = true;
                         session.stop();
                     } else if let (Some(accuracy), Some(r95), Some(report)) =
-                        (options.tracker_accuracy, honest, &report)
+                        (options.accuracy(), honest, &report)
                     {
                         let floor = pivotcal_core::accuracy::tip_covariance(
                             &rotations, report.tip, accuracy,
@@ -712,7 +712,8 @@ fn calibrate_in<W: Frame>(
                         // the same motion would not get there.
                         if let Some(floor) = floor.filter(|f| *f >= limit && r95 <= 1.25 * f) {
                             session.say(&format!(
-                                "--until-ci {limit} cannot be reached: the tracker's accuracy (--tracker-accuracy {accuracy}) alone gives this motion a 95% radius of {}, which more poses do not shrink; stopping at {used} poses with the radius at {} (tilt the tool wider to lower the floor, or ask for --until-ci {} or more)",
+                                "--until-ci {limit} cannot be reached: the tracker's accuracy (--tracker-accuracy {}) alone gives this motion a 95% radius of {}, which more poses do not shrink; stopping at {used} poses with the radius at {} (tilt the tool wider to lower the floor, or ask for --until-ci {} or more)",
+                                accuracy.rms,
                                 crate::output::sig(floor),
                                 crate::output::sig(r95),
                                 crate::output::sig(r95 * 1.05)
@@ -720,7 +721,7 @@ fn calibrate_in<W: Frame>(
                             below_accuracy = Some(Warning::BelowAccuracy {
                                 target: limit,
                                 floor,
-                                accuracy,
+                                accuracy: accuracy.rms,
                             });
                             session.stop();
                         }

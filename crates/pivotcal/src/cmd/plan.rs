@@ -48,6 +48,17 @@ pub struct Args {
     /// poses do not shrink, so a target below it cannot be reached (exit 3).
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tracker_accuracy: Option<f64>,
+    /// The kind of tracker the accuracy belongs to: optical (markers fitted per frame:
+    /// Polaris, OptiTrack, Vicon) or electromagnetic (em: a sensor reporting its own
+    /// pose: Aurora, Polhemus). It sets how fast the model's error changes across the
+    /// volume; used only with --tracker-accuracy.
+    #[arg(
+        long,
+        value_name = "KIND",
+        default_value = "optical",
+        requires = "tracker_accuracy"
+    )]
+    pub tracker_kind: pivotcal_core::accuracy::TrackerKind,
     /// Print one JSON object instead of the text.
     #[arg(long)]
     pub json: bool,
@@ -102,7 +113,10 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         spin_deg: args.spin,
         tool_length: args.length,
         noise: NoiseModel::from_degrees(args.noise, args.rot_noise),
-        tracker_accuracy: args.tracker_accuracy,
+        tracker_accuracy: args.tracker_accuracy.map(|rms| pivotcal_core::accuracy::Accuracy {
+            rms,
+            kind: args.tracker_kind,
+        }),
     })
     .map_err(|e| match e {
         PlanError::Incomplete => CliError::input(
@@ -131,6 +145,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
             "tip_ci95": r95,
             "tip_rms_bound": rms,
             "tracker_accuracy": args.tracker_accuracy,
+            "tracker_kind": args.tracker_accuracy.map(|_| args.tracker_kind.name()),
             "accuracy_ci95": found.accuracy_ci95,
         });
         serde_json::to_string_pretty(&j).expect("plain values") + "\n"

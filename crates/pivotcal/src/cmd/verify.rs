@@ -44,6 +44,17 @@ pub struct Args {
     /// changed; without it only the recordings' noise is.
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub tracker_accuracy: Option<f64>,
+    /// The kind of tracker the accuracy belongs to: optical (markers fitted per frame:
+    /// Polaris, OptiTrack, Vicon) or electromagnetic (em: a sensor reporting its own
+    /// pose: Aurora, Polhemus). It sets how fast the model's error changes across the
+    /// volume; used only with --tracker-accuracy.
+    #[arg(
+        long,
+        value_name = "KIND",
+        default_value = "optical",
+        requires = "tracker_accuracy"
+    )]
+    pub tracker_kind: pivotcal_core::accuracy::TrackerKind,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -101,7 +112,12 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     let request = Request {
         tolerance: args.tolerance,
         same_divot: args.same_divot,
-        tracker_accuracy: args.tracker_accuracy,
+        tracker_accuracy: args
+            .tracker_accuracy
+            .map(|rms| pivotcal_core::accuracy::Accuracy {
+                rms,
+                kind: args.tracker_kind,
+            }),
         stored_includes_accuracy: cal.tracker_accuracy.is_some(),
         ..Request::default()
     };
@@ -294,7 +310,8 @@ fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
         "uncertainty      {}",
         match r.tracker_accuracy {
             Some(a) => format!(
-                "includes the tracker's stated accuracy ({a}{u} RMS) for both recordings"
+                "includes the tracker's stated accuracy ({a}{u} RMS, {}) for both recordings",
+                r.tracker_kind.unwrap_or("optical")
             ),
             None => "covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
         }

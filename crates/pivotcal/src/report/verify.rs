@@ -212,8 +212,9 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
             row(h, "Change of the tip", &change);
             let covers = match r.tracker_accuracy {
                 Some(a) => format!(
-                    "the interval includes the tracker's stated accuracy ({a}{} RMS) for both recordings",
-                    ctx.units.map(|u| format!(" {u}")).unwrap_or_default()
+                    "the interval includes the tracker's stated accuracy ({a}{} RMS, {}) for both recordings",
+                    ctx.units.map(|u| format!(" {u}")).unwrap_or_default(),
+                    r.tracker_kind.unwrap_or("optical")
                 ),
                 None => "the interval covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
             };
