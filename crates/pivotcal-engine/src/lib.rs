@@ -24,12 +24,17 @@
 //! assert!((report.tip - rec.tip.coords).norm() < 0.5);
 //! ```
 //!
+//! A live session feeds [`LiveCalibration`] one pose at a time: it holds the stop rule
+//! and says when to stop, and [`guide`] maps the tilts covered and names the next one.
+//!
 //! Errors are typed ([`Error`]) and name no command-line flag: a front end words its
 //! own advice from the variant.
 #![deny(missing_docs)]
 
 mod checks;
 mod error;
+pub mod guide;
+mod live;
 mod options;
 mod pipeline;
 mod report;
@@ -41,6 +46,10 @@ mod uncertainty;
 mod verify;
 
 pub use error::{Error, OptionError};
+pub use live::{
+    as_recorded, LiveCalibration, LiveFrame, LiveOutcome, LivePairing, LiveStatus, Note, Recorded,
+    Step, StopReason, StopRule,
+};
 pub use options::{Duplicates, Limits, Method, Options, Robust};
 pub use report::{
     EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,

@@ -12,6 +12,8 @@ mod input;
 mod outfile;
 mod output;
 mod report;
+mod session;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

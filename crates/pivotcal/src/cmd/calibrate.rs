@@ -2,7 +2,7 @@
 //! uncertainty. The calibration itself is the engine's; this module turns arguments into
 //! options and the report into output.
 
-use crate::cmd::live::{self, LiveArgs};
+use crate::cmd::live::{self, LiveCalibrate};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::outfile::OutFile;
@@ -113,43 +113,6 @@ pub struct Args {
     pub live: LiveCalibrate,
 }
 
-/// The live options of `calibrate`.
-#[derive(clap::Args, Debug)]
-#[command(next_help_heading = "Live (with --live SOURCE)")]
-pub struct LiveCalibrate {
-    /// Calibrate from a live source instead of a file:
-    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT]
-    /// (vrpn+tcp:// for TCP only, ?sensor=N).
-    #[arg(long, value_name = "SOURCE")]
-    pub live: Option<String>,
-    /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
-    /// (input units) and the coverage is sufficient.
-    #[arg(long, value_name = "X")]
-    pub until_ci: Option<f64>,
-    /// Coverage needed to stop: RMS rotation (degrees) seen by the worst-covered
-    /// tool-frame direction [default: 3].
-    #[arg(long, value_name = "DEG")]
-    pub min_coverage: Option<f64>,
-    /// Stop after this many seconds.
-    #[arg(long, value_name = "S")]
-    pub seconds: Option<f64>,
-    /// Stop after this many poses.
-    #[arg(long, value_name = "N")]
-    pub poses: Option<u64>,
-    /// Save every pose received as a CSV, line by line as it arrives, to re-run the
-    /// calibration offline.
-    #[arg(long, value_name = "FILE")]
-    pub record: Option<String>,
-    /// When the calibration finishes, send it to 3D Slicer / PLUS as an OpenIGTLink
-    /// TRANSFORM (TipToTool, the tip as translation) named NAME [default:
-    /// StylusTipToStylus], on its own connection to the igtl:// source's server, or to
-    /// igtl://HOST[:PORT]/NAME.
-    #[arg(long, value_name = "NAME", num_args = 0..=1, default_missing_value = "StylusTipToStylus", requires = "live")]
-    pub send: Option<String>,
-    #[command(flatten)]
-    pub conn: LiveArgs,
-}
-
 fn parse_out_format(s: &str) -> Result<OutFormat, String> {
     s.parse()
 }
@@ -193,24 +156,6 @@ impl Args {
     }
 }
 
-impl LiveCalibrate {
-    /// The first live-only option given, if any.
-    fn first_given(&self) -> Option<&'static str> {
-        [
-            (self.until_ci.is_some(), "--until-ci"),
-            (self.min_coverage.is_some(), "--min-coverage"),
-            (self.seconds.is_some(), "--seconds"),
-            (self.poses.is_some(), "--poses"),
-            (self.record.is_some(), "--record"),
-            (self.conn.max_reconnects.is_some(), "--max-reconnects"),
-            (self.conn.connect_timeout.is_some(), "--connect-timeout"),
-            (self.conn.wait.is_some(), "--wait"),
-        ]
-        .into_iter()
-        .find_map(|(given, name)| given.then_some(name))
-    }
-}
-
 /// Runs the subcommand on a file, or live with `--live`.
 pub fn run(args: Args) -> CliResult<ExitCode> {
     crate::error::set_read_context(&args.read);
@@ -231,7 +176,10 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         crate::cmd::send::destination(args.live.live.as_deref(), send)?;
     }
     if let Some(source) = args.live.live.clone() {
-        return live::calibrate(&args, &source, &mut options);
+        let (outcome, stream) = live::collect(&args.live, &args.read, &source, &mut options)?;
+        return calibrate_source(&args, &outcome.poses, &options, |report| {
+            outcome.amend(report, Some(stream));
+        });
     }
     let input = args.input.as_deref().unwrap_or("-");
     let source = FileSource::open(input, &args.read.read_options())?;

@@ -1,13 +1,15 @@
 //! `pivotcal digitize`: the calibrated tool as a measuring device, on a file or live.
 
-use crate::cmd::live::{self, LiveArgs};
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::outfile::OutFile;
 use crate::output::mean_report;
+use crate::session::{refuse_file_options, LiveArgs, LiveSession};
 use nalgebra::Vector3;
+use pivotcal_core::Tool;
 use pivotcal_engine::{frame_name, FileSource, MeanPoint};
 use pivotcal_io::calfile::{read_calibration, CalFileError, StoredCalibration};
+use pivotcal_live::LiveEvent;
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -112,7 +114,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     }
     let cal = load_calibration(&args.calibration)?;
     if let Some(source) = args.live.live.clone() {
-        return live::digitize(&args, &source, &cal);
+        return run_live(&args, &source, &cal);
     }
     let input = args.input.as_deref().unwrap_or("-");
     let in_reference = args.read.reference.is_some();
@@ -190,6 +192,86 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     drop(w);
     if let Some(f) = file {
         f.commit()?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `digitize --live SOURCE`: one tip position per pose, or their mean.
+fn run_live(
+    args: &Args,
+    source: &str,
+    cal: &pivotcal_io::calfile::StoredCalibration,
+) -> CliResult<ExitCode> {
+    refuse_file_options(&args.read)?;
+    let tip = pivotcal_core::Point::<Tool>::new(cal.tip[0], cal.tip[1], cal.tip[2]);
+    let mut session = LiveSession::open(
+        source,
+        &args.live.conn,
+        args.live.seconds,
+        args.live.poses,
+        args.read.reference.as_deref(),
+    )?;
+    session.set_invert(args.read.invert);
+    let want = pivotcal_engine::frame_name(session.has_reference());
+    if let Some(frame) = cal.frame.as_deref().filter(|f| *f != want) {
+        session.say(&format!(
+            "warning: the calibration's pivot is in the {frame} frame, the points are measured in the {want} frame"
+        ));
+    }
+    let mut out = std::io::stdout().lock();
+    let werr = |e| write_error("stdout", e);
+    if !args.mean {
+        writeln!(out, "time,x,y,z").map_err(werr)?;
+        out.flush().map_err(werr)?;
+    }
+    let mut n = 0u64;
+    let mut mean = pivotcal_engine::MeanPoint::default();
+    while let Some(event) = session.next() {
+        let LiveEvent::Pose(p) = &event else { continue };
+        let point = match p.in_reference() {
+            Some(r) => r.transform_point(&tip).coords,
+            None if session.has_reference() => continue,
+            None => p.pose.transform_point(&tip).coords,
+        };
+        n += 1;
+        session.progress(n);
+        let last = args.live.poses.is_some_and(|k| n >= k);
+        if args.mean {
+            mean.add(&point);
+        } else {
+            writeln!(out, "{},{},{},{}", p.time, point.x, point.y, point.z).map_err(werr)?;
+            out.flush().map_err(werr)?;
+        }
+        if last {
+            session.stop();
+            break;
+        }
+    }
+    let summary = session.finish();
+    eprintln!("pivotcal: {n} pose(s) received{summary}");
+    let target = match (args.live.poses, args.live.seconds) {
+        (Some(k), _) => Some(format!("the {k} asked for (--poses)")),
+        (None, Some(s)) => Some(format!("{s} s (--seconds)")),
+        _ => None,
+    };
+    if let Some(e) = session.failure(n, target) {
+        return Err(e);
+    }
+    if n == 0 {
+        return Err(CliError::input(format!(
+            "{source}: no pose received{}",
+            session
+                .last_problem()
+                .map(|p| format!(" ({p})"))
+                .unwrap_or_default()
+        )));
+    }
+    if args.mean {
+        out.write_all(crate::output::mean_report(&mean, want, cal.units.as_deref()).as_bytes())
+            .map_err(werr)?;
+        if let Some(warning) = hold_warning(cal, &mean) {
+            eprintln!("pivotcal: warning: {warning}");
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -2,8 +2,8 @@
 //! one line written (and flushed to the OS) per pose, so a crash or `kill -9` leaves a
 //! readable file holding every pose received.
 
-use crate::cmd::live::{LiveArgs, LiveSession, PoseCsv};
 use crate::error::{CliError, CliResult};
+use crate::session::{LiveArgs, LiveSession, PoseCsv};
 use pivotcal_live::LiveEvent;
 use std::process::ExitCode;
 
