@@ -224,7 +224,8 @@ impl LiveSession {
         if self.bar.is_hidden() {
             return None;
         }
-        console::Term::stderr().size_checked()
+        let (rows, cols) = console::Term::stderr().size_checked()?;
+        Some((cols, rows))
     }
 
     /// Shows `lines` redrawn in place of the progress line (stderr a terminal), with
