@@ -435,8 +435,10 @@ impl<W: LiveFrame> LiveCalibration<W> {
         status.tip = Some(tip);
         status.map = guide::tilt_map(&self.rotations, &tip);
         status.guidance = status.map.as_ref().and_then(|map| {
-            // Ask for the tilt the hand has shown it reaches, and at least 15 deg.
-            let reach = (map.max_tilt_deg * 0.9).clamp(15.0, 40.0);
+            // The wider the tilts, the smaller every axis of the tip's ellipsoid: ask for
+            // the widest the hand has shown it reaches, at least 20 deg (a hand that
+            // cannot reach it tilts as far as it goes).
+            let reach = map.max_tilt_deg.clamp(20.0, 40.0);
             guide::guidance(&self.acc.s_rr(), self.acc.mean_rotation(), n, map, reach)
         });
         status

@@ -186,7 +186,17 @@ fn panel(s: &LiveStatus, notes: &[&str]) -> Vec<String> {
             let sides: Vec<String> = g
                 .sides
                 .iter()
-                .map(|d| format!("{} ({})", d.word().to_uppercase(), d.axis_name()))
+                .map(|d| {
+                    // The side itself in capitals: "TOWARDS the tracker (+z)".
+                    let word = d.word();
+                    let (side, rest) = word.split_once(' ').unwrap_or((word, ""));
+                    let rest = if rest.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" {rest}")
+                    };
+                    format!("{}{rest} ({})", side.to_uppercase(), d.axis_name())
+                })
                 .collect();
             out.push(format!("  {}", sides.join(" and ")));
             out.push(format!("  to about {:.0} deg (the X)", g.tilt_deg));
