@@ -42,6 +42,7 @@ pub mod report_data;
 mod residuals;
 mod run;
 mod source;
+mod turning;
 mod uncertainty;
 mod verify;
 
@@ -61,6 +62,7 @@ pub use run::{calibrate, calibrate_with_data, Outcome};
 pub use source::{
     FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
 };
+pub use turning::{turning, Turning, TURNS_DEG};
 pub use verify::{
     reason_text, stored, verify, verify_with_data, ObservedReport, UnobservedReport, VerifyOutcome,
     VerifyReport,

@@ -248,6 +248,10 @@ pub struct Report {
     /// The input and how it was read.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub input: Option<String>,
+    /// The tool calibrated, as the source names it, where it holds several (set by the
+    /// caller, which chose it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tool: Option<String>,
     /// The pivotcal version that computed this.
     pub version: String,
     /// Poses the robust step rejected.

@@ -1060,6 +1060,7 @@ fn report<W: Select>(
         weakest_sd: finite(weak_sd),
         skipped: scan.skipped.clone(),
         input: Some(format!("{} ({})", source.name(), source.description())),
+        tool: None,
         version: env!("CARGO_PKG_VERSION").to_string(),
         poses_rejected: found.rejected.len(),
         poses_trimmed: found.trimmed.len(),

@@ -13,6 +13,8 @@ pub struct InputArgs {
     #[arg(long, value_name = "NAMES", value_delimiter = ',')]
     pub columns: Option<Vec<String>>,
     /// Pick one tool in a file holding several (name, port handle or tool info).
+    /// `calibrate --tool all` calibrates each tool that turns, one result each; without
+    /// --tool, calibrate takes the only tool that turns (and names it on stderr).
     #[arg(long, value_name = "NAME")]
     pub tool: Option<String>,
     /// A second tool in the same file that carries the divot (a phantom's or patient's

@@ -200,6 +200,34 @@ pub fn mean_report(m: &MeanPoint, frame: &str, units: Option<&str>) -> String {
     )
 }
 
+/// How a result is printed: alone, or as one of several tools' (`--tool all`, several
+/// live tools): an element of one JSON array, or a block of the table headed by its
+/// tool. [`end_array`] closes the array.
+#[derive(Clone, Copy)]
+pub enum Shape<'a> {
+    /// The only result.
+    Alone,
+    /// One of several; `printed` counts those printed so far.
+    Element {
+        /// Results printed before this one (incremented as it is printed).
+        printed: &'a std::cell::Cell<usize>,
+        /// The tool's name, for the table's heading.
+        tool: &'a str,
+    },
+}
+
+/// Closes the JSON array of several results (`[]` when none was printed).
+pub fn end_array(json: bool, printed: usize) -> CliResult<()> {
+    use std::io::Write;
+    if !json {
+        return Ok(());
+    }
+    let text = if printed == 0 { "[]\n" } else { "\n]\n" };
+    std::io::stdout()
+        .write_all(text.as_bytes())
+        .map_err(|e| write_error("stdout", e))
+}
+
 /// The end of every calibration, from a file or live: save it (`--out`), print it
 /// (table, or JSON with `--json`), then check the user's limits (`--max-rms-distance`,
 /// exit 4 after printing, so the result is still seen). The files (`--out`, and the
@@ -211,6 +239,7 @@ pub fn emit(
     out: Option<&str>,
     out_format: Option<OutFormat>,
     json: bool,
+    shape: Shape<'_>,
     mut written: Vec<OutFile>,
 ) -> CliResult<std::process::ExitCode> {
     use std::io::Write;
@@ -223,10 +252,27 @@ pub fn emit(
         for w in &report.warnings {
             eprintln!("pivotcal: warning: {}", warning_text(w));
         }
-        report.to_json() + "\n"
+        match shape {
+            Shape::Alone => report.to_json() + "\n",
+            Shape::Element { printed, .. } => {
+                let indented: Vec<String> =
+                    report.to_json().lines().map(|l| format!("  {l}")).collect();
+                let open = if printed.get() == 0 { "[\n" } else { ",\n" };
+                format!("{open}{}", indented.join("\n"))
+            }
+        }
     } else {
-        human(report)
+        match shape {
+            Shape::Alone => human(report),
+            Shape::Element { printed, tool } => {
+                let gap = if printed.get() == 0 { "" } else { "\n" };
+                format!("{gap}== tool {tool} ==\n{}", human(report))
+            }
+        }
     };
+    if let Shape::Element { printed, .. } = shape {
+        printed.set(printed.get() + 1);
+    }
     std::io::stdout()
         .write_all(text.as_bytes())
         .map_err(|e| write_error("stdout", e))?;

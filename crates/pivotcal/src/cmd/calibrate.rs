@@ -3,20 +3,22 @@
 //! options and the report into output.
 
 use crate::cmd::live::{self, LiveCalibrate};
+use crate::cmd::tools;
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::outfile::OutFile;
-use crate::output::emit;
+use crate::output::{emit, Shape};
 use pivotcal_core::NoiseModel;
 use pivotcal_engine::{
     Duplicates, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Report, Robust,
 };
 use pivotcal_io::export::{OutFormat, TipAxes};
+use pivotcal_io::ReadError;
 use std::io::Write;
 use std::process::ExitCode;
 
 /// Arguments of `pivotcal calibrate`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 #[command(
     after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate rec.csv --report report.html\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker:\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --reference ReferenceToTracker\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nLive, the display shows the poses collected, a map of the tilts covered and where to tilt the top of the tool next (right/left = the tracker's +x/-x, up/down = +y/-y, towards/away = +z/-z), the current tip with its 95% radius and the residuals; the run stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, and the answer is the same calibration as on a file of the poses received (the --record file).\n\n--out FILE: .json, .xml (PLUS), .tfm (ITK / 3D Slicer) or .txt (4x4), each holding TipToTool (StylusTipToStylus: tip-frame coordinates to tool coordinates, translation = the tip; --tip-axes picks its rotation).\n\nThe JSON keys, frames, figure names and exit codes are described in docs/conventions.md and docs/calibration.schema.json.\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
 )]
@@ -177,13 +179,85 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     }
     if let Some(source) = args.live.live.clone() {
         let (outcome, stream) = live::collect(&args.live, &args.read, &source, &mut options)?;
-        return calibrate_source(&args, &outcome.poses, &options, |report| {
-            outcome.amend(report, Some(stream));
-        });
+        return calibrate_source(
+            &args,
+            &outcome.poses,
+            &options,
+            |report| outcome.amend(report, Some(stream)),
+            Shape::Alone,
+        );
     }
-    let input = args.input.as_deref().unwrap_or("-");
-    let source = FileSource::open(input, &args.read.read_options())?;
-    calibrate_source(&args, &source, &options, |_| {})
+    let input = args.input.clone().unwrap_or_else(|| "-".to_string());
+    if tools::is_all(args.read.tool.as_deref()) {
+        return calibrate_all(&args, &input);
+    }
+    let source = match FileSource::open(&input, &args.read.read_options()) {
+        Err(pivotcal_engine::Error::Read(ReadError::SeveralTools { tools, .. })) => {
+            let chosen = tools::choose_one(&input, &args.read, tools)?;
+            let mut args = args;
+            args.read.tool = Some(chosen);
+            let source = FileSource::open(&input, &args.read.read_options())?;
+            return calibrate_file(&args, &source, Shape::Alone);
+        }
+        other => other?,
+    };
+    calibrate_file(&args, &source, Shape::Alone)
+}
+
+/// Calibrates a file's tool (the one `--tool` names, if any) with the options of `args`.
+fn calibrate_file(args: &Args, source: &FileSource, shape: Shape<'_>) -> CliResult<ExitCode> {
+    let options = args.options()?;
+    let tool = args.read.tool.clone();
+    calibrate_source(args, source, &options, |r| r.tool = tool, shape)
+}
+
+/// `--tool all`: each tool of the file that turns, calibrated on its own, one result
+/// each (an element of a JSON array, a block of the table, files named per tool). The
+/// exit code is the worst of the tools'; a tool that fails does not stop the others.
+fn calibrate_all(args: &Args, input: &str) -> CliResult<ExitCode> {
+    let tools = tools::all_tools(input, &args.read)?;
+    let printed = std::cell::Cell::new(0);
+    let mut worst = 0u8;
+    let single = [String::new()];
+    let names: &[String] = if tools.is_empty() { &single } else { &tools };
+    for name in names {
+        let mut a = args.clone();
+        let label = if name.is_empty() {
+            input
+        } else {
+            name.as_str()
+        };
+        a.read.tool = (!name.is_empty()).then(|| name.clone());
+        let rename = |p: &Option<String>| p.as_deref().map(|p| tools::per_tool(p, label));
+        if !name.is_empty() {
+            (a.out, a.residuals, a.report) =
+                (rename(&a.out), rename(&a.residuals), rename(&a.report));
+        }
+        let shape = Shape::Element {
+            printed: &printed,
+            tool: label,
+        };
+        let result = FileSource::open(input, &a.read.read_options())
+            .map_err(CliError::from)
+            .and_then(|source| calibrate_file(&a, &source, shape));
+        match result {
+            Ok(_) => {
+                let files: Vec<&str> = [&a.out, &a.residuals, &a.report]
+                    .into_iter()
+                    .filter_map(|p| p.as_deref())
+                    .collect();
+                if !files.is_empty() && !name.is_empty() {
+                    eprintln!("pivotcal: tool {label}: written {}", files.join(", "));
+                }
+            }
+            Err(e) => {
+                eprintln!("pivotcal: error: tool {label}: {e}");
+                worst = worst.max(e.code);
+            }
+        }
+    }
+    crate::output::end_array(args.json, printed.get())?;
+    Ok(ExitCode::from(worst))
 }
 
 /// Calibrates `source` and finishes; `amend` adds what the caller knows to the result
@@ -194,11 +268,12 @@ pub fn calibrate_source(
     source: &dyn PoseSource,
     options: &Options,
     amend: impl FnOnce(&mut Report),
+    shape: Shape<'_>,
 ) -> CliResult<ExitCode> {
     let Some(path) = &args.report else {
         let mut report = pivotcal_engine::calibrate(source, options)?;
         amend(&mut report);
-        return finish(args, source, &report, options);
+        return finish(args, source, &report, options, shape);
     };
     let out = pivotcal_engine::calibrate_with_data(source, options, &crate::report::layout());
     let ctx = report_context(args, source, options);
@@ -211,7 +286,7 @@ pub fn calibrate_source(
                 .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
             crate::report::write(path, &ctx, crate::report::Shown::Calibrated(&report), &data)?;
             eprintln!("pivotcal: report written to {path}");
-            finish(args, source, &report, options)
+            finish(args, source, &report, options, shape)
         }
         Err(e) => {
             let reason = match (&e, e.calibration_error()) {
@@ -275,6 +350,7 @@ pub fn finish(
     source: &dyn PoseSource,
     report: &Report,
     options: &Options,
+    shape: Shape<'_>,
 ) -> CliResult<ExitCode> {
     if let Some(p) = &report.reference_pairing {
         match p.rule {
@@ -299,6 +375,7 @@ pub fn finish(
         args.out.as_deref(),
         args.out_format,
         args.json,
+        shape,
         written,
     )?;
     if let Some(send) = &args.live.send {

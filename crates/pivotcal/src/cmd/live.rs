@@ -15,7 +15,7 @@ use pivotcal_live::LiveEvent;
 use std::time::{Duration, Instant};
 
 /// The live options of `calibrate`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 #[command(next_help_heading = "Live (with --live SOURCE)")]
 pub struct LiveCalibrate {
     /// Calibrate from a live source instead of a file:

@@ -7,4 +7,5 @@ pub mod plan;
 pub mod record;
 pub mod send;
 pub mod simulate;
+pub mod tools;
 pub mod verify;
