@@ -31,8 +31,15 @@ pub trait Protocol: Sized + Send + 'static {
     /// source's `Display` must give back a string that parses to the same source.
     fn parse(url: &mut SourceUrl<'_>) -> Result<Self::Source, SourceError>;
 
-    /// The device whose poses are used, when the source names one.
+    /// The device whose poses are used, when the source names one (the first, when
+    /// it names several).
     fn tool(source: &Self::Source) -> Option<&str>;
+
+    /// Every device whose poses are used, when the source names several (each tool
+    /// calibrated on its own); the one of [`Protocol::tool`] otherwise.
+    fn tools(source: &Self::Source) -> Vec<String> {
+        Self::tool(source).map(str::to_string).into_iter().collect()
+    }
 
     /// The reference device and the largest time gap in seconds to pair with, when
     /// the source pairs one.
@@ -92,7 +99,7 @@ impl EventSink {
             _ => (None, 0.0),
         };
         EventSink {
-            selector: Selector::new(spec.tool().map(str::to_string), reference, max_gap),
+            selector: Selector::new(spec.tools(), reference, max_gap),
             events: VecDeque::new(),
         }
     }
@@ -174,6 +181,7 @@ impl<P: Protocol> Connection for P {
 pub(crate) trait AnySource: fmt::Debug + fmt::Display + Send + Sync {
     fn protocol(&self) -> &'static str;
     fn tool(&self) -> Option<&str>;
+    fn tools(&self) -> Vec<String>;
     fn reference(&self) -> Option<(&str, f64)>;
     fn set_reference(&mut self, name: &str) -> Result<(), SourceError>;
     fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String>;
@@ -195,6 +203,10 @@ impl<P: Protocol> AnySource for Typed<P> {
 
     fn tool(&self) -> Option<&str> {
         P::tool(&self.0)
+    }
+
+    fn tools(&self) -> Vec<String> {
+        P::tools(&self.0)
     }
 
     fn reference(&self) -> Option<(&str, f64)> {

@@ -36,7 +36,8 @@ pub(crate) const MAX_HELD: usize = 4096;
 /// Chooses the tool's poses among the devices of a stream.
 #[derive(Clone, Debug)]
 pub(crate) struct Selector {
-    tool: Option<String>,
+    /// The tools' devices; any single device when empty.
+    tools: Vec<String>,
     reference: Option<String>,
     max_gap: f64,
     locked: Option<String>,
@@ -58,11 +59,11 @@ struct Held {
 }
 
 impl Selector {
-    /// A selector for `tool` (any single device when `None`), paired with `reference`
-    /// when given, no more than `max_gap` seconds apart.
-    pub(crate) fn new(tool: Option<String>, reference: Option<String>, max_gap: f64) -> Self {
+    /// A selector for the devices `tools` (any single device when empty), each paired
+    /// with `reference` when given, no more than `max_gap` seconds apart.
+    pub(crate) fn new(tools: Vec<String>, reference: Option<String>, max_gap: f64) -> Self {
         Selector {
-            tool,
+            tools,
             reference,
             max_gap,
             locked: None,
@@ -91,7 +92,10 @@ impl Selector {
 
     /// The device whose poses are used, once known.
     pub(crate) fn tool(&self) -> Option<&str> {
-        self.tool.as_deref().or(self.locked.as_deref())
+        self.tools
+            .first()
+            .map(String::as_str)
+            .or(self.locked.as_deref())
     }
 
     /// Offers one device's pose (or why it has none) at `time`; pushes what follows.
@@ -107,10 +111,10 @@ impl Selector {
             self.offer_reference(time, pose, out);
             return;
         }
-        let is_tool = match (&self.tool, &self.locked) {
-            (Some(name), _) => name == device,
-            (None, Some(locked)) => locked == device,
-            (None, None) => {
+        let is_tool = match (self.tools.is_empty(), &self.locked) {
+            (false, _) => self.tools.iter().any(|t| t == device),
+            (true, Some(locked)) => locked == device,
+            (true, None) => {
                 self.locked = Some(device.to_string());
                 out.push_back(LiveEvent::Notice(format!(
                     "no device named in the source: using {device:?} (name one explicitly to choose)"
@@ -311,7 +315,7 @@ mod tests {
 
     #[test]
     fn locks_onto_first_device_and_names_the_others() {
-        let mut s = Selector::new(None, None, 0.1);
+        let mut s = Selector::new(Vec::new(), None, 0.1);
         let mut out = VecDeque::new();
         s.offer("A", 0.0, 0.0, Ok(at(1.0)), &mut out);
         s.offer("B", 0.0, 0.0, Ok(at(2.0)), &mut out);
@@ -394,7 +398,7 @@ mod tests {
         // both stamped with the frame's time. Paired with the frame before (the latest
         // reference pose when the stylus arrives), the relative pose would be off by the
         // reference's motion in one frame (10 mm and 3 degrees here).
-        let mut s = Selector::new(Some("S".into()), Some("R".into()), 0.05);
+        let mut s = Selector::new(vec!["S".into()], Some("R".into()), 0.05);
         let mut out = VecDeque::new();
         for k in 0..6 {
             let t = k as f64 * 0.01;
@@ -417,7 +421,7 @@ mod tests {
         // a fixed axis (100 mm/s, 500 deg/s), which slerp and linear interpolation follow
         // exactly; it is sampled every 20 ms, the stylus every 10 ms.
         let truth = |t: f64| turned(100.0 * t, 500.0 * t);
-        let mut s = Selector::new(Some("S".into()), Some("R".into()), 0.05);
+        let mut s = Selector::new(vec!["S".into()], Some("R".into()), 0.05);
         let mut out = VecDeque::new();
         for k in 0..9 {
             let t = k as f64 * 0.01;
@@ -438,7 +442,7 @@ mod tests {
 
     #[test]
     fn held_poses_take_the_latest_reference_once_it_stops_and_none_is_lost() {
-        let mut s = Selector::new(Some("S".into()), Some("R".into()), 0.055);
+        let mut s = Selector::new(vec!["S".into()], Some("R".into()), 0.055);
         let mut out = VecDeque::new();
         let r = turned(5.0, 10.0);
         s.offer("R", 0.0, 0.0, Ok(r), &mut out);
@@ -475,7 +479,7 @@ mod tests {
 
     #[test]
     fn a_held_pose_is_released_before_an_invalid_reference_message_and_a_new_connection() {
-        let mut s = Selector::new(Some("S".into()), Some("R".into()), 0.05);
+        let mut s = Selector::new(vec!["S".into()], Some("R".into()), 0.05);
         let mut out = VecDeque::new();
         let r = turned(1.0, 2.0);
         s.offer("R", 1.00, 0.0, Ok(r), &mut out);
@@ -518,7 +522,7 @@ mod tests {
     fn held_poses_are_bounded_when_the_clocks_disagree() {
         // The tool's clock stands still and the reference's is far behind: no reference
         // pose ever reaches the tool's time, and no tool pose is older than another.
-        let mut s = Selector::new(Some("S".into()), Some("R".into()), 0.05);
+        let mut s = Selector::new(vec!["S".into()], Some("R".into()), 0.05);
         let mut out = VecDeque::new();
         s.offer("R", 1.0, 0.0, Ok(turned(0.0, 0.0)), &mut out);
         for _ in 0..5000 {

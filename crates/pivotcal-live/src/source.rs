@@ -6,10 +6,12 @@
 //!   (default port 18944). DEVICE is the OpenIGTLink device name of TRANSFORM and
 //!   POSITION messages, or the element name inside TDATA messages; `%20` and other
 //!   percent escapes are decoded (TDATA names often hold spaces).
+//!   `/DEVICE,DEVICE` names several tools, each calibrated on its own.
 //! - `vrpn://TRACKER@HOST[:PORT][?sensor=N]` (default port 3883, sensor 0), e.g.
 //!   `vrpn://Tracker0@localhost`; a number in place of the tracker name picks that
 //!   sensor of `Tracker0` (`vrpn://1@localhost`). `vrpn+tcp://` forces a TCP-only
-//!   connection instead of VRPN's default UDP mode.
+//!   connection instead of VRPN's default UDP mode. `?sensor=0,1` names several
+//!   sensors, each a tool of its own.
 
 use crate::protocol::{known_schemes, AnySource, Connection, Protocol, PROTOCOLS};
 use std::fmt;
@@ -35,6 +37,13 @@ impl SourceSpec {
     /// always does: `Tracker0 sensor 0`); otherwise the first device seen is used.
     pub fn tool(&self) -> Option<&str> {
         self.0.tool()
+    }
+
+    /// Every device whose poses are used: several where the source names a list
+    /// (`igtl://host/StylusToTracker,PointerToTracker`, `vrpn://Tracker0@host?sensor=0,1`),
+    /// each to be calibrated on its own; one, or none (the first device seen), otherwise.
+    pub fn tools(&self) -> Vec<String> {
+        self.0.tools()
     }
 
     /// The moving reference each tool pose is paired with, when there is one.
@@ -286,6 +295,19 @@ pub enum SourceError {
     TrackerAfterSlash {
         /// The source as given.
         given: String,
+    },
+    /// A list of devices or sensors with an empty item, a repeated one, or (sensors)
+    /// an item that is not a sensor number.
+    #[error("bad source {given:?}: the {what} list {list:?} {problem}")]
+    BadList {
+        /// The source as given.
+        given: String,
+        /// `device` or `sensor`.
+        what: &'static str,
+        /// The list as written.
+        list: String,
+        /// What is wrong with it, in words.
+        problem: String,
     },
     /// A VRPN sensor given both as the name and as `?sensor=`.
     #[error("bad source {given:?}: the sensor is given twice (before the @ and as ?sensor=)")]
@@ -633,5 +655,66 @@ mod tests {
             })
         ));
         assert_eq!(spec.reference(), None);
+    }
+}
+
+/// The items of a comma-separated list of devices or sensors (`what`), each checked by
+/// `item`: no empty item, none twice.
+pub(crate) fn parse_list<T: PartialEq>(
+    given: &str,
+    what: &'static str,
+    list: &str,
+    mut item: impl FnMut(&str) -> Result<T, String>,
+) -> Result<Vec<T>, SourceError> {
+    let bad = |problem: String| SourceError::BadList {
+        given: given.to_string(),
+        what,
+        list: list.to_string(),
+        problem,
+    };
+    let mut items: Vec<T> = Vec::new();
+    for (k, text) in list.split(',').enumerate() {
+        if text.trim().is_empty() {
+            return Err(bad(format!(
+                "has an empty item (item {}): name each {what} once, separated by commas",
+                k + 1
+            )));
+        }
+        let value = item(text).map_err(bad)?;
+        if items.contains(&value) {
+            return Err(bad(format!(
+                "names {text:?} twice: each {what} is one tool"
+            )));
+        }
+        items.push(value);
+    }
+    Ok(items)
+}
+
+#[cfg(test)]
+mod list_tests {
+    use super::SourceSpec;
+
+    #[test]
+    fn device_and_sensor_lists_name_several_tools_and_read_back() {
+        let s: SourceSpec = "igtl://h/StylusToTracker,Pointer%2CB".parse().unwrap();
+        assert_eq!(s.tools(), ["StylusToTracker", "Pointer,B"]);
+        assert_eq!(s.to_string().parse::<SourceSpec>().unwrap(), s);
+        let v: SourceSpec = "vrpn://Tracker0@h?sensor=0,2".parse().unwrap();
+        assert_eq!(v.tools(), ["Tracker0 sensor 0", "Tracker0 sensor 2"]);
+        assert_eq!(v.to_string().parse::<SourceSpec>().unwrap(), v);
+        for (bad, says) in [
+            ("igtl://h/A,,B", "empty item"),
+            ("igtl://h/A,B,A", "names \"A\" twice"),
+            (
+                "vrpn://T@h?sensor=0,x",
+                "\"x\", which is not a sensor number",
+            ),
+            ("vrpn://T@h?sensor=1,1", "twice"),
+            ("vrpn://T@h?sensor=0,", "empty item"),
+        ] {
+            let e = bad.parse::<SourceSpec>().unwrap_err().to_string();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
     }
 }

@@ -175,6 +175,10 @@ impl Protocol for IgtlClient {
         source.device()
     }
 
+    fn tools(source: &IgtlSource) -> Vec<String> {
+        source.devices().to_vec()
+    }
+
     fn reference(source: &IgtlSource) -> Option<(&str, f64)> {
         source.reference().map(|r| (r, source.max_gap()))
     }

@@ -10,7 +10,8 @@ use std::fmt;
 pub struct IgtlSource {
     host: String,
     port: u16,
-    device: Option<String>,
+    /// The tools' devices, in the order named; any single device when empty.
+    devices: Vec<String>,
     reference: Option<String>,
     max_gap: f64,
     resolution_ms: i32,
@@ -29,7 +30,13 @@ impl IgtlSource {
 
     /// The tool's device (or TDATA element) name; any single device when `None`.
     pub fn device(&self) -> Option<&str> {
-        self.device.as_deref()
+        self.devices.first().map(String::as_str)
+    }
+
+    /// Every tool's device, where the source names several (`/A,B`), each calibrated on
+    /// its own; empty when it names none.
+    pub fn devices(&self) -> &[String] {
+        &self.devices
     }
 
     /// A moving reference's device name, to pair each tool pose with.
@@ -49,10 +56,17 @@ impl IgtlSource {
 
     pub(crate) fn parse(url: &mut SourceUrl<'_>) -> Result<Self, SourceError> {
         let body = url.body();
-        let (host_port, device) = match body.split_once('/') {
-            Some((hp, d)) if !d.is_empty() => (hp, Some(url.decode(d)?)),
-            Some((hp, _)) => (hp, None),
-            None => (body, None),
+        let (host_port, devices) = match body.split_once('/') {
+            // Split before decoding: a name holding a comma writes it as %2C.
+            Some((hp, d)) if !d.is_empty() => {
+                let given = url.given();
+                let devices = crate::source::parse_list(given, "device", d, |item| {
+                    url.decode(item).map_err(|e| e.to_string())
+                })?;
+                (hp, devices)
+            }
+            Some((hp, _)) => (hp, Vec::new()),
+            None => (body, Vec::new()),
         };
         let (host, port) = url.host_port(host_port, DEFAULT_PORT)?;
         let reference = url.take("reference").filter(|r| !r.is_empty());
@@ -67,7 +81,7 @@ impl IgtlSource {
         let mut source = IgtlSource {
             host,
             port,
-            device,
+            devices,
             reference: None,
             max_gap,
             resolution_ms,
@@ -89,7 +103,7 @@ impl IgtlSource {
                 expected: "a device name",
             });
         }
-        if self.device.as_deref() == Some(name.as_str()) {
+        if self.devices.contains(&name) {
             return Err(SourceError::ReferenceIsTool {
                 given: given.to_string(),
                 device: name,
@@ -113,8 +127,9 @@ impl fmt::Display for IgtlSource {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str("igtl://")?;
         write_host_port(f, &self.host, self.port)?;
-        if let Some(d) = &self.device {
-            write!(f, "/{}", percent_encode(d))?;
+        if !self.devices.is_empty() {
+            let names: Vec<String> = self.devices.iter().map(|d| percent_encode(d)).collect();
+            write!(f, "/{}", names.join(","))?;
         }
         let mut sep = '?';
         if let Some(r) = &self.reference {

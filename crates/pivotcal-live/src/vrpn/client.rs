@@ -95,7 +95,7 @@ pub enum VrpnError {
 /// wait goes to the UDP socket, where the reports arrive).
 const TCP_WAIT_IN_UDP_MODE: Duration = Duration::from_millis(5);
 
-/// One connection to a VRPN server, reading one tracker's sensor.
+/// One connection to a VRPN server, reading one tracker's sensors (each a tool).
 pub struct VrpnClient {
     tcp: TcpStream,
     udp: Option<UdpSocket>,
@@ -118,14 +118,15 @@ const MAX_NAMED: usize = 256;
 /// What the server's ids mean, and which reports are the tool's.
 struct Decoder {
     tracker: String,
-    sensor: i32,
+    /// The tools' sensors, their device names and the server's timestamp of each one's
+    /// last report delivered on this connection.
+    sensors: Vec<(i32, String, Option<f64>)>,
+    /// The first sensor's device name, for notices.
     label: String,
     senders: HashMap<i32, String>,
     types: HashMap<i32, String>,
     /// (sender id, sensor) already named in a notice; no sensor for undecodable reports.
     told: HashSet<(i32, Option<i32>)>,
-    /// The server's timestamp of the tool's last report delivered on this connection.
-    last_time: Option<f64>,
 }
 
 /// Remembers `id` as `name` when it is a name the client needs, an id already known,
@@ -190,7 +191,8 @@ impl Decoder {
                         return;
                     }
                 };
-                if sender != Some(self.tracker.as_str()) || pq.sensor != self.sensor {
+                let tool = self.sensors.iter().position(|s| s.0 == pq.sensor);
+                let Some(k) = tool.filter(|_| sender == Some(self.tracker.as_str())) else {
                     if tell(
                         &mut self.told,
                         (h.sender, Some(pq.sensor)),
@@ -204,7 +206,7 @@ impl Decoder {
                         ));
                     }
                     return;
-                }
+                };
                 let [x, y, z, w] = pq.quaternion_xyzw;
                 let pose = Pose::from_quaternion(pq.position, [w, x, y, z]).map_err(|e| {
                     SkipReason::InvalidPose {
@@ -218,16 +220,17 @@ impl Decoder {
                     received
                 } else {
                     let time = h.time_seconds();
-                    if let Some(last) = self.last_time.filter(|&last| time < last) {
+                    let last_time = &mut self.sensors[k].2;
+                    if let Some(last) = last_time.filter(|&last| time < last) {
                         sink.dropped(DropReason::OutOfOrder {
                             behind_seconds: last - time,
                         });
                         return;
                     }
-                    self.last_time = Some(time);
+                    *last_time = Some(time);
                     time
                 };
-                sink.pose(&self.label, time, received, pose);
+                sink.pose(&self.sensors[k].1, time, received, pose);
             }
         }
     }
@@ -415,6 +418,10 @@ impl Protocol for VrpnClient {
         Some(source.label())
     }
 
+    fn tools(source: &VrpnSource) -> Vec<String> {
+        source.labels().to_vec()
+    }
+
     /// Connects (UDP mode: asks the server to connect back) within `timeout`, exchanges
     /// cookies, and announces the tracker and Pos_Quat names, as `vrpn_Tracker_Remote`
     /// does.
@@ -477,12 +484,16 @@ impl Protocol for VrpnClient {
             datagram: vec![0u8; 65_536].into_boxed_slice(),
             decoder: Decoder {
                 tracker: source.tracker().to_string(),
-                sensor: source.sensor(),
+                sensors: source
+                    .sensors()
+                    .iter()
+                    .zip(source.labels())
+                    .map(|(&s, l)| (s, l.clone(), None))
+                    .collect(),
                 label: source.label().to_string(),
                 senders: HashMap::new(),
                 types: HashMap::new(),
                 told: HashSet::new(),
-                last_time: None,
             },
             tcp_wait: ReadTimeout::default(),
             udp_wait: ReadTimeout::default(),
@@ -529,12 +540,11 @@ mod tests {
     fn decoder() -> Decoder {
         Decoder {
             tracker: "Tracker0".into(),
-            sensor: 0,
+            sensors: vec![(0, label("Tracker0", 0), None)],
             label: label("Tracker0", 0),
             senders: HashMap::new(),
             types: HashMap::new(),
             told: HashSet::new(),
-            last_time: None,
         }
     }
 

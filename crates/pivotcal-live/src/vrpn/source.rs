@@ -13,9 +13,11 @@ pub struct VrpnSource {
     host: String,
     port: u16,
     tracker: String,
-    sensor: i32,
+    /// The tools' sensors, in the order named (one at least).
+    sensors: Vec<i32>,
     mode: Mode,
-    label: String,
+    /// The device names of the sensors, in the same order.
+    labels: Vec<String>,
 }
 
 impl VrpnSource {
@@ -34,9 +36,14 @@ impl VrpnSource {
         &self.tracker
     }
 
-    /// Sensor number.
+    /// Sensor number (the first, where the source names several).
     pub fn sensor(&self) -> i32 {
-        self.sensor
+        self.sensors[0]
+    }
+
+    /// Every sensor whose poses are used, each a tool calibrated on its own.
+    pub fn sensors(&self) -> &[i32] {
+        &self.sensors
     }
 
     /// UDP (`vrpn://`) or TCP only (`vrpn+tcp://`).
@@ -44,9 +51,15 @@ impl VrpnSource {
         self.mode
     }
 
-    /// The device name poses are reported under: `Tracker0 sensor 0`.
+    /// The device name poses are reported under: `Tracker0 sensor 0` (the first
+    /// sensor's).
     pub fn label(&self) -> &str {
-        &self.label
+        &self.labels[0]
+    }
+
+    /// The device names of every sensor, in the order named.
+    pub fn labels(&self) -> &[String] {
+        &self.labels
     }
 
     pub(crate) fn parse(url: &mut SourceUrl<'_>) -> Result<Self, SourceError> {
@@ -66,12 +79,36 @@ impl VrpnSource {
             return Err(SourceError::TrackerAfterSlash { given: given() });
         }
         let (host, port) = url.host_port(host_port, DEFAULT_PORT)?;
-        let sensor = url.take_parsed("sensor", "a sensor number", |s: &i32| *s >= 0)?;
-        let (tracker, sensor) = if name.is_empty() {
+        let sensors = match url.take("sensor") {
+            Some(list) if list.contains(',') => Some(crate::source::parse_list(
+                text,
+                "sensor",
+                &list,
+                |item| match item.trim().parse::<i32>() {
+                    Ok(s) if s >= 0 => Ok(s),
+                    _ => Err(format!(
+                        "has {item:?}, which is not a sensor number (0, 1, ...)"
+                    )),
+                },
+            )?),
+            Some(one) => match one.parse::<i32>() {
+                Ok(s) if s >= 0 => Some(vec![s]),
+                _ => {
+                    return Err(SourceError::BadValue {
+                        given: given(),
+                        option: "sensor",
+                        value: one,
+                        expected: "a sensor number",
+                    })
+                }
+            },
+            None => None,
+        };
+        let (tracker, sensors) = if name.is_empty() {
             return Err(SourceError::NoTracker { given: given() });
         } else if name.bytes().all(|b| b.is_ascii_digit()) {
             // A number in place of the name is a sensor of the default tracker.
-            if sensor.is_some() {
+            if sensors.is_some() {
                 return Err(SourceError::SensorTwice { given: given() });
             }
             let sensor = name.parse::<i32>().map_err(|_| SourceError::BadValue {
@@ -80,16 +117,16 @@ impl VrpnSource {
                 value: name.clone(),
                 expected: "a sensor number",
             })?;
-            (DEFAULT_TRACKER.to_string(), sensor)
+            (DEFAULT_TRACKER.to_string(), vec![sensor])
         } else {
-            (name, sensor.unwrap_or(0))
+            (name, sensors.unwrap_or_else(|| vec![0]))
         };
         Ok(VrpnSource {
-            label: label(&tracker, sensor),
+            labels: sensors.iter().map(|&s| label(&tracker, s)).collect(),
             host,
             port,
             tracker,
-            sensor,
+            sensors,
             mode,
         })
     }
@@ -108,6 +145,7 @@ impl fmt::Display for VrpnSource {
         };
         write!(f, "{scheme}://{}@", percent_encode(&self.tracker))?;
         write_host_port(f, &self.host, self.port)?;
-        write!(f, "?sensor={}", self.sensor)
+        let sensors: Vec<String> = self.sensors.iter().map(i32::to_string).collect();
+        write!(f, "?sensor={}", sensors.join(","))
     }
 }
