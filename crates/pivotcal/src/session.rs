@@ -276,6 +276,21 @@ impl LiveSession {
         }
     }
 
+    /// Several lines of status (one per tool of a run of several): once a second as
+    /// plain lines when stderr is not a terminal, else on the view or the one line.
+    pub fn set_messages(&mut self, lines: Vec<String>) {
+        if self.bar.is_hidden() {
+            if self.last_status.elapsed() >= Duration::from_secs(1) {
+                self.last_status = Instant::now();
+                for line in lines {
+                    eprintln!("pivotcal: {line}");
+                }
+            }
+        } else {
+            self.set_message(lines.join(" ; "));
+        }
+    }
+
     /// The connection's state while it does not deliver, shown until it does.
     fn set_waiting(&mut self, m: String) {
         self.waiting = Some(m.clone());

@@ -60,6 +60,116 @@ impl Shown {
     }
 }
 
+/// One tool of a run of several, as the view shows it.
+pub struct ToolShown<'a> {
+    /// The device's name.
+    pub device: &'a str,
+    /// Its calibration's state.
+    pub status: LiveStatus,
+    /// Why it stopped, once it did (it takes no more poses).
+    pub stopped: Option<String>,
+}
+
+impl Shown {
+    /// Redraws a run of several tools: a compact block per tool when the terminal holds
+    /// them, else one plain line per tool, each naming its tool.
+    pub fn draw_many(
+        &self,
+        session: &mut LiveSession,
+        tools: &[ToolShown<'_>],
+        poses: Option<u64>,
+    ) {
+        let notes: Vec<&str> = self.notes.iter().map(String::as_str).collect();
+        let lines = session
+            .terminal_size()
+            .and_then(|size| render_many(tools, session.elapsed(), &notes, size));
+        match lines {
+            Some(text) => session.show_view(text),
+            None => {
+                session.hide_view(poses);
+                let lines = tools.iter().map(plain_tool).collect();
+                session.set_messages(lines);
+            }
+        }
+    }
+}
+
+/// One tool's plain line: its name, its poses, and [`plain`] (or why it stopped).
+pub fn plain_tool(t: &ToolShown<'_>) -> String {
+    let done = t
+        .stopped
+        .as_ref()
+        .map(|s| format!(" | done: {s}"))
+        .unwrap_or_default();
+    format!(
+        "{}: {} poses {}{done}",
+        t.device,
+        t.status.poses,
+        plain(&t.status)
+    )
+}
+
+/// Rows a tool's block takes in [`render_many`].
+const TOOL_ROWS: usize = 3;
+
+/// The lines of a run of several tools for a terminal of `(cols, rows)`: the time,
+/// then per tool its progress towards its own stop, its tip and residual, and where to
+/// tilt it next; `None` when they do not fit.
+pub fn render_many(
+    tools: &[ToolShown<'_>],
+    elapsed: f64,
+    notes: &[&str],
+    (cols, rows): (u16, u16),
+) -> Option<String> {
+    let needed = 1 + tools.len() * TOOL_ROWS + notes.len() + 2;
+    if cols < MIN_COLS || usize::from(rows) < needed {
+        return None;
+    }
+    let width = usize::from(cols) - 1;
+    let spin = SPINNER[(elapsed * 10.0) as usize % SPINNER.len()];
+    let done = tools.iter().filter(|t| t.stopped.is_some()).count();
+    let mut lines = vec![format!(
+        "{spin} {elapsed:.0} s  {} tools, {done} done (each stops on its own; Ctrl-C stops all)",
+        tools.len()
+    )];
+    for t in tools {
+        let s = &t.status;
+        let mut head = format!("{}: {} poses", t.device, s.poses);
+        if let Some(target) = s.rule.until_ci {
+            let (radius, fraction) = match s.radius {
+                Some(r) if r > 0.0 => (format!("{r:.3}"), (target / r).powi(2).min(1.0)),
+                _ => ("--".into(), 0.0),
+            };
+            let quick = if s.radius_is_full { "" } else { "~" };
+            head += &format!(
+                "  95% radius {quick}{radius} -> {target} {} {:.0}%",
+                bar(fraction, 10),
+                fraction * 100.0
+            );
+        }
+        if let Some(n) = s.rule.poses {
+            head += &format!("  {}/{n} poses", s.poses);
+        }
+        lines.push(head);
+        let mut tip = format!("  {}", tip_line(s));
+        if let Some(run) = s.rms_distance {
+            tip += &format!("  rms {run:.3}");
+        }
+        lines.push(tip);
+        lines.push(match (&t.stopped, &s.guidance) {
+            (Some(why), _) => format!("  done: {why}"),
+            (None, Some(g)) => format!("  next: {g}"),
+            (None, None) => "  next: tilt the tool in every direction".into(),
+        });
+    }
+    lines.extend(notes.iter().map(|n| format!("! {n}")));
+    let lines: Vec<String> = lines
+        .iter()
+        .map(|l| l.trim_end().chars().take(width).collect())
+        .collect();
+    Some(lines.join("\n"))
+}
+
 /// The one-line form: coverage, tip, radius, residuals and where to tilt next.
 pub fn plain(s: &LiveStatus) -> String {
     let c = s.coverage_deg;

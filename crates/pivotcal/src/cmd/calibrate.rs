@@ -176,16 +176,34 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     options.check()?;
     if let Some(send) = &args.live.send {
         crate::cmd::send::destination(args.live.live.as_deref(), send)?;
+        let spec = args
+            .live
+            .live
+            .as_deref()
+            .map(str::parse::<pivotcal_live::SourceSpec>);
+        if let Some(Ok(spec)) = spec.filter(|s| s.as_ref().is_ok_and(|s| s.tools().len() > 1)) {
+            return Err(CliError::input(format!(
+                "--send sends one calibration, and {spec} names {} tools: calibrate with --out and send each with `pivotcal send`",
+                spec.tools().len()
+            )));
+        }
     }
     if let Some(source) = args.live.live.clone() {
-        let (outcome, stream) = live::collect(&args.live, &args.read, &source, &mut options)?;
-        return calibrate_source(
-            &args,
-            &outcome.poses,
-            &options,
-            |report| outcome.amend(report, Some(stream)),
-            Shape::Alone,
-        );
+        let (tools, stream) = live::collect(&args.live, &args.read, &source, &mut options)?;
+        if let [live::LiveTool {
+            device: None,
+            outcome,
+        }] = tools.as_slice()
+        {
+            return calibrate_source(
+                &args,
+                &outcome.poses,
+                &options,
+                |report| outcome.amend(report, Some(stream)),
+                Shape::Alone,
+            );
+        }
+        return calibrate_live_tools(&args, &tools, &options, &stream);
     }
     let input = args.input.clone().unwrap_or_else(|| "-".to_string());
     if tools::is_all(args.read.tool.as_deref()) {
@@ -209,6 +227,70 @@ fn calibrate_file(args: &Args, source: &FileSource, shape: Shape<'_>) -> CliResu
     let options = args.options()?;
     let tool = args.read.tool.clone();
     calibrate_source(args, source, &options, |r| r.tool = tool, shape)
+}
+
+/// A live run of several tools: each calibrated on its own, one result each (as
+/// `--tool all` gives them on a file).
+fn calibrate_live_tools(
+    args: &Args,
+    tools: &[live::LiveTool],
+    options: &Options,
+    stream: &pivotcal_engine::LiveReport,
+) -> CliResult<ExitCode> {
+    let printed = std::cell::Cell::new(0);
+    let mut worst = 0u8;
+    for t in tools {
+        let name = t.device.clone().unwrap_or_default();
+        let mut a = args.clone();
+        let rename = |p: &Option<String>| p.as_deref().map(|p| tools::per_tool(p, &name));
+        (a.out, a.residuals, a.report) = (rename(&a.out), rename(&a.residuals), rename(&a.report));
+        let shape = Shape::Element {
+            printed: &printed,
+            tool: &name,
+        };
+        let result = if t.outcome.poses.is_empty() {
+            Err(CliError::input(format!(
+                "{name}: no pose received (is the name right?)"
+            )))
+        } else {
+            calibrate_source(
+                &a,
+                &t.outcome.poses,
+                options,
+                |report| {
+                    t.outcome.amend(report, Some(stream.clone()));
+                    report.tool = Some(name.clone());
+                },
+                shape,
+            )
+        };
+        report_tool(&a, &name, result, &mut worst);
+    }
+    crate::output::end_array(args.json, printed.get())?;
+    Ok(ExitCode::from(worst))
+}
+
+/// Says what one tool of several wrote, or its error (keeping the worst exit code).
+fn report_tool(a: &Args, name: &str, result: CliResult<ExitCode>, worst: &mut u8) {
+    match result {
+        Ok(_) => {
+            let files: Vec<&str> = [&a.out, &a.residuals, &a.report]
+                .into_iter()
+                .filter_map(|p| p.as_deref())
+                .collect();
+            if !files.is_empty() && !name.is_empty() {
+                eprintln!("pivotcal: tool {name}: written {}", files.join(", "));
+            }
+        }
+        Err(e) => {
+            if name.is_empty() {
+                eprintln!("pivotcal: error: {e}");
+            } else {
+                eprintln!("pivotcal: error: tool {name}: {e}");
+            }
+            *worst = (*worst).max(e.code);
+        }
+    }
 }
 
 /// `--tool all`: each tool of the file that turns, calibrated on its own, one result
@@ -240,21 +322,8 @@ fn calibrate_all(args: &Args, input: &str) -> CliResult<ExitCode> {
         let result = FileSource::open(input, &a.read.read_options())
             .map_err(CliError::from)
             .and_then(|source| calibrate_file(&a, &source, shape));
-        match result {
-            Ok(_) => {
-                let files: Vec<&str> = [&a.out, &a.residuals, &a.report]
-                    .into_iter()
-                    .filter_map(|p| p.as_deref())
-                    .collect();
-                if !files.is_empty() && !name.is_empty() {
-                    eprintln!("pivotcal: tool {label}: written {}", files.join(", "));
-                }
-            }
-            Err(e) => {
-                eprintln!("pivotcal: error: tool {label}: {e}");
-                worst = worst.max(e.code);
-            }
-        }
+        let shown = if name.is_empty() { "" } else { label };
+        report_tool(&a, shown, result, &mut worst);
     }
     crate::output::end_array(args.json, printed.get())?;
     Ok(ExitCode::from(worst))

@@ -95,7 +95,7 @@ pub fn collect(
     read: &InputArgs,
     source: &str,
     options: &mut Options,
-) -> CliResult<(LiveOutcome, LiveReport)> {
+) -> CliResult<(Vec<LiveTool>, LiveReport)> {
     refuse_file_options(read)?;
     if let Some(ci) = live.until_ci {
         if !(ci.is_finite() && ci > 0.0) {
@@ -120,12 +120,210 @@ pub fn collect(
     if let Some(name) = session.spec().reference() {
         options.reference = Some(name.to_string());
     }
+    let many = session.spec().tools().len() > 1;
     if session.has_reference() {
         session.say("calibrating in the reference frame (inverse(Reference) * Tool)");
-        collect_in::<Reference>(live, source, session, options)
-    } else {
-        collect_in::<Tracker>(live, source, session, options)
     }
+    match (session.has_reference(), many) {
+        (true, false) => collect_in::<Reference>(live, source, session, options).map(one),
+        (false, false) => collect_in::<Tracker>(live, source, session, options).map(one),
+        (true, true) => collect_many::<Reference>(live, source, session, options),
+        (false, true) => collect_many::<Tracker>(live, source, session, options),
+    }
+}
+
+/// One tool's part of a live run.
+pub struct LiveTool {
+    /// Its device, where the source names several (`None`: the source's one tool).
+    pub device: Option<String>,
+    /// Its poses and how its run ended.
+    pub outcome: LiveOutcome,
+}
+
+fn one((outcome, report): (LiveOutcome, LiveReport)) -> (Vec<LiveTool>, LiveReport) {
+    (
+        vec![LiveTool {
+            device: None,
+            outcome,
+        }],
+        report,
+    )
+}
+
+/// One tool of a run of several: its calibration, and its `--record` file.
+struct ToolState<W: LiveFrame> {
+    device: String,
+    cal: LiveCalibration<W>,
+    record: Option<PoseCsv>,
+}
+
+/// A run of several tools of one source (`igtl://host/A,B`, `vrpn://T@host?sensor=0,1`):
+/// each tool calibrated on its own with its own stop rule, its poses recorded to its
+/// own file (`--record rec.csv`: `rec.<tool>.csv`); the run ends when every tool has
+/// stopped (or on Ctrl-C, or when the source ends).
+fn collect_many<W: LiveFrame>(
+    live: &LiveCalibrate,
+    name: &str,
+    mut session: LiveSession,
+    options: &Options,
+) -> CliResult<(Vec<LiveTool>, LiveReport)> {
+    let pairing = match (session.spec().reference(), session.spec().max_gap()) {
+        (Some(r), Some(max_gap_s)) => Some(LivePairing {
+            reference: r.to_string(),
+            max_gap_s,
+        }),
+        _ => None,
+    };
+    let mut tools = Vec::new();
+    for device in session.spec().tools() {
+        let record = live
+            .record
+            .as_deref()
+            .map(|r| PoseCsv::create(&crate::cmd::tools::per_tool(r, &device)))
+            .transpose()?;
+        let cal = LiveCalibration::<W>::new(name, options.clone(), live.rule(), pairing.clone());
+        tools.push(ToolState {
+            device,
+            cal,
+            record,
+        });
+    }
+    if let Some(r) = &live.record {
+        let files: Vec<String> = tools
+            .iter()
+            .map(|t| crate::cmd::tools::per_tool(r, &t.device))
+            .collect();
+        session.say(&format!(
+            "recording each tool to its own file: {}",
+            files.join(", ")
+        ));
+    }
+    let mut view = crate::view::Shown::default();
+    let mut last_draw = Instant::now() - REDRAW;
+    while let Some(event) = session.next() {
+        let (device, p) = match &event {
+            LiveEvent::Pose(p) => (&p.device, p),
+            LiveEvent::Skipped { device, reason } => {
+                if let Some(t) = tools.iter_mut().find(|t| t.device == *device) {
+                    if t.cal.stopped().is_none() {
+                        t.cal.push_unusable(reason.clone());
+                    }
+                }
+                continue;
+            }
+            _ => continue,
+        };
+        let Some(t) = tools.iter_mut().find(|t| t.device == *device) else {
+            continue;
+        };
+        if t.cal.stopped().is_some() {
+            // Done: its calibration is of the poses up to its stop, as its file holds.
+            continue;
+        }
+        let reference = p.reference.as_ref().map(|r| (&r.pose, r.gap));
+        let step = t.cal.push(p.time, session.elapsed(), &p.pose, reference);
+        if let (Some(rec), Some(pose)) = (&mut t.record, &step.recorded) {
+            rec.write_recorded(p.time, pose)?;
+        }
+        let (device, used) = (t.device.clone(), t.cal.len());
+        if let Some(Note::Rejected { new, total }) = step.note {
+            view.note(
+                &session,
+                format!("{device}: the tip slipped: {new} poses rejected ({total} in all)"),
+            );
+        }
+        if let Some(stop) = &step.stop {
+            announce(&session, stop, used);
+            session.say(&format!(
+                "{device}: done at {used} poses ({})",
+                stop_words(stop)
+            ));
+            if tools.iter().all(|t| t.cal.stopped().is_some()) {
+                session.stop();
+                break;
+            }
+        }
+        session.progress(tools.iter().map(|t| t.cal.len()).min().unwrap_or(0));
+        if last_draw.elapsed() >= REDRAW {
+            last_draw = Instant::now();
+            let shown: Vec<crate::view::ToolShown<'_>> = tools
+                .iter()
+                .map(|t| crate::view::ToolShown {
+                    device: &t.device,
+                    status: t.cal.status(),
+                    stopped: t.cal.stopped().map(stop_words),
+                })
+                .collect();
+            view.draw_many(&mut session, &shown, live.poses);
+        }
+    }
+    finish_many(live, name, session, tools)
+}
+
+/// Why a tool's run stopped, in a few words.
+fn stop_words(stop: &StopReason) -> String {
+    let sig = crate::output::sig;
+    match stop {
+        StopReason::Poses { poses } => format!("{poses} poses"),
+        StopReason::Seconds { seconds } => format!("{seconds} s"),
+        StopReason::Radius { radius, target } => {
+            format!("95% radius {} below {target}", sig(*radius))
+        }
+        StopReason::BelowAccuracy { floor, .. } => {
+            format!("the tracker's accuracy floor {}", sig(*floor))
+        }
+        _ => "stopped".into(),
+    }
+}
+
+/// The end of a run of several tools: a summary line per tool, and the failure when
+/// the source did not deliver what was asked.
+fn finish_many<W: LiveFrame>(
+    live: &LiveCalibrate,
+    name: &str,
+    mut session: LiveSession,
+    tools: Vec<ToolState<W>>,
+) -> CliResult<(Vec<LiveTool>, LiveReport)> {
+    let summary = session.finish();
+    let total: u64 = tools.iter().map(|t| t.cal.len()).sum();
+    for t in &tools {
+        eprintln!(
+            "pivotcal: {}: {} poses {}",
+            t.device,
+            t.cal.len(),
+            crate::view::plain(&t.cal.status())
+        );
+    }
+    eprintln!("pivotcal: {total} pose(s) received{summary}");
+    let outcomes: Vec<LiveTool> = tools
+        .into_iter()
+        .map(|t| LiveTool {
+            device: Some(t.device),
+            outcome: t.cal.finish(),
+        })
+        .collect();
+    let all_reached = outcomes.iter().all(|t| t.outcome.reached());
+    if let Some(e) = session
+        .failure(total, live.target())
+        .filter(|_| !all_reached)
+    {
+        let kept = live
+            .record
+            .as_deref()
+            .map(|_| "; every pose received is in the --record files".to_string())
+            .unwrap_or_default();
+        return Err(CliError::input(format!("{e}{kept}")));
+    }
+    if total == 0 {
+        return Err(CliError::input(format!(
+            "{name}: no pose received{}",
+            session
+                .last_problem()
+                .map(|p| format!(" ({p})"))
+                .unwrap_or_default()
+        )));
+    }
+    Ok((outcomes, session.live_report()))
 }
 
 /// How often the view is redrawn: no faster than the eye reads it.
