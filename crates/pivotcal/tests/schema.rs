@@ -197,7 +197,16 @@ fn reference_run(dir: &Path) -> Value {
             "100,20",
         ],
     );
-    json_of(&["calibrate", s(&csv), "--reference", "reference", "--json"])
+    // The tool named, as a file of several tools needs: the result says which.
+    json_of(&[
+        "calibrate",
+        s(&csv),
+        "--tool",
+        "stylus",
+        "--reference",
+        "reference",
+        "--json",
+    ])
 }
 
 fn spin_run(dir: &Path) -> Value {
@@ -382,6 +391,7 @@ fn reference_run_validates() {
     assert_valid("--reference", &j);
     assert_eq!(j["frame"], "Reference");
     assert!(j.get("reference_pairing").is_some());
+    assert_eq!(j["tool"], "stylus");
 }
 
 #[test]
