@@ -49,6 +49,48 @@ fn stream(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>)
     )
 }
 
+/// A fake VRPN server (TCP) streaming two simulated hands pivoting two optical styluses,
+/// as sensors 0 and 1 of one tracker, interleaved.
+fn stream_two(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
+    let hands: Vec<_> = [11, 12]
+        .map(|seed| {
+            Scenario {
+                poses,
+                seed,
+                ..Scenario::default()
+            }
+            .generate()
+        })
+        .into_iter()
+        .map(|rec| rec.tool.into_iter().flatten().collect::<Vec<_>>())
+        .collect();
+    let mut reports = Vec::new();
+    for i in 0..hands[0].len().min(hands[1].len()) {
+        for (sensor, hand) in hands.iter().enumerate() {
+            let p = &hand[i];
+            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
+            reports.push((
+                1.0e9 + p.time,
+                PosQuat {
+                    sensor: sensor as i32,
+                    position: [p.t.x, p.t.y, p.t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            ));
+        }
+    }
+    serve_vrpn(
+        Mode::TcpOnly,
+        VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 2,
+            decoys: false,
+            cut_after: None,
+        },
+    )
+}
+
 fn have_tmux() -> bool {
     Command::new("tmux")
         .arg("-V")
@@ -230,5 +272,79 @@ fn without_a_terminal_the_progress_is_plain_lines() {
     assert!(
         last.contains("95% radius") && last.contains("next: tilt the top "),
         "{err}"
+    );
+}
+
+#[test]
+fn two_tools_show_a_block_each_in_80x24_and_end_on_ctrl_c_with_both_answers() {
+    if !have_tmux() {
+        eprintln!(
+            "SKIPPED: tmux is not installed (.ci/run installs it); the terminal view is not tested"
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("answer.txt");
+    let rc = dir.path().join("rc.txt");
+    let (port, _server) = stream_two(40_000);
+    let command = format!(
+        "{} calibrate --live 'vrpn+tcp://Tracker0@127.0.0.1:{port}?sensor=0,1' --until-ci 0.001 --max-reconnects 0 > {} ; echo $? > {}; sleep 60",
+        env!("CARGO_BIN_EXE_pivotcal"),
+        out.display(),
+        rc.display()
+    );
+    let tmux = Tmux {
+        socket: format!("pivotcal-view2-{}", std::process::id()),
+    };
+    let started = tmux.cmd(&[
+        "new-session",
+        "-d",
+        "-s",
+        "view",
+        "-x",
+        "80",
+        "-y",
+        "24",
+        "bash",
+        "-c",
+        &command,
+    ]);
+    assert!(started.status.success(), "{started:?}");
+    let both = |t: &str| {
+        ["Tracker0 sensor 0: ", "Tracker0 sensor 1: "]
+            .iter()
+            .all(|name| {
+                t.lines()
+                    .any(|l| l.starts_with(name) && l.contains("-> 0.001 ["))
+            })
+            && t.matches("next: tilt the top").count() == 2
+    };
+    let text = tmux.wait_for(|t| both(t) && t.matches("tip [").count() == 2);
+    assert!(both(&text), "{text}");
+    assert!(text.contains("2 tools, 0 done"), "{text}");
+    for line in text.lines() {
+        assert!(line.chars().count() <= 80, "{line:?} in\n{text}");
+    }
+    println!("80x24 capture, two tools:\n{text}");
+    assert!(tmux
+        .cmd(&["send-keys", "-t", "view", "C-c"])
+        .status
+        .success());
+    let start = Instant::now();
+    while !rc.exists() && start.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let end = tmux.capture();
+    assert_eq!(
+        std::fs::read_to_string(&rc).unwrap_or_default().trim(),
+        "0",
+        "{end}"
+    );
+    assert!(end.contains("stopped by Ctrl-C"), "{end}");
+    let answer = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        answer.contains("== tool Tracker0 sensor 0 ==")
+            && answer.contains("== tool Tracker0 sensor 1 =="),
+        "{answer}"
     );
 }
