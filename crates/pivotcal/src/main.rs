@@ -14,6 +14,7 @@ mod output;
 mod report;
 mod session;
 mod view;
+mod web;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -100,6 +100,10 @@ fn policy(args: &LiveArgs) -> CliResult<ReconnectPolicy> {
     })
 }
 
+/// Times Ctrl-C was pressed since the first session opened: what waits after a run
+/// (the browser view showing the report) waits for the next one.
+pub static CTRL_C: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
 /// Ctrl-C sets both flags: the source stops, and the run knows why.
 fn install_ctrlc(stop: &Arc<AtomicBool>) -> Arc<AtomicBool> {
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -108,6 +112,7 @@ fn install_ctrlc(stop: &Arc<AtomicBool>) -> Arc<AtomicBool> {
     let _ = ctrlc::set_handler(move || {
         flag.store(true, Ordering::SeqCst);
         stop.store(true, Ordering::SeqCst);
+        CTRL_C.fetch_add(1, Ordering::SeqCst);
     });
     interrupted
 }

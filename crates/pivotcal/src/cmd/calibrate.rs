@@ -189,21 +189,13 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     }
     if let Some(source) = args.live.live.clone() {
-        let (tools, stream) = live::collect(&args.live, &args.read, &source, &mut options)?;
-        if let [live::LiveTool {
-            device: None,
-            outcome,
-        }] = tools.as_slice()
-        {
-            return calibrate_source(
-                &args,
-                &outcome.poses,
-                &options,
-                |report| outcome.amend(report, Some(stream)),
-                Shape::Alone,
-            );
+        if let Some(addr) = &args.live.view {
+            crate::web::check_addr(addr).map_err(CliError::input)?;
+            crate::web::start(addr);
         }
-        return calibrate_live_tools(&args, &tools, &options, &stream);
+        let result = calibrate_live(&args, &source, &mut options);
+        crate::web::linger();
+        return result;
     }
     let input = args.input.clone().unwrap_or_else(|| "-".to_string());
     if tools::is_all(args.read.tool.as_deref()) {
@@ -227,6 +219,26 @@ fn calibrate_file(args: &Args, source: &FileSource, shape: Shape<'_>) -> CliResu
     let options = args.options()?;
     let tool = args.read.tool.clone();
     calibrate_source(args, source, &options, |r| r.tool = tool, shape)
+}
+
+/// The live run and its results.
+fn calibrate_live(args: &Args, source: &str, options: &mut Options) -> CliResult<ExitCode> {
+    let (tools, stream) = live::collect(&args.live, &args.read, source, options)?;
+
+    if let [live::LiveTool {
+        device: None,
+        outcome,
+    }] = tools.as_slice()
+    {
+        return calibrate_source(
+            args,
+            &outcome.poses,
+            options,
+            |report| outcome.amend(report, Some(stream)),
+            Shape::Alone,
+        );
+    }
+    calibrate_live_tools(args, &tools, options, &stream)
 }
 
 /// A live run of several tools: each calibrated on its own, one result each (as
@@ -339,11 +351,13 @@ pub fn calibrate_source(
     amend: impl FnOnce(&mut Report),
     shape: Shape<'_>,
 ) -> CliResult<ExitCode> {
-    let Some(path) = &args.report else {
+    let path = args.report.as_deref();
+    if path.is_none() && !crate::web::active() {
         let mut report = pivotcal_engine::calibrate(source, options)?;
         amend(&mut report);
         return finish(args, source, &report, options, shape);
-    };
+    }
+    let named = path.unwrap_or("--view");
     let out = pivotcal_engine::calibrate_with_data(source, options, &crate::report::layout());
     let ctx = report_context(args, source, options);
     match out.result {
@@ -352,9 +366,12 @@ pub fn calibrate_source(
             let data = out
                 .data
                 .transpose()?
-                .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
-            crate::report::write(path, &ctx, crate::report::Shown::Calibrated(&report), &data)?;
-            eprintln!("pivotcal: report written to {path}");
+                .ok_or_else(|| CliError::input(format!("{named}: no data for the report")))?;
+            let shown = crate::report::Shown::Calibrated(&report);
+            publish(path, report.tool.as_deref(), &ctx, shown, &data)?;
+            if let Some(path) = path {
+                eprintln!("pivotcal: report written to {path}");
+            }
             finish(args, source, &report, options, shape)
         }
         Err(e) => {
@@ -375,8 +392,12 @@ pub fn calibrate_source(
                         reason,
                         message: &err.message,
                     };
-                    crate::report::write(path, &ctx, shown, &data)?;
-                    eprintln!("pivotcal: report written to {path} (the calibration was refused)");
+                    publish(path, args.read.tool.as_deref(), &ctx, shown, &data)?;
+                    if let Some(path) = path {
+                        eprintln!(
+                            "pivotcal: report written to {path} (the calibration was refused)"
+                        );
+                    }
                 }
                 Some(Err(e)) => eprintln!("pivotcal: no report written: {e}"),
                 _ => eprintln!("pivotcal: no report written (no pose could be looked at)"),
@@ -384,6 +405,31 @@ pub fn calibrate_source(
             Err(err)
         }
     }
+}
+
+/// The report page: written to `--report` when given, and shown by the browser view
+/// (`--view`) once the run ends. The one place a calibration's page is drawn.
+fn publish(
+    path: Option<&str>,
+    tool: Option<&str>,
+    ctx: &crate::report::Context<'_>,
+    shown: crate::report::Shown<'_>,
+    data: &pivotcal_engine::ReportData,
+) -> CliResult<()> {
+    if let (Some(path), false) = (path, crate::web::active()) {
+        return crate::report::write(path, ctx, shown, data);
+    }
+    let html = crate::report::render(ctx, &shown, data).map_err(|e| {
+        CliError::input(format!(
+            "{}: cannot draw the report: {e}",
+            path.unwrap_or("--view")
+        ))
+    })?;
+    if let Some(path) = path {
+        crate::outfile::write_whole(path, html.as_bytes())?;
+    }
+    crate::web::finish(tool, html);
+    Ok(())
 }
 
 /// What the report says about the input.

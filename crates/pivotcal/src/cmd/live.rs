@@ -47,6 +47,12 @@ pub struct LiveCalibrate {
     /// igtl://HOST[:PORT]/NAME.
     #[arg(long, value_name = "NAME", num_args = 0..=1, default_missing_value = "StylusTipToStylus", requires = "live")]
     pub send: Option<String>,
+    /// Serve a page that follows the run in a browser (the coverage map, the residuals
+    /// over time, the radius against the target, where to tilt next) and shows the
+    /// report once it ends, until Ctrl-C: on 127.0.0.1 at a free port (printed), or at
+    /// HOST:PORT. It needs nothing from the network.
+    #[arg(long, value_name = "HOST:PORT", num_args = 0..=1, default_missing_value = crate::web::DEFAULT_ADDR)]
+    pub view: Option<String>,
     #[command(flatten)]
     pub conn: LiveArgs,
 }
@@ -60,6 +66,7 @@ impl LiveCalibrate {
             (self.seconds.is_some(), "--seconds"),
             (self.poses.is_some(), "--poses"),
             (self.record.is_some(), "--record"),
+            (self.view.is_some(), "--view"),
             (self.conn.max_reconnects.is_some(), "--max-reconnects"),
             (self.conn.connect_timeout.is_some(), "--connect-timeout"),
             (self.conn.wait.is_some(), "--wait"),
@@ -255,6 +262,15 @@ fn collect_many<W: LiveFrame>(
                 })
                 .collect();
             view.draw_many(&mut session, &shown, live.poses);
+            let web: Vec<crate::web::Tool<'_>> = shown
+                .iter()
+                .map(|t| crate::web::Tool {
+                    name: t.device,
+                    status: &t.status,
+                    stopped: t.stopped.clone(),
+                })
+                .collect();
+            crate::web::update(&web, session.elapsed());
         }
     }
     finish_many(live, name, session, tools)
@@ -374,7 +390,14 @@ fn collect_in<W: LiveFrame>(
         }
         if last_draw.elapsed() >= REDRAW {
             last_draw = Instant::now();
-            view.draw(&mut session, &cal.status(), live.poses);
+            let status = cal.status();
+            view.draw(&mut session, &status, live.poses);
+            let tool = crate::web::Tool {
+                name: "",
+                status: &status,
+                stopped: None,
+            };
+            crate::web::update(&[tool], session.elapsed());
         }
     }
     finish(live, name, session, cal, options)

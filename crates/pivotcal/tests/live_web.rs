@@ -1,0 +1,273 @@
+//! `calibrate --live --view`: the page in headless Chromium (Debian's `chromium`, as
+//! `.ci/setup-report.sh` installs it) while the fake VRPN server streams a simulated
+//! hand pivoting; its DOM moves on between two loads, and once the run ends it is the
+//! report page. A port in use and a browser that goes away leave the recording going.
+
+mod live_common;
+
+use live_common::*;
+use pivotcal_live::testing::{serve_vrpn, VrpnScript};
+use pivotcal_live::vrpn::wire::PosQuat;
+use pivotcal_live::vrpn::Mode;
+use pivotcal_trackersim::Scenario;
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// A fake VRPN server (TCP) streaming a simulated hand pivoting an optical stylus.
+fn stream(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
+    let rec = Scenario {
+        poses,
+        seed: 11,
+        ..Scenario::default()
+    }
+    .generate();
+    let reports = rec
+        .tool
+        .iter()
+        .flatten()
+        .map(|p| {
+            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
+            (
+                1.0e9 + p.time,
+                PosQuat {
+                    sensor: 0,
+                    position: [p.t.x, p.t.y, p.t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect();
+    serve_vrpn(
+        Mode::TcpOnly,
+        VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 1,
+            decoys: false,
+            cut_after: None,
+        },
+    )
+}
+
+fn chromium() -> Option<PathBuf> {
+    let found = std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .flat_map(|d| ["chromium", "chromium-browser"].map(|n| d.join(n)))
+            .find(|p| p.is_file())
+    });
+    if found.is_none() {
+        peer_missing_with("chromium", ".ci/setup-report.sh");
+    }
+    found
+}
+
+/// The DOM Chromium builds from `url` (no other host reachable).
+fn dump_dom(chromium: &Path, url: &str) -> String {
+    let profile = tempfile::tempdir().unwrap();
+    let mut c = Command::new(chromium);
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-extensions",
+        "--no-first-run",
+        // Every host but the view's own address resolves to nothing.
+        "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+        "--dump-dom",
+    ])
+    .arg(format!("--user-data-dir={}", profile.path().display()))
+    .arg(url);
+    let out = run_bounded(c, Duration::from_secs(60));
+    assert!(
+        out.status.success(),
+        "chromium: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// `pivotcal calibrate --live ... EXTRA` with its stderr lines sent to a channel as
+/// they come.
+struct Running {
+    child: std::process::Child,
+    lines: mpsc::Receiver<String>,
+    seen: Vec<String>,
+}
+
+impl Running {
+    fn start(source: &str, extra: &[&str]) -> Running {
+        let mut child = pivotcal()
+            .args(["calibrate", "--live", source, "--max-reconnects", "0"])
+            .args(extra)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let err = child.stderr.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        Running {
+            child,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits (30 s at most) for a stderr line holding `what`; returns it.
+    fn line_with(&mut self, what: &str) -> String {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while Instant::now() < deadline {
+            if let Ok(line) = self.lines.recv_timeout(Duration::from_millis(100)) {
+                self.seen.push(line.clone());
+                if line.contains(what) {
+                    return line;
+                }
+            }
+        }
+        panic!("no line with {what:?} in {:#?}", self.seen);
+    }
+
+    fn interrupt(&self) {
+        // SAFETY: signalling our own child by its pid.
+        unsafe { libc::kill(self.child.id() as i32, libc::SIGINT) };
+    }
+
+    /// Waits for the end (30 s at most): the exit code and stdout.
+    fn wait(mut self) -> (Option<i32>, String) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                let mut out = String::new();
+                self.child
+                    .stdout
+                    .take()
+                    .unwrap()
+                    .read_to_string(&mut out)
+                    .unwrap();
+                return (status.code(), out);
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!("still running: {:#?}", self.seen);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+/// The number in `<p class="poses">N poses, ...`.
+fn poses_shown(dom: &str) -> u64 {
+    let at = dom.find("class=\"poses\">").expect("the poses line") + 14;
+    dom[at..]
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .expect("a count")
+}
+
+#[test]
+fn the_page_follows_the_run_and_becomes_the_report() {
+    let Some(chromium) = chromium() else { return };
+    let (port, _server) = stream(60_000);
+    let mut run = Running::start(
+        &format!("vrpn+tcp://Tracker0@127.0.0.1:{port}"),
+        &["--until-ci", "0.001", "--view", "--json"],
+    );
+    let line = run.line_with("live view at http://127.0.0.1:");
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap()
+        .to_string();
+    run.line_with("connected to");
+    std::thread::sleep(Duration::from_millis(1500));
+    let first = dump_dom(&chromium, &url);
+    // A browser that connects and goes away without reading changes nothing.
+    let addr = url.trim_start_matches("http://").trim_end_matches('/');
+    let mut gone = std::net::TcpStream::connect(addr).unwrap();
+    gone.write_all(b"GET / HTTP/1.1\r\n").unwrap();
+    drop(gone);
+    std::thread::sleep(Duration::from_millis(1000));
+    let second = dump_dom(&chromium, &url);
+    for dom in [&first, &second] {
+        assert!(dom.contains("pivotcal: live calibration"), "{dom}");
+        assert!(dom.contains("next: tilt the top"), "{dom}");
+        assert!(dom.contains("against the target 0.001"), "{dom}");
+        assert!(
+            dom.contains("class=\"map\"") && dom.contains("<circle"),
+            "{dom}"
+        );
+        assert!(dom.contains("<polyline"), "{dom}");
+        // Nothing from the network: no external script, style or image.
+        assert!(
+            !dom.contains("src=\"http") && !dom.contains("href=\"http"),
+            "{dom}"
+        );
+    }
+    let (a, b) = (poses_shown(&first), poses_shown(&second));
+    assert!(b > a, "the page did not move on: {a} then {b} poses");
+    assert_ne!(first, second);
+
+    // Ctrl-C ends the recording: the answer is printed, and the page is the report.
+    run.interrupt();
+    run.line_with("now shows the report");
+    let report = dump_dom(&chromium, &url);
+    assert!(report.contains("Pivot calibration report"), "{report}");
+    assert!(!report.contains("pivotcal: live calibration"), "{report}");
+    run.interrupt();
+    let (code, out) = run.wait();
+    assert_eq!(code, Some(0));
+    let j: serde_json::Value = serde_json::from_str(&out).expect("the JSON answer");
+    assert!(j["poses_used"].as_u64().unwrap() > b);
+}
+
+#[test]
+fn a_port_in_use_is_said_and_the_recording_goes_on() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let (port, _server) = stream(3000);
+    let mut run = Running::start(
+        &format!("vrpn+tcp://Tracker0@127.0.0.1:{port}"),
+        &["--poses", "2000", "--view", &addr, "--json"],
+    );
+    let line = run.line_with("--view");
+    assert!(
+        line.contains(&format!(
+            "--view {addr}: cannot serve the page: the port is in use"
+        )) && line.contains("the recording goes on"),
+        "{line}"
+    );
+    let (code, out) = run.wait();
+    assert_eq!(code, Some(0), "{out}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["poses_used"], 2000);
+}
+
+#[test]
+fn a_view_address_without_a_port_is_refused() {
+    let out = run(&[
+        "calibrate",
+        "--live",
+        "vrpn+tcp://Tracker0@127.0.0.1:9",
+        "--view",
+        "127.0.0.1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--view 127.0.0.1: give the address as HOST:PORT"),
+        "{err}"
+    );
+}
