@@ -268,8 +268,9 @@ fn page_of(fragment: &str) -> String {
 
 const STYLE: &str = "body{font-family:sans-serif;margin:1em 2em;color:#222}section{margin-bottom:2em}.row{display:flex;flex-wrap:wrap;gap:2em}.next{font-size:1.6em;font-weight:bold;color:#08306b}.bar{width:24em;height:1em;border:1px solid #888}.bar div{height:100%;background:#1f77b4}svg{border:1px solid #ddd}";
 
-/// Polls `/live` and swaps the fragment in; reloads once the report is ready.
-const SCRIPT: &str = "(function(){if(typeof done!=='undefined')return;function tick(){var x=new XMLHttpRequest();x.open('GET','/live?'+Date.now());x.onload=function(){if(x.status!==200)return;if(x.responseText==='done'){location.reload();return;}document.getElementById('live').innerHTML=x.responseText;};x.onloadend=function(){setTimeout(tick,300);};x.send();}setTimeout(tick,300);})();";
+/// Polls `/live` and swaps the fragment in (counting the swaps in the body's
+/// `data-updates`); reloads once the report is ready.
+const SCRIPT: &str = "(function(){if(typeof done!=='undefined')return;var n=0;function tick(){var x=new XMLHttpRequest();x.open('GET','/live?'+Date.now());x.onload=function(){if(x.status!==200)return;if(x.responseText==='done'){location.reload();return;}document.getElementById('live').innerHTML=x.responseText;document.body.setAttribute('data-updates',++n);};x.onloadend=function(){setTimeout(tick,300);};x.send();}setTimeout(tick,300);})();";
 
 /// One tool's part of the view.
 fn section(html: &mut String, t: &Tool<'_>, history: &History, elapsed: f64) {

@@ -66,6 +66,11 @@ fn chromium() -> Option<PathBuf> {
 
 /// The DOM Chromium builds from `url` (no other host reachable).
 fn dump_dom(chromium: &Path, url: &str) -> String {
+    dump_dom_after(chromium, url, None)
+}
+
+/// The DOM, with the page's timers run for `budget_ms` of virtual time first.
+fn dump_dom_after(chromium: &Path, url: &str, budget_ms: Option<u32>) -> String {
     let profile = tempfile::tempdir().unwrap();
     let mut c = Command::new(chromium);
     c.args([
@@ -82,8 +87,11 @@ fn dump_dom(chromium: &Path, url: &str) -> String {
         "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
         "--dump-dom",
     ])
-    .arg(format!("--user-data-dir={}", profile.path().display()))
-    .arg(url);
+    .arg(format!("--user-data-dir={}", profile.path().display()));
+    if let Some(ms) = budget_ms {
+        c.arg(format!("--virtual-time-budget={ms}"));
+    }
+    c.arg(url);
     let out = run_bounded(c, Duration::from_secs(60));
     assert!(
         out.status.success(),
@@ -219,6 +227,17 @@ fn the_page_follows_the_run_and_becomes_the_report() {
     let (a, b) = (poses_shown(&first), poses_shown(&second));
     assert!(b > a, "the page did not move on: {a} then {b} poses");
     assert_ne!(first, second);
+    // Left open, the page updates itself: its script swapped the view in (counted in
+    // data-updates) and the view it shows is later than the one it loaded with.
+    let polled = dump_dom_after(&chromium, &url, Some(3000));
+    let updates: u32 = polled
+        .split("data-updates=\"")
+        .nth(1)
+        .and_then(|r| r.split('"').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(updates >= 2, "the page did not update itself: {polled}");
+    assert!(poses_shown(&polled) > b);
 
     // Ctrl-C ends the recording: the answer is printed, and the page is the report.
     run.interrupt();
