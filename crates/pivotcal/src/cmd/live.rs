@@ -20,7 +20,8 @@ use std::time::{Duration, Instant};
 pub struct LiveCalibrate {
     /// Calibrate from a live source instead of a file:
     /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT]
-    /// (vrpn+tcp:// for TCP only, ?sensor=N).
+    /// (vrpn+tcp:// for TCP only, ?sensor=N). Several tools at once, each calibrated on
+    /// its own with its own stop: /DEVICE,DEVICE or ?sensor=0,1.
     #[arg(long, value_name = "SOURCE")]
     pub live: Option<String>,
     /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
