@@ -1,20 +1,21 @@
 #!/usr/bin/env bash
 # Installs the real peers of the live-source tests (pivotcal-live, `pivotcal record`,
-# `calibrate --live`): Debian's OpenIGTLink library and examples, built against it, and
-# pyigtl from PyPI. Idempotent: a second run only checks.
+# `calibrate --live`): Debian's OpenIGTLink library and examples, built against it,
+# pyigtl from PyPI, and tmux (the terminal the live view's tests draw in). Idempotent: a
+# second run only checks.
 set -euo pipefail
 
 EXAMPLES_SRC=/usr/share/doc/openigtlink-examples/examples
 OUT=${PIVOTCAL_IGTL_EXAMPLES:-$HOME/.cache/pivotcal/igtl-examples}
 
 need_apt=0
-for pkg in libopenigtlink-dev openigtlink-examples cmake g++ make; do
+for pkg in libopenigtlink-dev openigtlink-examples cmake g++ make tmux; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_apt=1
 done
 if [ "$need_apt" = 1 ]; then
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq libopenigtlink-dev openigtlink-examples cmake g++ make >/dev/null
+  apt-get install -y -qq libopenigtlink-dev openigtlink-examples cmake g++ make tmux >/dev/null
 fi
 
 python3 -c "import pyigtl, numpy" 2>/dev/null ||

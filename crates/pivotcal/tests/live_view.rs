@@ -145,9 +145,7 @@ fn shows_view(text: &str) -> bool {
 #[test]
 fn the_view_fits_80x24_follows_a_resize_and_ends_cleanly_on_ctrl_c() {
     if !have_tmux() {
-        eprintln!(
-            "SKIPPED: tmux is not installed (.ci/run installs it); the terminal view is not tested"
-        );
+        assert!(peer_missing_with("tmux", ".ci/setup-live.sh"));
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -278,9 +276,7 @@ fn without_a_terminal_the_progress_is_plain_lines() {
 #[test]
 fn two_tools_show_a_block_each_in_80x24_and_end_on_ctrl_c_with_both_answers() {
     if !have_tmux() {
-        eprintln!(
-            "SKIPPED: tmux is not installed (.ci/run installs it); the terminal view is not tested"
-        );
+        assert!(peer_missing_with("tmux", ".ci/setup-live.sh"));
         return;
     }
     let dir = tempfile::tempdir().unwrap();
