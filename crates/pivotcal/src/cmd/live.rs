@@ -175,37 +175,7 @@ fn collect_many<W: LiveFrame>(
     mut session: LiveSession,
     options: &Options,
 ) -> CliResult<(Vec<LiveTool>, LiveReport)> {
-    let pairing = match (session.spec().reference(), session.spec().max_gap()) {
-        (Some(r), Some(max_gap_s)) => Some(LivePairing {
-            reference: r.to_string(),
-            max_gap_s,
-        }),
-        _ => None,
-    };
-    let mut tools = Vec::new();
-    for device in session.spec().tools() {
-        let record = live
-            .record
-            .as_deref()
-            .map(|r| PoseCsv::create(&crate::cmd::tools::per_tool(r, &device)))
-            .transpose()?;
-        let cal = LiveCalibration::<W>::new(name, options.clone(), live.rule(), pairing.clone());
-        tools.push(ToolState {
-            device,
-            cal,
-            record,
-        });
-    }
-    if let Some(r) = &live.record {
-        let files: Vec<String> = tools
-            .iter()
-            .map(|t| crate::cmd::tools::per_tool(r, &t.device))
-            .collect();
-        session.say(&format!(
-            "recording each tool to its own file: {}",
-            files.join(", ")
-        ));
-    }
+    let mut tools = tool_states::<W>(live, name, &session, options)?;
     let mut view = crate::view::Shown::default();
     let mut last_draw = Instant::now() - REDRAW;
     while let Some(event) = session.next() {
@@ -254,27 +224,78 @@ fn collect_many<W: LiveFrame>(
         session.progress(tools.iter().map(|t| t.cal.len()).min().unwrap_or(0));
         if last_draw.elapsed() >= REDRAW {
             last_draw = Instant::now();
-            let shown: Vec<crate::view::ToolShown<'_>> = tools
-                .iter()
-                .map(|t| crate::view::ToolShown {
-                    device: &t.device,
-                    status: t.cal.status(),
-                    stopped: t.cal.stopped().map(stop_words),
-                })
-                .collect();
-            view.draw_many(&mut session, &shown, live.poses);
-            let web: Vec<crate::web::Tool<'_>> = shown
-                .iter()
-                .map(|t| crate::web::Tool {
-                    name: t.device,
-                    status: &t.status,
-                    stopped: t.stopped.clone(),
-                })
-                .collect();
-            crate::web::update(&web, session.elapsed());
+            draw_many(&view, &mut session, &tools, live.poses);
         }
     }
     finish_many(live, name, session, tools)
+}
+
+/// Each tool's calibration and `--record` file, for a run of several.
+fn tool_states<W: LiveFrame>(
+    live: &LiveCalibrate,
+    name: &str,
+    session: &LiveSession,
+    options: &Options,
+) -> CliResult<Vec<ToolState<W>>> {
+    let pairing = match (session.spec().reference(), session.spec().max_gap()) {
+        (Some(r), Some(max_gap_s)) => Some(LivePairing {
+            reference: r.to_string(),
+            max_gap_s,
+        }),
+        _ => None,
+    };
+    let mut tools = Vec::new();
+    for device in session.spec().tools() {
+        let record = live
+            .record
+            .as_deref()
+            .map(|r| PoseCsv::create(&crate::cmd::tools::per_tool(r, &device)))
+            .transpose()?;
+        let cal = LiveCalibration::<W>::new(name, options.clone(), live.rule(), pairing.clone());
+        tools.push(ToolState {
+            device,
+            cal,
+            record,
+        });
+    }
+    if let Some(r) = &live.record {
+        let files: Vec<String> = tools
+            .iter()
+            .map(|t| crate::cmd::tools::per_tool(r, &t.device))
+            .collect();
+        session.say(&format!(
+            "recording each tool to its own file: {}",
+            files.join(", ")
+        ));
+    }
+    Ok(tools)
+}
+
+/// Redraws the terminal view and the browser view of a run of several tools.
+fn draw_many<W: LiveFrame>(
+    view: &crate::view::Shown,
+    session: &mut LiveSession,
+    tools: &[ToolState<W>],
+    poses: Option<u64>,
+) {
+    let shown: Vec<crate::view::ToolShown<'_>> = tools
+        .iter()
+        .map(|t| crate::view::ToolShown {
+            device: &t.device,
+            status: t.cal.status(),
+            stopped: t.cal.stopped().map(stop_words),
+        })
+        .collect();
+    view.draw_many(session, &shown, poses);
+    let web: Vec<crate::web::Tool<'_>> = shown
+        .iter()
+        .map(|t| crate::web::Tool {
+            name: t.device,
+            status: &t.status,
+            stopped: t.stopped.clone(),
+        })
+        .collect();
+    crate::web::update(&web, session.elapsed());
 }
 
 /// Why a tool's run stopped, in a few words.
