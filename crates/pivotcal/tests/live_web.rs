@@ -290,3 +290,89 @@ fn a_view_address_without_a_port_is_refused() {
         "{err}"
     );
 }
+
+/// `GET path` from the view's server: the status line and the body.
+fn get(addr: &str, path: &str) -> (String, String) {
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut text = String::new();
+    s.read_to_string(&mut text).unwrap();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap();
+    (head.lines().next().unwrap().to_string(), body.to_string())
+}
+
+#[test]
+fn several_tools_have_a_section_each_then_a_report_each() {
+    use pivotcal_live::testing::pivoting_poses;
+    let a = pivoting_poses(20_000, [10.0, -4.0, 150.0], [100.0, 50.0, -1200.0]);
+    let b = pivoting_poses(20_000, [-6.0, 3.0, 120.0], [-80.0, 20.0, -1000.0]);
+    let reports = a
+        .iter()
+        .zip(&b)
+        .enumerate()
+        .flat_map(|(i, (pa, pb))| {
+            [(0, pa), (1, pb)].map(|(sensor, p)| {
+                let q = p.quaternion();
+                let t = p.translation();
+                (
+                    1.0e9 + i as f64 * 0.001,
+                    PosQuat {
+                        sensor,
+                        position: [t.x, t.y, t.z],
+                        quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                    },
+                )
+            })
+        })
+        .collect();
+    let (port, _server) = serve_vrpn(
+        Mode::TcpOnly,
+        VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 2,
+            decoys: false,
+            cut_after: None,
+        },
+    );
+    let mut run = Running::start(
+        &format!("vrpn+tcp://Tracker0@127.0.0.1:{port}?sensor=0,1"),
+        &["--poses", "1000000", "--view", "--json"],
+    );
+    let line = run.line_with("live view at http://");
+    let url = line
+        .split_whitespace()
+        .find(|w| w.starts_with("http://"))
+        .unwrap();
+    let addr = url
+        .trim_start_matches("http://")
+        .trim_end_matches('/')
+        .to_string();
+    run.line_with("connected to");
+    std::thread::sleep(Duration::from_millis(1500));
+    let (status, live) = get(&addr, "/live");
+    assert!(status.contains("200"), "{status}");
+    for name in ["Tracker0 sensor 0", "Tracker0 sensor 1"] {
+        assert!(live.contains(&format!("<h2>{name}</h2>")), "{live}");
+    }
+    assert_eq!(live.matches("class=\"map\"").count(), 2, "{live}");
+    assert!(get(&addr, "/nothing").0.contains("404"));
+    run.interrupt();
+    run.line_with("now shows the report");
+    let (_, index) = get(&addr, "/");
+    assert!(
+        index.contains("href=\"/report/0\">Tracker0 sensor 0")
+            && index.contains("href=\"/report/1\">Tracker0 sensor 1"),
+        "{index}"
+    );
+    assert_eq!(get(&addr, "/live").1, "done");
+    for k in 0..2 {
+        let (_, page) = get(&addr, &format!("/report/{k}"));
+        assert!(page.contains("Pivot calibration report"), "{page}");
+    }
+    run.interrupt();
+    let (code, out) = run.wait();
+    assert_eq!(code, Some(0));
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j.as_array().map(Vec::len), Some(2));
+}
