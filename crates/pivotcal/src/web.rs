@@ -175,17 +175,12 @@ pub fn finish(tool: Option<&str>, page: String) {
     }
 }
 
-/// After the run: the page shows the report until Ctrl-C.
+/// After the run: the page shows the report until Ctrl-C. A run that ended without
+/// one (no connection, nothing received) does not wait.
 pub fn linger() {
     let Some(server) = SERVER.get() else { return };
-    if let Ok(mut state) = server.state.lock() {
-        if !state.done {
-            state.done = true;
-            state.pages.push((
-                String::new(),
-                page_of("<p>the run ended without a result</p>"),
-            ));
-        }
+    if !server.state.lock().is_ok_and(|s| s.done) {
+        return;
     }
     let seen = crate::session::CTRL_C.load(Ordering::SeqCst);
     eprintln!(

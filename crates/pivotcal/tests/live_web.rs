@@ -275,6 +275,24 @@ fn a_port_in_use_is_said_and_the_recording_goes_on() {
 }
 
 #[test]
+fn a_run_that_never_connects_ends_at_once_with_the_view() {
+    let port = ReservedPort::new();
+    let out = run(&[
+        "calibrate",
+        "--live",
+        &format!("vrpn+tcp://Tracker0@127.0.0.1:{}", port.port()),
+        "--view",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("live view at") && err.contains("could not connect"),
+        "{err}"
+    );
+    assert!(!err.contains("now shows the report"), "{err}");
+}
+
+#[test]
 fn a_view_address_without_a_port_is_refused() {
     let out = run(&[
         "calibrate",
