@@ -191,6 +191,17 @@ fn the_only_tool_that_turns_is_calibrated_and_named() {
         e.contains("tool Stylus: the only one that moves") && e.contains("Reference stands still"),
         "{e}"
     );
+    // From stdin the file cannot be read once per tool: the error says what to do.
+    let text = toolbox(&[&at_rest(50, 0.1), &pivoting(3).0[..50]]);
+    let mut cmd = pivotcal();
+    cmd.args(["calibrate", "-"]);
+    let o = live_common::run_bounded_stdin(cmd, Some(text.as_bytes()), Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("name one with --tool NAME (or give the file's path"),
+        "{}",
+        stderr(&o)
+    );
     // Named, the reference is still the reference, and the stylus is chosen.
     let o = ok(&[&f, "--json", "--reference", "Reference"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
