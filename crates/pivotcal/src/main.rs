@@ -12,6 +12,9 @@ mod input;
 mod outfile;
 mod output;
 mod report;
+mod session;
+mod view;
+mod web;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -2,23 +2,25 @@
 //! uncertainty. The calibration itself is the engine's; this module turns arguments into
 //! options and the report into output.
 
-use crate::cmd::live::{self, LiveArgs};
+use crate::cmd::live::{self, LiveCalibrate};
+use crate::cmd::tools;
 use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::outfile::OutFile;
-use crate::output::emit;
+use crate::output::{emit, Shape};
 use pivotcal_core::NoiseModel;
 use pivotcal_engine::{
     Duplicates, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Report, Robust,
 };
 use pivotcal_io::export::{OutFormat, TipAxes};
+use pivotcal_io::ReadError;
 use std::io::Write;
 use std::process::ExitCode;
 
 /// Arguments of `pivotcal calibrate`.
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Debug, Clone)]
 #[command(
-    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate rec.csv --report report.html\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker:\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --reference ReferenceToTracker\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nLive, the display shows the poses collected, the orientation coverage, the current tip with its 95% radius and the error figures; the run stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, and the answer is the same calibration as on a file of the poses received (the --record file).\n\n--out FILE: .json, .xml (PLUS), .tfm (ITK / 3D Slicer) or .txt (4x4), each holding TipToTool (StylusTipToStylus: tip-frame coordinates to tool coordinates, translation = the tip; --tip-axes picks its rotation).\n\nThe JSON keys, frames, figure names and exit codes are described in docs/conventions.md and docs/calibration.schema.json.\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
+    after_help = "Examples:\n  pivotcal calibrate data/sample.csv\n  pivotcal calibrate rec.csv --json --out cal.json --residuals res.csv\n  pivotcal calibrate rec.csv --report report.html\n  pivotcal calibrate poses.txt --columns x,y,z,qx,qy,qz,qw\n  cat rec.csv | pivotcal calibrate -\n  pivotcal calibrate phantom.igs.mha --tool Stylus --reference Reference --out StylusTipToStylus.xml\n  pivotcal calibrate rec.csv --trim --spin spin.csv --json\n  pivotcal calibrate phantom_divots.csv --multi-pivot\n\nLive from a tracker:\n  pivotcal calibrate --live igtl://localhost:18944/StylusToTracker --until-ci 0.5 --out cal.json --record rec.csv\n  pivotcal calibrate --live igtl://localhost/StylusToTracker --reference ReferenceToTracker\n  pivotcal calibrate --live vrpn://Tracker0@localhost\n\nLive, the display shows the poses collected, a map of the tilts covered and where to tilt the top of the tool next (right/left = the tracker's +x/-x, up/down = +y/-y, towards/away = +z/-z), the current tip with its 95% radius and the residuals; the run stops by itself once the 95% radius is below --until-ci and the coverage is sufficient, or on Ctrl-C, and the answer is the same calibration as on a file of the poses received (the --record file).\n\n--out FILE: .json, .xml (PLUS), .tfm (ITK / 3D Slicer) or .txt (4x4), each holding TipToTool (StylusTipToStylus: tip-frame coordinates to tool coordinates, translation = the tip; --tip-axes picks its rotation).\n\nThe JSON keys, frames, figure names and exit codes are described in docs/conventions.md and docs/calibration.schema.json.\n\nExit codes: 0 ok, 2 bad input, 3 the data cannot give a calibration, 4 a --max-* limit failed."
 )]
 pub struct Args {
     /// The recording (`-` for stdin; a directory of 4x4 matrix files also works).
@@ -124,43 +126,6 @@ pub struct Args {
     pub live: LiveCalibrate,
 }
 
-/// The live options of `calibrate`.
-#[derive(clap::Args, Debug)]
-#[command(next_help_heading = "Live (with --live SOURCE)")]
-pub struct LiveCalibrate {
-    /// Calibrate from a live source instead of a file:
-    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT]
-    /// (vrpn+tcp:// for TCP only, ?sensor=N).
-    #[arg(long, value_name = "SOURCE")]
-    pub live: Option<String>,
-    /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
-    /// (input units) and the coverage is sufficient.
-    #[arg(long, value_name = "X")]
-    pub until_ci: Option<f64>,
-    /// Coverage needed to stop: RMS rotation (degrees) seen by the worst-covered
-    /// tool-frame direction [default: 3].
-    #[arg(long, value_name = "DEG")]
-    pub min_coverage: Option<f64>,
-    /// Stop after this many seconds.
-    #[arg(long, value_name = "S")]
-    pub seconds: Option<f64>,
-    /// Stop after this many poses.
-    #[arg(long, value_name = "N")]
-    pub poses: Option<u64>,
-    /// Save every pose received as a CSV, line by line as it arrives, to re-run the
-    /// calibration offline.
-    #[arg(long, value_name = "FILE")]
-    pub record: Option<String>,
-    /// When the calibration finishes, send it to 3D Slicer / PLUS as an OpenIGTLink
-    /// TRANSFORM (TipToTool, the tip as translation) named NAME [default:
-    /// StylusTipToStylus], on its own connection to the igtl:// source's server, or to
-    /// igtl://HOST[:PORT]/NAME.
-    #[arg(long, value_name = "NAME", num_args = 0..=1, default_missing_value = "StylusTipToStylus", requires = "live")]
-    pub send: Option<String>,
-    #[command(flatten)]
-    pub conn: LiveArgs,
-}
-
 fn parse_out_format(s: &str) -> Result<OutFormat, String> {
     s.parse()
 }
@@ -205,24 +170,6 @@ impl Args {
     }
 }
 
-impl LiveCalibrate {
-    /// The first live-only option given, if any.
-    fn first_given(&self) -> Option<&'static str> {
-        [
-            (self.until_ci.is_some(), "--until-ci"),
-            (self.min_coverage.is_some(), "--min-coverage"),
-            (self.seconds.is_some(), "--seconds"),
-            (self.poses.is_some(), "--poses"),
-            (self.record.is_some(), "--record"),
-            (self.conn.max_reconnects.is_some(), "--max-reconnects"),
-            (self.conn.connect_timeout.is_some(), "--connect-timeout"),
-            (self.conn.wait.is_some(), "--wait"),
-        ]
-        .into_iter()
-        .find_map(|(given, name)| given.then_some(name))
-    }
-}
-
 /// Runs the subcommand on a file, or live with `--live`.
 pub fn run(args: Args) -> CliResult<ExitCode> {
     crate::error::set_read_context(&args.read);
@@ -241,13 +188,169 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     options.check()?;
     if let Some(send) = &args.live.send {
         crate::cmd::send::destination(args.live.live.as_deref(), send)?;
+        let spec = args
+            .live
+            .live
+            .as_deref()
+            .map(str::parse::<pivotcal_live::SourceSpec>);
+        if let Some(Ok(spec)) = spec.filter(|s| s.as_ref().is_ok_and(|s| s.tools().len() > 1)) {
+            return Err(CliError::input(format!(
+                "--send sends one calibration, and {spec} names {} tools: calibrate with --out and send each with `pivotcal send`",
+                spec.tools().len()
+            )));
+        }
     }
     if let Some(source) = args.live.live.clone() {
-        return live::calibrate(&args, &source, &mut options);
+        if let Some(addr) = &args.live.view {
+            crate::web::check_addr(addr).map_err(CliError::input)?;
+            crate::web::start(addr);
+        }
+        let result = calibrate_live(&args, &source, &mut options);
+        crate::web::linger();
+        return result;
     }
-    let input = args.input.as_deref().unwrap_or("-");
-    let source = FileSource::open(input, &args.read.read_options())?;
-    calibrate_source(&args, &source, &options, |_| {})
+    let input = args.input.clone().unwrap_or_else(|| "-".to_string());
+    if tools::is_all(args.read.tool.as_deref()) {
+        return calibrate_all(&args, &input);
+    }
+    let source = match FileSource::open(&input, &args.read.read_options()) {
+        Err(pivotcal_engine::Error::Read(ReadError::SeveralTools { tools, .. })) => {
+            let chosen = tools::choose_one(&input, &args.read, tools)?;
+            let mut args = args;
+            args.read.tool = Some(chosen);
+            let source = FileSource::open(&input, &args.read.read_options())?;
+            return calibrate_file(&args, &source, Shape::Alone);
+        }
+        other => other?,
+    };
+    calibrate_file(&args, &source, Shape::Alone)
+}
+
+/// Calibrates a file's tool (the one `--tool` names, if any) with the options of `args`.
+fn calibrate_file(args: &Args, source: &FileSource, shape: Shape<'_>) -> CliResult<ExitCode> {
+    let options = args.options()?;
+    let tool = args.read.tool.clone();
+    calibrate_source(args, source, &options, |r| r.tool = tool, shape)
+}
+
+/// The live run and its results.
+fn calibrate_live(args: &Args, source: &str, options: &mut Options) -> CliResult<ExitCode> {
+    let (tools, stream) = live::collect(&args.live, &args.read, source, options)?;
+
+    if let [live::LiveTool {
+        device: None,
+        outcome,
+    }] = tools.as_slice()
+    {
+        return calibrate_source(
+            args,
+            &outcome.poses,
+            options,
+            |report| outcome.amend(report, Some(stream)),
+            Shape::Alone,
+        );
+    }
+    calibrate_live_tools(args, &tools, options, &stream)
+}
+
+/// A live run of several tools: each calibrated on its own, one result each (as
+/// `--tool all` gives them on a file).
+fn calibrate_live_tools(
+    args: &Args,
+    tools: &[live::LiveTool],
+    options: &Options,
+    stream: &pivotcal_engine::LiveReport,
+) -> CliResult<ExitCode> {
+    let printed = std::cell::Cell::new(0);
+    let mut worst = 0u8;
+    for t in tools {
+        let name = t.device.clone().unwrap_or_default();
+        let mut a = args.clone();
+        let rename = |p: &Option<String>| p.as_deref().map(|p| tools::per_tool(p, &name));
+        (a.out, a.residuals, a.report) = (rename(&a.out), rename(&a.residuals), rename(&a.report));
+        let shape = Shape::Element {
+            printed: &printed,
+            tool: &name,
+        };
+        let result = if t.outcome.poses.is_empty() {
+            Err(CliError::input(format!(
+                "{name}: no pose received (is the name right?)"
+            )))
+        } else {
+            calibrate_source(
+                &a,
+                &t.outcome.poses,
+                options,
+                |report| {
+                    t.outcome.amend(report, Some(stream.clone()));
+                    report.tool = Some(name.clone());
+                },
+                shape,
+            )
+        };
+        report_tool(&a, &name, result, &mut worst);
+    }
+    crate::output::end_array(args.json, printed.get())?;
+    Ok(ExitCode::from(worst))
+}
+
+/// Says what one tool of several wrote, or its error (keeping the worst exit code).
+fn report_tool(a: &Args, name: &str, result: CliResult<ExitCode>, worst: &mut u8) {
+    match result {
+        Ok(_) => {
+            let files: Vec<&str> = [&a.out, &a.residuals, &a.report]
+                .into_iter()
+                .filter_map(|p| p.as_deref())
+                .collect();
+            if !files.is_empty() && !name.is_empty() {
+                eprintln!("pivotcal: tool {name}: written {}", files.join(", "));
+            }
+        }
+        Err(e) => {
+            if name.is_empty() {
+                eprintln!("pivotcal: error: {e}");
+            } else {
+                eprintln!("pivotcal: error: tool {name}: {e}");
+            }
+            *worst = (*worst).max(e.code);
+        }
+    }
+}
+
+/// `--tool all`: each tool of the file that turns, calibrated on its own, one result
+/// each (an element of a JSON array, a block of the table, files named per tool). The
+/// exit code is the worst of the tools'; a tool that fails does not stop the others.
+fn calibrate_all(args: &Args, input: &str) -> CliResult<ExitCode> {
+    let tools = tools::all_tools(input, &args.read)?;
+    let printed = std::cell::Cell::new(0);
+    let mut worst = 0u8;
+    let single = [String::new()];
+    let names: &[String] = if tools.is_empty() { &single } else { &tools };
+    for name in names {
+        let mut a = args.clone();
+        let label = if name.is_empty() {
+            input
+        } else {
+            name.as_str()
+        };
+        a.read.tool = (!name.is_empty()).then(|| name.clone());
+        let rename = |p: &Option<String>| p.as_deref().map(|p| tools::per_tool(p, label));
+        if !name.is_empty() {
+            (a.out, a.residuals, a.report) =
+                (rename(&a.out), rename(&a.residuals), rename(&a.report));
+        }
+        let shape = Shape::Element {
+            printed: &printed,
+            tool: label,
+        };
+        let result = FileSource::open(input, &a.read.read_options())
+            .map_err(CliError::from)
+            .and_then(|source| calibrate_file(&a, &source, shape));
+        let shown = if name.is_empty() { "" } else { label };
+        report_tool(&a, shown, result, &mut worst);
+    }
+    crate::output::end_array(args.json, printed.get())?;
+    Ok(ExitCode::from(worst))
 }
 
 /// Calibrates `source` and finishes; `amend` adds what the caller knows to the result
@@ -258,12 +361,15 @@ pub fn calibrate_source(
     source: &dyn PoseSource,
     options: &Options,
     amend: impl FnOnce(&mut Report),
+    shape: Shape<'_>,
 ) -> CliResult<ExitCode> {
-    let Some(path) = &args.report else {
+    let path = args.report.as_deref();
+    if path.is_none() && !crate::web::active() {
         let mut report = pivotcal_engine::calibrate(source, options)?;
         amend(&mut report);
-        return finish(args, source, &report, options);
-    };
+        return finish(args, source, &report, options, shape);
+    }
+    let named = path.unwrap_or("--view");
     let out = pivotcal_engine::calibrate_with_data(source, options, &crate::report::layout());
     let ctx = report_context(args, source, options);
     match out.result {
@@ -272,10 +378,13 @@ pub fn calibrate_source(
             let data = out
                 .data
                 .transpose()?
-                .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
-            crate::report::write(path, &ctx, crate::report::Shown::Calibrated(&report), &data)?;
-            eprintln!("pivotcal: report written to {path}");
-            finish(args, source, &report, options)
+                .ok_or_else(|| CliError::input(format!("{named}: no data for the report")))?;
+            let shown = crate::report::Shown::Calibrated(&report);
+            publish(path, report.tool.as_deref(), &ctx, shown, &data)?;
+            if let Some(path) = path {
+                eprintln!("pivotcal: report written to {path}");
+            }
+            finish(args, source, &report, options, shape)
         }
         Err(e) => {
             let reason = match (&e, e.calibration_error()) {
@@ -295,8 +404,12 @@ pub fn calibrate_source(
                         reason,
                         message: &err.message,
                     };
-                    crate::report::write(path, &ctx, shown, &data)?;
-                    eprintln!("pivotcal: report written to {path} (the calibration was refused)");
+                    publish(path, args.read.tool.as_deref(), &ctx, shown, &data)?;
+                    if let Some(path) = path {
+                        eprintln!(
+                            "pivotcal: report written to {path} (the calibration was refused)"
+                        );
+                    }
                 }
                 Some(Err(e)) => eprintln!("pivotcal: no report written: {e}"),
                 _ => eprintln!("pivotcal: no report written (no pose could be looked at)"),
@@ -304,6 +417,31 @@ pub fn calibrate_source(
             Err(err)
         }
     }
+}
+
+/// The report page: written to `--report` when given, and shown by the browser view
+/// (`--view`) once the run ends. The one place a calibration's page is drawn.
+fn publish(
+    path: Option<&str>,
+    tool: Option<&str>,
+    ctx: &crate::report::Context<'_>,
+    shown: crate::report::Shown<'_>,
+    data: &pivotcal_engine::ReportData,
+) -> CliResult<()> {
+    if let (Some(path), false) = (path, crate::web::active()) {
+        return crate::report::write(path, ctx, shown, data);
+    }
+    let html = crate::report::render(ctx, &shown, data).map_err(|e| {
+        CliError::input(format!(
+            "{}: cannot draw the report: {e}",
+            path.unwrap_or("--view")
+        ))
+    })?;
+    if let Some(path) = path {
+        crate::outfile::write_whole(path, html.as_bytes())?;
+    }
+    crate::web::finish(tool, html);
+    Ok(())
 }
 
 /// What the report says about the input.
@@ -339,6 +477,7 @@ pub fn finish(
     source: &dyn PoseSource,
     report: &Report,
     options: &Options,
+    shape: Shape<'_>,
 ) -> CliResult<ExitCode> {
     if let Some(p) = &report.reference_pairing {
         match p.rule {
@@ -363,6 +502,7 @@ pub fn finish(
         args.out.as_deref(),
         args.out_format,
         args.json,
+        shape,
         written,
     )?;
     if let Some(send) = &args.live.send {
