@@ -1,8 +1,9 @@
 //! The native module `pivotcal._pivotcal` of the `pivotcal` Python package.
 //!
-//! Every calibration goes through [`pivotcal_engine::calibrate`], the function the
-//! command line calls, so `Calibration.to_json()` is the document `pivotcal calibrate
-//! --json` prints. The Python layer (`python/pivotcal/__init__.py`) turns what users
+//! Every calibration goes through [`pivotcal_engine::calibrate_with_data`], the function
+//! the command line calls, so `Calibration.to_json()` is the document `pivotcal calibrate
+//! --json` prints and `Calibration.report(path)` writes the page of `--report` (drawn by
+//! `pivotcal_report`). The Python layer (`python/pivotcal/__init__.py`) turns what users
 //! pass (array-likes, `(R, t)` tuples, paths) into C-contiguous float64 arrays of shape
 //! `(N, 4, 4)` or a path string; this module checks them again, so a wrong shape or a
 //! NaN is a `ValueError`, never a crash. The solve runs with the GIL released.
@@ -18,7 +19,7 @@ use pivotcal_core::{
 };
 use pivotcal_engine::{
     Duplicates, Error, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Poses,
-    Records, ReferencePairing, Report, Robust,
+    Records, ReferencePairing, Report, ReportData, Robust,
 };
 use pivotcal_io::{Format, PoseRecord, ReadError, ReadOptions, Recording};
 use pyo3::create_exception;
@@ -281,6 +282,33 @@ fn choice<T: Copy>(
 #[pyclass(frozen, module = "pivotcal", name = "Calibration")]
 struct Calibration {
     report: Report,
+    /// What the report page draws (binned in one more pass over the poses, bounded in
+    /// size), and what it says about the input.
+    page: Page,
+}
+
+/// What `Calibration.report` needs besides the calibration.
+struct Page {
+    data: Option<ReportData>,
+    input: String,
+    description: String,
+    tool: Option<String>,
+    reference: Option<String>,
+    units: Option<String>,
+}
+
+impl Page {
+    /// What the page says of `source`, read with `read`, and the figures' data.
+    fn new(source: &dyn PoseSource, read: &ReadOptions, data: Option<ReportData>) -> Self {
+        Page {
+            data,
+            input: source.name().to_string(),
+            description: source.description(),
+            tool: read.tool.clone(),
+            reference: None,
+            units: source.units().map(str::to_string),
+        }
+    }
 }
 
 fn vec3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
@@ -510,6 +538,32 @@ impl Calibration {
             .call_method1("loads", (self.report.to_json(),))
     }
 
+    /// Writes the report page of this calibration to `path`: the page `pivotcal
+    /// calibrate --report` writes (one self-contained HTML file), the warnings in the
+    /// library's words.
+    fn report(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
+        let data = self.page.data.as_ref().ok_or_else(|| {
+            PyValueError::new_err("the poses could not be read again for the report's figures")
+        })?;
+        let p = &self.page;
+        let r = &self.report;
+        let ctx = pivotcal_report::Context {
+            input: &p.input,
+            description: p.description.clone(),
+            tool: p.tool.as_deref(),
+            reference: p.reference.as_deref(),
+            units: p.units.as_deref(),
+            method: format!("{} (robust step: {})", r.method.name(), r.robust.name()),
+            live: false,
+            warning_text: pivotcal_report::plain_warning,
+        };
+        let html = py
+            .allow_threads(|| pivotcal_report::render_calibration(&ctx, r, data))
+            .map_err(|e| PyValueError::new_err(format!("cannot draw the report: {e}")))?;
+        std::fs::write(&path, html)
+            .map_err(|e| PyOSError::new_err(format!("{}: {e}", path.display())))
+    }
+
     fn __repr__(&self) -> String {
         let r = &self.report;
         format!(
@@ -520,14 +574,29 @@ impl Calibration {
     }
 }
 
-/// Runs the engine on `given` with the GIL released.
-fn run(py: Python<'_>, given: &Given<'_>, read: ReadOptions, options: Options) -> PyResult<Report> {
+/// Runs the engine on `given` with the GIL released, keeping what the report page
+/// draws.
+fn run(
+    py: Python<'_>,
+    given: &Given<'_>,
+    read: ReadOptions,
+    options: Options,
+) -> PyResult<(Report, Page)> {
+    let layout = pivotcal_report::layout();
+    let solve = |source: &dyn PoseSource| {
+        let out = pivotcal_engine::calibrate_with_data(source, &options, &layout);
+        let page = Page::new(source, &read, out.data.and_then(Result::ok));
+        out.result.map(|r| {
+            let reference = options.reference.clone();
+            (r, Page { reference, ..page })
+        })
+    };
     match given {
         Given::File(path) => {
-            let (path, options) = (path.clone(), options);
-            py.allow_threads(move || {
+            let path = path.clone();
+            py.allow_threads(|| {
                 let source = FileSource::open(&path, &read)?;
-                pivotcal_engine::calibrate(&source, &options)
+                solve(&source)
             })
             .map_err(|e| engine_error(py, e))
         }
@@ -537,9 +606,9 @@ fn run(py: Python<'_>, given: &Given<'_>, read: ReadOptions, options: Options) -
                 .as_ref()
                 .map(|r| slice("reference", r))
                 .transpose()?;
-            let result = py.allow_threads(move || {
+            let result = py.allow_threads(|| {
                 let source = ArraySource::new(tool, reference).map_err(Err)?;
-                pivotcal_engine::calibrate(&source, &options).map_err(Ok)
+                solve(&source).map_err(Ok)
             });
             result.map_err(|e| match e {
                 Ok(e) => engine_error(py, e),
@@ -642,8 +711,8 @@ fn calibrate(
         // The table's and the JSON's TipToTool: identity axes, as the command line.
         ..Options::default()
     };
-    let report = run(py, &given, read, options)?;
-    Ok(Calibration { report })
+    let (report, page) = run(py, &given, read, options)?;
+    Ok(Calibration { report, page })
 }
 
 /// Runs `f` over `n` items split into one consecutive part per core, results in order.

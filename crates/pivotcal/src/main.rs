@@ -11,7 +11,6 @@ mod error;
 mod input;
 mod outfile;
 mod output;
-mod report;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -122,3 +122,12 @@ pub fn write_whole(path: &str, bytes: &[u8]) -> CliResult<()> {
     f.write_all(bytes).map_err(|e| write_error(path, e))?;
     f.commit().map(drop)
 }
+
+/// Writes a report page drawn by `pivotcal_report` to `path`, whole or not at all; a
+/// page that could not be drawn is an input error naming the file.
+pub fn write_page(path: &str, page: Result<String, pivotcal_report::Error>) -> CliResult<()> {
+    let html = page.map_err(|e| {
+        crate::error::CliError::input(format!("{path}: cannot draw the report: {e}"))
+    })?;
+    write_whole(path, html.as_bytes())
+}

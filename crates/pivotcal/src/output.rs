@@ -2,7 +2,7 @@
 
 use crate::error::{warning_text, write_error, CliError, CliResult};
 use crate::outfile::OutFile;
-use pivotcal_engine::{LimitFailure, MeanPoint, Report};
+use pivotcal_engine::{LimitFailure, MeanPoint, MultiPivotReport, Report};
 use pivotcal_io::export::{self, OutFormat};
 use std::fmt::Write as _;
 
@@ -20,20 +20,7 @@ fn arr(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
-/// Decimals that give `x` about `significant` significant digits (0 to 12): a
-/// metre-scale recording prints as many digits as a millimetre-scale one.
-pub fn decimals(x: f64, significant: i32) -> usize {
-    if !(x.is_finite() && x != 0.0) {
-        return 4;
-    }
-    (significant - 1 - x.abs().log10().floor() as i32).clamp(0, 12) as usize
-}
-
-/// A small figure (an error, a spread, a semi-axis) with 4 significant digits, never
-/// rounded to zero.
-pub fn sig(x: f64) -> String {
-    format!("{x:.*}", decimals(x, 4))
-}
+pub use pivotcal_report::text::{covers_line, decimals, sig};
 
 /// Decimals for the coordinates of a table: 7 significant digits of the largest of
 /// `vectors` (the tip of a 200 mm tool prints 4 decimals, that of a 0.2 m one 7).
@@ -81,34 +68,18 @@ pub fn human(r: &Report) -> String {
     }
     let d = coordinate_decimals(&[arr(&r.tip)]);
     let _ = writeln!(s, "{:<17}{}{u}", "tip (Tool)", vec3(&arr(&r.tip), d));
-    let _ = writeln!(
-        s,
-        "{:<17}{}{u}",
-        format!("pivot ({:?})", r.frame),
-        vec3(&arr(&r.pivot), d)
-    );
-    if let Some(e) = &r.tip_ellipsoid {
-        let _ = writeln!(
-            s,
-            "tip 95% ellipsoid semi-axes{u}, with tool-frame directions:"
-        );
-        for k in 0..3 {
-            let a = e.axes[k];
+    match &r.multi_pivot {
+        Some(mp) => pivots(&mut s, mp, &format!("{:?}", r.frame), &u),
+        None => {
             let _ = writeln!(
                 s,
-                "  {:>10}  along [{:>7.4} {:>7.4} {:>7.4}]",
-                sig(e.semi_axes[k]),
-                a[0],
-                a[1],
-                a[2]
+                "{:<17}{}{u}",
+                format!("pivot ({:?})", r.frame),
+                vec3(&arr(&r.pivot), d)
             );
         }
-    } else {
-        let _ = writeln!(
-            s,
-            "tip 95% ellipsoid: not estimable (no residual degrees of freedom)"
-        );
     }
+    ellipsoid(&mut s, r, &u);
     if let Some(line) = covers_line(r) {
         let _ = writeln!(s, "  the ellipsoid  {line}");
     }
@@ -144,17 +115,7 @@ pub fn human(r: &Report) -> String {
         );
     }
     if let Some(mp) = &r.multi_pivot {
-        for p in &mp.pivot_distances {
-            let sd = match p.distance_sd {
-                Some(sd) => format!(" (sd {sd:.d$}{u})"),
-                None => String::new(),
-            };
-            let _ = writeln!(
-                s,
-                "distance pivot {} to pivot {} {:>10.d$}{u}{sd}",
-                p.from, p.to, p.distance
-            );
-        }
+        distances(&mut s, mp, &u);
     }
     for w in &r.warnings {
         let _ = writeln!(s, "warning: {}", warning_text(w));
@@ -162,19 +123,156 @@ pub fn human(r: &Report) -> String {
     s
 }
 
-/// What the tip's ellipsoid (and the covariances) cover, in words for a table or a
-/// page: with the tracker's stated accuracy, or this recording's noise alone.
-pub fn covers_line(r: &Report) -> Option<String> {
-    let u = r
-        .units
-        .as_ref()
-        .map(|u| format!(" {u}"))
-        .unwrap_or_default();
-    let uncertainty = r.uncertainty.as_ref()?;
-    Some(match uncertainty.tracker_accuracy {
-        Some(a) => format!("includes the tracker's stated accuracy ({a}{u} RMS)"),
-        None => "covers this recording's noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
-    })
+/// The tip's 95% ellipsoid: its semi-axes and their directions.
+fn ellipsoid(s: &mut String, r: &Report, u: &str) {
+    if let Some(e) = &r.tip_ellipsoid {
+        let _ = writeln!(
+            s,
+            "tip 95% ellipsoid semi-axes{u}, with tool-frame directions:"
+        );
+        for k in 0..3 {
+            let a = e.axes[k];
+            let _ = writeln!(
+                s,
+                "  {:>10}  along [{:>7.4} {:>7.4} {:>7.4}]",
+                sig(e.semi_axes[k]),
+                a[0],
+                a[1],
+                a[2]
+            );
+        }
+    } else {
+        let _ = writeln!(
+            s,
+            "tip 95% ellipsoid: not estimable (no residual degrees of freedom)"
+        );
+    }
+}
+
+/// Every pivot of a multi-pivot calibration: its coordinates in `frame`, the poses
+/// used and the largest semi-axis of its 95% ellipsoid, one line each.
+fn pivots(s: &mut String, mp: &MultiPivotReport, frame: &str, u: &str) {
+    let coords: Vec<[f64; 3]> = mp.pivots.iter().map(arr).collect();
+    let d = coordinate_decimals(&coords);
+    let unit = match u.trim() {
+        "" => String::new(),
+        u => format!(", {u}"),
+    };
+    let _ = writeln!(
+        s,
+        "pivots ({frame} frame{unit}; 95% radius: largest semi-axis of the 95% ellipsoid)"
+    );
+    let _ = writeln!(
+        s,
+        "{:<17}{:>12} {:>12} {:>12} {:>6} {:>11}",
+        "  pivot", "x", "y", "z", "poses", "95% radius"
+    );
+    for (k, p) in coords.iter().enumerate() {
+        let radius = mp
+            .pivot_covariances
+            .get(k)
+            .and_then(pivotcal_report::text::pivot_radius95)
+            .map_or_else(|| "-".to_string(), sig);
+        let _ = writeln!(
+            s,
+            "{:<17}{} {:>6} {:>11}",
+            format!("  pivot {k}"),
+            vec3(p, d),
+            mp.pivot_poses.get(k).copied().unwrap_or(0),
+            radius
+        );
+    }
+}
+
+/// Widest line of the distance matrices: a terminal's 80 columns.
+const LINE: usize = 80;
+
+/// The distances between the pivots: one line for two pivots, else a matrix (upper
+/// triangle, rows and columns labelled by pivot) of the distances and one of their 95%
+/// intervals. A matrix wider than [`LINE`] columns (about ten pivots and more) is
+/// printed in blocks of columns, each within it.
+fn distances(s: &mut String, mp: &MultiPivotReport, u: &str) {
+    let n = mp.pivots.len();
+    let ci: Vec<Option<f64>> = mp
+        .pivot_distances
+        .iter()
+        .map(|p| p.distance_sd.map(|sd| 1.96 * sd))
+        .collect();
+    // Enough decimals for the narrowest interval's two digits, or seven significant.
+    let narrowest = ci.iter().flatten().fold(f64::INFINITY, |m, &c| m.min(c));
+    let widest = mp
+        .pivot_distances
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.distance));
+    let d = if narrowest.is_finite() {
+        decimals(narrowest, 2).min(decimals(widest, 7))
+    } else {
+        decimals(widest, 7)
+    };
+    if n == 2 {
+        if let Some(p) = mp.pivot_distances.first() {
+            let sd = match p.distance_sd {
+                Some(sd) => format!(" (95% interval ± {:.d$}{u})", 1.96 * sd),
+                None => String::new(),
+            };
+            let _ = writeln!(
+                s,
+                "distance pivot 0 to pivot 1 {:>10.d$}{u}{sd}",
+                p.distance
+            );
+        }
+        return;
+    }
+    let at = |from: usize, to: usize| {
+        mp.pivot_distances
+            .iter()
+            .position(|p| p.from == from && p.to == to)
+    };
+    let unit = match u.trim() {
+        "" => String::new(),
+        u => format!(" ({u})"),
+    };
+    let _ = writeln!(s, "distances between pivots{unit}, row to column:");
+    matrix(s, n, &|from, to| {
+        at(from, to).map(|i| format!("{:.d$}", mp.pivot_distances[i].distance))
+    });
+    if ci.iter().any(Option::is_some) {
+        let _ = writeln!(s, "their 95% intervals (±{}):", u.trim_end());
+        matrix(s, n, &|from, to| {
+            at(from, to).and_then(|i| ci[i]).map(|c| format!("{c:.d$}"))
+        });
+    }
+}
+
+/// The upper triangle of an `n` by `n` matrix labelled by index, in blocks of columns
+/// that fit in [`LINE`] columns.
+fn matrix(s: &mut String, n: usize, cell: &dyn Fn(usize, usize) -> Option<String>) {
+    let label = format!("  {}", n - 1).len() + 1;
+    let width = (1..n)
+        .flat_map(|to| (0..to).map(move |from| (from, to)))
+        .filter_map(|(from, to)| cell(from, to).map(|c| c.len()))
+        .chain([format!("{}", n - 1).len()])
+        .max()
+        .unwrap_or(1)
+        + 2;
+    let per_block = ((LINE - label) / width).max(1);
+    let columns: Vec<usize> = (1..n).collect();
+    for block in columns.chunks(per_block) {
+        let mut head = " ".repeat(label);
+        for to in block {
+            let _ = write!(head, "{to:>width$}");
+        }
+        let _ = writeln!(s, "{}", head.trim_end());
+        let last = *block.last().unwrap_or(&1);
+        for from in 0..last {
+            let mut line = format!("{:<label$}", format!("  {from}"));
+            for &to in block {
+                let c = if to > from { cell(from, to) } else { None };
+                let _ = write!(line, "{:>width$}", c.unwrap_or_default());
+            }
+            let _ = writeln!(s, "{}", line.trim_end());
+        }
+    }
 }
 
 /// The three report lines of `digitize --mean`: mean point in `frame`, sd per axis,
@@ -294,29 +392,15 @@ pub fn save(path: &str, format: Option<OutFormat>, report: &Report) -> CliResult
 
 /// The current UTC time as PLUS writes calibration dates (`%m%d%y_%H%M%S`).
 fn plus_date_now() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
+    let t = pivotcal_report::civil::UtcTime::now();
     format!(
         "{:02}{:02}{:02}_{:02}{:02}{:02}",
-        month,
-        day,
-        year % 100,
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
+        t.month,
+        t.day,
+        t.year.rem_euclid(100),
+        t.hour,
+        t.minute,
+        t.second
     )
 }
 

@@ -398,7 +398,7 @@ fn multi_pivot_recording_with_a_moving_reference() {
     let sd = j["pivot_distances"][0]["distance_sd"].as_f64().unwrap();
     assert!(
         r.dom.contains(&format!(
-            "{d:.4}</span> ± <span class=\"num\">{:.4}</span>",
+            "{d:.4}</span><br>± <span class=\"num\">{:.4}</span>",
             1.96 * sd
         )),
         "distance {d:.4} with its 95% interval not shown"

@@ -252,7 +252,7 @@ pub fn calibrate_source(
         amend(&mut report);
         return finish(args, source, &report, options);
     };
-    let out = pivotcal_engine::calibrate_with_data(source, options, &crate::report::layout());
+    let out = pivotcal_engine::calibrate_with_data(source, options, &pivotcal_report::layout());
     let ctx = report_context(args, source, options);
     match out.result {
         Ok(mut report) => {
@@ -261,7 +261,8 @@ pub fn calibrate_source(
                 .data
                 .transpose()?
                 .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
-            crate::report::write(path, &ctx, crate::report::Shown::Calibrated(&report), &data)?;
+            let page = pivotcal_report::render_calibration(&ctx, &report, &data);
+            crate::outfile::write_page(path, page)?;
             eprintln!("pivotcal: report written to {path}");
             finish(args, source, &report, options)
         }
@@ -270,20 +271,21 @@ pub fn calibrate_source(
                 (pivotcal_engine::Error::NoShaft { .. }, Some(c)) => {
                     format!(
                         "no shaft from the spin recording: {}",
-                        crate::report::short_reason(c)
+                        pivotcal_report::short_reason(c)
                     )
                 }
-                (_, Some(c)) => crate::report::short_reason(c),
+                (_, Some(c)) => pivotcal_report::short_reason(c),
                 _ => String::new(),
             };
             let err = CliError::from(e);
             match out.data {
                 Some(Ok(data)) if err.code == 3 => {
-                    let shown = crate::report::Shown::Refused {
+                    let shown = pivotcal_report::Shown::Refused {
                         reason,
                         message: &err.message,
                     };
-                    crate::report::write(path, &ctx, shown, &data)?;
+                    let page = pivotcal_report::render(&ctx, &shown, &data);
+                    crate::outfile::write_page(path, page)?;
                     eprintln!("pivotcal: report written to {path} (the calibration was refused)");
                 }
                 Some(Err(e)) => eprintln!("pivotcal: no report written: {e}"),
@@ -299,7 +301,7 @@ fn report_context<'a>(
     args: &'a Args,
     source: &'a dyn PoseSource,
     options: &'a Options,
-) -> crate::report::Context<'a> {
+) -> pivotcal_report::Context<'a> {
     let method = if options.multi_pivot {
         "multi-pivot (robust step: none)".to_string()
     } else {
@@ -309,7 +311,7 @@ fn report_context<'a>(
             options.robust.name()
         )
     };
-    crate::report::Context {
+    pivotcal_report::Context {
         input: source.name(),
         description: source.description(),
         tool: args.read.tool.as_deref(),
@@ -317,6 +319,7 @@ fn report_context<'a>(
         units: source.units(),
         method,
         live: args.live.live.is_some(),
+        warning_text: crate::error::warning_text,
     }
 }
 

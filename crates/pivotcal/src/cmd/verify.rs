@@ -116,9 +116,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 &request,
                 in_reference,
                 Duplicates::Drop,
-                &crate::report::layout(),
+                &pivotcal_report::layout(),
             );
-            let ctx = crate::report::VerifyContext {
+            let ctx = pivotcal_report::verify::VerifyContext {
                 calibration: &args.calibration,
                 stored_tip: cal.tip,
                 stored_uncertainty: cal.tip_covariance.is_some(),
@@ -158,17 +158,17 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
 /// check on.
 fn write_page(
     path: &str,
-    ctx: &crate::report::VerifyContext,
+    ctx: &pivotcal_report::verify::VerifyContext,
     out: pivotcal_engine::VerifyOutcome,
 ) -> CliResult<VerifyReport> {
-    use crate::report::{write_verify, Checked};
+    use pivotcal_report::verify::{render_verify, Checked};
     match out.result {
         Ok(report) => {
             let data = out
                 .data
                 .transpose()?
                 .ok_or_else(|| CliError::input(format!("{path}: no data for the report")))?;
-            write_verify(path, ctx, Checked::Done(&report), &data)?;
+            crate::outfile::write_page(path, render_verify(ctx, &Checked::Done(&report), &data))?;
             eprintln!("pivotcal: report written to {path}");
             Ok(report)
         }
@@ -184,7 +184,7 @@ fn write_page(
                         reason,
                         message: &err.message,
                     };
-                    write_verify(path, ctx, shown, &data)?;
+                    crate::outfile::write_page(path, render_verify(ctx, &shown, &data))?;
                     eprintln!("pivotcal: report written to {path} (the check was refused)");
                 }
                 Some(Err(e)) => eprintln!("pivotcal: no report written: {e}"),
@@ -218,6 +218,69 @@ fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
         "poses            {} used of {} read",
         r.poses_used, r.poses_total
     );
+    observed_lines(&mut s, r, &u);
+    if !r.observed.is_empty() {
+        let _ = writeln!(
+            s,
+            "tip moved        {}{u}, by [{} {} {}] (tool frame){}",
+            sig(r.distance),
+            sig(r.change[0]),
+            sig(r.change[1]),
+            sig(r.change[2]),
+            if r.observed.len() < 3 && r.mode != "same-divot" {
+                " in the observed directions"
+            } else {
+                ""
+            }
+        );
+        if let [Some(lo), Some(hi)] = r.interval {
+            let _ = writeln!(
+                s,
+                "{:.0}% interval     {} to {}{u}",
+                r.level * 100.0,
+                sig(lo),
+                sig(hi)
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "uncertainty      {}",
+        match r.tracker_accuracy {
+            Some(a) => format!(
+                "includes the tracker's stated accuracy ({a}{u} RMS) for both recordings"
+            ),
+            None => "covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
+        }
+    );
+    if let Some(t) = r.tolerance {
+        let _ = writeln!(s, "tolerance        {t}{u}");
+    }
+    let verdict = verdict_words(r, &u);
+    let _ = writeln!(s, "verdict          {verdict}");
+    for w in &r.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    let label = if r.check.verdict == Verdict::CannotTell {
+        "because"
+    } else {
+        "note   "
+    };
+    for reason in &r.reasons {
+        let _ = writeln!(s, "  {label}        {reason}");
+    }
+    if r.check.verdict == Verdict::CannotTell && !r.unobserved.is_empty() && !args.same_divot {
+        let _ = writeln!(
+            s,
+            "  to tell        pivot the tool 20-40 deg about its tip in the divot, or, in the divot the calibration was made in, use --same-divot"
+        );
+    }
+    s
+}
+
+/// The lines on what the check could see: the stored pivot read against, or the
+/// tool-frame directions the tool turned about enough (and those it did not).
+fn observed_lines(s: &mut String, r: &VerifyReport, u: &str) {
     if r.mode == "same-divot" {
         let _ = writeln!(
             s,
@@ -265,45 +328,12 @@ fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
             }
         }
     }
-    if !r.observed.is_empty() {
-        let _ = writeln!(
-            s,
-            "tip moved        {}{u}, by [{} {} {}] (tool frame){}",
-            sig(r.distance),
-            sig(r.change[0]),
-            sig(r.change[1]),
-            sig(r.change[2]),
-            if r.observed.len() < 3 && r.mode != "same-divot" {
-                " in the observed directions"
-            } else {
-                ""
-            }
-        );
-        if let [Some(lo), Some(hi)] = r.interval {
-            let _ = writeln!(
-                s,
-                "{:.0}% interval     {} to {}{u}",
-                r.level * 100.0,
-                sig(lo),
-                sig(hi)
-            );
-        }
-    }
-    let _ = writeln!(
-        s,
-        "uncertainty      {}",
-        match r.tracker_accuracy {
-            Some(a) => format!(
-                "includes the tracker's stated accuracy ({a}{u} RMS) for both recordings"
-            ),
-            None => "covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
-        }
-    );
-    if let Some(t) = r.tolerance {
-        let _ = writeln!(s, "tolerance        {t}{u}");
-    }
+}
+
+/// The verdict in words, at the check's confidence level.
+fn verdict_words(r: &VerifyReport, u: &str) -> String {
     let level = format!("{:.0}%", r.level * 100.0);
-    let verdict = match r.check.verdict {
+    match r.check.verdict {
         Verdict::Unchanged => format!(
             "unchanged: the tip is within the tolerance in every direction, with {level} confidence"
         ),
@@ -318,24 +348,5 @@ fn human(r: &VerifyReport, args: &Args, units: Option<&str>) -> String {
             r.interval[1].map(sig).unwrap_or_else(|| "?".into())
         ),
         _ => "cannot tell".to_string(),
-    };
-    let _ = writeln!(s, "verdict          {verdict}");
-    for w in &r.warnings {
-        let _ = writeln!(s, "warning: {w}");
     }
-    let label = if r.check.verdict == Verdict::CannotTell {
-        "because"
-    } else {
-        "note   "
-    };
-    for reason in &r.reasons {
-        let _ = writeln!(s, "  {label}        {reason}");
-    }
-    if r.check.verdict == Verdict::CannotTell && !r.unobserved.is_empty() && !args.same_divot {
-        let _ = writeln!(
-            s,
-            "  to tell        pivot the tool 20-40 deg about its tip in the divot, or, in the divot the calibration was made in, use --same-divot"
-        );
-    }
-    s
 }

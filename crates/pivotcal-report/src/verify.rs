@@ -6,14 +6,11 @@
 //! recording's noise, the orientation coverage, the change's confidence region where
 //! every direction was observed, and a moving reference's motion.
 
-use super::{
-    coverage_figure, esc, histogram_figure, n3, num, page, projections, reference_figure,
-    residual_figure, row, Draw, Figure, Marks,
-};
-use crate::error::{write_error, CliError, CliResult};
-use nalgebra::Vector3;
+use crate::figures::{coverage, histogram, reference, region, residuals};
+use crate::page::{duration, esc, list, n3, num, page, row, v3};
+use crate::Error;
 use pivotcal_core::verify::Verdict;
-use pivotcal_engine::{EllipsoidReport, ReportData, VerifyReport};
+use pivotcal_engine::{ReportData, VerifyReport};
 use std::fmt::Write as _;
 
 /// What the page says about the stored calibration and the recording.
@@ -53,43 +50,45 @@ pub enum Checked<'a> {
     },
 }
 
-/// Writes the page to `path`.
-pub fn write_verify(
-    path: &str,
+/// The page.
+pub fn render_verify(
     ctx: &VerifyContext,
-    shown: Checked,
+    shown: &Checked,
     data: &ReportData,
-) -> CliResult<()> {
-    let html = render_verify(ctx, &shown, data)
-        .map_err(|e| CliError::input(format!("{path}: cannot draw the report: {e}")))?;
-    std::fs::write(path, html).map_err(|e| write_error(path, e))
+) -> Result<String, Error> {
+    figures(ctx, shown, data).map_err(Error).map(|figures| {
+        let mut h = String::new();
+        summary(&mut h, ctx, shown, data);
+        page(
+            &format!("pivotcal verify: {}", ctx.input),
+            "Calibration check report",
+            &h,
+            &figures,
+        )
+    })
 }
 
-/// The page.
-pub fn render_verify(ctx: &VerifyContext, shown: &Checked, data: &ReportData) -> Draw<String> {
+fn figures(
+    ctx: &VerifyContext,
+    shown: &Checked,
+    data: &ReportData,
+) -> crate::svg::Draw<Vec<crate::page::Figure>> {
     let u = ctx.units.unwrap_or("input units");
     let mut figures = Vec::new();
     if let Some(res) = &data.residuals {
-        figures.push(residual_figure(res, data, u)?);
-        figures.push(histogram_figure(res, u)?);
+        figures.push(residuals::figure(res, data, u)?);
+        figures.push(histogram::figure(res, u)?);
     }
-    figures.push(coverage_figure(&data.coverage, false)?);
+    figures.push(coverage::figure(&data.coverage, false)?);
     if let Checked::Done(r) = shown {
         if let Some(e) = &r.region {
-            figures.push(region_figure(e, r, u)?);
+            figures.push(region::figure(e, r, u)?);
         }
     }
-    if let Some(reference) = &data.reference {
-        figures.push(reference_figure(reference, data, u, ctx.reference)?);
+    if let Some(columns) = &data.reference {
+        figures.push(reference::figure(columns, data, u, ctx.reference)?);
     }
-    let mut h = String::new();
-    summary(&mut h, ctx, shown, data);
-    Ok(page(
-        &format!("pivotcal verify: {}", ctx.input),
-        "Calibration check report",
-        &h,
-        &figures,
-    ))
+    Ok(figures)
 }
 
 /// A length with the unit.
@@ -102,7 +101,7 @@ fn short(v: f64) -> String {
     if v == 0.0 {
         "0".to_string()
     } else {
-        crate::output::sig(v)
+        crate::text::sig(v)
     }
 }
 
@@ -189,86 +188,8 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
     );
     match shown {
         Checked::Done(r) => {
-            let mut change = format!(
-                "<span class=\"num\" id=\"distance\">{}</span>{}, by <span class=\"num\" id=\"change\">{}</span> (tool frame",
-                num(r.distance),
-                esc(&unit),
-                n3(&r.change)
-            );
-            if r.observed.len() < 3 && r.mode != "same-divot" {
-                change += ", in the observed directions only";
-            }
-            change += ")";
-            if let [Some(lo), Some(hi)] = r.interval {
-                let _ = write!(
-                    change,
-                    "; {:.0}% interval <span class=\"num\" id=\"interval\">{} {}</span>{}",
-                    r.level * 100.0,
-                    num(lo),
-                    num(hi),
-                    esc(&unit)
-                );
-            }
-            row(h, "Change of the tip", &change);
-            let covers = match r.tracker_accuracy {
-                Some(a) => format!(
-                    "the interval includes the tracker's stated accuracy ({a}{} RMS) for both recordings",
-                    ctx.units.map(|u| format!(" {u}")).unwrap_or_default()
-                ),
-                None => "the interval covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
-            };
-            row(h, "What it covers", &esc(&covers));
-            row(
-                h,
-                "Tip now (tool frame)",
-                &format!(
-                    "<span class=\"num\" id=\"tip-now\">{}</span>{}",
-                    n3(&r.tip),
-                    esc(&unit)
-                ),
-            );
-            let mut seen = String::new();
-            if r.mode == "same-divot" {
-                seen += "every direction: the measured point is compared with the stored pivot (the same divot, not moved since the calibration)";
-            } else if r.observed.is_empty() {
-                seen += "none: the tool did not turn enough to see a change";
-            }
-            if r.mode != "same-divot" {
-                for o in &r.observed {
-                    let _ = write!(
-                        seen,
-                        "[{}] turned {:.1} deg RMS; sd of the change along it {}<br>",
-                        super::v3(&o.direction, 3),
-                        o.rotation_deg,
-                        esc(&len(o.sd, &unit))
-                    );
-                }
-            }
-            row(h, "Observed directions", &seen);
-            if !r.unobserved.is_empty() {
-                let list: String = r
-                    .unobserved
-                    .iter()
-                    .map(|o| {
-                        format!(
-                            "[{}] turned {:.2} deg RMS: a change along it cannot be seen<br>",
-                            super::v3(&o.direction, 3),
-                            o.rotation_deg
-                        )
-                    })
-                    .collect();
-                row(h, "Not observed", &list);
-            }
-            let reasons = if r.reasons.is_empty() {
-                "none".to_string()
-            } else {
-                let items: String = r
-                    .reasons
-                    .iter()
-                    .map(|w| format!("<li>{}</li>", esc(w)))
-                    .collect();
-                format!("<ul class=\"warnings\">{items}</ul>")
-            };
+            change_rows(h, ctx, r, &unit);
+            direction_rows(h, r, &unit);
             row(
                 h,
                 if r.check.verdict == Verdict::CannotTell {
@@ -276,7 +197,7 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
                 } else {
                     "Notes"
                 },
-                &reasons,
+                &list(&r.reasons),
             );
             row(
                 h,
@@ -287,23 +208,97 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
                     r.dof
                 ),
             );
-            let warnings = if r.warnings.is_empty() {
-                "none".to_string()
-            } else {
-                let items: String = r
-                    .warnings
-                    .iter()
-                    .map(|w| format!("<li>{}</li>", esc(w)))
-                    .collect();
-                format!("<ul class=\"warnings\">{items}</ul>")
-            };
-            row(h, "Warnings", &warnings);
+            row(h, "Warnings", &list(&r.warnings));
         }
         Checked::Refused { message, .. } => {
             row(h, "Change of the tip", "none: the check was refused");
             row(h, "Why", &esc(message));
         }
     }
+    input_rows(h, ctx, shown, data, &unit);
+    let _ = writeln!(h, "</table>");
+}
+
+/// The change of the tip, what its interval covers and the tip now.
+fn change_rows(h: &mut String, ctx: &VerifyContext, r: &VerifyReport, unit: &str) {
+    let mut change = format!(
+        "<span class=\"num\" id=\"distance\">{}</span>{}, by <span class=\"num\" id=\"change\">{}</span> (tool frame",
+        num(r.distance),
+        esc(unit),
+        n3(&r.change)
+    );
+    if r.observed.len() < 3 && r.mode != "same-divot" {
+        change += ", in the observed directions only";
+    }
+    change += ")";
+    if let [Some(lo), Some(hi)] = r.interval {
+        let _ = write!(
+            change,
+            "; {:.0}% interval <span class=\"num\" id=\"interval\">{} {}</span>{}",
+            r.level * 100.0,
+            num(lo),
+            num(hi),
+            esc(unit)
+        );
+    }
+    row(h, "Change of the tip", &change);
+    let covers = match r.tracker_accuracy {
+        Some(a) => format!(
+            "the interval includes the tracker's stated accuracy ({a}{} RMS) for both recordings",
+            ctx.units.map(|u| format!(" {u}")).unwrap_or_default()
+        ),
+        None => "the interval covers the recordings' noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
+    };
+    row(h, "What it covers", &esc(&covers));
+    row(
+        h,
+        "Tip now (tool frame)",
+        &format!(
+            "<span class=\"num\" id=\"tip-now\">{}</span>{}",
+            n3(&r.tip),
+            esc(unit)
+        ),
+    );
+}
+
+/// The directions the recording observed a change along, and those it did not.
+fn direction_rows(h: &mut String, r: &VerifyReport, unit: &str) {
+    let mut seen = String::new();
+    if r.mode == "same-divot" {
+        seen += "every direction: the measured point is compared with the stored pivot (the same divot, not moved since the calibration)";
+    } else if r.observed.is_empty() {
+        seen += "none: the tool did not turn enough to see a change";
+    }
+    if r.mode != "same-divot" {
+        for o in &r.observed {
+            let _ = write!(
+                seen,
+                "[{}] turned {:.1} deg RMS; sd of the change along it {}<br>",
+                v3(&o.direction, 3),
+                o.rotation_deg,
+                esc(&len(o.sd, unit))
+            );
+        }
+    }
+    row(h, "Observed directions", &seen);
+    if !r.unobserved.is_empty() {
+        let list: String = r
+            .unobserved
+            .iter()
+            .map(|o| {
+                format!(
+                    "[{}] turned {:.2} deg RMS: a change along it cannot be seen<br>",
+                    v3(&o.direction, 3),
+                    o.rotation_deg
+                )
+            })
+            .collect();
+        row(h, "Not observed", &list);
+    }
+}
+
+/// The tolerance, the recording and how it was read, the poses and the check.
+fn input_rows(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportData, unit: &str) {
     row(
         h,
         "Tolerance",
@@ -335,7 +330,7 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
         let _ = write!(poses, " ({n} {reason})");
     }
     row(h, "Poses", &esc(&poses));
-    row(h, "Duration", &super::duration(data));
+    row(h, "Duration", &duration(data));
     row(
         h,
         "Check",
@@ -353,34 +348,4 @@ fn summary(h: &mut String, ctx: &VerifyContext, shown: &Checked, data: &ReportDa
         "pivotcal version",
         esc(env!("CARGO_PKG_VERSION")).as_str(),
     );
-    let _ = writeln!(h, "</table>");
-}
-
-/// The change's confidence region in three projections, about the measured change,
-/// with no change (+) and the tolerance (a circle about it).
-fn region_figure(e: &EllipsoidReport, r: &VerifyReport, u: &str) -> Draw<Figure> {
-    let marks = Marks {
-        centre: Vector3::from(r.change),
-        quantity: "change of the tip",
-        circle: r.tolerance.filter(|t| *t > 0.0),
-    };
-    let svg = projections(e, &marks, u)?;
-    let mut caption = format!(
-        "The {:.0}% confidence region of the tip's change (semi-axes {}, {}, {} {u}) seen along each tool axis, about the measured change (dot); + is no change.",
-        e.level * 100.0,
-        num(e.semi_axes[0]),
-        num(e.semi_axes[1]),
-        num(e.semi_axes[2])
-    );
-    if r.tolerance.is_some() {
-        caption += " Unchanged needs the whole region inside the red dashed circle (the tolerance) in every view; changed, the whole region outside it.";
-    } else {
-        caption += " A region that holds the + is a tip that may not have moved.";
-    }
-    Ok(Figure {
-        id: "fig-region",
-        title: "The change's 95% confidence region".to_string(),
-        svg,
-        caption,
-    })
 }
