@@ -398,3 +398,81 @@ fn one_divot_with_still_ends_is_one_divot() {
         );
     }
 }
+
+/// The human output of an eight-divot registration names every divot with its
+/// coordinates (each within 1.5 mm of the simulation's truth) and gives the distances
+/// as a matrix, rows and columns named by divot, each cell within 1 mm of the true
+/// distance between the two divots it names.
+#[test]
+fn the_human_output_lists_every_divot_and_the_distance_matrix() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, t) = phantom(dir.path(), 2, "1");
+    let o = run(&[
+        "calibrate",
+        csv.to_str().unwrap(),
+        "--reference",
+        "reference",
+        "--multi-pivot",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    let truth: Vec<[f64; 3]> = t["pivots"].as_array().unwrap().iter().map(vec3).collect();
+    let lines: Vec<&str> = text.lines().collect();
+    for (k, q) in truth.iter().enumerate() {
+        let name = format!("pivot {k}");
+        let line = lines
+            .iter()
+            .find(|l| l.trim_start().starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("{name} not listed:\n{text}"));
+        let v: Vec<f64> = line.trim_start()[name.len()..]
+            .split_whitespace()
+            .take(3)
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let e = dist([v[0], v[1], v[2]], *q);
+        assert!(e < 1.5, "{name} {v:?} is {e} mm from the truth {q:?}");
+    }
+    // The matrix: a header naming the columns 1..7, then rows 0..6, each holding the
+    // distances to the divots after it.
+    let head = lines
+        .iter()
+        .position(|l| l.starts_with("distances between pivots"))
+        .unwrap_or_else(|| panic!("no distance matrix:\n{text}"));
+    let columns: Vec<usize> = lines[head + 1]
+        .split_whitespace()
+        .map(|c| c.parse().unwrap())
+        .collect();
+    assert_eq!(columns, (1..8).collect::<Vec<_>>(), "{text}");
+    let true_distance = |a: usize, b: usize| {
+        t["pivot_distances"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|d| d["from"] == a && d["to"] == b)
+            .unwrap()["distance"]
+            .as_f64()
+            .unwrap()
+    };
+    for from in 0..7 {
+        let cells: Vec<&str> = lines[head + 2 + from].split_whitespace().collect();
+        assert_eq!(cells[0], from.to_string(), "row {from}: {text}");
+        assert_eq!(
+            cells.len(),
+            1 + 7 - from,
+            "row {from}: {}",
+            lines[head + 2 + from]
+        );
+        for (to, cell) in (from + 1..8).zip(&cells[1..]) {
+            let d: f64 = cell.parse().unwrap();
+            let want = true_distance(from, to);
+            assert!(
+                (d - want).abs() < 1.0,
+                "pivot {from} to {to}: {d}, truth {want}"
+            );
+        }
+    }
+    assert!(
+        text.contains("their 95% intervals"),
+        "the intervals' matrix: {text}"
+    );
+}
