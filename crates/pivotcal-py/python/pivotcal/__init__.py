@@ -8,7 +8,8 @@ frame, ``pivot`` in the tracker frame (or a tracked reference's).
 
 :func:`calibrate` is the calibration of the ``pivotcal`` command (the same library
 function; :meth:`Calibration.to_json` is the document ``pivotcal calibrate --json``
-prints). :func:`pivot_calibration` is a drop-in for scikit-surgerycalibration's::
+prints, and :meth:`Calibration.report` writes the page ``pivotcal calibrate --report``
+writes). :func:`pivot_calibration` is a drop-in for scikit-surgerycalibration's::
 
     from pivotcal import pivot_calibration
     # was: from sksurgerycalibration.algorithms.pivot import pivot_calibration
@@ -161,7 +162,8 @@ def calibrate(
         for an optical tracker in mm): its systematic error, which no single recording
         shows, is added to the covariances; without it they cover the recording's noise
         only (``Calibration.uncertainty["covers"]`` says which).
-    :returns: a :class:`Calibration`.
+    :returns: a :class:`Calibration`; ``cal.report("page.html")`` writes its report
+        page (one self-contained HTML file: the summary, the figures, the warnings).
     :raises DegenerateError: the poses cannot give a calibration.
     :raises FormatError: a file cannot be read.
     :raises ValueError: a bad argument, a wrong shape, a NaN or a matrix that is no rigid
