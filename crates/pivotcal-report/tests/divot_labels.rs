@@ -3,7 +3,8 @@
 //! apart, not in one plane) and of divots a few millimetres apart (their markers
 //! touching). The labels' boxes are read back out of the page's SVG, sized from their
 //! text and font size as a browser's sans-serif draws them (at most 0.64 em per
-//! character, 1.2 em high), and no two may overlap, nor may one cover a divot's marker.
+//! character, 1.2 em high), and no two may overlap, nor may one cover a divot's marker
+//! or, where the divots leave room, lie across a line joining two of them.
 //! With `PIVOTCAL_REPORT_SHOTS` set, the pages are also written there to look at.
 
 use nalgebra::Vector3;
@@ -122,12 +123,45 @@ fn markers(svg: &str) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The lines joining divots: the grey polylines two pixels wide, as their two ends.
+fn joins(svg: &str) -> Vec<[(f64, f64); 2]> {
+    svg.split("<polyline")
+        .skip(1)
+        .filter_map(|part| {
+            let tag = part.split_once('>')?.0;
+            if attr(tag, "stroke-width")? != "2" || attr(tag, "stroke")? != "#8C8C8C" {
+                return None;
+            }
+            let p: Vec<(f64, f64)> = attr(tag, "points")?
+                .split_whitespace()
+                .map(|xy| {
+                    let (x, y) = xy.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
+                .collect();
+            (p.len() == 2).then(|| [p[0], p[1]])
+        })
+        .collect()
+}
+
+/// Whether the segment crosses the inside of the box (sampled every half pixel, which
+/// a box a line's width tall cannot slip between).
+fn crosses(r: &[f64; 4], [a, b]: [(f64, f64); 2]) -> bool {
+    let n = ((b.0 - a.0).hypot(b.1 - a.1) * 2.0).ceil().max(1.0) as usize;
+    (0..=n).any(|k| {
+        let t = k as f64 / n as f64;
+        let (x, y) = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+        x > r[0] + 0.5 && x < r[2] - 0.5 && y > r[1] + 0.5 && y < r[3] - 0.5
+    })
+}
+
 fn overlap(a: &[f64; 4], b: &[f64; 4]) -> bool {
     a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
 }
 
-/// Renders the page and checks its divot labels; returns how many there are.
-fn check(name: &str, report: &Report, data: &ReportData) -> usize {
+/// Renders the page and checks its divot labels; returns how many there are. With
+/// `off_lines`, no label may lie across a line joining two divots either.
+fn check(name: &str, report: &Report, data: &ReportData, off_lines: bool) -> usize {
     let page =
         pivotcal_report::render_calibration(&pivotcal_report::Context::of(report), report, data)
             .unwrap();
@@ -176,6 +210,15 @@ fn check(name: &str, report: &Report, data: &ReportData) -> usize {
             );
         }
     }
+    if off_lines {
+        let lines = joins(svg);
+        assert!(!lines.is_empty(), "{name}: no line joins the divots");
+        for (l, r) in found.iter().zip(&rects) {
+            for line in &lines {
+                assert!(!crosses(r, *line), "{name}: {l:?} lies across {line:?}");
+            }
+        }
+    }
     found.len()
 }
 
@@ -187,7 +230,7 @@ fn phantom_on_two_faces_has_two_views_and_labels_apart() {
             .unwrap();
     // Two faces 135 mm apart: not one plane, so a second view shows the depth.
     assert!(divot_figure(&page).contains("edge on"));
-    check("phantom", &report, &data);
+    check("phantom", &report, &data, true);
 }
 
 /// The phantom's divots moved to a few millimetres apart, three of them within half a
@@ -219,7 +262,7 @@ fn close_divots_keep_their_labels_apart() {
             d.distance = (pivots[d.from] - pivots[d.to]).norm();
         }
         mp.pivots = pivots;
-        check(&format!("close{k}"), &r, &data);
+        check(&format!("close{k}"), &r, &data, k == 0);
     }
     // Three divots: every distance labelled too, and still apart.
     let mut r = report.clone();
@@ -232,12 +275,12 @@ fn close_divots_keep_their_labels_apart() {
     mp.pivot_poses.truncate(3);
     mp.pivot_covariances.truncate(3);
     mp.pivot_distances.retain(|d| d.to < 3);
-    let n = check("three", &r, &data);
+    let n = check("three", &r, &data, true);
     assert_eq!(n, 3 + 3, "three divots and three distances");
     // Eight divots on one point: one label names them all.
     let mut r = report.clone();
     r.multi_pivot.as_mut().unwrap().pivots = vec![Vector3::new(1.0, 2.0, 3.0); 8];
-    assert_eq!(check("one-point", &r, &data), 1);
+    assert_eq!(check("one-point", &r, &data, false), 1);
 }
 
 /// Writes the phantom registration as PLUS to `PIVOTCAL_PHANTOM_OUT` when set, to try

@@ -4,7 +4,7 @@
 //! depth. Both views share one scale, so distances read alike. Labels are placed apart
 //! ([`crate::labels`]) with leader lines where the divots crowd.
 
-use crate::labels::{place, text_height, text_width, Placed, Rect, Wanted};
+use crate::labels::{place, text_height, text_width, Line, Placed, Rect, Wanted};
 use crate::page::Figure;
 use crate::svg::{
     divot_colour, fail, svg, text_style, tick, Area, Chart, Draw, GREY, LIGHT, WIDTH,
@@ -15,7 +15,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// Height of the figure (px).
-const HEIGHT: u32 = 500;
+const HEIGHT: u32 = 476;
 /// Font size of the divots' labels and of the distances.
 const LABEL_FONT: u32 = 14;
 const DISTANCE_FONT: u32 = 13;
@@ -155,7 +155,7 @@ fn draw_view(
 ) -> Draw {
     let extent = principal.extent();
     let (w, h) = panel.dim_in_pixel();
-    let (top, bottom, left) = (34u32, 48u32, 72u32);
+    let (top, bottom, left) = (10u32, 48u32, 72u32);
     // A square plot, centred in the panel.
     let side = (h - top - bottom).min(w.saturating_sub(left + 24));
     let spare = w - side - left;
@@ -276,7 +276,11 @@ fn labels(
         .iter()
         .map(|&(x, y)| Rect::centred(x, y, 2.0 * m, 2.0 * m))
         .collect();
-    let placed = place(&wanted, &markers, bounds);
+    let lines: Vec<Line> = pairs
+        .iter()
+        .map(|&(a, b, _)| (points[a], points[b]))
+        .collect();
+    let placed = place(&wanted, &markers, &lines, bounds);
     for ((text, size, at, _), spot) in texts.iter().zip(&placed) {
         draw_label(root, text, *size, *at, spot)?;
     }

@@ -148,7 +148,7 @@ pub(crate) fn figure(e: &EllipsoidReport, u: &str) -> Draw<Figure> {
     };
     let svg = projections(e, &marks, u)?;
     let caption = format!(
-        "The tip's 95% confidence ellipsoid (semi-axes {:.4}, {:.4}, {:.4} {u}) seen along each tool axis, centred on the tip (+). A long thin shape means the tool was not rotated enough across that direction.",
+        "The tip's 95% confidence ellipsoid (semi-axes {:.4}, {:.4}, {:.4} {u}) seen along each tool axis, centred on the tip (×). A long thin shape means the tool was not rotated enough across that direction.",
         e.semi_axes[0], e.semi_axes[1], e.semi_axes[2]
     );
     Ok(Figure {
