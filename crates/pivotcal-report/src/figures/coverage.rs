@@ -121,7 +121,7 @@ pub(crate) fn figure(c: &Coverage, refused: bool) -> Draw<Figure> {
         _ => format!("{axis_name}, the direction the motion shows worst"),
     };
     let svg = svg((WIDTH, 470), |root| {
-        let (left, right) = root.split_horizontally(470);
+        let (left, right) = root.split_horizontally(MAP_PANEL);
         map_panel(&left, c, &map, &what)?;
         spin_panel(&right, c, &axis_name)
     })?;
@@ -133,29 +133,67 @@ pub(crate) fn figure(c: &Coverage, refused: bool) -> Draw<Figure> {
     })
 }
 
-/// The left panel: the equal-area map.
-fn map_panel(area: &Area, c: &Coverage, map: &Map, what: &str) -> Draw {
-    let view = map.view;
+/// Width of the map's panel (px): the map's square and, right of it, room for the
+/// legend, which so covers no direction the tool may have pointed in.
+const MAP_PANEL: u32 = 630;
+
+/// The map's frame in `area`: its title and the axes' names centred on a square plot
+/// at the left (the map's circles stay round), the plot's range reaching right past the
+/// square (`view` on each side of the centre) into room for the legend, which so covers
+/// no direction the tool may have pointed in. No axis line: the tilt scale is the map's.
+fn map_frame<'a, 'b>(
+    area: &'a Area<'b>,
+    view: f64,
+    title: &str,
+    c: &Coverage,
+) -> Draw<Chart<'a, 'b>> {
+    let (margin, below, left, head) = (8u32, 44u32, 58u32, 26u32);
+    let (w, h) = area.dim_in_pixel();
+    let side = h.saturating_sub(2 * margin + below + head).max(1);
+    let plot_w = w.saturating_sub(2 * margin + left).max(side);
+    let x_end = -view + 2.0 * view * f64::from(plot_w) / f64::from(side);
+    let centre = (margin + left + side / 2) as i32;
+    let named = |text: String, at: (i32, i32), size: u32, v: VPos| {
+        area.draw(&Text::new(
+            text,
+            at,
+            text_style(size).pos(Pos::new(HPos::Center, v)),
+        ))
+        .map_err(fail)
+    };
+    named(title.to_string(), (centre, margin as i32), 15, VPos::Top)?;
+    named(
+        format!(
+            "tilt (deg) towards azimuth 180 | 0 ({})",
+            tool_axis_name(&c.azimuth_zero)
+        ),
+        (centre, (h - margin) as i32),
+        13,
+        VPos::Bottom,
+    )?;
     let mut chart = ChartBuilder::on(area)
-        .margin(8)
-        .caption(format!("Where {} pointed", short(what)), text_style(15))
-        .x_label_area_size(44)
-        .y_label_area_size(58)
-        .build_cartesian_2d(-view..view, -view..view)
+        .margin(margin)
+        .margin_top(margin + head)
+        .x_label_area_size(below)
+        .y_label_area_size(left)
+        .build_cartesian_2d(-view..x_end, -view..view)
         .map_err(fail)?;
     chart
         .configure_mesh()
         .disable_mesh()
         .x_labels(0)
         .y_labels(0)
-        .x_desc(format!(
-            "tilt (deg) towards azimuth 180 | 0 ({})",
-            tool_axis_name(&c.azimuth_zero)
-        ))
+        .axis_style(WHITE)
         .y_desc("tilt (deg) towards azimuth 270 | 90")
         .axis_desc_style(text_style(13))
         .draw()
         .map_err(fail)?;
+    Ok(chart)
+}
+
+/// The left panel: the equal-area map.
+fn map_panel(area: &Area, c: &Coverage, map: &Map, what: &str) -> Draw {
+    let mut chart = map_frame(area, map.view, &format!("Where {} pointed", short(what)), c)?;
     tilt_scale(&mut chart, map)?;
     wedges(&mut chart, c, map)?;
     cells(&mut chart, map)?;
@@ -179,7 +217,7 @@ fn map_panel(area: &Area, c: &Coverage, map: &Map, what: &str) -> Draw {
             )))
             .map_err(fail)?;
     }
-    legend(&mut chart, 12, 0.9)
+    legend(&mut chart, 12, 1.0)
 }
 
 /// Tilt scale along the axes, at the rings (equal-area: not evenly spaced).
