@@ -92,3 +92,133 @@ pub(crate) fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, font: u32, opacity: 
         .draw()
         .map_err(fail)
 }
+
+/// How a legend entry shows its series.
+#[derive(Clone, Copy)]
+pub(crate) enum Mark {
+    /// A dot (points).
+    Dot,
+    /// A filled bar (bands, bars, ticks).
+    Bar,
+    /// A line.
+    Line,
+    /// A dashed line (limits).
+    Dashed,
+}
+
+/// A legend entry drawn above a plot rather than over it ([`keys_height`],
+/// [`draw_keys`]): in a plot whose data may fill every corner, a legend inside would
+/// hide some.
+pub(crate) struct Key {
+    pub mark: Mark,
+    pub style: ShapeStyle,
+    pub text: String,
+}
+
+/// Font size of the legend rows, and their height (px).
+const KEY_FONT: u32 = 13;
+const KEY_ROW: u32 = 19;
+
+/// The legend's entries in rows that fit in `width` px: the indices of each row's.
+fn key_rows(keys: &[Key], width: f64) -> Vec<Vec<usize>> {
+    let mut rows: Vec<Vec<usize>> = Vec::new();
+    let mut used = f64::INFINITY;
+    for (k, key) in keys.iter().enumerate() {
+        let w = key_width(key);
+        if used + w > width {
+            rows.push(Vec::new());
+            used = 0.0;
+        }
+        if let Some(row) = rows.last_mut() {
+            row.push(k);
+        }
+        used += w;
+    }
+    rows
+}
+
+/// The room an entry takes (px): its swatch, its text at 0.55 em a character (the
+/// widest common sans-serif faces average under 0.5 em over words and spaces; the
+/// drawing library writes a font size of `KEY_FONT` / 1.24 px), and the gap to the
+/// next.
+fn key_width(key: &Key) -> f64 {
+    let px = f64::from(KEY_FONT) / 1.24;
+    22.0 + 0.55 * px * key.text.chars().count() as f64 + 18.0
+}
+
+/// The room (px) for the legend's rows in a figure `width` px wide, from `left`.
+fn key_room(width: u32, left: i32) -> f64 {
+    f64::from(width) - f64::from(left) - 24.0
+}
+
+/// The height (px) of the legend rows of `keys` in a figure `width` px wide, drawn from
+/// `left` px.
+pub(crate) fn keys_height(keys: &[Key], width: u32, left: i32) -> u32 {
+    match key_rows(keys, key_room(width, left)).len() as u32 {
+        0 => 0,
+        n => n * KEY_ROW + 8,
+    }
+}
+
+/// Draws the legend rows of `keys` into `area`, left to right from `left` px.
+pub(crate) fn draw_keys(area: &Area, keys: &[Key], left: i32) -> Draw {
+    let (w, _) = area.dim_in_pixel();
+    for (r, row) in key_rows(keys, key_room(w, left)).iter().enumerate() {
+        let y = 6 + r as i32 * KEY_ROW as i32 + KEY_ROW as i32 / 2;
+        let mut x = left;
+        for &k in row {
+            let key = &keys[k];
+            let s = key.style;
+            match key.mark {
+                Mark::Dot => area.draw(&Circle::new((x + 8, y), 4, s)),
+                Mark::Bar => area.draw(&Rectangle::new([(x, y - 5), (x + 16, y + 5)], s)),
+                Mark::Line => area.draw(&PathElement::new(vec![(x, y), (x + 16, y)], s)),
+                Mark::Dashed => area
+                    .draw(&PathElement::new(vec![(x, y), (x + 6, y)], s))
+                    .and_then(|_| area.draw(&PathElement::new(vec![(x + 10, y), (x + 16, y)], s))),
+            }
+            .map_err(fail)?;
+            area.draw(&Text::new(
+                key.text.clone(),
+                (x + 22, y),
+                text_style(KEY_FONT).pos(plotters::style::text_anchor::Pos::new(
+                    plotters::style::text_anchor::HPos::Left,
+                    plotters::style::text_anchor::VPos::Center,
+                )),
+            ))
+            .map_err(fail)?;
+            x += key_width(key).round() as i32;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rows keep every entry, in order, and each row fits its room unless it holds
+    /// a single entry wider than the room.
+    #[test]
+    fn legend_rows_fit_their_room() {
+        let keys: Vec<Key> = [3usize, 40, 12, 70, 5, 5, 5, 160, 30]
+            .iter()
+            .map(|&n| Key {
+                mark: Mark::Dot,
+                style: BLUE.filled(),
+                text: "x".repeat(n),
+            })
+            .collect();
+        for room in [300.0, 600.0, 852.0] {
+            let rows = key_rows(&keys, room);
+            let flat: Vec<usize> = rows.iter().flatten().copied().collect();
+            assert_eq!(flat, (0..keys.len()).collect::<Vec<_>>());
+            for row in &rows {
+                let w: f64 = row.iter().map(|&k| key_width(&keys[k])).sum();
+                assert!(w <= room || row.len() == 1, "{room}: {row:?} takes {w}");
+            }
+        }
+        assert!(key_rows(&[], 500.0).is_empty());
+        assert_eq!(keys_height(&[], 960, 84), 0);
+    }
+}

@@ -2,7 +2,10 @@
 //! stacked on them, the distances the noise alone would give and the limit.
 
 use crate::page::Figure;
-use crate::svg::{fail, legend, svg, text_style, tick, Chart, Draw, BLUE, LIGHT, RED, WIDTH};
+use crate::svg::{
+    draw_keys, fail, keys_height, svg, text_style, tick, Chart, Draw, Key, Mark, BLUE, LIGHT, RED,
+    WIDTH,
+};
 use pivotcal_engine::report_data::{Basis, Residuals, LIMIT_LEVEL};
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -21,8 +24,14 @@ pub(crate) fn figure(res: &Residuals, u: &str) -> Draw<Figure> {
         .unwrap_or(0) as f64;
     let top_curve = curve.iter().map(|p| p.1).fold(0.0, f64::max);
     let top = (top_bar.max(top_curve) * 1.12).max(1.0);
-    let svg = svg((WIDTH, 340), |root| {
-        let mut chart = ChartBuilder::on(&root)
+    let keys = keys(res, range);
+    // The legend above the plot, from the plot's left edge (margin and label area).
+    let left = 12 + 72;
+    let band = keys_height(&keys, WIDTH, left);
+    let svg = svg((WIDTH, 340 + band), |root| {
+        let (head, body) = root.split_vertically(band);
+        draw_keys(&head, &keys, left)?;
+        let mut chart = ChartBuilder::on(&body)
             .margin(12)
             .margin_right(20)
             .x_label_area_size(48)
@@ -43,21 +52,10 @@ pub(crate) fn figure(res: &Residuals, u: &str) -> Draw<Figure> {
             .draw()
             .map_err(fail)?;
         bars(&mut chart, res)?;
-        if let Some(m) = &res.model {
-            let label = if m.fitted {
-                "expected from the fitted noise model"
-            } else if matches!(res.basis, Basis::StoredTip { .. }) {
-                "expected from this recording's noise (unchanged tip)"
-            } else {
-                "expected from the residual variance (isotropic noise)"
-            };
+        if res.model.is_some() {
             chart
                 .draw_series(LineSeries::new(curve.clone(), BLACK.stroke_width(2)))
-                .map_err(fail)?
-                .label(label)
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(2))
-                });
+                .map_err(fail)?;
         }
         if let Some(l) = res.limit.filter(|&l| l < range) {
             chart
@@ -67,11 +65,9 @@ pub(crate) fn figure(res: &Residuals, u: &str) -> Draw<Figure> {
                     5,
                     RED.stroke_width(2),
                 ))
-                .map_err(fail)?
-                .label(format!("{:.1}% limit", LIMIT_LEVEL * 100.0))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RED.stroke_width(2)));
+                .map_err(fail)?;
         }
-        legend(&mut chart, 13, 0.85)
+        Ok(())
     })?;
     let mut caption = caption(res);
     if h.used_beyond + h.not_used_beyond > 0 {
@@ -87,6 +83,38 @@ pub(crate) fn figure(res: &Residuals, u: &str) -> Draw<Figure> {
         svg,
         caption,
     })
+}
+
+/// The legend: the series the plot draws, in the order drawn.
+fn keys(res: &Residuals, range: f64) -> Vec<Key> {
+    let key = |mark, style: ShapeStyle, text: &str| Key {
+        mark,
+        style,
+        text: text.to_string(),
+    };
+    let mut keys = vec![key(Mark::Bar, BLUE.mix(0.6).filled(), "poses used")];
+    if res.histogram.not_used.iter().any(|&c| c > 0) {
+        keys.push(key(
+            Mark::Bar,
+            RED.mix(0.7).filled(),
+            "rejected or cut away (stacked)",
+        ));
+    }
+    if let Some(m) = &res.model {
+        let label = if m.fitted {
+            "expected from the fitted noise model"
+        } else if matches!(res.basis, Basis::StoredTip { .. }) {
+            "expected from this recording's noise (unchanged tip)"
+        } else {
+            "expected from the residual variance (isotropic noise)"
+        };
+        keys.push(key(Mark::Line, BLACK.stroke_width(2), label));
+    }
+    if res.limit.is_some_and(|l| l < range) {
+        let text = format!("{:.1}% limit", LIMIT_LEVEL * 100.0);
+        keys.push(key(Mark::Dashed, RED.stroke_width(2), &text));
+    }
+    keys
 }
 
 /// The poses per bin the noise model expects, over `0..range`.
@@ -123,9 +151,7 @@ fn bars(chart: &mut Chart, res: &Residuals) -> Draw {
                     )
                 }),
         )
-        .map_err(fail)?
-        .label("poses used")
-        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], BLUE.mix(0.6).filled()));
+        .map_err(fail)?;
     if h.not_used.iter().any(|&c| c > 0) {
         chart
             .draw_series(
@@ -142,9 +168,7 @@ fn bars(chart: &mut Chart, res: &Residuals) -> Draw {
                         )
                     }),
             )
-            .map_err(fail)?
-            .label("rejected or cut away (stacked)")
-            .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], RED.mix(0.7).filled()));
+            .map_err(fail)?;
     }
     Ok(())
 }

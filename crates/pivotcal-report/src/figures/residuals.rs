@@ -4,8 +4,8 @@
 
 use crate::page::Figure;
 use crate::svg::{
-    fail, legend, svg, text_style, tick, Chart, Draw, BLUE, DARK_BLUE, GREY, LIGHT, ORANGE, RED,
-    WIDTH,
+    draw_keys, fail, keys_height, svg, text_style, tick, Chart, Draw, Key, Mark, BLUE, DARK_BLUE,
+    GREY, LIGHT, ORANGE, RED, WIDTH,
 };
 use crate::time_axis::TimeAxis;
 use pivotcal_engine::report_data::{Basis, Column, Residuals, Span, LIMIT_LEVEL};
@@ -18,8 +18,14 @@ pub(crate) fn figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure
     let axis = TimeAxis::new(data, res.columns.len());
     let (top, all_max) = scale(res);
     let dense = data.total > 2 * res.columns.len().max(1);
-    let svg = svg((WIDTH, 380), |root| {
-        let mut chart = ChartBuilder::on(&root)
+    let keys = keys(res, dense, top, u);
+    // The legend above the plot, from the plot's left edge (margin and label area).
+    let left = 12 + 72;
+    let band = keys_height(&keys, WIDTH, left);
+    let svg = svg((WIDTH, 380 + band), |root| {
+        let (head, body) = root.split_vertically(band);
+        draw_keys(&head, &keys, left)?;
+        let mut chart = ChartBuilder::on(&body)
             .margin(12)
             .margin_right(20)
             .x_label_area_size(48)
@@ -53,14 +59,9 @@ pub(crate) fn figure(res: &Residuals, data: &ReportData, u: &str) -> Draw<Figure
                     5,
                     RED.stroke_width(2),
                 ))
-                .map_err(fail)?
-                .label(format!(
-                    "noise model's {:.1}% limit ({l:.3} {u})",
-                    LIMIT_LEVEL * 100.0
-                ))
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RED.stroke_width(2)));
+                .map_err(fail)?;
         }
-        legend(&mut chart, 13, 0.85)
+        Ok(())
     })?;
     let mut caption = caption(res);
     if all_max > top {
@@ -117,9 +118,7 @@ fn skipped(chart: &mut Chart, res: &Residuals, axis: &TimeAxis, top: f64) -> Dra
             let (x, w) = axis.column(c);
             Rectangle::new([(x - w, 0.0), (x + w, tick)], GREY.filled())
         }))
-        .map_err(fail)?
-        .label("records skipped (invalid status or repeats)")
-        .legend(|(x, y)| Rectangle::new([(x, y - 4), (x + 16, y + 4)], GREY.filled()));
+        .map_err(fail)?;
     Ok(())
 }
 
@@ -139,9 +138,7 @@ fn used_band(chart: &mut Chart, res: &Residuals, axis: &TimeAxis, top: f64) -> D
         .draw_series(used(res, axis, top).iter().map(|&(x, lo, hi)| {
             PathElement::new(vec![(x, lo), (x, hi)], BLUE.mix(0.55).stroke_width(2))
         }))
-        .map_err(fail)?
-        .label("poses used: lowest to highest in each pixel column")
-        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], BLUE.mix(0.55).filled()));
+        .map_err(fail)?;
     let rms: Vec<(f64, f64)> = res
         .columns
         .iter()
@@ -151,9 +148,7 @@ fn used_band(chart: &mut Chart, res: &Residuals, axis: &TimeAxis, top: f64) -> D
         .collect();
     chart
         .draw_series(LineSeries::new(rms, DARK_BLUE.stroke_width(1)))
-        .map_err(fail)?
-        .label("RMS distance in each pixel column")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], DARK_BLUE));
+        .map_err(fail)?;
     Ok(())
 }
 
@@ -165,9 +160,7 @@ fn used_dots(chart: &mut Chart, res: &Residuals, axis: &TimeAxis, top: f64) -> D
             used.iter()
                 .map(|&(x, _, hi)| Circle::new((x, hi), 2, BLUE.mix(0.8).filled())),
         )
-        .map_err(fail)?
-        .label("poses used")
-        .legend(|(x, y)| Circle::new((x + 8, y), 3, BLUE.filled()));
+        .map_err(fail)?;
     chart
         .draw_series(
             used.iter()
@@ -189,13 +182,9 @@ fn not_used(chart: &mut Chart, res: &Residuals, axis: &TimeAxis, top: f64) -> Dr
             .map(|(k, c)| (axis.column(k).0, pick(c)))
             .collect::<Vec<_>>()
     };
-    for (spans, colour, label) in [
-        (
-            marks(&|c| c.trimmed),
-            ORANGE,
-            "cut away as motion (not used)",
-        ),
-        (marks(&|c| c.rejected), RED, "rejected as slips (not used)"),
+    for (spans, colour) in [
+        (marks(&|c| c.trimmed), ORANGE),
+        (marks(&|c| c.rejected), RED),
     ] {
         if spans.is_empty() {
             continue;
@@ -223,11 +212,61 @@ fn not_used(chart: &mut Chart, res: &Residuals, axis: &TimeAxis, top: f64) -> Dr
                     .filter(|(_, s)| s.max <= top)
                     .map(|(x, s)| Circle::new((*x, s.max), 3, colour.filled())),
             )
-            .map_err(fail)?
-            .label(label)
-            .legend(move |(x, y)| Circle::new((x + 8, y), 4, colour.filled()));
+            .map_err(fail)?;
     }
     Ok(())
+}
+
+/// The legend: the series the plot draws, in the order drawn.
+fn keys(res: &Residuals, dense: bool, top: f64, u: &str) -> Vec<Key> {
+    let any = |f: &dyn Fn(&Column) -> bool| res.columns.iter().any(f);
+    let key = |mark, style: ShapeStyle, text: &str| Key {
+        mark,
+        style,
+        text: text.to_string(),
+    };
+    let mut keys = Vec::new();
+    if any(&|c| c.skipped > 0) {
+        keys.push(key(
+            Mark::Bar,
+            GREY.filled(),
+            "records skipped (invalid status or repeats)",
+        ));
+    }
+    if any(&|c| !c.used.is_empty()) {
+        if dense {
+            keys.push(key(
+                Mark::Bar,
+                BLUE.mix(0.55).filled(),
+                "poses used: lowest to highest in each pixel column",
+            ));
+            keys.push(key(
+                Mark::Line,
+                DARK_BLUE.stroke_width(1),
+                "RMS distance in each pixel column",
+            ));
+        } else {
+            keys.push(key(Mark::Dot, BLUE.filled(), "poses used"));
+        }
+    }
+    if any(&|c| !c.trimmed.is_empty()) {
+        keys.push(key(
+            Mark::Dot,
+            ORANGE.filled(),
+            "cut away as motion (not used)",
+        ));
+    }
+    if any(&|c| !c.rejected.is_empty()) {
+        keys.push(key(Mark::Dot, RED.filled(), "rejected as slips (not used)"));
+    }
+    if let Some(l) = res.limit.filter(|&l| l < top) {
+        let text = format!(
+            "noise model's {:.1}% limit ({l:.3} {u})",
+            LIMIT_LEVEL * 100.0
+        );
+        keys.push(key(Mark::Dashed, RED.stroke_width(2), &text));
+    }
+    keys
 }
 
 /// What the reader looks for, by what the distances are measured against.
