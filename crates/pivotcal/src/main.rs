@@ -11,7 +11,6 @@ mod error;
 mod input;
 mod outfile;
 mod output;
-mod report;
 mod session;
 mod view;
 mod web;

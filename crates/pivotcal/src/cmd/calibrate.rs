@@ -370,7 +370,7 @@ pub fn calibrate_source(
         return finish(args, source, &report, options, shape);
     }
     let named = path.unwrap_or("--view");
-    let out = pivotcal_engine::calibrate_with_data(source, options, &crate::report::layout());
+    let out = pivotcal_engine::calibrate_with_data(source, options, &pivotcal_report::layout());
     let ctx = report_context(args, source, options);
     match out.result {
         Ok(mut report) => {
@@ -379,7 +379,7 @@ pub fn calibrate_source(
                 .data
                 .transpose()?
                 .ok_or_else(|| CliError::input(format!("{named}: no data for the report")))?;
-            let shown = crate::report::Shown::Calibrated(&report);
+            let shown = pivotcal_report::Shown::Calibrated(&report);
             publish(path, report.tool.as_deref(), &ctx, shown, &data)?;
             if let Some(path) = path {
                 eprintln!("pivotcal: report written to {path}");
@@ -391,16 +391,16 @@ pub fn calibrate_source(
                 (pivotcal_engine::Error::NoShaft { .. }, Some(c)) => {
                     format!(
                         "no shaft from the spin recording: {}",
-                        crate::report::short_reason(c)
+                        pivotcal_report::short_reason(c)
                     )
                 }
-                (_, Some(c)) => crate::report::short_reason(c),
+                (_, Some(c)) => pivotcal_report::short_reason(c),
                 _ => String::new(),
             };
             let err = CliError::from(e);
             match out.data {
                 Some(Ok(data)) if err.code == 3 => {
-                    let shown = crate::report::Shown::Refused {
+                    let shown = pivotcal_report::Shown::Refused {
                         reason,
                         message: &err.message,
                     };
@@ -424,14 +424,14 @@ pub fn calibrate_source(
 fn publish(
     path: Option<&str>,
     tool: Option<&str>,
-    ctx: &crate::report::Context<'_>,
-    shown: crate::report::Shown<'_>,
+    ctx: &pivotcal_report::Context<'_>,
+    shown: pivotcal_report::Shown<'_>,
     data: &pivotcal_engine::ReportData,
 ) -> CliResult<()> {
     if let (Some(path), false) = (path, crate::web::active()) {
-        return crate::report::write(path, ctx, shown, data);
+        return crate::outfile::write_page(path, pivotcal_report::render(ctx, &shown, data));
     }
-    let html = crate::report::render(ctx, &shown, data).map_err(|e| {
+    let html = pivotcal_report::render(ctx, &shown, data).map_err(|e| {
         CliError::input(format!(
             "{}: cannot draw the report: {e}",
             path.unwrap_or("--view")
@@ -449,7 +449,7 @@ fn report_context<'a>(
     args: &'a Args,
     source: &'a dyn PoseSource,
     options: &'a Options,
-) -> crate::report::Context<'a> {
+) -> pivotcal_report::Context<'a> {
     let method = if options.multi_pivot {
         "multi-pivot (robust step: none)".to_string()
     } else {
@@ -459,7 +459,7 @@ fn report_context<'a>(
             options.robust.name()
         )
     };
-    crate::report::Context {
+    pivotcal_report::Context {
         input: source.name(),
         description: source.description(),
         tool: args.read.tool.as_deref(),
@@ -467,6 +467,7 @@ fn report_context<'a>(
         units: source.units(),
         method,
         live: args.live.live.is_some(),
+        warning_text: crate::error::warning_text,
     }
 }
 
