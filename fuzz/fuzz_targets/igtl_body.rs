@@ -1,2 +1,4 @@
 #![no_main]
-libfuzzer_sys::fuzz_target!(|data: &[u8]| pivotcal_live::fuzzing::igtl_body(data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    pivotcal_live::fuzzing::target("igtl_body").expect("a target")(data)
+});

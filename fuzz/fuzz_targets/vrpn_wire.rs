@@ -1,2 +1,4 @@
 #![no_main]
-libfuzzer_sys::fuzz_target!(|data: &[u8]| pivotcal_live::fuzzing::vrpn_wire(data));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    pivotcal_live::fuzzing::target("vrpn_wire").expect("a target")(data)
+});

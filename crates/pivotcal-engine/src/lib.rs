@@ -41,7 +41,7 @@ mod uncertainty;
 mod verify;
 
 pub use error::{Error, OptionError};
-pub use options::{Duplicates, Limits, Method, Options, Robust};
+pub use options::{Duplicates, Limits, Method, Options, Robust, UnknownChoice};
 pub use report::{
     EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,
     PivotDistance, Report, SegmentReport, ShaftReport, TrimReport, UncertaintyReport,

@@ -1,16 +1,23 @@
 //! What a calibration is asked to do: one [`Options`] value for every entry point.
+//!
+//! [`Method::ALL`] and [`Robust::ALL`] are the registries of the estimators and the
+//! outlier handlings: the command line's values and help, Python's names, the accuracy
+//! table's rows and the checks of the JSON schema and the docs all come from them.
 
 use pivotcal_core::NoiseModel;
-use serde::Serialize;
+use serde::{Serialize, Serializer};
+use std::fmt;
+use std::str::FromStr;
 
 /// The estimator.
 ///
 /// How to add one: write it in `pivotcal-core` (a function from poses to a
-/// `Calibration`), add an arm here, and one arm in the dispatch (`fit_in_memory` in the
-/// `run` module); the accuracy table picks it up from [`Method::ALL`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[serde(rename_all = "kebab-case")]
+/// `Calibration`), add a variant here with its line in [`Method::ALL`], `name` and
+/// `summary`, and its arm in the dispatch (`fit_in_memory` in the `run` module).
+/// Parsing, the command line, Python and the accuracy table take it from
+/// [`Method::ALL`]; the registry test of the `pivotcal` crate names the schema and doc
+/// lines still missing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Method {
     /// The report's one-step least squares (Low, UNC 2002).
@@ -26,7 +33,6 @@ pub enum Method {
     Sphere,
     /// One tip and one pivot per divot, for a recording that visits several; set by
     /// [`Options::multi_pivot`], not chosen directly.
-    #[cfg_attr(feature = "clap", value(skip))]
     MultiPivot,
 }
 
@@ -51,12 +57,30 @@ impl Method {
             Method::MultiPivot => "multi-pivot",
         }
     }
+
+    /// One line for people: what the estimator does (the command line's help).
+    pub fn summary(&self) -> &'static str {
+        match self {
+            Method::OneStep => "The report's one-step least squares (Low, UNC 2002)",
+            Method::Weighted => {
+                "Weighted least squares by the fitted translation and rotation noise"
+            }
+            Method::Corrected => {
+                "One-step minus the expected errors-in-variables bias of rotation noise"
+            }
+            Method::TwoStep => "Yaniv's algebraic two-step (sphere centre, then the tip)",
+            Method::Sphere => "A geometric sphere fit",
+            Method::MultiPivot => "One tip and one pivot per divot (the multi-pivot option)",
+        }
+    }
 }
 
 /// Outlier handling (applies to the one-step and corrected methods).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[serde(rename_all = "kebab-case")]
+///
+/// How to add one: write it in `pivotcal-core`'s `robust` module (one file under
+/// `src/robust/`), add a variant here with its line in [`Robust::ALL`], `name` and
+/// `summary`, and its arm in the dispatch (`fit_in_memory` in the `run` module).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Robust {
     /// Every pose and the plain answer when the data are clean; RANSAC when slips are
@@ -92,6 +116,90 @@ impl Robust {
             Robust::Irls => "irls",
             Robust::Sigma3 => "sigma3",
         }
+    }
+
+    /// One line for people: what the outlier handling does (the command line's help).
+    pub fn summary(&self) -> &'static str {
+        match self {
+            Robust::Auto => "Every pose and the plain answer when the data are clean; RANSAC when slips are found",
+            Robust::None => "Every pose",
+            Robust::Ransac => "Consensus of random minimal sets, then least squares on the inliers",
+            Robust::Irls => "Iteratively reweighted least squares with Tukey's biweight",
+            Robust::Sigma3 => "PLUS's rule: drop poses with a coordinate residual beyond 3 standard deviations",
+        }
+    }
+}
+
+/// A name that is none of a registry's choices ([`Method::ALL`], [`Robust::ALL`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} \"{given}\"; expected one of: {}", .expected.join(", "))]
+#[non_exhaustive]
+pub struct UnknownChoice {
+    /// What was being chosen: `method` or `robust`.
+    pub what: &'static str,
+    /// The name given.
+    pub given: String,
+    /// The names accepted, in help order.
+    pub expected: Vec<&'static str>,
+}
+
+/// The entry of `all` named `s`.
+fn choose<T: Copy>(
+    what: &'static str,
+    s: &str,
+    all: &[T],
+    name: fn(&T) -> &'static str,
+) -> Result<T, UnknownChoice> {
+    all.iter()
+        .find(|c| name(c) == s)
+        .copied()
+        .ok_or_else(|| UnknownChoice {
+            what,
+            given: s.to_string(),
+            expected: all.iter().map(name).collect(),
+        })
+}
+
+impl FromStr for Method {
+    type Err = UnknownChoice;
+
+    /// One of [`Method::ALL`] by its [`Method::name`] (`multi-pivot` is the
+    /// [`Options::multi_pivot`] option, not a name to choose).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        choose("method", s, &Method::ALL, Method::name)
+    }
+}
+
+impl FromStr for Robust {
+    type Err = UnknownChoice;
+
+    /// One of [`Robust::ALL`] by its [`Robust::name`].
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        choose("robust", s, &Robust::ALL, Robust::name)
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl fmt::Display for Robust {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl Serialize for Robust {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
     }
 }
 
@@ -203,5 +311,46 @@ impl Options {
             return bad(E::MultiPivotMethod(self.method));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every choice parses back from its name, and its JSON is that name; the names are
+    /// distinct within each registry.
+    #[test]
+    fn names_parse_back_and_are_the_json() {
+        for m in Method::ALL {
+            assert_eq!(m.name().parse::<Method>(), Ok(m));
+            assert_eq!(serde_json::to_string(&m).unwrap(), format!("\"{m}\""));
+        }
+        for r in Robust::ALL {
+            assert_eq!(r.name().parse::<Robust>(), Ok(r));
+            assert_eq!(serde_json::to_string(&r).unwrap(), format!("\"{r}\""));
+        }
+        assert_eq!(
+            serde_json::to_string(&Method::MultiPivot).unwrap(),
+            "\"multi-pivot\""
+        );
+        let mut names: Vec<_> = Method::ALL.iter().map(Method::name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), Method::ALL.len());
+    }
+
+    /// A name outside the registry is refused with the names it accepts; multi-pivot is
+    /// an option, not a method to name.
+    #[test]
+    fn unknown_names_list_the_choices() {
+        let e = "multi-pivot".parse::<Method>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "unknown method \"multi-pivot\"; expected one of: one-step, weighted, corrected, two-step, sphere"
+        );
+        let e = "Auto".parse::<Robust>().unwrap_err();
+        assert_eq!(e.what, "robust");
+        assert_eq!(e.expected, ["auto", "none", "ransac", "irls", "sigma3"]);
     }
 }

@@ -12,8 +12,10 @@ pub type Records<'a> = Box<dyn Iterator<Item = Result<PoseRecord, ReadError>> + 
 /// A re-readable source of pose records: the calibration reads it once to solve, and
 /// again for the residuals (or keeps a binary copy of the used poses in between).
 ///
-/// How to add one: implement the four methods; [`PoseSource::parts`] may return a
-/// single part when the source cannot be split.
+/// How to add one: implement the five required methods (`name`, `description`,
+/// `units`, `pairing`, `parts`); [`PoseSource::parts`] may return a single part when the
+/// source cannot be split, and `cheap_to_reread` says whether the second pass may read
+/// the source again instead of a binary copy.
 pub trait PoseSource: Sync {
     /// The input as the user named it (file path, `-`, a live URL), for messages.
     fn name(&self) -> &str;

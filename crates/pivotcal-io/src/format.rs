@@ -417,29 +417,32 @@ mod tests {
         );
     }
 
-    /// The names that select each format (the CLI's `--format` values, in its help and
-    /// in messages), as the documentation spells them, in the registry's order.
+    /// Every format's name is one lower-case word (letters, digits, `-`), as `--format`
+    /// takes it; the list of names in the error is the registry's, in its order. The
+    /// documentation's table of formats is checked against the registry by the
+    /// `registries` test of the `pivotcal` crate.
     #[test]
-    fn each_format_has_its_documented_name() {
-        let names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
-        assert_eq!(
-            names,
-            [
-                "table",
-                "matrix-dir",
-                "plus",
-                "ndi",
-                "motive",
-                "ros",
-                "jsonl",
-                "mat"
-            ]
-        );
-        assert_eq!("table".parse::<Format>().unwrap(), Format::TABLE);
+    fn names_are_command_line_words() {
+        for &f in Format::ALL {
+            let name = f.name();
+            assert!(
+                !name.is_empty()
+                    && name
+                        .bytes()
+                        .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-'),
+                "{name:?}"
+            );
+            assert!(!f.description().is_empty(), "{name} has no description");
+        }
+        let listed: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
         assert_eq!(
             "xls".parse::<Format>().unwrap_err().to_string(),
-            "unknown format \"xls\"; expected one of: table, matrix-dir, plus, ndi, motive, ros, jsonl, mat"
+            format!(
+                "unknown format \"xls\"; expected one of: {}",
+                listed.join(", ")
+            )
         );
+        assert_eq!("table".parse::<Format>().unwrap(), Format::TABLE);
     }
 
     /// Two formats are equal only when they are the same entry of the registry, so that
@@ -458,21 +461,22 @@ mod tests {
     /// vendor words users type for them (`csv`, `mha`, `ndjson`, `optitrack`, ...).
     #[test]
     fn each_alias_selects_its_format() {
-        let expected: [(&str, &[&str]); 8] = [
-            ("table", &["csv", "txt", "tsv"]),
-            ("matrix-dir", &[]),
-            ("plus", &["mha", "igs", "nrrd", "metafile"]),
-            ("ndi", &[]),
-            ("motive", &["optitrack"]),
-            ("ros", &["rostopic"]),
-            ("jsonl", &["json", "ndjson"]),
-            ("mat", &["matlab"]),
-        ];
-        for (f, (name, aliases)) in Format::ALL.iter().zip(expected) {
-            assert_eq!((f.name(), f.aliases()), (name, aliases));
-            for a in aliases {
-                assert_eq!(a.parse::<Format>().unwrap().name(), name, "{a}");
+        for &f in Format::ALL {
+            for a in f.aliases() {
+                assert_eq!(a.parse::<Format>().unwrap(), f, "{a}");
             }
+        }
+        for (alias, format) in [
+            ("csv", Format::TABLE),
+            ("tsv", Format::TABLE),
+            ("mha", Format::PLUS),
+            ("nrrd", Format::PLUS),
+            ("optitrack", Format::MOTIVE),
+            ("rostopic", Format::ROS),
+            ("ndjson", Format::JSONL),
+            ("matlab", Format::MAT),
+        ] {
+            assert_eq!(alias.parse::<Format>().unwrap(), format, "{alias}");
         }
     }
 

@@ -72,6 +72,6 @@ pub mod vrpn;
 pub use event::{DropReason, LiveEvent, LivePose, PairedReference};
 pub use live::{LiveSource, ReconnectPolicy};
 pub use net::ConnectError;
-pub use protocol::{EventSink, Protocol};
+pub use protocol::{protocols, source_syntax, EventSink, Protocol, Registered};
 pub use select::DEFAULT_MAX_REFERENCE_GAP;
 pub use source::{SourceError, SourceSpec, SourceUrl};

@@ -22,6 +22,10 @@ pub trait Protocol: Sized + Send + 'static {
     const NAME: &'static str;
     /// The schemes of its source strings, in lower case (`igtl` for `igtl://...`).
     const SCHEMES: &'static [&'static str];
+    /// How its source strings are written, for help: `igtl://HOST[:PORT][/DEVICE]`.
+    const SYNTAX: &'static str;
+    /// Source strings that parse, for messages about one that does not.
+    const EXAMPLES: &'static [&'static str];
     /// A parsed, validated source.
     type Source: Clone + PartialEq + fmt::Debug + fmt::Display + Send + Sync + 'static;
     /// Why connecting or reading failed; its message is what the user is told.
@@ -245,17 +249,43 @@ impl<P: Protocol> fmt::Display for Typed<P> {
     }
 }
 
-/// One protocol of the registry.
-pub(crate) struct Registered {
-    pub(crate) name: &'static str,
-    pub(crate) schemes: &'static [&'static str],
+/// One protocol of the registry ([`protocols`]).
+pub struct Registered {
+    name: &'static str,
+    schemes: &'static [&'static str],
+    syntax: &'static str,
+    examples: &'static [&'static str],
     pub(crate) parse: fn(&mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError>,
+}
+
+impl Registered {
+    /// The protocol's name ([`Protocol::NAME`]).
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The schemes of its source strings ([`Protocol::SCHEMES`]).
+    pub fn schemes(&self) -> &'static [&'static str] {
+        self.schemes
+    }
+
+    /// How its source strings are written ([`Protocol::SYNTAX`]).
+    pub fn syntax(&self) -> &'static str {
+        self.syntax
+    }
+
+    /// Source strings that parse ([`Protocol::EXAMPLES`]).
+    pub fn examples(&self) -> &'static [&'static str] {
+        self.examples
+    }
 }
 
 const fn register<P: Protocol>() -> Registered {
     Registered {
         name: P::NAME,
         schemes: P::SCHEMES,
+        syntax: P::SYNTAX,
+        examples: P::EXAMPLES,
         parse: parse_as::<P>,
     }
 }
@@ -264,8 +294,28 @@ fn parse_as<P: Protocol>(url: &mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, 
     Ok(Box::new(Typed::<P>(P::parse(url)?)))
 }
 
-/// The protocols a source string can name, found by its scheme.
-pub(crate) const PROTOCOLS: &[Registered] = &[register::<IgtlClient>(), register::<VrpnClient>()];
+/// The registry: every protocol a source string can name, found by its scheme, in the
+/// order help lists them. Adding a protocol is one line here.
+const PROTOCOLS: &[Registered] = &[register::<IgtlClient>(), register::<VrpnClient>()];
+
+/// The registered protocols, in the order help lists them.
+pub fn protocols() -> &'static [Registered] {
+    PROTOCOLS
+}
+
+/// The protocol whose schemes hold `scheme` (lower case).
+pub(crate) fn by_scheme(scheme: &str) -> Option<&'static Registered> {
+    PROTOCOLS.iter().find(|p| p.schemes.contains(&scheme))
+}
+
+/// `a, b or c`.
+fn or_list(all: &[String]) -> String {
+    match all.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
 
 /// The schemes of the registry, for messages: `igtl://, vrpn:// or vrpn+tcp://`.
 pub(crate) fn known_schemes() -> String {
@@ -274,9 +324,18 @@ pub(crate) fn known_schemes() -> String {
         .flat_map(|p| p.schemes)
         .map(|s| format!("{s}://"))
         .collect();
-    match all.split_last() {
-        Some((last, [])) => last.clone(),
-        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-        None => String::new(),
-    }
+    or_list(&all)
+}
+
+/// Every protocol's examples, for messages: `igtl://localhost/..., vrpn://...`.
+pub(crate) fn examples() -> String {
+    let all: Vec<&str> = PROTOCOLS.iter().flat_map(|p| p.examples).copied().collect();
+    all.join(", ")
+}
+
+/// How source strings of every protocol are written, for help:
+/// `igtl://HOST[:PORT][/DEVICE] or vrpn://TRACKER@HOST[:PORT]`.
+pub fn source_syntax() -> String {
+    let all: Vec<String> = PROTOCOLS.iter().map(|p| p.syntax.to_string()).collect();
+    or_list(&all)
 }

@@ -11,14 +11,10 @@
 //!   sensor of `Tracker0` (`vrpn://1@localhost`). `vrpn+tcp://` forces a TCP-only
 //!   connection instead of VRPN's default UDP mode.
 
-use crate::protocol::{known_schemes, AnySource, Connection, Protocol, PROTOCOLS};
+use crate::protocol::{by_scheme, examples, known_schemes, AnySource, Connection, Protocol};
 use std::fmt;
 use std::str::FromStr;
 use std::time::Duration;
-
-/// Source strings that work, for messages about one that does not.
-const EXAMPLES: &str =
-    "igtl://localhost:18944/StylusToTracker, vrpn://Tracker0@localhost?sensor=1, vrpn+tcp://Tracker0@host:3883";
 
 /// A parsed, validated source of any protocol. Made by parsing a source string
 /// (`"igtl://localhost/StylusToTracker".parse()`); [`SourceSpec::set_reference`] is
@@ -115,13 +111,10 @@ impl FromStr for SourceSpec {
             .split_once("://")
             .ok_or_else(|| SourceError::NoScheme { given: owned() })?;
         let scheme = scheme.to_ascii_lowercase();
-        let protocol = PROTOCOLS
-            .iter()
-            .find(|p| p.schemes.contains(&scheme.as_str()))
-            .ok_or_else(|| SourceError::UnknownScheme {
-                given: owned(),
-                scheme: scheme.clone(),
-            })?;
+        let protocol = by_scheme(&scheme).ok_or_else(|| SourceError::UnknownScheme {
+            given: owned(),
+            scheme: scheme.clone(),
+        })?;
         let (body, query) = rest.split_once('?').unwrap_or((rest, ""));
         let mut url = SourceUrl {
             given,
@@ -149,7 +142,7 @@ impl FromStr for SourceSpec {
         if let Some((option, _)) = url.options.first() {
             return Err(SourceError::UnknownOption {
                 given: owned(),
-                protocol: protocol.name,
+                protocol: protocol.name(),
                 option: option.to_string(),
             });
         }
@@ -163,8 +156,9 @@ impl FromStr for SourceSpec {
 pub enum SourceError {
     /// No `SCHEME://` at the start.
     #[error(
-        "bad source {given:?}: no scheme ({}); for example {EXAMPLES}",
-        known_schemes()
+        "bad source {given:?}: no scheme ({}); for example {}",
+        known_schemes(),
+        examples()
     )]
     NoScheme {
         /// The source as given.
@@ -172,8 +166,9 @@ pub enum SourceError {
     },
     /// A scheme no protocol answers to.
     #[error(
-        "bad source {given:?}: unknown scheme {scheme:?} (known: {}); for example {EXAMPLES}",
-        known_schemes()
+        "bad source {given:?}: unknown scheme {scheme:?} (known: {}); for example {}",
+        known_schemes(),
+        examples()
     )]
     UnknownScheme {
         /// The source as given.

@@ -18,7 +18,7 @@ use pivotcal_core::{
 };
 use pivotcal_engine::{
     Duplicates, Error, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Poses,
-    Records, ReferencePairing, Report, Robust,
+    Records, ReferencePairing, Report, Robust, UnknownChoice,
 };
 use pivotcal_io::{Format, PoseRecord, ReadError, ReadOptions, Recording};
 use pyo3::create_exception;
@@ -254,26 +254,6 @@ fn read_options(
         // A MAT-file's only variable that holds poses is read.
         ..ReadOptions::default()
     })
-}
-
-fn choice<T: Copy>(
-    what: &str,
-    given: &str,
-    all: &[T],
-    name: impl Fn(&T) -> &'static str,
-) -> PyResult<T> {
-    all.iter()
-        .copied()
-        .find(|m| name(m) == given)
-        .ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "{what} {given:?}: must be one of {}",
-                all.iter()
-                    .map(|m| format!("{:?}", name(m)))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ))
-        })
 }
 
 /// The calibration: tip, pivot, their uncertainty, the error figures and what was left
@@ -573,8 +553,12 @@ fn calibrate(
     columns: Option<Vec<String>>,
     tracker_accuracy: Option<f64>,
 ) -> PyResult<Calibration> {
-    let method = choice("method", method, &Method::ALL, Method::name)?;
-    let robust = choice("robust", robust, &Robust::ALL, Robust::name)?;
+    let method: Method = method
+        .parse()
+        .map_err(|e: UnknownChoice| PyValueError::new_err(e.to_string()))?;
+    let robust: Robust = robust
+        .parse()
+        .map_err(|e: UnknownChoice| PyValueError::new_err(e.to_string()))?;
     let file_reference = reference.and_then(|r| r.extract::<String>().ok());
     let given = Given::new(
         poses,

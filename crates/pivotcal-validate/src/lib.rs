@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use pivotcal_core::confidence_radius_squared;
 use pivotcal_core::crb::tip_bound;
 use pivotcal_core::{NoiseModel, Pose, Simulation, Tool, Tracker};
-use pivotcal_engine::{Method as EngineMethod, Options, Poses, Report, Robust};
+use pivotcal_engine::{Method, Options, Poses, Report, Robust};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -37,72 +37,59 @@ pub struct Condition {
     pub slips: f64,
 }
 
-/// The estimators compared.
+/// One row of the accuracy table: an estimator with an outlier handling, both from the
+/// engine's registries ([`Method::ALL`], [`Robust::ALL`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Method {
-    /// The report's one-step least squares with the plain covariance (`--robust none`).
-    OneStep,
-    /// The CLI default, `--robust auto`.
-    Auto,
-    /// `--method weighted` (GLS with the estimated noise model).
-    Weighted,
-    /// `--method corrected` (least squares corrected for rotation noise, errors in
-    /// variables).
-    Corrected,
-    /// `--method two-step` (Yaniv's algebraic two-step).
-    TwoStep,
-    /// `--method sphere` (geometric sphere fit).
-    Sphere,
-    /// `--robust ransac`.
-    Ransac,
-    /// `--robust irls` (Tukey).
-    Irls,
-    /// `--robust sigma3` (PLUS).
-    Sigma3,
+pub struct Row {
+    /// The estimator.
+    pub method: Method,
+    /// The outlier handling.
+    pub robust: Robust,
 }
 
-impl Method {
-    /// All methods, in table order.
-    pub const ALL: [Method; 9] = [
-        Method::Auto,
-        Method::OneStep,
-        Method::Weighted,
-        Method::Corrected,
-        Method::TwoStep,
-        Method::Sphere,
-        Method::Ransac,
-        Method::Irls,
-        Method::Sigma3,
-    ];
+/// The rows of the table: the default first, then every other outlier handling with
+/// the default estimator, then every other estimator with the default outlier handling.
+pub fn rows() -> Vec<Row> {
+    let default = Row::DEFAULT;
+    let robust = Robust::ALL
+        .into_iter()
+        .filter(|&r| r != default.robust)
+        .map(|robust| Row { robust, ..default });
+    let methods = Method::ALL
+        .into_iter()
+        .filter(|&m| m != default.method)
+        .map(|method| Row { method, ..default });
+    std::iter::once(default)
+        .chain(robust)
+        .chain(methods)
+        .collect()
+}
 
-    /// The CLI spelling.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Method::OneStep => "one-step, --robust none",
-            Method::Auto => "one-step, --robust auto (default)",
-            Method::Weighted => "weighted",
-            Method::Corrected => "corrected (--method corrected, --robust auto)",
-            Method::TwoStep => "two-step",
-            Method::Sphere => "sphere",
-            Method::Ransac => "one-step, --robust ransac",
-            Method::Irls => "one-step, --robust irls",
-            Method::Sigma3 => "one-step, --robust sigma3",
-        }
-    }
+impl Row {
+    /// What `pivotcal calibrate` does without options.
+    pub const DEFAULT: Row = Row {
+        method: Method::OneStep,
+        robust: Robust::Auto,
+    };
 
-    /// The engine's method and outlier handling for this row of the table.
-    pub fn choice(&self) -> (EngineMethod, Robust) {
-        match self {
-            Method::OneStep => (EngineMethod::OneStep, Robust::None),
-            Method::Auto => (EngineMethod::OneStep, Robust::Auto),
-            Method::Weighted => (EngineMethod::Weighted, Robust::Auto),
-            Method::Corrected => (EngineMethod::Corrected, Robust::Auto),
-            Method::TwoStep => (EngineMethod::TwoStep, Robust::Auto),
-            Method::Sphere => (EngineMethod::Sphere, Robust::Auto),
-            Method::Ransac => (EngineMethod::OneStep, Robust::Ransac),
-            Method::Irls => (EngineMethod::OneStep, Robust::Irls),
-            Method::Sigma3 => (EngineMethod::OneStep, Robust::Sigma3),
-        }
+    /// The plain one-step least squares, every pose.
+    pub const PLAIN: Row = Row {
+        method: Method::OneStep,
+        robust: Robust::None,
+    };
+
+    /// The row's title: the command line's options.
+    pub fn name(&self) -> String {
+        let default = if *self == Row::DEFAULT {
+            " (default)"
+        } else {
+            ""
+        };
+        format!(
+            "--method {} --robust {}{default}",
+            self.method.name(),
+            self.robust.name()
+        )
     }
 
     /// Calibrates a recording the way `pivotcal calibrate` does with this row's options
@@ -112,10 +99,9 @@ impl Method {
         poses: &[Pose<Tool, Tracker>],
         seed: u64,
     ) -> Result<Report, pivotcal_engine::Error> {
-        let (method, robust) = self.choice();
         let options = Options {
-            method,
-            robust,
+            method: self.method,
+            robust: self.robust,
             seed,
             ..Options::default()
         };
@@ -211,12 +197,12 @@ pub fn simulation(cond: &Condition, cond_index: usize, trial: usize) -> Simulati
     }
 }
 
-/// Runs one trial of every method; returns one score per method (same order).
+/// Runs one trial of every row; returns one score per row (same order).
 pub fn trial(
     cond: &Condition,
     cond_index: usize,
     trial_index: usize,
-    methods: &[Method],
+    methods: &[Row],
 ) -> Vec<Score> {
     let sim = simulation(cond, cond_index, trial_index);
     let rec = sim.generate::<Tracker>();
@@ -266,7 +252,7 @@ pub fn trial(
 /// `scores[condition][method]`. Deterministic: the same arguments give the same table.
 pub fn run(
     conditions: &[Condition],
-    methods: &[Method],
+    methods: &[Row],
     trials: usize,
     threads: usize,
 ) -> Vec<Vec<Score>> {
@@ -344,7 +330,7 @@ pub fn clean_twin(conditions: &[Condition], c: &Condition) -> Option<usize> {
 /// The Markdown report: one table per method, one row per condition.
 pub fn markdown(
     conditions: &[Condition],
-    methods: &[Method],
+    methods: &[Row],
     scores: &[Vec<Score>],
     trials: usize,
 ) -> String {
@@ -412,7 +398,7 @@ mod tests {
             rot_deg: 0.1,
             slips: 0.0,
         };
-        let s = &run(&[cond], &[Method::Auto, Method::OneStep], 200, 2)[0];
+        let s = &run(&[cond], &[Row::DEFAULT, Row::PLAIN], 200, 2)[0];
         assert!(
             (0.91..=0.985).contains(&s[0].coverage()),
             "auto coverage {}",
@@ -446,7 +432,7 @@ mod tests {
                 slips: 0.5,
             },
         ];
-        let s = run(&conds, &[Method::Auto, Method::OneStep], 40, 2);
+        let s = run(&conds, &[Row::DEFAULT, Row::PLAIN], 40, 2);
         assert!(s[0][0].ratio() < 1.3, "40%: RMS/CRB {}", s[0][0].ratio());
         assert!(
             s[0][1].ratio() > 5.0,

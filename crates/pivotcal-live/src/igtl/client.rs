@@ -158,6 +158,8 @@ fn offer(header: &Header, body: Body, sink: &mut EventSink) {
 impl Protocol for IgtlClient {
     const NAME: &'static str = "OpenIGTLink";
     const SCHEMES: &'static [&'static str] = &["igtl"];
+    const SYNTAX: &'static str = "igtl://HOST[:PORT][/DEVICE][?reference=DEVICE]";
+    const EXAMPLES: &'static [&'static str] = &["igtl://localhost:18944/StylusToTracker"];
     const SERVER_HINT: &'static str =
         "is PLUS Server / Slicer's OpenIGTLink connector running, on that port?";
     type Source = IgtlSource;

@@ -398,6 +398,11 @@ impl VrpnClient {
 impl Protocol for VrpnClient {
     const NAME: &'static str = "VRPN";
     const SCHEMES: &'static [&'static str] = &["vrpn", "vrpn+tcp"];
+    const SYNTAX: &'static str = "vrpn://TRACKER@HOST[:PORT][?sensor=N] (vrpn+tcp:// for TCP only)";
+    const EXAMPLES: &'static [&'static str] = &[
+        "vrpn://Tracker0@localhost?sensor=1",
+        "vrpn+tcp://Tracker0@host:3883",
+    ];
     const SERVER_HINT: &'static str =
         "is the VRPN server (vrpn_server, or the streaming of OptiTrack Motive or Vicon) running, on that port?";
     type Source = VrpnSource;

@@ -137,10 +137,10 @@ def calibrate(
     :param poses: an ``(N, 4, 4)`` array of StylusToTracker matrices, a tuple
         ``(R (N, 3, 3), t (N, 3))``, or the path of a recording in any format the
         command reads (see ``FORMATS``).
-    :param method: ``"one-step"`` (least squares, the default), ``"weighted"``,
-        ``"corrected"``, ``"two-step"`` or ``"sphere"``.
-    :param robust: ``"auto"`` (clean data: every pose; slips found: RANSAC),
-        ``"none"``, ``"ransac"``, ``"irls"`` or ``"sigma3"``.
+    :param method: the estimator, one of ``METHODS`` (``"one-step"``, least squares,
+        by default).
+    :param robust: the outlier handling, one of ``ROBUST`` (``"auto"`` by default:
+        clean data, every pose; slips found, RANSAC).
     :param reference: a moving reference: for arrays, its ``(N, 4, 4)``
         ReferenceToTracker poses, one per tool pose; for a file, the reference tool's
         name. The pivot is then in the reference's frame.

@@ -7,6 +7,7 @@ use crate::error::{write_error, CliError, CliResult};
 use crate::input::InputArgs;
 use crate::outfile::OutFile;
 use crate::output::emit;
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use pivotcal_core::NoiseModel;
 use pivotcal_engine::{
     Duplicates, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Report, Robust,
@@ -66,16 +67,13 @@ pub struct Args {
     /// their last frame).
     #[arg(long)]
     pub keep_duplicates: bool,
-    /// Estimator: one-step (the report's least squares), weighted (by the translation
-    /// and rotation noise), corrected (one-step without the bias rotation noise gives
-    /// narrow cones; outliers as --robust says), two-step or sphere (published
-    /// comparison methods).
-    #[arg(long, value_enum, default_value_t = Method::OneStep)]
+    /// Estimator: one-step is the report's least squares, corrected removes the bias
+    /// rotation noise gives narrow cones (outliers as --robust says), two-step and
+    /// sphere are published comparison methods.
+    #[arg(long, value_name = "METHOD", default_value_t = Method::OneStep, value_parser = method_parser())]
     pub method: Method,
-    /// Outlier handling: auto (clean data: every pose, the plain answer; slips found:
-    /// RANSAC), none, ransac, irls (Tukey), sigma3 (PLUS's rule). Applies to one-step
-    /// and corrected.
-    #[arg(long, value_enum, default_value_t = Robust::Auto)]
+    /// Outlier handling; applies to one-step and corrected.
+    #[arg(long, value_name = "ROBUST", default_value_t = Robust::Auto, value_parser = robust_parser())]
     pub robust: Robust,
     /// Seed of the robust methods' random pose sets (same seed, same answer).
     #[arg(long, default_value_t = 0)]
@@ -117,10 +115,7 @@ pub struct Args {
 #[derive(clap::Args, Debug)]
 #[command(next_help_heading = "Live (with --live SOURCE)")]
 pub struct LiveCalibrate {
-    /// Calibrate from a live source instead of a file:
-    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT]
-    /// (vrpn+tcp:// for TCP only, ?sensor=N).
-    #[arg(long, value_name = "SOURCE")]
+    #[arg(long, value_name = "SOURCE", help = super::source_help("Calibrate from a live source instead of a file"))]
     pub live: Option<String>,
     /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
     /// (input units) and the coverage is sufficient.
@@ -380,4 +375,20 @@ fn write_residuals(
     })?;
     w.into_inner()
         .map_err(|e| write_error(path, e.into_error()))
+}
+
+/// `--method` values: the engine's estimators, each with its line for `--help`.
+fn method_parser() -> impl TypedValueParser<Value = Method> {
+    let values = Method::ALL
+        .iter()
+        .map(|m| PossibleValue::new(m.name()).help(m.summary()));
+    PossibleValuesParser::new(values).try_map(|name| name.parse::<Method>())
+}
+
+/// `--robust` values: the engine's outlier handlings, each with its line for `--help`.
+fn robust_parser() -> impl TypedValueParser<Value = Robust> {
+    let values = Robust::ALL
+        .iter()
+        .map(|r| PossibleValue::new(r.name()).help(r.summary()));
+    PossibleValuesParser::new(values).try_map(|name| name.parse::<Robust>())
 }

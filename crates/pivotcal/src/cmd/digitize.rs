@@ -41,9 +41,7 @@ pub struct Args {
 #[derive(clap::Args, Debug)]
 #[command(next_help_heading = "Live (with --live SOURCE)")]
 pub struct LiveDigitize {
-    /// Measure from a live source instead of a file:
-    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT].
-    #[arg(long, value_name = "SOURCE")]
+    #[arg(long, value_name = "SOURCE", help = super::source_help("Measure from a live source instead of a file"))]
     pub live: Option<String>,
     /// Stop after this many seconds.
     #[arg(long, value_name = "S")]

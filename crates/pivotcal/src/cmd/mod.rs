@@ -8,3 +8,9 @@ pub mod record;
 pub mod send;
 pub mod simulate;
 pub mod verify;
+
+/// Help for an argument that takes a live source: `lead`, then how each registered
+/// protocol's source strings are written.
+pub fn source_help(lead: &str) -> String {
+    format!("{lead}: {}.", pivotcal_live::source_syntax())
+}

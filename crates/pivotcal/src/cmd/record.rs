@@ -13,7 +13,7 @@ use std::process::ExitCode;
     after_help = "Examples:\n  pivotcal record igtl://localhost:18944/StylusToTracker --out rec.csv --seconds 30\n  pivotcal record vrpn://Tracker0@localhost --out rec.csv --poses 5000\n  pivotcal record 'igtl://plus/StylusToTracker?reference=ReferenceToTracker' --out rec.csv\n\nThe file is `time,x,y,z,qw,qx,qy,qz` (poses in the reference frame when the source names a reference). Ctrl-C stops and keeps everything."
 )]
 pub struct Args {
-    /// The source: igtl://HOST[:PORT][/DEVICE] or vrpn://TRACKER@HOST[:PORT] (vrpn+tcp:// for TCP only).
+    #[arg(help = super::source_help("The source"))]
     pub source: String,
     /// The CSV file to write.
     #[arg(long, value_name = "FILE")]
