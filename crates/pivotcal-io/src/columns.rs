@@ -4,7 +4,8 @@
 //!
 //! Quaternion order is always taken from names, never from position.
 
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 

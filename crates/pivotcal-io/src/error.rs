@@ -57,12 +57,17 @@ pub enum ReadError {
         reason: String,
     },
     /// The path is a directory, and the format reads a file.
-    #[error("{file}: is a directory, but the format {format} reads a file (a directory is read as {})", names(Format::ALL.iter().filter(|f| f.reads_directory())))]
+    #[error(
+        "{file}: is a directory, but the format {format} reads a file (a directory is read as {})",
+        names(directory_formats)
+    )]
     IsADirectory {
         /// The directory.
         file: String,
         /// The format asked for.
         format: Format,
+        /// The formats that read a directory.
+        directory_formats: Vec<Format>,
     },
     /// The path is a file, and the format reads a directory.
     #[error("{file}: is a file, but the format {format} reads a directory")]
@@ -182,12 +187,14 @@ pub enum ReadError {
         reference: String,
     },
     /// A reference was asked for in a format that reads one pose per frame.
-    #[error("{file}: a reference tool can be read from the formats {} only; this file is read as {format}", names(Format::ALL.iter().filter(|f| f.reads_reference())))]
+    #[error("{file}: a reference tool can be read from the formats {} only; this file is read as {format}", names(reference_formats))]
     ReferenceNotSupported {
         /// The file.
         file: String,
         /// Its format.
         format: Format,
+        /// The formats that read a reference tool.
+        reference_formats: Vec<Format>,
     },
     /// Column names were given for a format whose files name their own columns.
     #[error("{file}: column names apply to text tables; this file is read as {format}")]

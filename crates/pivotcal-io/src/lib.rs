@@ -33,7 +33,7 @@
 //! [`ReadError::SeveralTools`] lists them), and [`ReadOptions::reference`] reads a second
 //! one from the same frame, so that the caller can calibrate in the reference's frame
 //! ([`PoseRecord::relative`]). Each format is one module behind one trait, listed in one
-//! registry; `src/format.rs` says how to add one.
+//! registry (`src/formats/`); `src/format.rs` says how to add one.
 //!
 //! The [`export`] module writes the calibrated tip for PLUS, 3D Slicer (ITK `.tfm`)
 //! and NifTK / scikit-surgery (4x4 text); [`calfile`] is the calibration's JSON file.
@@ -43,28 +43,24 @@ pub mod calfile;
 pub mod export;
 
 mod columns;
+mod delimited;
 mod error;
 mod fastrow;
 mod format;
-mod jsonl;
+mod formats;
 mod lines;
-mod mat;
-mod matrix_dir;
-mod motive;
-mod ndi;
-mod plus;
+mod record;
 mod recording;
-mod ros;
-mod table;
 mod tools;
 
 #[doc(hidden)]
 pub mod fuzzing;
 
 pub use error::{ReadError, ToolRole};
-pub use format::{Format, UnknownFormat};
-pub use recording::{list_tools, PoseRecord, ReadOptions, RecordIter, Recording, SourceInfo};
-pub use tools::ToolName;
+pub use format::Format;
+pub use formats::UnknownFormat;
+pub use record::{PoseRecord, ReadOptions, RecordIter, SourceInfo, ToolName};
+pub use recording::{list_tools, Recording};
 
 #[cfg(test)]
 mod tests;

@@ -7,7 +7,6 @@
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
 use crate::error::Problem;
-use crate::fastrow::digits;
 use crate::format::{Plan, Source};
 use crate::{PoseRecord, ReadError, RecordIter};
 use pivotcal_core::SkipReason;
@@ -557,6 +556,69 @@ pub(crate) fn show(s: &[u8]) -> String {
         text.to_string()
     }
 }
+
+/// Accumulates the run of ASCII digits at `line[i..]` into `m` (wrapping past 19 digits,
+/// which the caller rejects) and returns the index after it. Eight digits at a time where
+/// possible (one 64-bit load, a digit test, three multiplies), since tracker output is
+/// mostly long fractions.
+#[inline(always)]
+pub(crate) fn digits(line: &[u8], mut i: usize, m: &mut u64) -> usize {
+    let n = line.len();
+    while i + 8 <= n {
+        let mut chunk = [0u8; 8];
+        chunk.copy_from_slice(&line[i..i + 8]);
+        let x = u64::from_le_bytes(chunk);
+        let low = x.wrapping_sub(0x3030_3030_3030_3030);
+        // A set high nibble marks a byte that is not a digit (borrowed below '0', or
+        // above '9' so that adding 6 carries). Bytes after the first such byte may be
+        // garbled by the borrow, but they are not used.
+        let bad = ((low | low.wrapping_add(0x0606_0606_0606_0606)) & 0xF0F0_F0F0_F0F0_F0F0)
+            | (x & 0x8080_8080_8080_8080);
+        if bad == 0 {
+            *m = m.wrapping_mul(100_000_000).wrapping_add(combine8(low));
+            i += 8;
+            continue;
+        }
+        // The first byte is the lowest (little endian): count the leading digits and
+        // shift them to the top, so the lower (more significant) places read as zeros.
+        let k = (bad.trailing_zeros() / 8) as usize;
+        if k > 0 {
+            *m = m
+                .wrapping_mul(POW10_U64[k])
+                .wrapping_add(combine8(low << (8 * (8 - k))));
+        }
+        return i + k;
+    }
+    while i < n {
+        let v = line[i].wrapping_sub(b'0');
+        if v > 9 {
+            break;
+        }
+        *m = m.wrapping_mul(10).wrapping_add(u64::from(v));
+        i += 1;
+    }
+    i
+}
+
+/// Eight digit values (one per byte, first digit in the lowest byte) to their number.
+#[inline(always)]
+fn combine8(mut v: u64) -> u64 {
+    v = (v.wrapping_mul(10) + (v >> 8)) & 0x00FF_00FF_00FF_00FF;
+    v = (v.wrapping_mul(100) + (v >> 16)) & 0x0000_FFFF_0000_FFFF;
+    (v.wrapping_mul(10000) + (v >> 32)) & 0xFFFF_FFFF
+}
+
+const POW10_U64: [u64; 9] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+];
 
 #[cfg(test)]
 mod tests {

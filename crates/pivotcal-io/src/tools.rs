@@ -3,39 +3,8 @@
 //! a name given by the caller matches one of them), and [`choose`] applies
 //! [`ReadOptions::tool`] and [`ReadOptions::reference`] and gives the errors.
 
+use crate::record::ToolName;
 use crate::{ReadError, ReadOptions, ToolRole};
-use std::fmt;
-
-/// A tool that a recording holds, named as [`ReadOptions::tool`] and
-/// [`ReadOptions::reference`] select it.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
-#[non_exhaustive]
-pub struct ToolName {
-    /// What selects it: a transform name (`Stylus`), a port handle (`Port:1`), a rigid
-    /// body, a column-name prefix (`stylus`); empty for a table's unprefixed columns.
-    pub name: String,
-    /// More about it where the file says (NDI's tool info: part and serial number).
-    pub detail: Option<String>,
-}
-
-impl ToolName {
-    pub(crate) fn new(name: impl Into<String>, detail: Option<String>) -> ToolName {
-        ToolName {
-            name: name.into(),
-            detail: detail.filter(|d| !d.is_empty()),
-        }
-    }
-}
-
-impl fmt::Display for ToolName {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match (&self.detail, self.name.is_empty()) {
-            (Some(d), true) => write!(f, "({d})"),
-            (Some(d), false) => write!(f, "{} ({d})", self.name),
-            (None, _) => f.write_str(&self.name),
-        }
-    }
-}
 
 /// One tool of a file, as its format found it.
 pub(crate) struct Candidate {

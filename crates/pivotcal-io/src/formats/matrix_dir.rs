@@ -102,7 +102,7 @@ impl PoseFormat for MatrixDir {
         if files.is_empty() {
             return Err(ReadError::Empty {
                 file: display.to_string(),
-                format: Format::MATRIX_DIR,
+                format: Format::of(&MatrixDir),
             });
         }
         Ok(Opened {

@@ -18,7 +18,7 @@
 //! file's, unstated.
 
 use crate::columns::{classify, Role};
-use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::format::{Confidence, Format, Opened, Plan, PoseFormat, Probe, Source};
 use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
@@ -175,7 +175,7 @@ fn variables(src: Source<'_>) -> Result<Vec<Variable>, ReadError> {
     if bytes.is_empty() {
         return Err(ReadError::Empty {
             file: src.file.to_string(),
-            format: crate::Format::MAT,
+            format: Format::of(&Mat),
         });
     }
     let text = &bytes[..bytes.len().min(116)];

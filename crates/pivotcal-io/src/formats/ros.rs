@@ -5,10 +5,11 @@
 //! (REP 103), so units are `"m"`. Quaternion order comes from the names (x,y,z,w).
 
 use crate::columns::{GroupCols, PoseCols};
+use crate::delimited::{cells, Delim, RowLayout, TimeCol};
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{trim, FileLines, LinePlan, Span};
-use crate::table::{cells, Delim, RowLayout, TimeCol};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{Format, ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
@@ -32,7 +33,7 @@ impl Head {
             let Some(line) = lines.next_line()? else {
                 return Err(ReadError::Empty {
                     file: display.to_string(),
-                    format: Format::ROS,
+                    format: Format::of(&Ros),
                 });
             };
             if !trim(line).is_empty() {

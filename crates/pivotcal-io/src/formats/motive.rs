@@ -29,10 +29,11 @@
 //! from `Length Units` and is reported, never rescaled.
 
 use crate::columns::{GroupCols, PoseCols};
+use crate::delimited::{cells, Delim, RowLayout, TimeCol};
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{trim, FileLines, LinePlan, Span};
-use crate::table::{cells, Delim, RowLayout, TimeCol};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 

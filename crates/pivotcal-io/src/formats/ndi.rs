@@ -26,11 +26,12 @@
 //! `OK` (`Missing`, `Interference`, `Too Few Markers`, ...) holds `-3.697314E+028`
 //! placeholders: the row is skipped with that state as the reason.
 
+use crate::delimited::{cells, split, status_ok, Delim};
 use crate::error::Problem;
 use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::lines::{show, trim, FileLines, LinePlan, Row, RowParser, Span};
-use crate::table::{cells, split, status_ok, Delim};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
@@ -280,7 +281,7 @@ impl Head {
         Err(match header {
             None => ReadError::Empty {
                 file: display.to_string(),
-                format: Format::NDI,
+                format: Format::of(&Ndi),
             },
             Some(line) => ReadError::header(
                 display,

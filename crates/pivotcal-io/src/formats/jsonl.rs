@@ -28,7 +28,7 @@ fn ok_value(v: &serde_json::Value) -> bool {
     match v {
         serde_json::Value::Bool(b) => *b,
         serde_json::Value::Number(n) => n.as_f64() == Some(1.0),
-        serde_json::Value::String(s) => crate::table::status_ok(s.as_bytes()),
+        serde_json::Value::String(s) => crate::delimited::status_ok(s.as_bytes()),
         _ => false,
     }
 }

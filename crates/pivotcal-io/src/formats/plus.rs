@@ -16,7 +16,8 @@
 use crate::error::Problem;
 use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::lines::{show, trim, FileLines, LineReader};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
@@ -203,7 +204,7 @@ impl PlusRecords {
         status: &Option<String>,
     ) -> Result<Result<Pose<F, Tracker>, SkipReason>, (usize, Problem)> {
         if let Some(s) = status {
-            if !crate::table::status_ok(s.as_bytes()) {
+            if !crate::delimited::status_ok(s.as_bytes()) {
                 return Ok(Err(SkipReason::Status {
                     tool: Some(name.to_string()),
                     status: s.clone(),
