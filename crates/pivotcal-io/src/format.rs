@@ -1,51 +1,18 @@
-//! What every recording format provides ([`PoseFormat`]) and the handle of one
-//! ([`Format`]). The registry of every format is [`crate::registry`]; this module names
-//! no reader, so that every reader can use it.
-//!
-//! A format is used at open time only: it reads the header, chooses the tool, and hands
-//! back a [`Plan`] that makes the record iterators. Rows are then parsed by the plan's
-//! own concrete parser (for line formats, [`crate::lines::LinePlan`] over a
-//! [`crate::lines::RowParser`]), so the trait objects here cost nothing per row.
-//!
-//! # How to add a format
-//!
-//! 1. Write one module, `src/myformat.rs`, with a unit struct that implements
-//!    [`PoseFormat`]:
-//!    - `name` (the value that selects it, the CLI's `--format`), `aliases`, and a
-//!      one-line `description` (the CLI's `--help` shows it);
-//!    - `detect`: look at the [`Probe`] (the path as given and the first line) and say
-//!      how sure you are: [`Confidence::Content`] or [`Confidence::Extension`];
-//!    - `open`: read the header (with [`crate::lines::FileLines`]), and return an
-//!      [`Opened`] whose plan yields the records: for one record per line, implement
-//!      [`crate::lines::RowParser`] (or use the delimited-row engine,
-//!      [`crate::delimited::RowLayout`]) and use [`crate::lines::LinePlan::boxed`];
-//!      otherwise implement [`Plan`]; errors about the file carry its handle,
-//!      `Format::of(&MyFormat)`;
-//!    - where a file holds several tools: implement [`crate::tools::Tools`] for the
-//!      header (the tools and how a name matches one), call its `choose` in `open`,
-//!      return its `names` from `tools`, and say `reads_reference` if a second tool
-//!      can be read from the same row as a reference.
-//! 2. Register it in `src/registry.rs`, the one file that names every reader: its
-//!    `mod` line and its constant, listed in [`Format::ALL`] where `--help` should show
-//!    it. Detection, parsing a format's name, the CLI's `--format` values and help, and
-//!    Python's `FORMATS` follow from the list; the `registries` test of the `pivotcal`
-//!    crate then names the README row and the fuzz target still missing.
-//!
-//! Errors are [`ReadError`]s: header problems through `ReadError::header` (or a variant
-//! with the problem's data), row problems as a [`crate::error::Problem`] that the line
-//! reader turns into the error of its file and line.
+//! The handle of a recording format ([`Format`]) and what a caller can ask of one
+//! ([`FormatInfo`]): its names, its description and which options apply. It names
+//! nothing else of the crate, so that the errors, the options and every reader can
+//! carry a format. How a format reads is [`crate::reader`]; the registry of every
+//! format is [`crate::formats`].
 
-use crate::{ReadError, ReadOptions, RecordIter, ToolName};
 use std::fmt;
-use std::path::Path;
 
 /// A recording format: one entry of the registry ([`Format::ALL`]).
 #[derive(Clone, Copy)]
-pub struct Format(pub(crate) &'static dyn PoseFormat);
+pub struct Format(pub(crate) &'static dyn FormatInfo);
 
 impl Format {
     /// The handle of a format, for the reader's own errors.
-    pub(crate) const fn of(format: &'static dyn PoseFormat) -> Format {
+    pub(crate) const fn of(format: &'static dyn FormatInfo) -> Format {
         Format(format)
     }
 
@@ -101,78 +68,9 @@ impl fmt::Display for Format {
     }
 }
 
-/// How surely a format recognises a file; the surest wins.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub(crate) enum Confidence {
-    /// Read as this format when nothing else recognises the file.
-    Fallback,
-    /// The file name's extension is the format's.
-    Extension,
-    /// The first line is the format's.
-    Content,
-}
-
-/// What detection looks at.
-pub(crate) struct Probe<'a> {
-    /// The path as the caller gave it, lower-cased (`-` has no extension).
-    pub name: String,
-    /// Whether it is a directory (then `first_line` is empty).
-    pub is_dir: bool,
-    /// The first line that is not blank, trimmed, without a byte-order mark.
-    pub first_line: &'a [u8],
-}
-
-impl Probe<'_> {
-    /// The first line starts with `prefix`, in any case.
-    pub fn starts_with(&self, prefix: &[u8]) -> bool {
-        let l = self.first_line;
-        l.len() >= prefix.len() && l[..prefix.len()].eq_ignore_ascii_case(prefix)
-    }
-
-    /// The first line contains `needle`.
-    pub fn contains(&self, needle: &[u8]) -> bool {
-        memchr::memmem::find(self.first_line, needle).is_some()
-    }
-
-    /// The name ends with one of `extensions` (given lower-case, with their dot).
-    pub fn has_extension(&self, extensions: &[&str]) -> bool {
-        extensions.iter().any(|e| self.name.ends_with(e))
-    }
-}
-
-/// The file a format reads: the real path, and its name for messages.
-#[derive(Clone, Copy)]
-pub(crate) struct Source<'a> {
-    pub path: &'a Path,
-    pub file: &'a str,
-}
-
-/// What a format found when opening a file.
-pub(crate) struct Opened {
-    /// How to produce the records.
-    pub plan: Box<dyn Plan>,
-    /// See [`crate::SourceInfo::units`].
-    pub units: Option<String>,
-    /// See [`crate::SourceInfo::description`].
-    pub description: String,
-    /// See [`crate::SourceInfo::has_time`].
-    pub has_time: bool,
-}
-
-/// How to produce the records of an opened file, decided once from its header.
-pub(crate) trait Plan: Send + Sync {
-    /// Every record in input order.
-    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError>;
-
-    /// Up to `n` consecutive parts (see [`crate::Recording::chunks`]); one part unless
-    /// the format can split.
-    fn chunks(&self, src: Source<'_>, _n: usize) -> Result<Vec<RecordIter>, ReadError> {
-        Ok(vec![self.records(src)?])
-    }
-}
-
-/// What a recording format provides. See the module documentation for how to add one.
-pub(crate) trait PoseFormat: Sync {
+/// What a format is, for the callers: its names, its words for people, and which of the
+/// reading options apply to it. The reading itself is [`crate::reader::PoseFormat`].
+pub(crate) trait FormatInfo: Sync {
     /// The `--format` name.
     fn name(&self) -> &'static str;
 
@@ -190,30 +88,18 @@ pub(crate) trait PoseFormat: Sync {
     }
 
     /// Whether a reference tool can be read from the same frames
-    /// ([`ReadOptions::reference`]).
+    /// ([`crate::ReadOptions::reference`]).
     fn reads_reference(&self) -> bool {
         false
     }
 
-    /// Whether [`ReadOptions::columns`] can name its columns.
+    /// Whether [`crate::ReadOptions::columns`] can name its columns.
     fn takes_column_names(&self) -> bool {
         false
     }
 
-    /// Whether [`ReadOptions::variable`] can pick one of its variables.
+    /// Whether [`crate::ReadOptions::variable`] can pick one of its variables.
     fn reads_variables(&self) -> bool {
         false
     }
-
-    /// How surely this is a file (or directory) of the format; `None` when it is not.
-    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence>;
-
-    /// The tools the file holds, for the caller to choose from; empty where a file holds
-    /// one pose per frame.
-    fn tools(&self, _src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        Ok(Vec::new())
-    }
-
-    /// Reads the header, chooses the tool (and reference), and plans the reading.
-    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError>;
 }

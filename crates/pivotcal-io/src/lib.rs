@@ -33,7 +33,7 @@
 //! [`ReadError::SeveralTools`] lists them), and [`ReadOptions::reference`] reads a second
 //! one from the same frame, so that the caller can calibrate in the reference's frame
 //! ([`PoseRecord::relative`]). Each format is one module behind one trait, listed in one
-//! registry (`src/formats/`); `src/format.rs` says how to add one.
+//! registry (`src/formats/mod.rs`); `src/reader.rs` says how to add one.
 //!
 //! The [`export`] module writes the calibrated tip for PLUS, 3D Slicer (ITK `.tfm`)
 //! and NifTK / scikit-surgery (4x4 text); [`calfile`] is the calibration's JSON file.
@@ -49,6 +49,7 @@ mod fastrow;
 mod format;
 mod formats;
 mod lines;
+mod reader;
 mod record;
 mod recording;
 mod tools;
@@ -59,7 +60,8 @@ pub mod fuzzing;
 pub use error::{ReadError, ToolRole};
 pub use format::Format;
 pub use formats::UnknownFormat;
-pub use record::{PoseRecord, ReadOptions, RecordIter, SourceInfo, ToolName};
+pub use reader::RecordIter;
+pub use record::{PoseRecord, ReadOptions, SourceInfo, ToolName};
 pub use recording::{list_tools, Recording};
 
 #[cfg(test)]

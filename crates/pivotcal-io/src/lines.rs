@@ -7,7 +7,7 @@
 //! [`crate::Recording::chunks`] give each thread its own part of the file.
 
 use crate::error::Problem;
-use crate::format::{Plan, Source};
+use crate::reader::{Plan, Source};
 use crate::{PoseRecord, ReadError, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Pose, Reference, Tool, Tracker};

@@ -2,7 +2,7 @@
 //! options ([`ReadOptions`]), what was found ([`SourceInfo`]) and the tools a file holds
 //! ([`ToolName`]). Plain data, used by every reader and by the opening of a recording.
 
-use crate::{Format, ReadError};
+use crate::Format;
 use pivotcal_core::{Pose, Reference, SkipReason, Tool, Tracker};
 use std::fmt;
 
@@ -74,9 +74,6 @@ pub struct SourceInfo {
     /// Whether records carry a time.
     pub has_time: bool,
 }
-
-/// An iterator of records: each item a record or the error that ends reading.
-pub type RecordIter = Box<dyn Iterator<Item = Result<PoseRecord, ReadError>> + Send>;
 
 /// A tool that a recording holds, named as [`ReadOptions::tool`] and
 /// [`ReadOptions::reference`] select it.

@@ -2,9 +2,9 @@
 //! format (forced or detected), and the checks of the options against the format; then
 //! the format reads the header and plans the reading.
 
-use crate::format::{Opened, Plan, Source};
 use crate::formats;
-use crate::record::{ReadOptions, RecordIter, SourceInfo};
+use crate::reader::{Opened, Plan, RecordIter, Source};
+use crate::record::{ReadOptions, SourceInfo};
 use crate::{Format, ReadError, ToolName};
 use std::fmt;
 use std::path::PathBuf;
@@ -109,7 +109,7 @@ impl Recording {
             units,
             description,
             has_time,
-        } = format.0.open(input.source(), opts)?;
+        } = formats::reader(format).open(input.source(), opts)?;
         let info = SourceInfo {
             format,
             units,
@@ -154,9 +154,9 @@ impl Recording {
     }
 
     /// Up to `n` disjoint consecutive parts whose concatenation equals
-    /// [`Self::records`], for parallel parsing, except that [`PoseRecord::index`] is
+    /// [`Self::records`], for parallel parsing, except that [`PoseRecord::index`](crate::PoseRecord::index) is
     /// relative to the part (the first record of each part has index 0; the caller
-    /// offsets), and so is [`PoseRecord::line`] in parts after the first (counting the
+    /// offsets), and so is [`PoseRecord::line`](crate::PoseRecord::line) in parts after the first (counting the
     /// lines before a cut would be a serial read of the file); a [`ReadError`] always
     /// names the absolute line. Text is split at line boundaries; formats
     /// that cannot split (PLUS) return a single part, and so do small files.
@@ -181,5 +181,5 @@ pub fn list_tools(path: &str, opts: &ReadOptions) -> Result<Vec<ToolName>, ReadE
     };
     let input = Input::open(path)?;
     let format = input.format(&opts)?;
-    format.0.tools(input.source(), &opts)
+    formats::reader(format).tools(input.source(), &opts)
 }

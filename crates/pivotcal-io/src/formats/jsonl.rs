@@ -3,8 +3,9 @@
 //! `"status"`/`"valid"` (a string or boolean; not OK/valid/1/true is skipped).
 
 use crate::error::Problem;
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{trim, FileLines, LinePlan, Row, RowParser, Span};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::{ReadError, ReadOptions};
 use pivotcal_core::Pose;
 use pivotcal_core::SkipReason;
@@ -107,7 +108,7 @@ impl RowParser for JsonlLayout {
 /// JSON Lines files.
 pub(crate) struct Jsonl;
 
-impl PoseFormat for Jsonl {
+impl FormatInfo for Jsonl {
     fn name(&self) -> &'static str {
         "jsonl"
     }
@@ -119,7 +120,9 @@ impl PoseFormat for Jsonl {
     fn description(&self) -> &'static str {
         "JSON Lines, one pose object per line ({\"t\": [x,y,z], \"q\": [w,x,y,z]} or {\"matrix\": [...]})"
     }
+}
 
+impl PoseFormat for Jsonl {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         if probe.starts_with(b"{") {
             Some(Confidence::Content)

@@ -18,7 +18,8 @@
 //! file's, unstated.
 
 use crate::columns::{classify, Role};
-use crate::format::{Confidence, Format, Opened, Plan, PoseFormat, Probe, Source};
+use crate::format::{Format, FormatInfo};
+use crate::reader::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
@@ -565,7 +566,7 @@ fn record(
 /// MATLAB MAT-files.
 pub(crate) struct Mat;
 
-impl PoseFormat for Mat {
+impl FormatInfo for Mat {
     fn name(&self) -> &'static str {
         "mat"
     }
@@ -585,7 +586,9 @@ impl PoseFormat for Mat {
     fn reads_variables(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Mat {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         if probe.starts_with(b"MATLAB 5.0 MAT-file") || probe.starts_with(b"MATLAB 7.3 MAT-file") {
             Some(Confidence::Content)

@@ -4,7 +4,8 @@
 //! are skipped, and when some files end in `.txt` only those are read.
 
 use crate::error::Problem;
-use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
+use crate::reader::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::{Format, PoseRecord, ReadError, ReadOptions, RecordIter};
 use pivotcal_core::Pose;
 use std::ops::Range;
@@ -59,7 +60,7 @@ fn join(display: &str, name: &str) -> String {
 /// Directories of matrix files.
 pub(crate) struct MatrixDir;
 
-impl PoseFormat for MatrixDir {
+impl FormatInfo for MatrixDir {
     fn name(&self) -> &'static str {
         "matrix-dir"
     }
@@ -71,7 +72,9 @@ impl PoseFormat for MatrixDir {
     fn reads_directory(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for MatrixDir {
     /// Every directory: it is the only format that reads one.
     fn detect(&self, _probe: &Probe<'_>) -> Option<Confidence> {
         Some(Confidence::Content)

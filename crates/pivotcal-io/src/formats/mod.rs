@@ -1,10 +1,11 @@
 //! The format registry: the one place that names every reader (each in its own file of
-//! this directory), with its `mod` line, its constant and its line in [`Format::ALL`].
+//! this directory), with its `mod` line, its constant and its line in [`READERS`].
 //! Detection, parsing a format's name and every list of formats (the CLI's `--format`,
 //! Python's `FORMATS`, messages) read the list. How to add a format is in
-//! [`crate::format`].
+//! [`crate::reader`].
 
-use crate::format::{Confidence, Format, Probe, Source};
+use crate::format::Format;
+use crate::reader::{Confidence, PoseFormat, Probe, Source};
 use crate::ReadError;
 use std::fs::File;
 use std::io::{self, Read};
@@ -46,18 +47,41 @@ impl Format {
     /// MATLAB MAT-file (level 5: v5, v6, v7), a variable of poses.
     pub const MAT: Format = Format(&mat::Mat);
 
-    /// Every format, in the order `--help` lists them. Detection asks them in this order
+    /// Every format, in the order `--help` lists them; detection asks them in this order
     /// too, so that where two recognise a file as surely, the first wins.
-    pub const ALL: &'static [Format] = &[
-        Format::TABLE,
-        Format::MATRIX_DIR,
-        Format::PLUS,
-        Format::NDI,
-        Format::MOTIVE,
-        Format::ROS,
-        Format::JSONL,
-        Format::MAT,
-    ];
+    pub const ALL: &'static [Format] = &ALL;
+}
+
+/// Every reader, in the order `--help` lists the formats. Detection asks them in this
+/// order too, so that where two recognise a file as surely, the first wins.
+const READERS: [&dyn PoseFormat; 8] = [
+    &table::Table,
+    &matrix_dir::MatrixDir,
+    &plus::Plus,
+    &ndi::Ndi,
+    &motive::Motive,
+    &ros::Ros,
+    &jsonl::Jsonl,
+    &mat::Mat,
+];
+
+/// The handles of [`READERS`], in their order.
+const ALL: [Format; READERS.len()] = {
+    let mut all = [Format::TABLE; READERS.len()];
+    let mut i = 0;
+    while i < READERS.len() {
+        all[i] = Format::of(READERS[i]);
+        i += 1;
+    }
+    all
+};
+
+/// The reader of a format.
+pub(crate) fn reader(format: Format) -> &'static dyn PoseFormat {
+    READERS
+        .into_iter()
+        .find(|&r| Format::of(r) == format)
+        .expect("every format is a registered reader's")
 }
 
 /// The formats, in the registry's order, for which `what` holds.
@@ -110,11 +134,12 @@ pub(crate) fn detect(src: Source<'_>, is_dir: bool) -> Result<Format, ReadError>
 /// The surest of the formats that recognise the probe; the first listed among equals.
 fn recognise(probe: &Probe<'_>) -> Option<Format> {
     let mut best: Option<(Confidence, Format)> = None;
-    for &f in Format::ALL {
+    for r in READERS {
+        let f = Format::of(r);
         if f.reads_directory() != probe.is_dir {
             continue;
         }
-        if let Some(c) = f.0.detect(probe) {
+        if let Some(c) = r.detect(probe) {
             if best.is_none_or(|(b, _)| c > b) {
                 best = Some((c, f));
             }

@@ -30,8 +30,9 @@
 
 use crate::columns::{GroupCols, PoseCols};
 use crate::delimited::{cells, Delim, RowLayout, TimeCol};
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{trim, FileLines, LinePlan, Span};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::record::ToolName;
 use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{ReadError, ReadOptions};
@@ -284,7 +285,7 @@ fn bodies(
 /// OptiTrack Motive CSV exports.
 pub(crate) struct Motive;
 
-impl PoseFormat for Motive {
+impl FormatInfo for Motive {
     fn name(&self) -> &'static str {
         "motive"
     }
@@ -300,7 +301,9 @@ impl PoseFormat for Motive {
     fn reads_reference(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Motive {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         probe
             .starts_with(b"Format Version")

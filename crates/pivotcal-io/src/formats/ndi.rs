@@ -28,8 +28,9 @@
 
 use crate::delimited::{cells, split, status_ok, Delim};
 use crate::error::Problem;
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{show, trim, FileLines, LinePlan, Row, RowParser, Span};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::record::ToolName;
 use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{Format, ReadError, ReadOptions};
@@ -341,7 +342,7 @@ impl Tools for Head {
 /// NDI CSV exports.
 pub(crate) struct Ndi;
 
-impl PoseFormat for Ndi {
+impl FormatInfo for Ndi {
     fn name(&self) -> &'static str {
         "ndi"
     }
@@ -353,7 +354,9 @@ impl PoseFormat for Ndi {
     fn reads_reference(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Ndi {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         let yes = probe.starts_with(b"#Tools")
             || ((probe.starts_with(b"Tools,") || probe.starts_with(b"Tools\t"))

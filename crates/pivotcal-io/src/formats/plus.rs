@@ -14,8 +14,9 @@
 //! soon as the next frame's first field is seen, so memory is O(1) in the frame count.
 
 use crate::error::Problem;
-use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{show, trim, FileLines, LineReader};
+use crate::reader::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::record::ToolName;
 use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
@@ -483,7 +484,7 @@ impl Tools for Head {
 /// PLUS / IGSIO sequence files.
 pub(crate) struct Plus;
 
-impl PoseFormat for Plus {
+impl FormatInfo for Plus {
     fn name(&self) -> &'static str {
         "plus"
     }
@@ -499,7 +500,9 @@ impl PoseFormat for Plus {
     fn reads_reference(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Plus {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         if probe.starts_with(b"ObjectType")
             || probe.starts_with(b"NDims")

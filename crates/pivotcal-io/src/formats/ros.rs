@@ -6,8 +6,9 @@
 
 use crate::columns::{GroupCols, PoseCols};
 use crate::delimited::{cells, Delim, RowLayout, TimeCol};
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{trim, FileLines, LinePlan, Span};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::record::ToolName;
 use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{Format, ReadError, ReadOptions};
@@ -114,7 +115,7 @@ fn pose_groups(header: &[String]) -> BTreeMap<String, GroupCols> {
 /// ROS `rostopic echo -p` CSV files.
 pub(crate) struct Ros;
 
-impl PoseFormat for Ros {
+impl FormatInfo for Ros {
     fn name(&self) -> &'static str {
         "ros"
     }
@@ -126,7 +127,9 @@ impl PoseFormat for Ros {
     fn description(&self) -> &'static str {
         "ROS `rostopic echo -p` CSV of PoseStamped or TransformStamped (metres)"
     }
+}
 
+impl PoseFormat for Ros {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         (probe.starts_with(b"%time") || probe.contains(b"field.header."))
             .then_some(Confidence::Content)

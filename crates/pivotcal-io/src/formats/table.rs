@@ -4,8 +4,9 @@
 
 use crate::columns::{Header, PoseCols};
 use crate::delimited::{cells, split, Delim, RowLayout, TimeCol};
-use crate::format::{Confidence, Format, Opened, PoseFormat, Probe, Source};
+use crate::format::{Format, FormatInfo};
 use crate::lines::{parse_f64, trim, FileLines, LinePlan, Span};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
 use crate::tools::Tools;
 use crate::{ReadError, ReadOptions, ToolName};
 
@@ -180,7 +181,7 @@ impl Head {
 /// Delimited text tables.
 pub(crate) struct Table;
 
-impl PoseFormat for Table {
+impl FormatInfo for Table {
     fn name(&self) -> &'static str {
         "table"
     }
@@ -200,7 +201,9 @@ impl PoseFormat for Table {
     fn takes_column_names(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Table {
     /// Any file no other format recognises.
     fn detect(&self, _probe: &Probe<'_>) -> Option<Confidence> {
         Some(Confidence::Fallback)
