@@ -49,7 +49,7 @@
 //!
 //!    Its errors are its own `#[non_exhaustive]` enum, whose messages carry the
 //!    server, host, port or device they are about.
-//! 3. List the client in `PROTOCOLS` in `src/protocol.rs`: source strings with its
+//! 3. List the client in `PROTOCOLS` in `src/registry.rs`: source strings with its
 //!    schemes then parse, and [`LiveSource`] connects to them.
 //! 4. Add a fake server that writes the exact wire format to `src/testing.rs` and
 //!    implement `testing::FakeServer` for the client (feature `testing`); add the
@@ -63,15 +63,17 @@ pub mod igtl;
 mod live;
 mod net;
 mod protocol;
+mod registry;
 mod select;
-mod source;
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
+mod url;
 pub mod vrpn;
 
 pub use event::{DropReason, LiveEvent, LivePose, PairedReference};
 pub use live::{LiveSource, ReconnectPolicy};
 pub use net::ConnectError;
-pub use protocol::{protocols, source_syntax, EventSink, Protocol, Registered};
+pub use protocol::{EventSink, Protocol, SourceSpec};
+pub use registry::{protocols, source_syntax, Registered};
 pub use select::DEFAULT_MAX_REFERENCE_GAP;
-pub use source::{SourceError, SourceSpec, SourceUrl};
+pub use url::{SourceError, SourceUrl};

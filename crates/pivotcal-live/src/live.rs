@@ -9,8 +9,8 @@
 //! cleanly (the connection is closed as its protocol says goodbye).
 
 use crate::event::LiveEvent;
+use crate::protocol::SourceSpec;
 use crate::protocol::{Connection, EventSink};
-use crate::source::SourceSpec;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};

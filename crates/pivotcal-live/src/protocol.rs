@@ -1,12 +1,12 @@
-//! The [`Protocol`] trait that each live protocol implements, the registry that maps a
-//! source string's scheme to its protocol, and the [`EventSink`] a protocol reads
-//! into. How to add a protocol is in the crate documentation.
+//! The [`Protocol`] trait that each live protocol implements, the [`EventSink`] a
+//! protocol reads into, and a source of any protocol ([`SourceSpec`]). It names no
+//! protocol, so that every protocol can use it; the registry that maps a source
+//! string's scheme to its protocol is `crate::registry`. How to add a protocol is in
+//! the crate documentation.
 
 use crate::event::{DropReason, LiveEvent};
-use crate::igtl::IgtlClient;
 use crate::select::Selector;
-use crate::source::{SourceError, SourceSpec, SourceUrl};
-use crate::vrpn::VrpnClient;
+use crate::url::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
 use std::any::Any;
 use std::collections::VecDeque;
@@ -249,93 +249,94 @@ impl<P: Protocol> fmt::Display for Typed<P> {
     }
 }
 
-/// One protocol of the registry ([`protocols`]).
-pub struct Registered {
-    name: &'static str,
-    schemes: &'static [&'static str],
-    syntax: &'static str,
-    examples: &'static [&'static str],
-    pub(crate) parse: fn(&mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError>,
-}
+/// A parsed, validated source of any protocol. Made by parsing a source string
+/// (`"igtl://localhost/StylusToTracker".parse()`); [`SourceSpec::set_reference`] is
+/// the only change it allows afterwards.
+pub struct SourceSpec(Box<dyn AnySource>);
 
-impl Registered {
-    /// The protocol's name ([`Protocol::NAME`]).
-    pub fn name(&self) -> &'static str {
-        self.name
+impl SourceSpec {
+    /// The protocol's name: `OpenIGTLink`, `VRPN`.
+    pub fn protocol(&self) -> &'static str {
+        self.0.protocol()
     }
 
-    /// The schemes of its source strings ([`Protocol::SCHEMES`]).
-    pub fn schemes(&self) -> &'static [&'static str] {
-        self.schemes
+    /// The device whose poses are used, when the source names it (a VRPN source
+    /// always does: `Tracker0 sensor 0`); otherwise the first device seen is used.
+    pub fn tool(&self) -> Option<&str> {
+        self.0.tool()
     }
 
-    /// How its source strings are written ([`Protocol::SYNTAX`]).
-    pub fn syntax(&self) -> &'static str {
-        self.syntax
+    /// The moving reference each tool pose is paired with, when there is one.
+    pub fn reference(&self) -> Option<&str> {
+        self.0.reference().map(|(name, _)| name)
     }
 
-    /// Source strings that parse ([`Protocol::EXAMPLES`]).
-    pub fn examples(&self) -> &'static [&'static str] {
-        self.examples
+    /// The largest time gap, in seconds, between a tool pose and the reference pose it
+    /// is paired with; `None` when no reference is paired.
+    pub fn max_gap(&self) -> Option<f64> {
+        self.0.reference().map(|(_, gap)| gap)
+    }
+
+    /// Pairs each tool pose with the latest pose of device `name`, exactly as
+    /// `?reference=NAME` in an OpenIGTLink source does (same pairing, same largest
+    /// gap). Naming the reference the source already names is no change; a protocol
+    /// that cannot pair a reference (VRPN), a different reference than the source's,
+    /// or the tool itself are refused.
+    pub fn set_reference(&mut self, name: &str) -> Result<(), SourceError> {
+        self.0.set_reference(name)
+    }
+
+    /// The protocol's own view of the source (host, port, options), when it is a
+    /// source of protocol `P`: `spec.source::<pivotcal_live::igtl::IgtlClient>()`.
+    pub fn source<P: Protocol>(&self) -> Option<&P::Source> {
+        self.0.as_any().downcast_ref::<P::Source>()
+    }
+
+    /// The server's address, `host:port` (an IPv6 address in brackets).
+    pub fn address(&self) -> String {
+        self.0.address()
+    }
+
+    /// What to ask a user whose server never answered: whether the servers that speak
+    /// this protocol are running, on that port.
+    pub fn server_hint(&self) -> &'static str {
+        self.0.server_hint()
+    }
+
+    /// Parses a source string of protocol `P` (its scheme is one of `P`'s).
+    pub(crate) fn parse_as<P: Protocol>(
+        url: &mut SourceUrl<'_>,
+    ) -> Result<SourceSpec, SourceError> {
+        Ok(SourceSpec(Box::new(Typed::<P>(P::parse(url)?))))
+    }
+
+    /// Connects to the source's server within `timeout`.
+    pub(crate) fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String> {
+        self.0.connect(timeout)
     }
 }
 
-const fn register<P: Protocol>() -> Registered {
-    Registered {
-        name: P::NAME,
-        schemes: P::SCHEMES,
-        syntax: P::SYNTAX,
-        examples: P::EXAMPLES,
-        parse: parse_as::<P>,
+impl Clone for SourceSpec {
+    fn clone(&self) -> Self {
+        SourceSpec(self.0.boxed_clone())
     }
 }
 
-fn parse_as<P: Protocol>(url: &mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError> {
-    Ok(Box::new(Typed::<P>(P::parse(url)?)))
-}
-
-/// The registry: every protocol a source string can name, found by its scheme, in the
-/// order help lists them. Adding a protocol is one line here.
-const PROTOCOLS: &[Registered] = &[register::<IgtlClient>(), register::<VrpnClient>()];
-
-/// The registered protocols, in the order help lists them.
-pub fn protocols() -> &'static [Registered] {
-    PROTOCOLS
-}
-
-/// The protocol whose schemes hold `scheme` (lower case).
-pub(crate) fn by_scheme(scheme: &str) -> Option<&'static Registered> {
-    PROTOCOLS.iter().find(|p| p.schemes.contains(&scheme))
-}
-
-/// `a, b or c`.
-fn or_list(all: &[String]) -> String {
-    match all.split_last() {
-        Some((last, [])) => last.clone(),
-        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-        None => String::new(),
+impl PartialEq for SourceSpec {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.same_as(other.0.as_any())
     }
 }
 
-/// The schemes of the registry, for messages: `igtl://, vrpn:// or vrpn+tcp://`.
-pub(crate) fn known_schemes() -> String {
-    let all: Vec<String> = PROTOCOLS
-        .iter()
-        .flat_map(|p| p.schemes)
-        .map(|s| format!("{s}://"))
-        .collect();
-    or_list(&all)
+impl fmt::Debug for SourceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_tuple("SourceSpec").field(&self.0).finish()
+    }
 }
 
-/// Every protocol's examples, for messages: `igtl://localhost/..., vrpn://...`.
-pub(crate) fn examples() -> String {
-    let all: Vec<&str> = PROTOCOLS.iter().flat_map(|p| p.examples).copied().collect();
-    all.join(", ")
-}
-
-/// How source strings of every protocol are written, for help:
-/// `igtl://HOST[:PORT][/DEVICE] or vrpn://TRACKER@HOST[:PORT]`.
-pub fn source_syntax() -> String {
-    let all: Vec<String> = PROTOCOLS.iter().map(|p| p.syntax.to_string()).collect();
-    or_list(&all)
+/// The canonical source string: parsing it gives the same source.
+impl fmt::Display for SourceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.0, f)
+    }
 }

@@ -14,7 +14,7 @@ use super::source::IgtlSource;
 use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, ReadTimeout};
 use crate::protocol::{EventSink, Protocol};
-use crate::source::{SourceError, SourceUrl};
+use crate::url::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason};
 use std::collections::BTreeSet;
 use std::io::{self, Write};
@@ -166,7 +166,7 @@ impl Protocol for IgtlClient {
     type Error = IgtlError;
 
     fn address(source: &IgtlSource) -> String {
-        crate::source::host_port(source.host(), source.port())
+        crate::url::host_port(source.host(), source.port())
     }
 
     fn parse(url: &mut SourceUrl<'_>) -> Result<IgtlSource, SourceError> {

@@ -2,7 +2,7 @@
 
 use super::DEFAULT_PORT;
 use crate::select::DEFAULT_MAX_REFERENCE_GAP;
-use crate::source::{percent_encode, write_host_port, SourceError, SourceUrl};
+use crate::url::{percent_encode, write_host_port, SourceError, SourceUrl};
 use std::fmt;
 
 /// An OpenIGTLink source, as parsed from its string (the only way to make one).

@@ -27,7 +27,7 @@ use super::wire::{
 use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, Fill, ReadBuffer, ReadTimeout, CHUNK_SIZE};
 use crate::protocol::{EventSink, Protocol};
-use crate::source::{SourceError, SourceUrl};
+use crate::url::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason};
 use std::collections::{HashMap, HashSet};
 use std::io::{self, ErrorKind, Write};
@@ -409,7 +409,7 @@ impl Protocol for VrpnClient {
     type Error = VrpnError;
 
     fn address(source: &VrpnSource) -> String {
-        crate::source::host_port(source.host(), source.port())
+        crate::url::host_port(source.host(), source.port())
     }
 
     fn parse(url: &mut SourceUrl<'_>) -> Result<VrpnSource, SourceError> {
@@ -529,7 +529,7 @@ impl Protocol for VrpnClient {
 mod tests {
     use super::*;
     use crate::event::LiveEvent;
-    use crate::source::SourceSpec;
+    use crate::protocol::SourceSpec;
 
     fn decoder() -> Decoder {
         Decoder {

@@ -1,7 +1,7 @@
 //! `vrpn://TRACKER@HOST[:PORT][?sensor=N]` and `vrpn+tcp://...`.
 
 use super::{Mode, DEFAULT_PORT};
-use crate::source::{percent_encode, write_host_port, SourceError, SourceUrl};
+use crate::url::{percent_encode, write_host_port, SourceError, SourceUrl};
 use std::fmt;
 
 /// The tracker read when the source names none, or only a sensor number.
