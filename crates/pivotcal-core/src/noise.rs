@@ -28,6 +28,10 @@ use crate::solution::Solution;
 use nalgebra::{Matrix3, Matrix6, Vector3};
 use std::marker::PhantomData;
 
+/// Median of the chi-square distribution with 3 degrees of freedom: the median squared
+/// distance of a 3D standard normal residual, by which a median distance gives a scale.
+pub(crate) const CHI2_3_MEDIAN: f64 = 2.365_973_884;
+
 /// The two noise levels of a tracker's poses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseModel {
@@ -358,6 +362,13 @@ pub fn fit_noise<W: Frame>(solution: &Solution<W>, poses: &[Pose<Tool, W>]) -> N
 mod tests {
     use super::*;
     use crate::{Accumulator, Simulation, Tracker};
+    use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+    #[test]
+    fn chi2_3_median_is_the_distributions() {
+        let median = ChiSquared::new(3.0).unwrap().inverse_cdf(0.5);
+        assert!((CHI2_3_MEDIAN - median).abs() < 1e-8, "{median}");
+    }
 
     fn fit(sim: &Simulation) -> NoiseFit {
         let rec = sim.generate::<Tracker>();

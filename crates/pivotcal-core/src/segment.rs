@@ -30,6 +30,7 @@ use crate::accumulator::Accumulator;
 use crate::error::CalibrationError;
 use crate::frame::{Frame, Tool};
 use crate::motion::Motion;
+use crate::noise::CHI2_3_MEDIAN;
 use crate::pose::Pose;
 use crate::solution::{check_motion, Solution};
 use crate::warning::Warning;
@@ -72,9 +73,6 @@ const SCORE_PAIRS: usize = 600;
 
 /// At most this many candidate windows are tried.
 const MAX_CANDIDATES: usize = 200;
-
-/// Median of chi-square with 3 degrees of freedom.
-const CHI2_3_MEDIAN: f64 = 2.365_973_884;
 
 /// A run of consecutive poses with the tip in one divot.
 #[derive(Clone, Debug, PartialEq)]
