@@ -50,7 +50,8 @@ pub use report_data::{Layout, ReportData};
 pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};
 pub use run::{calibrate, calibrate_with_data, Outcome};
 pub use source::{
-    FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
+    parts_in_memory, FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records,
+    ReferencePairing,
 };
 pub use verify::{
     reason_text, stored, verify, verify_with_data, ObservedReport, UnobservedReport, VerifyOutcome,

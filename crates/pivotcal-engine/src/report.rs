@@ -6,6 +6,7 @@ use crate::options::{Method, Robust};
 use crate::source::ReferencePairing;
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{NoiseModel, SkipReason, Warning};
+use pivotcal_io::calfile::matrix_json;
 use serde::{Serialize, Serializer};
 use std::collections::BTreeMap;
 
@@ -18,16 +19,9 @@ pub enum FrameName {
     Reference,
 }
 
-/// A confidence ellipsoid of the tip, in the tool frame.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct EllipsoidReport {
-    /// Confidence level (0.95).
-    pub level: f64,
-    /// Semi-axis lengths (input units), largest first.
-    pub semi_axes: [f64; 3],
-    /// Unit tool-frame direction of each semi-axis, in the same order.
-    pub axes: [[f64; 3]; 3],
-}
+/// A confidence ellipsoid of the tip, in the tool frame: the type that readers of the
+/// calibration file parse, so that what is written is what is read back.
+pub type EllipsoidReport = pivotcal_io::calfile::EllipsoidJson;
 
 /// How a live stream went, beyond the poses it delivered: a calibration from a stream
 /// that dropped messages (damaged, forged, out of time order) or reconnected is worth
@@ -304,10 +298,6 @@ impl Report {
     }
 }
 
-fn finite(x: f64) -> Option<f64> {
-    x.is_finite().then_some(x)
-}
-
 fn vector<S: Serializer>(v: &Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
     [v.x, v.y, v.z].serialize(s)
 }
@@ -319,19 +309,13 @@ fn vectors<S: Serializer>(v: &[Vector3<f64>], s: S) -> Result<S::Ok, S::Error> {
         .serialize(s)
 }
 
+/// A matrix as the calibration file's readers parse it (NaN as null).
 fn matrix<S: Serializer>(m: &Matrix3<f64>, s: S) -> Result<S::Ok, S::Error> {
-    let rows: [[Option<f64>; 3]; 3] =
-        std::array::from_fn(|r| std::array::from_fn(|c| finite(m[(r, c)])));
-    rows.serialize(s)
+    matrix_json(m).serialize(s)
 }
 
 fn matrices<S: Serializer>(m: &[Matrix3<f64>], s: S) -> Result<S::Ok, S::Error> {
-    m.iter()
-        .map(|m| -> [[Option<f64>; 3]; 3] {
-            std::array::from_fn(|r| std::array::from_fn(|c| finite(m[(r, c)])))
-        })
-        .collect::<Vec<_>>()
-        .serialize(s)
+    m.iter().map(matrix_json).collect::<Vec<_>>().serialize(s)
 }
 
 fn sentences<S: Serializer>(w: &[Warning], s: S) -> Result<S::Ok, S::Error> {

@@ -212,24 +212,34 @@ impl PoseSource for Poses {
     }
 
     fn parts(&self, n: usize) -> Result<Vec<Records<'_>>, Error> {
-        let len = self.records.len();
-        let n = n.clamp(1, len.max(1));
-        Ok((0..n)
-            .map(|k| {
-                let (a, b) = (len * k / n, len * (k + 1) / n);
-                Box::new(self.records[a..b].iter().enumerate().map(move |(i, r)| {
-                    Ok(PoseRecord {
-                        index: i,
-                        ..r.clone()
-                    })
-                })) as Records<'_>
-            })
-            .collect())
+        Ok(parts_in_memory(self.records.len(), n, |i, index| {
+            PoseRecord {
+                index,
+                ..self.records[i].clone()
+            }
+        }))
     }
 
     fn cheap_to_reread(&self) -> bool {
         true
     }
+}
+
+/// The parts of [`PoseSource::parts`] for `len` records in memory: at most `n` (at
+/// least one) consecutive runs of about equal length, record `i` of the whole made by
+/// `record(i, index)` with `index` its place in its part.
+pub fn parts_in_memory<'a>(
+    len: usize,
+    n: usize,
+    record: impl Fn(usize, usize) -> PoseRecord + Copy + Send + 'a,
+) -> Vec<Records<'a>> {
+    let n = n.clamp(1, len.max(1));
+    (0..n)
+        .map(|k| {
+            let (a, b) = (len * k / n, len * (k + 1) / n);
+            Box::new((a..b).map(move |i| Ok(record(i, i - a)))) as Records<'a>
+        })
+        .collect()
 }
 
 /// A recording named by the caller: a file to open, or poses in memory.
@@ -272,5 +282,48 @@ impl Opened<'_> {
             Opened::File(r) => r.as_ref(),
             Opened::Memory(p) => *p,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Poses of 10 records split 1, 3, 10 and 20 ways (and 0, read as 1): the parts
+    /// hold the records in order, once each, in at most `n` runs whose lengths differ by
+    /// at most one, and each part counts its records from 0.
+    #[test]
+    fn parts_in_memory_cover_the_records_once_in_order() {
+        let poses: Vec<Pose<Tool, Tracker>> = (0..10)
+            .map(|i| {
+                Pose::new(
+                    nalgebra::Matrix3::identity(),
+                    nalgebra::Vector3::new(i as f64, 0.0, 0.0),
+                )
+                .unwrap()
+            })
+            .collect();
+        let source = Poses::new("mem", &poses);
+        for (n, runs) in [(0, 1), (1, 1), (3, 3), (10, 10), (20, 10)] {
+            let parts = source.parts(n).unwrap();
+            assert_eq!(parts.len(), runs, "n = {n}");
+            let mut lens = Vec::new();
+            let mut xs = Vec::new();
+            for part in parts {
+                let records: Vec<PoseRecord> = part.map(Result::unwrap).collect();
+                lens.push(records.len());
+                for (k, r) in records.iter().enumerate() {
+                    assert_eq!(r.index, k, "n = {n}");
+                    xs.push(r.pose.as_ref().unwrap().translation().x);
+                }
+            }
+            assert_eq!(xs, (0..10).map(f64::from).collect::<Vec<_>>(), "n = {n}");
+            let (lo, hi) = (lens.iter().min().unwrap(), lens.iter().max().unwrap());
+            assert!(hi - lo <= 1, "n = {n}: {lens:?}");
+        }
+        let empty = Poses::empty("mem", "nothing");
+        let parts = empty.parts(4).unwrap();
+        assert_eq!(parts.len(), 1);
+        assert_eq!(parts.into_iter().map(Iterator::count).sum::<usize>(), 0);
     }
 }
