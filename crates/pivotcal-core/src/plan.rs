@@ -119,6 +119,10 @@ pub enum PlanError {
         /// The 95% radius of the accuracy's part alone.
         floor: f64,
     },
+    /// A value the question cannot take ([`Question::check`]; the caller words it with
+    /// its name of the parameter).
+    #[error(transparent)]
+    Input(#[from] crate::InputError),
     /// Not two of the three were given (the caller words which options to give).
     #[error(
         "a plan needs the cone with the target or with the poses, or the poses with the target"
@@ -139,6 +143,7 @@ pub fn ci95(design: &Design) -> Option<f64> {
 /// Answers `q` (its numbers already checked to be in range by the caller, who names
 /// them in its own terms).
 pub fn plan(q: &Question) -> Result<Plan, PlanError> {
+    q.check()?;
     let design = |poses: usize, cone: f64| Design {
         poses,
         cone_deg: cone,

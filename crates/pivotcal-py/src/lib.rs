@@ -17,8 +17,8 @@ use pivotcal_core::{
     SkipReason, Solution, Tool, Tracker,
 };
 use pivotcal_engine::{
-    Duplicates, Error, FileSource, Input, Limits, Method, Options, PairingRule, PoseSource, Poses,
-    Records, ReferencePairing, Report, Robust, UnknownChoice,
+    parts_in_memory, Duplicates, Error, FileSource, Input, Limits, Method, Options, PairingRule,
+    PoseSource, Poses, Records, ReferencePairing, Report, Robust, UnknownChoice,
 };
 use pivotcal_io::{Format, PoseRecord, ReadError, ReadOptions, Recording};
 use pyo3::create_exception;
@@ -202,14 +202,9 @@ impl PoseSource for ArraySource<'_> {
     }
 
     fn parts(&self, n: usize) -> Result<Vec<Records<'_>>, Error> {
-        let len = self.tool.len() / 16;
-        let n = n.clamp(1, len.max(1));
-        Ok((0..n)
-            .map(|k| {
-                let (a, b) = (len * k / n, len * (k + 1) / n);
-                Box::new((a..b).map(move |i| Ok(self.record(i, i - a)))) as Records<'_>
-            })
-            .collect())
+        Ok(parts_in_memory(self.tool.len() / 16, n, |i, index| {
+            self.record(i, index)
+        }))
     }
 
     fn cheap_to_reread(&self) -> bool {
@@ -826,6 +821,28 @@ fn digitize<'py>(
         .into_pyarray(py))
 }
 
+/// A plan's or a simulation's refused value, worded with its keyword argument:
+/// `noise 0: must be a positive number`.
+fn worded(e: pivotcal_core::InputError) -> PyErr {
+    use pivotcal_core::Param;
+    let name = match e.param {
+        Param::Noise => "noise",
+        Param::RotNoise => "rot_noise",
+        Param::Length => "length",
+        Param::Cone => "cone",
+        Param::Spin => "spin",
+        Param::TargetCi => "target_ci",
+        Param::Poses => "poses",
+        Param::TrackerAccuracy => "tracker_accuracy",
+        Param::Outliers => "outliers",
+        Param::Tip => "tip",
+        Param::Pivot => "pivot",
+        Param::ReferenceMotion | Param::ReferenceJitter => "reference_motion",
+        _ => "a value",
+    };
+    PyValueError::new_err(format!("{name} {e}"))
+}
+
 /// A simulated recording with a known answer: `(poses (N, 4, 4), tip, pivot, slipped,
 /// reference poses or None)`.
 #[pyfunction]
@@ -850,31 +867,6 @@ fn simulate<'py>(
     Bound<'py, PyArray1<bool>>,
     Option<Bound<'py, PyArray3<f64>>>,
 )> {
-    let bad = |what: &str| Err(PyValueError::new_err(what.to_string()));
-    if !(cone.is_finite() && (0.0..=90.0).contains(&cone)) {
-        return bad("cone must be between 0 and 90 degrees");
-    }
-    if !(spin.is_finite() && (0.0..=180.0).contains(&spin)) {
-        return bad("spin must be between 0 and 180 degrees");
-    }
-    if !(noise.is_finite() && noise >= 0.0 && rot_noise.is_finite() && rot_noise >= 0.0) {
-        return bad("noise and rot_noise must be finite and non-negative");
-    }
-    if !(0.0..=1.0).contains(&outliers) {
-        return bad("outliers is a fraction between 0 and 1");
-    }
-    if poses > 100_000_000 {
-        return bad("poses: at most 100,000,000");
-    }
-    let finite3 = |v: &Option<[f64; 3]>| v.is_none_or(|v| v.iter().all(|x| x.is_finite()));
-    if !finite3(&tip) || !finite3(&pivot) {
-        return bad("tip and pivot must be finite");
-    }
-    if let Some((mm, deg)) = reference_motion {
-        if !(mm.is_finite() && deg.is_finite()) {
-            return bad("reference_motion must be two finite numbers (mm, deg)");
-        }
-    }
     let defaults = Simulation::default();
     let sim = Simulation {
         poses,
@@ -888,11 +880,20 @@ fn simulate<'py>(
         pivot: pivot.unwrap_or(defaults.pivot),
         ..defaults
     };
+    sim.check().map_err(worded)?;
+    let motion = reference_motion.map(|(mm, deg)| ReferenceMotion {
+        translation: mm,
+        rotation_deg: deg,
+        ..ReferenceMotion::default()
+    });
+    if let Some(m) = &motion {
+        m.check().map_err(worded)?;
+    }
     let flat = |rows: Vec<[f64; 16]>| {
         let n = rows.len();
         Array3::from_shape_vec((n, 4, 4), rows.concat()).expect("16 a pose")
     };
-    let (tool, tip, pivot, slipped, reference) = py.allow_threads(|| match reference_motion {
+    let (tool, tip, pivot, slipped, reference) = py.allow_threads(|| match motion {
         None => {
             let rec = sim.generate::<Tracker>();
             let rows = rec.poses.iter().map(|p| p.to_row_major_4x4()).collect();
@@ -904,12 +905,7 @@ fn simulate<'py>(
                 None,
             )
         }
-        Some((mm, deg)) => {
-            let motion = ReferenceMotion {
-                translation: mm,
-                rotation_deg: deg,
-                ..ReferenceMotion::default()
-            };
+        Some(motion) => {
             let rec = sim.generate_with_reference(&motion);
             let slipped = sim.generate::<Tracker>().slipped;
             let tool = rec.tool.iter().map(|p| p.to_row_major_4x4()).collect();
@@ -949,52 +945,18 @@ fn plan<'py>(
     tracker_accuracy: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let bad = |m: String| PyValueError::new_err(m);
-    let positive = |name: &str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(bad(format!("{name} {v}: must be a positive number")))
-        }
-    };
-    positive("noise", noise)?;
-    positive("length", length)?;
-    if !(rot_noise.is_finite() && rot_noise >= 0.0) {
-        return Err(bad(format!(
-            "rot_noise {rot_noise}: must be zero or positive (degrees)"
-        )));
-    }
-    if !(spin.is_finite() && (0.0..=180.0).contains(&spin)) {
-        return Err(bad(format!(
-            "spin {spin}: must be between 0 and 180 degrees"
-        )));
-    }
-    if let Some(c) = cone {
-        if !(c.is_finite() && c > 0.0 && c <= planning::MAX_CONE_DEG) {
-            return Err(bad(format!(
-                "cone {c}: must be above 0 and at most {} degrees",
-                planning::MAX_CONE_DEG
-            )));
-        }
-    }
-    if let Some(t) = target_ci {
-        positive("target_ci", t)?;
-    }
-    if poses.is_some_and(|n| n < 3) {
-        return Err(bad("poses: at least 3".into()));
-    }
-    if let Some(a) = tracker_accuracy {
-        positive("tracker_accuracy", a)?;
-    }
+    let noise_model = NoiseModel::checked_from_degrees(noise, rot_noise).map_err(worded)?;
     let found = planning::plan(&planning::Question {
         target_ci,
         poses,
         cone_deg: cone,
         spin_deg: spin,
         tool_length: length,
-        noise: NoiseModel::from_degrees(noise, rot_noise),
+        noise: noise_model,
         tracker_accuracy,
     })
     .map_err(|e| match e {
+        planning::PlanError::Input(e) => worded(e),
         planning::PlanError::Incomplete => bad(
             "plan needs cone with target_ci (how many poses) or with poses (what uncertainty), or poses with target_ci (what cone)".into(),
         ),

@@ -251,3 +251,29 @@ def test_plan_with_tracker_accuracy_has_a_floor():
         pivotcal.plan(0.2, 160, cone=30, target_ci=floor * 0.9, tracker_accuracy=0.25)
     with pytest.raises(ValueError, match="tracker_accuracy"):
         pivotcal.plan(0.2, 160, cone=30, target_ci=1.0, tracker_accuracy=0)
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(seed=3),
+        dict(outliers=0.2, seed=5),  # slips: the fast path keeps them, as robust="none" does
+        dict(poses=12, cone=10, noise=1.0, rot_noise=0.2, seed=8),
+    ],
+)
+def test_the_fast_path_is_the_engines_one_step_calibration(kw):
+    poses, _ = pivotcal.simulate(**{"poses": 400, **kw})
+    poses = np.concatenate([poses, poses[:5]])  # repeats: both keep them
+    tip, pivot, rms = pivotcal.pivot_calibration(poses)
+    cal = pivotcal.calibrate(poses, method="one-step", robust="none", keep_duplicates=True)
+    assert cal.poses_used == len(poses) and len(cal.outliers) == 0
+    scale = max(1.0, float(np.abs(cal.pivot).max()))
+    np.testing.assert_allclose(tip.ravel(), cal.tip, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(pivot.ravel(), cal.pivot, rtol=0, atol=1e-9 * scale)
+    assert abs(rms - cal.rms_component) <= 1e-9 * max(1.0, rms)
+    # Both against the least squares of R_i tip - pivot = -t_i, solved here by numpy.
+    r, t = poses[:, :3, :3], poses[:, :3, 3]
+    a = np.concatenate([r, -np.tile(np.eye(3), (len(poses), 1, 1))], axis=2).reshape(-1, 6)
+    x = np.linalg.lstsq(a, -t.reshape(-1), rcond=None)[0]
+    np.testing.assert_allclose(tip.ravel(), x[:3], rtol=0, atol=1e-6 * scale)
+    np.testing.assert_allclose(pivot.ravel(), x[3:], rtol=0, atol=1e-6 * scale)

@@ -517,3 +517,80 @@ fn out_picks_the_format_by_extension_or_out_format() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// `plan` and `simulate` refuse the values the library refuses, each message naming the
+/// option as typed, the value and what it must be (exit 2); the edges are taken.
+#[test]
+fn plan_and_simulate_word_the_librarys_checks_with_their_options() {
+    for (args, shown) in [
+        (
+            &[
+                "plan", "--noise", "0", "--length", "200", "--cone", "30", "--poses", "50",
+            ][..],
+            "--noise 0: must be a positive number",
+        ),
+        (
+            &[
+                "plan",
+                "--noise",
+                "0.2",
+                "--rot-noise=-1",
+                "--length",
+                "200",
+                "--cone",
+                "30",
+                "--poses",
+                "50",
+            ],
+            "--rot-noise -1: must be zero or a positive number",
+        ),
+        (
+            &[
+                "plan", "--noise", "0.2", "--length", "200", "--cone", "85", "--poses", "50",
+            ],
+            "--cone 85: must be above 0 and at most 80 degrees",
+        ),
+        (
+            &[
+                "plan", "--noise", "0.2", "--length", "200", "--cone", "30", "--poses", "2",
+            ],
+            "--poses 2: must be at least 3",
+        ),
+        (
+            &["simulate", "--cone", "95"],
+            "--cone 95: must be between 0 and 90 degrees",
+        ),
+        (
+            &["simulate", "--spin", "200"],
+            "--spin 200: must be between 0 and 180 degrees",
+        ),
+        (
+            &["simulate", "--outliers", "1.5"],
+            "--outliers 1.5: must be between 0 and 1",
+        ),
+        (
+            &["simulate", "--divots", "0"],
+            "--divots 0: must be at least 1",
+        ),
+        (
+            &["simulate", "--divots", "2", "--sweep", "10,130"],
+            "--sweep 130: must be between 0 and 120 degrees",
+        ),
+    ] {
+        let o = run(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(shown), "{args:?}: {}", stderr(&o));
+    }
+    let o = run(&[
+        "simulate",
+        "--poses",
+        "10",
+        "--cone",
+        "90",
+        "--spin",
+        "0",
+        "--outliers",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}

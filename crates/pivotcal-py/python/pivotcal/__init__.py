@@ -201,6 +201,13 @@ def pivot_calibration(
     The algebraic one-step least squares over every pose (no outlier rejection, repeats
     kept), as ``sksurgerycalibration.algorithms.pivot.pivot_calibration`` computes it.
 
+    It is the deliberate fast path: one step and no robust step, straight over the
+    array, without the engine's accounting of skipped, repeated and rejected poses, its
+    uncertainty or its warnings. It gives the tip and pivot of the engine's one-step
+    calibration of the same poses, ``calibrate(poses, method="one-step", robust="none",
+    keep_duplicates=True)``, which also reports how certain they are; use ``calibrate``
+    where the recording may hold slips.
+
     :param tracking_matrices: ``(N, 4, 4)`` tracking matrices (tool to tracker).
     :param configuration: None, or ``{"method": "aos"}``.
     :returns: ``(pointer_offset, pivot_location, residual_error)``: the tip in the tool

@@ -8,8 +8,9 @@
 //! and `calibrate --live --until-ci` stops on. The bound falls as `1/sqrt(n)`, so the
 //! poses needed follow exactly; the cone needed is found by bisection.
 
+use super::worded;
 use crate::error::{write_error, CliError, CliResult};
-use pivotcal_core::plan::{plan, Answer, PlanError, Question, MAX_CONE_DEG};
+use pivotcal_core::plan::{plan, Answer, PlanError, Question};
 use pivotcal_core::NoiseModel;
 use std::io::Write;
 use std::process::ExitCode;
@@ -53,58 +54,20 @@ pub struct Args {
     pub json: bool,
 }
 
-fn positive(name: &str, v: f64) -> CliResult<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(CliError::input(format!(
-            "{name} {v}: must be a positive number"
-        )))
-    }
-}
-
 /// Runs the subcommand.
 pub fn run(args: Args) -> CliResult<ExitCode> {
-    positive("--noise", args.noise)?;
-    positive("--length", args.length)?;
-    if !(args.rot_noise.is_finite() && args.rot_noise >= 0.0) {
-        return Err(CliError::input(format!(
-            "--rot-noise {}: must be zero or a positive number of degrees",
-            args.rot_noise
-        )));
-    }
-    if !(args.spin.is_finite() && (0.0..=180.0).contains(&args.spin)) {
-        return Err(CliError::input(format!(
-            "--spin {}: must be between 0 and 180 degrees",
-            args.spin
-        )));
-    }
-    if let Some(c) = args.cone {
-        if !(c.is_finite() && c > 0.0 && c <= MAX_CONE_DEG) {
-            return Err(CliError::input(format!(
-                "--cone {c}: must be above 0 and at most {MAX_CONE_DEG} degrees"
-            )));
-        }
-    }
-    if let Some(t) = args.target_ci {
-        positive("--target-ci", t)?;
-    }
-    if let Some(a) = args.tracker_accuracy {
-        positive("--tracker-accuracy", a)?;
-    }
-    if args.poses.is_some_and(|n| n < 3) {
-        return Err(CliError::input("--poses: at least 3 poses"));
-    }
+    let noise = NoiseModel::checked_from_degrees(args.noise, args.rot_noise).map_err(worded)?;
     let found = plan(&Question {
         target_ci: args.target_ci,
         poses: args.poses,
         cone_deg: args.cone,
         spin_deg: args.spin,
         tool_length: args.length,
-        noise: NoiseModel::from_degrees(args.noise, args.rot_noise),
+        noise,
         tracker_accuracy: args.tracker_accuracy,
     })
     .map_err(|e| match e {
+        PlanError::Input(e) => worded(e),
         PlanError::Incomplete => CliError::input(
             "plan needs --cone with --target-ci (how many poses) or with --poses (what uncertainty), or --poses with --target-ci (what cone); see pivotcal plan --help",
         ),

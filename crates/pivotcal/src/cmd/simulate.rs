@@ -1,5 +1,6 @@
 //! `pivotcal simulate`: a recording with a known answer.
 
+use super::worded;
 use crate::error::{write_error, CliError, CliResult};
 use crate::outfile::OutFile;
 use pivotcal_core::{PhantomRegistration, ReferenceMotion, Simulation, Tracker};
@@ -172,21 +173,6 @@ fn pose_fields<A: pivotcal_core::Frame, B: pivotcal_core::Frame>(
 /// Runs the subcommand.
 pub fn run(args: Args) -> CliResult<ExitCode> {
     let bad = |what: &str| CliError::input(format!("simulate: {what}"));
-    if !(args.cone.is_finite() && args.cone >= 0.0 && args.cone <= 90.0) {
-        return Err(bad("--cone must be between 0 and 90 degrees"));
-    }
-    if !(args.noise.is_finite()
-        && args.noise >= 0.0
-        && args.rot_noise.is_finite()
-        && args.rot_noise >= 0.0)
-    {
-        return Err(bad(
-            "--noise and --rot-noise must be finite and non-negative",
-        ));
-    }
-    if !(0.0..=1.0).contains(&args.outliers) {
-        return Err(bad("--outliers is a fraction between 0 and 1"));
-    }
     if !(args.rate.is_finite() && args.rate > 0.0) {
         return Err(bad("--rate must be positive"));
     }
@@ -206,6 +192,13 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         pivot: args.pivot.unwrap_or(defaults.pivot),
         ..defaults
     };
+    sim.check().map_err(worded)?;
+    let motion = args
+        .reference_motion
+        .map(|(mm, deg)| reference_motion(mm, deg, args.reference_jitter));
+    if let Some(m) = &motion {
+        m.check().map_err(worded)?;
+    }
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let werr = |e| write_error(&out_name, e);
     let mut file = args.out.as_deref().map(OutFile::create).transpose()?;
@@ -214,7 +207,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         None => Box::new(std::io::stdout().lock()),
     };
     let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
-    let (tip, pivot, slipped_flags, frame) = match args.reference_motion {
+    let (tip, pivot, slipped_flags, frame) = match motion {
         None => {
             let rec = sim.generate::<Tracker>();
             writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
@@ -228,8 +221,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 "Tracker",
             )
         }
-        Some((mm, deg)) => {
-            let motion = reference_motion(mm, deg, args.reference_jitter);
+        Some(motion) => {
             let rec = sim.generate_with_reference(&motion);
             let slipped = sim.generate::<Tracker>().slipped;
             writeln!(
@@ -308,10 +300,6 @@ fn reference_motion(mm: f64, deg: f64, jitter: Option<(f64, f64)>) -> ReferenceM
 
 /// `--divots N`: a phantom registration and its truth.
 fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
-    let bad = |what: &str| CliError::input(format!("simulate: {what}"));
-    if divots == 0 {
-        return Err(bad("--divots must be at least 1"));
-    }
     let d = PhantomRegistration::default();
     let sim = PhantomRegistration {
         divots,
@@ -326,15 +314,13 @@ fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
         rot_noise_deg: args.rot_noise,
         seed: args.seed,
     };
-    if sim.dwell.0 < 1 {
-        return Err(bad("--dwell must be at least 1 frame"));
-    }
-    if sim.sweep_deg.1 > 120.0 {
-        return Err(bad("--sweep must be at most 120 degrees"));
-    }
+    sim.check().map_err(worded)?;
     let motion = args
         .reference_motion
         .map(|(mm, deg)| reference_motion(mm, deg, args.reference_jitter));
+    if let Some(m) = &motion {
+        m.check().map_err(worded)?;
+    }
     let rec = sim.generate(motion.as_ref());
     let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
     let werr = |e| write_error(&out_name, e);
