@@ -66,11 +66,3 @@ pub use recording::{list_tools, Recording};
 
 #[cfg(test)]
 mod tests;
-#[cfg(test)]
-mod tests_edges;
-#[cfg(test)]
-mod tests_formats;
-#[cfg(test)]
-mod tests_kills_23;
-#[cfg(test)]
-mod tests_layouts;

@@ -1,4 +1,7 @@
-//! Reader tests over small fixtures written here to match real files (quirks included).
+//! The fixtures (written here to match real files, quirks included) and hand-written
+//! truths that the reader tests share; the tests are in `tests/`, one file per subject:
+//! each format's reader, opening a recording, stored calibrations, and the contract
+//! every registered format keeps (`every_format`).
 //!
 //! Ground truth is written out by hand: a 90 degree rotation about z is the quaternion
 //! `(w, x, y, z) = (cos 45, 0, 0, sin 45)` and the matrix `[[0,-1,0],[1,0,0],[0,0,1]]`;
@@ -7,9 +10,33 @@
 use super::*;
 use std::io::Write;
 
+mod every_format;
+
+mod jsonl;
+
+mod mat;
+
+mod matrix_dir;
+
+mod motive;
+
+mod ndi;
+
+mod opening;
+
+mod plus;
+
+mod ros;
+
+mod stored;
+
+mod table;
+
 pub(crate) const S: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
 /// Rz(90): row-major rotation.
 pub(crate) const RZ90: [f64; 9] = [0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+
 /// Rx(180).
 pub(crate) const RX180: [f64; 9] = [1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0];
 
@@ -137,425 +164,190 @@ fn cols(c: &str) -> ReadOptions {
     }
 }
 
-// ---------------------------------------------------------------- table
-
-#[test]
-fn simulate_output_reads_with_time() {
-    let text =
-        format!("time,x,y,z,qw,qx,qy,qz\n0.00,1.5,2.5,3.5,{S},0,0,{S}\n0.01,-1,-2,-3,0,1,0,0\n");
-    let f = fixture("sim.csv", text.as_bytes());
-    let rec = open(&f, &opts()).unwrap();
-    assert_eq!(rec.info().format, Format::TABLE);
-    assert_eq!(rec.info().units, None);
-    assert!(rec.info().has_time);
-    let r = all(&rec).unwrap();
-    assert_eq!(r.len(), 2);
-    assert_eq!((r[0].index, r[0].line, r[0].time), (0, 2, Some(0.0)));
-    assert_eq!((r[1].index, r[1].line, r[1].time), (1, 3, Some(0.01)));
-    assert_pose(&r[0], RZ90, [1.5, 2.5, 3.5]);
-    assert_pose(&r[1], RX180, [-1.0, -2.0, -3.0]);
-    assert!(r[0].reference.is_none());
-}
-
-#[test]
-fn quaternion_order_comes_from_names() {
-    // Scalar-last with aliases, columns shuffled, tab separated.
-    let text = format!("Pos_X\tqx\tqy\tqz\tq_w\tPos_Y\tPos_Z\n10\t0\t0\t{S}\t{S}\t20\t30\n");
-    let f = fixture("t.tsv", text.as_bytes());
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(&r[0], RZ90, [10.0, 20.0, 30.0]);
-}
-
-#[test]
-fn real_file_quirks_all_read() {
-    // BOM, CRLF, comments, blank lines, multi-space separation, scientific notation
-    // with three-digit exponents, trailing separators.
-    let text = "\u{feff}# exported by some tracker\r\n\r\n  tx   ty   tz   q0   q1   q2   q3  \r\n\
-                # a comment between rows\r\n\
-                1.000e+001  2.0e+000\t 3.000e-001  0.000e+000 1.000e+000 0.0 0.0   \r\n\
-                \r\n\
-                1.149e-001 0 0 1 0 0 0\r\n";
-    let f = fixture("quirks.txt", text.as_bytes());
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_eq!(r.len(), 2);
-    assert_eq!(r[0].line, 5);
-    assert_eq!(r[1].line, 7);
-    assert_pose(&r[0], RX180, [10.0, 2.0, 0.3]);
-    assert_pose(&r[1], I3, [0.1149, 0.0, 0.0]);
-
-    let text = "x;y;z;qw;qx;qy;qz;\n1,5;2;3;1;0;0;0;\n";
-    let f = fixture("semi.csv", text.as_bytes());
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(&r[0], I3, [1.5, 2.0, 3.0]);
-
-    // Decimal-comma cells of any length are numbers: 1,25 padded with zeros to 63, 64,
-    // 65 and 200 characters (a fixed-size buffer once refused the longer ones).
-    for len in [63, 64, 65, 200] {
-        let cell = format!("1,25{}", "0".repeat(len - 4));
-        assert_eq!(cell.len(), len);
-        let text = format!("x;y;z;qw;qx;qy;qz\n{cell};2;3;1;0;0;0\n");
-        let f = fixture("semi_long.csv", text.as_bytes());
-        let r = all(&open(&f, &opts()).unwrap()).unwrap();
-        assert_pose(&r[0], I3, [1.25, 2.0, 3.0]);
-    }
-
-    let text = "x, y, z, qw, qx, qy, qz,\n 1, 2, 3, 1, 0, 0, 0,\n";
-    let f = fixture("trailing.csv", text.as_bytes());
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(&r[0], I3, [1.0, 2.0, 3.0]);
-}
-
-#[test]
-fn matrix_columns_and_headerless_matrices() {
-    let rows = |n: usize| {
-        let mut m = vec![];
-        for r in 0..3 {
-            m.extend_from_slice(&RZ90[3 * r..3 * r + 3]);
-            m.push([5.0, 6.0, 7.0][r]);
-        }
-        if n == 16 {
-            m.extend_from_slice(&[0.0, 0.0, 0.0, 1.0]);
-        }
-        m.iter().map(|v| v.to_string()).collect::<Vec<_>>()
-    };
-    // Header m00..m23 in a scrambled order.
-    let names: Vec<String> = (0..3)
-        .flat_map(|r| (0..4).map(move |c| format!("M{r}{c}")))
-        .collect();
-    let vals = rows(12);
-    let order: Vec<usize> = (0..12).rev().collect();
-    let text = format!(
-        "index,{}\n0,{}\n",
-        order
-            .iter()
-            .map(|&i| names[i].clone())
-            .collect::<Vec<_>>()
-            .join(","),
-        order
-            .iter()
-            .map(|&i| vals[i].clone())
-            .collect::<Vec<_>>()
-            .join(",")
-    );
-    let f = fixture("m.csv", text.as_bytes());
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_pose(&r[0], RZ90, [5.0, 6.0, 7.0]);
-
-    for n in [12, 16] {
-        let line = rows(n).join(" ");
-        let text = format!("{line}\n{line}\n");
-        let f = fixture("m.txt", text.as_bytes());
-        let rec = open(&f, &opts()).unwrap();
-        let r = all(&rec).unwrap();
-        assert_eq!(r.len(), 2);
-        assert_eq!(r[0].line, 1);
-        assert_pose(&r[1], RZ90, [5.0, 6.0, 7.0]);
+fn tool(t: &str) -> ReadOptions {
+    ReadOptions {
+        tool: Some(t.into()),
+        ..opts()
     }
 }
 
-#[test]
-fn headerless_seven_columns_explain_both_orders() {
-    let f = fixture("seven.txt", b"1 2 3 1 0 0 0\n");
-    let e = open(&f, &opts()).unwrap_err();
-    assert!(
-        matches!(&e, ReadError::NeedColumnNames { file, line: 1, numbers: 7 } if *file == f.path),
-        "{e:?}"
-    );
-    let shown = e.to_string();
-    assert!(shown.contains("x,y,z,qw,qx,qy,qz"), "{e}");
-    assert!(shown.contains("x,y,z,qx,qy,qz,qw"), "{e}");
-
-    // With --columns both orders read, and differ as they should.
-    let text = format!("1 2 3 {S} 0 0 {S}\n");
-    let f = fixture("seven.txt", text.as_bytes());
-    let r = all(&open(&f, &cols("x,y,z,qw,qx,qy,qz")).unwrap()).unwrap();
-    assert_pose(&r[0], RZ90, [1.0, 2.0, 3.0]);
-    let text = "1 2 3 1 0 0 0\n";
-    let f = fixture("seven.txt", text.as_bytes());
-    let r = all(&open(&f, &cols("x,y,z,qx,qy,qz,qw")).unwrap()).unwrap();
-    assert_pose(&r[0], RX180, [1.0, 2.0, 3.0]);
-}
-
-#[test]
-fn columns_replace_a_header_line() {
-    let f = fixture("h.csv", b"a,b,c,d,e,f,g\n1,2,3,0,0,0,1\n");
-    let r = all(&open(&f, &cols("x,y,z,qx,qy,qz,qw")).unwrap()).unwrap();
-    assert_eq!(r.len(), 1);
-    assert_eq!(r[0].line, 2);
-    assert_pose(&r[0], I3, [1.0, 2.0, 3.0]);
-}
-
-#[test]
-fn comment_header_as_tum_writes_it() {
-    let f = fixture(
-        "traj.txt",
-        b"# timestamp tx ty tz qx qy qz qw\n0.5 1 2 3 1 0 0 0\n",
-    );
-    let rec = open(&f, &opts()).unwrap();
-    assert!(rec.info().has_time);
-    let r = all(&rec).unwrap();
-    assert_eq!(r[0].time, Some(0.5));
-    assert_pose(&r[0], RX180, [1.0, 2.0, 3.0]);
-}
-
-#[test]
-fn status_rows_are_skipped_with_the_value() {
-    let text = "x,y,z,qw,qx,qy,qz,Status\n1,2,3,1,0,0,0,OK\n1,2,3,1,0,0,0,MISSING\n1,2,3,1,0,0,0,valid\n4,5,6,1,0,0,0,0\n1,2,3,1,0,0,0,TRUE\n,,,,,,,1\n";
-    let f = fixture("s.csv", text.as_bytes());
-    let r = all(&open(&f, &opts()).unwrap()).unwrap();
-    assert_eq!(r.len(), 6);
-    let ok: Vec<bool> = r.iter().map(|r| r.pose.is_ok()).collect();
-    assert_eq!(ok, [true, false, true, false, true, false]);
-    assert_eq!(skip(&r[1]), "status \"MISSING\"");
-    assert_eq!(skip(&r[3]), "status \"0\"");
-    assert_eq!(skip(&r[5]), "occluded (empty cells)");
-    assert_eq!(
-        r.iter().map(|r| r.index).collect::<Vec<_>>(),
-        [0, 1, 2, 3, 4, 5]
-    );
-}
-
-#[test]
-fn broken_tables_name_file_line_and_problem() {
-    let cases: &[(&str, Option<usize>, &[&str])] = &[
-        (
-            "x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n1,2,3,1,0\n",
-            Some(3),
-            &["field", "truncated"],
-        ),
-        (
-            "x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\n1,2,abc,1,0,0,0\n",
-            Some(3),
-            &["\"abc\"", "column 3 (\"z\")", "not a number"],
-        ),
-        (
-            "x,y,z,qw,qx,qy,qz\n1,2,3,0.9,0,0,0\n",
-            Some(2),
-            &["quaternion norm is 0.900000"],
-        ),
-        (
-            "x,y,z,qw,qx,qy,qz\n1,2,3,nan,0,0,0\n",
-            Some(2),
-            &["not a finite number"],
-        ),
-        ("x,y,z,qx,qy,qz\n1,2,3,0,0,0\n", Some(1), &["qw", "Euler"]),
-        (
-            "x,y,qw,qx,qy,qz\n1,2,1,0,0,0\n",
-            Some(1),
-            &["position column(s) z"],
-        ),
-        (
-            "m00,m01,m02,m03,m10,m11,m12,m13,m20,m21,m22,m23\n2,0,0,0,0,2,0,0,0,0,2,0\n",
-            Some(2),
-            &["not orthonormal"],
-        ),
-        (
-            "m00,m01,m02,m03,m10,m11,m12,m13,m20,m21,m22,m23\n1,0,0,0,0,1,0,0,0,0,-1,0\n",
-            Some(2),
-            &["reflection"],
-        ),
-        (
-            "x,y,z,qw,qx,qy,qz\n1,2,3,1,,0,0\n",
-            Some(2),
-            &["empty cell", "qx"],
-        ),
-        ("", None, &["empty"]),
-        ("# only a comment\n", None, &["empty"]),
-        ("1 2 3 4 5\n", Some(1), &["5 numbers", "need names"]),
-        (
-            "0.5 1 2 3 1 0 0 0\n",
-            Some(1),
-            &["8 numbers per row and no header: the columns need names (time,x,y,z then the quaternion; its order is taken from names, never guessed)"],
-        ),
-        ("time 1 2 3 4 5 6 7\n", Some(1), &["does not name a pose"]),
-        ("x,x,y,z,qw,qx,qy,qz\n", Some(1), &["both name x"]),
-    ];
-    for (text, line, words) in cases {
-        let f = fixture("bad.csv", text.as_bytes());
-        let e = match open(&f, &opts()) {
-            Err(e) => e,
-            Ok(rec) => all(&rec).expect_err(text),
-        };
-        assert_eq!(e.file(), f.path, "{text}");
-        assert_eq!(e.line(), *line, "{text}: {e}");
-        let shown = e.to_string();
-        for w in *words {
-            assert!(shown.contains(w), "{text:?}: message {shown:?} lacks {w:?}");
-        }
-        // Display puts file and line first, as compilers do, and names no option flag.
-        let place = match line {
-            Some(l) => format!("{}:{l}: ", f.path),
-            None => format!("{}: ", f.path),
-        };
-        assert!(shown.starts_with(&place), "{shown}");
-        assert!(!shown.contains("--"), "{shown}");
+fn with_ref(t: Option<&str>, r: &str) -> ReadOptions {
+    ReadOptions {
+        tool: t.map(str::to_string),
+        reference: Some(r.into()),
+        ..opts()
     }
 }
 
-/// A table's tool errors name the line of its header, here the third (after a comment
-/// and a blank line), as the line the tools are read from.
-#[test]
-fn tool_errors_name_the_header_line() {
-    let text = "# two tools\n\n\
-                Stylus_x,Stylus_y,Stylus_z,Stylus_qw,Stylus_qx,Stylus_qy,Stylus_qz,\
-                Ref_x,Ref_y,Ref_z,Ref_qw,Ref_qx,Ref_qy,Ref_qz\n\
-                1,2,3,1,0,0,0,4,5,6,1,0,0,0\n";
-    let f = fixture("two.csv", text.as_bytes());
-    let e = open(&f, &opts()).unwrap_err();
-    assert_eq!(e.line(), Some(3), "{e}");
-    let e = open(
-        &f,
-        &ReadOptions {
-            tool: Some("Probe".into()),
-            ..opts()
-        },
+fn m16(r: [f64; 9], t: [f64; 3]) -> String {
+    format!(
+        "{} {} {} {} {} {} {} {} {} {} {} {} 0 0 0 1",
+        r[0], r[1], r[2], t[0], r[3], r[4], r[5], t[1], r[6], r[7], r[8], t[2]
     )
-    .unwrap_err();
-    assert_eq!(e.line(), Some(3), "{e}");
-    assert!(e.to_string().starts_with(&format!("{}:3: ", f.path)), "{e}");
 }
 
-/// Named columns over a headerless file with decimal commas (`;`-separated): the first
-/// line is data, not a header, and each value reads with its comma as the point.
-#[test]
-fn named_columns_over_decimal_commas_keep_the_first_row() {
-    let text = "1,5;2;3;1;0;0;0\n-4,25;5;6;0;1;0;0\n";
-    let f = fixture("comma.csv", text.as_bytes());
-    let r = all(&open(&f, &cols("x,y,z,qw,qx,qy,qz")).unwrap()).unwrap();
-    assert_eq!(r.len(), 2);
-    assert_pose(&r[0], I3, [1.5, 2.0, 3.0]);
-    assert_pose(&r[1], RX180, [-4.25, 5.0, 6.0]);
+/// `inverse(Rx180, (0,0,-1000)) * (Rz90, (10.5,-3,-1500))`, by hand: rotation
+/// `Rx180 * Rz90`, translation `Rx180 * ((10.5,-3,-1500) - (0,0,-1000))`.
+const REL_R: [f64; 9] = [0.0, -1.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, -1.0];
+
+const REL_T: [f64; 3] = [10.5, 3.0, 500.0];
+
+fn assert_relative(r: &PoseRecord) {
+    let rel = r.relative().expect("reference read").expect("both usable");
+    assert_matrix(&rel.to_row_major_4x4(), REL_R, REL_T, "relative pose");
 }
 
-/// A byte that is no digit right after a number's digits makes the cell no number, even
-/// where it has the high bit set: here a Latin-1 degree sign (B0) after `3`, with enough
-/// of the row after it for the eight-bytes-at-a-time digit scan.
-#[test]
-fn a_latin1_degree_sign_after_digits_is_not_a_number() {
-    let f = fixture("deg.csv", b"x,y,z,qw,qx,qy,qz\n1,2,3\xb0,1,0,0,0\n");
-    let e = all(&open(&f, &opts()).unwrap()).unwrap_err();
-    assert_eq!(
-        e.to_string(),
-        format!(
-            "{}:2: \"3\u{fffd}\" in column 3 (\"z\") is not a number",
-            f.path
-        )
-    );
-}
+// ---------------------------------------------------------------- PLUS
 
-#[test]
-fn reading_stops_at_the_first_error() {
-    let f = fixture(
-        "e.csv",
-        b"x,y,z,qw,qx,qy,qz\n1,2,3,1,0,0,0\nbad\n1,2,3,1,0,0,0\n",
+fn plus_mha(frames: &[(&str, &str, &str, &str)], binary: bool) -> Vec<u8> {
+    // Header as PLUS 2.x writes it (old files: double spaces, trailing spaces).
+    let mut s = String::from(
+        "ObjectType = Image\nNDims = 3\nAnatomicalOrientation = RAI\nBinaryData = True\nBinaryDataByteOrderMSB = False\n\
+         CenterOfRotation = 0 0 0\nCompressedData = False\nDimSize = 0 0 ",
     );
-    let items: Vec<_> = open(&f, &opts()).unwrap().records().unwrap().collect();
-    assert_eq!(items.len(), 2);
-    assert!(items[0].is_ok() && items[1].is_err());
-}
-
-#[test]
-fn missing_file_and_directory_mismatch() {
-    let e = Recording::open("/nonexistent/rec.csv", &opts()).unwrap_err();
-    assert!(
-        matches!(&e, ReadError::Open { file, kind: std::io::ErrorKind::NotFound, .. } if file == "/nonexistent/rec.csv"),
-        "{e:?}"
+    s.push_str(&format!("{}\n", frames.len()));
+    s.push_str(
+        "ElementNumberOfChannels = 1\nElementSpacing = 1 1 1\nElementType = MET_UCHAR\nOffset = 0 0 0\n\
+         TransformMatrix = 1 0 0 0 1 0 0 0 1\nUltrasoundImageOrientation = MF\nUltrasoundImageType = BRIGHTNESS\n",
     );
-    assert_eq!(
-        e.to_string(),
-        "/nonexistent/rec.csv: cannot open: no such file or directory"
-    );
-    let d = tempfile::tempdir().unwrap();
-    let e = Recording::open(
-        d.path().to_str().unwrap(),
-        &ReadOptions {
-            format: Some(Format::TABLE),
-            ..opts()
-        },
-    )
-    .unwrap_err();
-    assert!(
-        matches!(e, ReadError::IsADirectory { format, .. } if format == Format::TABLE),
-        "{e:?}"
-    );
-}
-
-/// A big table split in parts gives the same records as one pass, with part-relative
-/// indices and absolute lines.
-#[test]
-fn chunks_concatenate_to_records() {
-    let mut text = String::from("# header comment\ntime,x,y,z,qw,qx,qy,qz,status\n");
-    let n = 20_000;
-    for i in 0..n {
-        let a = i as f64 * 0.001;
-        let (s, c) = (a.sin(), a.cos());
-        let status = if i % 97 == 0 { "INVALID" } else { "OK" };
-        text.push_str(&format!(
-            "{a},{i},{},{},{c},0,{s},0,{status}\n",
-            2 * i,
-            -(i as i64)
+    for (i, (stylus, ss, reference, rs)) in frames.iter().enumerate() {
+        s.push_str(&format!("Seq_Frame{i:04}_FrameNumber = {i}\n"));
+        if !reference.is_empty() {
+            s.push_str(&format!(
+                "Seq_Frame{i:04}_ReferenceToTrackerTransform =  {reference} \n"
+            ));
+            s.push_str(&format!(
+                "Seq_Frame{i:04}_ReferenceToTrackerTransformStatus = {rs}\n"
+            ));
+        }
+        if !stylus.is_empty() {
+            s.push_str(&format!(
+                "Seq_Frame{i:04}_StylusToTrackerTransform = {stylus}  \n"
+            ));
+        }
+        s.push_str(&format!(
+            "Seq_Frame{i:04}_StylusToTrackerTransformStatus = {ss}\n"
         ));
-        if i % 1000 == 0 {
-            text.push_str("# comment\n\n");
-        }
+        s.push_str(&format!(
+            "Seq_Frame{i:04}_Timestamp = {}\n",
+            10.0 + i as f64 * 0.05
+        ));
+        s.push_str(&format!("Seq_Frame{i:04}_ImageStatus = INVALID\n"));
     }
-    let f = fixture("big.csv", text.as_bytes());
-    let rec = open(&f, &opts()).unwrap();
-    let whole = all(&rec).unwrap();
-    assert_eq!(whole.len(), n);
-    for parts in [1, 2, 3, 7] {
-        let chunks = rec.chunks(parts).unwrap();
-        if parts > 1 {
-            assert_eq!(chunks.len(), parts, "the file is large enough to split");
-        }
-        let mut joined = Vec::new();
-        for (part, c) in chunks.into_iter().enumerate() {
-            let offset = joined.len();
-            for (k, r) in c.enumerate() {
-                let mut r = r.unwrap();
-                assert_eq!(r.index, k);
-                r.index += offset;
-                if part > 0 {
-                    // Lines of later parts count from the part's start (documented).
-                    r.line = whole[r.index].line;
-                }
-                joined.push(r);
-            }
-        }
-        assert_eq!(joined, whole, "{parts} parts");
+    s.push_str("ElementDataFile = LOCAL\n");
+    let mut b = s.into_bytes();
+    if binary {
+        b.extend_from_slice(&[0, 255, 10, 13, 0x80, 0x81]);
+        b.extend_from_slice(b"\nSeq_Frame0099_StylusToTrackerTransform = not read\n\xff\xfe");
     }
-    // Asking again (second pass) gives the same split.
-    assert_eq!(rec.chunks(2).unwrap().len(), 2);
+    b
 }
 
-/// An error in a later part still names its absolute line, counted on the error path.
-#[test]
-fn errors_in_later_chunks_name_the_absolute_line() {
-    let mut text = String::from("# header comment\nx,y,z,qw,qx,qy,qz\n");
-    let n = 30_000;
-    let bad = 27_000;
-    for i in 0..n {
-        if i == bad {
-            text.push_str("1,2,oops,1,0,0,0\n");
-        } else {
-            text.push_str(&format!("{i},2,3,1,0,0,0\n"));
-        }
-        if i % 500 == 0 {
-            text.push_str("\n# every now and then a comment\n");
-        }
+// ---------------------------------------------------------------- NDI
+
+/// As the Combined API sample writes it: two tools, 3 and 0 markers, one row with the
+/// second tool missing.
+fn ndi_csv() -> String {
+    let mut s = String::from(
+        "#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,#Markers,Marker0.Status,Tx,Ty,Tz,\
+         Marker1.Status,Tx,Ty,Tz,Marker2.Status,Tx,Ty,Tz,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error,#Markers\n",
+    );
+    let stylus = format!("8700340 s/n:3A0C1C00,1042,Port:1,0,OK,{S},0,0,{S},10.5,-3,-1500,0.1134,3,OK,1,2,3,OK,4,5,6,Missing,,,");
+    let reference = "8700449 s/n:1B2C3D00,1042,Port:2,0,OK,0,1,0,0,0,0,-1000,0.0871,0";
+    s.push_str(&format!("2,{stylus},{reference}\n"));
+    s.push_str(&format!(
+        "2,{stylus},8700449 s/n:1B2C3D00,1043,Port:2,0,Missing,,,,,,,,,0\n"
+    ));
+    s.push_str(&format!(
+        "2,8700340 s/n:3A0C1C00,1044,Port:1,0,Missing,,,,,,,,,3,Missing,,,,Missing,,,,Missing,,,,{reference}\n"
+    ));
+    s
+}
+
+// ---------------------------------------------------------------- Motive
+
+fn motive_csv(units: &str, parent: bool) -> String {
+    let mut s = format!(
+        "Format Version,1.23,Take Name,Take 2024-05-01 10.15.22 AM,Take Notes,,Capture Frame Rate,120.000000,Export Frame Rate,120.000000,\
+         Capture Start Time,2024-05-01 10.15.22.190 AM,Capture Start Frame,0,Total Frames in Take,3,Total Exported Frames,3,\
+         Rotation Type,Quaternion,Length Units,{units},Coordinate Space,Global\n\n"
+    );
+    let rb = "Rigid Body,".repeat(8);
+    s.push_str(&format!(
+        ",Type,{rb}{rb}Rigid Body Marker,Rigid Body Marker,Rigid Body Marker\n"
+    ));
+    s.push_str(&format!(
+        ",Name,{}{}Stylus:Marker1,Stylus:Marker1,Stylus:Marker1\n",
+        "Stylus,".repeat(8),
+        "Phantom,".repeat(8)
+    ));
+    s.push_str(&format!(",ID,{}{}1,1,1\n", "1,".repeat(8), "2,".repeat(8)));
+    if parent {
+        s.push_str(&format!(",Parent,{}Stylus,Stylus,Stylus\n", ",".repeat(16)));
     }
-    let f = fixture("late_error.csv", text.as_bytes());
-    let rec = open(&f, &opts()).unwrap();
-    let sequential = all(&rec).unwrap_err();
-    let chunks = rec.chunks(3).unwrap();
-    assert_eq!(chunks.len(), 3);
-    let errors: Vec<ReadError> = chunks
-        .into_iter()
-        .flatten()
-        .filter_map(|r| r.err())
-        .collect();
-    assert_eq!(errors.len(), 1);
-    assert_eq!(errors[0], sequential);
-    let expect = text.lines().position(|l| l.contains("oops")).unwrap() + 1;
-    assert_eq!(errors[0].line(), Some(expect));
+    let block = "Rotation,Rotation,Rotation,Rotation,Position,Position,Position,Mean Marker Error,";
+    s.push_str(&format!(",,{block}{block}Position,Position,Position\n"));
+    s.push_str("Frame,Time (Seconds),X,Y,Z,W,X,Y,Z,,X,Y,Z,W,X,Y,Z,,X,Y,Z\n");
+    // Stylus: Rz(90) as x,y,z,w = 0,0,S,S. Phantom: Rx(180) as 1,0,0,0.
+    s.push_str(&format!(
+        "0,0.000000,0,0,{S},{S},10.5,-3,-1500,0.0002,1,0,0,0,0,0,-1000,0.0001,1,2,3\n"
+    ));
+    s.push_str("1,0.008333,,,,,,,,,1,0,0,0,0,0,-1000,0.0001,,,\n");
+    s.push_str(&format!(
+        "2,0.016667,0,0,{S},{S},10.5,-3,-1500,0.0002,,,,,,,,,1,2,3\n"
+    ));
+    s
+}
+
+// ---------------------------------------------------------------- NDI ToolBox
+
+/// `State,Tx,Ty,Tz` groups for `n` markers.
+fn markers(n: usize, ok: bool) -> String {
+    let g = if ok {
+        "OK,1.5,2.5,3.5,"
+    } else {
+        "Missing,-3.697314E+028,-3.697314E+028,-3.697314E+028,"
+    };
+    g.repeat(n)
+}
+
+/// A generic rotation (30 deg about (1, 2, 3)/|.|, row-major), from Rodrigues' formula
+/// (numpy); not its own transpose, so a transposed read fails.
+const R: [f64; 9] = [
+    0.875595017799836,
+    -0.38175263483784205,
+    0.29597008395861607,
+    0.420031090899431,
+    0.9043038598460277,
+    -0.07621293686382875,
+    -0.23855239986623264,
+    0.1910483050485956,
+    0.9521519299230138,
+];
+
+fn m44(r: [f64; 9], t: [f64; 3]) -> [[f64; 4]; 4] {
+    [
+        [r[0], r[1], r[2], t[0]],
+        [r[3], r[4], r[5], t[1]],
+        [r[6], r[7], r[8], t[2]],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+}
+
+/// A data element: type, byte count, the bytes, padded to 8 bytes.
+fn element(out: &mut Vec<u8>, kind: u32, data: &[u8]) {
+    out.extend_from_slice(&kind.to_le_bytes());
+    out.extend_from_slice(&(data.len() as u32).to_le_bytes());
+    out.extend_from_slice(data);
+    while !out.len().is_multiple_of(8) {
+        out.push(0);
+    }
+}
+
+fn poses() -> Vec<[[f64; 4]; 4]> {
+    vec![
+        m44(R, [1.5, -2.0, 300.25]),
+        m44(I3, [4.0, 5.0, 6.0]),
+        m44(R, [-7.0, 8.5, -9.0]),
+    ]
 }
