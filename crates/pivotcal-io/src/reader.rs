@@ -27,8 +27,9 @@
 //!      return its `names` from `tools`, and say `reads_reference` if a second tool
 //!      can be read from the same row as a reference.
 //! 2. Register it in `src/formats/mod.rs`, the one file that names every reader: its
-//!    `mod` line, its constant, and its line in `READERS`, where `--help` should list
-//!    it ([`crate::Format::ALL`] is made from that list). Detection, parsing a format's name, the CLI's `--format` values and help, and
+//!    `mod` line, its constant, and its line in `READERS` (the constant and the reader),
+//!    where `--help` should list it ([`crate::Format::ALL`] is made from that list).
+//!    Detection, parsing a format's name, the CLI's `--format` values and help, and
 //!    Python's `FORMATS` follow from the list; the `registries` test of the `pivotcal`
 //!    crate then names the README row and the fuzz target still missing.
 //!

@@ -52,17 +52,17 @@ impl Format {
     pub const ALL: &'static [Format] = &ALL;
 }
 
-/// Every reader, in the order `--help` lists the formats. Detection asks them in this
-/// order too, so that where two recognise a file as surely, the first wins.
-const READERS: [&dyn PoseFormat; 8] = [
-    &table::Table,
-    &matrix_dir::MatrixDir,
-    &plus::Plus,
-    &ndi::Ndi,
-    &motive::Motive,
-    &ros::Ros,
-    &jsonl::Jsonl,
-    &mat::Mat,
+/// Every reader with its handle, in the order `--help` lists the formats. Detection asks
+/// them in this order too, so that where two recognise a file as surely, the first wins.
+const READERS: [(Format, &dyn PoseFormat); 8] = [
+    (Format::TABLE, &table::Table),
+    (Format::MATRIX_DIR, &matrix_dir::MatrixDir),
+    (Format::PLUS, &plus::Plus),
+    (Format::NDI, &ndi::Ndi),
+    (Format::MOTIVE, &motive::Motive),
+    (Format::ROS, &ros::Ros),
+    (Format::JSONL, &jsonl::Jsonl),
+    (Format::MAT, &mat::Mat),
 ];
 
 /// The handles of [`READERS`], in their order.
@@ -70,7 +70,7 @@ const ALL: [Format; READERS.len()] = {
     let mut all = [Format::TABLE; READERS.len()];
     let mut i = 0;
     while i < READERS.len() {
-        all[i] = Format::of(READERS[i]);
+        all[i] = READERS[i].0;
         i += 1;
     }
     all
@@ -80,7 +80,7 @@ const ALL: [Format; READERS.len()] = {
 pub(crate) fn reader(format: Format) -> &'static dyn PoseFormat {
     READERS
         .into_iter()
-        .find(|&r| Format::of(r) == format)
+        .find_map(|(f, r)| (f == format).then_some(r))
         .expect("every format is a registered reader's")
 }
 
@@ -134,8 +134,7 @@ pub(crate) fn detect(src: Source<'_>, is_dir: bool) -> Result<Format, ReadError>
 /// The surest of the formats that recognise the probe; the first listed among equals.
 fn recognise(probe: &Probe<'_>) -> Option<Format> {
     let mut best: Option<(Confidence, Format)> = None;
-    for r in READERS {
-        let f = Format::of(r);
+    for (f, r) in READERS {
         if f.reads_directory() != probe.is_dir {
             continue;
         }
@@ -317,6 +316,15 @@ mod tests {
             ("matlab", Format::MAT),
         ] {
             assert_eq!(alias.parse::<Format>().unwrap(), format, "{alias}");
+        }
+    }
+
+    /// Each handle of the registry is its own reader's: the names agree pair by pair.
+    #[test]
+    fn each_handle_is_its_readers() {
+        for (f, r) in READERS {
+            assert_eq!(f.name(), r.name());
+            assert_eq!(f.reads_directory(), r.reads_directory(), "{f}");
         }
     }
 
