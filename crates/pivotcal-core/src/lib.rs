@@ -36,6 +36,7 @@
 // namespaces of their items (one path per item).
 mod accumulator;
 pub mod accuracy;
+mod checks;
 pub mod crb;
 mod error;
 mod figures;
