@@ -36,10 +36,12 @@
 // namespaces of their items (one path per item).
 mod accumulator;
 pub mod accuracy;
+mod checks;
 pub mod crb;
 mod error;
 mod figures;
 mod frame;
+mod input;
 pub mod jackknife;
 pub mod motion;
 mod noise;
@@ -63,6 +65,7 @@ pub use accumulator::Accumulator;
 pub use error::{CalibrationError, DivotMotion};
 pub use figures::{ErrorFigures, ResidualStats};
 pub use frame::{Frame, Reference, Tool, Tracker};
+pub use input::{InputError, Param, Rule, MAX_SIMULATED_POSES, MAX_SWEEP_DEG};
 pub use noise::{fit_noise, NoiseEstimator, NoiseFit, NoiseModel};
 pub use point::Point;
 pub use pose::{Pose, PoseError, ORTHONORMALITY_TOLERANCE, QUATERNION_NORM_TOLERANCE};

@@ -51,7 +51,7 @@ pub use live::{
     as_recorded, LiveCalibration, LiveFrame, LiveOutcome, LivePairing, LiveStatus, Note, Recorded,
     Step, StopReason, StopRule,
 };
-pub use options::{Duplicates, Limits, Method, Options, Robust};
+pub use options::{Duplicates, Limits, Method, Options, Robust, UnknownChoice};
 pub use report::{
     EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,
     PivotDistance, Report, SegmentReport, ShaftReport, TrimReport, UncertaintyReport,
@@ -60,7 +60,8 @@ pub use report_data::{Layout, ReportData};
 pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};
 pub use run::{calibrate, calibrate_with_data, Outcome};
 pub use source::{
-    FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records, ReferencePairing,
+    parts_in_memory, FileSource, Input, Opened, PairingRule, PoseSource, Poses, Records,
+    ReferencePairing,
 };
 pub use turning::{turning, Turning, TURNS_DEG};
 pub use verify::{

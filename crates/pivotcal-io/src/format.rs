@@ -1,85 +1,20 @@
-//! The format registry: what every recording format provides ([`PoseFormat`]), the
-//! list of them ([`Format::ALL`]), and detection.
-//!
-//! A format is used at open time only: it reads the header, chooses the tool, and hands
-//! back a [`Plan`] that makes the record iterators. Rows are then parsed by the plan's
-//! own concrete parser (for line formats, [`crate::lines::LinePlan`] over a
-//! [`crate::lines::RowParser`]), so the trait objects here cost nothing per row.
-//!
-//! # How to add a format
-//!
-//! 1. Write one module, `src/myformat.rs`, with a unit struct that implements
-//!    [`PoseFormat`]:
-//!    - `name` (the value that selects it, the CLI's `--format`), `aliases`, and a
-//!      one-line `description` (the CLI's `--help` shows it);
-//!    - `detect`: look at the [`Probe`] (the path as given and the first line) and say
-//!      how sure you are: [`Confidence::Content`] or [`Confidence::Extension`];
-//!    - `open`: read the header (with [`crate::lines::FileLines`]), and return an
-//!      [`Opened`] whose plan yields the records: for one record per line, implement
-//!      [`crate::lines::RowParser`] for a layout and use
-//!      [`crate::lines::LinePlan::boxed`]; otherwise implement [`Plan`];
-//!    - where a file holds several tools: implement [`crate::tools::Tools`] for the
-//!      header (the tools and how a name matches one), call its `choose` in `open`,
-//!      return its `names` from `tools`, and say `reads_reference` if a second tool
-//!      can be read from the same row as a reference.
-//! 2. Register it: `mod myformat;` in `lib.rs`, and in the registry below a constant
-//!    `pub const MYFORMAT: Format = Format(&crate::myformat::MyFormat);` listed in
-//!    [`Format::ALL`] where `--help` should show it. Detection, parsing a format's name
-//!    and the CLI's `--format` values and help follow from the list.
-//!
-//! Errors are [`ReadError`]s: header problems through `ReadError::header` (or a variant
-//! with the problem's data), row problems as a [`crate::error::Problem`] that the line
-//! reader turns into the error of its file and line.
+//! The handle of a recording format ([`Format`]) and what a caller can ask of one
+//! ([`FormatInfo`]): its names, its description and which options apply. It names
+//! nothing else of the crate, so that the errors, the options and every reader can
+//! carry a format. How a format reads is [`crate::reader`]; the registry of every
+//! format is [`crate::formats`].
 
-use crate::{ReadError, ReadOptions, RecordIter, ToolName};
 use std::fmt;
-use std::fs::File;
-use std::io::{self, Read};
-use std::path::Path;
-use std::str::FromStr;
 
 /// A recording format: one entry of the registry ([`Format::ALL`]).
 #[derive(Clone, Copy)]
-pub struct Format(pub(crate) &'static dyn PoseFormat);
+pub struct Format(pub(crate) &'static dyn FormatInfo);
 
-/// The registry: one constant per format, and their list.
 impl Format {
-    /// Delimited text table with a header (or headerless 12/16-number matrix rows).
-    pub const TABLE: Format = Format(&crate::table::Table);
-
-    /// A directory of text files, one 4x4 matrix each (scikit-surgery, NifTK).
-    pub const MATRIX_DIR: Format = Format(&crate::matrix_dir::MatrixDir);
-
-    /// PLUS / IGSIO sequence metafile (`.mha`, `.igs.mha`, `.seq.mha`, `.mhd`, `.igs.nrrd`).
-    pub const PLUS: Format = Format(&crate::plus::Plus);
-
-    /// NDI Combined API / NDI Track CSV export.
-    pub const NDI: Format = Format(&crate::ndi::Ndi);
-
-    /// OptiTrack Motive CSV export.
-    pub const MOTIVE: Format = Format(&crate::motive::Motive);
-
-    /// ROS `rostopic echo -p` CSV of `PoseStamped` or `TransformStamped`.
-    pub const ROS: Format = Format(&crate::ros::Ros);
-
-    /// JSON Lines, one pose object per line.
-    pub const JSONL: Format = Format(&crate::jsonl::Jsonl);
-
-    /// MATLAB MAT-file (level 5: v5, v6, v7), a variable of poses.
-    pub const MAT: Format = Format(&crate::mat::Mat);
-
-    /// Every format, in the order `--help` lists them. Detection asks them in this order
-    /// too, so that where two recognise a file as surely, the first wins.
-    pub const ALL: &'static [Format] = &[
-        Format::TABLE,
-        Format::MATRIX_DIR,
-        Format::PLUS,
-        Format::NDI,
-        Format::MOTIVE,
-        Format::ROS,
-        Format::JSONL,
-        Format::MAT,
-    ];
+    /// The handle of a format, for the reader's own errors.
+    pub(crate) const fn of(format: &'static dyn FormatInfo) -> Format {
+        Format(format)
+    }
 
     /// The `--format` name (`table`, `plus`, ...).
     pub fn name(self) -> &'static str {
@@ -133,101 +68,9 @@ impl fmt::Display for Format {
     }
 }
 
-/// A name that is no format's name or alias.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown format \"{given}\"; expected one of: {}", Format::ALL.iter().map(|f| f.name()).collect::<Vec<_>>().join(", "))]
-#[non_exhaustive]
-pub struct UnknownFormat {
-    /// The name given, trimmed and lower-cased.
-    pub given: String,
-}
-
-impl FromStr for Format {
-    type Err = UnknownFormat;
-
-    /// A format by its name or an alias, in any case.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let s = s.trim().to_ascii_lowercase();
-        Format::ALL
-            .iter()
-            .copied()
-            .find(|f| f.name() == s || f.aliases().contains(&s.as_str()))
-            .ok_or(UnknownFormat { given: s })
-    }
-}
-
-/// How surely a format recognises a file; the surest wins.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-pub(crate) enum Confidence {
-    /// Read as this format when nothing else recognises the file.
-    Fallback,
-    /// The file name's extension is the format's.
-    Extension,
-    /// The first line is the format's.
-    Content,
-}
-
-/// What detection looks at.
-pub(crate) struct Probe<'a> {
-    /// The path as the caller gave it, lower-cased (`-` has no extension).
-    pub name: String,
-    /// Whether it is a directory (then `first_line` is empty).
-    pub is_dir: bool,
-    /// The first line that is not blank, trimmed, without a byte-order mark.
-    pub first_line: &'a [u8],
-}
-
-impl Probe<'_> {
-    /// The first line starts with `prefix`, in any case.
-    pub fn starts_with(&self, prefix: &[u8]) -> bool {
-        let l = self.first_line;
-        l.len() >= prefix.len() && l[..prefix.len()].eq_ignore_ascii_case(prefix)
-    }
-
-    /// The first line contains `needle`.
-    pub fn contains(&self, needle: &[u8]) -> bool {
-        memchr::memmem::find(self.first_line, needle).is_some()
-    }
-
-    /// The name ends with one of `extensions` (given lower-case, with their dot).
-    pub fn has_extension(&self, extensions: &[&str]) -> bool {
-        extensions.iter().any(|e| self.name.ends_with(e))
-    }
-}
-
-/// The file a format reads: the real path, and its name for messages.
-#[derive(Clone, Copy)]
-pub(crate) struct Source<'a> {
-    pub path: &'a Path,
-    pub file: &'a str,
-}
-
-/// What a format found when opening a file.
-pub(crate) struct Opened {
-    /// How to produce the records.
-    pub plan: Box<dyn Plan>,
-    /// See [`crate::SourceInfo::units`].
-    pub units: Option<String>,
-    /// See [`crate::SourceInfo::description`].
-    pub description: String,
-    /// See [`crate::SourceInfo::has_time`].
-    pub has_time: bool,
-}
-
-/// How to produce the records of an opened file, decided once from its header.
-pub(crate) trait Plan: Send + Sync {
-    /// Every record in input order.
-    fn records(&self, src: Source<'_>) -> Result<RecordIter, ReadError>;
-
-    /// Up to `n` consecutive parts (see [`crate::Recording::chunks`]); one part unless
-    /// the format can split.
-    fn chunks(&self, src: Source<'_>, _n: usize) -> Result<Vec<RecordIter>, ReadError> {
-        Ok(vec![self.records(src)?])
-    }
-}
-
-/// What a recording format provides. See the module documentation for how to add one.
-pub(crate) trait PoseFormat: Sync {
+/// What a format is, for the callers: its names, its words for people, and which of the
+/// reading options apply to it. The reading itself is [`crate::reader::PoseFormat`].
+pub(crate) trait FormatInfo: Sync {
     /// The `--format` name.
     fn name(&self) -> &'static str;
 
@@ -245,247 +88,18 @@ pub(crate) trait PoseFormat: Sync {
     }
 
     /// Whether a reference tool can be read from the same frames
-    /// ([`ReadOptions::reference`]).
+    /// ([`crate::ReadOptions::reference`]).
     fn reads_reference(&self) -> bool {
         false
     }
 
-    /// Whether [`ReadOptions::columns`] can name its columns.
+    /// Whether [`crate::ReadOptions::columns`] can name its columns.
     fn takes_column_names(&self) -> bool {
         false
     }
 
-    /// Whether [`ReadOptions::variable`] can pick one of its variables.
+    /// Whether [`crate::ReadOptions::variable`] can pick one of its variables.
     fn reads_variables(&self) -> bool {
         false
-    }
-
-    /// How surely this is a file (or directory) of the format; `None` when it is not.
-    fn detect(&self, probe: &Probe<'_>) -> Option<Confidence>;
-
-    /// The tools the file holds, for the caller to choose from; empty where a file holds
-    /// one pose per frame.
-    fn tools(&self, _src: Source<'_>, _opts: &ReadOptions) -> Result<Vec<ToolName>, ReadError> {
-        Ok(Vec::new())
-    }
-
-    /// Reads the header, chooses the tool (and reference), and plans the reading.
-    fn open(&self, src: Source<'_>, opts: &ReadOptions) -> Result<Opened, ReadError>;
-}
-
-/// Bytes looked at: enough for the first line of every supported format.
-const SNIFF: usize = 16 * 1024;
-
-/// The format of `src` (a directory when `is_dir`), recognised by the registered
-/// formats from its name as the caller gave it and its first line.
-pub(crate) fn detect(src: Source<'_>, is_dir: bool) -> Result<Format, ReadError> {
-    let head = if is_dir {
-        Vec::new()
-    } else {
-        sniff(src.path).map_err(|e| ReadError::read(src.file, None, &e))?
-    };
-    let probe = Probe {
-        name: src.file.to_ascii_lowercase(),
-        is_dir,
-        first_line: first_line(&head),
-    };
-    recognise(&probe).ok_or_else(|| ReadError::header(src.file, None, "no format recognises it"))
-}
-
-/// The surest of the formats that recognise the probe; the first listed among equals.
-fn recognise(probe: &Probe<'_>) -> Option<Format> {
-    let mut best: Option<(Confidence, Format)> = None;
-    for &f in Format::ALL {
-        if f.reads_directory() != probe.is_dir {
-            continue;
-        }
-        if let Some(c) = f.0.detect(probe) {
-            if best.is_none_or(|(b, _)| c > b) {
-                best = Some((c, f));
-            }
-        }
-    }
-    best.map(|(_, f)| f)
-}
-
-/// The first bytes of a file.
-fn sniff(path: &Path) -> io::Result<Vec<u8>> {
-    let mut head = vec![0u8; SNIFF];
-    let mut file = File::open(path)?;
-    let mut got = 0;
-    while got < SNIFF {
-        let n = file.read(&mut head[got..])?;
-        if n == 0 {
-            break;
-        }
-        got += n;
-    }
-    head.truncate(got);
-    Ok(head)
-}
-
-/// The first line of `head` that is not blank, trimmed, without a byte-order mark.
-fn first_line(head: &[u8]) -> &[u8] {
-    let head = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
-    head.split(|&b| b == b'\n')
-        .map(|line| crate::lines::trim(line.strip_suffix(b"\r").unwrap_or(line)))
-        .find(|t| !t.is_empty())
-        .unwrap_or(&[])
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn from_content(head: &[u8]) -> Format {
-        let probe = Probe {
-            name: "-".into(),
-            is_dir: false,
-            first_line: first_line(head),
-        };
-        recognise(&probe).unwrap()
-    }
-
-    fn from_name(name: &str) -> Format {
-        let probe = Probe {
-            name: name.into(),
-            is_dir: false,
-            first_line: b"1 2 3",
-        };
-        recognise(&probe).unwrap()
-    }
-
-    #[test]
-    fn first_lines_of_each_format() {
-        assert_eq!(
-            from_content(b"ObjectType = Image\nNDims = 3\n"),
-            Format::PLUS
-        );
-        assert_eq!(
-            from_content(b"NRRD0004\n# Complete NRRD file format specification at:\n"),
-            Format::PLUS
-        );
-        assert_eq!(
-            from_content(b"#Tools,ToolInfo,Frame#,PortHandle,Face#,TransformStatus,Q0,Qx,Qy,Qz,Tx,Ty,Tz,Error\n"),
-            Format::NDI
-        );
-        assert_eq!(
-            from_content(b"\xEF\xBB\xBFFormat Version,1.23,Take Name,t1\n"),
-            Format::MOTIVE
-        );
-        assert_eq!(
-            from_content(b"%time,field.header.seq,field.header.stamp,field.header.frame_id,field.pose.position.x\n"),
-            Format::ROS
-        );
-        assert_eq!(
-            from_content(b"\n{\"t\": [1,2,3], \"q\": [1,0,0,0]}\n"),
-            Format::JSONL
-        );
-        assert_eq!(from_content(b"time,x,y,z,qw,qx,qy,qz\n"), Format::TABLE);
-        assert_eq!(from_content(b"# x y z\n1 2 3\n"), Format::TABLE);
-        assert_eq!(
-            from_content(b"MATLAB 5.0 MAT-file, Platform: posix, Created on: Mon Jan  1 00:00:00 2024\x00\x00"),
-            Format::MAT
-        );
-        assert_eq!(from_name("poses.mat"), Format::MAT);
-        assert_eq!(from_name("rec.igs.nrrd"), Format::PLUS);
-        assert_eq!(from_name("poses.ndjson"), Format::JSONL);
-        assert_eq!(from_name("-"), Format::TABLE);
-        let dir = Probe {
-            name: "poses/".into(),
-            is_dir: true,
-            first_line: b"",
-        };
-        assert_eq!(recognise(&dir), Some(Format::MATRIX_DIR));
-    }
-
-    #[test]
-    fn names_and_aliases_parse_in_any_case() {
-        for &f in Format::ALL {
-            assert_eq!(f.to_string().parse::<Format>().unwrap(), f);
-            for a in f.aliases() {
-                assert_eq!(a.to_ascii_uppercase().parse::<Format>().unwrap(), f);
-            }
-        }
-        assert_eq!("PLUS".parse::<Format>().unwrap(), Format::PLUS);
-        let e = "xls".parse::<Format>().unwrap_err();
-        assert_eq!(e.given, "xls");
-        let shown = e.to_string();
-        assert!(
-            shown.contains("matrix-dir") && shown.contains("jsonl"),
-            "{shown}"
-        );
-    }
-
-    /// The names that select each format (the CLI's `--format` values, in its help and
-    /// in messages), as the documentation spells them, in the registry's order.
-    #[test]
-    fn each_format_has_its_documented_name() {
-        let names: Vec<&str> = Format::ALL.iter().map(|f| f.name()).collect();
-        assert_eq!(
-            names,
-            [
-                "table",
-                "matrix-dir",
-                "plus",
-                "ndi",
-                "motive",
-                "ros",
-                "jsonl",
-                "mat"
-            ]
-        );
-        assert_eq!("table".parse::<Format>().unwrap(), Format::TABLE);
-        assert_eq!(
-            "xls".parse::<Format>().unwrap_err().to_string(),
-            "unknown format \"xls\"; expected one of: table, matrix-dir, plus, ndi, motive, ros, jsonl, mat"
-        );
-    }
-
-    /// Two formats are equal only when they are the same entry of the registry, so that
-    /// comparing a detected format with the one expected (as the tests above do) tells
-    /// the formats apart.
-    #[test]
-    fn a_format_equals_itself_and_no_other() {
-        for (i, a) in Format::ALL.iter().enumerate() {
-            for (j, b) in Format::ALL.iter().enumerate() {
-                assert_eq!(a == b, i == j, "{a} == {b}");
-            }
-        }
-    }
-
-    /// The other names `--format` accepts, each selecting its format: the extensions and
-    /// vendor words users type for them (`csv`, `mha`, `ndjson`, `optitrack`, ...).
-    #[test]
-    fn each_alias_selects_its_format() {
-        let expected: [(&str, &[&str]); 8] = [
-            ("table", &["csv", "txt", "tsv"]),
-            ("matrix-dir", &[]),
-            ("plus", &["mha", "igs", "nrrd", "metafile"]),
-            ("ndi", &[]),
-            ("motive", &["optitrack"]),
-            ("ros", &["rostopic"]),
-            ("jsonl", &["json", "ndjson"]),
-            ("mat", &["matlab"]),
-        ];
-        for (f, (name, aliases)) in Format::ALL.iter().zip(expected) {
-            assert_eq!((f.name(), f.aliases()), (name, aliases));
-            for a in aliases {
-                assert_eq!(a.parse::<Format>().unwrap().name(), name, "{a}");
-            }
-        }
-    }
-
-    /// Names and aliases are unique across the registry.
-    #[test]
-    fn no_name_is_taken_twice() {
-        let mut all: Vec<&str> = Format::ALL
-            .iter()
-            .flat_map(|f| std::iter::once(f.name()).chain(f.aliases().iter().copied()))
-            .collect();
-        let n = all.len();
-        all.sort_unstable();
-        all.dedup();
-        assert_eq!(all.len(), n);
     }
 }

@@ -1,12 +1,12 @@
-//! The [`Protocol`] trait that each live protocol implements, the registry that maps a
-//! source string's scheme to its protocol, and the [`EventSink`] a protocol reads
-//! into. How to add a protocol is in the crate documentation.
+//! The [`Protocol`] trait that each live protocol implements, the [`EventSink`] a
+//! protocol reads into, and a source of any protocol ([`SourceSpec`]). It names no
+//! protocol, so that every protocol can use it; the registry that maps a source
+//! string's scheme to its protocol is `crate::registry`. How to add a protocol is in
+//! the crate documentation.
 
 use crate::event::{DropReason, LiveEvent};
-use crate::igtl::IgtlClient;
 use crate::select::Selector;
-use crate::source::{SourceError, SourceSpec, SourceUrl};
-use crate::vrpn::VrpnClient;
+use crate::url::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
 use std::any::Any;
 use std::collections::VecDeque;
@@ -22,6 +22,10 @@ pub trait Protocol: Sized + Send + 'static {
     const NAME: &'static str;
     /// The schemes of its source strings, in lower case (`igtl` for `igtl://...`).
     const SCHEMES: &'static [&'static str];
+    /// How its source strings are written, for help: `igtl://HOST[:PORT][/DEVICE]`.
+    const SYNTAX: &'static str;
+    /// Source strings that parse, for messages about one that does not.
+    const EXAMPLES: &'static [&'static str];
     /// A parsed, validated source.
     type Source: Clone + PartialEq + fmt::Debug + fmt::Display + Send + Sync + 'static;
     /// Why connecting or reading failed; its message is what the user is told.
@@ -257,38 +261,101 @@ impl<P: Protocol> fmt::Display for Typed<P> {
     }
 }
 
-/// One protocol of the registry.
-pub(crate) struct Registered {
-    pub(crate) name: &'static str,
-    pub(crate) schemes: &'static [&'static str],
-    pub(crate) parse: fn(&mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError>,
-}
+/// A parsed, validated source of any protocol. Made by parsing a source string
+/// (`"igtl://localhost/StylusToTracker".parse()`); [`SourceSpec::set_reference`] is
+/// the only change it allows afterwards.
+pub struct SourceSpec(Box<dyn AnySource>);
 
-const fn register<P: Protocol>() -> Registered {
-    Registered {
-        name: P::NAME,
-        schemes: P::SCHEMES,
-        parse: parse_as::<P>,
+impl SourceSpec {
+    /// The protocol's name: `OpenIGTLink`, `VRPN`.
+    pub fn protocol(&self) -> &'static str {
+        self.0.protocol()
+    }
+
+    /// The device whose poses are used, when the source names it (a VRPN source
+    /// always does: `Tracker0 sensor 0`); otherwise the first device seen is used.
+    pub fn tool(&self) -> Option<&str> {
+        self.0.tool()
+    }
+
+    /// Every device whose poses are used: several where the source names a list
+    /// (`igtl://host/StylusToTracker,PointerToTracker`, `vrpn://Tracker0@host?sensor=0,1`),
+    /// each to be calibrated on its own; one, or none (the first device seen), otherwise.
+    pub fn tools(&self) -> Vec<String> {
+        self.0.tools()
+    }
+
+    /// The moving reference each tool pose is paired with, when there is one.
+    pub fn reference(&self) -> Option<&str> {
+        self.0.reference().map(|(name, _)| name)
+    }
+
+    /// The largest time gap, in seconds, between a tool pose and the reference pose it
+    /// is paired with; `None` when no reference is paired.
+    pub fn max_gap(&self) -> Option<f64> {
+        self.0.reference().map(|(_, gap)| gap)
+    }
+
+    /// Pairs each tool pose with the latest pose of device `name`, exactly as
+    /// `?reference=NAME` in an OpenIGTLink source does (same pairing, same largest
+    /// gap). Naming the reference the source already names is no change; a protocol
+    /// that cannot pair a reference (VRPN), a different reference than the source's,
+    /// or the tool itself are refused.
+    pub fn set_reference(&mut self, name: &str) -> Result<(), SourceError> {
+        self.0.set_reference(name)
+    }
+
+    /// The protocol's own view of the source (host, port, options), when it is a
+    /// source of protocol `P`: `spec.source::<pivotcal_live::igtl::IgtlClient>()`.
+    pub fn source<P: Protocol>(&self) -> Option<&P::Source> {
+        self.0.as_any().downcast_ref::<P::Source>()
+    }
+
+    /// The server's address, `host:port` (an IPv6 address in brackets).
+    pub fn address(&self) -> String {
+        self.0.address()
+    }
+
+    /// What to ask a user whose server never answered: whether the servers that speak
+    /// this protocol are running, on that port.
+    pub fn server_hint(&self) -> &'static str {
+        self.0.server_hint()
+    }
+
+    /// Parses a source string of protocol `P` (its scheme is one of `P`'s).
+    pub(crate) fn parse_as<P: Protocol>(
+        url: &mut SourceUrl<'_>,
+    ) -> Result<SourceSpec, SourceError> {
+        Ok(SourceSpec(Box::new(Typed::<P>(P::parse(url)?))))
+    }
+
+    /// Connects to the source's server within `timeout`.
+    pub(crate) fn connect(&self, timeout: Duration) -> Result<Box<dyn Connection>, String> {
+        self.0.connect(timeout)
     }
 }
 
-fn parse_as<P: Protocol>(url: &mut SourceUrl<'_>) -> Result<Box<dyn AnySource>, SourceError> {
-    Ok(Box::new(Typed::<P>(P::parse(url)?)))
+impl Clone for SourceSpec {
+    fn clone(&self) -> Self {
+        SourceSpec(self.0.boxed_clone())
+    }
 }
 
-/// The protocols a source string can name, found by its scheme.
-pub(crate) const PROTOCOLS: &[Registered] = &[register::<IgtlClient>(), register::<VrpnClient>()];
+impl PartialEq for SourceSpec {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.same_as(other.0.as_any())
+    }
+}
 
-/// The schemes of the registry, for messages: `igtl://, vrpn:// or vrpn+tcp://`.
-pub(crate) fn known_schemes() -> String {
-    let all: Vec<String> = PROTOCOLS
-        .iter()
-        .flat_map(|p| p.schemes)
-        .map(|s| format!("{s}://"))
-        .collect();
-    match all.split_last() {
-        Some((last, [])) => last.clone(),
-        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
-        None => String::new(),
+impl fmt::Debug for SourceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_tuple("SourceSpec").field(&self.0).finish()
+    }
+}
+
+/// The canonical source string: parsing it gives the same source.
+impl fmt::Display for SourceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.0, f)
     }
 }

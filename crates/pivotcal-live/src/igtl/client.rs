@@ -14,7 +14,7 @@ use super::source::IgtlSource;
 use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, ReadTimeout};
 use crate::protocol::{EventSink, Protocol};
-use crate::source::{SourceError, SourceUrl};
+use crate::url::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason};
 use std::collections::BTreeSet;
 use std::io::{self, Write};
@@ -158,13 +158,15 @@ fn offer(header: &Header, body: Body, sink: &mut EventSink) {
 impl Protocol for IgtlClient {
     const NAME: &'static str = "OpenIGTLink";
     const SCHEMES: &'static [&'static str] = &["igtl"];
+    const SYNTAX: &'static str = "igtl://HOST[:PORT][/DEVICE[,DEVICE]][?reference=DEVICE]";
+    const EXAMPLES: &'static [&'static str] = &["igtl://localhost:18944/StylusToTracker"];
     const SERVER_HINT: &'static str =
         "is PLUS Server / Slicer's OpenIGTLink connector running, on that port?";
     type Source = IgtlSource;
     type Error = IgtlError;
 
     fn address(source: &IgtlSource) -> String {
-        crate::source::host_port(source.host(), source.port())
+        crate::url::host_port(source.host(), source.port())
     }
 
     fn parse(url: &mut SourceUrl<'_>) -> Result<IgtlSource, SourceError> {

@@ -2,7 +2,7 @@
 
 use super::DEFAULT_PORT;
 use crate::select::DEFAULT_MAX_REFERENCE_GAP;
-use crate::source::{percent_encode, write_host_port, SourceError, SourceUrl};
+use crate::url::{percent_encode, write_host_port, SourceError, SourceUrl};
 use std::fmt;
 
 /// An OpenIGTLink source, as parsed from its string (the only way to make one).
@@ -60,7 +60,7 @@ impl IgtlSource {
             // Split before decoding: a name holding a comma writes it as %2C.
             Some((hp, d)) if !d.is_empty() => {
                 let given = url.given();
-                let devices = crate::source::parse_list(given, "device", d, |item| {
+                let devices = crate::url::parse_list(given, "device", d, |item| {
                     url.decode(item).map_err(|e| e.to_string())
                 })?;
                 (hp, devices)

@@ -27,7 +27,7 @@ use super::wire::{
 use crate::event::{unix_now, DropReason};
 use crate::net::{self, ConnectError, Fill, ReadBuffer, ReadTimeout, CHUNK_SIZE};
 use crate::protocol::{EventSink, Protocol};
-use crate::source::{SourceError, SourceUrl};
+use crate::url::{SourceError, SourceUrl};
 use pivotcal_core::{Pose, SkipReason};
 use std::collections::{HashMap, HashSet};
 use std::io::{self, ErrorKind, Write};
@@ -401,13 +401,19 @@ impl VrpnClient {
 impl Protocol for VrpnClient {
     const NAME: &'static str = "VRPN";
     const SCHEMES: &'static [&'static str] = &["vrpn", "vrpn+tcp"];
+    const SYNTAX: &'static str =
+        "vrpn://TRACKER@HOST[:PORT][?sensor=N[,N]] (vrpn+tcp:// for TCP only)";
+    const EXAMPLES: &'static [&'static str] = &[
+        "vrpn://Tracker0@localhost?sensor=1",
+        "vrpn+tcp://Tracker0@host:3883",
+    ];
     const SERVER_HINT: &'static str =
         "is the VRPN server (vrpn_server, or the streaming of OptiTrack Motive or Vicon) running, on that port?";
     type Source = VrpnSource;
     type Error = VrpnError;
 
     fn address(source: &VrpnSource) -> String {
-        crate::source::host_port(source.host(), source.port())
+        crate::url::host_port(source.host(), source.port())
     }
 
     fn parse(url: &mut SourceUrl<'_>) -> Result<VrpnSource, SourceError> {
@@ -535,7 +541,7 @@ impl Protocol for VrpnClient {
 mod tests {
     use super::*;
     use crate::event::LiveEvent;
-    use crate::source::SourceSpec;
+    use crate::protocol::SourceSpec;
 
     fn decoder() -> Decoder {
         Decoder {

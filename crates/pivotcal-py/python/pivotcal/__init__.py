@@ -139,10 +139,10 @@ def calibrate(
     :param poses: an ``(N, 4, 4)`` array of StylusToTracker matrices, a tuple
         ``(R (N, 3, 3), t (N, 3))``, or the path of a recording in any format the
         command reads (see ``FORMATS``).
-    :param method: ``"one-step"`` (least squares, the default), ``"weighted"``,
-        ``"corrected"``, ``"two-step"`` or ``"sphere"``.
-    :param robust: ``"auto"`` (clean data: every pose; slips found: RANSAC),
-        ``"none"``, ``"ransac"``, ``"irls"`` or ``"sigma3"``.
+    :param method: the estimator, one of ``METHODS`` (``"one-step"``, least squares,
+        by default).
+    :param robust: the outlier handling, one of ``ROBUST`` (``"auto"`` by default:
+        clean data, every pose; slips found, RANSAC).
     :param reference: a moving reference: for arrays, its ``(N, 4, 4)``
         ReferenceToTracker poses, one per tool pose; for a file, the reference tool's
         name. The pivot is then in the reference's frame.
@@ -207,6 +207,13 @@ def pivot_calibration(
 
     The algebraic one-step least squares over every pose (no outlier rejection, repeats
     kept), as ``sksurgerycalibration.algorithms.pivot.pivot_calibration`` computes it.
+
+    It is the deliberate fast path: one step and no robust step, straight over the
+    array, without the engine's accounting of skipped, repeated and rejected poses, its
+    uncertainty or its warnings. It gives the tip and pivot of the engine's one-step
+    calibration of the same poses, ``calibrate(poses, method="one-step", robust="none",
+    keep_duplicates=True)``, which also reports how certain they are; use ``calibrate``
+    where the recording may hold slips.
 
     :param tracking_matrices: ``(N, 4, 4)`` tracking matrices (tool to tracker).
     :param configuration: None, or ``{"method": "aos"}``.

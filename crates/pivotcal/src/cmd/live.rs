@@ -18,11 +18,7 @@ use std::time::{Duration, Instant};
 #[derive(clap::Args, Debug, Clone)]
 #[command(next_help_heading = "Live (with --live SOURCE)")]
 pub struct LiveCalibrate {
-    /// Calibrate from a live source instead of a file:
-    /// igtl://HOST[:PORT][/DEVICE][?reference=DEVICE] or vrpn://TRACKER@HOST[:PORT]
-    /// (vrpn+tcp:// for TCP only, ?sensor=N). Several tools at once, each calibrated on
-    /// its own with its own stop: /DEVICE,DEVICE or ?sensor=0,1.
-    #[arg(long, value_name = "SOURCE")]
+    #[arg(long, value_name = "SOURCE", help = super::source_help("Calibrate from a live source instead of a file (a list of devices or sensors calibrates each tool on its own, with its own stop)"))]
     pub live: Option<String>,
     /// Stop once the tip's 95% confidence radius (largest semi-axis) is below this
     /// (input units) and the coverage is sufficient.

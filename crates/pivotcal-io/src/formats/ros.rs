@@ -5,10 +5,12 @@
 //! (REP 103), so units are `"m"`. Quaternion order comes from the names (x,y,z,w).
 
 use crate::columns::{GroupCols, PoseCols};
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::delimited::{cells, Delim, RowLayout, TimeCol};
+use crate::format::FormatInfo;
 use crate::lines::{trim, FileLines, LinePlan, Span};
-use crate::table::{cells, Delim, RowLayout, TimeCol};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{Format, ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
@@ -32,7 +34,7 @@ impl Head {
             let Some(line) = lines.next_line()? else {
                 return Err(ReadError::Empty {
                     file: display.to_string(),
-                    format: Format::ROS,
+                    format: Format::of(&Ros),
                 });
             };
             if !trim(line).is_empty() {
@@ -113,7 +115,7 @@ fn pose_groups(header: &[String]) -> BTreeMap<String, GroupCols> {
 /// ROS `rostopic echo -p` CSV files.
 pub(crate) struct Ros;
 
-impl PoseFormat for Ros {
+impl FormatInfo for Ros {
     fn name(&self) -> &'static str {
         "ros"
     }
@@ -125,7 +127,9 @@ impl PoseFormat for Ros {
     fn description(&self) -> &'static str {
         "ROS `rostopic echo -p` CSV of PoseStamped or TransformStamped (metres)"
     }
+}
 
+impl PoseFormat for Ros {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         (probe.starts_with(b"%time") || probe.contains(b"field.header."))
             .then_some(Confidence::Content)

@@ -18,7 +18,8 @@
 //! file's, unstated.
 
 use crate::columns::{classify, Role};
-use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::format::{Format, FormatInfo};
+use crate::reader::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
 use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
@@ -175,7 +176,7 @@ fn variables(src: Source<'_>) -> Result<Vec<Variable>, ReadError> {
     if bytes.is_empty() {
         return Err(ReadError::Empty {
             file: src.file.to_string(),
-            format: crate::Format::MAT,
+            format: Format::of(&Mat),
         });
     }
     let text = &bytes[..bytes.len().min(116)];
@@ -565,7 +566,7 @@ fn record(
 /// MATLAB MAT-files.
 pub(crate) struct Mat;
 
-impl PoseFormat for Mat {
+impl FormatInfo for Mat {
     fn name(&self) -> &'static str {
         "mat"
     }
@@ -585,7 +586,9 @@ impl PoseFormat for Mat {
     fn reads_variables(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Mat {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         if probe.starts_with(b"MATLAB 5.0 MAT-file") || probe.starts_with(b"MATLAB 7.3 MAT-file") {
             Some(Confidence::Content)

@@ -26,11 +26,13 @@
 //! `OK` (`Missing`, `Interference`, `Too Few Markers`, ...) holds `-3.697314E+028`
 //! placeholders: the row is skipped with that state as the reason.
 
+use crate::delimited::{cells, split, status_ok, Delim};
 use crate::error::Problem;
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{show, trim, FileLines, LinePlan, Row, RowParser, Span};
-use crate::table::{cells, split, status_ok, Delim};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{Format, ReadError, ReadOptions};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
@@ -280,7 +282,7 @@ impl Head {
         Err(match header {
             None => ReadError::Empty {
                 file: display.to_string(),
-                format: Format::NDI,
+                format: Format::of(&Ndi),
             },
             Some(line) => ReadError::header(
                 display,
@@ -340,7 +342,7 @@ impl Tools for Head {
 /// NDI CSV exports.
 pub(crate) struct Ndi;
 
-impl PoseFormat for Ndi {
+impl FormatInfo for Ndi {
     fn name(&self) -> &'static str {
         "ndi"
     }
@@ -352,7 +354,9 @@ impl PoseFormat for Ndi {
     fn reads_reference(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Ndi {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         let yes = probe.starts_with(b"#Tools")
             || ((probe.starts_with(b"Tools,") || probe.starts_with(b"Tools\t"))

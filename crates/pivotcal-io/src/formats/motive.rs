@@ -29,10 +29,12 @@
 //! from `Length Units` and is reported, never rescaled.
 
 use crate::columns::{GroupCols, PoseCols};
-use crate::format::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::delimited::{cells, Delim, RowLayout, TimeCol};
+use crate::format::FormatInfo;
 use crate::lines::{trim, FileLines, LinePlan, Span};
-use crate::table::{cells, Delim, RowLayout, TimeCol};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::reader::{Confidence, Opened, PoseFormat, Probe, Source};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{ReadError, ReadOptions};
 use std::collections::BTreeMap;
 
@@ -283,7 +285,7 @@ fn bodies(
 /// OptiTrack Motive CSV exports.
 pub(crate) struct Motive;
 
-impl PoseFormat for Motive {
+impl FormatInfo for Motive {
     fn name(&self) -> &'static str {
         "motive"
     }
@@ -299,7 +301,9 @@ impl PoseFormat for Motive {
     fn reads_reference(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Motive {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         probe
             .starts_with(b"Format Version")

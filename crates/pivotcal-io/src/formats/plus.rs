@@ -14,9 +14,11 @@
 //! soon as the next frame's first field is seen, so memory is O(1) in the frame count.
 
 use crate::error::Problem;
-use crate::format::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::format::FormatInfo;
 use crate::lines::{show, trim, FileLines, LineReader};
-use crate::tools::{Candidate, NoMatch, ToolName, Tools};
+use crate::reader::{Confidence, Opened, Plan, PoseFormat, Probe, Source};
+use crate::record::ToolName;
+use crate::tools::{Candidate, NoMatch, Tools};
 use crate::{PoseRecord, ReadError, ReadOptions, RecordIter};
 use pivotcal_core::SkipReason;
 use pivotcal_core::{Frame, Pose, Tracker};
@@ -203,7 +205,7 @@ impl PlusRecords {
         status: &Option<String>,
     ) -> Result<Result<Pose<F, Tracker>, SkipReason>, (usize, Problem)> {
         if let Some(s) = status {
-            if !crate::table::status_ok(s.as_bytes()) {
+            if !crate::delimited::status_ok(s.as_bytes()) {
                 return Ok(Err(SkipReason::Status {
                     tool: Some(name.to_string()),
                     status: s.clone(),
@@ -482,7 +484,7 @@ impl Tools for Head {
 /// PLUS / IGSIO sequence files.
 pub(crate) struct Plus;
 
-impl PoseFormat for Plus {
+impl FormatInfo for Plus {
     fn name(&self) -> &'static str {
         "plus"
     }
@@ -498,7 +500,9 @@ impl PoseFormat for Plus {
     fn reads_reference(&self) -> bool {
         true
     }
+}
 
+impl PoseFormat for Plus {
     fn detect(&self, probe: &Probe<'_>) -> Option<Confidence> {
         if probe.starts_with(b"ObjectType")
             || probe.starts_with(b"NDims")
