@@ -302,5 +302,5 @@ pub fn radius95(c: &Matrix3<f64>) -> f64 {
     let l = nalgebra::SymmetricEigen::new((c + c.transpose()) * 0.5)
         .eigenvalues
         .max();
-    (crate::plan::CHI2_3_95 * l.max(0.0)).sqrt()
+    (crate::noise::CHI2_3_95 * l.max(0.0)).sqrt()
 }

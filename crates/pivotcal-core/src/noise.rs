@@ -32,6 +32,9 @@ use std::marker::PhantomData;
 /// distance of a 3D standard normal residual, by which a median distance gives a scale.
 pub(crate) const CHI2_3_MEDIAN: f64 = 2.365_973_884;
 
+/// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
+pub(crate) const CHI2_3_95: f64 = 7.814_727_903_251_178;
+
 /// The two noise levels of a tracker's poses.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NoiseModel {

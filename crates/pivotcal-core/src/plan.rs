@@ -13,8 +13,7 @@ use crate::crb::Design;
 use crate::NoiseModel;
 use nalgebra::{Matrix3, SymmetricEigen};
 
-/// `chi2_3` quantile at 0.95: the squared Mahalanobis radius of a 95% ellipsoid.
-pub(crate) const CHI2_3_95: f64 = 7.814_727_903_251_178;
+use crate::noise::CHI2_3_95;
 
 /// The widest cone planned (degrees): beyond it the tool hits the phantom.
 pub const MAX_CONE_DEG: f64 = 80.0;

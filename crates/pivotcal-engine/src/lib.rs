@@ -46,12 +46,12 @@ mod turning;
 mod uncertainty;
 mod verify;
 
-pub use error::{Error, OptionError};
+pub use error::Error;
 pub use live::{
     as_recorded, LiveCalibration, LiveFrame, LiveOutcome, LivePairing, LiveStatus, Note, Recorded,
     Step, StopReason, StopRule,
 };
-pub use options::{Duplicates, Limits, Method, Options, Robust, UnknownChoice};
+pub use options::{Duplicates, Limits, Method, OptionError, Options, Robust, UnknownChoice};
 pub use report::{
     EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,
     PivotDistance, Report, SegmentReport, ShaftReport, TrimReport, UncertaintyReport,

@@ -276,7 +276,7 @@ impl Options {
     /// Checks the options against each other; the error names the options involved in
     /// the library's terms.
     pub fn check(&self) -> Result<(), crate::Error> {
-        use crate::error::OptionError as E;
+        use OptionError as E;
         let bad = |e| Err(crate::Error::Options(e));
         if self.trim && self.multi_pivot {
             return bad(E::TrimWithMultiPivot);
@@ -324,6 +324,44 @@ impl Options {
         }
         Ok(())
     }
+}
+
+/// An option, or a pair of options, that cannot be honoured.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum OptionError {
+    /// Trimming and multi-pivot both cut the recording, differently.
+    #[error("trimming and multi-pivot cannot be combined (multi-pivot already cuts the motion between divots)")]
+    TrimWithMultiPivot,
+    /// The outlier threshold is not a positive number.
+    #[error("the outlier threshold {0} is not a positive number")]
+    Threshold(f64),
+    /// The noise override is not positive.
+    #[error(
+        "the noise model (translation {trans_sd}, rotation {rot_sd_deg} deg) must be positive"
+    )]
+    Noise {
+        /// Translation sd given.
+        trans_sd: f64,
+        /// Rotation sd given (degrees).
+        rot_sd_deg: f64,
+    },
+    /// A limit is not a non-negative number.
+    #[error("the limit {0} is not a non-negative number")]
+    Limit(f64),
+    /// The tracker's accuracy is not a positive number.
+    #[error("the tracker accuracy {0} is not a positive number")]
+    TrackerAccuracy(f64),
+    /// An outlier threshold was given to an outlier handling that has no use for one
+    /// (the consensus search of ransac, irls and the default takes a distance).
+    #[error("the outlier threshold applies to the auto, ransac and irls outlier handling only, not to {0}")]
+    ThresholdUnused(&'static str),
+    /// Multi-pivot is chosen by its own option.
+    #[error("multi-pivot is not chosen as a method but by the multi-pivot option")]
+    MultiPivotAsMethod,
+    /// Multi-pivot solves by one-step least squares only.
+    #[error("multi-pivot solves by one-step least squares; the {} method does not apply", .0.name())]
+    MultiPivotMethod(Method),
 }
 
 #[cfg(test)]

@@ -183,51 +183,7 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     } else if options.trim {
         trim(source, &scan, options, &mut found, &mut loaded)
     } else if options.method == Method::OneStep && options.robust == Robust::None {
-        let tip = solution.tip.coords;
-        let accuracy = options.accuracy();
-        checks::for_each_used_with_tilt(
-            source,
-            &scan,
-            &tip,
-            || {
-                (
-                    ResidualStats::new(),
-                    bins.map(|g| g.state()),
-                    accuracy.map(|_| AccuracySums::new(tip)),
-                )
-            },
-            |s, i, p| {
-                s.0.add(&solution.residual(p));
-                if let (Some(g), Some(st)) = (bins, &mut s.1) {
-                    g.visit(st, i, p.rotation(), p.translation());
-                }
-                if let Some(a) = &mut s.2 {
-                    a.add(p.rotation());
-                }
-            },
-        )
-        .map(|(parts, tilt)| {
-            found.tilt = tilt;
-            let mut stats = ResidualStats::new();
-            let mut states = Vec::new();
-            let mut sums: Option<AccuracySums> = None;
-            for (p, st, a) in parts {
-                stats.merge(&p);
-                states.extend(st);
-                match (&mut sums, a) {
-                    (Some(all), Some(a)) => all.merge(&a),
-                    (None, a) => sums = a,
-                    _ => {}
-                }
-            }
-            found.bins = bins.map(|g| report_data::merge_states(states, g));
-            let mut cal = Calibration::new(solution.clone(), &stats);
-            let p = solution.unscaled_covariance;
-            let sys = sums.zip(accuracy).map(|(a, acc)| a.covariance(acc, &p));
-            found.uncertainty = Some(uncertainty::model(&mut cal, "least-squares", sys, accuracy));
-            cal
-        })
-        .map_err(Failure::Source)
+        plain(source, &scan, &solution, options, &mut found, bins)
     } else {
         estimate(
             source,
@@ -313,25 +269,8 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             }
         }
     };
-    cal.warnings.extend(checks::cut_warning(&scan.skipped));
-    cal.warnings
-        .extend(checks::tilt_warning(&cal, orientation.as_ref()));
-    if W::NAME == Tracker::NAME {
-        cal.warnings.extend(checks::inverted_warning(
-            &cal.tip.coords,
-            &cal.pivot.coords,
-            source.units(),
-        ));
-    }
-    if cal
-        .warnings
-        .iter()
-        .any(|w| matches!(w, Warning::LargeResiduals { .. }))
-    {
-        match convention.map_or_else(|| checks::convention_warning::<W>(source, scan.dedupe), Ok) {
-            Ok(w) => cal.warnings.extend(w),
-            Err(e) => return fail(e),
-        }
+    if let Err(e) = warn_after(source, &scan, &mut cal, orientation.as_ref(), convention) {
+        return fail(e);
     }
     let fit = layout.map(|_| calibrated_fit(&cal, &found));
     let early_bins = found.bins.take();
@@ -361,6 +300,95 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         },
         data,
     }
+}
+
+/// `--robust none` with the one-step method: the least-squares answer of pass 1, its
+/// residual figures, tilt, report bins and the tracker accuracy's sums gathered in one
+/// streaming pass, and the textbook covariance.
+fn plain<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    solution: &Solution<W>,
+    options: &Options,
+    found: &mut Found,
+    bins: Option<&Gatherer>,
+) -> Result<Calibration<W>, Failure> {
+    let tip = solution.tip.coords;
+    let accuracy = options.accuracy();
+    checks::for_each_used_with_tilt(
+        source,
+        scan,
+        &tip,
+        || {
+            (
+                ResidualStats::new(),
+                bins.map(|g| g.state()),
+                accuracy.map(|_| AccuracySums::new(tip)),
+            )
+        },
+        |s, i, p| {
+            s.0.add(&solution.residual(p));
+            if let (Some(g), Some(st)) = (bins, &mut s.1) {
+                g.visit(st, i, p.rotation(), p.translation());
+            }
+            if let Some(a) = &mut s.2 {
+                a.add(p.rotation());
+            }
+        },
+    )
+    .map(|(parts, tilt)| {
+        found.tilt = tilt;
+        let mut stats = ResidualStats::new();
+        let mut states = Vec::new();
+        let mut sums: Option<AccuracySums> = None;
+        for (p, st, a) in parts {
+            stats.merge(&p);
+            states.extend(st);
+            match (&mut sums, a) {
+                (Some(all), Some(a)) => all.merge(&a),
+                (None, a) => sums = a,
+                _ => {}
+            }
+        }
+        found.bins = bins.map(|g| report_data::merge_states(states, g));
+        let mut cal = Calibration::new(solution.clone(), &stats);
+        let p = solution.unscaled_covariance;
+        let sys = sums.zip(accuracy).map(|(a, acc)| a.covariance(acc, &p));
+        found.uncertainty = Some(uncertainty::model(&mut cal, "least-squares", sys, accuracy));
+        cal
+    })
+    .map_err(Failure::Source)
+}
+
+/// The warnings found once the answer is known: poses cut, too little tilt, a tip
+/// behind the tool, and, with large residuals, a frame convention that fits better.
+fn warn_after<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    cal: &mut Calibration<W>,
+    orientation: Option<&pivotcal_core::tilt::TiltSpinFigures>,
+    convention: Option<Option<Warning>>,
+) -> Result<(), Error> {
+    cal.warnings.extend(checks::cut_warning(&scan.skipped));
+    cal.warnings.extend(checks::tilt_warning(cal, orientation));
+    if W::NAME == Tracker::NAME {
+        cal.warnings.extend(checks::inverted_warning(
+            &cal.tip.coords,
+            &cal.pivot.coords,
+            source.units(),
+        ));
+    }
+    if cal
+        .warnings
+        .iter()
+        .any(|w| matches!(w, Warning::LargeResiduals { .. }))
+    {
+        match convention.map_or_else(|| checks::convention_warning::<W>(source, scan.dedupe), Ok) {
+            Ok(w) => cal.warnings.extend(w),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 /// The residuals' basis of a calibration: its tip, its pivot(s), what it set aside, and

@@ -83,7 +83,7 @@ fn trackers_section(recordings: usize, threads: usize) -> String {
         .iter()
         .map(|c| coverage(c, recordings, threads))
         .collect();
-    s.push_str("\n### Recording sizes and cones\n\nThe optical stylus above, with no distortion, from 6 to 1000 poses over cones of 15 and 40 degrees, for the default and `--method weighted`. Up to 12 poses are taken one by one at independent tilts; from 50 on a hand sweeps the cone at 40 Hz (`cargo run --release -p pivotcal-validate --bin trackers -- --grid`).\n\n");
+    s.push_str("\n### Recording sizes and cones\n\nThe optical stylus above, with no distortion, from 6 to 1000 poses over cones of 15 and 40 degrees, for the default and `--method weighted`. Up to 12 poses are taken one by one at independent tilts; from 50 on a hand sweeps the cone at 40 Hz for at least 5 s (10 Hz at 50 poses) (`cargo run --release -p pivotcal-validate --bin trackers -- --grid`).\n\n");
     s.push_str(&table(&cells, &scores));
     s
 }
