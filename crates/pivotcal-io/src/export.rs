@@ -806,7 +806,7 @@ print(t.GetName(), *a, *b, *c)
         }
     }
 
-    /// The `--tip-axes` values the README documents are `identity` and `shaft`: each
+    /// The `--tip-axes` values docs/formats.md documents are `identity` and `shaft`: each
     /// convention is named, displayed, serialised and parsed (case and blanks aside) by
     /// exactly that word, and any other word is refused naming both.
     #[test]

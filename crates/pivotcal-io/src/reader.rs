@@ -31,7 +31,7 @@
 //!    where `--help` should list it ([`crate::Format::ALL`] is made from that list).
 //!    Detection, parsing a format's name, the CLI's `--format` values and help, and
 //!    Python's `FORMATS` follow from the list; the `registries` test of the `pivotcal`
-//!    crate then names the README row and the fuzz target still missing.
+//!    crate then names the docs/formats.md row and the fuzz target still missing.
 //!
 //! Errors are [`ReadError`]s: header problems through `ReadError::header` (or a variant
 //! with the problem's data), row problems as a [`crate::error::Problem`] that the line

@@ -1,7 +1,8 @@
 //! QA through the binary: broken or odd inputs. Each must end with exit 2 (unusable
 //! input) or 3 (no calibration possible: a file that reads but holds too few usable
-//! poses), exactly as the README says for that case, with a message naming the file (and the line
-//! where there is one); never a panic (exit 101), never a hang (every run has a deadline).
+//! poses), exactly as docs/conventions.md says for that case, with a message naming the
+//! file (and the line where there is one); never a panic (exit 101), never a hang (every
+//! run has a deadline).
 
 mod live_common;
 
@@ -27,9 +28,9 @@ fn run_with_deadline(args: &[&str], stdin: Option<&[u8]>) -> Run {
     }
 }
 
-/// The contract for every broken input: exactly the exit code the README gives (2:
-/// unusable input; 3: read, but too few usable poses to calibrate), no panic, the file
-/// named.
+/// The contract for every broken input: exactly the exit code docs/conventions.md gives
+/// (2: unusable input; 3: read, but too few usable poses to calibrate), no panic, the
+/// file named.
 #[track_caller]
 fn assert_refused(what: &str, r: &Run, code: i32, names: &str) {
     assert_ne!(r.code, Some(101), "{what}: panicked: {}", r.stderr);

@@ -304,14 +304,17 @@ fn every_output_holds_one_tip_to_tool_transform() {
             );
         }
     }
-    // The README names the transform as the files hold it.
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    // The guide to the outputs names the transform as the files hold it.
+    let guide = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/formats.md"
+    ))
+    .unwrap();
     assert!(
-        !readme.contains("tool-to-tip"),
-        "README still says tool-to-tip"
+        !guide.contains("tool-to-tip"),
+        "docs/formats.md says tool-to-tip"
     );
-    assert!(readme.contains("TipToTool"));
+    assert!(guide.contains("TipToTool"));
 }
 
 // ------------------------------------------------------------------------- units
@@ -528,13 +531,19 @@ fn tilt_and_spin_are_reported_apart() {
         assert!(line.contains(&format!("{sp:.1} deg")), "{line}");
         assert!(!text.contains("orientation spread"), "{text}");
     }
-    // What the README asks for is what a 20-40 degree cone prints.
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
-    assert!(readme.contains("widest tilt of 20–40"), "README guidance");
+    // What the guide to the uncertainty asks for is what a 20-40 degree cone prints.
+    let guide = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/methods.md"
+    ))
+    .unwrap();
     assert!(
-        readme.contains(&format!("{:.0}", tilt_of_filled_cone(30.0))),
-        "README gives the tilt of a filled 30 degree cone"
+        guide.contains("widest tilt of 20–40"),
+        "docs/methods.md guidance"
+    );
+    assert!(
+        guide.contains(&format!("evenly reads {:.0}", tilt_of_filled_cone(30.0))),
+        "docs/methods.md gives the tilt of a filled 30 degree cone"
     );
 }
 

@@ -98,8 +98,8 @@ fn schema_enums_are_the_registries() {
     m.assert_none();
 }
 
-/// docs/conventions.md's rows of `method` and `robust` name every choice, and the
-/// README's section on the methods says each one.
+/// docs/conventions.md's rows of `method` and `robust` name every choice, and
+/// docs/methods.md's section on the methods says each one.
 #[test]
 fn docs_name_every_method_and_outlier_handling() {
     let conventions = read("docs/conventions.md");
@@ -110,7 +110,7 @@ fn docs_name_every_method_and_outlier_handling() {
             .unwrap_or_else(|| panic!("docs/conventions.md: no row | `{key}` |"))
             .to_string()
     };
-    let readme_methods = section(&read("README.md"), "## Methods");
+    let guide_methods = section(&read("docs/methods.md"), "## Methods");
     let mut m = Missing::default();
     let methods = Method::ALL.iter().map(Method::name);
     let robust = Robust::ALL.iter().map(Robust::name);
@@ -126,50 +126,56 @@ fn docs_name_every_method_and_outlier_handling() {
                 )
             });
             m.check(
-                readme_methods.contains(&format!("`{name}`"))
-                    || readme_methods.contains(&format!("`--{key} {name}`")),
-                || format!("README.md, ## Methods: `--{key} {name}` is not described; add a sentence on it"),
+                guide_methods.contains(&format!("`{name}`"))
+                    || guide_methods.contains(&format!("`--{key} {name}`")),
+                || format!("docs/methods.md, ## Methods: `--{key} {name}` is not described; add a sentence on it"),
             );
         }
     }
     m.assert_none();
 }
 
-/// The README's table of input formats has one row per format, in the registry's order
-/// (the order of `--help`).
+/// docs/formats.md's table of input formats has one row per format, in the registry's
+/// order (the order of `--help`).
 #[test]
-fn readme_formats_table_is_the_registry() {
-    let table = first_cells(&section(&read("README.md"), "## Input formats"));
+fn formats_table_is_the_registry() {
+    let table = first_cells(&section(&read("docs/formats.md"), "## Input formats"));
     let names: Vec<String> = Format::ALL.iter().map(|f| f.name().to_string()).collect();
     let mut m = Missing::default();
     for f in &names {
         m.check(table.contains(f), || {
-            format!("README.md, ## Input formats: no row for `{f}`; add | `{f}` | what it reads | units |")
+            format!("docs/formats.md, ## Input formats: no row for `{f}`; add | `{f}` | what it reads | units |")
         });
     }
     for t in &table {
         m.check(names.contains(t), || {
-            format!("README.md, ## Input formats: `{t}` is no format of pivotcal_io::Format::ALL; remove its row")
+            format!("docs/formats.md, ## Input formats: `{t}` is no format of pivotcal_io::Format::ALL; remove its row")
         });
     }
     if m.0.is_empty() && table != names {
         m.0.push(format!(
-            "README.md, ## Input formats: rows {table:?}; order them as Format::ALL: {names:?}"
+            "docs/formats.md, ## Input formats: rows {table:?}; order them as Format::ALL: {names:?}"
         ));
     }
     m.assert_none();
 }
 
-/// Every live protocol's schemes are in the README, and the examples the protocol gives
-/// for messages parse as sources of that protocol.
+/// Every live protocol's schemes have their row in docs/formats.md's table of live
+/// sources and are shown in docs/commands.md's live examples, and the examples the
+/// protocol gives for messages parse as sources of that protocol.
 #[test]
-fn readme_names_every_live_scheme() {
-    let readme = read("README.md");
+fn guides_name_every_live_scheme() {
+    let sources = first_cells(&section(&read("docs/formats.md"), "## Live sources"));
+    let live = section(&read("docs/commands.md"), "## Live");
     let mut m = Missing::default();
     for p in pivotcal_live::protocols() {
         for scheme in p.schemes() {
-            m.check(readme.contains(&format!("{scheme}://")), || {
-                format!("README.md: the {} scheme `{scheme}://` is not shown; add it to the live examples", p.name())
+            let url = format!("{scheme}://");
+            m.check(sources.contains(&url), || {
+                format!("docs/formats.md, ## Live sources: no row for `{url}` ({}); add | `{url}` | its syntax | what |", p.name())
+            });
+            m.check(live.contains(&url), || {
+                format!("docs/commands.md, ## Live: the {} scheme `{url}` is not shown; add it to the live examples", p.name())
             });
         }
         for e in p.examples() {
