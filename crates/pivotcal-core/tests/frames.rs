@@ -1,7 +1,8 @@
 //! The typed pose algebra against hand-computed cases.
 
 use nalgebra::{Matrix3, Matrix4, Rotation3, Vector3};
-use pivotcal_core::{Point, Pose, Reference, Tool, Tracker};
+use pivotcal_core::spin::tip_transform;
+use pivotcal_core::{Point, Pose, Reference, Remedy, Tool, Tracker, Warning};
 use std::f64::consts::FRAC_PI_2;
 
 fn close(a: &Matrix3<f64>, b: &Matrix3<f64>) -> bool {
@@ -213,4 +214,51 @@ fn pose_from_a_4x4_matrix_by_hand() {
         Pose::<Tool, Tracker>::from_matrix4(&bad),
         Err(pivotcal_core::PoseError::BadBottomRow(..))
     ));
+}
+
+/// A 4x4 bottom row is accepted within 1e-6 of `0 0 0 1`, the limit included, in each
+/// of its three zero places (`1 - 1e-6` is not exactly 1e-6 from 1 in `f64`).
+#[test]
+fn a_bottom_row_exactly_1e6_off_is_accepted_in_every_zero_place() {
+    for k in 0..3 {
+        let mut m = [
+            1.0, 0.0, 0.0, 10.0, 0.0, 1.0, 0.0, 20.0, 0.0, 0.0, 1.0, 30.0, 0.0, 0.0, 0.0, 1.0,
+        ];
+        m[12 + k] = 1e-6;
+        let p = Pose::<Tool, Tracker>::from_row_major_4x4(&m)
+            .unwrap_or_else(|e| panic!("place {k}: {e}"));
+        assert_eq!(p.translation(), &Vector3::new(10.0, 20.0, 30.0));
+        m[12 + k] = 2e-6;
+        assert!(
+            Pose::<Tool, Tracker>::from_row_major_4x4(&m).is_err(),
+            "place {k}"
+        );
+    }
+}
+
+/// An inverted reading's remedy is to invert the poses.
+#[test]
+fn the_inverted_warning_names_inversion_as_its_remedy() {
+    let w = Warning::Inverted {
+        tip_length: 900.0,
+        pivot_distance: 150.0,
+        beyond: Some(500.0),
+    };
+    assert_eq!(w.remedy(), Some(Remedy::Invert));
+}
+
+/// The tip frame's Z axis points from the tool origin towards the tip, whichever sign
+/// the given shaft direction has; the frame's origin is the tip.
+#[test]
+fn the_tip_frames_z_points_towards_the_tip_for_either_shaft_sign() {
+    let tip = Vector3::new(3.0, -4.0, 120.0);
+    for shaft in [Vector3::new(0.0, 0.0, 1.0), Vector3::new(0.0, 0.0, -1.0)] {
+        let f = tip_transform(&tip, Some(&shaft)).unwrap();
+        let z = f.rotation().column(2).into_owned();
+        assert!(
+            (z - Vector3::z()).norm() < 1e-12,
+            "shaft {shaft:?}: z = {z:?}"
+        );
+        assert!((f.translation() - tip).norm() < 1e-12);
+    }
 }

@@ -4,7 +4,8 @@
 use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3};
 use pivotcal_core::robust::AutoPass;
 use pivotcal_core::{
-    fit_noise, Accumulator, NoiseEstimator, Pose, Simulation, Solution, Tool, Tracker,
+    fit_noise, weighted, Accumulator, NoiseEstimator, NoiseModel, Pose, Simulation, Solution, Tool,
+    Tracker, Warning,
 };
 
 fn solve(poses: &[Pose<Tool, Tracker>]) -> Solution<Tracker> {
@@ -369,4 +370,66 @@ fn slips_in_the_majority_are_suspected_by_the_rms_test() {
         pass.detection_limit()
     );
     assert!(pass.suspects_slips());
+}
+
+/// With the noise estimated, the weighted method rescales its covariance by the
+/// weighted residuals over their degrees of freedom, which is near 1 when the model
+/// fits: so the tip covariance matches the one reported with the true model given
+/// (factor 1) within the scatter of a chi-square over some 1500 degrees of freedom
+/// (sd about 4%) and of the estimated model.
+#[test]
+fn the_weighted_covariance_with_estimated_noise_matches_the_known_model() {
+    let sim = Simulation {
+        poses: 500,
+        noise: 0.2,
+        rot_noise_deg: 0.0,
+        seed: 9_009,
+        ..Simulation::default()
+    };
+    let rec = sim.generate::<Tracker>();
+    let truth = NoiseModel {
+        trans_sd: 0.2,
+        rot_sd: 1e-9,
+    };
+    let known = weighted(&rec.poses, Some(truth)).unwrap().calibration;
+    let estimated = weighted(&rec.poses, None).unwrap().calibration;
+    let ratio = estimated.tip_covariance.trace() / known.tip_covariance.trace();
+    assert!((0.7..1.4).contains(&ratio), "{ratio}");
+}
+
+/// The rotation-bias warning compares the bias with the scatter, two lengths in the
+/// same unit, so the same recording in metres gets the warning it gets in millimetres.
+#[test]
+fn the_rotation_bias_warning_does_not_depend_on_the_unit() {
+    let sim = Simulation {
+        poses: 2000,
+        cone_deg: 8.0,
+        noise: 0.02,
+        rot_noise_deg: 0.5,
+        seed: 9_010,
+        ..Simulation::default()
+    };
+    let rec = sim.generate::<Tracker>();
+    let metres: Vec<Pose<Tool, Tracker>> = rec
+        .poses
+        .iter()
+        .map(|p| Pose::new(*p.rotation(), p.translation() * 1e-3).unwrap())
+        .collect();
+    let warned = |poses: &[Pose<Tool, Tracker>]| {
+        let mut acc = Accumulator::new();
+        for p in poses {
+            acc.add(p);
+        }
+        let mut pass = AutoPass::new(Solution::from_accumulator(&acc).unwrap());
+        for p in poses {
+            pass.add(p);
+        }
+        let fit = pass.finish();
+        fit.calibration
+            .warnings
+            .iter()
+            .any(|w| matches!(w, Warning::RotationBias { .. }))
+    };
+    assert!(warned(&rec.poses), "millimetres");
+    assert!(warned(&metres), "metres");
 }

@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use pivotcal_core::robust::{self, MEstimator, RobustConfig, SHORT_RECORDING};
-use pivotcal_core::{Pose, Simulation, Tool, Tracker};
+use pivotcal_core::{Accumulator, CalibrationError, Pose, Simulation, Solution, Tool, Tracker};
 
 fn sim(n: usize, slips: f64, noise: f64, seed: u64) -> pivotcal_core::SimulatedRecording<Tracker> {
     Simulation {
@@ -527,4 +527,86 @@ fn ransac_finds_clean_poses_recorded_after_the_slips() {
         let err = (fit.calibration.tip.coords - truth_tip()).norm();
         assert!(err < 2.0, "seed {seed}: tip off by {err}");
     }
+}
+
+/// Huber's weights fall as `k/u` beyond `k` standard units, so slips of centimetres
+/// weigh little: with a fifth of the poses slipped, its tip is far nearer the truth
+/// than the unweighted least-squares tip is.
+#[test]
+fn huber_down_weights_slips_against_least_squares() {
+    for seed in 0..3 {
+        let rec = Simulation {
+            poses: 300,
+            outlier_fraction: 0.2,
+            rot_noise_deg: 0.0,
+            seed: 9_100 + seed,
+            ..Simulation::default()
+        }
+        .generate::<Tracker>();
+        let mut acc = Accumulator::new();
+        for p in &rec.poses {
+            acc.add(p);
+        }
+        let ls = Solution::from_accumulator(&acc).unwrap();
+        let huber = robust::irls(
+            &rec.poses,
+            robust::MEstimator::Huber,
+            &RobustConfig {
+                seed,
+                ..RobustConfig::default()
+            },
+        )
+        .unwrap();
+        let e_ls = (ls.tip.coords - rec.tip.coords).norm();
+        let e_h = (huber.calibration.tip.coords - rec.tip.coords).norm();
+        assert!(
+            e_h < e_ls / 3.0,
+            "seed {seed}: huber {e_h}, least squares {e_ls}"
+        );
+    }
+}
+
+/// Two groups at two divots, the second with a third of its poses slipped: when the
+/// consensus found is too small for `min_inlier_fraction` the refusal searches the
+/// rest for a second pivot as the main path does, with its own bound on the hypotheses
+/// (one draw among slips would often miss), so it names two pivots on exactly the
+/// seeds where the main path does, even when the first search may draw only one
+/// hypothesis (the same seed draws the same first hypothesis on both paths).
+#[test]
+fn the_refusal_names_two_pivots_where_the_main_path_does() {
+    let a = Simulation {
+        poses: 80,
+        seed: 1,
+        ..Default::default()
+    }
+    .generate::<Tracker>();
+    let mut b_sim = Simulation {
+        poses: 80,
+        outlier_fraction: 0.3,
+        seed: 2,
+        ..Default::default()
+    };
+    b_sim.pivot[0] += 30.0;
+    let mut poses = a.poses.clone();
+    poses.extend(&b_sim.generate::<Tracker>().poses);
+    let two = |seed: u64, min_inlier_fraction: f64| {
+        let r = robust::ransac(
+            &poses,
+            &RobustConfig {
+                seed,
+                max_iterations: 1,
+                min_inlier_fraction,
+                ..RobustConfig::default()
+            },
+        );
+        matches!(r, Err(CalibrationError::TwoPivots { .. }))
+    };
+    let mut named = 0;
+    for seed in 0..40 {
+        // 80 of 160 is above a quarter (main path) and below 0.6 (refusal).
+        let main = two(seed, 0.25);
+        assert_eq!(two(seed, 0.6), main, "seed {seed}");
+        named += main as usize;
+    }
+    assert!(named >= 5, "{named} of 40 seeds drew a first group");
 }

@@ -558,3 +558,88 @@ fn the_stylus_is_lifted_between_divots() {
         }
     }
 }
+
+/// The multi-pivot fit's RMS distance, recomputed from its own segments, tip and
+/// divots: the root of the mean squared tip-to-divot distance over the poses used.
+#[test]
+fn multi_pivot_rms_distance_is_the_rms_over_the_poses_used() {
+    let rec = PhantomRegistration {
+        seed: 9,
+        ..PhantomRegistration::default()
+    }
+    .generate(None);
+    let mp = segment::multi_pivot(&rec.tool).unwrap();
+    let (mut ss, mut used) = (0.0, 0usize);
+    for s in &mp.segments {
+        for p in &rec.tool[s.first..=s.last] {
+            ss += (p.rotation() * mp.tip + p.translation() - mp.pivots[s.pivot]).norm_squared();
+            used += 1;
+        }
+    }
+    let want = (ss / used as f64).sqrt();
+    assert!(
+        (mp.rms_distance - want).abs() <= 1e-9 * want,
+        "{} vs {want}",
+        mp.rms_distance
+    );
+}
+
+/// The stylus is held still, out of any divot, for exactly `stationary` frames after
+/// the last visit: the frames carrying it there all move (none lands on the hold
+/// early).
+#[test]
+fn the_end_hold_lasts_exactly_the_stationary_frames() {
+    for seed in 0..5 {
+        let ph = PhantomRegistration {
+            seed,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            ..PhantomRegistration::default()
+        };
+        let rec = ph.generate(None);
+        let last = rec.tool.last().unwrap();
+        let still = rec
+            .tool
+            .iter()
+            .rev()
+            .take_while(|p| {
+                p.rotation() == last.rotation() && p.translation() == last.translation()
+            })
+            .count();
+        assert_eq!(still, ph.stationary, "seed {seed}");
+    }
+}
+
+/// In a divot the hand turns the stylus slowly: from frame to frame the whole rotation
+/// changes by no more than the shaft's sweep allows (as in the shaft test of
+/// `simulated_phantom.rs`) plus the turn in the fingers, at most 20 degrees either way
+/// at most once a visit, so `20 deg * 2 pi / (dwell - 1)` a frame.
+#[test]
+fn the_stylus_turns_slowly_about_its_shaft_in_a_divot() {
+    for seed in 0..10 {
+        let ph = PhantomRegistration {
+            seed,
+            noise: 0.0,
+            rot_noise_deg: 0.0,
+            ..PhantomRegistration::default()
+        };
+        let rec = ph.generate(None);
+        let frames = (ph.dwell.0 - 1) as f64;
+        let tau = std::f64::consts::TAU;
+        let bound =
+            2f64.sqrt() * ph.sweep_deg.1 / 2.0 * tau * 1.5 / frames + 20.0 * tau / frames + 1e-6;
+        for &(first, last) in &rec.visits {
+            for w in rec.tool[first..=last].windows(2) {
+                let rel = w[0].rotation().transpose() * w[1].rotation();
+                let angle = ((rel.trace() - 1.0) / 2.0)
+                    .clamp(-1.0, 1.0)
+                    .acos()
+                    .to_degrees();
+                assert!(
+                    angle <= bound,
+                    "seed {seed}: {angle} deg in a frame > {bound}"
+                );
+            }
+        }
+    }
+}

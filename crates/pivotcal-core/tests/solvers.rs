@@ -3,8 +3,8 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use pivotcal_core::{
-    ellipsoid, one_step_stacked, Accumulator, Calibration, CalibrationError, Pose, Simulation,
-    Solution, Tool, Tracker,
+    confidence_radius_squared, ellipsoid, one_step_stacked, Accumulator, Calibration,
+    CalibrationError, Pose, Simulation, Solution, Tool, Tracker,
 };
 
 fn rel(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
@@ -493,4 +493,12 @@ fn few_poses_are_warned_of_below_ten() {
     assert!(few(9));
     assert!(!few(10));
     assert!(!few(30));
+}
+
+/// Beyond a million degrees of freedom the radius is the chi-square(3) quantile:
+/// 7.814727903251178 at 95% (published tables: 7.815).
+#[test]
+fn the_radius_at_two_million_dof_is_the_chi_square_quantile() {
+    let r2 = confidence_radius_squared(0.95, 2_000_000);
+    assert!((r2 - 7.814_727_903_251_178).abs() < 1e-9, "{r2}");
 }

@@ -2,9 +2,9 @@
 //! and a run that fails (exit 2), is refused (exit 3) or fails a limit (exit 4) leaves
 //! an existing file's bytes as they were, and no temporary file behind.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -73,12 +73,6 @@ fn assert_no_temporaries(dir: &Path) {
     assert!(left.is_empty(), "temporary files left: {left:?}");
 }
 
-fn run(dir: &Path, args: &[&str]) -> std::process::Output {
-    let mut cmd = pivotcal();
-    cmd.current_dir(dir).args(args);
-    run_bounded(cmd, LIMIT)
-}
-
 fn code(out: &std::process::Output) -> Option<i32> {
     out.status.code()
 }
@@ -104,13 +98,13 @@ fn a_failed_calibration_leaves_out_and_residuals_untouched() {
             if let Some(limit) = extra {
                 args.extend(["--max-rms-distance", limit]);
             }
-            let o = run(d, &args);
+            let o = run_in(d, &args);
             assert_eq!(code(&o), Some(expected), "{args:?}: {}", stderr(&o));
             assert_untouched(&files, &format!("{args:?}"));
             assert_no_temporaries(d);
         }
         // The same command that passes replaces both, whole.
-        let o = run(
+        let o = run_in(
             d,
             &[
                 "calibrate",
@@ -126,13 +120,13 @@ fn a_failed_calibration_leaves_out_and_residuals_untouched() {
         assert!(res.starts_with("index,used,distance,rx,ry,rz\n"));
         assert_eq!(res.lines().count(), 301);
         assert!(res.ends_with('\n'));
-        let o = run(d, &["digitize", "--calibration", out, "rec.csv", "--mean"]);
+        let o = run_in(d, &["digitize", "--calibration", out, "rec.csv", "--mean"]);
         assert_eq!(code(&o), Some(0), "{out} reads back: {}", stderr(&o));
         assert_no_temporaries(d);
     }
     // A limit that fails says which files it did not write.
     std::fs::write(d.join("o.json"), OLD).unwrap();
-    let o = run(
+    let o = run_in(
         d,
         &[
             "calibrate",
@@ -154,7 +148,7 @@ fn the_report_is_replaced_whole_or_not_at_all() {
     let dir = setup();
     let d = dir.path();
     let files = old_files(d, &["r.html"]);
-    let o = run(d, &["calibrate", "bad.csv", "--report", "r.html"]);
+    let o = run_in(d, &["calibrate", "bad.csv", "--report", "r.html"]);
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert_untouched(&files, "bad input");
     assert_no_temporaries(d);
@@ -173,7 +167,7 @@ fn the_report_is_replaced_whole_or_not_at_all() {
         ),
     ] {
         std::fs::write(d.join("r.html"), OLD).unwrap();
-        let o = run(d, &args);
+        let o = run_in(d, &args);
         assert_eq!(code(&o), Some(expected), "{}", stderr(&o));
         let page = std::fs::read_to_string(d.join("r.html")).unwrap();
         assert!(page.trim_end().ends_with("</html>"), "a whole page");
@@ -188,7 +182,7 @@ fn digitize_out_is_untouched_by_a_failed_run() {
     let dir = setup();
     let d = dir.path();
     let files = old_files(d, &["pts.csv", "broken.json"]);
-    let o = run(
+    let o = run_in(
         d,
         &[
             "digitize",
@@ -201,7 +195,7 @@ fn digitize_out_is_untouched_by_a_failed_run() {
     );
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("bad.csv:52"), "{}", stderr(&o));
-    let o = run(
+    let o = run_in(
         d,
         &[
             "digitize",
@@ -215,7 +209,7 @@ fn digitize_out_is_untouched_by_a_failed_run() {
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert_untouched(&files[..1], "digitize");
     assert_no_temporaries(d);
-    let o = run(
+    let o = run_in(
         d,
         &[
             "digitize",
@@ -238,7 +232,7 @@ fn simulate_writes_out_and_truth_together() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let files = old_files(d, &["sim.csv"]);
-    let o = run(
+    let o = run_in(
         d,
         &[
             "simulate",
@@ -257,11 +251,11 @@ fn simulate_writes_out_and_truth_together() {
         stderr(&o)
     );
     assert_untouched(&files, "simulate");
-    let o = run(d, &["simulate", "--rate", "0", "--out", "sim.csv"]);
+    let o = run_in(d, &["simulate", "--rate", "0", "--out", "sim.csv"]);
     assert_ne!(code(&o), Some(0));
     assert_untouched(&files, "simulate --rate 0");
     assert_no_temporaries(d);
-    let o = run(
+    let o = run_in(
         d,
         &[
             "simulate", "--poses", "100", "--out", "sim.csv", "--truth", "t.json",
@@ -294,13 +288,13 @@ fn a_live_run_that_records_nothing_leaves_every_file_untouched() {
     let d = dir.path();
     let files = old_files(d, &["rec.csv", "cal.json", "res.csv", "r.html"]);
     let url = format!("igtl://127.0.0.1:{}/StylusToTracker", closed_port());
-    let o = run(
+    let o = run_in(
         d,
         &["record", &url, "--out", "rec.csv", "--connect-timeout", "1"],
     );
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert_untouched(&files, "record");
-    let o = run(
+    let o = run_in(
         d,
         &[
             "calibrate",
@@ -332,7 +326,7 @@ fn links_and_devices_are_written_through() {
     std::fs::create_dir(d.join("real")).unwrap();
     std::fs::write(d.join("real/cal.json"), OLD).unwrap();
     std::os::unix::fs::symlink("real/cal.json", d.join("link.json")).unwrap();
-    let o = run(d, &["calibrate", "rec.csv", "--out", "link.json"]);
+    let o = run_in(d, &["calibrate", "rec.csv", "--out", "link.json"]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     assert!(std::fs::symlink_metadata(d.join("link.json"))
         .unwrap()
@@ -342,7 +336,7 @@ fn links_and_devices_are_written_through() {
     assert!(text.contains("\"tip\""));
     assert_no_temporaries(d);
     assert_no_temporaries(&d.join("real"));
-    let o = run(
+    let o = run_in(
         d,
         &[
             "calibrate",

@@ -3,24 +3,21 @@
 //! poses), exactly as the README says for that case, with a message naming the file (and the line
 //! where there is one); never a panic (exit 101), never a hang (every run has a deadline).
 
-mod live_common;
+mod common;
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
-
-/// Generous: a debug build on a loaded 2-core CI machine. A hang is far beyond it.
-const DEADLINE: Duration = Duration::from_secs(60);
 
 struct Run {
     code: Option<i32>,
     stderr: String,
 }
 
-/// Runs pivotcal with `stdin` fed (closed at once when None), under the deadline.
+/// Runs pivotcal with `stdin` fed (closed at once when None), under the harness's deadline.
 fn run_with_deadline(args: &[&str], stdin: Option<&[u8]>) -> Run {
-    let mut cmd = live_common::pivotcal();
-    cmd.args(args);
-    let o = live_common::run_bounded_stdin(cmd, stdin, DEADLINE);
+    let o = match stdin {
+        Some(input) => common::run_stdin(args, input),
+        None => common::run(args),
+    };
     Run {
         code: o.status.code(),
         stderr: String::from_utf8_lossy(&o.stderr).into_owned(),

@@ -1,10 +1,10 @@
 //! The `pivotcal` binary end to end: simulate -> calibrate -> digitize, the JSON schema,
 //! and every error path with its exit code and message.
 
-mod live_common;
+mod common;
 
-use live_common::{run, run_stdin};
-use std::path::{Path, PathBuf};
+use common::{indices, json, run, run_json, run_stdin, simulate};
+use std::path::Path;
 use std::process::Output;
 
 fn stderr(o: &Output) -> String {
@@ -15,13 +15,8 @@ fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-fn json(o: &Output) -> serde_json::Value {
-    serde_json::from_slice(&o.stdout)
-        .unwrap_or_else(|e| panic!("not JSON ({e}): {}\n{}", stdout(o), stderr(o)))
-}
-
-fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
-    live_common::simulate(dir, name, extra)
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
 }
 
 fn vec3(v: &serde_json::Value) -> [f64; 3] {
@@ -593,4 +588,61 @@ fn plan_and_simulate_word_the_librarys_checks_with_their_options() {
         "1",
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+/// Rows whose status is not OK are counted in `outliers` by their input index (and in
+/// `skipped`), and `poses_total = poses_used + len(outliers)`.
+#[test]
+fn status_rows_are_listed_in_outliers() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = simulate(dir.path(), "rec", &["--poses", "120", "--seed", "2"]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let bad = [0usize, 7, 8, 50, 119];
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        if i == 0 {
+            out += &format!("{line},status\n");
+        } else {
+            let st = if bad.contains(&(i - 1)) {
+                "MISSING"
+            } else {
+                "OK"
+            };
+            out += &format!("{line},{st}\n");
+        }
+    }
+    let f = dir.path().join("status.csv");
+    std::fs::write(&f, out).unwrap();
+    let j = run_json(&["calibrate", s(&f), "--json"]);
+    assert_eq!(
+        indices(&j["outliers"]),
+        bad.iter().map(|&b| b as u64).collect::<Vec<_>>()
+    );
+    assert_eq!(j["poses_total"], 120);
+    assert_eq!(j["poses_used"], 115);
+    let skipped: u64 = j["skipped"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(skipped, 5, "{}", j["skipped"]);
+}
+
+/// A recording of 60,000 poses (beyond any buffer of the readers) through the binary,
+/// from a file and from stdin: every pose used, the known tip.
+#[test]
+fn a_long_recording_through_the_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = simulate(dir.path(), "long", &["--poses", "60000", "--seed", "9"]);
+    let j = run_json(&["calibrate", s(&csv), "--json"]);
+    assert_eq!(j["poses_used"], 60000);
+    let err = (0..3)
+        .map(|k| (j["tip"][k].as_f64().unwrap() - truth["tip"][k].as_f64().unwrap()).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(err < 0.05, "tip off by {err}");
+    let o = common::run_stdin(&["calibrate", "-", "--json"], &std::fs::read(&csv).unwrap());
+    let k: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(k["tip"], j["tip"], "stdin reads the same");
 }

@@ -7,11 +7,10 @@
 //! Also the live exits 3 (cannot calibrate) and 4 (a limit failed), against the fake
 //! VRPN server.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -258,27 +257,6 @@ fn ctrl_c_ends_calibrate_live_with_the_answer_of_the_poses_recorded() {
     assert_eq!(j["poses_total"], rows.len());
 }
 
-fn vrpn_reports(
-    poses: &[pivotcal_core::Pose<pivotcal_core::Tool, pivotcal_core::Tracker>],
-) -> Vec<(f64, PosQuat)> {
-    poses
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            (
-                1.0e9 + i as f64 * 0.01,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect()
-}
-
 fn live_vrpn(
     poses: &[pivotcal_core::Pose<pivotcal_core::Tool, pivotcal_core::Tracker>],
     extra: &[&str],
@@ -287,7 +265,7 @@ fn live_vrpn(
         Mode::TcpOnly,
         VrpnScript {
             tracker: "Tracker0".into(),
-            reports: vrpn_reports(poses),
+            reports: vrpn_reports(poses, 1.0e9, 0.01),
             per_datagram: 5,
             decoys: false,
             cut_after: None,

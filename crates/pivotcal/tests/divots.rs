@@ -5,30 +5,14 @@
 //! --reference` must find every divot, the tip and every divot-to-divot distance within
 //! 1 mm; without `--multi-pivot` the answer must never be a confident single pivot.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::{ok_json, run, run_json, simulate};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Output;
-use std::time::Duration;
 
-const LIMIT: Duration = Duration::from_secs(120);
-
-fn run(args: &[&str]) -> Output {
-    let mut cmd = pivotcal();
-    cmd.args(args);
-    run_bounded(cmd, LIMIT)
-}
-
-fn json_of(o: &Output) -> Value {
-    assert!(
-        o.status.success(),
-        "exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).expect("JSON")
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
 }
 
 fn vec3(v: &Value) -> [f64; 3] {
@@ -115,7 +99,7 @@ fn multi_pivot_finds_every_divot_the_tip_and_the_distances() {
     // Reference jitter 1 and 1.5 mm per coordinate (1.7 and 2.6 mm in 3D).
     for (seed, jitter) in [(1, "1"), (2, "1"), (3, "1"), (4, "1.5"), (8, "1.5")] {
         let (csv, t) = phantom(dir.path(), seed, jitter);
-        let j = json_of(&run(&[
+        let j = ok_json(&run(&[
             "calibrate",
             csv.to_str().unwrap(),
             "--reference",
@@ -288,7 +272,7 @@ fn a_drifting_divot_is_not_called_several_divots() {
     );
     // With --robust none (the report's method as written) it is still answered, with
     // the large residuals warned about and no several divots.
-    let j = json_of(&run(&[
+    let j = ok_json(&run(&[
         "calibrate",
         csv.to_str().unwrap(),
         "--tool",
@@ -334,7 +318,7 @@ fn a_phantom_without_a_reference_is_not_taken_for_inverted_poses() {
         let d = dist(vec3(p), [0.0; 3]);
         assert!((500.0..2000.0).contains(&d), "a divot {d} from the tracker");
     }
-    let j = json_of(&run(&[
+    let j = ok_json(&run(&[
         "calibrate",
         csv.to_str().unwrap(),
         "--multi-pivot",
@@ -380,7 +364,7 @@ fn one_divot_with_still_ends_is_one_divot() {
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let t: Value = serde_json::from_str(&std::fs::read_to_string(&truth).unwrap()).unwrap();
-        let j = json_of(&run(&[
+        let j = ok_json(&run(&[
             "calibrate",
             csv.to_str().unwrap(),
             "--trim",
@@ -475,4 +459,58 @@ fn the_human_output_lists_every_divot_and_the_distance_matrix() {
         text.contains("their 95% intervals"),
         "the intervals' matrix: {text}"
     );
+}
+
+/// `simulate --divots` with `--divot-spacing`, `--dwell`, `--transit`, `--stationary`:
+/// the truth and the recording are what was asked for.
+#[test]
+fn phantom_simulation_follows_its_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = simulate(
+        dir.path(),
+        "phantom",
+        &[
+            "--divots",
+            "4",
+            "--divot-spacing",
+            "35",
+            "--dwell",
+            "60",
+            "--transit",
+            "25",
+            "--stationary",
+            "40",
+            "--sweep",
+            "30",
+        ],
+    );
+    let segs = truth["segments"].as_array().unwrap();
+    assert_eq!(segs.len(), 4);
+    let first = |k: usize| segs[k]["first"].as_u64().unwrap();
+    let last = |k: usize| segs[k]["last"].as_u64().unwrap();
+    assert!(
+        first(0) >= 40,
+        "held still 40 frames before the first divot"
+    );
+    for k in 0..4 {
+        assert_eq!(last(k) - first(k) + 1, 60, "dwell of divot {k}");
+        if k > 0 {
+            assert_eq!(first(k) - last(k - 1) - 1, 25, "transit before divot {k}");
+        }
+    }
+    let rows = std::fs::read_to_string(&csv).unwrap().lines().count() as u64 - 1;
+    assert_eq!(rows, truth["poses"].as_u64().unwrap());
+    assert!(
+        rows - (last(3) + 1) >= 40,
+        "held still 40 frames after the last"
+    );
+    for d in truth["pivot_distances"].as_array().unwrap() {
+        let (from, to) = (d["from"].as_u64().unwrap(), d["to"].as_u64().unwrap());
+        if to == from + 1 {
+            assert!((d["distance"].as_f64().unwrap() - 35.0).abs() < 1e-9, "{d}");
+        }
+    }
+    // The command finds those divots and distances.
+    let j = run_json(&["calibrate", s(&csv), "--json", "--multi-pivot"]);
+    assert_eq!(j["pivots"].as_array().unwrap().len(), 4);
 }

@@ -1,25 +1,18 @@
 //! Older and vendor-tool layouts end to end: a recording simulated with a known tip
 //! (pivotcal_core::Simulation) is written in the layout, and `pivotcal calibrate FILE
 //! --json` must give that tip, with the units the file states.
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::{run, run_json};
 use nalgebra::{UnitQuaternion, Vector3};
 use pivotcal_core::{Pose, ReferenceMotion, Simulation, Tool, Tracker};
 use std::path::Path;
-use std::time::Duration;
 
 fn calibrate(args: &[&str]) -> serde_json::Value {
-    let mut cmd = pivotcal();
-    cmd.arg("calibrate").args(args).arg("--json");
-    let o = run_bounded(cmd, Duration::from_secs(60));
-    assert!(
-        o.status.success(),
-        "{args:?}: exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).unwrap()
+    let mut all = vec!["calibrate"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    run_json(&all)
 }
 
 fn vec3(j: &serde_json::Value) -> Vector3<f64> {
@@ -224,17 +217,17 @@ fn ndi_toolbox_csv_and_tsv_calibrate_with_and_without_the_reference() {
         "transposed.csv",
         &toolbox(&rec.tool, &transposed),
     );
-    let mut cmd = pivotcal();
-    cmd.args([
+    let o = run(&[
         "calibrate",
         &bad,
         "--tool",
         "8700339",
         "--reference",
         "8700449",
-    ])
-    .args(["--json", "--robust", "none"]);
-    let o = run_bounded(cmd, Duration::from_secs(60));
+        "--json",
+        "--robust",
+        "none",
+    ]);
     if o.status.code() == Some(0) {
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         let err = (vec3(&j["tip"]) - rec.tip.coords).norm();
@@ -279,9 +272,7 @@ fn ndi_toolbox_csv_and_tsv_calibrate_with_and_without_the_reference() {
             assert!(pivot < 0.3, "{name}: pivot off by {pivot}");
         }
         // Without the reference the stylus alone counts its own states.
-        let mut cmd = pivotcal();
-        cmd.args(["calibrate", &f, "--tool", "2", "--json", "--robust", "none"]);
-        let o = run_bounded(cmd, Duration::from_secs(60));
+        let o = run(&["calibrate", &f, "--tool", "2", "--json", "--robust", "none"]);
         let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         assert_eq!(j["poses_used"], 294, "{}", j["skipped"]);
         for state in ["Missing", "Interference", "Too Few Markers"] {

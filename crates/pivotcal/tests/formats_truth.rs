@@ -5,18 +5,18 @@
 //! transposed or inverted reference gives a wrong tip: each reference fixture is also
 //! written with the reference's rotation transposed, and that file must not give the tip.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::run;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use pivotcal_core::{Frame, Pose, Reference, ReferenceMotion, Simulation, Tool, Tracker};
 use std::path::Path;
-use std::time::Duration;
 
 fn calibrate(args: &[&str]) -> std::process::Output {
-    let mut cmd = pivotcal();
-    cmd.arg("calibrate").args(args).arg("--json");
-    run_bounded(cmd, Duration::from_secs(120))
+    let mut all = vec!["calibrate"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    run(&all)
 }
 
 fn calibrated(args: &[&str]) -> serde_json::Value {

@@ -6,11 +6,10 @@
 //! and fails under CI=true); a file size limit (`ulimit -f`) gives a write error at a
 //! byte count that falls inside a row, without root.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -20,22 +19,7 @@ const REPORTS: usize = 3000;
 
 /// A fake VRPN server (TCP) streaming `REPORTS` noise-free pivoting poses; its port.
 fn server() -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
-    let reports: Vec<_> = pivoting_poses(REPORTS, TIP, PIVOT)
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            (
-                1.5e9 + i as f64 * 0.01,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
+    let reports: Vec<_> = vrpn_reports(&pivoting_poses(REPORTS, TIP, PIVOT), 1.5e9, 0.01);
     serve_vrpn(
         Mode::TcpOnly,
         VrpnScript {

@@ -2,9 +2,9 @@
 //! peak resident memory (the kernel's `ru_maxrss` of that one child, from `wait4`)
 //! stays under 64 MiB, and each ends with a clear error or a reconnect.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::igtl::body::{encode_message, transform_content, twelve_from_pose};
 use pivotcal_live::testing::pivoting_poses;
 use pivotcal_live::vrpn::wire;

@@ -1,23 +1,12 @@
 //! `pivotcal calibrate --live` and `digitize --live` through the binary, against
 //! pyigtl (a peer we did not write) and the fake VRPN server.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
 use std::time::Duration;
-
-fn json(out: &std::process::Output) -> serde_json::Value {
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "{e}: stdout {} stderr {}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    })
-}
 
 fn arr(v: &serde_json::Value) -> [f64; 3] {
     let a = v.as_array().unwrap();
@@ -173,22 +162,7 @@ fn calibrate_live_in_a_moving_reference_frame() {
 fn calibrate_live_vrpn_udp() {
     let tip = [0.0, 0.0, 0.18];
     let pivot = [1.2, -0.4, 2.1];
-    let reports = pivoting_poses(400, tip, pivot)
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            (
-                1.0e9 + i as f64 * 0.001,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
+    let reports = vrpn_reports(&pivoting_poses(400, tip, pivot), 1.0e9, 0.001);
     let script = VrpnScript {
         tracker: "Tracker0".into(),
         reports,
@@ -466,4 +440,63 @@ fn live_options_are_in_the_help() {
     ] {
         assert!(help.contains(opt), "calibrate --help lacks {opt}:\n{help}");
     }
+}
+
+/// The poses of `pivotcal_live::testing::pivoting_poses` as a fake VRPN server's script.
+fn vrpn_stream(n: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
+    use common::vrpn_reports;
+    use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
+    let reports = vrpn_reports(
+        &pivoting_poses(n, [5.0, 3.0, 150.0], [100.0, 20.0, -900.0]),
+        1.0e9,
+        0.01,
+    );
+    serve_vrpn(
+        pivotcal_live::vrpn::Mode::TcpOnly,
+        VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 1,
+            decoys: false,
+            cut_after: None,
+        },
+    )
+}
+
+/// `--min-coverage`: with a confidence target met at once, the live run stops as soon
+/// as the coverage asked for is seen (long before the stream ends); a coverage no
+/// motion can give (170 degrees) is never met, so the run reaches the end of the stream
+/// short of its target: exit 2.
+#[test]
+fn min_coverage_decides_when_a_live_run_stops() {
+    let run_live = |coverage: &str| {
+        let (port, server) = vrpn_stream(400);
+        let o = run(&[
+            "calibrate",
+            "--live",
+            &format!("vrpn+tcp://Tracker0@127.0.0.1:{port}"),
+            "--until-ci",
+            "1000",
+            "--min-coverage",
+            coverage,
+            "--max-reconnects",
+            "0",
+            "--json",
+        ]);
+        let _ = server.join();
+        o
+    };
+    let o = run_live("3");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = j["poses_total"].as_u64().unwrap();
+    assert!(n < 400, "stopped at the coverage, after {n} poses");
+    let o = run_live("170");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
 }

@@ -2,9 +2,9 @@
 //! datagrams from another host, a report over TCP newer than the UDP one after it, and
 //! a server that goes away for longer than a fixed reconnection budget would allow.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::igtl::IgtlClient;
 use pivotcal_live::testing::{
     pivoting_poses, serve_tcp_scripts, serve_tcp_scripts_at, serve_vrpn_udp, FakeServer, Hostile,
@@ -12,14 +12,6 @@ use pivotcal_live::testing::{
 };
 use pivotcal_live::vrpn::wire::PosQuat;
 use std::time::Duration;
-
-fn reports(n: usize, tip: [f64; 3], pivot: [f64; 3], dt: f64) -> Vec<(f64, PosQuat)> {
-    pivoting_poses(n, tip, pivot)
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (1.0e9 + i as f64 * dt, PosQuat::from_pose(0, p)))
-        .collect()
-}
 
 fn script(reports: Vec<(f64, PosQuat)>) -> VrpnScript {
     VrpnScript {
@@ -81,7 +73,7 @@ fn calibrate_udp(
 fn forged_vrpn_datagrams_from_another_host_change_nothing() {
     let tip = [0.0, 0.0, 0.18];
     let pivot = [1.2, -0.4, 2.1];
-    let reports = reports(400, tip, pivot, 0.001);
+    let reports = vrpn_reports(&pivoting_poses(400, tip, pivot), 1.0e9, 0.001);
     let (clean, clean_rec, _, _) = calibrate_udp(&reports, Hostile::default());
     let forger: std::net::IpAddr = "127.0.0.2".parse().unwrap();
     let (forged, forged_rec, err, sent) = calibrate_udp(
@@ -208,7 +200,11 @@ fn damaged_igtl_messages_are_dropped_and_counted_in_the_json() {
 #[test]
 fn a_tcp_report_newer_than_the_udp_one_after_it_never_puts_time_backwards() {
     // 200 Hz: the second report comes over TCP ahead of the first over UDP, 5 ms older.
-    let reports = reports(200, [0.0, 0.0, 0.18], [1.2, -0.4, 2.1], 0.005);
+    let reports = vrpn_reports(
+        &pivoting_poses(200, [0.0, 0.0, 0.18], [1.2, -0.4, 2.1]),
+        1.0e9,
+        0.005,
+    );
     let (port, server) = serve_vrpn_udp(
         script(reports.clone()),
         Hostile {

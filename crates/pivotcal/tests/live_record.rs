@@ -2,33 +2,21 @@
 //! reconnection against libOpenIGTLink's TrackerServer, kill -9 and Ctrl-C against
 //! pyigtl.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[test]
 fn record_vrpn_tcp_writes_every_pose_exactly() {
-    let reports: Vec<_> = pivoting_poses(200, [0.0, 0.0, 0.2], [1.0, 2.0, 3.0])
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            (
-                1.5e9 + i as f64 * 0.25,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
+    let reports: Vec<_> = vrpn_reports(
+        &pivoting_poses(200, [0.0, 0.0, 0.2], [1.0, 2.0, 3.0]),
+        1.5e9,
+        0.25,
+    );
     let expected = reports.clone();
     let (port, server) = serve_vrpn(
         Mode::TcpOnly,

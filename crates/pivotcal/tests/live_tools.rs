@@ -3,25 +3,15 @@
 //! own with its own stop rule and its own `--record` file; a bad device or sensor list
 //! is refused. The truth is the tip and pivot each tool's poses were made with.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_core::{Pose, Tool, Tracker};
 use pivotcal_live::igtl::body::{encode_message, transform_content, twelve_from_pose};
 use pivotcal_live::testing::{pivoting_poses, serve_tcp_scripts, serve_vrpn, Step, VrpnScript};
 use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
 use std::time::Duration;
-
-fn json(out: &std::process::Output) -> serde_json::Value {
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "{e}: stdout {} stderr {}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    })
-}
 
 fn arr(v: &serde_json::Value) -> [f64; 3] {
     std::array::from_fn(|k| v[k].as_f64().unwrap())

@@ -2,9 +2,9 @@
 //! tmux, a real terminal emulator, and read back with `capture-pane`), and plain lines
 //! when stderr is not a terminal.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::testing::{serve_vrpn, VrpnScript};
 use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;

@@ -3,9 +3,9 @@
 //! hand pivoting; its DOM moves on between two loads, and once the run ends it is the
 //! report page. A port in use and a browser that goes away leave the recording going.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use pivotcal_live::testing::{serve_vrpn, VrpnScript};
 use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;

@@ -3,23 +3,17 @@
 //! `pivotcal calibrate FILE --json` must give that tip. Needs python3 with numpy and
 //! scipy (installed by .ci/run); without them the test prints a notice and skips, except
 //! on CI.
-mod live_common;
+mod common;
 
-use live_common::{peer_missing, pivotcal, run_bounded};
+use common::{ok_json, peer_missing, run, run_bounded};
 use nalgebra::Vector3;
 use pivotcal_core::{Simulation, Tracker};
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::Duration;
 
-fn run(args: &[&str]) -> Output {
-    let mut cmd = pivotcal();
-    cmd.args(args);
-    run_bounded(cmd, Duration::from_secs(60))
-}
-
 fn have_scipy() -> bool {
-    live_common::have_python("numpy, scipy.io, scipy.spatial")
+    common::have_python("numpy, scipy.io, scipy.spatial")
 }
 
 /// Simulates 200 poses and writes the MAT-files into `dir`; returns the true tip.
@@ -55,16 +49,6 @@ fn fixtures(dir: &Path) -> Vector3<f64> {
     rec.tip.coords
 }
 
-fn json(o: &Output, what: &str) -> serde_json::Value {
-    assert!(
-        o.status.success(),
-        "{what}: exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).unwrap()
-}
-
 fn tip_error(j: &serde_json::Value, truth: &Vector3<f64>) -> f64 {
     (Vector3::from_fn(|k, _| j["tip"][k].as_f64().unwrap()) - truth).norm()
 }
@@ -93,7 +77,7 @@ fn mat_files_in_every_layout_give_the_known_tip() {
         let file = f(name);
         let mut args = vec!["calibrate", file.as_str(), "--json"];
         args.extend_from_slice(extra);
-        let j = json(&run(&args), name);
+        let j = ok_json(&run(&args));
         assert_eq!(j["poses_used"], *used, "{name}");
         assert!(
             j["input"].as_str().unwrap().contains("MAT-file"),
@@ -104,7 +88,7 @@ fn mat_files_in_every_layout_give_the_known_tip() {
         assert!(e < 0.2, "{name}: tip off the truth by {e}");
     }
     // The NaN pose of stacked_4n.mat (index 5) is skipped and counted.
-    let j = json(&run(&["calibrate", &f("stacked_4n.mat"), "--json"]), "nan");
+    let j = ok_json(&run(&["calibrate", &f("stacked_4n.mat"), "--json"]));
     assert_eq!(j["outliers"], serde_json::json!([5]), "{}", j["skipped"]);
     assert_eq!(j["skipped"]["occluded (empty cells)"], 1);
 

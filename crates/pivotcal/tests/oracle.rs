@@ -9,12 +9,11 @@
 //!   covariance the binary reports and its own radius rule (`uncertainty.dof`), not by a
 //!   fixed millimetre tolerance.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::run_json;
 use pivotcal_trackersim::{write_csv, Motion, Scenario};
 use serde_json::Value;
-use std::time::Duration;
 
 /// `[w, x, y, z]` to a rotation matrix, row-major, normalised first (as the file's
 /// quaternions are rounded).
@@ -88,16 +87,9 @@ fn one_step(text: &str) -> [f64; 6] {
 }
 
 fn calibrate(path: &std::path::Path, extra: &[&str]) -> Value {
-    let mut cmd = pivotcal();
-    cmd.arg("calibrate").arg(path).arg("--json").args(extra);
-    let o = run_bounded(cmd, Duration::from_secs(60));
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).expect("the JSON object")
+    let mut args = vec!["calibrate", path.to_str().unwrap(), "--json"];
+    args.extend_from_slice(extra);
+    run_json(&args)
 }
 
 fn vec3(v: &Value) -> [f64; 3] {

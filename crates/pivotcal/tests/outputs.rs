@@ -4,9 +4,9 @@
 //! LPS, i.e. `D * inverse(TipToTool) * D` with `D = diag(-1, -1, 1)`, where TipToTool
 //! is the JSON's `tip_transform`.
 
-mod live_common;
+mod common;
 
-use live_common::{have_python, peer_missing_with, run, run_bounded, simulate};
+use common::{have_python, peer_missing_with, run, run_bounded, simulate};
 use std::time::Duration;
 
 #[test]

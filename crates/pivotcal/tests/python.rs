@@ -7,16 +7,16 @@
 //! Without Python, maturin, numpy or pytest the test prints a notice and passes
 //! locally; under `CI=true` it fails (`.ci/setup-python.sh` installs them).
 
-mod live_common;
+mod common;
 
-use live_common::run_bounded;
+use common::run_bounded;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Duration;
 
 /// True when the test should return: a notice on the terminal locally, a failure on CI.
 fn missing(what: &str) -> bool {
-    live_common::peer_missing_with(what, ".ci/setup-python.sh")
+    common::peer_missing_with(what, ".ci/setup-python.sh")
 }
 
 fn python() -> String {
@@ -26,7 +26,7 @@ fn python() -> String {
 fn succeeds(cmd: &mut Command) -> bool {
     let mut c = Command::new(cmd.get_program());
     c.args(cmd.get_args());
-    live_common::succeeds_within(c, Duration::from_secs(120))
+    common::succeeds_within(c, Duration::from_secs(120))
 }
 
 /// The maturin command: the executable, or the module of the Python that has it.

@@ -5,9 +5,9 @@
 //! values below are those published numbers (independent truth), never pivotcal's own
 //! earlier output.
 
-mod live_common;
+mod common;
 
-use live_common::run;
+use common::{ok_json, run};
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
@@ -19,22 +19,6 @@ fn real(rel: &str) -> PathBuf {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(o: &Output) -> serde_json::Value {
-    assert!(
-        o.status.success(),
-        "exit {:?}: {}",
-        o.status.code(),
-        stderr(o)
-    );
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
-        panic!(
-            "not JSON ({e}): {}\n{}",
-            String::from_utf8_lossy(&o.stdout),
-            stderr(o)
-        )
-    })
 }
 
 fn vec3(v: &serde_json::Value) -> [f64; 3] {
@@ -140,7 +124,7 @@ fn lsqr_one_step_reproduces_the_published_least_squares_result() {
         "--keep-duplicates",
         "--json",
     ]);
-    let j = json(&o);
+    let j = ok_json(&o);
     assert_published("tip", vec3(&j["tip"]), LSQR_TIP);
     assert_published("pivot", vec3(&j["pivot"]), LSQR_PIVOT);
     assert_eq!(j["poses_total"], 481);
@@ -156,7 +140,7 @@ fn lsqr_default_options_give_the_published_result_too() {
     // Clean recording without repeats: the defaults (robust auto, duplicates dropped)
     // must not change anything.
     let p = real(LSQR);
-    let j = json(&run(&[
+    let j = ok_json(&run(&[
         "calibrate",
         p.to_str().unwrap(),
         "--columns",
@@ -181,7 +165,7 @@ fn lsqr_default_options_give_the_published_result_too() {
 #[test]
 fn lsqr_plain_covariance_matches_the_stacked_least_squares_covariance() {
     let p = real(LSQR);
-    let j = json(&run(&[
+    let j = ok_json(&run(&[
         "calibrate",
         p.to_str().unwrap(),
         "--columns",
@@ -211,7 +195,7 @@ fn lsqr_three_frame_estimate_is_within_1e_3_of_the_published_exact_estimate() {
     // ~1.3e-4 mm: it is reproduced to 1e-3, not to all six printed digits.
     let dir = tempfile::tempdir().unwrap();
     let p = lsqr_subset(dir.path(), "three.txt", &[0, 240, 480]);
-    let j = json(&run(&[
+    let j = ok_json(&run(&[
         "calibrate",
         p.to_str().unwrap(),
         "--columns",
@@ -254,7 +238,7 @@ fn lsqr_quaternion_order_matters_and_is_not_guessed() {
         "--json",
     ]);
     if o.status.success() {
-        let j = json(&o);
+        let j = ok_json(&o);
         let tip = vec3(&j["tip"]);
         assert!(
             (tip[2] - (-156.865)).abs() > 1.0,
@@ -351,7 +335,7 @@ fn lsqr_outliers_calibrate(extra: &[&str]) -> serde_json::Value {
         "--json",
     ];
     args.extend_from_slice(extra);
-    json(&run(&args))
+    ok_json(&run(&args))
 }
 
 #[test]
@@ -409,7 +393,7 @@ fn lsqr_halves_in_time_agree_within_their_covariances() {
     for (k, part) in [&lines[..240], &lines[240..]].into_iter().enumerate() {
         let path = dir.path().join(format!("half{k}.txt"));
         std::fs::write(&path, part.join("\n") + "\n").unwrap();
-        let j = json(&run(&[
+        let j = ok_json(&run(&[
             "calibrate",
             path.to_str().unwrap(),
             "--columns",

@@ -2,21 +2,10 @@
 //! binary, on simulated recordings whose reference drifts 100 mm and 20 degrees while the
 //! stylus pivots on a divot fixed to it.
 
-mod live_common;
+mod common;
 
-use live_common::run;
+use common::{ok_json, run};
 use std::path::{Path, PathBuf};
-use std::process::Output;
-
-fn json_of(o: &Output) -> serde_json::Value {
-    assert!(
-        o.status.success(),
-        "exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).expect("JSON")
-}
 
 fn vec3(v: &serde_json::Value) -> [f64; 3] {
     let a = v.as_array().unwrap();
@@ -70,7 +59,7 @@ fn with_reference_the_tip_matches_truth_within_its_uncertainty() {
     let dir = tempfile::tempdir().unwrap();
     for seed in 1..=5 {
         let (csv, truth) = simulate(dir.path(), seed);
-        let j = json_of(&run(&[
+        let j = ok_json(&run(&[
             "calibrate",
             csv.to_str().unwrap(),
             "--reference",
@@ -117,7 +106,7 @@ fn without_reference_the_calibration_is_flagged_not_confident() {
     if o.status.code() == Some(3) {
         return; // refused: also not a confident answer
     }
-    let j = json_of(&o);
+    let j = ok_json(&o);
     assert!(
         j["rms_distance"].as_f64().unwrap() > 5.0,
         "{}",
@@ -303,7 +292,7 @@ fn multi_pivot_on_a_moving_phantom_in_its_reference_frame() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("phantom.csv");
     std::fs::write(&csv, text).unwrap();
-    let j = json_of(&run(&[
+    let j = ok_json(&run(&[
         "calibrate",
         csv.to_str().unwrap(),
         "--tool",

@@ -7,9 +7,9 @@
 //! `PIVOTCAL_REPORT_SHOTS` when set, to look at). The page's size does not grow with
 //! the number of poses.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::{json, run, run_bounded, simulate, vrpn_reports};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -22,7 +22,7 @@ fn chromium() -> Option<PathBuf> {
             .find(|p| p.is_file())
     });
     if found.is_none() {
-        live_common::peer_missing_with("chromium", ".ci/setup-report.sh");
+        common::peer_missing_with("chromium", ".ci/setup-report.sh");
     }
     found
 }
@@ -167,16 +167,6 @@ fn verdict(dom: &str) -> String {
     dom[start..end].to_string()
 }
 
-fn json(out: &std::process::Output) -> serde_json::Value {
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "{e}: stdout {} stderr {}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        )
-    })
-}
-
 fn vec3(v: &serde_json::Value) -> [f64; 3] {
     let a = v.as_array().unwrap();
     [0, 1, 2].map(|k| a[k].as_f64().unwrap())
@@ -184,12 +174,6 @@ fn vec3(v: &serde_json::Value) -> [f64; 3] {
 
 fn dist(a: [f64; 3], b: &[f64]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
-}
-
-fn run(args: &[&str]) -> std::process::Output {
-    let mut c = pivotcal();
-    c.args(args);
-    run_bounded(c, Duration::from_secs(120))
 }
 
 fn s(p: &Path) -> &str {
@@ -208,11 +192,6 @@ fn assert_tip(dom: &str, j: &serde_json::Value, truth: &[f64], tol: f64) {
         );
     }
     assert!(dist(tip, truth) < tol, "tip {tip:?}, truth {truth:?}");
-}
-
-/// Simulates a recording; returns it with its truth.
-fn simulate(dir: &Path, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
-    live_common::simulate(dir, name, extra)
 }
 
 fn truth_tip(t: &serde_json::Value) -> Vec<f64> {
@@ -494,27 +473,11 @@ fn refused_recording_still_writes_the_report() {
 #[test]
 fn live_run_writes_the_report_at_the_end() {
     use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-    use pivotcal_live::vrpn::wire::PosQuat;
     use pivotcal_live::vrpn::Mode;
     let Some(chromium) = chromium() else { return };
     let tip = [0.01, -0.02, 0.18];
     let pivot = [1.2, -0.4, 2.1];
-    let reports = pivoting_poses(400, tip, pivot)
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            (
-                1.0e9 + i as f64 * 0.01,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
+    let reports = vrpn_reports(&pivoting_poses(400, tip, pivot), 1.0e9, 0.01);
     let script = VrpnScript {
         tracker: "Tracker0".into(),
         reports,

@@ -1,8 +1,10 @@
 //! `--robust` and `--method` through the binary, against simulations with a known tip.
-mod live_common;
+mod common;
 
-fn pivotcal(args: &[&str]) -> std::process::Output {
-    live_common::run(args)
+use common::{indices, run, run_json, simulated_rows};
+
+fn s(p: &std::path::Path) -> &str {
+    p.to_str().unwrap()
 }
 
 fn simulate(dir: &std::path::Path, name: &str, extra: &[&str]) -> (String, serde_json::Value) {
@@ -10,7 +12,7 @@ fn simulate(dir: &std::path::Path, name: &str, extra: &[&str]) -> (String, serde
     let truth = dir.join(format!("{name}.json"));
     let mut args = vec!["simulate", "--truth", truth.to_str().unwrap()];
     args.extend_from_slice(extra);
-    let o = pivotcal(&args);
+    let o = run(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::write(&csv, &o.stdout).unwrap();
     let t: serde_json::Value =
@@ -29,7 +31,7 @@ fn tip_error(j: &serde_json::Value, truth: &serde_json::Value) -> f64 {
 fn default_is_robust_and_keeps_every_clean_pose() {
     let dir = tempfile::tempdir().unwrap();
     let (csv, _) = simulate(dir.path(), "clean", &["--poses", "300", "--seed", "4"]);
-    let auto = pivotcal(&["calibrate", &csv, "--json"]);
+    let auto = run(&["calibrate", &csv, "--json"]);
     assert!(
         auto.status.success(),
         "{}",
@@ -38,7 +40,7 @@ fn default_is_robust_and_keeps_every_clean_pose() {
     let a: serde_json::Value = serde_json::from_slice(&auto.stdout).unwrap();
     assert_eq!(a["robust"], "auto");
     assert_eq!(a["outliers"].as_array().unwrap().len(), 0);
-    let none = pivotcal(&["calibrate", &csv, "--json", "--robust", "none"]);
+    let none = run(&["calibrate", &csv, "--json", "--robust", "none"]);
     let n: serde_json::Value = serde_json::from_slice(&none.stdout).unwrap();
     for k in 0..3 {
         assert!((a["tip"][k].as_f64().unwrap() - n["tip"][k].as_f64().unwrap()).abs() < 1e-9);
@@ -54,7 +56,7 @@ fn slips_are_rejected_and_reported() {
         &["--poses", "300", "--outliers", "0.3", "--seed", "8"],
     );
     for robust in ["auto", "ransac", "irls"] {
-        let o = pivotcal(&["calibrate", &csv, "--json", "--robust", robust]);
+        let o = run(&["calibrate", &csv, "--json", "--robust", robust]);
         assert!(
             o.status.success(),
             "{robust}: {}",
@@ -68,13 +70,13 @@ fn slips_are_rejected_and_reported() {
             tip_error(&j, &truth)
         );
     }
-    let plain = pivotcal(&["calibrate", &csv, "--json", "--robust", "none"]);
+    let plain = run(&["calibrate", &csv, "--json", "--robust", "none"]);
     let p: serde_json::Value = serde_json::from_slice(&plain.stdout).unwrap();
     assert!(
         tip_error(&p, &truth) > 0.5,
         "slips should spoil the plain answer"
     );
-    let human = pivotcal(&["calibrate", &csv]);
+    let human = run(&["calibrate", &csv]);
     let text = String::from_utf8_lossy(&human.stdout);
     assert!(text.contains("rejected as outliers"), "{text}");
 }
@@ -88,7 +90,7 @@ fn comparison_methods_run_and_weighted_finds_the_tip() {
         &["--poses", "400", "--cone", "40", "--seed", "2"],
     );
     for m in ["weighted", "corrected", "two-step", "sphere"] {
-        let o = pivotcal(&["calibrate", &csv, "--json", "--method", m]);
+        let o = run(&["calibrate", &csv, "--json", "--method", m]);
         assert!(
             o.status.success(),
             "{m}: {}",
@@ -106,20 +108,6 @@ fn comparison_methods_run_and_weighted_finds_the_tip() {
             tip_error(&j, &truth)
         );
     }
-}
-
-/// The data rows (time,x,y,z,qw,qx,qy,qz) of a `pivotcal simulate` run.
-fn simulated_rows(extra: &[&str]) -> Vec<Vec<f64>> {
-    let mut args = vec!["simulate"];
-    args.extend_from_slice(extra);
-    let o = pivotcal(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect()
 }
 
 /// The tool carried along a straight line from `from` to `to` (tip out of any divot):
@@ -146,16 +134,6 @@ fn write_rows(path: &std::path::Path, rows: &[Vec<f64>]) -> String {
     }
     std::fs::write(path, text).unwrap();
     path.to_str().unwrap().to_string()
-}
-
-fn run_json(args: &[&str]) -> serde_json::Value {
-    let o = pivotcal(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).unwrap()
 }
 
 #[test]
@@ -210,7 +188,7 @@ fn spin_recording_gives_the_shaft_within_its_reported_error() {
         assert!((m[k][2].as_f64().unwrap() - shaft[k]).abs() < 1e-9);
     }
     assert_eq!(m[3], serde_json::json!([0.0, 0.0, 0.0, 1.0]));
-    let human = pivotcal(&["calibrate", &pivot, "--spin", &spin]);
+    let human = run(&["calibrate", &pivot, "--spin", &spin]);
     assert!(String::from_utf8_lossy(&human.stdout).contains("shaft (Tool)"));
 }
 
@@ -260,7 +238,7 @@ fn trim_cuts_the_motion_before_and_after_and_says_so() {
     // Without --trim the motion spoils the answer.
     let plain = run_json(&["calibrate", &csv, "--json", "--robust", "none"]);
     assert!(tip_error(&plain, &truth) > 1.0);
-    let human = pivotcal(&["calibrate", &csv, "--trim"]);
+    let human = run(&["calibrate", &csv, "--trim"]);
     assert!(String::from_utf8_lossy(&human.stdout).contains("trimmed"));
 }
 
@@ -314,7 +292,7 @@ fn multi_pivot_reports_the_distance_between_divots() {
         e < 0.2 && e < 4.0 * sd,
         "tip error {e}, sqrt(trace cov) {sd}"
     );
-    let human = pivotcal(&["calibrate", &csv, "--multi-pivot"]);
+    let human = run(&["calibrate", &csv, "--multi-pivot"]);
     assert!(String::from_utf8_lossy(&human.stdout).contains("distance pivot 0 to pivot 1"));
 }
 
@@ -415,10 +393,204 @@ fn plan_agrees_with_a_monte_carlo_of_the_simulator() {
         "plan says a {cone} deg cone reaches 0.3; the simulator gives {mc}"
     );
     // Bad values are usage errors, not panics.
-    let o = pivotcal(&[
+    let o = run(&[
         "plan", "--noise", "-1", "--length", "200", "--cone", "30", "--poses", "50",
     ]);
     assert_eq!(o.status.code(), Some(2));
-    let help = pivotcal(&["plan", "--help"]);
+    let help = run(&["plan", "--help"]);
     assert!(String::from_utf8_lossy(&help.stdout).contains("pivotcal plan --noise"));
+}
+
+/// `--threshold X`: the poses farther than X from the pivot are the outliers. Slips are
+/// 2-20 mm and the noise 0.2 mm, so with X = 1 the rejected poses are exactly the
+/// simulation's slipped ones; with X above every slip, none is rejected and the answer
+/// is the plain one.
+#[test]
+fn threshold_rejects_exactly_the_poses_beyond_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = common::simulate(
+        dir.path(),
+        "slips",
+        &["--poses", "300", "--outliers", "0.2", "--seed", "4"],
+    );
+    let slipped = indices(&truth["slipped"]);
+    assert!(slipped.len() > 30);
+    for robust in ["ransac", "irls"] {
+        let j = run_json(&[
+            "calibrate",
+            s(&csv),
+            "--json",
+            "--robust",
+            robust,
+            "--threshold",
+            "1",
+        ]);
+        assert_eq!(indices(&j["outliers"]), slipped, "--robust {robust}");
+        let tip = (0..3)
+            .map(|k| (j["tip"][k].as_f64().unwrap() - truth["tip"][k].as_f64().unwrap()).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(tip < 0.3, "--robust {robust}: tip off by {tip}");
+    }
+    let plain = run_json(&["calibrate", s(&csv), "--json", "--robust", "none"]);
+    let wide = run_json(&[
+        "calibrate",
+        s(&csv),
+        "--json",
+        "--robust",
+        "ransac",
+        "--threshold",
+        "100",
+    ]);
+    assert_eq!(indices(&wide["outliers"]), Vec::<u64>::new());
+    for k in 0..3 {
+        let (a, b) = (
+            wide["tip"][k].as_f64().unwrap(),
+            plain["tip"][k].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+    }
+}
+
+/// `--threshold` with an outlier handling that has no use for it is refused (exit 2,
+/// naming both options) rather than ignored, so no one believes a limit was applied.
+#[test]
+fn threshold_is_refused_where_it_would_be_ignored() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = common::simulate(dir.path(), "t", &["--poses", "100", "--seed", "2"]);
+    for (extra, named) in [
+        (&["--robust", "sigma3"][..], "--robust sigma3"),
+        (&["--robust", "none"][..], "--robust none"),
+        (&["--multi-pivot"][..], "--multi-pivot"),
+    ] {
+        let mut args = vec!["calibrate", s(&csv), "--json", "--threshold", "2"];
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert_eq!(out.status.code(), Some(2), "{named}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("--threshold") && err.contains(named),
+            "{named}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "{named}: an answer was printed");
+    }
+}
+
+/// `--robust sigma3` (PLUS's rule) through the command: it finds the slips without a
+/// threshold, and says which rule it used.
+#[test]
+fn sigma3_finds_the_slips() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, truth) = common::simulate(
+        dir.path(),
+        "slips",
+        &["--poses", "400", "--outliers", "0.1", "--seed", "8"],
+    );
+    let j = run_json(&["calibrate", s(&csv), "--json", "--robust", "sigma3"]);
+    assert_eq!(j["robust"], "sigma3");
+    let out = indices(&j["outliers"]);
+    for k in indices(&truth["slipped"]) {
+        assert!(out.contains(&k), "slipped pose {k} kept: {out:?}");
+    }
+    // Clean poses rejected at most at the rule's own rate (3 sigma of a 3D distance).
+    assert!(
+        out.len() <= truth["slipped"].as_array().unwrap().len() + 8,
+        "{out:?}"
+    );
+}
+
+/// `--seed`: the same seed gives the same answer, byte for byte.
+#[test]
+fn seed_makes_the_random_methods_repeatable() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = common::simulate(
+        dir.path(),
+        "slips",
+        &["--poses", "300", "--outliers", "0.3", "--seed", "5"],
+    );
+    for robust in ["ransac", "auto"] {
+        let a = run(&[
+            "calibrate",
+            s(&csv),
+            "--json",
+            "--robust",
+            robust,
+            "--seed",
+            "17",
+        ]);
+        let b = run(&[
+            "calibrate",
+            s(&csv),
+            "--json",
+            "--robust",
+            robust,
+            "--seed",
+            "17",
+        ]);
+        assert_eq!(a.status.code(), Some(0));
+        assert_eq!(a.stdout, b.stdout, "--robust {robust}");
+    }
+}
+
+/// `--trans-noise` and `--rot-noise` for `--method weighted`: with no rotation noise (1e-9 deg)
+/// every pose has the same weight, so the answer is plain least squares exactly; with
+/// a large rotation noise the weights differ and so does the answer.
+#[test]
+fn given_noise_sets_the_weights_of_weighted() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, _) = common::simulate(
+        dir.path(),
+        "rec",
+        &[
+            "--poses",
+            "300",
+            "--rot-noise",
+            "0.2",
+            "--cone",
+            "40",
+            "--seed",
+            "6",
+        ],
+    );
+    let plain = run_json(&["calibrate", s(&csv), "--json", "--robust", "none"]);
+    let tip = |j: &serde_json::Value| [0, 1, 2].map(|k| j["tip"][k].as_f64().unwrap());
+    let equal = run_json(&[
+        "calibrate",
+        s(&csv),
+        "--json",
+        "--method",
+        "weighted",
+        "--robust",
+        "none",
+        "--trans-noise",
+        "0.2",
+        "--rot-noise",
+        "1e-9",
+    ]);
+    let (a, b) = (tip(&equal), tip(&plain));
+    for k in 0..3 {
+        assert!(
+            (a[k] - b[k]).abs() < 1e-6,
+            "equal weights: {a:?} vs plain {b:?}"
+        );
+    }
+    let weighted = run_json(&[
+        "calibrate",
+        s(&csv),
+        "--json",
+        "--method",
+        "weighted",
+        "--robust",
+        "none",
+        "--trans-noise",
+        "0.01",
+        "--rot-noise",
+        "0.5",
+    ]);
+    let c = tip(&weighted);
+    let d = (0..3).map(|k| (c[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+    assert!(
+        d > 1e-4,
+        "weights that differ change the answer: {c:?} vs {b:?}"
+    );
 }

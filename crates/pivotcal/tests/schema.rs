@@ -5,16 +5,16 @@
 //! does not declare, so a key added to the output without documenting it fails here;
 //! and a damaged copy of a real output must fail, so the check can fail.
 
-mod live_common;
+mod common;
 
-use live_common::{live_reference_run, pivotcal, run_bounded, NamedBy};
+use common::{
+    live_reference_run, pivotcal, run, run_bounded, run_json, simulated_rows, vrpn_reports, NamedBy,
+};
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
-use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
 use serde_json::{json, Value};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::Output;
 use std::sync::OnceLock;
 use std::time::Duration;
 
@@ -68,30 +68,6 @@ fn assert_invalid(what: &str, instance: &Value) {
     );
 }
 
-fn run(args: &[&str]) -> Output {
-    let mut cmd = pivotcal();
-    cmd.args(args);
-    run_bounded(cmd, Duration::from_secs(120))
-}
-
-/// The JSON object a successful run printed.
-#[track_caller]
-fn json_of(args: &[&str]) -> Value {
-    let o = run(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
-        panic!(
-            "{args:?}: not JSON ({e}): {}",
-            String::from_utf8_lossy(&o.stdout)
-        )
-    })
-}
-
 fn read_json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap())
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -109,20 +85,6 @@ fn simulate(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
     let o = run(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     csv
-}
-
-/// The data rows (time,x,y,z,qw,qx,qy,qz) of a `pivotcal simulate` run.
-fn simulated_rows(extra: &[&str]) -> Vec<Vec<f64>> {
-    let mut args = vec!["simulate"];
-    args.extend_from_slice(extra);
-    let o = run(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect()
 }
 
 /// The tool carried along a line from `from` to `to`, 40 mm up (tip out of any divot).
@@ -152,7 +114,7 @@ fn write_rows(path: &Path, rows: &[Vec<f64>]) -> PathBuf {
 // The scenarios: each returns the real output of one run.
 
 fn plain_run() -> Value {
-    json_of(&["calibrate", s(&repo().join("data/sample.csv")), "--json"])
+    run_json(&["calibrate", s(&repo().join("data/sample.csv")), "--json"])
 }
 
 fn multi_pivot_run(dir: &Path) -> Value {
@@ -181,7 +143,7 @@ fn multi_pivot_run(dir: &Path) -> Value {
         "24",
     ]));
     let csv = write_rows(&dir.join("phantom.csv"), &rows);
-    json_of(&["calibrate", s(&csv), "--multi-pivot", "--json"])
+    run_json(&["calibrate", s(&csv), "--multi-pivot", "--json"])
 }
 
 fn reference_run(dir: &Path) -> Value {
@@ -198,7 +160,7 @@ fn reference_run(dir: &Path) -> Value {
         ],
     );
     // The tool named, as a file of several tools needs: the result says which.
-    json_of(&[
+    run_json(&[
         "calibrate",
         s(&csv),
         "--tool",
@@ -228,7 +190,7 @@ fn spin_run(dir: &Path) -> Value {
             "4",
         ],
     );
-    json_of(&[
+    run_json(&[
         "calibrate",
         s(&pivot),
         "--spin",
@@ -245,7 +207,7 @@ fn trim_run(dir: &Path) -> Value {
     rows.extend(simulated_rows(&["--poses", "400", "--seed", "12"]));
     rows.extend(transit(pivot, [0.0, 0.0, 800.0], 30, 13));
     let csv = write_rows(&dir.join("messy.csv"), &rows);
-    json_of(&["calibrate", s(&csv), "--trim", "--json"])
+    run_json(&["calibrate", s(&csv), "--trim", "--json"])
 }
 
 fn slips(dir: &Path) -> PathBuf {
@@ -257,7 +219,7 @@ fn slips(dir: &Path) -> PathBuf {
 }
 
 fn ransac_run(dir: &Path) -> Value {
-    json_of(&["calibrate", s(&slips(dir)), "--robust", "ransac", "--json"])
+    run_json(&["calibrate", s(&slips(dir)), "--robust", "ransac", "--json"])
 }
 
 /// A recording whose tracker resent frames: the repeats are skipped and counted.
@@ -275,7 +237,7 @@ fn repeated_run(dir: &Path) -> Value {
     }
     let rep = dir.join("repeated.csv");
     std::fs::write(&rep, out).unwrap();
-    json_of(&["calibrate", s(&rep), "--json"])
+    run_json(&["calibrate", s(&rep), "--json"])
 }
 
 fn keys(v: &Value) -> BTreeSet<String> {
@@ -347,7 +309,7 @@ fn plain_run_and_its_out_file_validate_and_read_back() {
     let dir = tempfile::tempdir().unwrap();
     let cal = dir.path().join("cal.json");
     let sample = repo().join("data/sample.csv");
-    let printed = json_of(&["calibrate", s(&sample), "--json", "--out", s(&cal)]);
+    let printed = run_json(&["calibrate", s(&sample), "--json", "--out", s(&cal)]);
     assert_valid("calibrate data/sample.csv --json", &printed);
     let saved = read_json(&cal);
     assert_valid("calibrate --out cal.json (the file)", &saved);
@@ -443,12 +405,12 @@ fn every_method_and_robust_choice_validates() {
     let dir = tempfile::tempdir().unwrap();
     let csv = slips(dir.path());
     for method in ["one-step", "weighted", "corrected", "two-step", "sphere"] {
-        let j = json_of(&["calibrate", s(&csv), "--method", method, "--json"]);
+        let j = run_json(&["calibrate", s(&csv), "--method", method, "--json"]);
         assert_valid(&format!("--method {method}"), &j);
         assert_eq!(j["method"], method);
     }
     for robust in ["auto", "none", "ransac", "irls", "sigma3"] {
-        let j = json_of(&["calibrate", s(&csv), "--robust", robust, "--json"]);
+        let j = run_json(&["calibrate", s(&csv), "--robust", robust, "--json"]);
         assert_valid(&format!("--robust {robust}"), &j);
         assert_eq!(j["robust"], robust);
     }
@@ -479,32 +441,17 @@ fn every_declared_key_is_written_by_some_run() {
     }
 }
 
-fn vrpn_reports(n: usize) -> Vec<(f64, PosQuat)> {
-    pivoting_poses(n, [0.0, 0.0, 0.18], [1.2, -0.4, 2.1])
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = p.quaternion();
-            let t = p.translation();
-            (
-                1.0e9 + i as f64 * 0.001,
-                PosQuat {
-                    sensor: 0,
-                    position: [t.x, t.y, t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect()
-}
-
 /// `calibrate --live` on a fake VRPN server of 300 poses, with `--out`: the JSON
 /// printed, after checking that the file saved is the same object and validates.
 fn live_vrpn_run(d: &Path) -> Value {
     let cal = d.join("live.json");
     let script = VrpnScript {
         tracker: "Tracker0".into(),
-        reports: vrpn_reports(300),
+        reports: vrpn_reports(
+            &pivoting_poses(300, [0.0, 0.0, 0.18], [1.2, -0.4, 2.1]),
+            1.0e9,
+            0.001,
+        ),
         per_datagram: 4,
         decoys: true,
         cut_after: None,

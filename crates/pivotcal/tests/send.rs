@@ -2,9 +2,9 @@
 //! as the receiving server (what 3D Slicer's connector in server mode does) and
 //! libOpenIGTLink's ReceiveServer example: both peers we did not write.
 
-mod live_common;
+mod common;
 
-use live_common::*;
+use common::*;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 use std::process::{Command, Stdio};

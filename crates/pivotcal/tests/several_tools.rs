@@ -5,31 +5,13 @@
 //! or none turn is refused with each tool and what it does. The truth is the
 //! simulator's tip of each pivoting tool.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::{run, run_ok, run_stdin};
 use nalgebra::{Rotation3, Unit, UnitQuaternion, Vector3};
 use pivotcal_core::{Pose, Simulation, Tool, Tracker};
 use std::path::Path;
 use std::process::Output;
-use std::time::Duration;
-
-fn run(args: &[&str]) -> Output {
-    let mut cmd = pivotcal();
-    cmd.arg("calibrate").args(args);
-    run_bounded(cmd, Duration::from_secs(120))
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = run(args);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -164,7 +146,7 @@ fn the_only_tool_that_turns_is_calibrated_and_named() {
         "three.csv",
         &toolbox(&[&at_rest(300, 0.1), &stylus, &at_rest(300, 0.4)]),
     );
-    let o = ok(&[&f, "--json"]);
+    let o = run_ok(&["calibrate", &f, "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_tip(&j, &tip);
     assert_eq!(j["tool"], "Port 2");
@@ -182,7 +164,7 @@ fn the_only_tool_that_turns_is_calibrated_and_named() {
     // PLUS: the stylus pivots, the reference lies still.
     let (stylus, tip) = pivoting(4);
     let f = write(dir.path(), "rec.mha", &plus(&stylus, &at_rest(300, 0.2)));
-    let o = ok(&[&f, "--json"]);
+    let o = run_ok(&["calibrate", &f, "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_tip(&j, &tip);
     assert_eq!(j["tool"], "Stylus");
@@ -193,9 +175,7 @@ fn the_only_tool_that_turns_is_calibrated_and_named() {
     );
     // From stdin the file cannot be read once per tool: the error says what to do.
     let text = toolbox(&[&at_rest(50, 0.1), &pivoting(3).0[..50]]);
-    let mut cmd = pivotcal();
-    cmd.args(["calibrate", "-"]);
-    let o = live_common::run_bounded_stdin(cmd, Some(text.as_bytes()), Duration::from_secs(60));
+    let o = run_stdin(&["calibrate", "-"], text.as_bytes());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("name one with --tool NAME (or give the file's path"),
@@ -203,7 +183,7 @@ fn the_only_tool_that_turns_is_calibrated_and_named() {
         stderr(&o)
     );
     // Named, the reference is still the reference, and the stylus is chosen.
-    let o = ok(&[&f, "--json", "--reference", "Reference"]);
+    let o = run_ok(&["calibrate", &f, "--json", "--reference", "Reference"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j["frame"], "Reference");
 }
@@ -220,7 +200,7 @@ fn tool_all_gives_one_result_per_tool_that_turns() {
         &toolbox(&[&a, &at_rest(300, 0.3), &b]),
     );
     // Without --tool: refused, each tool with what it does.
-    let o = run(&[&f]);
+    let o = run(&["calibrate", &f]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let e = stderr(&o);
     for what in [
@@ -234,7 +214,8 @@ fn tool_all_gives_one_result_per_tool_that_turns() {
     }
 
     let out = dir.path().join("cal.json");
-    let o = ok(&[
+    let o = run_ok(&[
+        "calibrate",
         &f,
         "--tool",
         "all",
@@ -263,7 +244,7 @@ fn tool_all_gives_one_result_per_tool_that_turns() {
     assert!(e.contains("Port 2 (") || e.contains("not Port 2"), "{e}");
 
     // The table: one block per tool.
-    let o = ok(&[&f, "--tool", "all"]);
+    let o = run_ok(&["calibrate", &f, "--tool", "all"]);
     let text = String::from_utf8_lossy(&o.stdout);
     let blocks: Vec<&str> = text.split("== tool ").skip(1).collect();
     assert_eq!(blocks.len(), 2, "{text}");
@@ -283,7 +264,7 @@ fn tool_all_gives_one_result_per_tool_that_turns() {
     // PLUS, one tool turns: an array of one.
     let (stylus, tip) = pivoting(7);
     let f = write(dir.path(), "rec.mha", &plus(&stylus, &at_rest(300, 0.2)));
-    let o = ok(&[&f, "--tool", "all", "--json"]);
+    let o = run_ok(&["calibrate", &f, "--tool", "all", "--json"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(j.as_array().map(Vec::len), Some(1), "{j}");
     assert_eq!(j[0]["tool"], "Stylus");
@@ -299,7 +280,7 @@ fn a_file_where_no_tool_turns_is_refused_with_each_tool() {
         &toolbox(&[&at_rest(100, 0.1), &at_rest(100, 0.5)]),
     );
     for extra in [&[][..], &["--tool", "all"][..]] {
-        let mut args = vec![f.as_str()];
+        let mut args = vec!["calibrate", f.as_str()];
         args.extend_from_slice(extra);
         let o = run(&args);
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));

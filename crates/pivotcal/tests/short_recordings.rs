@@ -1,16 +1,9 @@
 //! Short clean recordings through the binary with the default options: they calibrate,
 //! and the true tip (from `pivotcal simulate --truth`) lies inside the reported
 //! ellipsoid.
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
-use std::time::Duration;
-
-fn run(args: &[&str]) -> std::process::Output {
-    let mut cmd = pivotcal();
-    cmd.args(args);
-    run_bounded(cmd, Duration::from_secs(60))
-}
+use common::run;
 
 /// The squared Mahalanobis distance of `truth` from the reported tip.
 fn mahalanobis2(j: &serde_json::Value, truth: &serde_json::Value) -> f64 {

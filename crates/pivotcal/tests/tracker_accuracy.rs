@@ -9,21 +9,14 @@
 //! distorted by 0.25 mm RMS, the calibration and the check sharing the field (one
 //! tracker) but not the hand's motion, the noise, or the place in the volume.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::run;
 use nalgebra::Vector3;
 use pivotcal_trackersim::{write_csv, Scenario};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Output;
-use std::time::Duration;
-
-fn run(args: &[&str]) -> Output {
-    let mut c = pivotcal();
-    c.args(args);
-    run_bounded(c, Duration::from_secs(120))
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

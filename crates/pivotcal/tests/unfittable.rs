@@ -10,9 +10,9 @@
 //! `--reference` only when no reference was given. Legitimate recordings beside them (a
 //! few slips, an electromagnetic sensor, a narrow cone) must still calibrate.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::{pivotcal, run_bounded};
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_trackersim::{interleaved_tools, write_csv, write_plus_mha, Recording, Scenario};
 use serde_json::Value;

@@ -12,9 +12,9 @@
 //! origin). The observed count over the trials must fall within a binomial band of
 //! the predicted one.
 
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
+use common::run;
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Simulation, Tracker};
 use rand::SeedableRng;
@@ -23,14 +23,6 @@ use rand_distr::{ChiSquared, Distribution, StandardNormal};
 use serde_json::Value;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 use std::path::Path;
-use std::process::Output;
-use std::time::Duration;
-
-fn run(args: &[&str]) -> Output {
-    let mut c = pivotcal();
-    c.args(args);
-    run_bounded(c, Duration::from_secs(60))
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

@@ -3,9 +3,9 @@
 //! the warning names, the warning is in the JSON and on stderr, and a well-made
 //! recording of the same length does not get it.
 
-mod live_common;
+mod common;
 
-use live_common::{run, simulate};
+use common::{run, simulate};
 use serde_json::Value;
 use std::path::Path;
 

@@ -2,23 +2,9 @@
 //! recording simulated with a known tip, written both ways (blanks and tabs in runs, a
 //! comment and a blank line among the rows), calibrates to the same bits, and to the
 //! truth. The whitespace table takes the reader's fused fast path, the CSV too.
-mod live_common;
+mod common;
 
-use live_common::{pivotcal, run_bounded};
-use std::time::Duration;
-
-fn run(args: &[&str]) -> Vec<u8> {
-    let mut cmd = pivotcal();
-    cmd.args(args);
-    let o = run_bounded(cmd, Duration::from_secs(60));
-    assert!(
-        o.status.success(),
-        "{args:?}: exit {:?}: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o.stdout
-}
+use common::run_ok;
 
 #[test]
 fn a_whitespace_table_calibrates_to_the_bits_of_the_csv() {
@@ -31,7 +17,7 @@ fn a_whitespace_table_calibrates_to_the_bits_of_the_csv() {
         txt.to_str().unwrap(),
         truth.to_str().unwrap(),
     );
-    run(&[
+    run_ok(&[
         "simulate",
         "--poses",
         "3000",
@@ -68,8 +54,8 @@ fn a_whitespace_table_calibrates_to_the_bits_of_the_csv() {
     std::fs::write(&txt, out).unwrap();
 
     let parse = |b: &[u8]| -> serde_json::Value { serde_json::from_slice(b).unwrap() };
-    let mut from_csv = parse(&run(&["calibrate", csv_s, "--json"]));
-    let mut from_txt = parse(&run(&["calibrate", txt_s, "--json"]));
+    let mut from_csv = parse(&run_ok(&["calibrate", csv_s, "--json"]).stdout);
+    let mut from_txt = parse(&run_ok(&["calibrate", txt_s, "--json"]).stdout);
     let input = from_txt["input"].as_str().unwrap().to_string();
     assert!(input.contains("blank-separated"), "{input}");
     for j in [&mut from_csv, &mut from_txt] {

@@ -27,6 +27,18 @@ pub fn run(args: &[&str]) -> Output {
     run_bounded(cmd, DEADLINE)
 }
 
+/// `pivotcal ARGS...` under the default [`DEADLINE`], asserted to exit 0.
+pub fn run_ok(args: &[&str]) -> Output {
+    let o = run(args);
+    assert!(
+        o.status.success(),
+        "{args:?}: exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
 /// `pivotcal ARGS...` with `input` on stdin, under the default [`DEADLINE`].
 pub fn run_stdin(args: &[&str], input: &[u8]) -> Output {
     let mut cmd = pivotcal();
@@ -101,4 +113,80 @@ pub fn live_reference_run(poses: usize, by: NamedBy) -> Option<serde_json::Value
         String::from_utf8_lossy(&out.stderr)
     );
     Some(serde_json::from_slice(&out.stdout).expect("JSON on stdout"))
+}
+
+/// `pivotcal ARGS...` run in `dir` (for relative paths and what lands beside them),
+/// under the default [`DEADLINE`].
+pub fn run_in(dir: &Path, args: &[&str]) -> Output {
+    let mut cmd = pivotcal();
+    cmd.current_dir(dir).args(args);
+    run_bounded(cmd, DEADLINE)
+}
+
+/// The JSON on `o`'s stdout, whatever the exit status; a panic shows both streams.
+pub fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).unwrap_or_else(|e| {
+        panic!(
+            "not JSON ({e}): stdout {} stderr {}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )
+    })
+}
+
+/// The JSON on `o`'s stdout, after asserting that the run succeeded.
+pub fn ok_json(o: &Output) -> serde_json::Value {
+    assert!(
+        o.status.success(),
+        "exit {:?}: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    json(o)
+}
+
+/// `pivotcal ARGS...`, asserted to succeed: the JSON it prints.
+pub fn run_json(args: &[&str]) -> serde_json::Value {
+    json(&run_ok(args))
+}
+
+/// `poses` as the reports of a fake VRPN server's script, all of sensor 0: the `i`-th
+/// stamped `t0 + i * dt` seconds.
+pub fn vrpn_reports(
+    poses: &[pivotcal_core::Pose<pivotcal_core::Tool, pivotcal_core::Tracker>],
+    t0: f64,
+    dt: f64,
+) -> Vec<(f64, pivotcal_live::vrpn::wire::PosQuat)> {
+    poses
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            (
+                t0 + i as f64 * dt,
+                pivotcal_live::vrpn::wire::PosQuat::from_pose(0, p),
+            )
+        })
+        .collect()
+}
+
+/// The data rows (time,x,y,z,qw,qx,qy,qz) that `pivotcal simulate EXTRA...` prints.
+pub fn simulated_rows(extra: &[&str]) -> Vec<Vec<f64>> {
+    let mut args = vec!["simulate"];
+    args.extend_from_slice(extra);
+    let o = run_ok(&args);
+    String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+/// The numbers of a JSON array of indices (`outliers`, `rejected`).
+pub fn indices(v: &serde_json::Value) -> Vec<u64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect()
 }

@@ -1,0 +1,110 @@
+//! Tilt and spin reported apart, through the binary: simulated recordings of a known cone
+//! and spin against the closed forms of a uniform cone and a uniform spin.
+
+mod common;
+
+use common::{ok_json, run, simulate};
+use std::path::Path;
+use std::process::Output;
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[track_caller]
+fn ok(o: &Output) -> String {
+    assert!(o.status.success(), "{}\n{}", stdout(o), stderr(o));
+    stdout(o)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+// --------------------------------------------------------------------- tilt, spin
+
+/// `acos(mean cos)` of a tilt uniform over the solid angle of a cone of half-angle
+/// `cone`: the mean cosine is `(1 + cos cone) / 2`.
+fn tilt_of_filled_cone(cone_deg: f64) -> f64 {
+    ((1.0 + cone_deg.to_radians().cos()) / 2.0)
+        .acos()
+        .to_degrees()
+}
+
+/// `acos(sin s / s)` for a spin uniform within `+-s` (90 for a spin all the way round).
+fn spin_of_uniform(s_deg: f64) -> f64 {
+    if s_deg >= 180.0 {
+        return 90.0;
+    }
+    let s = s_deg.to_radians();
+    (s.sin() / s).acos().to_degrees()
+}
+
+#[test]
+fn tilt_and_spin_are_reported_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    for (cone, spin, tol_spin) in [(30.0, 20.0, 1.0), (2.0, 180.0, 6.0), (30.0, 180.0, 6.0)] {
+        let (csv, _) = simulate(
+            dir.path(),
+            "rec",
+            &[
+                "--poses",
+                "600",
+                "--cone",
+                &cone.to_string(),
+                "--spin",
+                &spin.to_string(),
+                "--seed",
+                "7",
+            ],
+        );
+        let j = ok_json(&run(&["calibrate", s(&csv), "--json"]));
+        let tilt = j["tilt_deg"].as_f64().unwrap();
+        let widest = j["tilt_max_deg"].as_f64().unwrap();
+        let sp = j["spin_deg"].as_f64().unwrap();
+        let want = tilt_of_filled_cone(cone);
+        assert!(
+            (tilt - want).abs() < 0.05 * cone + 0.1,
+            "cone {cone}: tilt {tilt} vs {want}"
+        );
+        assert!(
+            widest > 0.9 * cone && widest < 1.1 * cone + 0.2,
+            "cone {cone}: widest {widest}"
+        );
+        assert!(
+            (sp - spin_of_uniform(spin)).abs() < tol_spin,
+            "spin {spin}: {sp} vs {}",
+            spin_of_uniform(spin)
+        );
+        // The old figure is there and mixes both.
+        assert!(j["orientation_spread_deg"].as_f64().unwrap() > tilt);
+        let warned = j["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().starts_with("little tilt"));
+        assert_eq!(warned, cone < 10.0, "cone {cone}: {:?}", j["warnings"]);
+        let text = ok(&run(&["calibrate", s(&csv)]));
+        let line = text.lines().find(|l| l.starts_with("tilt ")).unwrap();
+        assert!(
+            line.contains(&format!("{tilt:.1} deg"))
+                && line.contains(&format!("widest {widest:.1} deg")),
+            "{line}"
+        );
+        let line = text.lines().find(|l| l.starts_with("spin ")).unwrap();
+        assert!(line.contains(&format!("{sp:.1} deg")), "{line}");
+        assert!(!text.contains("orientation spread"), "{text}");
+    }
+    // What the README asks for is what a 20-40 degree cone prints.
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../README.md")).unwrap();
+    assert!(readme.contains("widest tilt of 20–40"), "README guidance");
+    assert!(
+        readme.contains(&format!("{:.0}", tilt_of_filled_cone(30.0))),
+        "README gives the tilt of a filled 30 degree cone"
+    );
+}
