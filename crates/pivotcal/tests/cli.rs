@@ -3,21 +3,8 @@
 
 mod common;
 
-use common::{indices, json, run, run_json, run_stdin, simulate};
+use common::{indices, json, run, run_json, run_stdin, s, simulate, stderr, stdout};
 use std::path::Path;
-use std::process::Output;
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn vec3(v: &serde_json::Value) -> [f64; 3] {
     let a = v.as_array().expect("array");

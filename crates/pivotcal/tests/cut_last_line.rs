@@ -5,41 +5,8 @@
 
 mod common;
 
-use common::{ok_json, run, simulate};
+use common::{ok, ok_json, rows, run, s, simulate, stderr, stdout};
 use serde_json::Value;
-use std::path::Path;
-use std::process::Output;
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-#[track_caller]
-fn ok(o: &Output) -> String {
-    assert!(o.status.success(), "{}\n{}", stdout(o), stderr(o));
-    stdout(o)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// The rows of a simulated CSV: `[time, x, y, z, qw, qx, qy, qz]`.
-fn rows(csv: &Path) -> Vec<[f64; 8]> {
-    std::fs::read_to_string(csv)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            std::array::from_fn(|k| v[k])
-        })
-        .collect()
-}
 
 // ---------------------------------------------------------------- a cut last line
 

@@ -7,13 +7,9 @@
 
 mod common;
 
-use common::{ok_json, run, run_json, simulate};
+use common::{ok_json, run, run_json, s, simulate};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn vec3(v: &Value) -> [f64; 3] {
     let a = v.as_array().expect("an array");

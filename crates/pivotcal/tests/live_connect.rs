@@ -4,28 +4,8 @@
 
 mod common;
 
-use common::{run, simulate};
-use std::path::Path;
-use std::process::Output;
+use common::{ok, run, s, simulate, stderr, stdout};
 use std::time::Duration;
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-#[track_caller]
-fn ok(o: &Output) -> String {
-    assert!(o.status.success(), "{}\n{}", stdout(o), stderr(o));
-    stdout(o)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 // ------------------------------------------------------- a tracker that never answered
 

@@ -7,18 +7,13 @@
 
 mod common;
 
-use common::{ok_json, run};
+use common::{ok_json, run, stderr};
 use std::path::{Path, PathBuf};
-use std::process::Output;
 
 fn real(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/data/real")
         .join(rel)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 fn vec3(v: &serde_json::Value) -> [f64; 3] {

@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{json, run, run_bounded, simulate, vrpn_reports};
+use common::{json, run, run_bounded, s, simulate, vrpn_reports};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -174,10 +174,6 @@ fn vec3(v: &serde_json::Value) -> [f64; 3] {
 
 fn dist(a: [f64; 3], b: &[f64]) -> f64 {
     (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// The page's tip equals the JSON's (to the digits shown), which is near the truth.

@@ -8,7 +8,8 @@
 mod common;
 
 use common::{
-    live_reference_run, pivotcal, run, run_bounded, run_json, simulated_rows, vrpn_reports, NamedBy,
+    live_reference_run, pivotcal, run, run_bounded, run_json, s, simulated_rows, vrpn_reports,
+    NamedBy,
 };
 use pivotcal_live::testing::{pivoting_poses, serve_vrpn, VrpnScript};
 use pivotcal_live::vrpn::Mode;
@@ -71,10 +72,6 @@ fn assert_invalid(what: &str, instance: &Value) {
 fn read_json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap())
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// `pivotcal simulate` into `dir/name.csv`.

@@ -7,15 +7,10 @@
 
 mod common;
 
-use common::{run, run_ok, run_stdin};
+use common::{run, run_ok, run_stdin, stderr};
 use nalgebra::{Rotation3, Unit, UnitQuaternion, Vector3};
 use pivotcal_core::{Pose, Simulation, Tool, Tracker};
 use std::path::Path;
-use std::process::Output;
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn vec3(j: &serde_json::Value) -> Vector3<f64> {
     Vector3::from_fn(|k, _| j[k].as_f64().unwrap())

@@ -11,16 +11,12 @@
 
 mod common;
 
-use common::run;
+use common::{run, s};
 use nalgebra::Vector3;
 use pivotcal_trackersim::{write_csv, Scenario};
 use serde_json::Value;
 use std::path::Path;
 use std::process::Output;
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 fn write(path: &Path, sc: &Scenario) {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());

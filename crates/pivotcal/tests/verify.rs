@@ -14,7 +14,7 @@
 
 mod common;
 
-use common::run;
+use common::{run, s};
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{Simulation, Tracker};
 use rand::SeedableRng;
@@ -23,10 +23,6 @@ use rand_distr::{ChiSquared, Distribution, StandardNormal};
 use serde_json::Value;
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 use std::path::Path;
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 const TIP: [f64; 3] = [12.5, -7.25, 198.0];
 

@@ -5,13 +5,9 @@
 
 mod common;
 
-use common::{run, simulate};
+use common::{run, s, simulate};
 use serde_json::Value;
 use std::path::Path;
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// The JSON's warnings and the stderr of `calibrate FILE --json EXTRA`.
 fn warnings(csv: &Path, extra: &[&str]) -> (Vec<String>, String) {

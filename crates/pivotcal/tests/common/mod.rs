@@ -190,3 +190,38 @@ pub fn indices(v: &serde_json::Value) -> Vec<u64> {
         .map(|x| x.as_u64().unwrap())
         .collect()
 }
+
+/// What the command printed on stdout.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// What the command printed on stderr.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The stdout of a run asserted to exit 0 (both streams shown when it did not).
+#[track_caller]
+pub fn ok(o: &Output) -> String {
+    assert!(o.status.success(), "{}\n{}", stdout(o), stderr(o));
+    stdout(o)
+}
+
+/// A path as the argument it is on the command line.
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The rows of a simulated CSV: `[time, x, y, z, qw, qx, qy, qz]`.
+pub fn rows(csv: &Path) -> Vec<[f64; 8]> {
+    std::fs::read_to_string(csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            std::array::from_fn(|k| v[k])
+        })
+        .collect()
+}
