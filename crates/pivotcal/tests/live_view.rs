@@ -12,43 +12,6 @@ use pivotcal_trackersim::Scenario;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// A fake VRPN server (TCP) streaming a simulated hand pivoting an optical stylus,
-/// about 3000 poses a second.
-fn stream(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
-    let rec = Scenario {
-        poses,
-        seed: 11,
-        ..Scenario::default()
-    }
-    .generate();
-    let reports = rec
-        .tool
-        .iter()
-        .flatten()
-        .map(|p| {
-            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
-            (
-                1.0e9 + p.time,
-                PosQuat {
-                    sensor: 0,
-                    position: [p.t.x, p.t.y, p.t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
-    serve_vrpn(
-        Mode::TcpOnly,
-        VrpnScript {
-            tracker: "Tracker0".into(),
-            reports,
-            per_datagram: 1,
-            decoys: false,
-            cut_after: None,
-        },
-    )
-}
-
 /// A fake VRPN server (TCP) streaming two simulated hands pivoting two optical styluses,
 /// as sensors 0 and 1 of one tracker, interleaved.
 fn stream_two(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {

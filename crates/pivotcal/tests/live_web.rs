@@ -9,48 +9,11 @@ use common::*;
 use pivotcal_live::testing::{serve_vrpn, VrpnScript};
 use pivotcal_live::vrpn::wire::PosQuat;
 use pivotcal_live::vrpn::Mode;
-use pivotcal_trackersim::Scenario;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-
-/// A fake VRPN server (TCP) streaming a simulated hand pivoting an optical stylus.
-fn stream(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
-    let rec = Scenario {
-        poses,
-        seed: 11,
-        ..Scenario::default()
-    }
-    .generate();
-    let reports = rec
-        .tool
-        .iter()
-        .flatten()
-        .map(|p| {
-            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
-            (
-                1.0e9 + p.time,
-                PosQuat {
-                    sensor: 0,
-                    position: [p.t.x, p.t.y, p.t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
-    serve_vrpn(
-        Mode::TcpOnly,
-        VrpnScript {
-            tracker: "Tracker0".into(),
-            reports,
-            per_datagram: 1,
-            decoys: false,
-            cut_after: None,
-        },
-    )
-}
 
 fn chromium() -> Option<PathBuf> {
     let found = std::env::var_os("PATH").and_then(|paths| {

@@ -225,3 +225,40 @@ pub fn rows(csv: &Path) -> Vec<[f64; 8]> {
         })
         .collect()
 }
+
+/// A fake VRPN server (TCP) streaming a simulated hand pivoting an optical stylus
+/// (`pivotcal-trackersim`, seed 11), as fast as the client reads.
+pub fn stream(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, String>>) {
+    let rec = pivotcal_trackersim::Scenario {
+        poses,
+        seed: 11,
+        ..pivotcal_trackersim::Scenario::default()
+    }
+    .generate();
+    let reports = rec
+        .tool
+        .iter()
+        .flatten()
+        .map(|p| {
+            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
+            (
+                1.0e9 + p.time,
+                pivotcal_live::vrpn::wire::PosQuat {
+                    sensor: 0,
+                    position: [p.t.x, p.t.y, p.t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect();
+    pivotcal_live::testing::serve_vrpn(
+        pivotcal_live::vrpn::Mode::TcpOnly,
+        pivotcal_live::testing::VrpnScript {
+            tracker: "Tracker0".into(),
+            reports,
+            per_datagram: 1,
+            decoys: false,
+            cut_after: None,
+        },
+    )
+}
