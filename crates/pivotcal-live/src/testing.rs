@@ -296,6 +296,43 @@ pub fn serve_vrpn(mode: Mode, script: VrpnScript) -> (u16, JoinHandle<Result<usi
     }
 }
 
+/// A fake VRPN server (TCP only) on `listener` for one client, sending the script's
+/// reports one message each at `rate_hz`, on a fixed schedule (report `i` at `i /
+/// rate_hz` seconds after the handshake, not after the previous send), as a tracker
+/// does: the rate a live run sees is the rate asked for, whatever a send costs. For
+/// benchmarks of the live path at a tracker's rate (`serve_vrpn` sends as fast as the
+/// client reads). The thread returns the number of reports sent.
+pub fn serve_vrpn_paced(
+    listener: TcpListener,
+    script: VrpnScript,
+    rate_hz: f64,
+) -> JoinHandle<Result<usize, String>> {
+    std::thread::spawn(move || {
+        let mut s = accept_within(&listener, ACCEPT_TIMEOUT)?;
+        let _ = s.set_nodelay(true);
+        cookie_exchange(&mut s)?;
+        s.write_all(&descriptions(&script.tracker))
+            .map_err(|e| e.to_string())?;
+        let start = Instant::now();
+        let period = 1.0 / rate_hz.max(1e-3);
+        let mut sent = 0;
+        for (seq, (t, pq)) in (10u32..).zip(&script.reports) {
+            let due = start + Duration::from_secs_f64(sent as f64 * period);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            let m = wire::encode_message(*t, SENDER_ID, POS_QUAT_ID, seq, &pq.encode());
+            if s.write_all(&m).is_err() {
+                // The client has gone (its run ended): what was sent is the answer.
+                return Ok(sent);
+            }
+            sent += 1;
+        }
+        let _ = close(s);
+        Ok(sent)
+    })
+}
+
 /// What a fake VRPN server in UDP mode does besides serving its script.
 #[derive(Clone, Debug, Default)]
 pub struct Hostile {

@@ -131,7 +131,9 @@ fn arm_deadline(stop: &Arc<AtomicBool>, seconds: f64) {
 
 /// The progress line on stderr (hidden when stderr is not a terminal).
 fn progress_bar(poses: Option<u64>) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(poses, ProgressDrawTarget::stderr());
+    // At most four draws a second, whatever calls for one (a pose, the tick, the view):
+    // a 1 kHz tracker's run must not spend its time on the terminal.
+    let bar = ProgressBar::with_draw_target(poses, ProgressDrawTarget::stderr_with_hz(4));
     let style = match poses {
         Some(_) => ProgressStyle::with_template("{bar:30} {pos}/{len} poses {elapsed} {wide_msg}"),
         None => ProgressStyle::with_template("{spinner} {pos} poses {elapsed} {wide_msg}"),
@@ -240,6 +242,9 @@ impl LiveSession {
             if let Ok(style) = ProgressStyle::with_template("{msg}") {
                 self.bar.set_style(style);
             }
+            // The view draws its own spinner at each redraw; a steady tick would only
+            // draw the same lines again.
+            self.bar.disable_steady_tick();
         }
         self.view = Some(lines);
         self.redraw();

@@ -360,8 +360,10 @@ fn finish_many<W: LiveFrame>(
     Ok((outcomes, session.live_report()))
 }
 
-/// How often the view is redrawn: no faster than the eye reads it.
-const REDRAW: Duration = Duration::from_millis(100);
+/// How often the view is redrawn: a few times a second, as fast as the eye reads it
+/// and no faster, so that a 1 kHz tracker's run spends its time on the poses (the
+/// stop rule is checked on every pose, not at this rate).
+const REDRAW: Duration = Duration::from_millis(250);
 
 fn collect_in<W: LiveFrame>(
     live: &LiveCalibrate,
