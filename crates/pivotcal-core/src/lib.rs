@@ -61,7 +61,7 @@ pub mod verify;
 mod warning;
 mod weighted;
 
-pub use accumulator::Accumulator;
+pub use accumulator::{Accumulator, Batch};
 pub use error::{CalibrationError, DivotMotion};
 pub use figures::{ErrorFigures, ResidualStats};
 pub use frame::{Frame, Reference, Tool, Tracker};

@@ -14,7 +14,7 @@ use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArrayMethods};
 use pivotcal_core::plan as planning;
 use pivotcal_core::{
-    Accumulator, NoiseModel, Pose, Reference, ReferenceMotion, ResidualStats, Simulation,
+    Accumulator, Batch, NoiseModel, Pose, Reference, ReferenceMotion, ResidualStats, Simulation,
     SkipReason, Solution, Tool, Tracker,
 };
 use pivotcal_engine::{
@@ -745,12 +745,18 @@ fn pivot_calibration(
         let mut acc = Accumulator::<Tracker>::new();
         for part in in_parts(n, |a, b| {
             let mut acc = Accumulator::<Tracker>::new();
+            let mut batch = Batch::<Tracker>::new();
             for i in a..b {
                 match Pose::<Tool, Tracker>::from_row_major_4x4(&data[16 * i..16 * i + 16]) {
-                    Ok(p) => acc.add(&p),
+                    Ok(p) => {
+                        if batch.add(&p) {
+                            acc.flush(&mut batch);
+                        }
+                    }
                     Err(e) => return Err(format!("tracking_matrices[{i}] (of {n}): {e}")),
                 }
             }
+            acc.flush(&mut batch);
             Ok(acc)
         }) {
             acc.merge(&part.map_err(Err)?);
