@@ -92,6 +92,8 @@ pub struct TimeBlocks {
     n: u64,
     /// Whether the blocks hold whole weighted normal matrices (else only `-sum R`).
     weighted: bool,
+    /// The block last added to and its range of input indices.
+    current: (usize, usize, usize),
 }
 
 /// The jackknife's answer.
@@ -132,11 +134,26 @@ impl TimeBlocks {
             prev: None,
             n: 0,
             weighted: false,
+            current: (0, 0, 0),
         }
     }
 
     fn block(&mut self, index: usize) -> &mut Block<6> {
-        let k = (index / self.width).min(self.blocks.len() - 1);
+        // Indices come in increasing order: the block of the last one usually holds
+        // this one too, and the division (tens of cycles) is only done at its end.
+        let (k, lo, hi) = self.current;
+        let k = if index >= lo && index < hi {
+            k
+        } else {
+            let k = (index / self.width).min(self.blocks.len() - 1);
+            let hi = if k + 1 == self.blocks.len() {
+                usize::MAX
+            } else {
+                (k + 1) * self.width
+            };
+            self.current = (k, k * self.width, hi);
+            k
+        };
         &mut self.blocks[k]
     }
 

@@ -146,6 +146,16 @@ impl<From: Frame, To: Frame> Pose<From, To> {
         Ok(Self::new_unchecked(rotation, translation))
     }
 
+    /// A pose from the exact bits of a pose that [`Pose::new`] (or another constructor)
+    /// accepted, read back from a binary copy the caller wrote itself, such as the
+    /// spool between a calibration's two passes, and guarded against corruption there
+    /// (a checksum): the rotation check is not repeated, which cost more than reading
+    /// the copy. Anything else must go through [`Pose::new`].
+    #[inline]
+    pub fn from_checked_bits(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
+        Self::new_unchecked(rotation, translation)
+    }
+
     /// A pose from parts known to be valid (a rotation built by this crate).
     pub(crate) fn new_unchecked(rotation: Matrix3<f64>, translation: Vector3<f64>) -> Self {
         Pose {

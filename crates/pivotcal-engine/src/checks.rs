@@ -39,17 +39,25 @@ pub(crate) fn for_each_used_with_tilt<S: Send, W: Select>(
     let parts = pipeline::for_each_used(
         source,
         scan,
-        || (make(), proto.clone()),
-        |(s, t), i, p| {
+        || (make(), proto.clone(), 0usize),
+        |(s, t, next), i, p| {
             visit(s, i, p);
-            if let Some(t) = t.as_mut().filter(|_| i % stride == 0) {
-                t.add(p.rotation());
+            // `i % stride == 0`, with the next multiple of `stride` kept (the indices
+            // increase) instead of a division per pose.
+            if i > *next {
+                *next = i.div_ceil(stride) * stride;
+            }
+            if i == *next {
+                *next += stride;
+                if let Some(t) = t.as_mut() {
+                    t.add(p.rotation());
+                }
             }
         },
     )?;
     let mut tilt = proto;
     let mut states = Vec::with_capacity(parts.len());
-    for (s, t) in parts {
+    for (s, t, _) in parts {
         if let (Some(all), Some(t)) = (tilt.as_mut(), t.as_ref()) {
             all.merge(t);
         }

@@ -14,7 +14,7 @@
 use crate::source::{PoseSource, Records};
 use crate::Error;
 use nalgebra::{Matrix3, Vector3};
-use pivotcal_core::{Accumulator, Frame, Pose, Reference, SkipReason, Tool, Tracker};
+use pivotcal_core::{Accumulator, Batch, Frame, Pose, Reference, SkipReason, Tool, Tracker};
 use pivotcal_io::PoseRecord;
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -129,6 +129,9 @@ struct ChunkSpool {
     count: usize,
     /// The first spooled pose turned out to repeat the previous chunk's last pose.
     skip_first: bool,
+    /// The records' checksums added up as they were written; pass 2 adds them up
+    /// again as it reads, and refuses a spool whose sum differs.
+    sum: u64,
 }
 
 struct ChunkScan<W: Frame> {
@@ -140,6 +143,7 @@ struct ChunkScan<W: Frame> {
     last_valid: Option<Pose<Tool, W>>,
     spool: Option<File>,
     spooled: usize,
+    sum: u64,
     first_time: Option<f64>,
     last_time: Option<f64>,
 }
@@ -154,18 +158,35 @@ fn threads() -> usize {
 /// Writes a pose's index, rotation (column-major) and translation as little-endian bits.
 /// From the matrices' contiguous slices: a strided element iterator here cost more than
 /// the rest of the spool write (callgrind, 1M poses).
+/// Returns the record's checksum term (see [`ChunkSpool::sum`]).
 #[inline]
-fn encode<W: Frame>(index: usize, pose: &Pose<Tool, W>, out: &mut [u8; SPOOL_RECORD]) {
+fn encode<W: Frame>(index: usize, pose: &Pose<Tool, W>, out: &mut [u8; SPOOL_RECORD]) -> u64 {
     out[..8].copy_from_slice(&(index as u64).to_le_bytes());
     let values = pose.rotation().as_slice().iter();
     let values = values.chain(pose.translation().as_slice());
     for (slot, v) in out[8..].chunks_exact_mut(8).zip(values) {
         slot.copy_from_slice(&v.to_le_bytes());
     }
+    checksum(out)
 }
 
+/// A record's words summed, each rotated by its place, so that a word changed, or two
+/// words swapped, changes the sum.
 #[inline]
-fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> Option<(usize, Pose<Tool, W>)> {
+fn checksum(buf: &[u8; SPOOL_RECORD]) -> u64 {
+    let mut sum = 0u64;
+    for (k, w) in buf.chunks_exact(8).enumerate() {
+        let w = u64::from_le_bytes(w.try_into().expect("8 bytes"));
+        sum = sum.wrapping_add(w.rotate_left(5 * k as u32));
+    }
+    sum
+}
+
+/// The index and the pose of a record, and its checksum term. The bits are those of a
+/// pose validated when it was read in pass 1; the spool's checksum, not a second
+/// validation, guards them (a spool is a file, and the type promises a rotation).
+#[inline]
+fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> (usize, Pose<Tool, W>, u64) {
     let index = u64::from_le_bytes(buf[..8].try_into().expect("8 bytes")) as usize;
     let mut v = [0.0f64; 12];
     for (x, bytes) in v.iter_mut().zip(buf[8..].chunks_exact(8)) {
@@ -173,9 +194,7 @@ fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> Option<(usize, Pose<Tool, W>)> 
     }
     let r = Matrix3::from_column_slice(&v[..9]);
     let t = Vector3::new(v[9], v[10], v[11]);
-    // The exact bits of a pose validated when it was read in pass 1, validated again
-    // (a spool is a file, and the type promises a rotation).
-    Pose::new(r, t).ok().map(|pose| (index, pose))
+    (index, Pose::from_checked_bits(r, t), checksum(buf))
 }
 
 fn spool_error(e: std::io::Error) -> Error {
@@ -203,10 +222,12 @@ fn scan_chunk<W: Select>(
         last_valid: None,
         spool: None,
         spooled: 0,
+        sum: 0,
         first_time: None,
         last_time: None,
     };
     let mut buf = [0u8; SPOOL_RECORD];
+    let mut batch = Batch::new();
     for rec in iter {
         let rec = rec?;
         s.records += 1;
@@ -227,11 +248,11 @@ fn scan_chunk<W: Select>(
                 } else {
                     if s.first_valid.is_none() {
                         s.first_valid = Some((index, pose));
-                    } else {
-                        s.acc.add(&pose);
+                    } else if batch.add(&pose) {
+                        s.acc.flush(&mut batch);
                     }
                     if let Some(w) = writer.as_mut() {
-                        encode(index, &pose, &mut buf);
+                        s.sum = s.sum.wrapping_add(encode(index, &pose, &mut buf));
                         w.write_all(&buf).map_err(spool_error)?;
                         s.spooled += 1;
                     }
@@ -240,6 +261,7 @@ fn scan_chunk<W: Select>(
             }
         }
     }
+    s.acc.flush(&mut batch);
     if let Some(w) = writer {
         let mut f = w.into_inner().map_err(|e| spool_error(e.into_error()))?;
         f.seek(SeekFrom::Start(0)).map_err(spool_error)?;
@@ -354,6 +376,7 @@ fn scan_in<W: Select, const TIMES: bool>(
             file: c.spool,
             count: c.spooled,
             skip_first,
+            sum: c.sum,
         });
         finish_samples(&samples, out.total, &mut out.times);
         out.timed += samples.timed;
@@ -396,18 +419,21 @@ pub fn for_each_used<S: Send, W: Select>(
         let mut reader = BufReader::with_capacity(1 << 20, file);
         reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
         let mut buf = [0u8; SPOOL_RECORD];
+        let mut sum = 0u64;
         for k in 0..chunk.count {
             reader.read_exact(&mut buf).map_err(spool_error)?;
+            let (local, pose, term) = decode(&buf);
+            sum = sum.wrapping_add(term);
             if k == 0 && chunk.skip_first {
                 continue;
             }
-            let (local, pose) = decode(&buf).ok_or_else(|| {
-                spool_error(std::io::Error::new(
-                    std::io::ErrorKind::InvalidData,
-                    "a spooled pose no longer validates",
-                ))
-            })?;
             visit(&mut state, chunk.offset + local, &pose);
+        }
+        if sum != chunk.sum {
+            return Err(spool_error(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "the binary copy of the poses changed between the passes",
+            )));
         }
         Ok(state)
     };
@@ -473,9 +499,16 @@ mod tests {
         let rec = Simulation::default().generate::<Tracker>();
         let mut buf = [0u8; SPOOL_RECORD];
         for (i, pose) in rec.poses.iter().enumerate() {
-            encode(i * 7919, pose, &mut buf);
-            let (index, back) = decode::<Tracker>(&buf).expect("a valid pose");
+            let written = encode(i * 7919, pose, &mut buf);
+            let (index, back, read) = decode::<Tracker>(&buf);
             assert_eq!(index, i * 7919);
+            assert_eq!(read, written);
+            // One bit flipped anywhere changes the checksum.
+            for bit in [0, 63, 64 * 5 + 17, 64 * 12 + 63] {
+                let mut bad = buf;
+                bad[bit / 8] ^= 1 << (bit % 8);
+                assert_ne!(checksum(&bad), written, "bit {bit}");
+            }
             let bits = |p: &Pose<Tool, Tracker>| -> Vec<u64> {
                 let r = p.rotation().as_slice().iter();
                 r.chain(p.translation().as_slice())
