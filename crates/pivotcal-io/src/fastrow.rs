@@ -248,6 +248,38 @@ mod tests {
         }
     }
 
+    /// A number that ends at a comma, at a blank or at the end of the line, after a
+    /// `+` or `-` sign or none, beside a longer one, gives the bits of `f64::from_str`
+    /// through the fused path.
+    #[test]
+    fn numbers_at_every_end_match_std() {
+        let comma = FastRow::new(Sep::Byte(b','), &[0, 1, 2], &[]);
+        let blanks = FastRow::new(Sep::Blanks, &[0, 1, 2], &[]);
+        let mut v = [0.0; 3];
+        let mut r = [(0, 0); 3];
+        for (k, text) in random_decimals(100_000, 17).enumerate() {
+            let text = if k % 3 == 1 && !text.starts_with('-') {
+                format!("+{text}")
+            } else {
+                text
+            };
+            let want = text.parse::<f64>().unwrap().to_bits();
+            let long = "1234567890.12345";
+            for (plan, line) in [
+                (&comma, format!("{text},{text},{text}")),
+                (&comma, format!("{text},{long},{text}")),
+                (&blanks, format!("{text}\t{text}  {text}")),
+                (&blanks, format!(" {text} {long} {text} ")),
+            ] {
+                assert!(
+                    plan.parse(line.as_bytes(), &mut v, &mut r).is_some(),
+                    "{line}"
+                );
+                assert_eq!((v[0].to_bits(), v[2].to_bits()), (want, want), "{line}");
+            }
+        }
+    }
+
     /// Random decimals through the fused path, bit-identical to `f64::from_str`.
     #[test]
     fn random_decimals_match_std() {
