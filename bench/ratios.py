@@ -16,6 +16,7 @@ def verdict(ok):
 
 def main():
     binary, work, poses, runs = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+    floor = sys.argv[5] if len(sys.argv) > 5 and sys.argv[5] else None
     csv = f"{work}/bench_{poses}.csv"
     txt = f"{work}/bench_{poses}.txt"
     mha = f"{work}/bench_{poses}.igs.mha"
@@ -25,19 +26,27 @@ def main():
           f"PLUS {size[mha] / 1e6:.0f} MB; {runs} interleaved runs each, medians")
     print(f"before: {load()}")
     cal = [binary, "calibrate", "--json"]
-    r = interleaved({
+    cmds = {
         "auto": cal + [csv],
         "none": cal + [csv, "--robust", "none"],
         "wc": ["wc", "-l", csv],
         "txt": cal + [txt],
         "mha": cal + [mha],
-    }, runs)
+    }
+    if floor:
+        cmds["floor"] = [floor, csv]
+    else:
+        print("the floor program is not measured: set FLOOR=path/to/parsefloor or FLOOR_SRC=its folder")
+    r = interleaved(cmds, runs)
     print(f"after:  {load()}")
     for name, label in [("auto", "calibrate CSV (default: --robust auto)"),
                         ("none", "calibrate CSV --robust none"),
                         ("wc", "wc -l CSV"),
+                        ("floor", "floor program (parse and sums only)"),
                         ("txt", "calibrate whitespace table"),
                         ("mha", "calibrate PLUS .igs.mha")]:
+        if name not in r:
+            continue
         v = r[name]
         print(f"  {label:40s} {v['wall'] * 1e3:8.1f} ms wall {v['cpu'] * 1e3:8.1f} ms CPU "
               f"peak RSS {v['rss_kib'] / 1024:6.1f} MiB")
@@ -53,10 +62,17 @@ def main():
               f"   (sksurgery {sk['wall']:.2f} s wall {sk['cpu']:.2f} s CPU, peak {sk['rss_kib'] / 1024:.0f} MiB)")
     else:
         print("  scikit-surgerycalibration not installed (pip install scikit-surgerycalibration scipy)")
-    for a, b, label, target in [("auto", "wc", "pivotcal / wc -l", 6.0),
-                                ("auto", "none", "--robust auto / --robust none", 1.15)]:
+    for a, b, label, target in [("auto", "floor", "pivotcal / floor program", 1.5),
+                                ("auto", "wc", "pivotcal / wc -l", None),
+                                ("auto", "none", "--robust auto / --robust none", 1.1)]:
+        if b not in r:
+            print(f"  {label:38s}  not measured")
+            continue
         w, c = ratio(a, b, "wall"), ratio(a, b, "cpu")
-        print(f"  {label:38s} {w:8.2f}x {c:7.2f}x  <= {target}x  {verdict(w <= target)}")
+        if target is None:
+            print(f"  {label:38s} {w:8.2f}x {c:7.2f}x  (for scale)")
+        else:
+            print(f"  {label:38s} {w:8.2f}x {c:7.2f}x  <= {target}x  {verdict(w <= target)}")
     per_byte = {k: r[k]["wall"] / size[p] for k, p in (("auto", csv), ("txt", txt), ("mha", mha))}
     per_byte_cpu = {k: r[k]["cpu"] / size[p] for k, p in (("auto", csv), ("txt", txt), ("mha", mha))}
     for k, label in (("txt", "whitespace table / CSV, per byte"), ("mha", "PLUS .igs.mha / CSV, per byte")):

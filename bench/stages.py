@@ -13,18 +13,26 @@ import sys
 # is attributed to its source file inside the function it was inlined into.
 STAGES = [
     ("newline scan (memchr)", lambda f, fn: "memchr" in f or "memchr" in fn),
-    ("number parsing", lambda f, fn: "Records" in fn and (
-        f.endswith("fastrow.rs") or "uint_macros" in f or "num/f64.rs" in f or "fast_float" in f)
+    # The digit loop (`digits`, lines.rs) is inlined into the record iterator beside the
+    # line handling of the same file; lines.rs code there is counted as parsing, which
+    # it mostly is (the newline scan itself is memchr's, above).
+    ("number parsing", lambda f, fn: ("Records" in fn or "RowParser" in fn) and (
+        f.endswith("fastrow.rs") or f.endswith("lines.rs") or "uint_macros" in f
+        or "num/f64.rs" in f or "fast_float" in f)
         or any(k in fn for k in ("parse_f64", "RowLayout::cell", "fast_float"))),
-    ("pose from the numbers (quaternion, checks)", lambda f, fn: "Records" in fn and (
-        f.endswith("pose.rs") or "nalgebra" in f) or "from_quaternion" in fn),
+    ("pose from the numbers (quaternion, checks)", lambda f, fn: ("Records" in fn or "RowParser" in fn)
+        and (f.endswith("pose.rs") or "nalgebra" in f) or "from_quaternion" in fn),
     ("lines, fields, rows, records (reader plumbing)", lambda f, fn: any(
-        k in fn for k in ("Records", "LineReader", "RowLayout", "table::split"))),
-    ("accumulation (pass 1)", lambda f, fn: f.endswith("accumulator.rs") or "Accumulator" in fn),
+        k in fn for k in ("Records", "LineReader", "RowLayout", "RowParser", "table::split"))),
+    ("accumulation (pass 1)", lambda f, fn: f.endswith("accumulator.rs") or "Accumulator" in fn
+        or "Batch" in fn),
+    ("honest uncertainty (block jackknife, pass 2)", lambda f, fn: f.endswith("jackknife.rs")
+        or f.endswith("uncertainty.rs") or "TimeBlocks" in fn or "UncertaintyPass" in fn),
     ("robust check (noise model, histogram)", lambda f, fn: any(k in fn for k in (
         "AutoPass", "NoiseEstimator", "Moments", "BlockSums", "LogHistogram", "fast_ln"))
-        or f.endswith("noise.rs") or f.endswith("robust.rs")),
+        or f.endswith("noise.rs") or f.endswith("robust.rs") or f.endswith("robust/auto.rs")),
     ("pass 2: decode, residual figures, tilt", lambda f, fn: "decode" in fn or "ResidualStats" in fn
+        or "for_each_used_with_tilt" in fn or "TiltSpin" in fn
         or any(f.endswith(k) for k in ("figures.rs", "checks.rs", "run.rs", "tilt.rs"))),
     ("pass loops: spool write and read, dedupe (inlined)", lambda f, fn:
         "__rust_begin_short_backtrace" in fn or "pipeline::" in fn or f.endswith("pipeline.rs") or "encode" in fn
