@@ -148,9 +148,9 @@ pub const BATCH: u64 = 256;
 /// Sums of up to [`BATCH`] consecutive poses taken about the first of them, then
 /// merged into an [`Accumulator`] as centred sums ([`Accumulator::flush`]).
 ///
-/// Why: the Welford update divides and updates the means at every pose, about three
-/// times the arithmetic of plain sums, and the streaming pass of a recording adds a
-/// million poses. Plain sums of `R - R0` and `t - t0` (`R0`, `t0` the batch's first
+/// Why: the Welford update divides and updates the means at every pose, and the
+/// streaming pass of a recording adds a million poses (203 instructions a pose by
+/// Welford, 139 in batches: callgrind, `bench/stages.py`). Plain sums of `R - R0` and `t - t0` (`R0`, `t0` the batch's first
 /// pose) do not lose digits to a large offset the way raw sums would: what cancels in
 /// `sum d^T d - n dbar^T dbar` is the size of the spread within a few hundred
 /// consecutive poses, not the tracker's coordinates.
