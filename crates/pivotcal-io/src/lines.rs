@@ -2,12 +2,9 @@
 //! "one record per line" iterator that the line-based formats share.
 //!
 //! Why by hand: the table reader's hot path must parse ~1M lines in a few tens of
-//! milliseconds, so lines are found with `memchr` and handed out as borrowed slices (no
-//! per-line allocation). A regular file is mapped and read in place (no copy from the
-//! page cache: 0.34 -> 0.28 s of user time in back-to-back 1M-pose runs), its pages
-//! released behind the reader so that resident memory stays a few MiB at any size;
-//! anything that cannot be mapped is read into a reused 256 KiB buffer. A byte range (`start..end`)
-//! lets [`crate::Recording::chunks`] give each thread its own part of the file.
+//! milliseconds, so lines are found with `memchr` in a reused 256 KiB buffer and handed
+//! out as borrowed slices (no per-line allocation). A byte range (`start..end`) lets
+//! [`crate::Recording::chunks`] give each thread its own part of the file.
 
 use crate::error::Problem;
 use crate::reader::{Plan, Source};
@@ -30,22 +27,9 @@ pub(crate) const BLOCK: usize = 256 * 1024;
 /// than this, in a buffer that grows to this size.
 pub(crate) const MAX_LINE: usize = 16 * 1024 * 1024;
 
-/// How often a mapped reader gives back the pages it has passed (bytes).
-const RELEASE: usize = 4 << 20;
-
-/// A mapped file and how much of it has been given back.
-struct Mapped {
-    map: memmap2::Mmap,
-    /// Offset below which the pages were released (a multiple of the page size).
-    released: usize,
-}
-
 /// Reads lines from `start..end` of a file. Line terminators (`\n`, `\r\n`) are
 /// stripped.
 pub(crate) struct LineReader {
-    /// The file mapped; then `head..tail` are offsets in the file, `base` is 0 and
-    /// `buf` and `file` are not used.
-    mapped: Option<Mapped>,
     file: File,
     buf: Vec<u8>,
     /// Start of unread data in `buf`.
@@ -71,25 +55,10 @@ impl LineReader {
         first_line: usize,
     ) -> io::Result<Self> {
         let mut file = File::open(path)?;
-        let meta = file.metadata()?;
-        let len = meta.len();
+        let len = file.metadata()?.len();
         let end = end.unwrap_or(len).min(len);
-        if let Some(mapped) = map(&file, &meta, start, end) {
-            return Ok(LineReader {
-                mapped: Some(mapped),
-                file,
-                buf: Vec::new(),
-                head: start as usize,
-                tail: end as usize,
-                base: 0,
-                remaining: 0,
-                line_no: first_line.saturating_sub(1),
-                unterminated: false,
-            });
-        }
         file.seek(SeekFrom::Start(start))?;
         Ok(LineReader {
-            mapped: None,
             file,
             buf: vec![0; BLOCK],
             head: 0,
@@ -119,9 +88,6 @@ impl LineReader {
 
     /// The next line without its terminator, or `None` at the end of the range.
     pub(crate) fn next_line(&mut self) -> io::Result<Option<&[u8]>> {
-        if self.mapped.is_some() {
-            return self.next_mapped();
-        }
         let mut searched = self.head;
         loop {
             if let Some(i) = memchr::memchr(b'\n', &self.buf[searched..self.tail]) {
@@ -177,87 +143,6 @@ impl LineReader {
             }
         }
     }
-}
-
-impl LineReader {
-    /// [`Self::next_line`] of a mapped file: the same lines, the same limit on their
-    /// length and the same error.
-    #[inline]
-    fn next_mapped(&mut self) -> io::Result<Option<&[u8]>> {
-        let Some(m) = self.mapped.as_mut() else {
-            return Ok(None);
-        };
-        let start = self.head;
-        if start >= self.tail {
-            return Ok(None);
-        }
-        // Give back the pages before this line's (they are the page cache's: reading
-        // them again would only map them again).
-        if start - m.released >= RELEASE {
-            let upto = start & !(PAGE - 1);
-            // SAFETY: a read-only shared mapping of a file: `DONTNEED` drops the pages
-            // from this process only, and a later access maps the file's bytes again.
-            // No slice into `released..upto` is alive: the caller's line borrows
-            // `self`, which this `&mut self` call has ended.
-            unsafe {
-                let _ = m.map.unchecked_advise_range(
-                    memmap2::UncheckedAdvice::DontNeed,
-                    m.released,
-                    upto - m.released,
-                );
-            }
-            m.released = upto;
-        }
-        let limit = self.tail.min(start.saturating_add(MAX_LINE));
-        let at_file_start = start == 0;
-        match memchr::memchr(b'\n', &m.map[start..limit]) {
-            Some(i) => {
-                self.head = start + i + 1;
-                self.line_no += 1;
-                Ok(Some(clean_line(&m.map[start..start + i], at_file_start)))
-            }
-            None if limit == self.tail => {
-                self.head = self.tail;
-                self.line_no += 1;
-                self.unterminated = true;
-                Ok(Some(clean_line(&m.map[start..self.tail], at_file_start)))
-            }
-            None => Err(io::Error::new(
-                io::ErrorKind::InvalidData,
-                format!(
-                    "line {} is longer than {} MiB; is this a binary file?",
-                    self.line_no + 1,
-                    MAX_LINE >> 20
-                ),
-            )),
-        }
-    }
-}
-
-/// The page size mappings are released in (the smallest on the platforms served; a
-/// larger page only releases a little less).
-const PAGE: usize = 4096;
-
-/// `file` mapped for reading `start..end`, when it is a regular file whose range is not
-/// empty and the mapping succeeds (else it is read with `read`).
-fn map(file: &File, meta: &std::fs::Metadata, start: u64, end: u64) -> Option<Mapped> {
-    if !meta.is_file() || end <= start || usize::try_from(end).is_err() {
-        return None;
-    }
-    // SAFETY: the mapping is read-only and owned by this reader. Another process may
-    // change the file while it is read: changed bytes are read as they are then (as
-    // `read` would), and a file cut shorter under the reader ends the process with
-    // SIGBUS where `read` would have ended the range early; a recorder appends to its
-    // file, and the range read is the length at opening.
-    let map = unsafe { memmap2::Mmap::map(file) }.ok()?;
-    if (map.len() as u64) < end {
-        return None;
-    }
-    let _ = map.advise(memmap2::Advice::Sequential);
-    Some(Mapped {
-        map,
-        released: start as usize & !(PAGE - 1),
-    })
 }
 
 /// A [`LineReader`] over a whole file whose I/O errors are [`ReadError`]s naming the
