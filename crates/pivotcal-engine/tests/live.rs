@@ -179,3 +179,54 @@ fn poses_and_seconds_stop_it_and_an_unreached_target_is_said() {
     let t_last = all[live.len() as usize - 1].0;
     assert!(t_last >= 5.0 && all[live.len() as usize - 2].0 < 5.0);
 }
+
+#[test]
+fn a_target_below_the_trackers_accuracy_stops_once_the_noise_is_below_the_floor() {
+    // 0.25 mm stated accuracy gives this motion a 95% floor of tenths of a millimetre;
+    // a target of 0.01 cannot be reached, and the run should stop once the noise's part
+    // of the radius has shrunk to a quarter of the floor (radius <= 1.25 floor), not
+    // while the radius is still well above it.
+    let scenario = Scenario {
+        poses: 6000,
+        seed: 5,
+        ..Scenario::default()
+    };
+    let all = poses(&scenario);
+    let options = Options {
+        tracker_accuracy: Some(0.25),
+        ..Options::default()
+    };
+    let rule = StopRule {
+        until_ci: Some(0.01),
+        ..StopRule::default()
+    };
+    let mut live = LiveCalibration::<Tracker>::new("sim", options, rule, None);
+    let mut stop = None;
+    for (time, pose) in &all {
+        if let Some(s) = live.push(*time, *time, pose, None).stop {
+            stop = Some(s);
+            break;
+        }
+    }
+    let Some(StopReason::BelowAccuracy {
+        radius: r,
+        floor,
+        target,
+        accuracy,
+    }) = stop
+    else {
+        panic!("stopped for {stop:?}");
+    };
+    assert_eq!((target, accuracy), (0.01, 0.25));
+    assert!(floor >= target, "floor {floor}");
+    // The radius holds the floor and at most a little noise above it.
+    assert!(r >= floor && r <= 1.25 * floor, "radius {r}, floor {floor}");
+    let n = live.len() as usize;
+    assert!(n < all.len(), "stopped at {n}");
+    let report = live.finish().calibrate(None).unwrap();
+    assert!(
+        (radius(&report) - r).abs() < 1e-9 * r,
+        "{} {r}",
+        radius(&report)
+    );
+}
