@@ -391,83 +391,195 @@ pub fn check_with<W: Frame>(
     let nf = n as f64;
     let s_rr = acc.s_rr();
     let s_rr = (s_rr + s_rr.transpose()) * 0.5;
+    let rbar = *acc.mean_rotation();
+    let turns = Turns::of(&s_rr, nf);
+    let fit = if request.same_divot {
+        same_divot_change(acc, stored, &turns, nf)?
+    } else {
+        rotation_change(acc, &s_rr, stored.tip, &turns)
+    };
+    if fit.dof == 0 || fit.ssr <= 0.0 {
+        return Err(VerifyError::NoNoiseEstimate);
+    }
+    let sigma2 = fit.ssr / fit.dof as f64;
+    // The observed subspace's projector.
+    let projector: Matrix3<f64> = fit.dirs.iter().map(|(v, _)| v * v.transpose()).sum();
+    let (cov, dof) = change_covariance(
+        &fit, stored, &projector, &rbar, sigma2, recording, systematic,
+    );
+    let k = fit.dirs.len();
+    let (c_axes, s_axes, observed) = observed_region(&cov, &fit);
+    let r2 = radius_squared(k.max(1), dof, request.level);
+    let interval = if k == 0 {
+        (0.0, f64::INFINITY)
+    } else {
+        interval_of_length(&c_axes, &s_axes, r2)
+    };
+    let mut reasons = Vec::new();
+    if k < 3 {
+        if let Some(reason) = unobserved_reason(fit.mode, &turns, nf) {
+            reasons.push(reason);
+        }
+    }
+    let verdict = verdict_of(k, interval, request.tolerance, &mut reasons);
+    Ok(Check {
+        mode: fit.mode,
+        distance: fit.change.norm(),
+        change: fit.change,
+        interval,
+        covariance: cov,
+        observed,
+        verdict,
+        reasons,
+        noise_sd: sigma2.sqrt(),
+        dof,
+        poses: n,
+        stored_covariance: stored.tip_covariance.is_some(),
+        tracker_accuracy: systematic.map(|s| s.accuracy),
+        tolerance: request.tolerance,
+        level: request.level,
+    })
+}
+
+/// How the recording turned: the axes of its rotation scatter `S_RR`, largest first,
+/// and which of them turned enough to observe the tip along — the two modes and the
+/// reasons all read them.
+struct Turns {
+    eig: SymmetricEigen<f64, nalgebra::U3>,
+    order: [usize; 3],
+    rotation_deg: Vec<f64>,
+    observed_idx: Vec<usize>,
+}
+
+impl Turns {
+    /// Decomposes the symmetrised `S_RR` of `nf` poses.
+    fn of(s_rr: &Matrix3<f64>, nf: f64) -> Turns {
+        let eig = SymmetricEigen::new(*s_rr);
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+        let rotation_deg: Vec<f64> = order
+            .iter()
+            .map(|&i| (eig.eigenvalues[i].max(0.0) / nf).sqrt().to_degrees())
+            .collect();
+        let min_lambda = nf * OBSERVED_DEG.to_radians().powi(2);
+        let observed_idx: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|&i| eig.eigenvalues[i] >= min_lambda)
+            .collect();
+        Turns {
+            eig,
+            order,
+            rotation_deg,
+            observed_idx,
+        }
+    }
+}
+
+/// The change of the tip one mode measures, before its covariance: the mode, the
+/// change, its covariance per unit noise variance, the residual sum of squares with
+/// its degrees of freedom, and the directions observed with their rotation.
+struct ChangeFit {
+    mode: Mode,
+    change: Vector3<f64>,
+    unscaled: Matrix3<f64>,
+    ssr: f64,
+    dof: usize,
+    dirs: Vec<(Vector3<f64>, f64)>,
+}
+
+/// Against the stored divot (`same_divot`): the point the tip rests at, compared with
+/// the stored pivot, so every direction is observed even by a still hold.
+fn same_divot_change<W: Frame>(
+    acc: &Accumulator<W>,
+    stored: &Stored,
+    turns: &Turns,
+    nf: f64,
+) -> Result<ChangeFit, VerifyError> {
+    let n = acc.len() as usize;
     let s_rt = *acc.s_rt();
     let s_tt = acc.s_tt();
     let rbar = *acc.mean_rotation();
     let tbar = *acc.mean_translation();
-    let t0 = stored.tip;
-    let eig = SymmetricEigen::new(s_rr);
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
-    let rotation_deg: Vec<f64> = order
+    let (c, _) = stored.pivot.as_ref().ok_or(VerifyError::NoStoredPivot)?;
+    // Minimise sum |R_i x + t_i - c|^2 over x (= t0 + d): n x + sum R_i^T (t_i - c)
+    // = 0, with sum R_i^T t_i = s_rt + n Rbar^T tbar.
+    let sum_rt_t = s_rt + rbar.transpose() * tbar * nf;
+    let x = -(sum_rt_t - rbar.transpose() * c * nf) / nf;
+    let sum_tt = s_tt + nf * tbar.norm_squared();
+    let ssr = nf * x.norm_squared() + 2.0 * x.dot(&sum_rt_t) + sum_tt
+        - 2.0 * c.dot(&(rbar * x * nf + tbar * nf))
+        + nf * c.norm_squared();
+    let dirs: Vec<(Vector3<f64>, f64)> = turns
+        .order
         .iter()
-        .map(|&i| (eig.eigenvalues[i].max(0.0) / nf).sqrt().to_degrees())
+        .zip(&turns.rotation_deg)
+        .map(|(&i, &deg)| (turns.eig.eigenvectors.column(i).into_owned(), deg))
         .collect();
-    let min_lambda = nf * OBSERVED_DEG.to_radians().powi(2);
-    let observed_idx: Vec<usize> = order
-        .iter()
-        .copied()
-        .filter(|&i| eig.eigenvalues[i] >= min_lambda)
-        .collect();
-    let (mode, change, unscaled, ssr, dof, dirs) = if request.same_divot {
-        let (c, _) = stored.pivot.as_ref().ok_or(VerifyError::NoStoredPivot)?;
-        // Minimise sum |R_i x + t_i - c|^2 over x (= t0 + d): n x + sum R_i^T (t_i - c)
-        // = 0, with sum R_i^T t_i = s_rt + n Rbar^T tbar.
-        let sum_rt_t = s_rt + rbar.transpose() * tbar * nf;
-        let x = -(sum_rt_t - rbar.transpose() * c * nf) / nf;
-        let sum_tt = s_tt + nf * tbar.norm_squared();
-        let ssr = nf * x.norm_squared() + 2.0 * x.dot(&sum_rt_t) + sum_tt
-            - 2.0 * c.dot(&(rbar * x * nf + tbar * nf))
-            + nf * c.norm_squared();
-        let dirs: Vec<(Vector3<f64>, f64)> = order
-            .iter()
-            .zip(&rotation_deg)
-            .map(|(&i, &deg)| (eig.eigenvectors.column(i).into_owned(), deg))
-            .collect();
-        (
-            Mode::SameDivot,
-            x - t0,
-            Matrix3::identity() / nf,
-            ssr.max(0.0),
-            (3 * n).saturating_sub(3),
-            dirs,
-        )
-    } else {
-        // S_RR d = g with g = -s_rt - S_RR t0, solved in the observed directions.
-        let g = -s_rt - s_rr * t0;
-        let mut d = Vector3::zeros();
-        let mut p = Matrix3::zeros();
-        let mut dirs = Vec::new();
-        for (&i, &deg) in order.iter().zip(&rotation_deg) {
-            if !observed_idx.contains(&i) {
-                continue;
-            }
-            let v = eig.eigenvectors.column(i).into_owned();
-            let l = eig.eigenvalues[i];
-            d += v * (v.dot(&g) / l);
-            p += v * v.transpose() / l;
-            dirs.push((v, deg));
+    Ok(ChangeFit {
+        mode: Mode::SameDivot,
+        change: x - stored.tip,
+        unscaled: Matrix3::identity() / nf,
+        ssr: ssr.max(0.0),
+        dof: (3 * n).saturating_sub(3),
+        dirs,
+    })
+}
+
+/// By rotation alone: the tip's change along the directions the recording turned
+/// about, solving `S_RR d = g` there only (the others leave it unobserved).
+fn rotation_change<W: Frame>(
+    acc: &Accumulator<W>,
+    s_rr: &Matrix3<f64>,
+    t0: Vector3<f64>,
+    turns: &Turns,
+) -> ChangeFit {
+    let n = acc.len() as usize;
+    let s_rt = *acc.s_rt();
+    let s_tt = acc.s_tt();
+    // S_RR d = g with g = -s_rt - S_RR t0, solved in the observed directions.
+    let g = -s_rt - s_rr * t0;
+    let mut d = Vector3::zeros();
+    let mut p = Matrix3::zeros();
+    let mut dirs = Vec::new();
+    for (&i, &deg) in turns.order.iter().zip(&turns.rotation_deg) {
+        if !turns.observed_idx.contains(&i) {
+            continue;
         }
-        let x = t0 + d;
-        let ssr = x.dot(&(s_rr * x)) + 2.0 * x.dot(&s_rt) + s_tt;
-        (
-            Mode::Rotation,
-            d,
-            p,
-            ssr.max(0.0),
-            (3 * n).saturating_sub(3 + dirs.len()),
-            dirs,
-        )
-    };
-    if dof == 0 || ssr <= 0.0 {
-        return Err(VerifyError::NoNoiseEstimate);
+        let v = turns.eig.eigenvectors.column(i).into_owned();
+        let l = turns.eig.eigenvalues[i];
+        d += v * (v.dot(&g) / l);
+        p += v * v.transpose() / l;
+        dirs.push((v, deg));
     }
-    let sigma2 = ssr / dof as f64;
-    // The observed subspace's projector.
-    let projector: Matrix3<f64> = dirs.iter().map(|(v, _)| v * v.transpose()).sum();
+    let x = t0 + d;
+    let ssr = x.dot(&(s_rr * x)) + 2.0 * x.dot(&s_rt) + s_tt;
+    ChangeFit {
+        mode: Mode::Rotation,
+        change: d,
+        unscaled: p,
+        ssr: ssr.max(0.0),
+        dof: (3 * n).saturating_sub(3 + dirs.len()),
+        dirs,
+    }
+}
+
+/// The change's covariance in the observed directions, with its degrees of freedom:
+/// the recording's own (or `sigma^2` times the unscaled one), plus the stored
+/// calibration's and the tracker's systematic error where known.
+fn change_covariance(
+    fit: &ChangeFit,
+    stored: &Stored,
+    projector: &Matrix3<f64>,
+    rbar: &Matrix3<f64>,
+    sigma2: f64,
+    recording: Option<(Matrix3<f64>, usize)>,
+    systematic: Option<&Systematic>,
+) -> (Matrix3<f64>, usize) {
+    let mode = fit.mode;
     let (mut cov, dof) = match recording {
         Some((c, d)) if d > 0 => (projector * c * projector.transpose(), d),
-        _ => (unscaled * sigma2, dof),
+        _ => (fit.unscaled * sigma2, fit.dof),
     };
     if let Some(c0) = stored.tip_covariance {
         let c0 = projector * c0 * projector.transpose();
@@ -482,64 +594,84 @@ pub fn check_with<W: Frame>(
         cov += rbar.transpose() * cp * rbar;
     }
     if let Some(sys) = systematic {
-        let c = sys.covariance(mode, &unscaled, &rbar, &t0, stored.pivot.is_some());
+        let c = sys.covariance(
+            mode,
+            &fit.unscaled,
+            rbar,
+            &stored.tip,
+            stored.pivot.is_some(),
+        );
         cov += projector * c * projector.transpose();
     }
-    let cov = (cov + cov.transpose()) * 0.5;
-    // The region in the observed directions, along the covariance's own axes there.
-    let k = dirs.len();
+    ((cov + cov.transpose()) * 0.5, dof)
+}
+
+/// The region in the observed directions, along the covariance's own axes there: the
+/// change's component and the variance on each of its `k` largest axes, and the
+/// standard deviation along each observed direction.
+fn observed_region(cov: &Matrix3<f64>, fit: &ChangeFit) -> (Vec<f64>, Vec<f64>, Vec<Observed>) {
+    let k = fit.dirs.len();
     let mut c_axes = Vec::with_capacity(k);
     let mut s_axes = Vec::with_capacity(k);
     let mut observed = Vec::with_capacity(k);
     if k > 0 {
-        let ce = SymmetricEigen::new(cov);
+        let ce = SymmetricEigen::new(*cov);
         let mut idx: Vec<usize> = (0..3).collect();
         idx.sort_by(|&a, &b| ce.eigenvalues[b].total_cmp(&ce.eigenvalues[a]));
         for &j in idx.iter().take(k) {
             let v = ce.eigenvectors.column(j).into_owned();
-            c_axes.push(v.dot(&change));
+            c_axes.push(v.dot(&fit.change));
             s_axes.push(ce.eigenvalues[j].max(1e-300));
         }
     }
-    for (v, deg) in &dirs {
+    for (v, deg) in &fit.dirs {
         observed.push(Observed {
             direction: [v.x, v.y, v.z],
             rotation_deg: *deg,
             sd: v.dot(&(cov * v)).max(0.0).sqrt(),
         });
     }
-    let r2 = radius_squared(k.max(1), dof, request.level);
-    let interval = if k == 0 {
-        (0.0, f64::INFINITY)
-    } else {
-        interval_of_length(&c_axes, &s_axes, r2)
-    };
-    let mut reasons = Vec::new();
-    if k < 3 {
-        let unobserved: Vec<usize> = order
-            .iter()
-            .copied()
-            .filter(|i| !observed_idx.contains(i))
-            .collect();
-        if mode == Mode::Rotation && !unobserved.is_empty() {
-            reasons.push(Reason::Unobserved {
-                directions: unobserved
-                    .iter()
-                    .map(|&i| {
-                        let v =
-                            crate::motion::canonical_sign(eig.eigenvectors.column(i).into_owned());
-                        [v.x, v.y, v.z]
-                    })
-                    .collect(),
-                rotation_deg: unobserved
-                    .iter()
-                    .map(|&i| (eig.eigenvalues[i].max(0.0) / nf).sqrt().to_degrees())
-                    .collect(),
-            });
-        }
+    (c_axes, s_axes, observed)
+}
+
+/// Why some directions cannot be checked: by rotation, the tool-frame axes the
+/// recording did not turn about, with how far it turned about them.
+fn unobserved_reason(mode: Mode, turns: &Turns, nf: f64) -> Option<Reason> {
+    let unobserved: Vec<usize> = turns
+        .order
+        .iter()
+        .copied()
+        .filter(|i| !turns.observed_idx.contains(i))
+        .collect();
+    if mode != Mode::Rotation || unobserved.is_empty() {
+        return None;
     }
+    let eig = &turns.eig;
+    Some(Reason::Unobserved {
+        directions: unobserved
+            .iter()
+            .map(|&i| {
+                let v = crate::motion::canonical_sign(eig.eigenvectors.column(i).into_owned());
+                [v.x, v.y, v.z]
+            })
+            .collect(),
+        rotation_deg: unobserved
+            .iter()
+            .map(|&i| (eig.eigenvalues[i].max(0.0) / nf).sqrt().to_degrees())
+            .collect(),
+    })
+}
+
+/// The verdict from the interval of the change's length against the tolerance, with
+/// `k` directions observed; a straddled tolerance adds its reason.
+fn verdict_of(
+    k: usize,
+    interval: (f64, f64),
+    tolerance: Option<f64>,
+    reasons: &mut Vec<Reason>,
+) -> Verdict {
     let all_observed = k == 3;
-    let verdict = match request.tolerance {
+    match tolerance {
         _ if k == 0 => Verdict::CannotTell,
         Some(tol) if interval.0 > tol => Verdict::Changed,
         Some(tol) if all_observed && interval.1 <= tol => Verdict::Unchanged,
@@ -556,24 +688,7 @@ pub fn check_with<W: Frame>(
         None if interval.0 > 0.0 => Verdict::Changed,
         None if all_observed => Verdict::NoChangeDetected,
         None => Verdict::CannotTell,
-    };
-    Ok(Check {
-        mode,
-        distance: change.norm(),
-        change,
-        interval,
-        covariance: cov,
-        observed,
-        verdict,
-        reasons,
-        noise_sd: sigma2.sqrt(),
-        dof,
-        poses: n,
-        stored_covariance: stored.tip_covariance.is_some(),
-        tracker_accuracy: systematic.map(|s| s.accuracy),
-        tolerance: request.tolerance,
-        level: request.level,
-    })
+    }
 }
 
 #[cfg(test)]
