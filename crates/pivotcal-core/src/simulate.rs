@@ -11,7 +11,7 @@
 use crate::frame::{Frame, Tool};
 use crate::point::Point;
 use crate::pose::Pose;
-use nalgebra::{Rotation3, Unit, Vector3};
+use nalgebra::{Rotation3, Unit, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
@@ -371,7 +371,6 @@ impl PhantomRegistration {
     /// poses), or standing still in the tracker's frame with no reference (`None`).
     /// Deterministic for a given `seed`.
     pub fn generate(&self, motion: Option<&ReferenceMotion>) -> PhantomRecording {
-        use nalgebra::UnitQuaternion;
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x00D1_7075);
         let tip = Vector3::from(self.tip);
         let len = tip.norm();
@@ -382,6 +381,27 @@ impl PhantomRegistration {
             Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
         });
         let pivots = self.layout(&mut rng);
+        let route = self.route(&mut rng, &pivots, &shaft_axis, &down);
+        let (tool, reference) = self.report(&mut rng, &route, &tip, motion);
+        PhantomRecording {
+            tool,
+            reference: motion.is_some().then_some(reference),
+            tip: Point::from_vector(tip),
+            pivots,
+            visits: route.visits,
+        }
+    }
+
+    /// The stylus's true path in the phantom's frame: held still above the first divot,
+    /// then for each divot a transit to it and a sweep in it, then a transit to the
+    /// final hold above and aside of the last divot.
+    fn route<R: Rng>(
+        &self,
+        rng: &mut R,
+        pivots: &[Vector3<f64>],
+        shaft_axis: &Unit<Vector3<f64>>,
+        down: &Rotation3<f64>,
+    ) -> Route {
         let up = Vector3::z();
         // Phantom-frame poses of the stylus (true): rotation and tip position.
         let mut path: Vec<(UnitQuaternion<f64>, Vector3<f64>)> = Vec::new();
@@ -395,34 +415,9 @@ impl PhantomRegistration {
         let mut visits = Vec::with_capacity(self.divots);
         let mut previous: Option<(UnitQuaternion<f64>, Vector3<f64>)> = None;
         for (k, pivot) in pivots.iter().enumerate() {
-            // How this divot is swept: about a base tilt, two tilt angles oscillating
-            // with different periods (a Lissajous path over the cone), a slow turn in
-            // the fingers about the shaft.
-            let base_tilt = uniform(&mut rng, (5.0, 20.0)).to_radians();
-            let base_azimuth = rng.random::<f64>() * std::f64::consts::TAU;
-            let grip = uniform(&mut rng, (-30.0, 30.0)).to_radians();
-            let amplitude = 0.5 * uniform(&mut rng, self.sweep_deg).to_radians();
-            let cycles = [
-                uniform(&mut rng, (0.6, 1.5)),
-                uniform(&mut rng, (0.6, 1.5)),
-                uniform(&mut rng, (0.3, 1.0)),
-            ];
-            let phases: [f64; 3] =
-                std::array::from_fn(|_| rng.random::<f64>() * std::f64::consts::TAU);
-            let turn = uniform(&mut rng, (5.0, 20.0)).to_radians();
-            let base = Rotation3::from_axis_angle(
-                &Unit::new_normalize(Vector3::new(base_azimuth.cos(), base_azimuth.sin(), 0.0)),
-                base_tilt,
-            );
-            let dwell = uniform_count(&mut rng, self.dwell).max(1);
-            let pose_at = |s: f64| {
-                let w = |i: usize| (std::f64::consts::TAU * cycles[i] * s + phases[i]).sin();
-                let tilt = Rotation3::new(Vector3::new(amplitude * w(0), amplitude * w(1), 0.0));
-                let spin = Rotation3::from_axis_angle(&shaft_axis, grip + turn * w(2));
-                let r = tilt * base * down * spin;
-                (UnitQuaternion::from_rotation_matrix(&r), *pivot)
-            };
-            let first = pose_at(0.0);
+            let sweep = Sweep::draw(rng, self.sweep_deg);
+            let dwell = uniform_count(rng, self.dwell).max(1);
+            let first = sweep.pose_at(0.0, pivot, shaft_axis, down);
             let from = match previous {
                 None => {
                     let hold = lifted(k, &first.0, 0.0);
@@ -433,7 +428,7 @@ impl PhantomRegistration {
                 }
                 Some(p) => p,
             };
-            let transit = uniform_count(&mut rng, self.transit);
+            let transit = uniform_count(rng, self.transit);
             for j in 0..transit {
                 let u = (j + 1) as f64 / (transit + 1) as f64;
                 let e = smoothstep(u);
@@ -446,14 +441,14 @@ impl PhantomRegistration {
             let begin = path.len();
             let span = dwell.saturating_sub(1).max(1) as f64;
             for j in 0..dwell {
-                path.push(pose_at(j as f64 / span));
+                path.push(sweep.pose_at(j as f64 / span, pivot, shaft_axis, down));
             }
             visits.push((begin, path.len() - 1));
             previous = path.last().copied();
         }
         let end_hold = previous.map(|p| lifted(pivots.len() - 1, &p.0, 40.0));
         if let (Some(from), Some(hold)) = (previous, end_hold) {
-            let transit = uniform_count(&mut rng, self.transit);
+            let transit = uniform_count(rng, self.transit);
             for j in 0..transit {
                 let u = (j + 1) as f64 / (transit + 1) as f64;
                 let e = smoothstep(u);
@@ -466,6 +461,29 @@ impl PhantomRegistration {
                 path.push(hold);
             }
         }
+        Route {
+            path,
+            visits,
+            hold_start,
+        }
+    }
+
+    /// What the tracker reports of the route: each stylus pose carried into the
+    /// tracker's frame by the (moving or still) phantom, with noise, and the phantom's
+    /// reference poses with their jitter when there is a `motion`.
+    #[allow(clippy::type_complexity)]
+    fn report(
+        &self,
+        rng: &mut ChaCha8Rng,
+        route: &Route,
+        tip: &Vector3<f64>,
+        motion: Option<&ReferenceMotion>,
+    ) -> (
+        Vec<Pose<Tool, crate::Tracker>>,
+        Vec<Pose<crate::Reference, crate::Tracker>>,
+    ) {
+        let path = &route.path;
+        let hold_start = route.hold_start;
         let n = path.len();
         let ref_true = |i: usize| match motion {
             Some(m) => reference_path(m, i as f64 / (n.max(2) - 1) as f64),
@@ -497,28 +515,92 @@ impl PhantomRegistration {
                 ref_true(i)
             };
             let truth: Pose<Tool, crate::Tracker> = holder * in_phantom;
-            let noise_rot = Rotation3::new(gauss3(&r_noise, &mut rng));
+            let noise_rot = Rotation3::new(gauss3(&r_noise, rng));
             let r_meas = noise_rot * Rotation3::from_matrix_unchecked(*truth.rotation());
-            let t_meas = truth.translation() + gauss3(&t_noise, &mut rng);
+            let t_meas = truth.translation() + gauss3(&t_noise, rng);
             tool.push(Pose::from_rotation(&r_meas, t_meas).expect("finite simulated pose"));
             if motion.is_some() {
                 let rt = ref_true(i);
-                let jitter = Rotation3::new(gauss3(&jr, &mut rng));
+                let jitter = Rotation3::new(gauss3(&jr, rng));
                 reference.push(
                     Pose::from_rotation(
                         &(jitter * Rotation3::from_matrix_unchecked(*rt.rotation())),
-                        rt.translation() + gauss3(&jt, &mut rng),
+                        rt.translation() + gauss3(&jt, rng),
                     )
                     .expect("finite"),
                 );
             }
         }
-        PhantomRecording {
-            tool,
-            reference: motion.is_some().then_some(reference),
-            tip: Point::from_vector(tip),
-            pivots,
-            visits,
+        (tool, reference)
+    }
+}
+
+/// The stylus's true path through a phantom registration, in the phantom's frame.
+struct Route {
+    /// Rotation and tip position of every frame.
+    path: Vec<(UnitQuaternion<f64>, Vector3<f64>)>,
+    /// The frames resting in each divot, `(first, last)` inclusive.
+    visits: Vec<(usize, usize)>,
+    /// The first frame of the final hold.
+    hold_start: usize,
+}
+
+/// How one divot is swept: about a base tilt, two tilt angles oscillating with
+/// different periods (a Lissajous path over the cone), a slow turn in the fingers
+/// about the shaft. Drawn once per divot so its poses are a function of time alone.
+struct Sweep {
+    base: Rotation3<f64>,
+    grip: f64,
+    amplitude: f64,
+    cycles: [f64; 3],
+    phases: [f64; 3],
+    turn: f64,
+}
+
+impl Sweep {
+    /// Draws one divot's sweep, its swept angle end to end within `sweep_deg`.
+    fn draw<R: Rng>(rng: &mut R, sweep_deg: (f64, f64)) -> Sweep {
+        let base_tilt = uniform(rng, (5.0, 20.0)).to_radians();
+        let base_azimuth = rng.random::<f64>() * std::f64::consts::TAU;
+        let grip = uniform(rng, (-30.0, 30.0)).to_radians();
+        let amplitude = 0.5 * uniform(rng, sweep_deg).to_radians();
+        let cycles = [
+            uniform(rng, (0.6, 1.5)),
+            uniform(rng, (0.6, 1.5)),
+            uniform(rng, (0.3, 1.0)),
+        ];
+        let phases: [f64; 3] = std::array::from_fn(|_| rng.random::<f64>() * std::f64::consts::TAU);
+        let turn = uniform(rng, (5.0, 20.0)).to_radians();
+        let base = Rotation3::from_axis_angle(
+            &Unit::new_normalize(Vector3::new(base_azimuth.cos(), base_azimuth.sin(), 0.0)),
+            base_tilt,
+        );
+        Sweep {
+            base,
+            grip,
+            amplitude,
+            cycles,
+            phases,
+            turn,
         }
+    }
+
+    /// The stylus pose at `s` (0 to 1) through the dwell, the tip in `pivot`.
+    fn pose_at(
+        &self,
+        s: f64,
+        pivot: &Vector3<f64>,
+        shaft_axis: &Unit<Vector3<f64>>,
+        down: &Rotation3<f64>,
+    ) -> (UnitQuaternion<f64>, Vector3<f64>) {
+        let w = |i: usize| (std::f64::consts::TAU * self.cycles[i] * s + self.phases[i]).sin();
+        let tilt = Rotation3::new(Vector3::new(
+            self.amplitude * w(0),
+            self.amplitude * w(1),
+            0.0,
+        ));
+        let spin = Rotation3::from_axis_angle(shaft_axis, self.grip + self.turn * w(2));
+        let r = tilt * self.base * down * spin;
+        (UnitQuaternion::from_rotation_matrix(&r), *pivot)
     }
 }
