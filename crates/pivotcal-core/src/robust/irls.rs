@@ -14,7 +14,7 @@ use crate::pose::Pose;
 use crate::solution::{check_motion, Calibration, Solution};
 use crate::warning::{RejectionRule, Warning};
 use crate::weighted::{set_covariance, weighted_solve};
-use nalgebra::{Matrix3, Matrix6};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -45,91 +45,10 @@ pub fn irls<W: Frame>(
             needed: 6,
         });
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let all: Vec<usize> = (0..n).collect();
-    let (mut tip, mut pivot, limit, _) = search(poses, &all, config, &mut rng)
-        .ok_or_else(|| CalibrationError::NoConsensus("no three poses determine a tip".into()))?;
-    let mut inl: Vec<f64> = poses
-        .iter()
-        .map(|p| distance(&tip, &pivot, p))
-        .filter(|&d| d <= limit)
-        .collect();
-    if inl.len() < 6 {
-        return Err(no_consensus(inl.len(), n, limit));
-    }
-    let mid = inl.len() / 2;
-    let (_, med, _) = inl.select_nth_unstable_by(mid, f64::total_cmp);
-    let sigma = (*med / 1.538).max(1e-12 * tip.norm().max(1.0));
-    let weight = |u: f64| match estimator {
-        MEstimator::Tukey => {
-            let c = TUKEY_C;
-            if u < c {
-                (1.0 - (u / c).powi(2)).powi(2)
-            } else {
-                0.0
-            }
-        }
-        MEstimator::Huber => {
-            let k = HUBER_K;
-            if u <= k {
-                1.0
-            } else {
-                k / u
-            }
-        }
-    };
-    let mut iterations = 0;
-    let mut weights = vec![1.0; n];
-    let mut sol = None;
-    for it in 0..100 {
-        iterations = it + 1;
-        for (w, p) in weights.iter_mut().zip(poses) {
-            *w = weight(distance(&tip, &pivot, p) / sigma);
-        }
-        let (s, _) = weighted_solve(poses, |i, _| {
-            (weights[i] > 0.0).then(|| Matrix3::identity() * weights[i])
-        })?;
-        let moved = (s.tip.coords - tip).norm() + (s.pivot.coords - pivot).norm();
-        tip = s.tip.coords;
-        pivot = s.pivot.coords;
-        sol = Some(s);
-        if moved <= 1e-10 * tip.norm().max(1.0) {
-            break;
-        }
-    }
-    let sol = sol.expect("one iteration");
-    for (w, p) in weights.iter_mut().zip(poses) {
-        *w = weight(distance(&tip, &pivot, p) / sigma);
-    }
+    let (tip, pivot, sigma) = start_and_scale(poses, config)?;
+    let (sol, weights, iterations) = reweight(poses, estimator, tip, pivot, sigma)?;
     let used: Vec<bool> = weights.iter().map(|&w| w > 0.0).collect();
-    // Sandwich covariance of an M-estimator (Huber 1967): H^-1 M H^-1 with the bread H
-    // the Hessian of sum rho(|r_i| / sigma), not the weighted normal matrix (the weights
-    // fall with the distance, so the estimate responds to the data less than the
-    // weights alone say, and `P_w M P_w` is too small: 86% coverage for a 95%
-    // ellipsoid), and the meat M = sum w_i^2 J_i^T r_i r_i^T J_i.
-    let mut bread = Matrix6::zeros();
-    let mut meat = Matrix6::zeros();
-    let mut stats = ResidualStats::new();
-    for (p, &w) in poses.iter().zip(&weights) {
-        if w > 0.0 {
-            let r = sol.residual(p);
-            stats.add(&r);
-            let u = r.norm() / sigma;
-            let curvature = weight_slope_over_u(estimator, u) / (sigma * sigma);
-            let h = Matrix3::identity() * w + r * r.transpose() * curvature;
-            bread += crate::noise::jt_m_j(p.rotation(), &h);
-            meat += crate::noise::jt_m_j(p.rotation(), &(r * r.transpose() * (w * w)));
-        }
-    }
-    let m = used.iter().filter(|&&u| u).count() as f64;
-    // The residuals of the fit are shorter than the errors by the leverage: 3m numbers,
-    // 6 unknowns.
-    let meat = meat * (3.0 * m / (3.0 * m - 6.0).max(1.0));
-    let bread_inv = bread
-        .try_inverse()
-        .filter(|b| (0..6).all(|i| b[(i, i)] > 0.0))
-        .unwrap_or(sol.unscaled_covariance);
-    let cov = bread_inv * meat * bread_inv.transpose();
+    let (cov, stats, m) = sandwich_covariance(poses, &sol, &weights, estimator, sigma);
     let outliers = outlier_list(&used);
     let mut acc = Accumulator::new();
     for (p, &u) in poses.iter().zip(&used) {
@@ -167,6 +86,129 @@ pub fn irls<W: Frame>(
         noise: fit.model,
         iterations,
     })
+}
+
+/// The start of the iterations and their fixed scale: the least-quantile-of-squares
+/// tip and pivot, and the noise scale from the median distance of its inliers (the
+/// median of a chi(3) variable is 1.538 standard deviations).
+fn start_and_scale<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    config: &RobustConfig,
+) -> Result<(Vector3<f64>, Vector3<f64>, f64), CalibrationError> {
+    let n = poses.len();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let all: Vec<usize> = (0..n).collect();
+    let (tip, pivot, limit, _) = search(poses, &all, config, &mut rng)
+        .ok_or_else(|| CalibrationError::NoConsensus("no three poses determine a tip".into()))?;
+    let mut inl: Vec<f64> = poses
+        .iter()
+        .map(|p| distance(&tip, &pivot, p))
+        .filter(|&d| d <= limit)
+        .collect();
+    if inl.len() < 6 {
+        return Err(no_consensus(inl.len(), n, limit));
+    }
+    let mid = inl.len() / 2;
+    let (_, med, _) = inl.select_nth_unstable_by(mid, f64::total_cmp);
+    let sigma = (*med / 1.538).max(1e-12 * tip.norm().max(1.0));
+    Ok((tip, pivot, sigma))
+}
+
+/// The M-estimator's weight of a pose at `u` noise standard deviations of distance.
+fn weight(estimator: MEstimator, u: f64) -> f64 {
+    match estimator {
+        MEstimator::Tukey => {
+            let c = TUKEY_C;
+            if u < c {
+                (1.0 - (u / c).powi(2)).powi(2)
+            } else {
+                0.0
+            }
+        }
+        MEstimator::Huber => {
+            let k = HUBER_K;
+            if u <= k {
+                1.0
+            } else {
+                k / u
+            }
+        }
+    }
+}
+
+/// The iterations: weight every pose by its distance from the current fit, solve the
+/// weighted least squares, until the tip and pivot stop moving (at most 100 times).
+/// Returns the last solution, the weights at it and the iterations taken.
+fn reweight<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    estimator: MEstimator,
+    mut tip: Vector3<f64>,
+    mut pivot: Vector3<f64>,
+    sigma: f64,
+) -> Result<(Solution<W>, Vec<f64>, usize), CalibrationError> {
+    let n = poses.len();
+    let mut iterations = 0;
+    let mut weights = vec![1.0; n];
+    let mut sol = None;
+    for it in 0..100 {
+        iterations = it + 1;
+        for (w, p) in weights.iter_mut().zip(poses) {
+            *w = weight(estimator, distance(&tip, &pivot, p) / sigma);
+        }
+        let (s, _) = weighted_solve(poses, |i, _| {
+            (weights[i] > 0.0).then(|| Matrix3::identity() * weights[i])
+        })?;
+        let moved = (s.tip.coords - tip).norm() + (s.pivot.coords - pivot).norm();
+        tip = s.tip.coords;
+        pivot = s.pivot.coords;
+        sol = Some(s);
+        if moved <= 1e-10 * tip.norm().max(1.0) {
+            break;
+        }
+    }
+    let sol = sol.expect("one iteration");
+    for (w, p) in weights.iter_mut().zip(poses) {
+        *w = weight(estimator, distance(&tip, &pivot, p) / sigma);
+    }
+    Ok((sol, weights, iterations))
+}
+
+/// Sandwich covariance of an M-estimator (Huber 1967): H^-1 M H^-1 with the bread H
+/// the Hessian of sum rho(|r_i| / sigma), not the weighted normal matrix (the weights
+/// fall with the distance, so the estimate responds to the data less than the
+/// weights alone say, and `P_w M P_w` is too small: 86% coverage for a 95%
+/// ellipsoid), and the meat M = sum w_i^2 J_i^T r_i r_i^T J_i. Returns it with the
+/// residual statistics and the count of the poses of nonzero weight.
+fn sandwich_covariance<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    sol: &Solution<W>,
+    weights: &[f64],
+    estimator: MEstimator,
+    sigma: f64,
+) -> (Matrix6<f64>, ResidualStats, f64) {
+    let mut bread = Matrix6::zeros();
+    let mut meat = Matrix6::zeros();
+    let mut stats = ResidualStats::new();
+    for (p, &w) in poses.iter().zip(weights) {
+        if w > 0.0 {
+            let r = sol.residual(p);
+            stats.add(&r);
+            let u = r.norm() / sigma;
+            let curvature = weight_slope_over_u(estimator, u) / (sigma * sigma);
+            let h = Matrix3::identity() * w + r * r.transpose() * curvature;
+            bread += crate::noise::jt_m_j(p.rotation(), &h);
+            meat += crate::noise::jt_m_j(p.rotation(), &(r * r.transpose() * (w * w)));
+        }
+    }
+    let m = weights.iter().filter(|&&w| w > 0.0).count() as f64;
+    // The residuals of the fit are shorter than the errors by the leverage: 3m numbers,
+    // 6 unknowns.
+    let meat = meat * (3.0 * m / (3.0 * m - 6.0).max(1.0));
+    let bread_inv = bread
+        .try_inverse()
+        .filter(|b| (0..6).all(|i| b[(i, i)] > 0.0))
+        .unwrap_or(sol.unscaled_covariance);
+    (bread_inv * meat * bread_inv.transpose(), stats, m)
 }
 
 /// `w'(u) / u` for the weight function of [`irls`]: with `u = |r| / sigma`, the

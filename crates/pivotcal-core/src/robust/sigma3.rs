@@ -23,72 +23,8 @@ use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
 /// LSQR; we solve the same least-squares problem by QR. A pose with any row removed is
 /// reported as an outlier; the tip and pivot are PLUS's (from the remaining rows).
 pub fn sigma3<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, CalibrationError> {
-    const MIN_ROWS: usize = 8;
-    const MULTIPLIER: f64 = 3.0;
     let n = poses.len();
-    let mut rows: Vec<usize> = (0..3 * n).collect();
-    let row = |k: usize| -> ([f64; 6], f64) {
-        let p = &poses[k / 3];
-        let c = k % 3;
-        let r = p.rotation();
-        let mut a = [0.0; 6];
-        a[0] = r[(c, 0)];
-        a[1] = r[(c, 1)];
-        a[2] = r[(c, 2)];
-        a[3 + c] = -1.0;
-        (a, -p.translation()[c])
-    };
-    let mut iterations = 0;
-    let (x, p_inv) = loop {
-        iterations += 1;
-        if rows.len() <= MIN_ROWS {
-            return Err(CalibrationError::NoConsensus(format!(
-                "PLUS's 3-sigma rejection left only {} equations (it needs more than {MIN_ROWS})",
-                rows.len()
-            )));
-        }
-        let mut a = DMatrix::zeros(rows.len(), 6);
-        let mut b = DVector::zeros(rows.len());
-        for (i, &k) in rows.iter().enumerate() {
-            let (ar, br) = row(k);
-            for c in 0..6 {
-                a[(i, c)] = ar[c];
-            }
-            b[i] = br;
-        }
-        let qr = a.clone().qr();
-        let r6 = qr.r();
-        if r6
-            .diagonal()
-            .iter()
-            .any(|d| d.abs() < 1e-12 * r6.diagonal().amax())
-        {
-            return Err(CalibrationError::Singular(
-                "PLUS's rows left a rank-deficient system".into(),
-            ));
-        }
-        let qtb = qr.q().transpose() * &b;
-        let x = r6
-            .solve_upper_triangular(&qtb)
-            .ok_or_else(|| CalibrationError::Singular("triangular solve failed".into()))?;
-        let d = &a * &x - &b;
-        let m = d.len() as f64;
-        let mean = d.sum() / m;
-        let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / m).sqrt();
-        let keep: Vec<usize> = rows
-            .iter()
-            .zip(d.iter())
-            .filter(|(_, &v)| (v - mean).abs() < MULTIPLIER * sd)
-            .map(|(&k, _)| k)
-            .collect();
-        if keep.len() == rows.len() {
-            let rinv = r6
-                .solve_upper_triangular(&DMatrix::identity(6, 6))
-                .ok_or_else(|| CalibrationError::Singular("triangular inverse failed".into()))?;
-            break (x, &rinv * rinv.transpose());
-        }
-        rows = keep;
-    };
+    let (rows, x, p_inv, iterations) = reject_rows(poses)?;
     let mut used = vec![0u8; n];
     for &k in &rows {
         used[k / 3] += 1;
@@ -107,7 +43,7 @@ pub fn sigma3<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, Calibra
     let mut stats = ResidualStats::new();
     let mut rss_rows = 0.0;
     for &k in &rows {
-        let (a, b) = row(k);
+        let (a, b) = equation_row(poses, k);
         let v: f64 = (0..6).map(|c| a[c] * x[c]).sum::<f64>() - b;
         rss_rows += v * v;
     }
@@ -150,6 +86,96 @@ pub fn sigma3<W: Frame>(poses: &[Pose<Tool, W>]) -> Result<RobustFit<W>, Calibra
         },
         iterations,
     })
+}
+
+/// Equation row `k` (pose `k / 3`, coordinate `k % 3`) of `[R_i | -I] [tip; pivot] =
+/// -t_i`: its six coefficients and its right-hand side.
+fn equation_row<W: Frame>(poses: &[Pose<Tool, W>], k: usize) -> ([f64; 6], f64) {
+    let p = &poses[k / 3];
+    let c = k % 3;
+    let r = p.rotation();
+    let mut a = [0.0; 6];
+    a[0] = r[(c, 0)];
+    a[1] = r[(c, 1)];
+    a[2] = r[(c, 2)];
+    a[3 + c] = -1.0;
+    (a, -p.translation()[c])
+}
+
+/// PLUS's rejection loop: solve on the remaining rows, drop those beyond three
+/// standard deviations, until none is dropped. Returns the rows kept, the solution
+/// `[tip; pivot]`, its unscaled covariance `(R^T R)^-1` and the solves made.
+#[allow(clippy::type_complexity)]
+fn reject_rows<W: Frame>(
+    poses: &[Pose<Tool, W>],
+) -> Result<(Vec<usize>, DVector<f64>, DMatrix<f64>, usize), CalibrationError> {
+    const MIN_ROWS: usize = 8;
+    const MULTIPLIER: f64 = 3.0;
+    let n = poses.len();
+    let mut rows: Vec<usize> = (0..3 * n).collect();
+    let mut iterations = 0;
+    loop {
+        iterations += 1;
+        if rows.len() <= MIN_ROWS {
+            return Err(CalibrationError::NoConsensus(format!(
+                "PLUS's 3-sigma rejection left only {} equations (it needs more than {MIN_ROWS})",
+                rows.len()
+            )));
+        }
+        let (a, b, x, r6) = solve_rows(poses, &rows)?;
+        let d = &a * &x - &b;
+        let m = d.len() as f64;
+        let mean = d.sum() / m;
+        let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / m).sqrt();
+        let keep: Vec<usize> = rows
+            .iter()
+            .zip(d.iter())
+            .filter(|(_, &v)| (v - mean).abs() < MULTIPLIER * sd)
+            .map(|(&k, _)| k)
+            .collect();
+        if keep.len() == rows.len() {
+            let rinv = r6
+                .solve_upper_triangular(&DMatrix::identity(6, 6))
+                .ok_or_else(|| CalibrationError::Singular("triangular inverse failed".into()))?;
+            let p_inv = &rinv * rinv.transpose();
+            return Ok((rows, x, p_inv, iterations));
+        }
+        rows = keep;
+    }
+}
+
+/// One least-squares solve of the given rows by QR (where PLUS uses LSQR): the system
+/// `a`, `b`, its solution and the triangular factor; refused when rank-deficient.
+#[allow(clippy::type_complexity)]
+fn solve_rows<W: Frame>(
+    poses: &[Pose<Tool, W>],
+    rows: &[usize],
+) -> Result<(DMatrix<f64>, DVector<f64>, DVector<f64>, DMatrix<f64>), CalibrationError> {
+    let mut a = DMatrix::zeros(rows.len(), 6);
+    let mut b = DVector::zeros(rows.len());
+    for (i, &k) in rows.iter().enumerate() {
+        let (ar, br) = equation_row(poses, k);
+        for c in 0..6 {
+            a[(i, c)] = ar[c];
+        }
+        b[i] = br;
+    }
+    let qr = a.clone().qr();
+    let r6 = qr.r();
+    if r6
+        .diagonal()
+        .iter()
+        .any(|d| d.abs() < 1e-12 * r6.diagonal().amax())
+    {
+        return Err(CalibrationError::Singular(
+            "PLUS's rows left a rank-deficient system".into(),
+        ));
+    }
+    let qtb = qr.q().transpose() * &b;
+    let x = r6
+        .solve_upper_triangular(&qtb)
+        .ok_or_else(|| CalibrationError::Singular("triangular solve failed".into()))?;
+    Ok((a, b, x, r6))
 }
 
 #[cfg(test)]
