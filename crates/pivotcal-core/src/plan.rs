@@ -143,22 +143,53 @@ pub fn ci95(design: &Design) -> Option<f64> {
 /// them in its own terms).
 pub fn plan(q: &Question) -> Result<Plan, PlanError> {
     q.check()?;
-    let design = |poses: usize, cone: f64| Design {
+    let planner = Planner { q };
+    let (answer, poses, cone) = match (q.target_ci, q.poses, q.cone_deg) {
+        (Some(target), _, Some(cone)) => (Answer::Poses, planner.poses_for(target, cone)?, cone),
+        (None, Some(n), Some(cone)) => (Answer::Ci, n, cone),
+        (Some(target), Some(n), None) => (Answer::Cone, n, planner.cone_for(target, n)?),
+        _ => return Err(PlanError::Incomplete),
+    };
+    let d = planner.design(poses, cone);
+    let sys = planner.systematic(cone);
+    Ok(Plan {
+        answer,
         poses,
         cone_deg: cone,
-        spin_deg: q.spin_deg,
-        tool_length: q.tool_length,
-        noise: q.noise,
-    };
-    // The accuracy's part of the tip covariance at a cone: the same for any poses.
-    let systematic = |cone: f64| -> Option<Matrix3<f64>> {
-        q.tracker_accuracy
-            .and_then(|a| design(1, cone).accuracy_tip_covariance(a))
-    };
-    // The 95% radius of n poses at a cone: the bound, plus the accuracy's part.
-    let radius = |n: usize, cone: f64| -> Option<f64> {
-        let b = design(n, cone).tip_bound()?;
-        let c = match systematic(cone) {
+        tip_ci95: planner.radius(poses, cone).ok_or(PlanError::Undetermined)?,
+        tip_rms_bound: d.tip_rms_bound().ok_or(PlanError::Undetermined)?,
+        accuracy_ci95: sys.map(|s| crate::accuracy::radius95(&s)),
+    })
+}
+
+/// The question's designs and their radii, shared by the three kinds of answer.
+struct Planner<'a> {
+    q: &'a Question,
+}
+
+impl Planner<'_> {
+    /// The design of `poses` poses over a cone of `cone` degrees.
+    fn design(&self, poses: usize, cone: f64) -> Design {
+        Design {
+            poses,
+            cone_deg: cone,
+            spin_deg: self.q.spin_deg,
+            tool_length: self.q.tool_length,
+            noise: self.q.noise,
+        }
+    }
+
+    /// The accuracy's part of the tip covariance at a cone: the same for any poses.
+    fn systematic(&self, cone: f64) -> Option<Matrix3<f64>> {
+        self.q
+            .tracker_accuracy
+            .and_then(|a| self.design(1, cone).accuracy_tip_covariance(a))
+    }
+
+    /// The 95% radius of n poses at a cone: the bound, plus the accuracy's part.
+    fn radius(&self, n: usize, cone: f64) -> Option<f64> {
+        let b = self.design(n, cone).tip_bound()?;
+        let c = match self.systematic(cone) {
             Some(s) => b + s,
             None => b,
         };
@@ -166,92 +197,84 @@ pub fn plan(q: &Question) -> Result<Plan, PlanError> {
             .eigenvalues
             .max();
         (l.is_finite() && l > 0.0).then(|| (CHI2_3_95 * l).sqrt())
-    };
-    let (answer, poses, cone) = match (q.target_ci, q.poses, q.cone_deg) {
-        (Some(target), _, Some(cone)) => {
-            // The bound of n poses is that of one over sqrt(n).
-            let one = ci95(&design(1, cone)).ok_or(PlanError::Undetermined)?;
-            let n = match systematic(cone) {
-                None => (one / target).powi(2).ceil(),
-                Some(s) => {
-                    let floor = crate::accuracy::radius95(&s);
-                    if floor >= target {
-                        return Err(PlanError::BelowAccuracy {
-                            target,
-                            cone,
-                            floor,
-                        });
-                    }
-                    // The radius falls with n towards the floor: the fewest poses below
-                    // the target, by bisection.
-                    let reaches = |n: f64| radius(n as usize, cone).is_some_and(|r| r <= target);
-                    if !reaches(MAX_POSES) {
-                        return Err(PlanError::TooManyPoses { target, cone });
-                    }
-                    let (mut lo, mut hi) = (1.0f64, (one / target).powi(2).ceil().max(1.0));
-                    while !reaches(hi) {
-                        lo = hi;
-                        hi = (hi * 2.0).min(MAX_POSES);
-                    }
-                    while hi - lo > 1.0 {
-                        let mid = ((lo + hi) / 2.0).floor();
-                        if reaches(mid) {
-                            hi = mid;
-                        } else {
-                            lo = mid;
-                        }
-                    }
-                    if reaches(lo) {
-                        lo
-                    } else {
-                        hi
-                    }
+    }
+
+    /// The fewest poses whose 95% radius at `cone` is at most `target` (at least 3).
+    fn poses_for(&self, target: f64, cone: f64) -> Result<usize, PlanError> {
+        // The bound of n poses is that of one over sqrt(n).
+        let one = ci95(&self.design(1, cone)).ok_or(PlanError::Undetermined)?;
+        let n = match self.systematic(cone) {
+            None => (one / target).powi(2).ceil(),
+            Some(s) => {
+                let floor = crate::accuracy::radius95(&s);
+                if floor >= target {
+                    return Err(PlanError::BelowAccuracy {
+                        target,
+                        cone,
+                        floor,
+                    });
                 }
-            };
-            if !(n.is_finite() && n < MAX_POSES) {
-                return Err(PlanError::TooManyPoses { target, cone });
+                self.poses_above_floor(target, cone, one)?
             }
-            (Answer::Poses, (n as usize).max(3), cone)
+        };
+        if !(n.is_finite() && n < MAX_POSES) {
+            return Err(PlanError::TooManyPoses { target, cone });
         }
-        (None, Some(n), Some(cone)) => (Answer::Ci, n, cone),
-        (Some(target), Some(n), None) => {
-            let at = |c: f64| radius(n, c).unwrap_or(f64::INFINITY);
-            if at(MAX_CONE_DEG) > target {
-                return Err(PlanError::Unreachable {
-                    poses: n,
-                    target,
-                    at_widest: at(MAX_CONE_DEG),
-                });
-            }
-            let (mut lo, mut hi) = (0.1, MAX_CONE_DEG);
-            if at(lo) <= target {
-                hi = lo;
-            }
-            for _ in 0..50 {
-                if hi - lo < 1e-3 {
-                    break;
-                }
-                let mid = 0.5 * (lo + hi);
-                if at(mid) <= target {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            (Answer::Cone, n, (hi * 100.0).ceil() / 100.0)
+        Ok((n as usize).max(3))
+    }
+
+    /// With the tracker's accuracy the radius falls with n towards its floor, not as
+    /// one over sqrt(n): the fewest poses below the target, by bisection from the
+    /// count without it (`one` is the radius of a single pose).
+    fn poses_above_floor(&self, target: f64, cone: f64, one: f64) -> Result<f64, PlanError> {
+        let reaches = |n: f64| self.radius(n as usize, cone).is_some_and(|r| r <= target);
+        if !reaches(MAX_POSES) {
+            return Err(PlanError::TooManyPoses { target, cone });
         }
-        _ => return Err(PlanError::Incomplete),
-    };
-    let d = design(poses, cone);
-    let sys = systematic(cone);
-    Ok(Plan {
-        answer,
-        poses,
-        cone_deg: cone,
-        tip_ci95: radius(poses, cone).ok_or(PlanError::Undetermined)?,
-        tip_rms_bound: d.tip_rms_bound().ok_or(PlanError::Undetermined)?,
-        accuracy_ci95: sys.map(|s| crate::accuracy::radius95(&s)),
-    })
+        let (mut lo, mut hi) = (1.0f64, (one / target).powi(2).ceil().max(1.0));
+        while !reaches(hi) {
+            lo = hi;
+            hi = (hi * 2.0).min(MAX_POSES);
+        }
+        while hi - lo > 1.0 {
+            let mid = ((lo + hi) / 2.0).floor();
+            if reaches(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Ok(if reaches(lo) { lo } else { hi })
+    }
+
+    /// The narrowest cone (to 0.01 degree, rounded up) at which `n` poses reach
+    /// `target`, by bisection.
+    fn cone_for(&self, target: f64, n: usize) -> Result<f64, PlanError> {
+        let at = |c: f64| self.radius(n, c).unwrap_or(f64::INFINITY);
+        if at(MAX_CONE_DEG) > target {
+            return Err(PlanError::Unreachable {
+                poses: n,
+                target,
+                at_widest: at(MAX_CONE_DEG),
+            });
+        }
+        let (mut lo, mut hi) = (0.1, MAX_CONE_DEG);
+        if at(lo) <= target {
+            hi = lo;
+        }
+        for _ in 0..50 {
+            if hi - lo < 1e-3 {
+                break;
+            }
+            let mid = 0.5 * (lo + hi);
+            if at(mid) <= target {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        Ok((hi * 100.0).ceil() / 100.0)
+    }
 }
 
 #[cfg(test)]
