@@ -109,11 +109,10 @@ fn config(options: &Options) -> RobustConfig {
     }
 }
 
+/// The pipeline for poses in frame `W`: pass 1, the estimator the options choose, the
+/// checks of its answer, then the report and its figures' data; each refusal on the way
+/// returns with what the report can show of it.
 fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&Layout>) -> Outcome {
-    let fail = |e: Error| Outcome {
-        result: Err(e),
-        data: None,
-    };
     let dedupe = options.duplicates == Duplicates::Drop;
     let scanned = match layout {
         Some(_) => pipeline::scan_timed::<W>(source, dedupe),
@@ -121,105 +120,35 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
     };
     let scan = match scanned {
         Ok(scan) => scan,
-        Err(e) => return fail(e),
-    };
-    let refuse = |e: CalibrationError| Error::NoCalibration {
-        input: source.name().to_string(),
-        used: scan.acc.len() as usize,
-        total: scan.total,
-        source: e,
+        Err(e) => return failed(e),
     };
     let solution = match Solution::from_accumulator(&scan.acc) {
         Ok(solution) => solution,
-        Err(e) => {
-            let data = layout.map(|l| {
-                let axis = match &e {
-                    CalibrationError::SingleAxis { axis, .. } => {
-                        (Vector3::from(*axis), AxisKind::RotationAxis)
-                    }
-                    _ => (
-                        Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()).weakest_direction(),
-                        AxisKind::Weakest,
-                    ),
-                };
-                report_data::gather(source, &scan, None, axis, l)
-            });
-            return Outcome {
-                result: Err(refuse(e)),
-                data,
-            };
-        }
+        Err(e) => return refused_motion(source, &scan, e, layout),
     };
     let mut found = Found {
         method: options.method,
         robust: options.robust,
         ..Found::default()
     };
-    // The default estimators' pass 2 knows the answer already (the least-squares one,
-    // unless slips turn up): the report's bins ride along instead of a pass of their own.
-    let early = match layout {
-        Some(l)
-            if W::NAME != Reference::NAME
-                && !options.multi_pivot
-                && !options.trim
-                && options.spin.is_none()
-                && options.method == Method::OneStep
-                && matches!(options.robust, Robust::Auto | Robust::None) =>
-        {
-            let fit = least_squares_fit(&solution, Basis::Calibration);
-            let binner = Binner::new(&scan, Some(&fit), (solution.tip.coords, AxisKind::Tip), l);
-            Some((fit, binner))
-        }
-        _ => None,
-    };
+    let early = early_binner(&scan, &solution, options, layout);
     let gatherer = early.as_ref().map(|(fit, b)| b.gatherer(Some(fit)));
-    let bins = gatherer.as_ref();
     // The used poses, where an estimator needed them in memory.
     let mut loaded: Option<Loaded<W>> = None;
-    let estimated: Result<Calibration<W>, Failure> = if options.multi_pivot {
-        found.method = Method::MultiPivot;
-        found.robust = Robust::None;
-        multi_pivot(source, &scan, &mut found, options.accuracy())
-    } else if options.trim {
-        trim(source, &scan, options, &mut found, &mut loaded)
-    } else if options.method == Method::OneStep && options.robust == Robust::None {
-        plain(source, &scan, &solution, options, &mut found, bins)
-    } else {
-        estimate(
-            source,
-            &scan,
-            solution.clone(),
-            options,
-            &mut found,
-            bins,
-            &mut loaded,
-        )
-    };
+    let estimated = estimate_as_chosen(
+        source,
+        &scan,
+        &solution,
+        options,
+        &mut found,
+        gatherer.as_ref(),
+        &mut loaded,
+    );
     let mut cal = match estimated {
         Ok(cal) => cal,
-        Err(Failure::Source(e)) => return fail(e),
+        Err(Failure::Source(e)) => return failed(e),
         Err(Failure::Estimate(e)) => {
-            // Two groups agreeing on two pivots: the poses tell which of the causes.
-            let e = match e {
-                CalibrationError::TwoPivots { .. } if is_default(options) => {
-                    match explain_two_pivots(source, &scan, &solution) {
-                        Ok(Some(cause)) => cause,
-                        Ok(None) => e,
-                        Err(err) => return fail(err),
-                    }
-                }
-                e => e,
-            };
-            // The plain least-squares fit shows why the estimator found no answer.
-            let data = layout.map(|l| {
-                let fit = least_squares_fit(&solution, Basis::RefusedLeastSquares);
-                let axis = (solution.tip.coords, AxisKind::Tip);
-                report_data::gather(source, &scan, Some(&fit), axis, l)
-            });
-            return Outcome {
-                result: Err(refuse(e)),
-                data,
-            };
+            return refused_estimate(source, &scan, &solution, options, e, layout)
         }
     };
     let mut convention = None;
@@ -229,22 +158,170 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             Ok(Checked::Unfit(e)) => {
                 let data = layout.map(|l| {
                     let fit = calibrated_fit(&cal, &found);
-                    report_data::gather(
-                        source,
-                        &scan,
-                        Some(&fit),
-                        (cal.tip.coords, AxisKind::Tip),
-                        l,
-                    )
+                    let axis = (cal.tip.coords, AxisKind::Tip);
+                    report_data::gather(source, &scan, Some(&fit), axis, l)
                 });
                 return Outcome {
-                    result: Err(refuse(e)),
+                    result: Err(refusal(source, &scan, e)),
                     data,
                 };
             }
-            Err(e) => return fail(e),
+            Err(e) => return failed(e),
         }
     }
+    conclude(
+        source,
+        &scan,
+        cal,
+        found,
+        convention,
+        early.as_ref(),
+        options,
+        layout,
+    )
+}
+
+/// A run that stopped before any pose could be looked at: no figures' data.
+fn failed(e: Error) -> Outcome {
+    Outcome {
+        result: Err(e),
+        data: None,
+    }
+}
+
+/// The refusal of a calibration, naming the input and the poses read and used.
+fn refusal<W: Frame>(source: &dyn PoseSource, scan: &Scan<W>, e: CalibrationError) -> Error {
+    Error::NoCalibration {
+        input: source.name().to_string(),
+        used: scan.acc.len() as usize,
+        total: scan.total,
+        source: e,
+    }
+}
+
+/// Pass 1's motion cannot give a tip: the report shows the poses about the axis that
+/// says why (the single rotation axis, else the weakest direction).
+fn refused_motion<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    e: CalibrationError,
+    layout: Option<&Layout>,
+) -> Outcome {
+    let data = layout.map(|l| {
+        let axis = match &e {
+            CalibrationError::SingleAxis { axis, .. } => {
+                (Vector3::from(*axis), AxisKind::RotationAxis)
+            }
+            _ => (
+                Motion::from_s_rr(&scan.acc.s_rr(), scan.acc.len()).weakest_direction(),
+                AxisKind::Weakest,
+            ),
+        };
+        report_data::gather(source, scan, None, axis, l)
+    });
+    Outcome {
+        result: Err(refusal(source, scan, e)),
+        data,
+    }
+}
+
+/// The default estimators' pass 2 knows the answer already (the least-squares one,
+/// unless slips turn up): the report's bins ride along instead of a pass of their own.
+/// `None` where another estimator runs, or no report is drawn.
+fn early_binner<W: Select>(
+    scan: &Scan<W>,
+    solution: &Solution<W>,
+    options: &Options,
+    layout: Option<&Layout>,
+) -> Option<(Fit, Binner)> {
+    match layout {
+        Some(l)
+            if W::NAME != Reference::NAME
+                && !options.multi_pivot
+                && !options.trim
+                && options.spin.is_none()
+                && options.method == Method::OneStep
+                && matches!(options.robust, Robust::Auto | Robust::None) =>
+        {
+            let fit = least_squares_fit(solution, Basis::Calibration);
+            let binner = Binner::new(scan, Some(&fit), (solution.tip.coords, AxisKind::Tip), l);
+            Some((fit, binner))
+        }
+        _ => None,
+    }
+}
+
+/// The estimator the options choose: multi-pivot, trimming, the plain least squares,
+/// or the others (robust, weighted, corrected, the sphere fits).
+fn estimate_as_chosen<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    solution: &Solution<W>,
+    options: &Options,
+    found: &mut Found,
+    bins: Option<&Gatherer>,
+    loaded: &mut Option<Loaded<W>>,
+) -> Result<Calibration<W>, Failure> {
+    if options.multi_pivot {
+        found.method = Method::MultiPivot;
+        found.robust = Robust::None;
+        multi_pivot(source, scan, found, options.accuracy())
+    } else if options.trim {
+        trim(source, scan, options, found, loaded)
+    } else if options.method == Method::OneStep && options.robust == Robust::None {
+        plain(source, scan, solution, options, found, bins)
+    } else {
+        estimate(source, scan, solution.clone(), options, found, bins, loaded)
+    }
+}
+
+/// The estimator found no answer: the refusal (two pivots explained by their cause,
+/// for the default estimator), with the plain least-squares fit showing why.
+fn refused_estimate<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    solution: &Solution<W>,
+    options: &Options,
+    e: CalibrationError,
+    layout: Option<&Layout>,
+) -> Outcome {
+    // Two groups agreeing on two pivots: the poses tell which of the causes.
+    let e = match e {
+        CalibrationError::TwoPivots { .. } if is_default(options) => {
+            match explain_two_pivots(source, scan, solution) {
+                Ok(Some(cause)) => cause,
+                Ok(None) => e,
+                Err(err) => return failed(err),
+            }
+        }
+        e => e,
+    };
+    // The plain least-squares fit shows why the estimator found no answer.
+    let data = layout.map(|l| {
+        let fit = least_squares_fit(solution, Basis::RefusedLeastSquares);
+        let axis = (solution.tip.coords, AxisKind::Tip);
+        report_data::gather(source, scan, Some(&fit), axis, l)
+    });
+    Outcome {
+        result: Err(refusal(source, scan, e)),
+        data,
+    }
+}
+
+/// The accepted answer made a report: the spin recording's shaft, the orientation
+/// figures, the warnings found after the solve, and the figures' data (from the early
+/// bins where they rode along, else from a pass of their own).
+#[allow(clippy::too_many_arguments)]
+fn conclude<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    mut cal: Calibration<W>,
+    mut found: Found,
+    convention: Option<Option<Warning>>,
+    early: Option<&(Fit, Binner)>,
+    options: &Options,
+    layout: Option<&Layout>,
+) -> Outcome {
     let (shaft, shaft_error) = match &options.spin {
         Some(input) => match shaft::<W>(input, options, &cal.tip.coords) {
             Ok(s) => (Some(s), None),
@@ -252,41 +329,28 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
         },
         None => (None, None),
     };
-    let orientation = match found.tilt.take() {
-        // Summed in the streaming pass 2 over exactly the poses of the solve.
-        Some(t) if found.rejected.is_empty() && found.trimmed.is_empty() => t.figures(),
-        _ => {
-            let mut skip: Vec<usize> = found
-                .rejected
-                .iter()
-                .chain(&found.trimmed)
-                .copied()
-                .collect();
-            skip.sort_unstable();
-            match checks::orientation(source, &scan, &cal, &skip) {
-                Ok(o) => o,
-                Err(e) => return fail(e),
-            }
-        }
+    let orientation = match orientation_of(source, scan, &cal, &mut found) {
+        Ok(o) => o,
+        Err(e) => return failed(e),
     };
-    if let Err(e) = warn_after(source, &scan, &mut cal, orientation.as_ref(), convention) {
-        return fail(e);
+    if let Err(e) = warn_after(source, scan, &mut cal, orientation.as_ref(), convention) {
+        return failed(e);
     }
     let fit = layout.map(|_| calibrated_fit(&cal, &found));
     let early_bins = found.bins.take();
-    let mut report = report(source, &scan, cal, found, shaft, options);
+    let mut report = report(source, scan, cal, found, shaft, options);
     if let Some(f) = orientation {
         report.tilt_deg = Some(f.tilt_deg);
         report.tilt_max_deg = Some(f.tilt_max_deg);
         report.spin_deg = f.spin_deg.is_finite().then_some(f.spin_deg);
     }
-    let data = match (layout, &fit, early_bins, &early) {
+    let data = match (layout, &fit, early_bins, early) {
         (Some(_), Some(fit), Some(state), Some((_, binner))) => {
-            Some(Ok(binner.finish(state, &scan, Some(fit))))
+            Some(Ok(binner.finish(state, scan, Some(fit))))
         }
         (Some(l), Some(fit), _, _) => Some(report_data::gather(
             source,
-            &scan,
+            scan,
             Some(fit),
             coverage_axis(&report),
             l,
@@ -299,6 +363,31 @@ fn run<W: Select>(source: &dyn PoseSource, options: &Options, layout: Option<&La
             None => Ok(report),
         },
         data,
+    }
+}
+
+/// The tilt and spin figures over the poses of the solve: summed in the streaming
+/// pass 2 when it ran over exactly them, else in a pass that skips the rejected and
+/// trimmed poses.
+fn orientation_of<W: Select>(
+    source: &dyn PoseSource,
+    scan: &Scan<W>,
+    cal: &Calibration<W>,
+    found: &mut Found,
+) -> Result<Option<pivotcal_core::tilt::TiltSpinFigures>, Error> {
+    match found.tilt.take() {
+        // Summed in the streaming pass 2 over exactly the poses of the solve.
+        Some(t) if found.rejected.is_empty() && found.trimmed.is_empty() => Ok(t.figures()),
+        _ => {
+            let mut skip: Vec<usize> = found
+                .rejected
+                .iter()
+                .chain(&found.trimmed)
+                .copied()
+                .collect();
+            skip.sort_unstable();
+            checks::orientation(source, scan, cal, &skip)
+        }
     }
 }
 
@@ -1012,6 +1101,8 @@ fn shaft<W: Select>(
     })
 }
 
+/// The engine's report of an accepted calibration: the calibration's numbers with
+/// what the run found around them (outliers, method, frame, shaft, limits).
 fn report<W: Select>(
     source: &dyn PoseSource,
     scan: &Scan<W>,
@@ -1020,49 +1111,18 @@ fn report<W: Select>(
     shaft: Option<ShaftReport>,
     options: &Options,
 ) -> Report {
-    let e = cal.tip_ellipsoid(0.95);
     let (weak, weak_sd) = cal.weakest_direction();
-    let axes: [[f64; 3]; 3] = std::array::from_fn(|k| {
-        let c = e.axes.column(k);
-        [c[0], c[1], c[2]]
-    });
-    let mut rejected: Vec<usize> = found.rejected.clone();
-    rejected.extend(&found.trimmed);
-    rejected.sort_unstable();
-    let mut outliers = scan.unused.clone();
-    outliers.extend(&rejected);
-    outliers.sort_unstable();
-    outliers.dedup();
+    let (outliers, rejected) = outliers_of(scan, &found);
     let tip = cal.tip.coords;
-    let tip_transform = match options.tip_axes {
-        TipAxes::Identity => Some(pivotcal_io::export::tip_to_tool([tip.x, tip.y, tip.z])),
-        TipAxes::Shaft => {
-            spin::tip_transform(&tip, shaft.as_ref().map(|s| &s.direction)).map(|t| {
-                let r = t.rotation();
-                let o = t.translation();
-                let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
-                for (i, row) in m.iter_mut().take(3).enumerate() {
-                    *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
-                }
-                m
-            })
-        }
-    };
+    let tip_transform = tip_transform_of(options.tip_axes, &tip, shaft.as_ref());
     let frame = if W::NAME == Reference::NAME {
         FrameName::Reference
     } else {
         FrameName::Tracker
     };
     let finite = |x: f64| x.is_finite().then_some(x);
-    let mut limit_failures = Vec::new();
-    if let Some(limit) = options.limits.max_rms_distance {
-        if cal.figures.rms_distance > limit {
-            limit_failures.push(LimitFailure::RmsDistance {
-                value: cal.figures.rms_distance,
-                limit,
-            });
-        }
-    }
+    let limit_failures = limit_failures(&cal, options);
+    let tip_ellipsoid = ellipsoid_report(&cal);
     Report {
         tip,
         pivot: cal.pivot.coords,
@@ -1081,15 +1141,7 @@ fn report<W: Select>(
         units: source.units().map(str::to_string),
         warnings: cal.warnings,
         frame,
-        tip_ellipsoid: e
-            .semi_axes
-            .iter()
-            .all(|s| s.is_finite())
-            .then_some(EllipsoidReport {
-                level: e.level,
-                semi_axes: e.semi_axes,
-                axes,
-            }),
+        tip_ellipsoid,
         residual_variance: finite(cal.residual_variance),
         dof: cal.dof,
         orientation_spread_deg: Some(cal.motion.spread_deg),
@@ -1120,4 +1172,69 @@ fn report<W: Select>(
         limit_failures,
         rejected,
     }
+}
+
+/// The poses left out of the solve, in input order: all of them (`outliers`: unused in
+/// pass 1, rejected or trimmed), and those the robust step or the trimming left out.
+fn outliers_of<W: Frame>(scan: &Scan<W>, found: &Found) -> (Vec<usize>, Vec<usize>) {
+    let mut rejected: Vec<usize> = found.rejected.clone();
+    rejected.extend(&found.trimmed);
+    rejected.sort_unstable();
+    let mut outliers = scan.unused.clone();
+    outliers.extend(&rejected);
+    outliers.sort_unstable();
+    outliers.dedup();
+    (outliers, rejected)
+}
+
+/// TipToTool as a 4x4 matrix, its rotation as `--tip-axes` says (`None` when the
+/// shaft axes are asked for and no direction gives them).
+fn tip_transform_of(
+    axes: TipAxes,
+    tip: &Vector3<f64>,
+    shaft: Option<&ShaftReport>,
+) -> Option<[[f64; 4]; 4]> {
+    match axes {
+        TipAxes::Identity => Some(pivotcal_io::export::tip_to_tool([tip.x, tip.y, tip.z])),
+        TipAxes::Shaft => spin::tip_transform(tip, shaft.map(|s| &s.direction)).map(|t| {
+            let r = t.rotation();
+            let o = t.translation();
+            let mut m = [[0.0, 0.0, 0.0, 1.0]; 4];
+            for (i, row) in m.iter_mut().take(3).enumerate() {
+                *row = [r[(i, 0)], r[(i, 1)], r[(i, 2)], o[i]];
+            }
+            m
+        }),
+    }
+}
+
+/// The tip's 95% ellipsoid, where its semi-axes are finite.
+fn ellipsoid_report<W: Frame>(cal: &Calibration<W>) -> Option<EllipsoidReport> {
+    let e = cal.tip_ellipsoid(0.95);
+    let axes: [[f64; 3]; 3] = std::array::from_fn(|k| {
+        let c = e.axes.column(k);
+        [c[0], c[1], c[2]]
+    });
+    e.semi_axes
+        .iter()
+        .all(|s| s.is_finite())
+        .then_some(EllipsoidReport {
+            level: e.level,
+            semi_axes: e.semi_axes,
+            axes,
+        })
+}
+
+/// The `--max-*` limits the calibration fails.
+fn limit_failures<W: Frame>(cal: &Calibration<W>, options: &Options) -> Vec<LimitFailure> {
+    let mut limit_failures = Vec::new();
+    if let Some(limit) = options.limits.max_rms_distance {
+        if cal.figures.rms_distance > limit {
+            limit_failures.push(LimitFailure::RmsDistance {
+                value: cal.figures.rms_distance,
+                limit,
+            });
+        }
+    }
+    limit_failures
 }
