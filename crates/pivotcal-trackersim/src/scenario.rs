@@ -369,17 +369,7 @@ impl Scenario {
         let field = self.field();
         let toward = self.camera.toward_camera();
         let s0 = self.shaft_dir.normalize();
-        let u_tool = -self.tip.normalize();
-        let rest = frame_to_frame(&u_tool, &self.facing, &s0, &toward);
-        let b1 = {
-            let b = toward - s0 * s0.dot(&toward);
-            if b.norm() > 1e-9 {
-                b.normalize()
-            } else {
-                s0.cross(&Vector3::x()).normalize()
-            }
-        };
-        let basis = (b1, s0.cross(&b1));
+        let (rest, basis) = self.rest_and_basis(&s0, &toward);
 
         // What the tip does, frame by frame.
         let free = self.free_hand_mm > 0.0 || self.divots.is_empty();
@@ -391,32 +381,7 @@ impl Scenario {
             free,
         );
         let slipped = slips(&mut s.schedule, &phase, self.slip_fraction);
-
-        // The hand advances only on frames that are not held still.
-        let moving: Vec<bool> = phase
-            .iter()
-            .map(|p| !matches!(p, Phase::Visit { hold: true, .. }))
-            .collect();
-        let ticks = moving.iter().filter(|&&m| m).count().max(1);
-        let att = attitudes(
-            &mut s.hand,
-            &self.motion,
-            ticks,
-            dt,
-            self.cone_deg,
-            self.spin_deg,
-        );
-        let mut tick = 0usize;
-        let tick_of: Vec<usize> = moving
-            .iter()
-            .map(|&m| {
-                let k = tick.min(ticks - 1);
-                if m {
-                    tick += 1;
-                }
-                k
-            })
-            .collect();
+        let (att, tick_of) = self.hand_ticks(&mut s.hand, &phase, dt);
 
         let duration = n.saturating_sub(1) as f64 * dt;
         let start = self
@@ -433,25 +398,13 @@ impl Scenario {
                 duration,
             )
         });
-        // Divots in the frame they are fixed in: the reference's, or the tracker's.
-        let fixed: Vec<Vector3<f64>> = match &trajectory {
-            Some(tr) => {
-                let (r0, t0) = tr.start();
-                self.divots
-                    .iter()
-                    .map(|d| r0.transpose() * (d - t0))
-                    .collect()
-            }
-            None => self.divots.clone(),
+        let place = TipPlacement {
+            fixed: self.fixed_divots(trajectory.as_ref()),
+            trajectory: trajectory.as_ref(),
+            s0,
+            start,
+            wander: Wander::new(&mut s.free, self.free_hand_mm),
         };
-        let to_tracker = |t: f64, p: &Vector3<f64>| match &trajectory {
-            Some(tr) => {
-                let (r, tt) = tr.pose(t);
-                r * p + tt
-            }
-            None => *p,
-        };
-        let wander = Wander::new(&mut s.free, self.free_hand_mm);
 
         let mut tool = Vec::with_capacity(n);
         let mut divot_of_pose = Vec::with_capacity(n);
@@ -460,30 +413,7 @@ impl Scenario {
         for i in 0..n {
             let time = i as f64 * dt;
             let r = self.orientation(&rest, &basis, &att[tick_of[i]]);
-            let (local, divot) = match phase[i] {
-                Phase::Visit { divot, .. } => match slipped[i] {
-                    Some(offset) => (fixed[divot] + offset, None),
-                    None => (fixed[divot], Some(divot)),
-                },
-                Phase::Transit { from, to, s } => {
-                    // Lift the tip off the surface on the way, toward the shaft side.
-                    let ease = 0.5 - 0.5 * (std::f64::consts::PI * s).cos();
-                    let lift = 25.0 * (std::f64::consts::PI * s).sin();
-                    let up = match &trajectory {
-                        Some(tr) => tr.start().0.transpose() * s0,
-                        None => s0,
-                    };
-                    (
-                        fixed[from] + (fixed[to] - fixed[from]) * ease + up * lift,
-                        None,
-                    )
-                }
-                Phase::Free => (start + wander.at(time), None),
-            };
-            let tip_tracker = match phase[i] {
-                Phase::Free => local,
-                _ => to_tracker(time, &local),
-            };
+            let (tip_tracker, divot) = place.tip(&phase[i], slipped[i], time);
             let t = tip_tracker - r * self.tip;
             let mut reported = self
                 .sensor
@@ -505,29 +435,13 @@ impl Scenario {
         }
 
         let reference = match (&self.reference, &trajectory) {
-            (Some(spec), Some(tr)) => {
-                let frames = (duration * spec.rate_hz).floor() as usize + 1;
-                let markers = &spec.tool.markers;
-                Some(
-                    (0..frames)
-                        .map(|j| {
-                            let time = j as f64 / spec.rate_hz;
-                            let (r, t) = tr.pose(time - spec.lag_s);
-                            let m = if markers.len() >= 3 {
-                                Some(markers.as_slice())
-                            } else {
-                                None
-                            };
-                            self.sensor
-                                .measure(&mut s.reference_noise, (&r, &t), m, field.as_ref())
-                                .map(|(r, t)| {
-                                    let (r, t) = if self.float32 { round32(r, t) } else { (r, t) };
-                                    SimPose { time, r, t }
-                                })
-                        })
-                        .collect(),
-                )
-            }
+            (Some(spec), Some(tr)) => Some(self.reported_reference(
+                spec,
+                tr,
+                &mut s.reference_noise,
+                duration,
+                field.as_ref(),
+            )),
             _ => None,
         };
 
@@ -535,7 +449,7 @@ impl Scenario {
             tool,
             reference,
             tip: self.tip,
-            pivots: if free { Vec::new() } else { fixed },
+            pivots: if free { Vec::new() } else { place.fixed },
             divot_of_pose,
             distortion_rms: if field.is_some() {
                 self.distortion_rms
@@ -543,6 +457,97 @@ impl Scenario {
                 0.0
             },
         }
+    }
+
+    /// The tool's rest orientation (its facing side toward the camera, the tip along
+    /// the shaft `s0`) and the tilt basis across the shaft, the first axis toward the
+    /// camera where the shaft is not.
+    fn rest_and_basis(
+        &self,
+        s0: &Vector3<f64>,
+        toward: &Vector3<f64>,
+    ) -> (Matrix3<f64>, (Vector3<f64>, Vector3<f64>)) {
+        let u_tool = -self.tip.normalize();
+        let rest = frame_to_frame(&u_tool, &self.facing, s0, toward);
+        let b1 = {
+            let b = toward - s0 * s0.dot(toward);
+            if b.norm() > 1e-9 {
+                b.normalize()
+            } else {
+                s0.cross(&Vector3::x()).normalize()
+            }
+        };
+        (rest, (b1, s0.cross(&b1)))
+    }
+
+    /// The hand's attitudes and, for every frame, the one it is at: the hand advances
+    /// only on frames that are not held still.
+    fn hand_ticks(
+        &self,
+        hand: &mut ChaCha8Rng,
+        phase: &[Phase],
+        dt: f64,
+    ) -> (Vec<Attitude>, Vec<usize>) {
+        let moving: Vec<bool> = phase
+            .iter()
+            .map(|p| !matches!(p, Phase::Visit { hold: true, .. }))
+            .collect();
+        let ticks = moving.iter().filter(|&&m| m).count().max(1);
+        let att = attitudes(hand, &self.motion, ticks, dt, self.cone_deg, self.spin_deg);
+        let mut tick = 0usize;
+        let tick_of: Vec<usize> = moving
+            .iter()
+            .map(|&m| {
+                let k = tick.min(ticks - 1);
+                if m {
+                    tick += 1;
+                }
+                k
+            })
+            .collect();
+        (att, tick_of)
+    }
+
+    /// Divots in the frame they are fixed in: the reference's, or the tracker's.
+    fn fixed_divots(&self, trajectory: Option<&Trajectory>) -> Vec<Vector3<f64>> {
+        match trajectory {
+            Some(tr) => {
+                let (r0, t0) = tr.start();
+                self.divots
+                    .iter()
+                    .map(|d| r0.transpose() * (d - t0))
+                    .collect()
+            }
+            None => self.divots.clone(),
+        }
+    }
+
+    /// The reference's frames as the tracker reports them, at its own rate and lag.
+    fn reported_reference(
+        &self,
+        spec: &ReferenceSpec,
+        tr: &Trajectory,
+        rng: &mut ChaCha8Rng,
+        duration: f64,
+        field: Option<&Field>,
+    ) -> Vec<Option<SimPose>> {
+        let frames = (duration * spec.rate_hz).floor() as usize + 1;
+        let markers = &spec.tool.markers;
+        (0..frames)
+            .map(|j| {
+                let time = j as f64 / spec.rate_hz;
+                let (r, t) = tr.pose(time - spec.lag_s);
+                let m = if markers.len() >= 3 {
+                    Some(markers.as_slice())
+                } else {
+                    None
+                };
+                self.sensor.measure(rng, (&r, &t), m, field).map(|(r, t)| {
+                    let (r, t) = if self.float32 { round32(r, t) } else { (r, t) };
+                    SimPose { time, r, t }
+                })
+            })
+            .collect()
     }
 
     /// Poses of a tool that lies still at `pose` (tool -> tracker) during this
@@ -592,6 +597,65 @@ impl Scenario {
             duration,
         );
         Some(tr.pose(t))
+    }
+}
+
+/// Where the tip is in the tracker's frame, frame by frame: in its divot (or slipped
+/// from it), carried between divots, or wandering free.
+struct TipPlacement<'a> {
+    /// The divots in the frame they are fixed in.
+    fixed: Vec<Vector3<f64>>,
+    /// The reference carrying the divots, if any.
+    trajectory: Option<&'a Trajectory>,
+    /// The shaft direction at rest.
+    s0: Vector3<f64>,
+    /// Where the tip starts: the first divot, or the middle of the volume.
+    start: Vector3<f64>,
+    /// The free hand's wandering.
+    wander: Wander,
+}
+
+impl TipPlacement<'_> {
+    /// The tip in the tracker's frame at `time`, in `phase` (slipped by `slipped`),
+    /// with the divot it rests in.
+    fn tip(
+        &self,
+        phase: &Phase,
+        slipped: Option<Vector3<f64>>,
+        time: f64,
+    ) -> (Vector3<f64>, Option<usize>) {
+        let fixed = &self.fixed;
+        let (local, divot) = match *phase {
+            Phase::Visit { divot, .. } => match slipped {
+                Some(offset) => (fixed[divot] + offset, None),
+                None => (fixed[divot], Some(divot)),
+            },
+            Phase::Transit { from, to, s } => {
+                // Lift the tip off the surface on the way, toward the shaft side.
+                let ease = 0.5 - 0.5 * (std::f64::consts::PI * s).cos();
+                let lift = 25.0 * (std::f64::consts::PI * s).sin();
+                let up = match self.trajectory {
+                    Some(tr) => tr.start().0.transpose() * self.s0,
+                    None => self.s0,
+                };
+                (
+                    fixed[from] + (fixed[to] - fixed[from]) * ease + up * lift,
+                    None,
+                )
+            }
+            Phase::Free => (self.start + self.wander.at(time), None),
+        };
+        let tip_tracker = match phase {
+            Phase::Free => local,
+            _ => match self.trajectory {
+                Some(tr) => {
+                    let (r, tt) = tr.pose(time);
+                    r * local + tt
+                }
+                None => local,
+            },
+        };
+        (tip_tracker, divot)
     }
 }
 
