@@ -193,27 +193,12 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         ..defaults
     };
     sim.check().map_err(worded)?;
-    let motion = args
-        .reference_motion
-        .map(|(mm, deg)| reference_motion(mm, deg, args.reference_jitter));
-    if let Some(m) = &motion {
-        m.check().map_err(worded)?;
-    }
-    let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
-    let werr = |e| write_error(&out_name, e);
+    let motion = checked_motion(&args)?;
     let mut file = args.out.as_deref().map(OutFile::create).transpose()?;
-    let sink: Box<dyn Write + '_> = match &mut file {
-        Some(f) => Box::new(f),
-        None => Box::new(std::io::stdout().lock()),
-    };
-    let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
     let (tip, pivot, slipped_flags, frame) = match motion {
         None => {
             let rec = sim.generate::<Tracker>();
-            writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
-            for (i, pose) in rec.poses.iter().enumerate() {
-                writeln!(w, "{:.4},{}", i as f64 / args.rate, pose_fields(pose)).map_err(werr)?;
-            }
+            write_recording(&args, &mut file, |w| tool_rows(w, args.rate, &rec.poses))?;
             (
                 rec.tip.to_array(),
                 rec.pivot.to_array(),
@@ -224,21 +209,9 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         Some(motion) => {
             let rec = sim.generate_with_reference(&motion);
             let slipped = sim.generate::<Tracker>().slipped;
-            writeln!(
-                w,
-                "time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,reference_x,reference_y,reference_z,reference_qw,reference_qx,reference_qy,reference_qz"
-            )
-            .map_err(werr)?;
-            for (i, (tool, reference)) in rec.tool.iter().zip(&rec.reference).enumerate() {
-                writeln!(
-                    w,
-                    "{:.4},{},{}",
-                    i as f64 / args.rate,
-                    pose_fields(tool),
-                    pose_fields(reference)
-                )
-                .map_err(werr)?;
-            }
+            write_recording(&args, &mut file, |w| {
+                paired_rows(w, args.rate, &rec.tool, &rec.reference)
+            })?;
             (
                 rec.tip.to_array(),
                 rec.pivot.to_array(),
@@ -247,16 +220,13 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
             )
         }
     };
-    w.flush().map_err(werr)?;
-    drop(w);
-    let mut truth_file = None;
-    if let Some(path) = &args.truth {
+    let truth_file = write_truth(args.truth.as_deref(), || {
         let slipped: Vec<usize> = slipped_flags
             .iter()
             .enumerate()
             .filter_map(|(i, &s)| s.then_some(i))
             .collect();
-        let truth = serde_json::json!({
+        serde_json::json!({
             "tip": tip,
             "pivot": pivot,
             "frame": frame,
@@ -267,22 +237,113 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
                 "noise": sim.noise, "rot_noise_deg": sim.rot_noise_deg,
                 "outlier_fraction": sim.outlier_fraction, "seed": sim.seed
             }
-        });
-        truth_file = Some(OutFile::create(path)?);
-        if let Some(f) = &mut truth_file {
-            let text = serde_json::to_string_pretty(&truth).expect("json") + "\n";
-            f.write_all(text.as_bytes())
-                .map_err(|e| write_error(path, e))?;
-        }
+        })
+    })?;
+    commit_both(file, truth_file)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--reference-motion` (with its `--reference-jitter`), checked.
+fn checked_motion(args: &Args) -> CliResult<Option<ReferenceMotion>> {
+    let motion = args
+        .reference_motion
+        .map(|(mm, deg)| reference_motion(mm, deg, args.reference_jitter));
+    if let Some(m) = &motion {
+        m.check().map_err(worded)?;
     }
-    // Both files are put in place once both are written.
+    Ok(motion)
+}
+
+/// The buffered writer of the recording: `--out`'s file, else stdout.
+type Sink<'a> = std::io::BufWriter<Box<dyn Write + 'a>>;
+
+/// Writes the recording's `rows` to `--out` (still to be committed) or stdout, any
+/// error worded with the file's name.
+fn write_recording(
+    args: &Args,
+    file: &mut Option<OutFile>,
+    rows: impl FnOnce(&mut Sink<'_>) -> std::io::Result<()>,
+) -> CliResult<()> {
+    let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
+    let werr = |e| write_error(&out_name, e);
+    let sink: Box<dyn Write + '_> = match file {
+        Some(f) => Box::new(f),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
+    rows(&mut w).map_err(werr)?;
+    w.flush().map_err(werr)?;
+    Ok(())
+}
+
+/// The CSV of a tool alone: `time,x,y,z,qw,qx,qy,qz`.
+fn tool_rows<A: pivotcal_core::Frame, B: pivotcal_core::Frame>(
+    w: &mut Sink<'_>,
+    rate: f64,
+    poses: &[pivotcal_core::Pose<A, B>],
+) -> std::io::Result<()> {
+    writeln!(w, "time,x,y,z,qw,qx,qy,qz")?;
+    for (i, pose) in poses.iter().enumerate() {
+        writeln!(w, "{:.4},{}", i as f64 / rate, pose_fields(pose))?;
+    }
+    Ok(())
+}
+
+/// The CSV of the stylus with the reference on each row: `stylus_*` and
+/// `reference_*` column groups.
+fn paired_rows<A, B, C, D>(
+    w: &mut Sink<'_>,
+    rate: f64,
+    tool: &[pivotcal_core::Pose<A, B>],
+    reference: &[pivotcal_core::Pose<C, D>],
+) -> std::io::Result<()>
+where
+    A: pivotcal_core::Frame,
+    B: pivotcal_core::Frame,
+    C: pivotcal_core::Frame,
+    D: pivotcal_core::Frame,
+{
+    writeln!(
+        w,
+        "time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,reference_x,reference_y,reference_z,reference_qw,reference_qx,reference_qy,reference_qz"
+    )?;
+    for (i, (tool, r)) in tool.iter().zip(reference).enumerate() {
+        writeln!(
+            w,
+            "{:.4},{},{}",
+            i as f64 / rate,
+            pose_fields(tool),
+            pose_fields(r)
+        )?;
+    }
+    Ok(())
+}
+
+/// Writes `--truth` (when asked for) as pretty JSON, not yet committed.
+fn write_truth(
+    path: Option<&str>,
+    truth: impl FnOnce() -> serde_json::Value,
+) -> CliResult<Option<OutFile>> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    let truth = truth();
+    let mut f = OutFile::create(path)?;
+    let text = serde_json::to_string_pretty(&truth).expect("json") + "\n";
+    f.write_all(text.as_bytes())
+        .map_err(|e| write_error(path, e))?;
+    Ok(Some(f))
+}
+
+/// Both files are put in place once both are written.
+fn commit_both(file: Option<OutFile>, truth_file: Option<OutFile>) -> CliResult<()> {
     if let Some(f) = file {
         f.commit()?;
     }
     if let Some(f) = truth_file {
         f.commit()?;
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// The reference's motion: drift of `mm` and `deg` over the recording, jitter as given
@@ -315,99 +376,61 @@ fn phantom(args: &Args, divots: usize) -> CliResult<ExitCode> {
         seed: args.seed,
     };
     sim.check().map_err(worded)?;
-    let motion = args
-        .reference_motion
-        .map(|(mm, deg)| reference_motion(mm, deg, args.reference_jitter));
-    if let Some(m) = &motion {
-        m.check().map_err(worded)?;
-    }
+    let motion = checked_motion(args)?;
     let rec = sim.generate(motion.as_ref());
-    let out_name = args.out.clone().unwrap_or_else(|| "stdout".into());
-    let werr = |e| write_error(&out_name, e);
     let mut file = args.out.as_deref().map(OutFile::create).transpose()?;
-    let sink: Box<dyn Write + '_> = match &mut file {
-        Some(f) => Box::new(f),
-        None => Box::new(std::io::stdout().lock()),
-    };
-    let mut w = std::io::BufWriter::with_capacity(1 << 16, sink);
-    match &rec.reference {
-        None => {
-            writeln!(w, "time,x,y,z,qw,qx,qy,qz").map_err(werr)?;
-            for (i, pose) in rec.tool.iter().enumerate() {
-                writeln!(w, "{:.4},{}", i as f64 / args.rate, pose_fields(pose)).map_err(werr)?;
-            }
-        }
-        Some(reference) => {
-            writeln!(
-                w,
-                "time,stylus_x,stylus_y,stylus_z,stylus_qw,stylus_qx,stylus_qy,stylus_qz,reference_x,reference_y,reference_z,reference_qw,reference_qx,reference_qy,reference_qz"
-            )
-            .map_err(werr)?;
-            for (i, (tool, r)) in rec.tool.iter().zip(reference).enumerate() {
-                writeln!(
-                    w,
-                    "{:.4},{},{}",
-                    i as f64 / args.rate,
-                    pose_fields(tool),
-                    pose_fields(r)
-                )
-                .map_err(werr)?;
-            }
-        }
-    }
-    w.flush().map_err(werr)?;
-    drop(w);
-    let mut truth_file = None;
-    if let Some(path) = &args.truth {
-        let pivots: Vec<[f64; 3]> = rec.pivots.iter().map(|p| [p.x, p.y, p.z]).collect();
-        let mut distances = Vec::new();
-        for i in 0..pivots.len() {
-            for j in i + 1..pivots.len() {
-                distances.push(serde_json::json!({
-                    "from": i, "to": j, "distance": (rec.pivots[i] - rec.pivots[j]).norm()
-                }));
-            }
-        }
-        let visits: Vec<serde_json::Value> = rec
-            .visits
-            .iter()
-            .enumerate()
-            .map(|(k, (first, last))| serde_json::json!({"first": first, "last": last, "pivot": k}))
-            .collect();
-        let truth = serde_json::json!({
-            "tip": rec.tip.to_array(),
-            "pivot": pivots[0],
-            "pivots": pivots,
-            "pivot_distances": distances,
-            "segments": visits,
-            "frame": if rec.reference.is_some() { "Reference" } else { "Tracker" },
-            "poses": rec.tool.len(),
-            "units": "mm",
-            "simulation": {
-                "divots": sim.divots, "spacing": [sim.spacing.0, sim.spacing.1],
-                "dwell": [sim.dwell.0, sim.dwell.1],
-                "sweep_deg": [sim.sweep_deg.0, sim.sweep_deg.1],
-                "transit": [sim.transit.0, sim.transit.1], "stationary": sim.stationary,
-                "noise": sim.noise, "rot_noise_deg": sim.rot_noise_deg, "seed": sim.seed,
-                "reference_motion": motion.as_ref().map(|m| serde_json::json!({
-                    "translation": m.translation, "rotation_deg": m.rotation_deg,
-                    "jitter": m.noise, "jitter_rot_deg": m.rot_noise_deg
-                }))
-            }
-        });
-        truth_file = Some(OutFile::create(path)?);
-        if let Some(f) = &mut truth_file {
-            let text = serde_json::to_string_pretty(&truth).expect("json") + "\n";
-            f.write_all(text.as_bytes())
-                .map_err(|e| write_error(path, e))?;
-        }
-    }
-    // Both files are put in place once both are written.
-    if let Some(f) = file {
-        f.commit()?;
-    }
-    if let Some(f) = truth_file {
-        f.commit()?;
-    }
+    write_recording(args, &mut file, |w| match &rec.reference {
+        None => tool_rows(w, args.rate, &rec.tool),
+        Some(reference) => paired_rows(w, args.rate, &rec.tool, reference),
+    })?;
+    let truth_file = write_truth(args.truth.as_deref(), || {
+        phantom_truth(&sim, &rec, motion.as_ref())
+    })?;
+    commit_both(file, truth_file)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The truth of a phantom registration: the tip, the divots with their distances, the
+/// frames resting in each, and the simulation's parameters.
+fn phantom_truth(
+    sim: &PhantomRegistration,
+    rec: &pivotcal_core::PhantomRecording,
+    motion: Option<&ReferenceMotion>,
+) -> serde_json::Value {
+    let pivots: Vec<[f64; 3]> = rec.pivots.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let mut distances = Vec::new();
+    for i in 0..pivots.len() {
+        for j in i + 1..pivots.len() {
+            distances.push(serde_json::json!({
+                "from": i, "to": j, "distance": (rec.pivots[i] - rec.pivots[j]).norm()
+            }));
+        }
+    }
+    let visits: Vec<serde_json::Value> = rec
+        .visits
+        .iter()
+        .enumerate()
+        .map(|(k, (first, last))| serde_json::json!({"first": first, "last": last, "pivot": k}))
+        .collect();
+    serde_json::json!({
+        "tip": rec.tip.to_array(),
+        "pivot": pivots[0],
+        "pivots": pivots,
+        "pivot_distances": distances,
+        "segments": visits,
+        "frame": if rec.reference.is_some() { "Reference" } else { "Tracker" },
+        "poses": rec.tool.len(),
+        "units": "mm",
+        "simulation": {
+            "divots": sim.divots, "spacing": [sim.spacing.0, sim.spacing.1],
+            "dwell": [sim.dwell.0, sim.dwell.1],
+            "sweep_deg": [sim.sweep_deg.0, sim.sweep_deg.1],
+            "transit": [sim.transit.0, sim.transit.1], "stationary": sim.stationary,
+            "noise": sim.noise, "rot_noise_deg": sim.rot_noise_deg, "seed": sim.seed,
+            "reference_motion": motion.map(|m| serde_json::json!({
+                "translation": m.translation, "rotation_deg": m.rotation_deg,
+                "jitter": m.noise, "jitter_rot_deg": m.rot_noise_deg
+            }))
+        }
+    })
 }

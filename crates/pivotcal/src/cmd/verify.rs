@@ -9,6 +9,7 @@ use crate::input::InputArgs;
 use crate::output::sig;
 use pivotcal_core::verify::{Request, Verdict};
 use pivotcal_engine::{frame_name, Duplicates, FileSource, PoseSource, VerifyReport};
+use pivotcal_io::calfile::StoredCalibration;
 use std::fmt::Write as _;
 use std::io::Write;
 use std::process::ExitCode;
@@ -67,40 +68,11 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(args: Args) -> CliResult<ExitCode> {
-    if let Some(t) = args.tolerance {
-        if !(t.is_finite() && t >= 0.0) {
-            return Err(CliError::input(format!(
-                "--tolerance {t}: must be a non-negative number"
-            )));
-        }
-    }
-    if let Some(a) = args.tracker_accuracy {
-        if !(a.is_finite() && a > 0.0) {
-            return Err(CliError::input(format!(
-                "--tracker-accuracy {a}: must be a positive number (the tracker's RMS accuracy, input units)"
-            )));
-        }
-    }
+    check_numbers(&args)?;
     let cal = load_calibration(&args.calibration)?;
     let in_reference = args.read.reference.is_some();
-    let frame = frame_name(in_reference);
     if args.same_divot {
-        if cal.pivot.is_none() {
-            return Err(CliError::input(format!(
-                "--same-divot compares with the stored pivot, which {} does not hold; use the .json calibration",
-                args.calibration
-            )));
-        }
-        if let Some(f) = cal.frame.as_deref().filter(|f| *f != frame) {
-            return Err(CliError::input(format!(
-                "--same-divot: the stored pivot is in the {f} frame, the recording is read in the {frame} frame{}",
-                if in_reference {
-                    "; leave out --reference"
-                } else {
-                    "; give --reference NAME"
-                }
-            )));
-        }
+        check_same_divot(&args, &cal, in_reference)?;
     }
     let source = FileSource::open(&args.input, &args.read.read_options())?;
     let units = source.recording().info().units.clone();
@@ -109,18 +81,7 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
     }
     let stored =
         pivotcal_engine::stored(cal.tip, cal.tip_covariance, cal.pivot, cal.pivot_covariance);
-    let request = Request {
-        tolerance: args.tolerance,
-        same_divot: args.same_divot,
-        tracker_accuracy: args
-            .tracker_accuracy
-            .map(|rms| pivotcal_core::accuracy::Accuracy {
-                rms,
-                kind: args.tracker_kind,
-            }),
-        stored_includes_accuracy: cal.tracker_accuracy.is_some(),
-        ..Request::default()
-    };
+    let request = request_of(&args, &cal);
     let report = match &args.report {
         None => {
             pivotcal_engine::verify(&source, &stored, &request, in_reference, Duplicates::Drop)?
@@ -168,6 +129,63 @@ pub fn run(args: Args) -> CliResult<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--tolerance` and `--tracker-accuracy` refused before anything is read.
+fn check_numbers(args: &Args) -> CliResult<()> {
+    if let Some(t) = args.tolerance {
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(CliError::input(format!(
+                "--tolerance {t}: must be a non-negative number"
+            )));
+        }
+    }
+    if let Some(a) = args.tracker_accuracy {
+        if !(a.is_finite() && a > 0.0) {
+            return Err(CliError::input(format!(
+                "--tracker-accuracy {a}: must be a positive number (the tracker's RMS accuracy, input units)"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// `--same-divot` needs the stored pivot, in the frame the recording is read in.
+fn check_same_divot(args: &Args, cal: &StoredCalibration, in_reference: bool) -> CliResult<()> {
+    let frame = frame_name(in_reference);
+    if cal.pivot.is_none() {
+        return Err(CliError::input(format!(
+            "--same-divot compares with the stored pivot, which {} does not hold; use the .json calibration",
+            args.calibration
+        )));
+    }
+    if let Some(f) = cal.frame.as_deref().filter(|f| *f != frame) {
+        return Err(CliError::input(format!(
+            "--same-divot: the stored pivot is in the {f} frame, the recording is read in the {frame} frame{}",
+            if in_reference {
+                "; leave out --reference"
+            } else {
+                "; give --reference NAME"
+            }
+        )));
+    }
+    Ok(())
+}
+
+/// The check the arguments ask for, against what the stored calibration includes.
+fn request_of(args: &Args, cal: &StoredCalibration) -> Request {
+    Request {
+        tolerance: args.tolerance,
+        same_divot: args.same_divot,
+        tracker_accuracy: args
+            .tracker_accuracy
+            .map(|rms| pivotcal_core::accuracy::Accuracy {
+                rms,
+                kind: args.tracker_kind,
+            }),
+        stored_includes_accuracy: cal.tracker_accuracy.is_some(),
+        ..Request::default()
+    }
 }
 
 /// Writes the page of a check (also of a refused one, showing why) and passes the
