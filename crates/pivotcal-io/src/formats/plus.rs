@@ -287,84 +287,134 @@ impl Iterator for PlusRecords {
             };
             let cut = reader.last_line_unterminated();
             let line = buf;
-            let t = trim(&line);
-            if t.is_empty() {
-                if self.nrrd && self.seen_header_line {
-                    // The blank line ends an NRRD header; binary data may follow.
-                    self.reader = None;
-                    let f = self.current.take()?;
-                    return self.emit(f);
-                }
-                continue;
-            }
-            self.seen_header_line = true;
-            let Some((key, value)) = key_value(t) else {
-                continue;
-            };
-            if is_end(key) {
-                self.reader = None;
-                let f = self.current.take()?;
-                return self.emit(f);
-            }
-            let Some((frame, field)) = frame_field(key) else {
-                continue;
-            };
-            let mut out = None;
-            if self.current.as_ref().is_none_or(|c| c.number != frame) {
-                let latest = self.current.as_ref().map(|c| c.number).or(self.last_frame);
-                if let Some(latest) = latest.filter(|&l| frame < l) {
-                    return self.error_or_cut(no, Problem::syntax(format!("frame {frame} appears after frame {latest}: frame fields must be in frame order")), cut);
-                }
-                if let Some(prev) = self.current.take() {
-                    self.last_frame = Some(prev.number);
-                    out = Some(prev);
-                }
-                self.current = Some(FrameAcc {
-                    number: frame,
-                    first_line: no,
-                    ..FrameAcc::default()
-                });
-            }
-            let value_text = || String::from_utf8_lossy(value).trim().to_string();
-            let is_tool = field == self.tool_key.as_slice();
-            let is_ref = self.ref_key.as_deref() == Some(field);
-            if is_tool || is_ref {
-                match parse_matrix(value) {
-                    Ok((m, n)) => {
-                        let c = self.current.as_mut()?;
-                        if is_tool {
-                            c.tool = Some((no, m, n));
-                        } else {
-                            c.reference = Some((no, m, n));
-                        }
-                    }
-                    Err(text) => {
-                        let name = String::from_utf8_lossy(field);
-                        let field = format!("{name} of frame {frame}");
-                        return self.error_or_cut(no, Problem::NotANumber { field, text }, cut);
-                    }
-                }
-            } else if field == self.tool_status_key.as_slice() {
-                let v = value_text();
-                self.current.as_mut()?.tool_status = Some(v);
-            } else if self.ref_status_key.as_deref() == Some(field) {
-                let v = value_text();
-                self.current.as_mut()?.reference_status = Some(v);
-            } else if field == b"Timestamp" {
-                match crate::lines::parse_f64(value) {
-                    Some(x) => self.current.as_mut()?.time = Some(x),
-                    None => {
-                        let field = format!("Timestamp of frame {frame}");
-                        let text = show(value);
-                        return self.error_or_cut(no, Problem::NotANumber { field, text }, cut);
-                    }
-                }
-            }
+            let step = self.read_line(&line, no, cut);
+            // The buffer is kept for the next line.
             self.line = line;
-            if let Some(f) = out {
-                return self.emit(f);
+            if let Some(next) = step {
+                return next;
             }
         }
+    }
+}
+
+/// What [`Iterator::next`] returns.
+type Next = Option<Result<PoseRecord, ReadError>>;
+
+impl PlusRecords {
+    /// Reads one header line `line` (number `no`; `cut` when the file ends in it
+    /// without a newline): `None` to read on, or what `next` returns.
+    fn read_line(&mut self, line: &[u8], no: usize, cut: bool) -> Option<Next> {
+        let t = trim(line);
+        if t.is_empty() {
+            if self.nrrd && self.seen_header_line {
+                // The blank line ends an NRRD header; binary data may follow.
+                return Some(self.end_of_header());
+            }
+            return None;
+        }
+        self.seen_header_line = true;
+        let (key, value) = key_value(t)?;
+        if is_end(key) {
+            return Some(self.end_of_header());
+        }
+        let (frame, field) = frame_field(key)?;
+        let out = match self.start_frame(frame, no, cut) {
+            Ok(out) => out,
+            Err(next) => return Some(next),
+        };
+        if let Err(next) = self.store_field(frame, field, value, no, cut) {
+            return Some(next);
+        }
+        out.map(|f| self.emit(f))
+    }
+
+    /// The header ended: no more lines are read, and the frame being read is the last.
+    fn end_of_header(&mut self) -> Next {
+        self.reader = None;
+        let f = self.current.take()?;
+        self.emit(f)
+    }
+
+    /// A field of frame `frame` on line `no`: where the frame number changes, starts
+    /// the new frame (frame numbers only rise) and returns the one it ends.
+    // The Err is `next`'s own return value, passed straight on (boxing it would
+    // allocate on every error).
+    #[allow(clippy::result_large_err)]
+    fn start_frame(
+        &mut self,
+        frame: usize,
+        no: usize,
+        cut: bool,
+    ) -> Result<Option<FrameAcc>, Next> {
+        if self.current.as_ref().is_some_and(|c| c.number == frame) {
+            return Ok(None);
+        }
+        let latest = self.current.as_ref().map(|c| c.number).or(self.last_frame);
+        if let Some(latest) = latest.filter(|&l| frame < l) {
+            return Err(self.error_or_cut(no, Problem::syntax(format!("frame {frame} appears after frame {latest}: frame fields must be in frame order")), cut));
+        }
+        let mut out = None;
+        if let Some(prev) = self.current.take() {
+            self.last_frame = Some(prev.number);
+            out = Some(prev);
+        }
+        self.current = Some(FrameAcc {
+            number: frame,
+            first_line: no,
+            ..FrameAcc::default()
+        });
+        Ok(out)
+    }
+
+    /// Files the value of one field of the current frame: the tool's or the
+    /// reference's matrix or status, or the timestamp; other fields are ignored.
+    // The Err is `next`'s own return value, passed straight on (boxing it would
+    // allocate on every error).
+    #[allow(clippy::result_large_err)]
+    fn store_field(
+        &mut self,
+        frame: usize,
+        field: &[u8],
+        value: &[u8],
+        no: usize,
+        cut: bool,
+    ) -> Result<(), Next> {
+        let value_text = || String::from_utf8_lossy(value).trim().to_string();
+        let is_tool = field == self.tool_key.as_slice();
+        let is_ref = self.ref_key.as_deref() == Some(field);
+        if is_tool || is_ref {
+            match parse_matrix(value) {
+                Ok((m, n)) => {
+                    let c = self.current.as_mut().ok_or(None)?;
+                    if is_tool {
+                        c.tool = Some((no, m, n));
+                    } else {
+                        c.reference = Some((no, m, n));
+                    }
+                }
+                Err(text) => {
+                    let name = String::from_utf8_lossy(field);
+                    let field = format!("{name} of frame {frame}");
+                    return Err(self.error_or_cut(no, Problem::NotANumber { field, text }, cut));
+                }
+            }
+        } else if field == self.tool_status_key.as_slice() {
+            let v = value_text();
+            self.current.as_mut().ok_or(None)?.tool_status = Some(v);
+        } else if self.ref_status_key.as_deref() == Some(field) {
+            let v = value_text();
+            self.current.as_mut().ok_or(None)?.reference_status = Some(v);
+        } else if field == b"Timestamp" {
+            match crate::lines::parse_f64(value) {
+                Some(x) => self.current.as_mut().ok_or(None)?.time = Some(x),
+                None => {
+                    let field = format!("Timestamp of frame {frame}");
+                    let text = show(value);
+                    return Err(self.error_or_cut(no, Problem::NotANumber { field, text }, cut));
+                }
+            }
+        }
+        Ok(())
     }
 }
 
