@@ -192,7 +192,7 @@ fn kind_of(path: &str) -> Option<crate::export::OutFormat> {
 /// Reads a calibration back from `path`, of the kind its extension names (`.json`,
 /// `.xml`, `.txt`, `.tfm`); anything else is refused, naming what is read.
 pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
-    use crate::export::{self, OutFormat};
+    use crate::export::OutFormat;
     let format = kind_of(path).ok_or_else(|| CalFileError::UnknownKind {
         file: path.to_string(),
     })?;
@@ -200,88 +200,9 @@ pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
         file: path.to_string(),
         error,
     })?;
-    let malformed = |kind: &'static str| {
-        move |problem: String| CalFileError::Malformed {
-            file: path.to_string(),
-            kind,
-            problem,
-        }
-    };
-    let finite3 = |m: &[[Option<f64>; 3]; 3]| -> Option<[[f64; 3]; 3]> {
-        let mut out = [[0.0; 3]; 3];
-        for (r, row) in m.iter().enumerate() {
-            for (c, v) in row.iter().enumerate() {
-                out[r][c] = v.filter(|x| x.is_finite())?;
-            }
-        }
-        Some(out)
-    };
     let stored = match format {
-        OutFormat::Json => {
-            let bad = malformed("pivotcal calibration (JSON)");
-            let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                bad(format!(
-                    "not JSON (line {}, column {}: {e})",
-                    e.line(),
-                    e.column()
-                ))
-            })?;
-            if !value.is_object() {
-                return Err(bad(format!(
-                    "a JSON {}, not the calibration object",
-                    match value {
-                        serde_json::Value::Array(_) => "array",
-                        serde_json::Value::Number(_) => "number",
-                        serde_json::Value::String(_) => "string",
-                        _ => "value",
-                    }
-                )));
-            }
-            let cal: CalibrationFile =
-                serde_json::from_value(value).map_err(|e| bad(e.to_string()))?;
-            StoredCalibration {
-                tip: cal.tip,
-                format,
-                units: cal.units.clone(),
-                frame: Some(cal.frame.clone()),
-                pivot: Some(cal.pivot),
-                tip_covariance: finite3(&cal.tip_covariance),
-                pivot_covariance: finite3(&cal.pivot_covariance),
-                rms_distance: Some(cal.rms_distance),
-                mean_distance: Some(cal.mean_distance),
-                poses_used: Some(cal.poses_used),
-                tracker_accuracy: cal
-                    .extra
-                    .get("uncertainty")
-                    .and_then(|u| u.get("tracker_accuracy"))
-                    .and_then(serde_json::Value::as_f64)
-                    .filter(|a| a.is_finite() && *a > 0.0),
-                json: Some(cal),
-            }
-        }
-        _ => {
-            type Reader = fn(&str) -> Result<export::ReadBack, String>;
-            let (read, kind): (Reader, &'static str) = match format {
-                OutFormat::PlusXml => (export::read_plus_xml, "PLUS device set (XML)"),
-                OutFormat::ItkTfm => (export::read_itk_tfm, "ITK transform file"),
-                _ => (export::read_matrix_txt, "4x4 matrix text file"),
-            };
-            let back = read(&text).map_err(malformed(kind))?;
-            StoredCalibration {
-                tip: export::tip_of(&back.matrix),
-                format,
-                units: back.units,
-                frame: None,
-                pivot: None,
-                tip_covariance: None,
-                pivot_covariance: None,
-                rms_distance: None,
-                mean_distance: back.mean_distance,
-                poses_used: None,
-                tracker_accuracy: None,
-                json: None,
-            }
-        }
+        OutFormat::Json => stored_from_json(path, &text)?,
+        _ => stored_from_matrix(path, &text, format)?,
     };
     if stored.tip.iter().any(|v| !v.is_finite()) {
         return Err(CalFileError::Malformed {
@@ -291,6 +212,100 @@ pub fn read_calibration(path: &str) -> Result<StoredCalibration, CalFileError> {
         });
     }
     Ok(stored)
+}
+
+/// The error of a file of `kind` that does not hold a calibration.
+fn malformed<'a>(path: &'a str, kind: &'static str) -> impl Fn(String) -> CalFileError + 'a {
+    move |problem: String| CalFileError::Malformed {
+        file: path.to_string(),
+        kind,
+        problem,
+    }
+}
+
+/// A covariance whose every entry is finite, else none.
+fn finite3(m: &[[Option<f64>; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let mut out = [[0.0; 3]; 3];
+    for (r, row) in m.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            out[r][c] = v.filter(|x| x.is_finite())?;
+        }
+    }
+    Some(out)
+}
+
+/// The JSON object `calibrate` writes: everything it holds, the uncertainty too.
+fn stored_from_json(path: &str, text: &str) -> Result<StoredCalibration, CalFileError> {
+    let bad = malformed(path, "pivotcal calibration (JSON)");
+    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        bad(format!(
+            "not JSON (line {}, column {}: {e})",
+            e.line(),
+            e.column()
+        ))
+    })?;
+    if !value.is_object() {
+        return Err(bad(format!(
+            "a JSON {}, not the calibration object",
+            match value {
+                serde_json::Value::Array(_) => "array",
+                serde_json::Value::Number(_) => "number",
+                serde_json::Value::String(_) => "string",
+                _ => "value",
+            }
+        )));
+    }
+    let cal: CalibrationFile = serde_json::from_value(value).map_err(|e| bad(e.to_string()))?;
+    Ok(StoredCalibration {
+        tip: cal.tip,
+        format: crate::export::OutFormat::Json,
+        units: cal.units.clone(),
+        frame: Some(cal.frame.clone()),
+        pivot: Some(cal.pivot),
+        tip_covariance: finite3(&cal.tip_covariance),
+        pivot_covariance: finite3(&cal.pivot_covariance),
+        rms_distance: Some(cal.rms_distance),
+        mean_distance: Some(cal.mean_distance),
+        poses_used: Some(cal.poses_used),
+        tracker_accuracy: cal
+            .extra
+            .get("uncertainty")
+            .and_then(|u| u.get("tracker_accuracy"))
+            .and_then(serde_json::Value::as_f64)
+            .filter(|a| a.is_finite() && *a > 0.0),
+        json: Some(cal),
+    })
+}
+
+/// A TipToTool matrix file (PLUS `.xml`, ITK `.tfm`, 4x4 `.txt`): the tip, and the
+/// units and mean distance where the file notes them.
+fn stored_from_matrix(
+    path: &str,
+    text: &str,
+    format: crate::export::OutFormat,
+) -> Result<StoredCalibration, CalFileError> {
+    use crate::export::{self, OutFormat};
+    type Reader = fn(&str) -> Result<export::ReadBack, String>;
+    let (read, kind): (Reader, &'static str) = match format {
+        OutFormat::PlusXml => (export::read_plus_xml, "PLUS device set (XML)"),
+        OutFormat::ItkTfm => (export::read_itk_tfm, "ITK transform file"),
+        _ => (export::read_matrix_txt, "4x4 matrix text file"),
+    };
+    let back = read(text).map_err(malformed(path, kind))?;
+    Ok(StoredCalibration {
+        tip: export::tip_of(&back.matrix),
+        format,
+        units: back.units,
+        frame: None,
+        pivot: None,
+        tip_covariance: None,
+        pivot_covariance: None,
+        rms_distance: None,
+        mean_distance: back.mean_distance,
+        poses_used: None,
+        tracker_accuracy: None,
+        json: None,
+    })
 }
 
 #[cfg(test)]
