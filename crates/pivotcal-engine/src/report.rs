@@ -6,7 +6,7 @@ use crate::options::{Method, Robust};
 use crate::source::ReferencePairing;
 use nalgebra::{Matrix3, Vector3};
 use pivotcal_core::{NoiseModel, SkipReason, Warning};
-use pivotcal_io::calfile::matrix_json;
+use pivotcal_io::calfile::{matrix_json, CalibrationFile};
 use serde::{Serialize, Serializer};
 use std::collections::BTreeMap;
 
@@ -167,23 +167,20 @@ pub enum LimitFailure {
     },
 }
 
-/// The result of a calibration.
-#[derive(Clone, Debug, Serialize)]
+/// The result of a calibration. Its JSON is [`CalibrationFile`]'s fixed keys (see
+/// [`Report::to_file`]) followed by the keys only the engine writes; the `serde`
+/// attributes here say how those follow.
+#[derive(Clone, Debug)]
 pub struct Report {
     /// The tip in the tool frame.
-    #[serde(serialize_with = "vector")]
     pub tip: Vector3<f64>,
     /// The pivot in [`Report::frame`] (the first divot's, for multi-pivot).
-    #[serde(serialize_with = "vector")]
     pub pivot: Vector3<f64>,
     /// Covariance of the tip (squared input units).
-    #[serde(serialize_with = "matrix")]
     pub tip_covariance: Matrix3<f64>,
     /// Covariance of the pivot.
-    #[serde(serialize_with = "matrix")]
     pub pivot_covariance: Matrix3<f64>,
     /// Cross-covariance `cov(pivot, tip)`.
-    #[serde(skip)]
     pub pivot_tip_covariance: Matrix3<f64>,
     /// Every record read.
     pub poses_total: usize,
@@ -207,48 +204,35 @@ pub struct Report {
     /// Length unit, where the source states it.
     pub units: Option<String>,
     /// What the user should know.
-    #[serde(serialize_with = "sentences")]
     pub warnings: Vec<Warning>,
     /// The pivot's frame.
     pub frame: FrameName,
     /// 95% ellipsoid of the tip (`None` without residual degrees of freedom).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub tip_ellipsoid: Option<EllipsoidReport>,
     /// Residual variance per coordinate.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub residual_variance: Option<f64>,
     /// Degrees of freedom of the residual variance.
-    #[serde(skip)]
     pub dof: usize,
     /// The overall spread of the orientations used, tilt and spin together: roughly the
     /// RMS rotation angle from their mean orientation (degrees).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub orientation_spread_deg: Option<f64>,
     /// Tilt of the tool's axis (origin to tip) from its mean direction,
     /// `acos(mean cos)` (degrees; see `pivotcal_core::tilt`).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub tilt_deg: Option<f64>,
     /// The largest tilt of any pose used (degrees): the cone's half-angle.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub tilt_max_deg: Option<f64>,
     /// Spin about the tool's axis, `acos(|mean (cos, sin)|)` (degrees).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub spin_deg: Option<f64>,
     /// Tool-frame direction in which the tip is least certain.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub weakest_direction: Option<[f64; 3]>,
     /// Standard deviation of the tip along it.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub weakest_sd: Option<f64>,
     /// Records not used, by reason.
-    #[serde(skip_serializing_if = "BTreeMap::is_empty", serialize_with = "reasons")]
     pub skipped: BTreeMap<SkipReason, usize>,
     /// The input and how it was read.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub input: Option<String>,
     /// The tool calibrated, as the source names it, where it holds several (set by the
     /// caller, which chose it).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub tool: Option<String>,
     /// The pivotcal version that computed this.
     pub version: String,
@@ -257,40 +241,30 @@ pub struct Report {
     /// Poses cut away as motion (trimming, or between divots).
     pub poses_trimmed: usize,
     /// The tracker noise fitted to the poses used, where the method fits one.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub noise_model: Option<NoiseReport>,
     /// Several divots.
-    #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub multi_pivot: Option<MultiPivotReport>,
     /// Trimming.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub trimmed: Option<TrimReport>,
     /// The shaft, from a spin recording.
-    #[serde(flatten, skip_serializing_if = "Option::is_none")]
     pub shaft: Option<ShaftReport>,
     /// TipToTool: tip-frame coordinates to tool coordinates (4x4, row-major), the
     /// transform every saved form of the calibration holds: origin at the tip, axes as
     /// [`Report::tip_axes`] says (`None` for axes along the shaft when the tip is at the
     /// tool origin).
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub tip_transform: Option<[[f64; 4]; 4]>,
     /// The rotation convention of `tip_transform`: the identity, or Z along the shaft.
     pub tip_axes: pivotcal_io::export::TipAxes,
     /// How the reference's poses were paired with the tool's.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub reference_pairing: Option<ReferencePairing>,
     /// How the covariance was found and what it covers.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub uncertainty: Option<UncertaintyReport>,
     /// A live run: what the stream lost on the way.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveReport>,
     /// Limits the result fails (checked by the caller's [`crate::Limits`]).
-    #[serde(skip)]
     pub limit_failures: Vec<LimitFailure>,
     /// Input indices of the used poses that the robust step rejected or trimming cut
     /// (ascending), for the residuals.
-    #[serde(skip)]
     pub rejected: Vec<usize>,
 }
 
@@ -298,6 +272,59 @@ impl Report {
     /// The JSON object, pretty-printed.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("a report serialises")
+    }
+
+    /// The report as the calibration file's model: its fixed keys filled in, then the
+    /// engine's own keys in the order the JSON has them.
+    pub fn to_file(&self) -> CalibrationFile<EngineKeys<'_>> {
+        let v = |v: &Vector3<f64>| [v.x, v.y, v.z];
+        CalibrationFile {
+            tip: v(&self.tip),
+            pivot: v(&self.pivot),
+            tip_covariance: matrix_json(&self.tip_covariance),
+            pivot_covariance: matrix_json(&self.pivot_covariance),
+            poses_total: self.poses_total,
+            poses_used: self.poses_used,
+            outliers: self.outliers.clone(),
+            rms_component: self.rms_component,
+            rms_distance: self.rms_distance,
+            mean_distance: self.mean_distance,
+            max_distance: self.max_distance,
+            method: self.method.to_string(),
+            robust: self.robust.to_string(),
+            units: self.units.clone(),
+            warnings: self.warnings.iter().map(|w| w.to_string()).collect(),
+            frame: match self.frame {
+                FrameName::Tracker => "Tracker",
+                FrameName::Reference => "Reference",
+            }
+            .to_string(),
+            tip_ellipsoid: self.tip_ellipsoid.clone(),
+            residual_variance: self.residual_variance,
+            orientation_spread_deg: self.orientation_spread_deg,
+            tilt_deg: self.tilt_deg,
+            tilt_max_deg: self.tilt_max_deg,
+            spin_deg: self.spin_deg,
+            weakest_direction: self.weakest_direction,
+            weakest_sd: self.weakest_sd,
+            skipped: reasons(&self.skipped),
+            input: self.input.clone(),
+            extra: EngineKeys {
+                tool: self.tool.as_ref(),
+                version: &self.version,
+                poses_rejected: self.poses_rejected,
+                poses_trimmed: self.poses_trimmed,
+                noise_model: self.noise_model.as_ref(),
+                multi_pivot: self.multi_pivot.as_ref(),
+                trimmed: self.trimmed.as_ref(),
+                shaft: self.shaft.as_ref(),
+                tip_transform: self.tip_transform.as_ref(),
+                tip_axes: self.tip_axes,
+                reference_pairing: self.reference_pairing.as_ref(),
+                uncertainty: self.uncertainty.as_ref(),
+                live: self.live.as_ref(),
+            },
+        }
     }
 
     /// Whether the pivot is in a reference's frame.
@@ -326,18 +353,60 @@ fn matrices<S: Serializer>(m: &[Matrix3<f64>], s: S) -> Result<S::Ok, S::Error> 
     m.iter().map(matrix_json).collect::<Vec<_>>().serialize(s)
 }
 
-fn sentences<S: Serializer>(w: &[Warning], s: S) -> Result<S::Ok, S::Error> {
-    w.iter()
-        .map(|w| w.to_string())
-        .collect::<Vec<_>>()
-        .serialize(s)
-}
-
-fn reasons<S: Serializer>(m: &BTreeMap<SkipReason, usize>, s: S) -> Result<S::Ok, S::Error> {
-    // Two reasons may read the same (say, a status for two tools of one name): add up.
+/// The skipped records by reason in words: two reasons may read the same (say, a
+/// status for two tools of one name), so their counts add up.
+fn reasons(m: &BTreeMap<SkipReason, usize>) -> BTreeMap<String, usize> {
     let mut words: BTreeMap<String, usize> = BTreeMap::new();
     for (k, v) in m {
         *words.entry(k.to_string()).or_default() += v;
     }
-    words.serialize(s)
+    words
+}
+
+/// The JSON of a report is that of its calibration file model.
+impl Serialize for Report {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.to_file().serialize(s)
+    }
+}
+
+/// The keys of a report's JSON after the calibration file's fixed ones: what only the
+/// engine knows, which a reader finds in [`CalibrationFile::extra`].
+#[derive(Debug, Serialize)]
+pub struct EngineKeys<'a> {
+    /// [`Report::tool`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tool: Option<&'a String>,
+    /// [`Report::version`].
+    pub version: &'a str,
+    /// [`Report::poses_rejected`].
+    pub poses_rejected: usize,
+    /// [`Report::poses_trimmed`].
+    pub poses_trimmed: usize,
+    /// [`Report::noise_model`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_model: Option<&'a NoiseReport>,
+    /// [`Report::multi_pivot`].
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub multi_pivot: Option<&'a MultiPivotReport>,
+    /// [`Report::trimmed`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trimmed: Option<&'a TrimReport>,
+    /// [`Report::shaft`].
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub shaft: Option<&'a ShaftReport>,
+    /// [`Report::tip_transform`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tip_transform: Option<&'a [[f64; 4]; 4]>,
+    /// [`Report::tip_axes`].
+    pub tip_axes: pivotcal_io::export::TipAxes,
+    /// [`Report::reference_pairing`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_pairing: Option<&'a ReferencePairing>,
+    /// [`Report::uncertainty`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<&'a UncertaintyReport>,
+    /// [`Report::live`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<&'a LiveReport>,
 }

@@ -110,3 +110,124 @@ fn the_file_read_back_writes_the_same_object() {
     let again: serde_json::Value = serde_json::from_str(&f.to_json()).unwrap();
     assert_eq!(written, again);
 }
+
+/// The keys of a JSON object in the order the text has them.
+fn keys_in_order(text: &str) -> Vec<String> {
+    // Top-level keys of a pretty-printed object: lines indented by exactly two spaces.
+    text.lines()
+        .filter_map(|l| l.strip_prefix("  \""))
+        .filter_map(|l| l.split_once("\": ").or_else(|| l.split_once("\":")))
+        .map(|(k, _)| k.to_string())
+        .collect()
+}
+
+/// Every key of what calibrate writes, over runs that write the optional keys too
+/// (noise model, trimming, several divots, the tracker's accuracy, robust rules),
+/// reads back: the file read and written again is the same JSON value, and the fixed
+/// keys are written first, in the order of the file's model.
+#[test]
+fn every_key_round_trips_through_the_file_model() {
+    use pivotcal_core::PhantomRegistration;
+    use pivotcal_engine::Method;
+    let rec = Simulation {
+        poses: 300,
+        outlier_fraction: 0.05,
+        seed: 9,
+        ..Default::default()
+    }
+    .generate::<Tracker>();
+    let phantom = PhantomRegistration {
+        divots: 3,
+        ..PhantomRegistration::default()
+    }
+    .generate(None);
+    let runs: Vec<(&str, &[Pose<_, Tracker>], Options)> = vec![
+        ("auto", &rec.poses, Options::default()),
+        (
+            "irls",
+            &rec.poses,
+            Options {
+                robust: Robust::Irls,
+                ..Options::default()
+            },
+        ),
+        (
+            "sigma3",
+            &rec.poses,
+            Options {
+                robust: Robust::Sigma3,
+                ..Options::default()
+            },
+        ),
+        (
+            "weighted",
+            &rec.poses,
+            Options {
+                method: Method::Weighted,
+                tracker_accuracy: Some(0.25),
+                ..Options::default()
+            },
+        ),
+        (
+            "trim",
+            &rec.poses,
+            Options {
+                trim: true,
+                ..Options::default()
+            },
+        ),
+        (
+            "multi-pivot",
+            &phantom.tool,
+            Options {
+                multi_pivot: true,
+                ..Options::default()
+            },
+        ),
+    ];
+    let fixed = [
+        "tip",
+        "pivot",
+        "tip_covariance",
+        "pivot_covariance",
+        "poses_total",
+        "poses_used",
+        "outliers",
+        "rms_component",
+        "rms_distance",
+        "mean_distance",
+        "max_distance",
+        "method",
+        "robust",
+        "units",
+        "warnings",
+        "frame",
+    ];
+    for (name, poses, options) in runs {
+        let report = calibrate(&Poses::new(name, poses), &options).expect(name);
+        let text = report.to_json();
+        let file = CalibrationFile::from_json(&text).expect(name);
+        let written: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let again: serde_json::Value = serde_json::from_str(&file.to_json()).unwrap();
+        assert_eq!(written, again, "{name}");
+        // The model's own keys, without what it does not type, in its order: the
+        // first keys written, in the same order.
+        let mut typed = file.clone();
+        typed.extra.clear();
+        let model_keys = keys_in_order(&typed.to_json());
+        let written_keys = keys_in_order(&text);
+        assert_eq!(
+            &written_keys[..model_keys.len()],
+            model_keys.as_slice(),
+            "{name}"
+        );
+        assert_eq!(&model_keys[..fixed.len()], fixed.as_slice(), "{name}");
+        // Every key written is either typed by the model or kept in its extra map.
+        assert_eq!(
+            written_keys.len(),
+            model_keys.len() + file.extra.len(),
+            "{name}: {written_keys:?}"
+        );
+        assert!(file.extra.contains_key("version"), "{name}");
+    }
+}

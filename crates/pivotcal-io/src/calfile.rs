@@ -18,9 +18,13 @@ pub struct EllipsoidJson {
     pub axes: [[f64; 3]; 3],
 }
 
-/// The calibration file / `--json` object.
+/// The calibration file / `--json` object: its fixed keys, typed once here, for the
+/// writer (`pivotcal_engine::Report` serialises through it) and the readers alike.
+///
+/// `E` is what follows the fixed keys: a map of the keys a reader does not know (the
+/// default, kept on a round trip), or the writer's own typed keys, in its order.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CalibrationFile {
+pub struct CalibrationFile<E = serde_json::Map<String, serde_json::Value>> {
     /// Tip in the tool frame.
     pub tip: [f64; 3],
     /// Pivot in the frame named by `frame`.
@@ -63,6 +67,15 @@ pub struct CalibrationFile {
     /// Orientation spread of the poses used (degrees RMS).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub orientation_spread_deg: Option<f64>,
+    /// Tilt of the tool's axis (origin to tip) from its mean direction (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_deg: Option<f64>,
+    /// The largest tilt of any pose used (degrees): the cone's half-angle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_max_deg: Option<f64>,
+    /// Spin about the tool's axis (degrees).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_deg: Option<f64>,
     /// Tool-frame direction in which the tip is least certain.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weakest_direction: Option<[f64; 3]>,
@@ -75,10 +88,10 @@ pub struct CalibrationFile {
     /// The input file and detected format.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input: Option<String>,
-    /// Other keys (added by later methods: `shaft`, `tip_transform`, ...), kept on a
-    /// round trip.
+    /// The keys after the fixed ones (`version`, `shaft`, `tip_transform`, ...): read
+    /// back, the ones a reader does not know, kept on a round trip.
     #[serde(flatten)]
-    pub extra: serde_json::Map<String, serde_json::Value>,
+    pub extra: E,
 }
 
 fn default_frame() -> String {
@@ -108,7 +121,9 @@ impl CalibrationFile {
             )
         })
     }
+}
 
+impl<E: Serialize> CalibrationFile<E> {
     /// Pretty JSON text.
     pub fn to_json(&self) -> String {
         serde_json::to_string_pretty(self).expect("calibration serialises")
@@ -348,6 +363,9 @@ mod tests {
             tip_ellipsoid: None,
             residual_variance: Some(0.0625),
             orientation_spread_deg: None,
+            tilt_deg: Some(25.5),
+            tilt_max_deg: None,
+            spin_deg: None,
             weakest_direction: None,
             weakest_sd: None,
             skipped: [("duplicate".to_string(), 2usize)].into_iter().collect(),
@@ -375,6 +393,7 @@ mod tests {
             "warnings": ["few poses"],
             "frame": "Reference",
             "residual_variance": 0.0625,
+            "tilt_deg": 25.5,
             "skipped": {"duplicate": 2},
             "input": "rec.csv (table)",
             "tip_axes": "shaft"
