@@ -53,8 +53,8 @@ pub use live::{
 };
 pub use options::{Duplicates, Limits, Method, OptionError, Options, Robust, UnknownChoice};
 pub use report::{
-    EllipsoidReport, FrameName, LimitFailure, LiveReport, MultiPivotReport, NoiseReport,
-    PivotDistance, Report, SegmentReport, ShaftReport, TrimReport, UncertaintyReport,
+    EllipsoidReport, EngineKeys, FrameName, LimitFailure, LiveReport, MultiPivotReport,
+    NoiseReport, PivotDistance, Report, SegmentReport, ShaftReport, TrimReport, UncertaintyReport,
 };
 pub use report_data::{Layout, ReportData};
 pub use residuals::{frame_name, residuals, tip_positions, MeanPoint, Residual};

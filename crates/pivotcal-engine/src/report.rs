@@ -167,9 +167,9 @@ pub enum LimitFailure {
     },
 }
 
-/// The result of a calibration. Its JSON is [`CalibrationFile`]'s fixed keys (see
-/// [`Report::to_file`]) followed by the keys only the engine writes; the `serde`
-/// attributes here say how those follow.
+/// The result of a calibration. Its JSON is [`CalibrationFile`]'s: the fixed keys the
+/// readers share, then [`EngineKeys`], the keys only the engine writes (see
+/// [`Report::to_file`]).
 #[derive(Clone, Debug)]
 pub struct Report {
     /// The tip in the tool frame.
