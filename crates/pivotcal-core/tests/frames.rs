@@ -63,6 +63,19 @@ fn inverse_undoes_and_composition_associates() {
 }
 
 #[test]
+fn a_pose_stored_the_other_way_round_is_undone_by_the_matrix_inverse() {
+    // A TrackerToTool transform read as ToolToTracker: `inverted` must give the 4x4
+    // matrix inverse (nalgebra's general inverse, not the rotation's transpose).
+    let stored = Pose::<Tool, Tracker>::from_rotation(
+        &Rotation3::from_euler_angles(0.3, 0.5, -1.1),
+        Vector3::new(12.0, -40.0, 250.0),
+    )
+    .unwrap();
+    let expected = stored.to_matrix4().try_inverse().unwrap();
+    assert!((stored.inverted().to_matrix4() - expected).amax() < 1e-12);
+}
+
+#[test]
 fn constructors_validate() {
     // Scaled matrix (mm vs m confusion) and a reflection are refused.
     let mut m = [0.0; 16];
