@@ -146,136 +146,163 @@ fn optical(poses: usize, cone: f64, motion: Motion, rho: f64, distortion: f64) -
     }
 }
 
-/// The conditions of docs/accuracy.md's tracker table.
+/// The conditions of docs/accuracy.md's tracker table, in its order.
 pub fn conditions() -> Vec<TrackerCondition> {
-    let smooth = || Motion::default();
-    let mut out = Vec::new();
-    let mut push = |name: &str, scenario, method, accuracy_given| {
-        out.push(TrackerCondition {
-            name: name.to_string(),
-            scenario,
-            method,
-            accuracy_given,
-            multi_pivot: false,
-        })
-    };
+    let mut out = noise_and_motion();
+    out.extend(systematic_error());
+    out.extend(several_divots());
+    out
+}
+
+/// One row of the table with one pivot.
+fn row(name: &str, scenario: Scenario, method: Method, accuracy_given: bool) -> TrackerCondition {
+    TrackerCondition {
+        name: name.to_string(),
+        scenario,
+        method,
+        accuracy_given,
+        multi_pivot: false,
+    }
+}
+
+/// The optical stylus with white or correlated noise, independent poses or a hand: what
+/// the recording itself shows.
+fn noise_and_motion() -> Vec<TrackerCondition> {
+    let smooth = Motion::default;
     let d = Method::OneStep;
-    push(
-        "optical, 6 independent poses, 30 deg",
-        optical(6, 30.0, Motion::Independent, 0.0, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, 12 independent poses, 30 deg",
-        optical(12, 30.0, Motion::Independent, 0.0, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, 50 independent poses, 15 deg",
-        optical(50, 15.0, Motion::Independent, 0.0, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, 50 independent poses, 40 deg",
-        optical(50, 40.0, Motion::Independent, 0.0, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, hand at 40 Hz, 500 poses",
-        optical(500, 30.0, smooth(), 0.0, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, hand, noise lag-1 0.5",
-        optical(500, 30.0, smooth(), 0.5, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, hand, noise lag-1 0.9",
-        optical(500, 30.0, smooth(), 0.9, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, hand, noise lag-1 0.98",
-        optical(1000, 30.0, smooth(), 0.98, 0.0),
-        d,
-        false,
-    );
-    push(
-        "optical, hand, 200 poses at 20 Hz, lag-1 0.9",
-        Scenario {
-            rate_hz: 20.0,
-            ..optical(200, 30.0, smooth(), 0.9, 0.0)
-        },
-        d,
-        false,
-    );
-    push(
-        "weighted, hand, noise lag-1 0.9",
-        optical(500, 30.0, smooth(), 0.9, 0.0),
-        Method::Weighted,
-        false,
-    );
-    push(
-        "weighted, 12 independent poses",
-        optical(12, 30.0, Motion::Independent, 0.0, 0.0),
-        Method::Weighted,
-        false,
-    );
-    push(
-        "EM sensor 0.7 mm, hand, no distortion",
-        Scenario {
-            distortion_rms: 0.0,
-            poses: 500,
-            ..Scenario::em_sensor()
-        },
-        d,
-        false,
-    );
-    push(
-        "optical, hand, distortion 0.25 mm, not given",
-        optical(500, 30.0, smooth(), 0.0, 0.25),
-        d,
-        false,
-    );
-    push(
-        "optical, hand, distortion 0.25 mm, --tracker-accuracy",
-        optical(500, 30.0, smooth(), 0.0, 0.25),
-        d,
-        true,
-    );
-    push(
-        "optical, hand, distortion 0.1 mm, --tracker-accuracy",
-        optical(500, 30.0, smooth(), 0.0, 0.1),
-        d,
-        true,
-    );
-    push(
-        "EM sensor, distortion 0.75 mm, --tracker-accuracy",
-        Scenario {
-            poses: 500,
-            distortion_rms: 0.75,
-            ..Scenario::em_sensor()
-        },
-        d,
-        true,
-    );
-    push(
-        "EM sensor, distortion 1.5 mm, --tracker-accuracy",
-        Scenario {
-            poses: 500,
-            ..Scenario::em_sensor()
-        },
-        d,
-        true,
-    );
+    vec![
+        row(
+            "optical, 6 independent poses, 30 deg",
+            optical(6, 30.0, Motion::Independent, 0.0, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, 12 independent poses, 30 deg",
+            optical(12, 30.0, Motion::Independent, 0.0, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, 50 independent poses, 15 deg",
+            optical(50, 15.0, Motion::Independent, 0.0, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, 50 independent poses, 40 deg",
+            optical(50, 40.0, Motion::Independent, 0.0, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, hand at 40 Hz, 500 poses",
+            optical(500, 30.0, smooth(), 0.0, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, hand, noise lag-1 0.5",
+            optical(500, 30.0, smooth(), 0.5, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, hand, noise lag-1 0.9",
+            optical(500, 30.0, smooth(), 0.9, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, hand, noise lag-1 0.98",
+            optical(1000, 30.0, smooth(), 0.98, 0.0),
+            d,
+            false,
+        ),
+        row(
+            "optical, hand, 200 poses at 20 Hz, lag-1 0.9",
+            Scenario {
+                rate_hz: 20.0,
+                ..optical(200, 30.0, smooth(), 0.9, 0.0)
+            },
+            d,
+            false,
+        ),
+        row(
+            "weighted, hand, noise lag-1 0.9",
+            optical(500, 30.0, smooth(), 0.9, 0.0),
+            Method::Weighted,
+            false,
+        ),
+        row(
+            "weighted, 12 independent poses",
+            optical(12, 30.0, Motion::Independent, 0.0, 0.0),
+            Method::Weighted,
+            false,
+        ),
+    ]
+}
+
+/// The tracker's systematic error (distortion, an EM sensor), with and without
+/// `--tracker-accuracy`: what no single recording shows.
+fn systematic_error() -> Vec<TrackerCondition> {
+    let smooth = Motion::default;
+    let d = Method::OneStep;
+    vec![
+        row(
+            "EM sensor 0.7 mm, hand, no distortion",
+            Scenario {
+                distortion_rms: 0.0,
+                poses: 500,
+                ..Scenario::em_sensor()
+            },
+            d,
+            false,
+        ),
+        row(
+            "optical, hand, distortion 0.25 mm, not given",
+            optical(500, 30.0, smooth(), 0.0, 0.25),
+            d,
+            false,
+        ),
+        row(
+            "optical, hand, distortion 0.25 mm, --tracker-accuracy",
+            optical(500, 30.0, smooth(), 0.0, 0.25),
+            d,
+            true,
+        ),
+        row(
+            "optical, hand, distortion 0.1 mm, --tracker-accuracy",
+            optical(500, 30.0, smooth(), 0.0, 0.1),
+            d,
+            true,
+        ),
+        row(
+            "EM sensor, distortion 0.75 mm, --tracker-accuracy",
+            Scenario {
+                poses: 500,
+                distortion_rms: 0.75,
+                ..Scenario::em_sensor()
+            },
+            d,
+            true,
+        ),
+        row(
+            "EM sensor, distortion 1.5 mm, --tracker-accuracy",
+            Scenario {
+                poses: 500,
+                ..Scenario::em_sensor()
+            },
+            d,
+            true,
+        ),
+    ]
+}
+
+/// A phantom of four divots with transits between them, for `--multi-pivot`.
+fn several_divots() -> Vec<TrackerCondition> {
+    let d = Method::OneStep;
+    let mut out = Vec::new();
     for (name, rho) in [
         ("4 divots with transits, --multi-pivot", 0.0),
         (
