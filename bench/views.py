@@ -1,5 +1,5 @@
 """What the live views cost: `calibrate --live` fed by a VRPN tracker at a fixed rate
-(1 kHz by default), run three ways, interleaved, and the CPU time of each run (user +
+(1 kHz by default), run four ways, interleaved, and the CPU time of each run (user +
 system, from the kernel's accounting of the child, os.wait4):
 
   plain     stderr is a pipe: the plain status lines
@@ -9,10 +9,13 @@ system, from the kernel's accounting of the child, os.wait4):
             at the end the page becomes the report, so it is compared with `report`
 
 The tracker is the example `paced_vrpn` (a simulated hand pivoting, sent on a fixed
-schedule), so every run sees the same poses at the same rate for the same time
-(`--seconds`). The figure that matters is what a view adds to the plain run: in CPU
-seconds, as a share of the plain run's CPU time, and as a share of one core over the
-run. The terminal's bytes and the page's fragments are counted too (redraws a second).
+schedule), so every run sees the same poses at the same rate and stops after the same
+count of them (`--poses`, rate x seconds). The figure that matters is what a view adds
+to the run without it: in CPU seconds, as a share of that run's CPU time, and as a share
+of one core over the run. The terminal's bytes and the page's fragments are counted too
+(redraws a second). Most of a live run's CPU time is its periodic full calibrations, which
+vary from run to run by more than a view costs; a profile (`perf record -e cpu-clock`)
+of one terminal run shows the view's own functions directly.
 
 Usage: python3 bench/views.py [RATE_HZ] [SECONDS] [RUNS]    (defaults 1000 20 5)
 """
@@ -44,8 +47,12 @@ def tracker(rate, seconds):
 
 
 def command(port, seconds, extra):
+    # A count of poses, not --seconds, stops each run: every run then calibrates the
+    # same poses (the live calibration's full solves fall at the same counts), and only
+    # what a view does differs.
+    poses = int(RATE * seconds)
     return [BIN, "calibrate", "--live", f"vrpn+tcp://Tracker0@127.0.0.1:{port}",
-            "--seconds", str(seconds), "--json", *extra]
+            "--poses", str(poses), "--json", *extra]
 
 
 def drain(fd, kept):
@@ -145,8 +152,13 @@ def browser(port, seconds):
     return cpu, 0, fragments[0]
 
 
+RATE = 1000.0
+
+
 def main():
+    global RATE
     rate = float(sys.argv[1]) if len(sys.argv) > 1 else 1000.0
+    RATE = rate
     seconds = float(sys.argv[2]) if len(sys.argv) > 2 else 20.0
     runs = int(sys.argv[3]) if len(sys.argv) > 3 else 5
     subprocess.run(["cargo", "build", "--release", "-q", "-p", "pivotcal", "--bin", "pivotcal",
@@ -167,8 +179,8 @@ def main():
     load1 = os.getloadavg()[0]
     print(f"{rate:.0f} Hz for {seconds:.0f} s a run, {runs} interleaved runs each, medians; "
           f"load average {load0:.2f} before, {load1:.2f} after")
-    print(f"{'way':<9} {'CPU s':>7} {'against':>8} {'added s':>8} {'added %':>8} "
-          f"{'% of a core':>12}  shown")
+    print(f"{'way':<9} {'CPU s':>7} {'min-max':>13} {'against':>8} {'added s':>8} "
+          f"{'added %':>8} {'% of a core':>12}  shown")
     for name in ways:
         c = statistics.median(cpu[name])
         base = statistics.median(cpu[baseline[name]])
@@ -179,7 +191,9 @@ def main():
                 "report": f"{b:.0f} KiB to stderr, {k:.0f} lines",
                 "terminal": f"{b:.0f} KiB to stderr, {k / seconds:.1f} redraws a second",
                 "browser": f"{k:.0f} fragments fetched ({k / seconds:.1f} a second)"}[name]
-        print(f"{name:<9} {c:7.3f} {baseline[name]:>8} {added:8.3f} {100 * added / base:7.1f}% "
+        spread = f"{min(cpu[name]):.3f}-{max(cpu[name]):.3f}"
+        print(f"{name:<9} {c:7.3f} {spread:>13} {baseline[name]:>8} {added:8.3f} "
+              f"{100 * added / base:7.1f}% "
               f"{100 * c / seconds:11.2f}%  {what}")
 
 
