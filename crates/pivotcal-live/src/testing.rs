@@ -296,6 +296,28 @@ pub fn serve_vrpn(mode: Mode, script: VrpnScript) -> (u16, JoinHandle<Result<usi
     }
 }
 
+/// Sensor 0's `Pos_Quat` reports of frames given as (time in seconds from the start,
+/// rotation, translation), timed from 1e9 s as a tracker's clock is: what the fake VRPN
+/// servers of a simulated recording send.
+pub fn pos_quat_reports(
+    frames: impl IntoIterator<Item = (f64, nalgebra::Matrix3<f64>, nalgebra::Vector3<f64>)>,
+) -> Vec<(f64, PosQuat)> {
+    frames
+        .into_iter()
+        .map(|(time, r, t)| {
+            let q = nalgebra::UnitQuaternion::from_matrix(&r);
+            (
+                1.0e9 + time,
+                PosQuat {
+                    sensor: 0,
+                    position: [t.x, t.y, t.z],
+                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
+                },
+            )
+        })
+        .collect()
+}
+
 /// A fake VRPN server (TCP only) on `listener` for one client, sending the script's
 /// reports one message each at `rate_hz`, on a fixed schedule (report `i` at `i /
 /// rate_hz` seconds after the handshake, not after the previous send), as a tracker

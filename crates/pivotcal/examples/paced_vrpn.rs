@@ -20,22 +20,9 @@ fn main() {
         ..pivotcal_trackersim::Scenario::default()
     }
     .generate();
-    let reports = rec
-        .tool
-        .iter()
-        .flatten()
-        .map(|p| {
-            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
-            (
-                1.0e9 + p.time,
-                pivotcal_live::vrpn::wire::PosQuat {
-                    sensor: 0,
-                    position: [p.t.x, p.t.y, p.t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
+    let reports = pivotcal_live::testing::pos_quat_reports(
+        rec.tool.iter().flatten().map(|p| (p.time, p.r, p.t)),
+    );
     let listener = TcpListener::bind("127.0.0.1:0").expect("bind loopback");
     let port = listener.local_addr().expect("address").port();
     println!("{port}");

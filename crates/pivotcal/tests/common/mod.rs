@@ -235,22 +235,9 @@ pub fn stream(poses: usize) -> (u16, std::thread::JoinHandle<Result<usize, Strin
         ..pivotcal_trackersim::Scenario::default()
     }
     .generate();
-    let reports = rec
-        .tool
-        .iter()
-        .flatten()
-        .map(|p| {
-            let q = nalgebra::UnitQuaternion::from_matrix(&p.r);
-            (
-                1.0e9 + p.time,
-                pivotcal_live::vrpn::wire::PosQuat {
-                    sensor: 0,
-                    position: [p.t.x, p.t.y, p.t.z],
-                    quaternion_xyzw: [q.i, q.j, q.k, q.w],
-                },
-            )
-        })
-        .collect();
+    let reports = pivotcal_live::testing::pos_quat_reports(
+        rec.tool.iter().flatten().map(|p| (p.time, p.r, p.t)),
+    );
     pivotcal_live::testing::serve_vrpn(
         pivotcal_live::vrpn::Mode::TcpOnly,
         pivotcal_live::testing::VrpnScript {
