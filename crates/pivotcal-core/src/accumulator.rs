@@ -207,7 +207,17 @@ impl<W: Frame> Batch<W> {
         let d_t = t - self.t0;
         self.sum_r += d_r;
         self.sum_t += d_t;
-        self.s_rr += d_r.transpose() * d_r;
+        // `d_r^T d_r` is symmetric: its upper triangle, mirrored when the batch is
+        // read ([`Batch::centred`]). The same products in the same order, so the same
+        // bits, in 18 of the 27 multiply-adds.
+        let (c0, c1, c2) = (d_r.column(0), d_r.column(1), d_r.column(2));
+        let s = &mut self.s_rr;
+        s[(0, 0)] += c0.dot(&c0);
+        s[(0, 1)] += c0.dot(&c1);
+        s[(1, 1)] += c1.dot(&c1);
+        s[(0, 2)] += c0.dot(&c2);
+        s[(1, 2)] += c1.dot(&c2);
+        s[(2, 2)] += c2.dot(&c2);
         self.s_rt += d_r.transpose() * d_t;
         self.s_tt += d_t.norm_squared();
         self.n >= BATCH
@@ -226,13 +236,19 @@ impl<W: Frame> Batch<W> {
     /// The same sums as an accumulator of the batch's poses alone.
     fn centred(&self) -> Accumulator<W> {
         let n = self.n as f64;
+        let mut s_rr = self.s_rr;
+        for j in 0..3 {
+            for i in 0..j {
+                s_rr[(j, i)] = s_rr[(i, j)];
+            }
+        }
         let mean_dr = self.sum_r / n;
         let mean_dt = self.sum_t / n;
         Accumulator {
             n: self.n,
             mean_r: self.r0 + mean_dr,
             mean_t: self.t0 + mean_dt,
-            s_rr: self.s_rr - mean_dr.transpose() * mean_dr * n,
+            s_rr: s_rr - mean_dr.transpose() * mean_dr * n,
             s_rt: self.s_rt - mean_dr.transpose() * mean_dt * n,
             s_tt: self.s_tt - mean_dt.norm_squared() * n,
             frame: PhantomData,

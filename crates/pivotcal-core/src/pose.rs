@@ -92,6 +92,9 @@ impl PoseError {
     }
 }
 
+/// How far the bottom row of a homogeneous matrix may be from `0 0 0 1`.
+const BOTTOM_ROW_TOLERANCE: f64 = 1e-6;
+
 fn check_finite(values: impl IntoIterator<Item = f64>) -> Result<(), PoseError> {
     for v in values {
         if !v.is_finite() {
@@ -224,6 +227,30 @@ impl<From: Frame, To: Frame> Pose<From, To> {
     /// A pose from 16 numbers: a homogeneous 4x4 matrix in row-major order, whose
     /// bottom row must be `0 0 0 1` (within 1e-6).
     pub fn from_row_major_4x4(m: &[f64]) -> Result<Self, PoseError> {
+        // The ordinary case in one test (the in-memory fast path checks a million of
+        // these), the checks one by one out of line: a NaN fails every
+        // comparison, so [`Self::row_major_4x4_checked`], which says what is wrong, is
+        // needed only when this fails.
+        if let Ok(m) = <&[f64; 16]>::try_from(m) {
+            let rotation = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
+            let translation = Vector3::new(m[3], m[7], m[11]);
+            let tol = BOTTOM_ROW_TOLERANCE;
+            let bottom_ok = (m[12].abs() <= tol)
+                & (m[13].abs() <= tol)
+                & (m[14].abs() <= tol)
+                & ((m[15] - 1.0).abs() <= tol);
+            if bottom_ok && is_valid(&rotation, &translation) {
+                return Ok(Self::new_unchecked(rotation, translation));
+            }
+        }
+        Self::row_major_4x4_checked(m)
+    }
+
+    /// [`Self::from_row_major_4x4`] check by check, for the error that names the first
+    /// problem.
+    #[cold]
+    #[inline(never)]
+    fn row_major_4x4_checked(m: &[f64]) -> Result<Self, PoseError> {
         if m.len() != 16 {
             return Err(PoseError::WrongLength {
                 expected: 16,
@@ -232,10 +259,11 @@ impl<From: Frame, To: Frame> Pose<From, To> {
         }
         check_finite(m.iter().copied())?;
         let bottom = [m[12], m[13], m[14], m[15]];
-        if bottom[0].abs() > 1e-6
-            || bottom[1].abs() > 1e-6
-            || bottom[2].abs() > 1e-6
-            || (bottom[3] - 1.0).abs() > 1e-6
+        let tol = BOTTOM_ROW_TOLERANCE;
+        if bottom[0].abs() > tol
+            || bottom[1].abs() > tol
+            || bottom[2].abs() > tol
+            || (bottom[3] - 1.0).abs() > tol
         {
             return Err(PoseError::BadBottomRow(
                 bottom[0], bottom[1], bottom[2], bottom[3],

@@ -724,15 +724,28 @@ fn in_parts<T: Send>(n: usize, f: impl Fn(usize, usize) -> T + Sync) -> Vec<T> {
     })
 }
 
+/// The least share of `S_tt` (the spread of the translations) the residuals' sum of
+/// squares must hold for the sums to give it without a second pass.
+///
+/// Why: at the solution the sum of squares is `S_tt + tip . S_Rt`, a difference of
+/// two sums that nearly cancel when the residuals are small beside the motion. The
+/// centred sums carry a relative rounding error near 1e-15 (growing at the very worst
+/// with the batches merged, to a few 1e-12 at 10^7 poses), so a share of 1e-5 keeps the
+/// figure to about 1e-10 relative (a few 1e-7 at that worst); a recording of 0.2 mm noise over a 150 mm tool holds a share near 2.5e-5.
+/// Below it the residuals are summed one by one.
+const ONE_PASS_SHARE: f64 = 1e-5;
+
 /// scikit-surgerycalibration's algebraic one-step pivot calibration: least squares over
 /// every pose given (none rejected, repeats kept), `(tip, pivot, rms_component)`.
 ///
 /// It is the estimator of the engine's default method (pivotcal-core's streaming
 /// `Accumulator` and `Solution::from_accumulator`, with the same refusals of degenerate
-/// motion), run straight over the array in two parallel passes, without the per-record
+/// motion), run straight over the array in parallel parts, without the per-record
 /// accounting that `calibrate` reports (skips, duplicates, outliers): with every pose
-/// kept there is nothing to account for. The tests check that it equals
-/// `calibrate(poses, robust="none", keep_duplicates=True)`.
+/// kept there is nothing to account for. One pass when the sums give the residual
+/// figure to 1e-10 ([`ONE_PASS_SHARE`]), a second over the residuals otherwise. The
+/// tests check that it equals `calibrate(poses, robust="none", keep_duplicates=True)`
+/// and that the figure is its definition from small noise to large.
 #[pyfunction]
 fn pivot_calibration(
     py: Python<'_>,
@@ -762,7 +775,12 @@ fn pivot_calibration(
             acc.merge(&part.map_err(Err)?);
         }
         let solution = Solution::from_accumulator(&acc).map_err(Ok)?;
-        // Pass 2: the residuals of the checked poses.
+        let n_used = 3.0 * acc.len() as f64;
+        if solution.sum_squares >= ONE_PASS_SHARE * acc.s_tt() {
+            return Ok((solution.clone(), (solution.sum_squares / n_used).sqrt()));
+        }
+        // Pass 2: the residuals of the checked poses, when the sums' figure would have
+        // lost too many digits.
         let (tip, pivot) = (solution.tip.coords, solution.pivot.coords);
         let mut stats = ResidualStats::new();
         for part in in_parts(n, |a, b| {

@@ -186,8 +186,11 @@ def test_the_solve_releases_the_gil(solve):
         span = {}
 
         def work():
+            # Solves again until the span is long enough to tell (the fast path takes
+            # a few milliseconds for these poses).
             t0 = time.perf_counter()
-            solve(poses)
+            while time.perf_counter() - t0 < 0.05:
+                solve(poses)
             span["solve"] = time.perf_counter() - t0
             done.set()
 

@@ -59,12 +59,25 @@ def test_residual_error_is_rms_component_of_calibrate():
     poses, _ = pivotcal.simulate(200, noise=0.3, seed=3)
     tip, pivot, e = pivotcal.pivot_calibration(poses)
     cal = pivotcal.calibrate(poses, robust="none", keep_duplicates=True)
-    assert abs(e - cal.rms_component) < 1e-12
+    # From the streaming sums in one pass (calibrate sums the residuals in a second):
+    # the same figure to 1e-9 relative.
+    assert abs(e - cal.rms_component) < 1e-9 * cal.rms_component
     np.testing.assert_allclose(tip[:, 0], cal.tip, rtol=0, atol=1e-9)
     np.testing.assert_allclose(pivot[:, 0], cal.pivot, rtol=0, atol=1e-9)
     # The definition, computed here: sqrt(mean of the squared residual components).
     r = poses[:, :3, :3] @ cal.tip + poses[:, :3, 3] - cal.pivot
     assert abs(e - np.sqrt(np.mean(r * r))) < 1e-9
+
+
+@pytest.mark.parametrize("noise", [1e-6, 1e-3, 0.05, 0.3, 3.0])
+def test_residual_error_is_its_definition_at_every_noise(noise):
+    # Small residuals next to the motion cancel digits in the sums' figure; there the
+    # residuals are summed in a second pass. Either way the figure is its definition.
+    poses, _ = pivotcal.simulate(2000, noise=noise, rot_noise=0.0, seed=11)
+    tip, pivot, e = pivotcal.pivot_calibration(poses)
+    r = poses[:, :3, :3] @ tip[:, 0] + poses[:, :3, 3] - pivot[:, 0]
+    want = np.sqrt(np.mean(r * r))
+    assert abs(e - want) <= 1e-9 * want
 
 
 def test_repeated_poses_are_kept_as_sksurgery_keeps_them():
