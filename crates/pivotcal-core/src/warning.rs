@@ -342,7 +342,9 @@ impl fmt::Display for Warning {
                 scatter,
             } => write!(
                 f,
-                "rotation noise ({rot_sd_deg:.3} deg) biases this least-squares tip by about {bias:.3} (its scatter is {scatter:.3}); the uncertainty includes it, and the corrected method removes it"
+                "rotation noise ({rot_sd_deg:.3} deg) biases this least-squares tip by about {} (its scatter is {}); the uncertainty includes it, and the corrected method removes it",
+                Significant(*bias),
+                Significant(*scatter)
             ),
             Warning::Rejected {
                 rejected,
@@ -441,6 +443,41 @@ impl fmt::Display for Warning {
                 f,
                 "the target 95% radius {target} cannot be reached: the tracker's accuracy ({accuracy} RMS) alone gives this motion a 95% radius of {floor:.4}, which more poses do not shrink, so the run stopped (tilt the tool wider to lower it, or ask for a larger radius)"
             ),
+        }
+    }
+}
+
+/// A length to three significant digits in plain decimals: a long recording's bias and
+/// scatter are thousandths of a millimetre, which three decimals would show as 0.000.
+struct Significant(f64);
+
+impl fmt::Display for Significant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let v = self.0;
+        if v == 0.0 || !v.is_finite() || v.abs() >= 1.0 {
+            return write!(f, "{v:.3}");
+        }
+        // Decimals for three significant digits, at most 12 (a picometre in mm).
+        let decimals = (2 - v.abs().log10().floor() as i32).clamp(3, 12) as usize;
+        write!(f, "{v:.decimals$}")
+    }
+}
+
+#[cfg(test)]
+mod significant_tests {
+    use super::Significant;
+
+    #[test]
+    fn three_significant_digits_below_one() {
+        for (v, want) in [
+            (0.000_456_7, "0.000457"),
+            (0.001_04, "0.00104"),
+            (0.0123, "0.0123"),
+            (0.25, "0.250"),
+            (3.14159, "3.142"),
+            (0.0, "0.000"),
+        ] {
+            assert_eq!(Significant(v).to_string(), want, "{v}");
         }
     }
 }
