@@ -18,7 +18,7 @@ use pivotcal_core::{Accumulator, Batch, Frame, Pose, Reference, SkipReason, Tool
 use pivotcal_io::PoseRecord;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 
 const SPOOL_RECORD: usize = 8 + 12 * 8;
 
@@ -197,6 +197,49 @@ fn decode<W: Frame>(buf: &[u8; SPOOL_RECORD]) -> (usize, Pose<Tool, W>, u64) {
     (index, Pose::from_checked_bits(r, t), checksum(buf))
 }
 
+/// Spool records written and read at a time (about 1 MiB): whole blocks through one
+/// system call each, the records encoded and decoded in place, without a buffered
+/// stream's copy and bookkeeping per record.
+const SPOOL_BLOCK: usize = 10_000;
+
+/// Pass 1's spool file and the block of records not yet written to it.
+struct SpoolWriter {
+    file: File,
+    block: Vec<u8>,
+    len: usize,
+}
+
+impl SpoolWriter {
+    fn new(file: File) -> Self {
+        SpoolWriter {
+            file,
+            block: vec![0u8; SPOOL_BLOCK * SPOOL_RECORD],
+            len: 0,
+        }
+    }
+
+    /// Appends a pose; returns its checksum term.
+    #[inline]
+    fn push<W: Frame>(&mut self, index: usize, pose: &Pose<Tool, W>) -> std::io::Result<u64> {
+        if self.len == self.block.len() {
+            self.file.write_all(&self.block)?;
+            self.len = 0;
+        }
+        let out: &mut [u8; SPOOL_RECORD] = (&mut self.block[self.len..self.len + SPOOL_RECORD])
+            .try_into()
+            .expect("a record's bytes");
+        self.len += SPOOL_RECORD;
+        Ok(encode(index, pose, out))
+    }
+
+    /// Writes what is left and returns the file, positioned at its start for pass 2.
+    fn finish(mut self) -> std::io::Result<File> {
+        self.file.write_all(&self.block[..self.len])?;
+        self.file.seek(SeekFrom::Start(0))?;
+        Ok(self.file)
+    }
+}
+
 fn spool_error(e: std::io::Error) -> Error {
     Error::Spool(e)
 }
@@ -212,7 +255,7 @@ fn scan_chunk<W: Select>(
     let mut writer = spool
         .then(|| tempfile::tempfile().ok())
         .flatten()
-        .map(|f| BufWriter::with_capacity(1 << 20, f));
+        .map(SpoolWriter::new);
     let mut s = ChunkScan {
         acc: Accumulator::new(),
         records: 0,
@@ -226,7 +269,6 @@ fn scan_chunk<W: Select>(
         first_time: None,
         last_time: None,
     };
-    let mut buf = [0u8; SPOOL_RECORD];
     let mut batch = Batch::new();
     for rec in iter {
         let rec = rec?;
@@ -252,8 +294,9 @@ fn scan_chunk<W: Select>(
                         s.acc.flush(&mut batch);
                     }
                     if let Some(w) = writer.as_mut() {
-                        s.sum = s.sum.wrapping_add(encode(index, &pose, &mut buf));
-                        w.write_all(&buf).map_err(spool_error)?;
+                        s.sum = s
+                            .sum
+                            .wrapping_add(w.push(index, &pose).map_err(spool_error)?);
                         s.spooled += 1;
                     }
                 }
@@ -263,9 +306,7 @@ fn scan_chunk<W: Select>(
     }
     s.acc.flush(&mut batch);
     if let Some(w) = writer {
-        let mut f = w.into_inner().map_err(|e| spool_error(e.into_error()))?;
-        f.seek(SeekFrom::Start(0)).map_err(spool_error)?;
-        s.spool = Some(f);
+        s.spool = Some(w.finish().map_err(spool_error)?);
     }
     Ok(s)
 }
@@ -416,18 +457,24 @@ pub fn for_each_used<S: Send, W: Select>(
     let read_chunk = |chunk: &ChunkSpool| -> Result<S, Error> {
         let mut state = make();
         let file = chunk.file.as_ref().expect("checked above");
-        let mut reader = BufReader::with_capacity(1 << 20, file);
+        let mut reader = file;
         reader.seek(SeekFrom::Start(0)).map_err(spool_error)?;
-        let mut buf = [0u8; SPOOL_RECORD];
+        let mut block = vec![0u8; SPOOL_BLOCK * SPOOL_RECORD];
         let mut sum = 0u64;
-        for k in 0..chunk.count {
-            reader.read_exact(&mut buf).map_err(spool_error)?;
-            let (local, pose, term) = decode(&buf);
-            sum = sum.wrapping_add(term);
-            if k == 0 && chunk.skip_first {
-                continue;
+        let mut k = 0;
+        while k < chunk.count {
+            let records = (chunk.count - k).min(SPOOL_BLOCK);
+            let bytes = &mut block[..records * SPOOL_RECORD];
+            reader.read_exact(bytes).map_err(spool_error)?;
+            for buf in bytes.chunks_exact(SPOOL_RECORD) {
+                let buf: &[u8; SPOOL_RECORD] = buf.try_into().expect("a record's bytes");
+                let (local, pose, term) = decode(buf);
+                sum = sum.wrapping_add(term);
+                if !(k == 0 && chunk.skip_first) {
+                    visit(&mut state, chunk.offset + local, &pose);
+                }
+                k += 1;
             }
-            visit(&mut state, chunk.offset + local, &pose);
         }
         if sum != chunk.sum {
             return Err(spool_error(std::io::Error::new(
@@ -492,6 +539,64 @@ pub fn for_each_record<W: Select, E: From<Error>>(
 mod tests {
     use super::*;
     use pivotcal_core::Simulation;
+
+    /// Two blocks and a bit of spool, written by pass 1's writer, read back by pass 2
+    /// in order with every index and bit, and the first record left out when it was a
+    /// repeat; a record changed on disk is refused.
+    #[test]
+    fn the_spool_crosses_its_blocks() {
+        let poses = Simulation {
+            poses: 2 * SPOOL_BLOCK + 3,
+            ..Simulation::default()
+        }
+        .generate::<Tracker>()
+        .poses;
+        let mut w = SpoolWriter::new(tempfile::tempfile().unwrap());
+        let mut sum = 0u64;
+        for (i, p) in poses.iter().enumerate() {
+            sum = sum.wrapping_add(w.push(3 * i, p).unwrap());
+        }
+        let file = w.finish().unwrap();
+        let mut scan = Scan::<Tracker> {
+            acc: Accumulator::new(),
+            total: 3 * poses.len(),
+            unused: Vec::new(),
+            skipped: BTreeMap::new(),
+            dedupe: true,
+            time_span: None,
+            timed: 0,
+            times: Vec::new(),
+            chunks: vec![ChunkSpool {
+                offset: 100,
+                file: Some(file),
+                count: poses.len(),
+                skip_first: true,
+                sum,
+            }],
+        };
+        let source = crate::source::Poses::new("unused", &[]);
+        let seen = for_each_used(&source, &scan, Vec::new, |v, i, p| v.push((i, *p))).unwrap();
+        let seen = &seen[0];
+        assert_eq!(seen.len(), poses.len() - 1);
+        for (k, (i, p)) in seen.iter().enumerate() {
+            assert_eq!(*i, 100 + 3 * (k + 1));
+            assert_eq!(p.rotation(), poses[k + 1].rotation());
+            assert_eq!(p.translation(), poses[k + 1].translation());
+        }
+        // One byte of the last block changed on disk.
+        let f = scan.chunks[0].file.as_mut().unwrap();
+        let at = (2 * SPOOL_BLOCK + 1) * SPOOL_RECORD + 30;
+        f.seek(SeekFrom::Start(at as u64)).unwrap();
+        let mut b = [0u8; 1];
+        f.read_exact(&mut b).unwrap();
+        f.seek(SeekFrom::Start(at as u64)).unwrap();
+        f.write_all(&[b[0] ^ 4]).unwrap();
+        let err = for_each_used(&source, &scan, || (), |_, _, _| ()).unwrap_err();
+        assert!(
+            err.to_string().contains("changed between the passes"),
+            "{err}"
+        );
+    }
 
     /// A spooled pose reads back with its index and the exact bits it was written with.
     #[test]
