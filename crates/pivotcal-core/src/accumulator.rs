@@ -190,7 +190,7 @@ impl<W: Frame> Batch<W> {
     }
 
     /// Adds one pose; true when the batch is full and must be flushed before the next.
-    #[inline]
+    #[inline(always)]
     pub fn add(&mut self, pose: &Pose<Tool, W>) -> bool {
         let (r, t) = (pose.rotation(), pose.translation());
         if self.n == 0 {
