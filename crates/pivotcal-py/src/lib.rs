@@ -537,6 +537,7 @@ impl Calibration {
             method: format!("{} (robust step: {})", r.method.name(), r.robust.name()),
             live: false,
             warning_text: pivotcal_report::plain_warning,
+            accuracy_advice: "pass tracker_accuracy=MM to calibrate",
         };
         let html = py
             .allow_threads(|| pivotcal_report::render_calibration(&ctx, r, data))

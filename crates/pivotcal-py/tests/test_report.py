@@ -47,7 +47,10 @@ def test_report_is_the_commands_page_for_the_same_file(cli, tmp_path):
     a = (tmp_path / "cli.html").read_text(encoding="utf-8")
     b = (tmp_path / "py.html").read_text(encoding="utf-8")
     assert figures(a) == figures(b) and len(figures(a)) >= len(FIGURES)
-    assert without_date(a) == without_date(b)
+    # The same page but for how each says to give the tracker's accuracy.
+    cli_advice, py_advice = "give --tracker-accuracy MM", "pass tracker_accuracy=MM to calibrate"
+    assert cli_advice in a and "--tracker-accuracy" not in b and py_advice in b
+    assert without_date(a) == without_date(b).replace(py_advice, cli_advice)
 
 
 def test_report_of_several_divots_shows_every_pivot(tmp_path):

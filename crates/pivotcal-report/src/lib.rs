@@ -76,6 +76,9 @@ pub struct Context<'a> {
     pub live: bool,
     /// A warning in the words of the caller (a command adds the flag that fixes it).
     pub warning_text: fn(&Warning) -> String,
+    /// How the caller gives the tracker's accuracy, in its words, for the line on what
+    /// the ellipsoid covers ("give --tracker-accuracy MM" for the command).
+    pub accuracy_advice: &'a str,
 }
 
 impl<'a> Context<'a> {
@@ -95,6 +98,7 @@ impl<'a> Context<'a> {
             ),
             live: report.live.is_some(),
             warning_text: plain_warning,
+            accuracy_advice: "give the tracker's stated accuracy",
         }
     }
 }

@@ -69,7 +69,7 @@ fn calibrated_rows(h: &mut String, ctx: &Context, r: &Report, unit: &str) {
         ),
     }
     ellipsoid_row(h, r, unit);
-    if let Some(line) = covers_line(r) {
+    if let Some(line) = covers_line(r, ctx.accuracy_advice) {
         let _ = writeln!(
             h,
             "<tr><th>What it covers</th><td id=\"covers\">The ellipsoid {}</td></tr>",

@@ -20,8 +20,10 @@ pub fn sig(x: f64) -> String {
 }
 
 /// What the tip's ellipsoid (and the covariances) cover, in words for a table or a
-/// page: with the tracker's stated accuracy, or this recording's noise alone.
-pub fn covers_line(r: &Report) -> Option<String> {
+/// page: with the tracker's stated accuracy, or this recording's noise alone, then
+/// `advice`, how the caller gives the accuracy (a command's flag, a function's
+/// argument).
+pub fn covers_line(r: &Report, advice: &str) -> Option<String> {
     let u = r
         .units
         .as_ref()
@@ -33,7 +35,9 @@ pub fn covers_line(r: &Report) -> Option<String> {
             "includes the tracker's stated accuracy ({a}{u} RMS, {})",
             uncertainty.tracker_kind.unwrap_or("optical")
         ),
-        None => "covers this recording's noise only (not the tracker's systematic error: give --tracker-accuracy MM)".to_string(),
+        None => format!(
+            "covers this recording's noise only (not the tracker's systematic error: {advice})"
+        ),
     })
 }
 

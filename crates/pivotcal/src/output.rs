@@ -22,6 +22,10 @@ fn arr(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
 
 pub use pivotcal_report::text::{covers_line, decimals, sig};
 
+/// How a command gives the tracker's accuracy, for the line on what the ellipsoid
+/// covers.
+pub const ACCURACY_ADVICE: &str = "give --tracker-accuracy MM";
+
 /// Decimals for the coordinates of a table: 7 significant digits of the largest of
 /// `vectors` (the tip of a 200 mm tool prints 4 decimals, that of a 0.2 m one 7).
 fn coordinate_decimals(vectors: &[[f64; 3]]) -> usize {
@@ -80,7 +84,7 @@ pub fn human(r: &Report) -> String {
         }
     }
     ellipsoid(&mut s, r, &u);
-    if let Some(line) = covers_line(r) {
+    if let Some(line) = covers_line(r, ACCURACY_ADVICE) {
         let _ = writeln!(s, "  the ellipsoid  {line}");
     }
     let _ = writeln!(s, "rms_component    {:>12}{u}", sig(r.rms_component));

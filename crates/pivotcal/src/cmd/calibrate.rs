@@ -466,6 +466,7 @@ fn report_context<'a>(
         method,
         live: args.live.live.is_some(),
         warning_text: crate::error::warning_text,
+        accuracy_advice: crate::output::ACCURACY_ADVICE,
     }
 }
 
