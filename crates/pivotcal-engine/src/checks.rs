@@ -299,6 +299,12 @@ mod tests {
         assert!(inverted_warning(&v(300.0), &v(200.0), None).is_none());
         // The right way round: never.
         assert!(inverted_warning(&v(200.0), &v(1100.0), Some("mm")).is_none());
+        // Exactly at the limits is within them: a tip of exactly the largest tool's
+        // length (0.6 m), and exactly twice the pivot's distance.
+        assert!(inverted_warning(&v(0.6), &v(0.5), Some("m")).is_none());
+        assert!(inverted_warning(&v(600.0), &v(500.0), Some("mm")).is_none());
+        assert!(inverted_warning(&v(400.0), &v(200.0), None).is_none());
+        assert!(inverted_warning(&v(400.0 + 1e-9), &v(200.0), None).is_some());
         // An electromagnetic tracker's divot close to its generator.
         assert!(inverted_warning(&v(150.0), &v(120.0), Some("mm")).is_none());
     }

@@ -493,6 +493,25 @@ mod tests {
     use super::*;
     use pivotcal_core::Simulation;
 
+    /// Time samples of a chunk longer than [`TIME_SAMPLES`] records: every record's
+    /// index is a multiple of one power of two, that stride halving the count each time
+    /// the samples fill up (4096 records every one, 8190 every second, 10000 every
+    /// fourth), and the chunk's last record kept beside them.
+    #[test]
+    fn time_samples_keep_one_stride() {
+        for (records, stride) in [(4095, 1), (8000, 2), (10_000, 4), (20_000, 8)] {
+            let mut t = TimeSamples::new();
+            for i in 0..records {
+                t.add(i, i as f64 * 0.5);
+            }
+            let kept: Vec<usize> = t.samples.iter().map(|s| s.0).collect();
+            let expected: Vec<usize> = (0..records).step_by(stride).collect();
+            assert_eq!(kept, expected, "{records} records");
+            assert_eq!(t.timed, records);
+            assert_eq!(t.last, Some((records - 1, (records - 1) as f64 * 0.5)));
+        }
+    }
+
     /// A spooled pose reads back with its index and the exact bits it was written with.
     #[test]
     fn the_spool_keeps_every_bit() {
