@@ -1,5 +1,8 @@
 //! The live calibration against the independent simulator: it stops when its rule
-//! says, and its answer is the file calibration of the poses it was given.
+//! says (the target only once the coverage allows it, the clock even without a pose),
+//! its answer is the file calibration of the poses it was given, its status is the
+//! least squares of the poses so far, and in a reference's frame it pairs each pose
+//! with the reference's and says how.
 
 use pivotcal_core::{Pose, Tool, Tracker};
 use pivotcal_engine::{
@@ -229,4 +232,161 @@ fn a_target_below_the_trackers_accuracy_stops_once_the_noise_is_below_the_floor(
         "{} {r}",
         radius(&report)
     );
+}
+
+/// The clock alone stops a run with a time limit (no pose needed), and the reason is
+/// kept; a run without one never stops on the clock.
+#[test]
+fn the_clock_stops_a_run_without_a_pose() {
+    let rule = StopRule {
+        seconds: Some(5.0),
+        ..StopRule::default()
+    };
+    let mut live = LiveCalibration::<Tracker>::new("sim", Options::default(), rule, None);
+    assert_eq!(live.tick(4.999), None);
+    assert_eq!(live.stopped(), None);
+    assert_eq!(live.tick(5.0), Some(StopReason::Seconds { seconds: 5.0 }));
+    assert_eq!(live.stopped(), Some(&StopReason::Seconds { seconds: 5.0 }));
+    assert!(live.is_empty());
+    let mut free =
+        LiveCalibration::<Tracker>::new("sim", Options::default(), StopRule::default(), None);
+    assert_eq!(free.tick(1e9), None);
+}
+
+/// The target radius is not taken as reached while the motion leaves a tool direction
+/// uncovered: with a coverage nothing reaches, an easy target never stops the run; with
+/// none asked, the same target stops it at its first full calibration.
+#[test]
+fn the_target_waits_for_the_coverage() {
+    let all = poses(&Scenario {
+        poses: 300,
+        ..Scenario::default()
+    });
+    let rule = |min: f64| StopRule {
+        until_ci: Some(100.0),
+        min_coverage_deg: Some(min),
+        ..StopRule::default()
+    };
+    let (_, stop, _) = run(&all, rule(179.0));
+    assert_eq!(stop, None);
+    let (live, stop, _) = run(&all, rule(0.0));
+    match stop {
+        Some(StopReason::Radius { radius, target }) => {
+            assert_eq!(target, 100.0);
+            assert!(radius < 100.0);
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(live.len() <= 60, "{}", live.len());
+    assert!(live.finish().reached());
+}
+
+/// What a display shows: nothing solved before ten poses; then the least-squares tip
+/// and RMS distance of the poses so far and of the last twenty, as the oracle computes
+/// them, and the count of messages without a pose in the run's record.
+#[test]
+fn the_status_is_the_least_squares_of_the_poses_so_far() {
+    let all = poses(&Scenario {
+        poses: 200,
+        ..Scenario::default()
+    });
+    let mut live =
+        LiveCalibration::<Tracker>::new("sim", Options::default(), StopRule::default(), None);
+    let mut given = Vec::new();
+    for (k, (time, pose)) in all.iter().enumerate() {
+        if k == 9 {
+            let s = live.status();
+            assert_eq!(s.poses, 9);
+            assert!(s.tip.is_none() && s.rms_distance.is_none());
+        }
+        if k % 50 == 7 {
+            live.push_unusable(pivotcal_core::SkipReason::Missing { tool: None });
+        }
+        let step = live.push(*time, *time, pose, None);
+        given.push(step.recorded.expect("recorded").pose);
+    }
+    let s = live.status();
+    assert_eq!(s.poses, all.len() as u64);
+    let plain: Vec<_> = given.iter().map(plain_pose).collect();
+    let o = pivotcal_testkit::oracle::one_step(&plain);
+    let tip = s.tip.unwrap();
+    assert!(
+        (0..3).all(|k| (tip[k] - o.tip[k]).abs() < 1e-7),
+        "{tip:?} {:?}",
+        o.tip
+    );
+    assert!((s.rms_distance.unwrap() - o.rms_distance).abs() < 1e-7 * o.rms_distance);
+    let recent = &plain[plain.len() - 20..];
+    let ss: f64 = recent
+        .iter()
+        .map(|p| {
+            let q = p.apply(o.tip);
+            (0..3).map(|k| (q[k] - o.pivot[k]).powi(2)).sum::<f64>()
+        })
+        .sum();
+    let rms_recent = (ss / 20.0).sqrt();
+    assert!((s.recent_rms_distance.unwrap() - rms_recent).abs() < 1e-6 * rms_recent);
+    assert!(s.map.is_some() && s.radius.is_some());
+    let outcome = live.finish();
+    let report = outcome.calibrate(None).unwrap();
+    assert_eq!(report.poses_total, all.len() + 4);
+    assert_eq!(
+        report
+            .skipped
+            .get(&pivotcal_core::SkipReason::Missing { tool: None }),
+        Some(&4)
+    );
+}
+
+/// In a reference's frame: each tool pose is taken relative to the reference's, a pose
+/// without its reference is not used, and the run's record says how they were paired,
+/// with the largest gap given.
+#[test]
+fn a_reference_frame_run_pairs_each_pose_with_the_reference() {
+    use pivotcal_core::{Reference, ReferenceMotion, Simulation};
+    let rec = Simulation {
+        poses: 300,
+        seed: 9,
+        ..Simulation::default()
+    }
+    .generate_with_reference(&ReferenceMotion::default());
+    let pairing = pivotcal_engine::LivePairing {
+        reference: "ref".into(),
+        max_gap_s: 0.02,
+    };
+    let options = Options {
+        reference: Some("ref".into()),
+        ..Options::default()
+    };
+    let mut live =
+        LiveCalibration::<Reference>::new("sim", options, StopRule::default(), Some(pairing));
+    for (k, (tool, reference)) in rec.tool.iter().zip(&rec.reference).enumerate() {
+        let t = k as f64 * 0.025;
+        let gap = if k == 100 { 0.015 } else { 0.001 };
+        let step = live.push(t, t, tool, Some((reference, gap)));
+        let relative = step.recorded.expect("paired").pose;
+        let expected = reference.inverse() * *tool;
+        assert!((relative.translation() - expected.translation()).norm() < 1e-9);
+        if k == 150 {
+            // No reference in this message: not used.
+            assert!(live.push(t, t, tool, None).recorded.is_none());
+        }
+    }
+    assert_eq!(live.len(), 300);
+    let report = live.finish().calibrate(None).unwrap();
+    assert!((report.tip - rec.tip.coords).norm() < 1.0);
+    assert!((report.pivot - rec.pivot.coords).norm() < 1.0);
+    let p = report.reference_pairing.expect("a pairing");
+    assert_eq!(p.reference, "ref");
+    assert_eq!(p.rule, pivotcal_engine::PairingRule::AtToolTime);
+    assert_eq!((p.max_gap_s, p.largest_gap_s), (Some(0.02), 0.015));
+    assert_eq!(report.poses_total, 301);
+}
+
+fn plain_pose<W: pivotcal_core::Frame>(p: &Pose<Tool, W>) -> pivotcal_testkit::oracle::PlainPose {
+    let (r, t) = (p.rotation(), p.translation());
+    pivotcal_testkit::oracle::PlainPose {
+        r: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
+        t: [t.x, t.y, t.z],
+    }
 }

@@ -1,0 +1,68 @@
+//! Checking a stored calibration against a new recording, through the engine: from the
+//! rotation of the poses and against the stored divot, a stored tip equal to the
+//! simulation's truth is unchanged and one moved by 3 mm is changed by that much, each
+//! report naming the mode it used.
+
+use pivotcal_core::verify::Request;
+use pivotcal_core::{Simulation, Tracker};
+use pivotcal_engine::{stored, verify, Duplicates, Poses};
+
+fn recording() -> (Poses, pivotcal_core::SimulatedRecording<Tracker>) {
+    let rec = Simulation {
+        poses: 600,
+        seed: 8,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    (Poses::new("check", &rec.poses), rec)
+}
+
+fn arr(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+#[test]
+fn the_true_tip_is_unchanged_and_a_moved_one_changed_in_both_modes() {
+    let (poses, rec) = recording();
+    let truth = rec.tip.coords;
+    let moved = truth + nalgebra::Vector3::new(0.0, 0.0, 3.0);
+    for (same_divot, mode) in [(false, "rotation"), (true, "same-divot")] {
+        let request = Request {
+            tolerance: Some(1.0),
+            same_divot,
+            ..Request::default()
+        };
+        let pivot = Some(arr(&rec.pivot.coords));
+        let at_truth = verify(
+            &poses,
+            &stored(arr(&truth), None, pivot, None),
+            &request,
+            false,
+            Duplicates::Drop,
+        )
+        .unwrap();
+        assert_eq!(at_truth.mode, mode);
+        assert_eq!(at_truth.verdict, "unchanged", "{mode}: {at_truth:?}");
+        assert!(at_truth.distance < 0.5, "{mode}: {}", at_truth.distance);
+        assert_eq!(at_truth.poses_used, 600);
+        let off = verify(
+            &poses,
+            &stored(arr(&moved), None, pivot, None),
+            &request,
+            false,
+            Duplicates::Drop,
+        )
+        .unwrap();
+        assert_eq!(off.mode, mode);
+        assert_eq!(off.verdict, "changed", "{mode}: {off:?}");
+        // The change takes the stored tip back to the truth.
+        assert!((off.distance - 3.0).abs() < 0.5, "{mode}: {}", off.distance);
+        assert!(
+            (off.change[2] + 3.0).abs() < 0.5,
+            "{mode}: {:?}",
+            off.change
+        );
+        assert!((nalgebra::Vector3::from(off.tip) - truth).norm() < 0.5);
+        assert_eq!(off.stored_tip, arr(&moved));
+    }
+}
