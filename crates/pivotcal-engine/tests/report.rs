@@ -46,6 +46,8 @@ fn a_clean_recording_reports_the_truth_and_the_oracles_figures() {
     assert!(r.outliers.is_empty() && r.skipped.is_empty());
     assert_eq!(r.frame, FrameName::Tracker);
     assert_eq!(r.units.as_deref(), Some("mm"));
+    assert_eq!(r.input.as_deref(), Some("clean (poses in memory)"));
+    assert_eq!((r.method, r.robust), (Method::OneStep, Robust::Auto));
     let o = one_step(&rec.poses);
     assert!(rel(r.rms_distance, o.rms_distance, 1e-12) < 1e-7);
     assert!(rel(r.residual_variance.unwrap(), o.residual_variance, 1e-12) < 1e-7);
@@ -150,6 +152,8 @@ fn the_figures_residual_model_is_the_calibrations() {
         let residuals = data.residuals.expect("residuals");
         let model = residuals.model.expect("a residual model");
         let var = r.residual_variance.unwrap();
+        // The report names the estimator that ran.
+        assert_eq!((r.method, r.robust), (method, Robust::None));
         match &r.noise_model {
             None => {
                 assert!(!model.fitted, "{method:?}");
