@@ -170,6 +170,8 @@ fn exact_repeats_are_dropped_within_and_across_chunks() {
         poses.push(None, r.clone(), None);
     }
     assert_eq!(unique.len(), rec.poses.len());
+    assert_eq!(poses.len(), n);
+    assert!(!poses.is_empty() && Poses::empty("none", "nothing").is_empty());
     for split in [None, Some(4)] {
         let source = Counted::new(poses.clone(), split.is_none(), split);
         let r = calibrate(&source, &plain_options()).unwrap();

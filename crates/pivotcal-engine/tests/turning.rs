@@ -7,7 +7,10 @@ use pivotcal_core::{Pose, SkipReason, Tool, Tracker};
 use pivotcal_engine::{turning, Poses, TURNS_DEG};
 
 fn pose(axis: &Vector3<f64>, deg: f64) -> Pose<Tool, Tracker> {
-    let base = Rotation3::from_euler_angles(0.3, -0.2, 1.1);
+    pose_about(Rotation3::from_euler_angles(0.3, -0.2, 1.1), axis, deg)
+}
+
+fn pose_about(base: Rotation3<f64>, axis: &Vector3<f64>, deg: f64) -> Pose<Tool, Tracker> {
     let r = base * Rotation3::from_axis_angle(&Unit::new_normalize(*axis), deg.to_radians());
     Pose::from_rotation(&r, Vector3::new(10.0, -20.0, -800.0)).unwrap()
 }
@@ -33,6 +36,20 @@ fn the_median_angle_is_the_swing() {
         assert_eq!(t.poses, 330, "{a}");
         assert!((t.median_deg - a).abs() < 0.02, "{a}: {t:?}");
         assert_eq!(t.turns(), a > TURNS_DEG, "{a}");
+    }
+}
+
+/// Swung either way about a half turn: the quaternions of the two sides come out with
+/// opposite signs (`q` and `-q` are one rotation), and the median is still the swing.
+#[test]
+fn a_swing_about_a_half_turn_is_measured_the_same() {
+    let half = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    for a in [3.0, 10.0] {
+        let swing: Vec<_> = (0..200)
+            .map(|i| pose_about(half, &Vector3::x(), if i % 2 == 0 { a } else { -a }))
+            .collect();
+        let t = turning(&Poses::new("half turn", &swing)).unwrap();
+        assert!((t.median_deg - a).abs() < 0.02, "{a}: {t:?}");
     }
 }
 

@@ -1,7 +1,9 @@
 //! Checking a stored calibration against a new recording, through the engine: from the
 //! rotation of the poses and against the stored divot, a stored tip equal to the
 //! simulation's truth is unchanged and one moved by 3 mm is changed by that much, each
-//! report naming the mode it used.
+//! report naming the mode it used; the change's uncertainty from the rotation is the
+//! calibration's own of the same poses, with a confidence region once every direction
+//! is observed.
 
 use pivotcal_core::verify::Request;
 use pivotcal_core::{Simulation, Tracker};
@@ -64,5 +66,31 @@ fn the_true_tip_is_unchanged_and_a_moved_one_changed_in_both_modes() {
         );
         assert!((nalgebra::Vector3::from(off.tip) - truth).norm() < 0.5);
         assert_eq!(off.stored_tip, arr(&moved));
+        // Every direction is observed by a full cone: a confidence region.
+        assert_eq!(off.observed.len(), 3, "{mode}");
+        let region = off.region.as_ref().expect("a region");
+        assert!(region.semi_axes.iter().all(|a| *a > 0.0 && a.is_finite()));
     }
+}
+
+/// From the rotation, with the stored tip taken as exact, the change's covariance is
+/// the new recording's tip covariance: the calibration of the same poses states it.
+#[test]
+fn the_changes_uncertainty_is_the_recordings_tip_uncertainty() {
+    let (poses, rec) = recording();
+    let check = verify(
+        &poses,
+        &stored(arr(&rec.tip.coords), None, None, None),
+        &Request::default(),
+        false,
+        Duplicates::Drop,
+    )
+    .unwrap();
+    let report = pivotcal_engine::calibrate(&poses, &pivotcal_engine::Options::default()).unwrap();
+    let (a, b) = (
+        check.check.covariance.trace(),
+        report.tip_covariance.trace(),
+    );
+    assert!((a / b - 1.0).abs() < 0.3, "verify {a}, calibrate {b}");
+    assert_eq!(check.verdict, "no change detected");
 }
