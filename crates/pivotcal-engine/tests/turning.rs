@@ -39,15 +39,26 @@ fn the_median_angle_is_the_swing() {
     }
 }
 
-/// Swung either way about a half turn: the quaternions of the two sides come out with
-/// opposite signs (`q` and `-q` are one rotation), and the median is still the swing.
+/// Swung either way about a half turn whose axis lies between two tracker axes: the two
+/// sides' quaternions come out with opposite signs (`q` and `-q` are one rotation; which
+/// one a matrix gives depends on its largest component), and the median is still the
+/// swing.
 #[test]
 fn a_swing_about_a_half_turn_is_measured_the_same() {
-    let half = Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let axis = Unit::new_normalize(Vector3::new(1.0, -1.0, 0.0));
+    let half = Rotation3::from_axis_angle(&axis, std::f64::consts::PI);
+    let quaternion = |p: &Pose<Tool, Tracker>| {
+        nalgebra::UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+            *p.rotation(),
+        ))
+    };
     for a in [3.0, 10.0] {
         let swing: Vec<_> = (0..200)
-            .map(|i| pose_about(half, &Vector3::x(), if i % 2 == 0 { a } else { -a }))
+            .map(|i| pose_about(half, &Vector3::z(), if i % 2 == 0 { a } else { -a }))
             .collect();
+        // The case this is about: the two sides' quaternions on opposite sides.
+        let (q0, q1) = (quaternion(&swing[0]), quaternion(&swing[1]));
+        assert!(q0.coords.dot(&q1.coords) < 0.0, "{q0:?} {q1:?}");
         let t = turning(&Poses::new("half turn", &swing)).unwrap();
         assert!((t.median_deg - a).abs() < 0.02, "{a}: {t:?}");
     }
