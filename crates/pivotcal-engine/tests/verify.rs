@@ -94,3 +94,27 @@ fn the_changes_uncertainty_is_the_recordings_tip_uncertainty() {
     assert!((a / b - 1.0).abs() < 0.3, "verify {a}, calibrate {b}");
     assert_eq!(check.verdict, "no change detected");
 }
+
+/// A tool only spun about one axis shows nothing of the tip along that axis: that
+/// direction is unobserved, and no confidence region is drawn.
+#[test]
+fn a_spin_about_one_axis_leaves_a_direction_unobserved() {
+    let rec = Simulation {
+        poses: 400,
+        cone_deg: 0.0,
+        seed: 2,
+        ..Simulation::default()
+    }
+    .generate::<Tracker>();
+    let check = verify(
+        &Poses::new("spin", &rec.poses),
+        &stored(arr(&rec.tip.coords), None, None, None),
+        &Request::default(),
+        false,
+        Duplicates::Drop,
+    )
+    .unwrap();
+    assert!(check.observed.len() < 3, "{:?}", check.observed);
+    assert!(!check.unobserved.is_empty());
+    assert!(check.region.is_none());
+}
