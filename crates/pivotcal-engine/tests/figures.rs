@@ -3,37 +3,12 @@
 //! recording read in several parts and merged), the coverage grid's cells at the
 //! equal-area radius of a known tilt, and the measured point's mean and scatter.
 
+mod common;
+
+use common::Counted;
 use nalgebra::{Rotation3, Vector3};
 use pivotcal_core::{Pose, Simulation, Tool, Tracker};
-use pivotcal_engine::{
-    calibrate_with_data, Error, Layout, MeanPoint, Options, PoseSource, Poses, Records, ReportData,
-};
-
-/// Poses in memory that split into a fixed number of parts and say they are costly to
-/// read again: the engine then reads the parts on threads, spools them, and merges the
-/// parts' bins, as it does for a file.
-struct Split {
-    inner: Poses,
-    parts: usize,
-}
-
-impl PoseSource for Split {
-    fn name(&self) -> &str {
-        self.inner.name()
-    }
-    fn description(&self) -> String {
-        self.inner.description()
-    }
-    fn units(&self) -> Option<&str> {
-        self.inner.units()
-    }
-    fn pairing(&self) -> Option<pivotcal_engine::ReferencePairing> {
-        self.inner.pairing()
-    }
-    fn parts(&self, _n: usize) -> Result<Vec<Records<'_>>, Error> {
-        self.inner.parts(self.parts)
-    }
-}
+use pivotcal_engine::{calibrate_with_data, Layout, MeanPoint, Options, Poses, ReportData};
 
 fn data_of(outcome: pivotcal_engine::Outcome) -> (pivotcal_engine::Report, ReportData) {
     let report = outcome.result.expect("a calibration");
@@ -60,10 +35,9 @@ fn each_columns_residuals_are_its_poses_distances() {
         ..Simulation::default()
     }
     .generate::<Tracker>();
-    let source = Split {
-        inner: Poses::new("slips", &rec.poses),
-        parts: 3,
-    };
+    // Costly to read again and in three parts: read on threads, spooled, the parts'
+    // bins merged, as for a file.
+    let source = Counted::new(Poses::new("slips", &rec.poses), false, Some(3));
     let layout = Layout {
         columns: 7,
         histogram_bins: 20,
@@ -148,10 +122,7 @@ fn skipped_records_are_counted_in_their_columns() {
         }
     }
     let total = poses.len();
-    let source = Split {
-        inner: Poses::new("repeats", &poses),
-        parts: 2,
-    };
+    let source = Counted::new(Poses::new("repeats", &poses), false, Some(2));
     let layout = Layout {
         columns: 5,
         histogram_bins: 20,
