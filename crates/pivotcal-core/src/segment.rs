@@ -576,6 +576,10 @@ pub fn several_divots<W: Frame>(poses: &[Pose<Tool, W>]) -> Option<Warning> {
 /// when the divots' one tip agrees with it (within the 99.9% region of the two
 /// covariances together), as when the robust search kept one divot's poses: that
 /// answer is the tip, whatever else the recording holds.
+///
+/// An answer far less certain than the divots' tip ([`AGREE_SD_RATIO`]) does not agree
+/// with it whatever the distance: a robust search that mixed the divots' poses answers
+/// tens of millimetres off with an ellipsoid as wide, inside which any tip "agrees".
 pub fn several_divots_against<W: Frame>(
     poses: &[Pose<Tool, W>],
     tip: &Vector3<f64>,
@@ -583,9 +587,12 @@ pub fn several_divots_against<W: Frame>(
 ) -> Option<Warning> {
     let mp = multi_pivot(poses).ok()?;
     let d = mp.tip - tip;
-    let agrees = (tip_covariance + mp.tip_covariance())
-        .try_inverse()
-        .is_some_and(|inv| d.dot(&(inv * d)) <= CHI2_3_999);
+    let divots_covariance = mp.tip_covariance();
+    let certain = tip_covariance.trace() <= AGREE_SD_RATIO.powi(2) * divots_covariance.trace();
+    let agrees = certain
+        && (tip_covariance + divots_covariance)
+            .try_inverse()
+            .is_some_and(|inv| d.dot(&(inv * d)) <= CHI2_3_999);
     if agrees {
         return None;
     }
@@ -594,6 +601,11 @@ pub fn several_divots_against<W: Frame>(
 
 /// The chi-square(3) 99.9% point.
 const CHI2_3_999: f64 = 16.266_236_196;
+
+/// How many times the divots' tip's scatter (RMS over the axes) an answer's may be and
+/// still be taken as agreeing with it: one divot's poses alone give a few times the
+/// scatter of every divot's together; an answer mixing the divots' poses, thousands.
+pub const AGREE_SD_RATIO: f64 = 100.0;
 
 fn several<W: Frame>(poses: &[Pose<Tool, W>], mp: &MultiPivot<W>) -> Option<Warning> {
     if mp.pivots.len() < 2 || drifts(poses, mp) {

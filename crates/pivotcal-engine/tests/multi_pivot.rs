@@ -170,7 +170,9 @@ fn several_divots_are_refused_by_default_and_warned_about_otherwise() {
         assert_eq!(w.0, rec.pivots.len(), "{what}");
         assert!((w.1 - closest).abs() < 2.0, "{what}: {w:?} {spacing:?}");
     }
-    // The robust search: an answer, flagged by its residuals.
+    // The robust search: an answer that mixes the divots' poses (tens of millimetres
+    // off, with an ellipsoid as wide), flagged by its residuals and named for what it
+    // is, several divots.
     let ransac = Options {
         robust: Robust::Ransac,
         ..Options::default()
@@ -180,6 +182,13 @@ fn several_divots_are_refused_by_default_and_warned_about_otherwise() {
         r.warnings
             .iter()
             .any(|w| matches!(w, Warning::LargeResiduals { .. })),
+        "{:?}",
+        r.warnings
+    );
+    assert!(
+        r.warnings.iter().any(
+            |w| matches!(w, Warning::SeveralDivots { divots, .. } if *divots == rec.pivots.len())
+        ),
         "{:?}",
         r.warnings
     );
