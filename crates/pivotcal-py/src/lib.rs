@@ -776,9 +776,9 @@ fn pivot_calibration(
             acc.merge(&part.map_err(Err)?);
         }
         let solution = Solution::from_accumulator(&acc).map_err(Ok)?;
-        let n_used = 3.0 * acc.len() as f64;
         if solution.sum_squares >= ONE_PASS_SHARE * acc.s_tt() {
-            return Ok((solution.clone(), (solution.sum_squares / n_used).sqrt()));
+            let rms = (solution.sum_squares / (3.0 * acc.len() as f64)).sqrt();
+            return Ok((solution, rms));
         }
         // Pass 2: the residuals of the checked poses, when the sums' figure would have
         // lost too many digits.
